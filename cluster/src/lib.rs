@@ -1,0 +1,190 @@
+//! The MPI side of sparsecast: starting a rank, what a panicking rank does,
+//! and the messages between the relay rank and the render ranks.
+//!
+//! One MPI job holds the relay as rank 0 and the render ranks as 1..N
+//! (started MPMD: `mpirun -n 1 relay : -n N render-node`). This crate owns
+//! everything both binaries must agree on inside that job, so that neither
+//! depends on the other. It does not own rendering, TCP or the wire format
+//! to viewers (that is `protocol`; pixel batches reuse its encoding so the
+//! relay can store them without translation).
+//!
+//! Only the thread that started MPI calls it (`Threading::Funneled`): the
+//! relay keeps its async server on other threads.
+
+use anyhow::{bail, Context, Result};
+use mpi::point_to_point::MatchedReceiveVec;
+use mpi::traits::*;
+use protocol::{PixelBatch, View};
+use serde::{Deserialize, Serialize};
+
+/// Rank 0 of the world communicator is the relay.
+pub const RELAY_RANK: i32 = 0;
+
+mod tag {
+    pub const COMMAND: i32 = 1;
+    pub const SCENE_INFO: i32 = 2;
+    pub const PIXELS: i32 = 3;
+}
+
+/// Relay to render ranks.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum Command {
+    /// Abandon whatever is being rendered; render `view` as `epoch` from slot 0.
+    Render { epoch: u64, view: View },
+    /// Leave the render loop and finalize MPI.
+    Shutdown,
+}
+
+/// The first render rank to the relay, once, before any pixel: what the
+/// scene renders first, and what it holds.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SceneInfo {
+    pub view: View,
+    pub description: String,
+}
+
+/// Render ranks to the relay.
+#[derive(Debug)]
+pub enum Report {
+    SceneInfo(SceneInfo),
+    Pixels { from: i32, batch: PixelBatch },
+}
+
+/// This process's place in the job. Dropping it finalizes MPI.
+pub struct Job {
+    _universe: mpi::environment::Universe,
+    world: mpi::topology::SimpleCommunicator,
+    pub rank: i32,
+    pub size: i32,
+}
+
+/// Starts MPI and makes a panic anywhere in this process abort the whole job
+/// with a message, instead of hanging it (unwinding would run MPI_Finalize
+/// and wait forever for the other ranks).
+pub fn start(role: &'static str) -> Result<Job> {
+    let (universe, _) = mpi::initialize_with_threading(mpi::Threading::Funneled)
+        .context("MPI is already initialized or failed to start")?;
+    let world = universe.world();
+    let (rank, size) = (world.rank(), world.size());
+    let default_hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        default_hook(info);
+        eprintln!(
+            "sparsecast {role} (MPI rank {rank} of {size}) panicked: aborting the whole MPI job"
+        );
+        mpi::topology::SimpleCommunicator::world().abort(70);
+    }));
+    Ok(Job {
+        _universe: universe,
+        world,
+        rank,
+        size,
+    })
+}
+
+/// Ends the whole job when `result` is an error: a rank that gives up alone
+/// would leave the others waiting for it forever.
+pub fn abort_on_error(result: Result<()>, role: &str) {
+    if let Err(error) = result {
+        let world = mpi::topology::SimpleCommunicator::world();
+        eprintln!(
+            "sparsecast {role} (MPI rank {}) failed: {error:#}; aborting the MPI job",
+            world.rank()
+        );
+        world.abort(1);
+    }
+}
+
+impl Job {
+    /// Number of render ranks (all but the relay).
+    pub fn render_ranks(&self) -> u32 {
+        (self.size - 1) as u32
+    }
+
+    /// Rank 0 sends `bytes` to everyone; every rank returns them.
+    pub fn broadcast_bytes(&self, bytes: Vec<u8>) -> Vec<u8> {
+        let root = self.world.process_at_rank(RELAY_RANK);
+        let mut len = bytes.len() as u64;
+        root.broadcast_into(&mut len);
+        let mut buffer = if self.rank == RELAY_RANK {
+            bytes
+        } else {
+            vec![0u8; len as usize]
+        };
+        // An empty slice's dangling pointer is an invalid MPI buffer.
+        if len > 0 {
+            root.broadcast_into(&mut buffer[..]);
+        }
+        buffer
+    }
+
+    pub fn send_command(&self, to: i32, command: &Command) {
+        let bytes = serde_json::to_vec(command).expect("commands serialize");
+        self.world
+            .process_at_rank(to)
+            .send_with_tag(&bytes[..], tag::COMMAND);
+    }
+
+    /// The next command from the relay, if one has arrived. Never blocks.
+    pub fn poll_command(&self) -> Result<Option<Command>> {
+        let relay = self.world.process_at_rank(RELAY_RANK);
+        let Some(probed) = relay.immediate_matched_probe_with_tag(tag::COMMAND) else {
+            return Ok(None);
+        };
+        let (bytes, _) = probed.matched_receive_vec::<u8>();
+        Ok(Some(
+            serde_json::from_slice(&bytes).context("malformed command from the relay")?,
+        ))
+    }
+
+    pub fn send_scene_info(&self, info: &SceneInfo) {
+        let bytes = serde_json::to_vec(info).expect("scene info serializes");
+        self.world
+            .process_at_rank(RELAY_RANK)
+            .send_with_tag(&bytes[..], tag::SCENE_INFO);
+    }
+
+    pub fn send_pixels(&self, batch: &PixelBatch) {
+        let mut body = bytes::BytesMut::with_capacity(batch.rgba.len() + 32);
+        protocol::frame::encode_pixels_body(batch, &mut body);
+        self.world
+            .process_at_rank(RELAY_RANK)
+            .send_with_tag(&body[..], tag::PIXELS);
+    }
+
+    /// The next report from any render rank, if one has arrived. Never blocks.
+    pub fn poll_report(&self) -> Result<Option<Report>> {
+        let Some(probed) = self.world.any_process().immediate_matched_probe() else {
+            return Ok(None);
+        };
+        let (bytes, status) = probed.matched_receive_vec::<u8>();
+        let from = status.source_rank();
+        match status.tag() {
+            tag::SCENE_INFO => Ok(Some(Report::SceneInfo(
+                serde_json::from_slice(&bytes)
+                    .with_context(|| format!("malformed scene info from rank {from}"))?,
+            ))),
+            tag::PIXELS => match protocol::decode_body(&bytes)? {
+                protocol::Message::Pixels(batch) => Ok(Some(Report::Pixels { from, batch })),
+                other => bail!("rank {from} sent {other:?} where pixels were expected"),
+            },
+            other => bail!("rank {from} sent a message with unknown tag {other}"),
+        }
+    }
+
+    /// Blocks (politely: polling with short sleeps, since OpenMPI's blocking
+    /// receive spins a core) until the first render rank's scene info
+    /// arrives. Other ranks' pixels may already be queued; they stay queued.
+    pub fn wait_for_scene_info(&self) -> Result<SceneInfo> {
+        let first_render_rank = self.world.process_at_rank(RELAY_RANK + 1);
+        loop {
+            if let Some(probed) =
+                first_render_rank.immediate_matched_probe_with_tag(tag::SCENE_INFO)
+            {
+                let (bytes, _) = probed.matched_receive_vec::<u8>();
+                return serde_json::from_slice(&bytes).context("malformed scene info from rank 1");
+            }
+            std::thread::sleep(std::time::Duration::from_millis(1));
+        }
+    }
+}

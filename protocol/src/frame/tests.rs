@@ -1,0 +1,146 @@
+use super::*;
+use crate::order::Selector;
+use proptest::prelude::*;
+
+fn camera() -> Camera {
+    Camera {
+        eye: [2.0, 1.5, 2.5],
+        target: [0.5; 3],
+        up: [0.0, 1.0, 0.0],
+        vertical_fov_deg: 40.0,
+    }
+}
+
+fn samples() -> Vec<Message> {
+    let view = View {
+        camera: camera(),
+        width: 64,
+        height: 48,
+    };
+    vec![
+        Message::Hello(Hello {
+            protocol_version: 1,
+            token: "abc".into(),
+            client: "t".into(),
+        }),
+        Message::Welcome(Welcome {
+            protocol_version: 1,
+            relay_version: "0.1.0".into(),
+            render_ranks: 3,
+        }),
+        Message::ViewChange(ViewChange { view }),
+        Message::FrameStart(FrameStart {
+            epoch: 7,
+            view,
+            render_ranks: 3,
+            selector: Selector::Linear,
+        }),
+        Message::Pixels(PixelBatch {
+            epoch: 7,
+            rank: 2,
+            first_slot: 10,
+            rgba: vec![1, 2, 3, 4, 5, 6, 7, 8],
+        }),
+        Message::Progress(Progress {
+            epoch: 7,
+            done: 10,
+            total: 3072,
+        }),
+        Message::FrameDone(FrameDone {
+            epoch: 7,
+            pixels: 3072,
+            elapsed_ms: 12,
+        }),
+        Message::Error(ErrorMessage {
+            code: ErrorCode::BadToken,
+            message: "no".into(),
+        }),
+    ]
+}
+
+#[test]
+fn every_message_round_trips() {
+    for message in samples() {
+        let mut buffer = BytesMut::new();
+        encode_frame(&message, &mut buffer);
+        let (decoded, used) = parse_frame(&buffer).unwrap().unwrap();
+        assert_eq!(decoded, message);
+        assert_eq!(used, buffer.len());
+    }
+}
+
+#[test]
+fn a_pixel_costs_four_bytes_plus_a_share_of_the_header() {
+    let batch = Message::Pixels(PixelBatch {
+        epoch: 1,
+        rank: 0,
+        first_slot: 0,
+        rgba: vec![0; 4 * 256],
+    });
+    let mut buffer = BytesMut::new();
+    encode_frame(&batch, &mut buffer);
+    assert_eq!(buffer.len(), 4 + 1 + 20 + 1024);
+}
+
+#[test]
+fn partial_frames_wait_for_more_bytes() {
+    let mut buffer = BytesMut::new();
+    encode_frame(&samples()[4], &mut buffer);
+    for cut in 0..buffer.len() {
+        assert!(
+            parse_frame(&buffer[..cut]).unwrap().is_none(),
+            "cut at {cut}"
+        );
+    }
+}
+
+#[test]
+fn oversize_lengths_are_refused_before_reading_the_body() {
+    let mut buffer = ((MAX_FRAME_LEN + 1) as u32).to_be_bytes().to_vec();
+    buffer.push(kind::PIXELS);
+    assert!(matches!(
+        parse_frame(&buffer),
+        Err(ProtocolError::TooLarge { .. })
+    ));
+}
+
+#[test]
+fn bad_bodies_get_errors_that_name_the_problem() {
+    assert!(matches!(decode_body(&[]), Err(ProtocolError::Empty)));
+    assert!(matches!(
+        decode_body(&[99]),
+        Err(ProtocolError::UnknownKind(99))
+    ));
+    let err = decode_body(&[kind::HELLO, b'{']).unwrap_err();
+    assert!(err.to_string().contains("malformed hello"), "{err}");
+    let mut short = vec![kind::PIXELS];
+    short.extend_from_slice(&[0; 16]);
+    short.extend_from_slice(&5u32.to_le_bytes());
+    short.extend_from_slice(&[0; 8]);
+    let err = decode_body(&short).unwrap_err();
+    assert!(
+        err.to_string()
+            .contains("header says 5 pixels but 8 bytes follow"),
+        "{err}"
+    );
+}
+
+proptest! {
+    #[test]
+    fn decoding_arbitrary_bytes_never_panics(bytes in proptest::collection::vec(any::<u8>(), 0..512)) {
+        let _ = parse_frame(&bytes);
+        let _ = decode_body(&bytes);
+    }
+
+    #[test]
+    fn decoding_mutated_frames_never_panics(index in 0usize..8, flips in proptest::collection::vec((any::<usize>(), any::<u8>()), 1..8)) {
+        let mut buffer = BytesMut::new();
+        encode_frame(&samples()[index], &mut buffer);
+        let mut bytes = buffer.to_vec();
+        for (at, value) in flips {
+            let at = at % bytes.len();
+            bytes[at] = value;
+        }
+        let _ = parse_frame(&bytes);
+    }
+}

@@ -1,0 +1,29 @@
+//! The contract shared by the three programs of sparsecast: what the render
+//! ranks, the relay and the viewer say to each other, and in which order the
+//! pixels of a frame are rendered.
+//!
+//! This crate owns:
+//! - [`order`]: the coarse-to-fine total order of a frame's pixels and the
+//!   implicit assignment of rays to ranks (the paper's slots). Anyone who knows
+//!   the image size, the rank count and the selector can compute any rank's
+//!   sequence, which is why a pixel batch need not carry pixel positions.
+//! - [`message`] and [`frame`]: the messages and their length-prefixed byte
+//!   encoding (documented in `PROTOCOL.md` beside this crate).
+//! - [`connection`] (feature `tokio`): reading and writing frames on a stream.
+//! - [`assemble`]: turning pixel batches back into an image.
+//!
+//! It does not own any transport policy (that is the relay's), MPI (the
+//! `cluster` crate's) or rendering. It must build on a workstation without MPI.
+
+pub mod assemble;
+#[cfg(feature = "tokio")]
+pub mod connection;
+pub mod frame;
+pub mod message;
+pub mod order;
+
+pub use frame::{decode_body, encode_body, encode_frame, ProtocolError, MAGIC, MAX_FRAME_LEN};
+pub use message::*;
+
+/// Bumped on every incompatible change of the wire format.
+pub const PROTOCOL_VERSION: u32 = 1;

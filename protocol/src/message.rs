@@ -1,0 +1,164 @@
+//! The messages. Control messages are JSON (rare, small, easy to debug);
+//! pixel batches are raw bytes, because they are nearly all of the traffic.
+
+use serde::{Deserialize, Serialize};
+
+/// A pinhole camera: the eye looks at `target`; `up` fixes the roll;
+/// `vertical_fov_deg` is the full vertical field of view in degrees.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Camera {
+    pub eye: [f64; 3],
+    pub target: [f64; 3],
+    pub up: [f64; 3],
+    pub vertical_fov_deg: f64,
+}
+
+/// Everything that determines a frame: a change of any of it is a new epoch.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct View {
+    pub camera: Camera,
+    pub width: u32,
+    pub height: u32,
+}
+
+impl View {
+    /// Largest image the relay accepts: 16384 x 16384.
+    pub const MAX_SIDE: u32 = 16384;
+
+    pub fn pixels(&self) -> u64 {
+        self.width as u64 * self.height as u64
+    }
+
+    /// Why this view cannot be rendered, if it cannot.
+    pub fn validate(&self) -> Result<(), String> {
+        if self.width == 0 || self.height == 0 {
+            return Err(format!(
+                "image size {}x{} is empty",
+                self.width, self.height
+            ));
+        }
+        if self.width > Self::MAX_SIDE || self.height > Self::MAX_SIDE {
+            return Err(format!(
+                "image size {}x{} exceeds the limit {}x{}",
+                self.width,
+                self.height,
+                Self::MAX_SIDE,
+                Self::MAX_SIDE
+            ));
+        }
+        let c = &self.camera;
+        let finite = c
+            .eye
+            .iter()
+            .chain(&c.target)
+            .chain(&c.up)
+            .all(|v| v.is_finite());
+        if !finite {
+            return Err("camera has a non-finite coordinate".into());
+        }
+        if c.eye == c.target {
+            return Err("camera eye equals its target: it looks nowhere".into());
+        }
+        if !(c.vertical_fov_deg > 0.0 && c.vertical_fov_deg < 180.0) {
+            return Err(format!(
+                "vertical field of view {} is not in (0, 180) degrees",
+                c.vertical_fov_deg
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Client to relay, first frame after the magic.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Hello {
+    pub protocol_version: u32,
+    pub token: String,
+    pub client: String,
+}
+
+/// Relay to client: the handshake succeeded.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Welcome {
+    pub protocol_version: u32,
+    pub relay_version: String,
+    pub render_ranks: u32,
+}
+
+/// Client to relay: render this view instead (starts a new epoch for all).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ViewChange {
+    pub view: View,
+}
+
+/// Relay to client: from now on every pixel belongs to `epoch`, rendered
+/// with `view` by `render_ranks` ranks under `selector` (see [`crate::order`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FrameStart {
+    pub epoch: u64,
+    pub view: View,
+    pub render_ranks: u32,
+    pub selector: crate::order::Selector,
+}
+
+/// Consecutive rays of one rank: its rays in slots
+/// `first_slot .. first_slot + count`, as RGBA8. Positions are implied by the
+/// order and the assignment, so a pixel costs 4 bytes plus the header share.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PixelBatch {
+    pub epoch: u64,
+    pub rank: u32,
+    pub first_slot: u32,
+    pub rgba: Vec<u8>,
+}
+
+impl PixelBatch {
+    pub fn count(&self) -> u32 {
+        (self.rgba.len() / 4) as u32
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Progress {
+    pub epoch: u64,
+    pub done: u64,
+    pub total: u64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct FrameDone {
+    pub epoch: u64,
+    pub pixels: u64,
+    pub elapsed_ms: u64,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ErrorCode {
+    BadMagic,
+    Malformed,
+    VersionMismatch,
+    BadToken,
+    HandshakeTimeout,
+    BadView,
+    Unexpected,
+}
+
+/// Sent before the relay closes a connection, or to refuse one request.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ErrorMessage {
+    pub code: ErrorCode,
+    pub message: String,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum Message {
+    Hello(Hello),
+    Welcome(Welcome),
+    ViewChange(ViewChange),
+    FrameStart(FrameStart),
+    Pixels(PixelBatch),
+    Progress(Progress),
+    FrameDone(FrameDone),
+    Error(ErrorMessage),
+}

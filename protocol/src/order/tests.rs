@@ -1,0 +1,55 @@
+use super::*;
+use proptest::prelude::*;
+
+#[test]
+fn first_four_to_the_k_pixels_are_the_coarse_grid() {
+    let order = PixelOrder::new(64, 64);
+    for k in 0..=6u32 {
+        let stride = 64 >> k;
+        let mut prefix: Vec<u32> = order.as_slice()[..1 << (2 * k)].to_vec();
+        prefix.sort_unstable();
+        let mut coarse: Vec<u32> = (0..64 / stride)
+            .flat_map(|y| (0..64 / stride).map(move |x| y * stride * 64 + x * stride))
+            .collect();
+        coarse.sort_unstable();
+        assert_eq!(prefix, coarse, "level {k}");
+    }
+}
+
+#[test]
+fn order_is_a_permutation_for_odd_sizes() {
+    for (w, h) in [(1, 1), (1, 7), (13, 5), (70, 70), (65, 64)] {
+        let mut pixels = PixelOrder::new(w, h).as_slice().to_vec();
+        pixels.sort_unstable();
+        assert_eq!(pixels, (0..w * h).collect::<Vec<_>>(), "{w}x{h}");
+    }
+}
+
+#[test]
+fn the_first_pixel_is_the_top_left_corner() {
+    assert_eq!(PixelOrder::new(17, 9).pixel(0), 0);
+}
+
+proptest! {
+    #[test]
+    fn ranks_partition_the_order(pixels in 1u64..5000, ranks in 1u32..300, linear in any::<bool>()) {
+        let selector = if linear { Selector::Linear } else { Selector::Const };
+        let slots = Slots::new(pixels, ranks, selector);
+        let mut seen = vec![false; pixels as usize];
+        for rank in 0..ranks {
+            let mut count = 0;
+            for slot in 0..slots.count() {
+                if let Some(p) = slots.position(rank, slot) {
+                    prop_assert!(!seen[p as usize], "position {} twice", p);
+                    prop_assert!(p / ranks as u64 == slot);
+                    seen[p as usize] = true;
+                    count += 1;
+                }
+            }
+            prop_assert_eq!(count, slots.rays_of(rank));
+            let (lo, hi) = (pixels / ranks as u64, pixels.div_ceil(ranks as u64));
+            prop_assert!(count == lo || count == hi);
+        }
+        prop_assert!(seen.iter().all(|&s| s));
+    }
+}

@@ -1,0 +1,202 @@
+//! The current epoch's frame as the relay holds it: per render rank, the RGBA
+//! of its rays so far, in slot order. A rank's rays arrive in order (MPI does
+//! not overtake between one pair of ranks), so each rank's share is a
+//! growing prefix, and a viewer's progress is one cursor per rank. That makes
+//! coalescing free: however slow a viewer is, it just reads further along the
+//! same buffers, and the relay's memory is one frame, not one per viewer.
+
+use protocol::order::{Selector, Slots};
+use protocol::{FrameDone, FrameStart, Message, PixelBatch, Progress, View};
+use std::sync::{Mutex, MutexGuard};
+use std::time::{Duration, Instant};
+use tokio::sync::watch;
+
+#[derive(Debug)]
+pub struct FrameState {
+    pub epoch: u64,
+    pub view: View,
+    pub slots: Slots,
+    /// `rank_rgba[r]` holds rank r's first `len / 4` rays.
+    rank_rgba: Vec<Vec<u8>>,
+    pub done: u64,
+    started: Instant,
+    pub elapsed: Option<Duration>,
+}
+
+impl FrameState {
+    fn new(epoch: u64, view: View, render_ranks: u32) -> Self {
+        Self {
+            epoch,
+            view,
+            slots: Slots::new(view.pixels(), render_ranks, Selector::default()),
+            rank_rgba: vec![Vec::new(); render_ranks as usize],
+            done: 0,
+            started: Instant::now(),
+            elapsed: None,
+        }
+    }
+
+    pub fn frame_start(&self) -> FrameStart {
+        FrameStart {
+            epoch: self.epoch,
+            view: self.view,
+            render_ranks: self.slots.ranks,
+            selector: self.slots.selector,
+        }
+    }
+
+    pub fn rays_of(&self, rank: usize) -> u64 {
+        (self.rank_rgba[rank].len() / 4) as u64
+    }
+
+    pub fn is_complete(&self) -> bool {
+        self.done == self.slots.pixels
+    }
+
+    /// Stores a batch of render rank `rank`. A batch of another epoch is
+    /// stale and dropped (`Ok(false)`); one that does not continue the rank's
+    /// prefix or overruns its share is a protocol violation.
+    pub fn accept(&mut self, rank: u32, batch: &PixelBatch) -> Result<bool, String> {
+        if batch.epoch != self.epoch {
+            return Ok(false);
+        }
+        let r = rank as usize;
+        if batch.rank != rank || r >= self.rank_rgba.len() {
+            return Err(format!(
+                "rank {rank} sent a batch labelled rank {}",
+                batch.rank
+            ));
+        }
+        let have = self.rays_of(r);
+        if batch.first_slot as u64 != have {
+            return Err(format!(
+                "rank {rank} sent slot {} but {} rays were expected first",
+                batch.first_slot, have
+            ));
+        }
+        if have + batch.count() as u64 > self.slots.rays_of(rank) {
+            return Err(format!(
+                "rank {rank} sent more than its {} rays",
+                self.slots.rays_of(rank)
+            ));
+        }
+        self.rank_rgba[r].extend_from_slice(&batch.rgba);
+        self.done += batch.count() as u64;
+        if self.is_complete() {
+            self.elapsed = Some(self.started.elapsed());
+        }
+        Ok(true)
+    }
+}
+
+/// The shared frame plus a change counter that wakes the client writers.
+pub struct FrameStore {
+    state: Mutex<FrameState>,
+    changed: watch::Sender<u64>,
+}
+
+impl FrameStore {
+    pub fn new(epoch: u64, view: View, render_ranks: u32) -> Self {
+        Self {
+            state: Mutex::new(FrameState::new(epoch, view, render_ranks)),
+            changed: watch::Sender::new(0),
+        }
+    }
+
+    pub fn lock(&self) -> MutexGuard<'_, FrameState> {
+        // A poisoned lock means a panic elsewhere, which aborts the process
+        // (panic = "abort"); there is nothing to recover.
+        self.state.lock().expect("frame store lock")
+    }
+
+    fn notify(&self) {
+        self.changed.send_modify(|version| *version += 1);
+    }
+
+    /// Starts a new epoch: every pixel of the old one is forgotten at once.
+    pub fn begin(&self, epoch: u64, view: View) {
+        {
+            let mut state = self.lock();
+            *state = FrameState::new(epoch, view, state.slots.ranks);
+        }
+        self.notify();
+    }
+
+    pub fn accept(&self, rank: u32, batch: &PixelBatch) -> Result<bool, String> {
+        let stored = self.lock().accept(rank, batch)?;
+        if stored {
+            self.notify();
+        }
+        Ok(stored)
+    }
+
+    pub fn subscribe(&self) -> watch::Receiver<u64> {
+        self.changed.subscribe()
+    }
+
+    /// Wakes every writer so that it notices the shutdown.
+    pub fn close(&self) {
+        self.notify();
+    }
+}
+
+/// How far one viewer has been sent the current frame.
+#[derive(Debug, Default)]
+pub struct ClientCursor {
+    epoch: Option<u64>,
+    sent: Vec<u64>,
+    done_sent: bool,
+}
+
+impl ClientCursor {
+    /// Appends to `out` what this viewer has not seen yet, at most about
+    /// `budget` bytes of pixels; returns true if more is pending.
+    pub fn collect(&mut self, state: &FrameState, budget: usize, out: &mut Vec<Message>) -> bool {
+        if self.epoch != Some(state.epoch) {
+            self.epoch = Some(state.epoch);
+            self.sent = vec![0; state.slots.ranks as usize];
+            self.done_sent = false;
+            out.push(Message::FrameStart(state.frame_start()));
+        }
+        let mut room = budget / 4;
+        let mut sent_any = false;
+        for rank in 0..self.sent.len() {
+            let have = state.rays_of(rank);
+            while self.sent[rank] < have && room > 0 {
+                let count = (have - self.sent[rank])
+                    .min(room as u64)
+                    .min(protocol::frame::MAX_BATCH_PIXELS as u64);
+                let from = self.sent[rank] as usize * 4;
+                out.push(Message::Pixels(PixelBatch {
+                    epoch: state.epoch,
+                    rank: rank as u32,
+                    first_slot: self.sent[rank] as u32,
+                    rgba: state.rank_rgba[rank][from..from + count as usize * 4].to_vec(),
+                }));
+                self.sent[rank] += count;
+                room -= count as usize;
+                sent_any = true;
+            }
+        }
+        let sent: u64 = self.sent.iter().sum();
+        if sent_any {
+            out.push(Message::Progress(Progress {
+                epoch: state.epoch,
+                done: sent,
+                total: state.slots.pixels,
+            }));
+        }
+        if sent == state.slots.pixels && !self.done_sent {
+            self.done_sent = true;
+            out.push(Message::FrameDone(FrameDone {
+                epoch: state.epoch,
+                pixels: sent,
+                elapsed_ms: state.elapsed.map_or(0, |e| e.as_millis() as u64),
+            }));
+        }
+        sent < state.done
+    }
+}
+
+#[cfg(test)]
+mod tests;

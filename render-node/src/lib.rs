@@ -1,0 +1,12 @@
+//! Render ranks: the camera, ray casting through a sparse grid, the built-in
+//! scene, and the loop a render rank runs inside the MPI job.
+//!
+//! This crate owns turning a scene and a view into pixel colours, and the
+//! order in which one rank produces them (taken from `protocol::order`). It
+//! does not own the sparse-grid numerics (`sparse-grid`), the MPI message
+//! contract (`cluster`) or anything about viewers and TCP (`relay`).
+
+pub mod camera;
+pub mod rank;
+pub mod scene;
+pub mod xray;

@@ -1,0 +1,169 @@
+//! The loop of one render rank: render the current epoch's rays in the
+//! assigned coarse-to-fine order, stream them in batches, and drop
+//! everything the moment the relay announces a new epoch.
+
+use crate::camera::PinholeCamera;
+use crate::scene::Scene;
+use anyhow::{Context, Result};
+use cluster::{Command, Job, SceneInfo};
+use protocol::order::{PixelOrder, Selector, Slots};
+use protocol::{PixelBatch, View};
+use sparse_grid::RegularGrid;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// After SIGTERM or SIGINT, how long a rank waits for the relay's shutdown
+/// command before it finalizes on its own.
+const SHUTDOWN_GRACE: Duration = Duration::from_secs(10);
+
+#[derive(Clone, Debug)]
+pub struct RankOptions {
+    /// A batch is sent when it holds this many pixels...
+    pub batch_pixels: usize,
+    /// ...or when its oldest pixel is this old, so previews flow early.
+    pub batch_interval: Duration,
+    /// Fault injection for tests: panic after this many rays.
+    pub panic_after_rays: Option<u64>,
+}
+
+/// How a frame ended.
+enum Ended {
+    Complete,
+    Interrupted(Command),
+}
+
+struct RenderRank<'a> {
+    job: &'a Job,
+    scene: &'a Scene,
+    grid: RegularGrid,
+    options: RankOptions,
+    /// The order depends only on the image size: kept across epochs.
+    order: PixelOrder,
+    rays_rendered: u64,
+    /// Set by SIGTERM/SIGINT. mpirun forwards a user's Ctrl-C to every rank;
+    /// a rank then stops rendering and waits for the relay to end the job,
+    /// so that every rank leaves through MPI_Finalize.
+    interrupted: Arc<AtomicBool>,
+}
+
+/// Runs until the relay says shut down.
+pub fn run(job: &Job, scene: &Scene, options: RankOptions) -> Result<()> {
+    let grid = scene
+        .build_grid()
+        .context("building the scene's sparse grid")?;
+    if job.rank == cluster::RELAY_RANK + 1 {
+        job.send_scene_info(&SceneInfo {
+            view: scene.view,
+            description: scene.description(),
+        });
+    }
+    let interrupted = Arc::new(AtomicBool::new(false));
+    for signal in [signal_hook::consts::SIGTERM, signal_hook::consts::SIGINT] {
+        signal_hook::flag::register(signal, interrupted.clone())
+            .context("installing signal handlers")?;
+    }
+    let mut rank = RenderRank {
+        job,
+        scene,
+        grid,
+        options,
+        order: PixelOrder::new(0, 0),
+        rays_rendered: 0,
+        interrupted,
+    };
+    let mut next = Command::Render {
+        epoch: 0,
+        view: scene.view,
+    };
+    loop {
+        let (epoch, view) = match next {
+            Command::Render { epoch, view } => (epoch, view),
+            Command::Shutdown => return Ok(()),
+        };
+        next = match rank.render_frame(epoch, &view)? {
+            Ended::Interrupted(command) => command,
+            Ended::Complete => rank.wait_for_command()?,
+        };
+    }
+}
+
+impl RenderRank<'_> {
+    fn wait_for_command(&self) -> Result<Command> {
+        let mut interrupted_at = None;
+        loop {
+            if let Some(command) = self.job.poll_command()? {
+                return Ok(command);
+            }
+            if self.interrupted.load(Ordering::Relaxed) {
+                let since = *interrupted_at.get_or_insert_with(Instant::now);
+                if since.elapsed() > SHUTDOWN_GRACE {
+                    return Ok(Command::Shutdown);
+                }
+            }
+            // OpenMPI's blocking probe would spin a core the other ranks need.
+            std::thread::sleep(Duration::from_millis(1));
+        }
+    }
+
+    fn render_frame(&mut self, epoch: u64, view: &View) -> Result<Ended> {
+        // The relay validates views before it sends them; a failure here is
+        // a bug, reported loudly rather than rendered as garbage.
+        let camera = PinholeCamera::new(view).map_err(anyhow::Error::msg)?;
+        if (self.order.width, self.order.height) != (view.width, view.height) {
+            self.order = PixelOrder::new(view.width, view.height);
+        }
+        let me = (self.job.rank - 1) as u32;
+        let slots = Slots::new(
+            self.order.len() as u64,
+            self.job.render_ranks(),
+            Selector::default(),
+        );
+        let mut batch = PixelBatch {
+            epoch,
+            rank: me,
+            first_slot: 0,
+            rgba: Vec::with_capacity(self.options.batch_pixels * 4),
+        };
+        let mut batch_started = Instant::now();
+        for slot in 0..slots.count() {
+            if let Some(command) = self.job.poll_command()? {
+                return Ok(Ended::Interrupted(command));
+            }
+            if self.interrupted.load(Ordering::Relaxed) {
+                return Ok(Ended::Interrupted(self.wait_for_command()?));
+            }
+            let Some(position) = slots.position(me, slot) else {
+                continue; // only in the last, partial slot
+            };
+            let pixel = self.order.pixel(position);
+            let ray = camera.ray(pixel % view.width, pixel / view.width);
+            batch
+                .rgba
+                .extend_from_slice(&self.scene.xray.shade(&self.grid, &ray));
+            self.count_ray();
+            if batch.count() as usize >= self.options.batch_pixels
+                || batch_started.elapsed() >= self.options.batch_interval
+            {
+                self.job.send_pixels(&batch);
+                batch.first_slot += batch.count();
+                batch.rgba.clear();
+                batch_started = Instant::now();
+            }
+        }
+        if batch.count() > 0 {
+            self.job.send_pixels(&batch);
+        }
+        Ok(Ended::Complete)
+    }
+
+    fn count_ray(&mut self) {
+        self.rays_rendered += 1;
+        if Some(self.rays_rendered) == self.options.panic_after_rays {
+            panic!(
+                "injected fault: rank {} panics after {} rays, as asked",
+                self.job.rank, self.rays_rendered
+            );
+        }
+    }
+}

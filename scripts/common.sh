@@ -1,0 +1,42 @@
+# Shared by demo.sh and test.sh: system packages, MPI environment, build.
+# Source it; it changes nothing until its functions are called.
+
+SPARSECAST_ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+
+# Packages, and why:
+#   libopenmpi-dev openmpi-bin  OpenMPI: mpi.h and libmpi to build rsmpi, mpirun to run the job
+#   libclang-dev                bindgen (used by rsmpi's mpi-sys) parses mpi.h with libclang
+MPI_PACKAGES="libopenmpi-dev openmpi-bin libclang-dev"
+#   libx11-6 ... libfontconfig1  what the viewer window loads at run time (X11, keyboard, fonts)
+#   libgl1-mesa-dri libegl1 libegl-mesa0  OpenGL in software (llvmpipe): no GPU needed
+GUI_PACKAGES="libx11-6 libx11-xcb1 libxcursor1 libxi6 libxkbcommon-x11-0 libfontconfig1 libgl1-mesa-dri libegl1 libegl-mesa0"
+#   xvfb xauth                  a virtual X display for the window tests
+TEST_PACKAGES="xvfb xauth"
+
+# ensure_packages PKG...: installs those not yet installed, saying which and why.
+ensure_packages() {
+    local missing=()
+    for package in "$@"; do
+        dpkg-query -W -f='${Status}' "$package" 2>/dev/null | grep -q "install ok installed" || missing+=("$package")
+    done
+    [ ${#missing[@]} -eq 0 ] && return 0
+    echo "sparsecast: installing missing system packages: ${missing[*]}"
+    echo "sparsecast: (OpenMPI and libclang to build and run the MPI job; X11/Mesa/Xvfb libraries for the viewer window)"
+    local sudo=""
+    [ "$(id -u)" -ne 0 ] && sudo="sudo"
+    $sudo apt-get update -qq
+    DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq --no-install-recommends "${missing[@]}"
+}
+
+# OpenMPI refuses to run as root and to put more ranks than cores on a
+# machine unless told; a workstation or CI runner is often both.
+mpi_environment() {
+    if [ "$(id -u)" -eq 0 ]; then
+        export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
+    fi
+    export OMPI_MCA_rmaps_base_oversubscribe=1
+}
+
+build_release() {
+    (cd "$SPARSECAST_ROOT" && cargo build --release --workspace --locked)
+}

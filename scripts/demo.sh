@@ -1,0 +1,60 @@
+#!/usr/bin/env bash
+# The main job on this machine: builds sparsecast, starts the MPI job (relay
+# rank + render ranks) on the built-in default scene, and opens the viewer.
+# Without a display it renders headless to out/default.png and out/default.exr.
+#
+#   bash scripts/demo.sh [--headless] [--ranks N]
+set -euo pipefail
+source "$(dirname "$0")/common.sh"
+
+ranks=3
+headless=0
+while [ $# -gt 0 ]; do
+    case "$1" in
+        --headless) headless=1 ;;
+        --ranks) ranks="${2:?--ranks needs a number}"; shift ;;
+        *) echo "usage: bash scripts/demo.sh [--headless] [--ranks N]" >&2; exit 2 ;;
+    esac
+    shift
+done
+case "$ranks" in ''|*[!0-9]*|0) echo "--ranks must be a positive integer, got '$ranks'" >&2; exit 2 ;; esac
+if [ -z "${DISPLAY:-}" ] && [ -z "${WAYLAND_DISPLAY:-}" ]; then
+    [ $headless -eq 0 ] && echo "sparsecast: no display (DISPLAY is not set): rendering headless to an image file instead"
+    headless=1
+fi
+
+packages="$MPI_PACKAGES"
+[ $headless -eq 0 ] && packages="$packages $GUI_PACKAGES"
+# shellcheck disable=SC2086
+ensure_packages $packages
+mpi_environment
+build_release
+
+bin="$SPARSECAST_ROOT/target/release"
+state="$(mktemp -d "${TMPDIR:-/tmp}/sparsecast-demo.XXXXXX")"
+cleanup() {
+    # Ask the relay to end the job (every rank finalizes), then make sure.
+    [ -f "$state/relay.pid" ] && kill -TERM "$(cat "$state/relay.pid")" 2>/dev/null || true
+    for _ in $(seq 50); do kill -0 "$job" 2>/dev/null || break; sleep 0.1; done
+    kill -TERM "$job" 2>/dev/null || true
+    rm -rf "$state"
+}
+echo "sparsecast: starting the MPI job: relay + $ranks render ranks (log: $state/job.log)"
+timeout -k 5 3600 mpirun -n 1 "$bin/relay" --state-dir "$state" : -n "$ranks" "$bin/render-node" >"$state/job.log" 2>&1 &
+job=$!
+trap cleanup EXIT
+for _ in $(seq 600); do
+    [ -f "$state/endpoint" ] && break
+    kill -0 "$job" 2>/dev/null || { cat "$state/job.log" >&2; echo "sparsecast: the MPI job failed to start" >&2; exit 1; }
+    sleep 0.1
+done
+[ -f "$state/endpoint" ] || { cat "$state/job.log" >&2; echo "sparsecast: the relay did not start within 60 s" >&2; exit 1; }
+address="$(cat "$state/endpoint")"
+echo "sparsecast: relay listening on $address"
+
+if [ $headless -eq 1 ]; then
+    mkdir -p out
+    "$bin/viewer" --headless --connect "$address" --token-file "$state/token" -o out/default.png -o out/default.exr
+else
+    "$bin/viewer" --connect "$address" --token-file "$state/token"
+fi

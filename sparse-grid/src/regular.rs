@@ -1,0 +1,288 @@
+//! The regular sparse grid of level n with the interior linear basis, stored
+//! without hashing: subspaces are laid out one after another and a point's
+//! position is its subspace's offset plus its index packed in binary.
+
+use crate::GridError;
+
+pub const DIM: usize = 3;
+
+/// The finest level supported: level 20 already holds about 4.5e8 points
+/// (3.6 GB of surpluses), more than any scene on one node should need.
+pub const MAX_LEVEL: u32 = 20;
+
+/// One hierarchical subspace `W_l`: all basis functions of level vector `l`,
+/// `2^(|l|_1 - 3)` of them, stored at `offset..offset + len`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Subspace {
+    pub level: [u8; DIM],
+    pub offset: usize,
+}
+
+impl Subspace {
+    /// Number of basis functions: the product of `2^(l_j - 1)`.
+    pub fn len(&self) -> usize {
+        1usize << (self.level_sum() - DIM as u32)
+    }
+
+    pub fn is_empty(&self) -> bool {
+        false
+    }
+
+    fn level_sum(&self) -> u32 {
+        self.level.iter().map(|&l| l as u32).sum()
+    }
+
+    /// Position inside the subspace of the point with odd indices `index`:
+    /// `k_j = (i_j - 1) / 2` packed with `l_j - 1` bits per dimension.
+    fn local_position(&self, index: [u32; DIM]) -> usize {
+        let mut position = 0usize;
+        let mut shift = 0u32;
+        for j in 0..DIM {
+            position |= ((index[j] as usize - 1) >> 1) << shift;
+            shift += self.level[j] as u32 - 1;
+        }
+        position
+    }
+
+    /// Inverse of [`Subspace::local_position`].
+    fn index_at(&self, mut position: usize) -> [u32; DIM] {
+        let mut index = [0u32; DIM];
+        for j in 0..DIM {
+            let bits = self.level[j] as u32 - 1;
+            index[j] = 2 * (position & ((1 << bits) - 1)) as u32 + 1;
+            position >>= bits;
+        }
+        index
+    }
+}
+
+/// A grid point: level and odd index per dimension.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct GridPoint {
+    pub level: [u8; DIM],
+    pub index: [u32; DIM],
+}
+
+impl GridPoint {
+    pub fn coordinates(&self) -> [f64; DIM] {
+        std::array::from_fn(|j| self.index[j] as f64 / (1u64 << self.level[j]) as f64)
+    }
+}
+
+/// A regular sparse grid with one coefficient per point: nodal values before
+/// [`RegularGrid::hierarchize`], hierarchical surpluses after.
+#[derive(Clone, Debug)]
+pub struct RegularGrid {
+    level: u32,
+    subspaces: Vec<Subspace>,
+    /// Dense table from a level vector to its subspace: `(n+1)^3` entries,
+    /// `u32::MAX` where `|l|_1 > n + 2`. O(1) lookup, no hashing.
+    subspace_of_level: Vec<u32>,
+    coefficients: Vec<f64>,
+}
+
+impl RegularGrid {
+    /// The grid of level `level` with every coefficient zero.
+    pub fn new(level: u32) -> Result<Self, GridError> {
+        if !(1..=MAX_LEVEL).contains(&level) {
+            return Err(GridError::LevelOutOfRange {
+                level,
+                max: MAX_LEVEL,
+            });
+        }
+        let n = level as usize;
+        let mut subspaces = Vec::new();
+        let mut subspace_of_level = vec![u32::MAX; (n + 1).pow(3)];
+        let mut offset = 0usize;
+        // Coarse subspaces first: |l|_1 = 3, 4, ..., n + 2.
+        for level_sum in DIM..=n + 2 {
+            for l0 in 1..=n {
+                for l1 in 1..=n {
+                    let Some(l2) = level_sum.checked_sub(l0 + l1) else {
+                        continue;
+                    };
+                    if !(1..=n).contains(&l2) {
+                        continue;
+                    }
+                    let subspace = Subspace {
+                        level: [l0 as u8, l1 as u8, l2 as u8],
+                        offset,
+                    };
+                    subspace_of_level[(l0 * (n + 1) + l1) * (n + 1) + l2] = subspaces.len() as u32;
+                    offset += subspace.len();
+                    subspaces.push(subspace);
+                }
+            }
+        }
+        Ok(Self {
+            level,
+            subspaces,
+            subspace_of_level,
+            coefficients: vec![0.0; offset],
+        })
+    }
+
+    /// Samples `f` at every grid point and hierarchizes. Refuses NaN and
+    /// infinite samples, naming the point.
+    pub fn from_function(level: u32, f: impl Fn([f64; DIM]) -> f64) -> Result<Self, GridError> {
+        let mut grid = Self::new(level)?;
+        for position in 0..grid.coefficients.len() {
+            let point = grid.point_at(position);
+            let x = point.coordinates();
+            let value = f(x);
+            if !value.is_finite() {
+                return Err(GridError::NonFiniteValue {
+                    x,
+                    level: point.level,
+                    index: point.index,
+                    value,
+                });
+            }
+            grid.coefficients[position] = value;
+        }
+        grid.hierarchize();
+        Ok(grid)
+    }
+
+    pub fn level(&self) -> u32 {
+        self.level
+    }
+
+    pub fn num_points(&self) -> usize {
+        self.coefficients.len()
+    }
+
+    pub fn subspaces(&self) -> &[Subspace] {
+        &self.subspaces
+    }
+
+    pub fn coefficients(&self) -> &[f64] {
+        &self.coefficients
+    }
+
+    /// The point stored at `position` (0 <= position < num_points).
+    pub fn point_at(&self, position: usize) -> GridPoint {
+        let s = self.subspaces.partition_point(|s| s.offset <= position) - 1;
+        let subspace = self.subspaces[s];
+        GridPoint {
+            level: subspace.level,
+            index: subspace.index_at(position - subspace.offset),
+        }
+    }
+
+    fn subspace(&self, level: [u8; DIM]) -> Option<&Subspace> {
+        let n = self.level as usize + 1;
+        if level.iter().any(|&l| l as usize >= n || l == 0) {
+            return None;
+        }
+        let key = (level[0] as usize * n + level[1] as usize) * n + level[2] as usize;
+        match self.subspace_of_level[key] {
+            u32::MAX => None,
+            s => Some(&self.subspaces[s as usize]),
+        }
+    }
+
+    /// Storage position of a point, or None if it is not in the grid.
+    pub fn position_of(&self, point: GridPoint) -> Option<usize> {
+        let subspace = self.subspace(point.level)?;
+        let valid =
+            (0..DIM).all(|j| point.index[j] % 2 == 1 && point.index[j] < 1 << point.level[j]);
+        valid.then(|| subspace.offset + subspace.local_position(point.index))
+    }
+
+    /// The 1D hierarchical neighbour of `point` in dimension `j` on the side
+    /// `step` (-1 left, +1 right): the coarser point at `x_j -+ 2^-l_j`, or
+    /// None on the boundary, where the basis vanishes.
+    fn neighbour(&self, point: GridPoint, j: usize, step: i64) -> Option<usize> {
+        let i = point.index[j] as i64 + step;
+        if i == 0 || i == 1 << point.level[j] {
+            return None;
+        }
+        let zeros = (i as u32).trailing_zeros();
+        let mut neighbour = point;
+        neighbour.level[j] -= zeros as u8;
+        neighbour.index[j] = (i as u32) >> zeros;
+        self.position_of(neighbour)
+    }
+
+    /// Applies `u(x) += sign * (u(left) + u(right)) / 2` along every
+    /// dimension. Visiting levels finest first (sign -1) keeps each point's
+    /// 1D parents nodal when it is updated; coarsest first (sign +1) undoes it.
+    fn transform(&mut self, sign: f64) {
+        for j in 0..DIM {
+            // Only l_j matters along dimension j: a point's 1D parents have a
+            // strictly smaller l_j, so equal l_j never depend on each other.
+            let mut by_level: Vec<usize> = (0..self.subspaces.len()).collect();
+            by_level.sort_by_key(|&s| {
+                let l = self.subspaces[s].level[j];
+                if sign < 0.0 {
+                    u8::MAX - l
+                } else {
+                    l
+                }
+            });
+            for &s in &by_level {
+                let subspace = self.subspaces[s];
+                for local in 0..subspace.len() {
+                    let point = GridPoint {
+                        level: subspace.level,
+                        index: subspace.index_at(local),
+                    };
+                    let parents: f64 = [-1, 1]
+                        .into_iter()
+                        .filter_map(|step| self.neighbour(point, j, step))
+                        .map(|p| self.coefficients[p])
+                        .sum();
+                    self.coefficients[subspace.offset + local] += sign * 0.5 * parents;
+                }
+            }
+        }
+    }
+
+    /// Turns nodal values into hierarchical surpluses, dimension by dimension.
+    pub fn hierarchize(&mut self) {
+        self.transform(-1.0);
+    }
+
+    /// Turns hierarchical surpluses back into nodal values.
+    pub fn dehierarchize(&mut self) {
+        self.transform(1.0);
+    }
+
+    /// The interpolant at `x`: the sum over subspaces of the one basis
+    /// function whose support contains `x`, times its surplus. Zero outside
+    /// the unit cube (the basis vanishes on its boundary).
+    pub fn evaluate(&self, x: [f64; DIM]) -> f64 {
+        if x.iter().any(|c| !(0.0..=1.0).contains(c)) {
+            return 0.0;
+        }
+        let n = self.level as usize;
+        // Per dimension and level: the hat value and the packed index k_j of
+        // the one basis function of that level whose support holds x_j.
+        let mut hat = [[0.0f64; MAX_LEVEL as usize + 1]; DIM];
+        let mut packed = [[0usize; MAX_LEVEL as usize + 1]; DIM];
+        for j in 0..DIM {
+            for l in 1..=n {
+                let scaled = x[j] * (1u64 << l) as f64; // exact: a power of two
+                let k = ((scaled * 0.5) as usize).min((1 << (l - 1)) - 1);
+                hat[j][l] = (1.0 - (scaled - (2 * k + 1) as f64).abs()).max(0.0);
+                packed[j][l] = k;
+            }
+        }
+        let mut value = 0.0;
+        for subspace in &self.subspaces {
+            let [l0, l1, l2] = subspace.level.map(|l| l as usize);
+            let basis = hat[0][l0] * hat[1][l1] * hat[2][l2];
+            if basis == 0.0 {
+                continue;
+            }
+            let position =
+                packed[0][l0] | packed[1][l1] << (l0 - 1) | packed[2][l2] << (l0 + l1 - 2);
+            value += basis * self.coefficients[subspace.offset + position];
+        }
+        value
+    }
+}
+
+#[cfg(test)]
+mod tests;

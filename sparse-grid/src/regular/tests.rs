@@ -1,0 +1,179 @@
+use super::*;
+use proptest::prelude::*;
+
+/// |l|_1 <= n + 2 point count: sum over k = 3..n+2 of C(k-1, 2) 2^(k-3).
+fn expected_points(n: u32) -> usize {
+    (3..=n as usize + 2)
+        .map(|k| (k - 1) * (k - 2) / 2 * (1 << (k - 3)))
+        .sum()
+}
+
+fn smooth(x: [f64; 3]) -> f64 {
+    (3.0 * x[0]).sin() * (1.0 + x[1] * x[1]) * (2.0 * x[2]).exp()
+}
+
+#[test]
+fn point_counts_match_sgpp_regular_grids() {
+    // SG++ `createLinearGrid(3).getGenerator().regular(n)` sizes.
+    assert_eq!(RegularGrid::new(1).unwrap().num_points(), 1);
+    assert_eq!(RegularGrid::new(2).unwrap().num_points(), 7);
+    assert_eq!(RegularGrid::new(10).unwrap().num_points(), 47103);
+    assert_eq!(RegularGrid::new(12).unwrap().num_points(), 274431);
+    for n in 1..=8 {
+        assert_eq!(
+            RegularGrid::new(n).unwrap().num_points(),
+            expected_points(n)
+        );
+        let subspaces = RegularGrid::new(n).unwrap().subspaces().len();
+        assert_eq!(subspaces, ((n + 2) * (n + 1) * n / 6) as usize, "C(n+2, 3)");
+    }
+}
+
+#[test]
+fn levels_out_of_range_are_refused() {
+    assert!(matches!(
+        RegularGrid::new(0),
+        Err(GridError::LevelOutOfRange { .. })
+    ));
+    assert!(matches!(
+        RegularGrid::new(21),
+        Err(GridError::LevelOutOfRange { .. })
+    ));
+}
+
+#[test]
+fn positions_are_a_bijection() {
+    let grid = RegularGrid::new(5).unwrap();
+    for position in 0..grid.num_points() {
+        let point = grid.point_at(position);
+        assert_eq!(grid.position_of(point), Some(position));
+    }
+}
+
+#[test]
+fn interpolant_reproduces_samples_at_grid_points() {
+    for level in [1, 2, 4, 6] {
+        let grid = RegularGrid::from_function(level, smooth).unwrap();
+        for position in 0..grid.num_points() {
+            let x = grid.point_at(position).coordinates();
+            let (got, want) = (grid.evaluate(x), smooth(x));
+            assert!(
+                (got - want).abs() <= 1e-12 * 8.0,
+                "level {level} at {x:?}: {got} vs {want}"
+            );
+        }
+    }
+}
+
+#[test]
+fn dehierarchize_undoes_hierarchize() {
+    let mut grid = RegularGrid::from_function(6, smooth).unwrap();
+    let surpluses = grid.coefficients().to_vec();
+    grid.dehierarchize();
+    for position in 0..grid.num_points() {
+        let x = grid.point_at(position).coordinates();
+        assert!((grid.coefficients()[position] - smooth(x)).abs() <= 1e-12 * 8.0);
+    }
+    grid.hierarchize();
+    for (a, b) in grid.coefficients().iter().zip(&surpluses) {
+        assert!((a - b).abs() <= 1e-12 * 8.0);
+    }
+}
+
+#[test]
+fn a_single_basis_function_has_one_surplus() {
+    // The hat of point (l, i) = ((2, 1, 3), (3, 1, 5)) lies in the space, so
+    // hierarchization must find exactly that surplus and nothing else.
+    let point = GridPoint {
+        level: [2, 1, 3],
+        index: [3, 1, 5],
+    };
+    let hat = move |x: [f64; 3]| -> f64 {
+        (0..3)
+            .map(|j| {
+                (1.0 - ((1u64 << point.level[j]) as f64 * x[j] - point.index[j] as f64).abs())
+                    .max(0.0)
+            })
+            .product()
+    };
+    let grid = RegularGrid::from_function(4, hat).unwrap();
+    let position = grid.position_of(point).unwrap();
+    for (p, &c) in grid.coefficients().iter().enumerate() {
+        let want = if p == position { 1.0 } else { 0.0 };
+        assert!(
+            (c - want).abs() < 1e-15,
+            "surplus at {:?} = {c}",
+            grid.point_at(p)
+        );
+    }
+}
+
+#[test]
+fn zero_on_the_boundary_faces_edges_and_corners() {
+    let grid = RegularGrid::from_function(5, |_| 1.0).unwrap();
+    for x in [
+        [0.0, 0.5, 0.5],
+        [1.0, 0.5, 0.5],
+        [0.5, 0.5, 1.0],
+        [0.0, 0.0, 0.5],
+        [1.0, 1.0, 1.0],
+        [0.0, 0.0, 0.0],
+    ] {
+        assert_eq!(grid.evaluate(x), 0.0, "at {x:?}");
+    }
+    assert_eq!(grid.evaluate([-1e-300, 0.5, 0.5]), 0.0);
+    assert_eq!(grid.evaluate([0.5, 1.0 + f64::EPSILON, 0.5]), 0.0);
+    assert!(grid.evaluate([0.5, 0.5, 0.5]) == 1.0);
+}
+
+#[test]
+fn error_decreases_with_level() {
+    let f = |x: [f64; 3]| 64.0 * x[0] * (1.0 - x[0]) * x[1] * (1.0 - x[1]) * x[2] * (1.0 - x[2]);
+    let probes: Vec<[f64; 3]> = (0..200)
+        .map(|k| {
+            let t = k as f64 * 0.618_033_988_749_895;
+            [t.fract(), (t * 1.7).fract(), (t * 2.9).fract()]
+        })
+        .collect();
+    let max_error = |level| {
+        let grid = RegularGrid::from_function(level, f).unwrap();
+        probes
+            .iter()
+            .map(|&x| (grid.evaluate(x) - f(x)).abs())
+            .fold(0.0, f64::max)
+    };
+    let (e4, e6, e8) = (max_error(4), max_error(6), max_error(8));
+    assert!(e6 < e4 / 4.0 && e8 < e6 / 4.0, "errors {e4} {e6} {e8}");
+    assert!(e8 < 2e-3, "level-8 error {e8}");
+}
+
+#[test]
+fn non_finite_samples_are_refused_with_the_point_named() {
+    let err = RegularGrid::from_function(3, |x| if x == [0.5, 0.25, 0.5] { f64::NAN } else { 1.0 })
+        .unwrap_err();
+    match &err {
+        GridError::NonFiniteValue {
+            x, level, index, ..
+        } => {
+            assert_eq!(*x, [0.5, 0.25, 0.5]);
+            assert_eq!(*level, [1, 2, 1]);
+            assert_eq!(*index, [1, 1, 1]);
+        }
+        other => panic!("unexpected {other:?}"),
+    }
+    assert!(err.to_string().contains("0.25"));
+}
+
+proptest! {
+    /// On dyadic planes the hats of one level meet; either side's formula
+    /// must give the same value as a point nudged off the plane, in the limit.
+    #[test]
+    fn continuous_across_dyadic_planes(k in 1u32..64, y in 0.0f64..1.0, z in 0.0f64..1.0) {
+        let grid = RegularGrid::from_function(6, smooth).unwrap();
+        let x = k as f64 / 64.0;
+        let at = grid.evaluate([x, y, z]);
+        let below = grid.evaluate([x - 1e-12, y, z]);
+        let above = grid.evaluate([x + 1e-12, y, z]);
+        prop_assert!((at - below).abs() < 1e-9 && (at - above).abs() < 1e-9);
+    }
+}

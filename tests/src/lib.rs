@@ -1,0 +1,289 @@
+//! Harness for sparsecast's end-to-end tests: starts the real MPI job
+//! (relay + render ranks under `mpirun`, wrapped in `timeout -k`), runs the
+//! real viewer binary, and reads frames back. Everything runs on loopback and
+//! is cleaned up on drop, even when a test fails.
+//!
+//! The binaries come from the same target directory as the tests
+//! (`cargo build --release --workspace` first; the test script does), or
+//! from `SPARSECAST_BIN_DIR`.
+
+use anyhow::{bail, Context, Result};
+use std::os::unix::process::CommandExt;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Output, Stdio};
+use std::sync::atomic::{AtomicU32, Ordering};
+use std::time::{Duration, Instant};
+
+/// Hard limit for one MPI job of a test, enforced by `timeout -k`.
+pub const JOB_LIMIT_SECS: u32 = 120;
+
+pub fn bin_dir() -> PathBuf {
+    if let Some(dir) = std::env::var_os("SPARSECAST_BIN_DIR") {
+        return dir.into();
+    }
+    // target/<profile>/deps/<test binary> -> target/<profile>
+    let exe = std::env::current_exe().expect("test executable path");
+    exe.parent()
+        .and_then(Path::parent)
+        .expect("target dir")
+        .to_path_buf()
+}
+
+pub fn bin(name: &str) -> PathBuf {
+    let path = bin_dir().join(name);
+    assert!(
+        path.exists(),
+        "{} is missing: run `cargo build --release --workspace` first",
+        path.display()
+    );
+    path
+}
+
+/// A fresh private directory for one job's state files.
+fn fresh_dir(label: &str) -> PathBuf {
+    static COUNTER: AtomicU32 = AtomicU32::new(0);
+    let dir = std::env::temp_dir().join(format!(
+        "sparsecast-test-{}-{}-{label}",
+        std::process::id(),
+        COUNTER.fetch_add(1, Ordering::Relaxed)
+    ));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).expect("creating a test directory");
+    dir
+}
+
+/// One running MPI job: relay rank 0 plus render ranks.
+pub struct Job {
+    child: Option<Child>,
+    pub dir: PathBuf,
+    pub address: String,
+    pub token_file: PathBuf,
+}
+
+pub struct JobSpec<'a> {
+    pub render_ranks: u32,
+    pub render_args: &'a [&'a str],
+    pub relay_args: &'a [&'a str],
+}
+
+impl Default for JobSpec<'_> {
+    fn default() -> Self {
+        Self {
+            render_ranks: 3,
+            render_args: &[],
+            relay_args: &[],
+        }
+    }
+}
+
+fn mpirun_command(dir: &Path, spec: &JobSpec) -> Command {
+    let mut command = Command::new("timeout");
+    command
+        .args([
+            "-k",
+            "5",
+            &JOB_LIMIT_SECS.to_string(),
+            "mpirun",
+            "--oversubscribe",
+            "--allow-run-as-root",
+        ])
+        // Loopback only, and no leftover shared-memory segments in /dev/shm.
+        .args([
+            "--mca",
+            "btl_tcp_if_include",
+            "lo",
+            "--mca",
+            "oob_tcp_if_include",
+            "lo",
+        ])
+        .args(["-n", "1"])
+        .arg(bin("relay"))
+        .arg("--state-dir")
+        .arg(dir)
+        .args(spec.relay_args)
+        .args([":", "-n", &spec.render_ranks.to_string()])
+        .arg(bin("render-node"))
+        .args(spec.render_args)
+        .stdin(Stdio::null())
+        .stdout(std::fs::File::create(dir.join("job.out")).unwrap())
+        .stderr(std::fs::File::create(dir.join("job.err")).unwrap())
+        // Own process group: the whole job can be signalled at once.
+        .process_group(0);
+    command
+}
+
+impl Job {
+    /// Starts the job without waiting for the relay.
+    pub fn spawn(spec: &JobSpec) -> Result<Job> {
+        let dir = fresh_dir("job");
+        let child = mpirun_command(&dir, spec)
+            .spawn()
+            .context("starting mpirun (is OpenMPI installed?)")?;
+        Ok(Job {
+            child: Some(child),
+            token_file: dir.join("token"),
+            address: String::new(),
+            dir,
+        })
+    }
+
+    /// Starts the job and waits (at most 30 s) for the relay to listen.
+    pub fn start(spec: &JobSpec) -> Result<Job> {
+        let mut job = Self::spawn(spec)?;
+        let endpoint = job.dir.join("endpoint");
+        let deadline = Instant::now() + Duration::from_secs(30);
+        while !endpoint.exists() {
+            if let Some(status) = job.child.as_mut().unwrap().try_wait()? {
+                bail!(
+                    "the MPI job exited with {status} before listening:\n{}",
+                    job.stderr()
+                );
+            }
+            if Instant::now() > deadline {
+                bail!(
+                    "the relay did not report an endpoint within 30 s:\n{}",
+                    job.stderr()
+                );
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        job.address = std::fs::read_to_string(&endpoint)?.trim().to_string();
+        Ok(job)
+    }
+
+    pub fn stderr(&self) -> String {
+        std::fs::read_to_string(self.dir.join("job.err")).unwrap_or_default()
+    }
+
+    pub fn stdout(&self) -> String {
+        std::fs::read_to_string(self.dir.join("job.out")).unwrap_or_default()
+    }
+
+    pub fn token(&self) -> String {
+        std::fs::read_to_string(&self.token_file)
+            .expect("token file")
+            .trim()
+            .to_string()
+    }
+
+    /// Signals the relay process, which then ends the job: every rank leaves
+    /// through MPI_Finalize and mpirun exits 0. (Signalling mpirun instead
+    /// makes it exit 1 and kill the ranks after its own grace period.)
+    fn signal_relay(&self, signal: &str) {
+        let pid = std::fs::read_to_string(self.dir.join("relay.pid")).unwrap_or_default();
+        let _ = Command::new("kill").args([signal, pid.trim()]).status();
+    }
+
+    /// Waits up to `limit` for the job to end by itself.
+    pub fn wait_for_exit(&mut self, limit: Duration) -> Result<ExitStatus> {
+        let deadline = Instant::now() + limit;
+        loop {
+            if let Some(status) = self.child.as_mut().unwrap().try_wait()? {
+                self.child = None;
+                return Ok(status);
+            }
+            if Instant::now() > deadline {
+                bail!("the MPI job still runs after {limit:?}");
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+
+    /// SIGTERM to the relay; returns the exit status once every rank has
+    /// finalized (at most 20 s).
+    pub fn stop(&mut self) -> Result<ExitStatus> {
+        self.signal_relay("-TERM");
+        self.wait_for_exit(Duration::from_secs(20))
+    }
+}
+
+impl Drop for Job {
+    fn drop(&mut self) {
+        if let Some(mut child) = self.child.take() {
+            let _ = Command::new("kill")
+                .args(["-KILL", "--", &format!("-{}", child.id())])
+                .status();
+            let _ = child.wait();
+        }
+        if !std::thread::panicking() {
+            let _ = std::fs::remove_dir_all(&self.dir);
+        }
+    }
+}
+
+/// Runs the headless viewer against `job`, bounded by `timeout -k`.
+pub fn headless(job: &Job, extra: &[&str], output: &Path) -> Result<Output> {
+    let output = Command::new("timeout")
+        .args(["-k", "5", "90"])
+        .arg(bin("viewer"))
+        .args(["--headless", "--connect", &job.address, "--token-file"])
+        .arg(&job.token_file)
+        .args(extra)
+        .arg("-o")
+        .arg(output)
+        .stdin(Stdio::null())
+        .output()?;
+    Ok(output)
+}
+
+/// A decoded RGBA8 image.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Image {
+    pub width: u32,
+    pub height: u32,
+    pub rgba: Vec<u8>,
+}
+
+pub fn read_png(path: &Path) -> Result<Image> {
+    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path)?));
+    let mut reader = decoder.read_info()?;
+    let mut rgba = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut rgba)?;
+    rgba.truncate(info.buffer_size());
+    if info.color_type != png::ColorType::Rgba {
+        bail!("{} is {:?}, not RGBA", path.display(), info.color_type);
+    }
+    Ok(Image {
+        width: info.width,
+        height: info.height,
+        rgba,
+    })
+}
+
+/// A reviewable text form of an image for insta snapshots: its size, an
+/// FNV-1a hash of the exact bytes, and a coarse grey-level picture.
+pub fn digest(image: &Image) -> String {
+    let hash = image.rgba.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| {
+        (h ^ b as u64).wrapping_mul(0x100_0000_01b3)
+    });
+    let mut text = format!("{}x{} fnv1a64 {hash:016x}\n", image.width, image.height);
+    const RAMP: &[u8] = b" .:-=+*#%@";
+    let (columns, rows) = (48u32.min(image.width), 24u32.min(image.height));
+    for row in 0..rows {
+        for column in 0..columns {
+            let (x0, x1) = (
+                column * image.width / columns,
+                (column + 1) * image.width / columns,
+            );
+            let (y0, y1) = (row * image.height / rows, (row + 1) * image.height / rows);
+            let mut sum = 0u64;
+            for y in y0..y1 {
+                for x in x0..x1 {
+                    let p = ((y * image.width + x) * 4) as usize;
+                    sum += (image.rgba[p] as u64
+                        + image.rgba[p + 1] as u64
+                        + image.rgba[p + 2] as u64)
+                        / 3;
+                }
+            }
+            let mean = sum / ((x1 - x0) * (y1 - y0)) as u64;
+            text.push(RAMP[(mean as usize * (RAMP.len() - 1) + 127) / 255] as char);
+        }
+        text.push_str("|\n");
+    }
+    text
+}
+
+pub fn temp_path(name: &str) -> PathBuf {
+    fresh_dir("out").join(name)
+}

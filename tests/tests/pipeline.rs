@@ -1,0 +1,73 @@
+//! The whole pipeline, real parts only: `mpirun` with the relay and render
+//! ranks, TCP on loopback, the viewer binary in headless mode.
+
+use sparsecast_tests::{digest, headless, read_png, temp_path, Job, JobSpec};
+use std::time::{Duration, Instant};
+
+fn render_default_scene(render_ranks: u32) -> sparsecast_tests::Image {
+    let mut job = Job::start(&JobSpec {
+        render_ranks,
+        ..Default::default()
+    })
+    .unwrap();
+    let out = temp_path("frame.png");
+    let result = headless(&job, &[], &out).unwrap();
+    let stdout = String::from_utf8_lossy(&result.stdout);
+    assert!(
+        result.status.success(),
+        "viewer failed: {stdout}\n{}\njob: {}",
+        String::from_utf8_lossy(&result.stderr),
+        job.stderr()
+    );
+    assert!(
+        stdout.contains("progress 100.0%"),
+        "no progress lines: {stdout}"
+    );
+    assert!(stdout.contains("frame complete: 65536 pixels"), "{stdout}");
+    let status = job.stop().unwrap();
+    assert!(
+        status.success(),
+        "the job did not shut down cleanly ({status}): {}",
+        job.stderr()
+    );
+    assert!(
+        job.stdout().contains("sparsecast relay: stopped"),
+        "{}",
+        job.stdout()
+    );
+    read_png(&out).unwrap()
+}
+
+#[test]
+fn final_frame_is_the_snapshot_and_identical_for_one_two_and_three_render_ranks() {
+    let three = render_default_scene(3);
+    insta::assert_snapshot!("default_scene_final_frame", digest(&three));
+    for ranks in [1, 2] {
+        assert!(
+            render_default_scene(ranks) == three,
+            "frame with {ranks} render ranks differs from 3 ranks"
+        );
+    }
+}
+
+#[test]
+fn a_rank_that_panics_ends_the_whole_job_within_seconds() {
+    let started = Instant::now();
+    let mut job = Job::spawn(&JobSpec {
+        render_args: &["--panic-after-rays", "40"],
+        ..Default::default()
+    })
+    .unwrap();
+    let status = job
+        .wait_for_exit(Duration::from_secs(30))
+        .expect("the job hung after a panic");
+    let elapsed = started.elapsed();
+    assert!(!status.success());
+    let stderr = job.stderr();
+    assert!(stderr.contains("injected fault: rank"), "{stderr}");
+    assert!(
+        stderr.contains("panicked: aborting the whole MPI job"),
+        "{stderr}"
+    );
+    assert!(elapsed < Duration::from_secs(15), "took {elapsed:?}");
+}

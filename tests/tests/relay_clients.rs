@@ -1,0 +1,192 @@
+//! The relay against real clients over real sockets: good ones, bad ones
+//! and view changes, with the MPI job behind it.
+
+use bytes::BytesMut;
+use protocol::frame::{encode_frame, parse_frame, MAGIC};
+use protocol::{Camera, ErrorCode, Hello, Message, View, PROTOCOL_VERSION};
+use sparsecast_tests::{digest, Image, Job, JobSpec};
+use std::io::{Read, Write};
+use std::net::TcpStream;
+use std::time::Duration;
+use viewer::client::{connect, Reception, Update};
+
+const TIMEOUT: Duration = Duration::from_secs(60);
+
+/// Sends `bytes` raw and returns every message until the relay closes.
+fn exchange(address: &str, bytes: &[u8]) -> Vec<Message> {
+    let mut stream = TcpStream::connect(address).unwrap();
+    stream
+        .set_read_timeout(Some(Duration::from_secs(20)))
+        .unwrap();
+    stream.write_all(bytes).unwrap();
+    let mut received = Vec::new();
+    stream
+        .read_to_end(&mut received)
+        .expect("the relay should close the connection");
+    let mut messages = Vec::new();
+    let mut rest = &received[..];
+    while let Ok(Some((message, used))) = parse_frame(rest) {
+        messages.push(message);
+        rest = &rest[used..];
+    }
+    messages
+}
+
+fn hello(version: u32, token: &str) -> Vec<u8> {
+    let mut bytes = BytesMut::from(&MAGIC[..]);
+    let hello = Hello {
+        protocol_version: version,
+        token: token.into(),
+        client: "test".into(),
+    };
+    encode_frame(&Message::Hello(hello), &mut bytes);
+    bytes.to_vec()
+}
+
+fn refusal(messages: &[Message]) -> (ErrorCode, String) {
+    match messages {
+        [Message::Error(error)] => (error.code, error.message.clone()),
+        other => panic!("expected one error message, got {other:?}"),
+    }
+}
+
+/// Reads until a frame of epoch `min_epoch` or later is complete.
+async fn receive_frame(
+    connection: &mut viewer::client::Connection,
+    reception: &mut Reception,
+    min_epoch: u64,
+) -> Image {
+    loop {
+        let message = tokio::time::timeout(TIMEOUT, connection.reader.read_message())
+            .await
+            .unwrap()
+            .unwrap()
+            .unwrap();
+        if let Update::Done(_) = reception.apply(message).unwrap() {
+            let frame = reception.frame.as_ref().unwrap();
+            if frame.epoch() >= min_epoch {
+                let view = frame.start.view;
+                return Image {
+                    width: view.width,
+                    height: view.height,
+                    rgba: frame.rgba.clone(),
+                };
+            }
+        }
+    }
+}
+
+#[tokio::test(flavor = "current_thread")]
+async fn bad_clients_get_clear_errors_while_a_good_client_is_served() {
+    let mut job = Job::start(&JobSpec::default()).unwrap();
+    let mut good = connect(&job.address, &job.token(), TIMEOUT).await.unwrap();
+
+    let (code, message) = refusal(&exchange(
+        &job.address,
+        b"GET / HTTP/1.1\r\nHost: x\r\n\r\n",
+    ));
+    assert_eq!(code, ErrorCode::BadMagic);
+    assert!(message.contains("not a sparsecast peer"), "{message}");
+
+    let (code, message) = refusal(&exchange(
+        &job.address,
+        &hello(PROTOCOL_VERSION + 98, &job.token()),
+    ));
+    assert_eq!(code, ErrorCode::VersionMismatch);
+    assert!(
+        message.contains(&format!("version {}", PROTOCOL_VERSION + 98)),
+        "{message}"
+    );
+    assert!(message.contains("update the relay"), "{message}");
+
+    let (code, _) = refusal(&exchange(
+        &job.address,
+        &hello(PROTOCOL_VERSION, "not-the-token"),
+    ));
+    assert_eq!(code, ErrorCode::BadToken);
+
+    let mut garbage_after_magic = MAGIC.to_vec();
+    garbage_after_magic.extend_from_slice(&[0, 0, 0, 3, 200, 1, 2]);
+    let (code, message) = refusal(&exchange(&job.address, &garbage_after_magic));
+    assert_eq!(code, ErrorCode::Malformed);
+    assert!(message.contains("unknown message kind 200"), "{message}");
+
+    let frame = receive_frame(&mut good, &mut Reception::default(), 0).await;
+    assert_eq!((frame.width, frame.height), (256, 256));
+    assert!(job.stop().unwrap().success(), "{}", job.stderr());
+}
+
+#[tokio::test(flavor = "current_thread")]
+async fn a_view_change_mid_frame_yields_the_new_view_with_no_old_pixel() {
+    let mut job = Job::start(&JobSpec::default()).unwrap();
+    let mut client = connect(&job.address, &job.token(), TIMEOUT).await.unwrap();
+    let mut reception = Reception::default();
+    // Let the default frame get under way, but not finish.
+    loop {
+        let message = client.reader.read_message().await.unwrap().unwrap();
+        reception.apply(message).unwrap();
+        let frame = reception.frame.as_ref().unwrap();
+        if frame.fraction_done() > 0.02 {
+            assert!(
+                !frame.is_complete(),
+                "the first frame finished before the test could interrupt it"
+            );
+            break;
+        }
+    }
+    let old_epoch = reception.frame.as_ref().unwrap().epoch();
+    let new_view = View {
+        camera: Camera {
+            eye: [0.5, 3.0, 0.6],
+            target: [0.5, 0.5, 0.5],
+            up: [0.0, 0.0, 1.0],
+            vertical_fov_deg: 30.0,
+        },
+        width: 96,
+        height: 80,
+    };
+    client.send_view(new_view).await.unwrap();
+
+    // Every message after the new frame start must belong to the new epoch.
+    let mut new_epoch = None;
+    loop {
+        let message = tokio::time::timeout(TIMEOUT, client.reader.read_message())
+            .await
+            .unwrap()
+            .unwrap()
+            .unwrap();
+        match (&message, new_epoch) {
+            (Message::FrameStart(start), _) => {
+                assert_eq!(start.view, new_view);
+                assert!(start.epoch > old_epoch);
+                new_epoch = Some(start.epoch);
+            }
+            (Message::Pixels(batch), Some(epoch)) => {
+                assert_eq!(batch.epoch, epoch, "a stale pixel batch")
+            }
+            (Message::Progress(p), Some(epoch)) => assert_eq!(p.epoch, epoch),
+            (Message::FrameDone(done), Some(epoch)) => assert_eq!(done.epoch, epoch),
+            _ => {}
+        }
+        if let Update::Done(_) = reception.apply(message).unwrap() {
+            break;
+        }
+    }
+    let frame = reception.frame.as_ref().unwrap();
+    assert_eq!(frame.start.view, new_view);
+    let interrupted = Image {
+        width: 96,
+        height: 80,
+        rgba: frame.rgba.clone(),
+    };
+
+    // The same view rendered from scratch as another epoch is identical.
+    client.send_view(new_view).await.unwrap();
+    let fresh = receive_frame(&mut client, &mut reception, new_epoch.unwrap() + 1).await;
+    assert!(
+        fresh == interrupted,
+        "the interrupted frame differs from a fresh render of the same view"
+    );
+    insta::assert_snapshot!("view_change_final_frame", digest(&fresh));
+    assert!(job.stop().unwrap().success(), "{}", job.stderr());
+}

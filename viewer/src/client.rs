@@ -1,0 +1,115 @@
+//! The viewer's end of a relay connection: handshake, then messages in and
+//! view changes out, and the state of the frame being received.
+
+use anyhow::{bail, Context, Result};
+use protocol::assemble::FrameAssembler;
+use protocol::connection::{FrameReader, FrameWriter};
+use protocol::{FrameDone, Hello, Message, View, ViewChange, Welcome, PROTOCOL_VERSION};
+use std::time::Duration;
+use tokio::net::tcp::{OwnedReadHalf, OwnedWriteHalf};
+use tokio::net::TcpStream;
+
+pub struct Connection {
+    pub reader: FrameReader<OwnedReadHalf>,
+    pub writer: FrameWriter<OwnedWriteHalf>,
+    pub welcome: Welcome,
+}
+
+/// Connects to `address` (host:port) and authenticates with `token`, within
+/// `timeout`. A refusal by the relay comes back as an error quoting it.
+pub async fn connect(address: &str, token: &str, timeout: Duration) -> Result<Connection> {
+    let attempt = async {
+        let stream = TcpStream::connect(address)
+            .await
+            .with_context(|| format!("cannot reach the relay at {address}"))?;
+        stream.set_nodelay(true)?;
+        let (reader, writer) = stream.into_split();
+        let (mut reader, mut writer) = (FrameReader::new(reader), FrameWriter::new(writer));
+        writer.write_magic().await?;
+        let hello = Hello {
+            protocol_version: PROTOCOL_VERSION,
+            token: token.to_string(),
+            client: format!("sparsecast-viewer {}", env!("CARGO_PKG_VERSION")),
+        };
+        writer.send(&Message::Hello(hello)).await?;
+        match reader.read_message().await? {
+            Some(Message::Welcome(welcome)) => Ok(Connection {
+                reader,
+                writer,
+                welcome,
+            }),
+            Some(Message::Error(error)) => {
+                bail!("the relay refused the connection: {}", error.message)
+            }
+            Some(other) => bail!("the relay answered the hello with {other:?}"),
+            None => bail!("the relay closed the connection during the handshake"),
+        }
+    };
+    tokio::time::timeout(timeout, attempt)
+        .await
+        .with_context(|| format!("no answer from the relay at {address} within {timeout:?}"))?
+}
+
+impl Connection {
+    pub async fn send_view(&mut self, view: View) -> Result<()> {
+        self.writer
+            .send(&Message::ViewChange(ViewChange { view }))
+            .await?;
+        Ok(())
+    }
+}
+
+/// What a message changed, for the front ends to react to.
+#[derive(Debug, PartialEq)]
+pub enum Update {
+    NewFrame,
+    Pixels,
+    Done(FrameDone),
+    Nothing,
+}
+
+/// The frame being received. Pixels of any other epoch than the newest
+/// frame start are dropped by the assembler: a stale pixel is never shown.
+#[derive(Default)]
+pub struct Reception {
+    pub frame: Option<FrameAssembler>,
+    pub done: Option<FrameDone>,
+}
+
+impl Reception {
+    pub fn apply(&mut self, message: Message) -> Result<Update> {
+        Ok(match message {
+            Message::FrameStart(start) => {
+                self.frame = Some(FrameAssembler::new(start));
+                self.done = None;
+                Update::NewFrame
+            }
+            Message::Pixels(batch) => {
+                let frame = self
+                    .frame
+                    .as_mut()
+                    .context("pixels arrived before any frame start")?;
+                frame.apply(&batch).map_err(anyhow::Error::msg)?;
+                Update::Pixels
+            }
+            Message::FrameDone(done) => match &self.frame {
+                Some(frame) if frame.epoch() == done.epoch => {
+                    if !frame.is_complete() {
+                        bail!(
+                            "the relay says frame {} is done but {} of {} pixels arrived",
+                            done.epoch,
+                            frame.done,
+                            frame.total()
+                        );
+                    }
+                    self.done = Some(done.clone());
+                    Update::Done(done)
+                }
+                _ => Update::Nothing,
+            },
+            Message::Error(error) => bail!("the relay reports: {}", error.message),
+            Message::Progress(_) => Update::Nothing,
+            other => bail!("unexpected message from the relay: {other:?}"),
+        })
+    }
+}

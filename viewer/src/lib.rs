@@ -1,0 +1,30 @@
+//! The viewer: the desktop window (eframe) and the headless client that
+//! scripts and tests use. Both connect to a relay, show a frame as its
+//! pixels arrive, and send view changes.
+//!
+//! This crate owns the client side of a connection ([`client`]), the camera
+//! interaction ([`orbit`]), image files ([`image_file`]) and the two front
+//! ends ([`app`], [`headless`]). It speaks only `protocol` and never links
+//! MPI: a workstation has none.
+
+pub mod app;
+pub mod client;
+pub mod headless;
+pub mod image_file;
+pub mod orbit;
+
+/// Where the token comes from: `--token`, `SPARSECAST_TOKEN`, or a file.
+pub fn resolve_token(
+    token: Option<String>,
+    token_file: Option<&std::path::Path>,
+) -> anyhow::Result<String> {
+    use anyhow::Context;
+    if let Some(token) = token.or_else(|| std::env::var("SPARSECAST_TOKEN").ok()) {
+        return Ok(token.trim().to_string());
+    }
+    let path =
+        token_file.context("no token: pass --token, --token-file or set SPARSECAST_TOKEN")?;
+    let token = std::fs::read_to_string(path)
+        .with_context(|| format!("reading token file {}", path.display()))?;
+    Ok(token.trim().to_string())
+}

@@ -1,0 +1,90 @@
+//! `viewer`: watch a sparsecast relay's frames refine, in a window or headless.
+
+use anyhow::{bail, Context, Result};
+use clap::Parser;
+use std::path::PathBuf;
+use std::time::Duration;
+use viewer::headless::{self, Until};
+
+#[derive(Parser, Debug)]
+#[command(
+    version,
+    about = "The sparsecast viewer: connects to a relay and shows the image refining"
+)]
+struct Args {
+    /// Relay address, host:port (usually a loopback port or an ssh tunnel).
+    #[arg(long)]
+    connect: String,
+    /// The relay's token (or set SPARSECAST_TOKEN, or use --token-file).
+    #[arg(long)]
+    token: Option<String>,
+    /// File holding the relay's token (the relay writes one, mode 0600).
+    #[arg(long)]
+    token_file: Option<PathBuf>,
+    /// No window: wait for the frame and write it to the -o files.
+    #[arg(long)]
+    headless: bool,
+    /// Headless: a JSON view to ask for first.
+    #[arg(long)]
+    view: Option<PathBuf>,
+    /// Headless: `done` or a percentage of pixels to wait for.
+    #[arg(long, default_value = "done")]
+    until: Until,
+    /// Headless: output image, .png or .exr (repeatable).
+    #[arg(short = 'o', long = "output")]
+    outputs: Vec<PathBuf>,
+    /// Headless: give up after this many seconds.
+    #[arg(long, default_value_t = 120.0)]
+    timeout: f64,
+    /// Window: close once a frame is complete.
+    #[arg(long)]
+    exit_when_done: bool,
+}
+
+fn main() {
+    if let Err(error) = run(Args::parse()) {
+        eprintln!("viewer: {error:#}");
+        std::process::exit(1);
+    }
+}
+
+fn run(args: Args) -> Result<()> {
+    let token = viewer::resolve_token(args.token, args.token_file.as_deref())?;
+    if !args.headless {
+        return viewer::app::run(viewer::app::Options {
+            address: args.connect,
+            token,
+            exit_when_done: args.exit_when_done,
+        });
+    }
+    if args.outputs.is_empty() {
+        bail!("--headless needs at least one -o OUT.png or -o OUT.exr");
+    }
+    if !(args.timeout > 0.0 && args.timeout.is_finite()) {
+        bail!(
+            "--timeout must be a positive number of seconds, got {}",
+            args.timeout
+        );
+    }
+    let view = match &args.view {
+        Some(path) => {
+            let text =
+                std::fs::read(path).with_context(|| format!("reading view {}", path.display()))?;
+            let view: protocol::View = serde_json::from_slice(&text)
+                .with_context(|| format!("invalid view file {}", path.display()))?;
+            view.validate()
+                .map_err(|e| anyhow::anyhow!("invalid view file {}: {e}", path.display()))?;
+            Some(view)
+        }
+        None => None,
+    };
+    headless::run(&headless::Options {
+        address: args.connect,
+        token,
+        view,
+        until: args.until,
+        outputs: args.outputs,
+        timeout: Duration::from_secs_f64(args.timeout),
+    })?;
+    Ok(())
+}
