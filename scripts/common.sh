@@ -37,6 +37,9 @@ mpi_environment() {
     export OMPI_MCA_rmaps_base_oversubscribe=1
 }
 
+# --all-targets on purpose, in the demo too: dev-dependencies change the
+# features of shared crates, and a build without them would make the test
+# run compile eframe and the rest a second time.
 build_release() {
-    (cd "$SPARSECAST_ROOT" && cargo build --release --workspace --locked)
+    (cd "$SPARSECAST_ROOT" && cargo build --release --workspace --all-targets --locked)
 }

@@ -12,6 +12,7 @@ use tokio::io::{AsyncRead, AsyncReadExt, AsyncWrite, AsyncWriteExt};
 pub struct FrameReader<R> {
     stream: R,
     buffer: BytesMut,
+    bytes_read: u64,
 }
 
 impl<R: AsyncRead + Unpin> FrameReader<R> {
@@ -19,13 +20,25 @@ impl<R: AsyncRead + Unpin> FrameReader<R> {
         Self {
             stream,
             buffer: BytesMut::with_capacity(8 * 1024),
+            bytes_read: 0,
         }
+    }
+
+    /// Bytes taken off the stream so far (for wire-cost figures).
+    pub fn bytes_read(&self) -> u64 {
+        self.bytes_read
+    }
+
+    async fn fill(&mut self) -> std::io::Result<usize> {
+        let read = self.stream.read_buf(&mut self.buffer).await?;
+        self.bytes_read += read as u64;
+        Ok(read)
     }
 
     /// Reads and checks the client's opening magic.
     pub async fn read_magic(&mut self) -> Result<(), ProtocolError> {
         while self.buffer.len() < MAGIC.len() {
-            if self.stream.read_buf(&mut self.buffer).await? == 0 {
+            if self.fill().await? == 0 {
                 return Err(ProtocolError::Truncated);
             }
             if !MAGIC.starts_with(&self.buffer[..self.buffer.len().min(MAGIC.len())]) {
@@ -46,7 +59,7 @@ impl<R: AsyncRead + Unpin> FrameReader<R> {
             // parse_frame has checked the length prefix, so the buffer never
             // grows past one maximal frame.
             self.buffer.reserve((4 + MAX_FRAME_LEN).min(64 * 1024));
-            if self.stream.read_buf(&mut self.buffer).await? == 0 {
+            if self.fill().await? == 0 {
                 return match self.buffer.is_empty() {
                     true => Ok(None),
                     false => Err(ProtocolError::Truncated),

@@ -6,12 +6,12 @@ use crate::GridError;
 
 pub const DIM: usize = 3;
 
-/// The finest level supported: level 20 already holds about 4.5e8 points
-/// (3.6 GB of surpluses), more than any scene on one node should need.
+/// The finest level supported: level 20 already holds 200 278 015 points
+/// (1.6 GB of surpluses), more than any scene on one node should need.
 pub const MAX_LEVEL: u32 = 20;
 
 /// One hierarchical subspace `W_l`: all basis functions of level vector `l`,
-/// `2^(|l|_1 - 3)` of them, stored at `offset..offset + len`.
+/// `2^(|l|_1 - 3)` of them, stored at `offset..offset + num_points()`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Subspace {
     pub level: [u8; DIM],
@@ -20,12 +20,8 @@ pub struct Subspace {
 
 impl Subspace {
     /// Number of basis functions: the product of `2^(l_j - 1)`.
-    pub fn len(&self) -> usize {
+    pub fn num_points(&self) -> usize {
         1usize << (self.level_sum() - DIM as u32)
-    }
-
-    pub fn is_empty(&self) -> bool {
-        false
     }
 
     fn level_sum(&self) -> u32 {
@@ -109,7 +105,7 @@ impl RegularGrid {
                         offset,
                     };
                     subspace_of_level[(l0 * (n + 1) + l1) * (n + 1) + l2] = subspaces.len() as u32;
-                    offset += subspace.len();
+                    offset += subspace.num_points();
                     subspaces.push(subspace);
                 }
             }
@@ -223,7 +219,7 @@ impl RegularGrid {
             });
             for &s in &by_level {
                 let subspace = self.subspaces[s];
-                for local in 0..subspace.len() {
+                for local in 0..subspace.num_points() {
                     let point = GridPoint {
                         level: subspace.level,
                         index: subspace.index_at(local),

@@ -50,6 +50,15 @@ fn refusal(messages: &[Message]) -> (ErrorCode, String) {
     }
 }
 
+/// The next message, within [`TIMEOUT`].
+async fn next(connection: &mut viewer::client::Connection) -> Message {
+    let read = tokio::time::timeout(TIMEOUT, connection.reader.read_message());
+    read.await
+        .expect("no message in time")
+        .expect("a valid message")
+        .expect("the relay closed the connection")
+}
+
 /// Reads until a frame of epoch `min_epoch` or later is complete.
 async fn receive_frame(
     connection: &mut viewer::client::Connection,
@@ -57,11 +66,7 @@ async fn receive_frame(
     min_epoch: u64,
 ) -> Image {
     loop {
-        let message = tokio::time::timeout(TIMEOUT, connection.reader.read_message())
-            .await
-            .unwrap()
-            .unwrap()
-            .unwrap();
+        let message = next(connection).await;
         if let Update::Done(_) = reception.apply(message).unwrap() {
             let frame = reception.frame.as_ref().unwrap();
             if frame.epoch() >= min_epoch {
@@ -123,8 +128,7 @@ async fn a_view_change_mid_frame_yields_the_new_view_with_no_old_pixel() {
     let mut reception = Reception::default();
     // Let the default frame get under way, but not finish.
     loop {
-        let message = client.reader.read_message().await.unwrap().unwrap();
-        reception.apply(message).unwrap();
+        reception.apply(next(&mut client).await).unwrap();
         let frame = reception.frame.as_ref().unwrap();
         if frame.fraction_done() > 0.02 {
             assert!(
@@ -150,11 +154,7 @@ async fn a_view_change_mid_frame_yields_the_new_view_with_no_old_pixel() {
     // Every message after the new frame start must belong to the new epoch.
     let mut new_epoch = None;
     loop {
-        let message = tokio::time::timeout(TIMEOUT, client.reader.read_message())
-            .await
-            .unwrap()
-            .unwrap()
-            .unwrap();
+        let message = next(&mut client).await;
         match (&message, new_epoch) {
             (Message::FrameStart(start), _) => {
                 assert_eq!(start.view, new_view);

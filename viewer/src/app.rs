@@ -198,8 +198,14 @@ fn network_thread(
         .expect("tokio runtime");
     runtime.block_on(async move {
         let send = |event: NetEvent| {
+            // Pixels and progress repaint at most ~30 times a second: on a
+            // shared machine the window must not eat the render ranks' CPU.
+            let soon = matches!(event, NetEvent::Message(Message::Pixels(_) | Message::Progress(_)));
             let open = events.send(event).is_ok();
-            ctx.request_repaint();
+            match soon {
+                true => ctx.request_repaint_after(Duration::from_millis(33)),
+                false => ctx.request_repaint(),
+            }
             open
         };
         let mut backoff = Duration::from_millis(250);

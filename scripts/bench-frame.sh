@@ -1,0 +1,33 @@
+#!/usr/bin/env bash
+# Frame time and wire cost of the default scene through the whole pipeline
+# (MPI job + relay + headless viewer), for 1, 2 and 3 render ranks,
+# interleaved so that all rank counts see the same machine noise.
+#
+#   bash scripts/bench-frame.sh [ROUNDS]
+set -euo pipefail
+source "$(dirname "$0")/common.sh"
+rounds="${1:-3}"
+ensure_packages $MPI_PACKAGES
+mpi_environment
+build_release
+bin="$SPARSECAST_ROOT/target/release"
+
+one_frame() {
+    local ranks=$1 state
+    state="$(mktemp -d)"
+    timeout -k 5 300 mpirun -n 1 "$bin/relay" --state-dir "$state" : -n "$ranks" "$bin/render-node" >"$state/job.log" 2>&1 &
+    local job=$!
+    for _ in $(seq 300); do [ -f "$state/endpoint" ] && break; sleep 0.1; done
+    "$bin/viewer" --headless --connect "$(cat "$state/endpoint")" --token-file "$state/token" -o "$state/frame.png" \
+        | sed -n 's/^frame complete: \([0-9]*\) pixels in \([0-9]*\) ms.*, \([0-9.]*\) bytes\/pixel$/\1 \2 \3/p'
+    kill -TERM "$(cat "$state/relay.pid")"
+    wait "$job" || true
+    rm -rf "$state"
+}
+
+echo "ranks round pixels frame_ms bytes_per_pixel"
+for round in $(seq "$rounds"); do
+    for ranks in 1 2 3; do
+        echo "$ranks $round $(one_frame "$ranks")"
+    done
+done
