@@ -11,7 +11,8 @@ MPI_PACKAGES="libopenmpi-dev openmpi-bin libclang-dev"
 #   libgl1-mesa-dri libegl1 libegl-mesa0  OpenGL in software (llvmpipe): no GPU needed
 GUI_PACKAGES="libx11-6 libx11-xcb1 libxcursor1 libxi6 libxkbcommon-x11-0 libfontconfig1 libgl1-mesa-dri libegl1 libegl-mesa0"
 #   xvfb xauth                  a virtual X display for the window tests
-TEST_PACKAGES="xvfb xauth"
+#   xdotool                     drags the mouse in that display, as a user would
+TEST_PACKAGES="xvfb xauth xdotool"
 
 # ensure_packages PKG...: installs those not yet installed, saying which and why.
 ensure_packages() {

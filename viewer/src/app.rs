@@ -88,7 +88,11 @@ impl ViewerApp {
                     self.status = "connected".into();
                 }
                 NetEvent::Message(message) => match self.reception.apply(message) {
-                    Ok(Update::NewFrame) | Ok(Update::Pixels) => self.texture_stale = true,
+                    Ok(Update::NewFrame) => {
+                        self.texture_stale = true;
+                        self.status = "rendering".into();
+                    }
+                    Ok(Update::Pixels) => self.texture_stale = true,
                     Ok(Update::Done(done)) => {
                         self.texture_stale = true;
                         self.status = format!("frame complete in {} ms", done.elapsed_ms);

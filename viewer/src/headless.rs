@@ -110,9 +110,13 @@ async fn receive(options: &Options) -> Result<Captured> {
         };
         if reached {
             if let Update::Done(done) = &update {
+                let bytes = connection.reader.bytes_read();
                 println!(
-                    "frame complete: {} pixels in {} ms (epoch {})",
-                    done.pixels, done.elapsed_ms, done.epoch
+                    "frame complete: {} pixels in {} ms (epoch {}); {bytes} bytes received, {:.3} bytes/pixel",
+                    done.pixels,
+                    done.elapsed_ms,
+                    done.epoch,
+                    bytes as f64 / done.pixels as f64
                 );
             }
             let view = frame.start.view;
