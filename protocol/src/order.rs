@@ -15,22 +15,47 @@
 
 use serde::{Deserialize, Serialize};
 
-/// The selection function `i~(t)`.
+/// The selection function `i~(t)`: rank `r` renders offset
+/// `(i~(t) + r) mod n` of slot `t`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Selector {
     /// `i~(t) = 0`: clusters a rank's rays when `n` divides the image width.
     Const,
     /// `i~(t) = t`, the paper's second trivial choice.
-    #[default]
     Linear,
+    /// `i~(t)` = the sum of the base-`n` digits of `t`. Within any run of
+    /// slots that differ in one base-`n` digit it visits every offset once,
+    /// at every digit position, so each rank samples every part of the
+    /// image evenly at every scale of the order.
+    #[default]
+    DigitSum,
 }
 
 impl Selector {
-    fn offset(self, slot: u64) -> u64 {
+    pub const ALL: [Selector; 3] = [Selector::Const, Selector::Linear, Selector::DigitSum];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Selector::Const => "const",
+            Selector::Linear => "linear",
+            Selector::DigitSum => "digit_sum",
+        }
+    }
+
+    fn offset(self, slot: u64, ranks: u64) -> u64 {
         match self {
             Selector::Const => 0,
             Selector::Linear => slot,
+            Selector::DigitSum if ranks < 2 => 0,
+            Selector::DigitSum => {
+                let (mut rest, mut sum) = (slot, 0);
+                while rest > 0 {
+                    sum += rest % ranks;
+                    rest /= ranks;
+                }
+                sum
+            }
         }
     }
 }
@@ -127,7 +152,7 @@ impl Slots {
             return None;
         }
         let n = self.ranks as u64;
-        let i = (self.selector.offset(slot) % n + rank as u64) % n;
+        let i = (self.selector.offset(slot, n) % n + rank as u64) % n;
         (i < self.slot_len(slot)).then_some(slot * n + i)
     }
 
@@ -136,6 +161,30 @@ impl Slots {
         let full = self.pixels / self.ranks as u64;
         let in_last = self.pixels % self.ranks as u64 != 0 && self.position(rank, full).is_some();
         full + in_last as u64
+    }
+}
+
+/// Each rank's total work for a per-pixel cost map (row-major, one entry
+/// per pixel): the quantity whose min/max is the paper's load balance.
+pub fn rank_work(slots: &Slots, order: &PixelOrder, cost: &[f64]) -> Vec<f64> {
+    (0..slots.ranks)
+        .map(|rank| {
+            (0..slots.count())
+                .filter_map(|slot| slots.position(rank, slot))
+                .map(|position| cost[order.pixel(position) as usize])
+                .sum()
+        })
+        .collect()
+}
+
+/// min over ranks of work divided by max over ranks (1 is perfect).
+pub fn load_balance(work: &[f64]) -> f64 {
+    let max = work.iter().cloned().fold(f64::MIN, f64::max);
+    let min = work.iter().cloned().fold(f64::MAX, f64::min);
+    if max > 0.0 {
+        min / max
+    } else {
+        1.0
     }
 }
 

@@ -165,6 +165,11 @@ impl eframe::App for ViewerApp {
                 .fit_to_exact_size(ui.available_size())
                 .maintain_aspect_ratio(true);
             let response = ui.add(image.sense(egui::Sense::drag()));
+            if response.drag_started() {
+                // Steer from what is on screen, which another viewer may
+                // have changed since our last drag.
+                self.wanted = None;
+            }
             if response.dragged_by(egui::PointerButton::Primary) {
                 let delta = response.drag_delta();
                 if delta != egui::Vec2::ZERO {
