@@ -12,6 +12,7 @@ ensure_packages $MPI_PACKAGES $GUI_PACKAGES $TEST_PACKAGES
 mpi_environment
 cd "$SPARSECAST_ROOT"
 cargo fmt --all -- --check
+cargo clippy --release --workspace --all-targets --locked -- -D warnings
 # The end-to-end tests run the binaries: build them first, same profile.
 build_release
 cargo test --release --workspace --locked

@@ -159,7 +159,8 @@ impl Slots {
     /// How many rays `rank` renders: one per full slot, maybe one in the last.
     pub fn rays_of(&self, rank: u32) -> u64 {
         let full = self.pixels / self.ranks as u64;
-        let in_last = self.pixels % self.ranks as u64 != 0 && self.position(rank, full).is_some();
+        let in_last =
+            !self.pixels.is_multiple_of(self.ranks as u64) && self.position(rank, full).is_some();
         full + in_last as u64
     }
 }

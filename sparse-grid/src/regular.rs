@@ -33,9 +33,9 @@ impl Subspace {
     fn local_position(&self, index: [u32; DIM]) -> usize {
         let mut position = 0usize;
         let mut shift = 0u32;
-        for j in 0..DIM {
-            position |= ((index[j] as usize - 1) >> 1) << shift;
-            shift += self.level[j] as u32 - 1;
+        for (&i, &l) in index.iter().zip(&self.level) {
+            position |= ((i as usize - 1) >> 1) << shift;
+            shift += l as u32 - 1;
         }
         position
     }
@@ -43,9 +43,9 @@ impl Subspace {
     /// Inverse of [`Subspace::local_position`].
     fn index_at(&self, mut position: usize) -> [u32; DIM] {
         let mut index = [0u32; DIM];
-        for j in 0..DIM {
-            let bits = self.level[j] as u32 - 1;
-            index[j] = 2 * (position & ((1 << bits) - 1)) as u32 + 1;
+        for (i, &l) in index.iter_mut().zip(&self.level) {
+            let bits = l as u32 - 1;
+            *i = 2 * (position & ((1 << bits) - 1)) as u32 + 1;
             position >>= bits;
         }
         index

@@ -120,7 +120,7 @@ async fn dragging_in_the_window_orbits_the_camera_and_restarts_the_frame() {
     let turn = turn_of(last.view.camera.eye);
     println!("a 60-point drag turned the camera by {turn} rad");
     assert!(
-        turn < -0.3 && turn >= -0.6 - 1e-12,
+        (-0.6 - 1e-12..-0.3).contains(&turn),
         "turned by {turn} rad for a 60-point drag"
     );
     assert!(
