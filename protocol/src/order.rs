@@ -26,25 +26,38 @@ pub enum Selector {
     Linear,
     /// `i~(t)` = the sum of the base-`n` digits of `t`. Within any run of
     /// slots that differ in one base-`n` digit it visits every offset once,
-    /// at every digit position, so each rank samples every part of the
-    /// image evenly at every scale of the order.
-    #[default]
+    /// at every digit position; for `n = 4^j` each rank thus samples every
+    /// coarse cell of the image at evenly spread sub-positions.
     DigitSum,
+    /// `const` for odd `n` and `digit_sum` for even `n`. With `n` odd,
+    /// `t n mod 4^k` runs through every residue, and the low base-4 digits of
+    /// an order position are its pixel's coarse cell: a fixed offset already
+    /// spreads a rank over every cell. The best measured (BENCHMARKS.md).
+    #[default]
+    Adaptive,
 }
 
 impl Selector {
-    pub const ALL: [Selector; 3] = [Selector::Const, Selector::Linear, Selector::DigitSum];
+    pub const ALL: [Selector; 4] = [
+        Selector::Const,
+        Selector::Linear,
+        Selector::DigitSum,
+        Selector::Adaptive,
+    ];
 
     pub fn name(self) -> &'static str {
         match self {
             Selector::Const => "const",
             Selector::Linear => "linear",
             Selector::DigitSum => "digit_sum",
+            Selector::Adaptive => "adaptive",
         }
     }
 
     fn offset(self, slot: u64, ranks: u64) -> u64 {
         match self {
+            Selector::Adaptive if ranks % 2 == 1 => Selector::Const.offset(slot, ranks),
+            Selector::Adaptive => Selector::DigitSum.offset(slot, ranks),
             Selector::Const => 0,
             Selector::Linear => slot,
             Selector::DigitSum if ranks < 2 => 0,

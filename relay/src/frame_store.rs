@@ -140,12 +140,18 @@ impl FrameStore {
     }
 }
 
+/// Progress messages to one viewer are at least this far apart: per write
+/// they would cost a tenth of a byte per pixel, and the viewer counts pixels
+/// itself anyway.
+pub const PROGRESS_INTERVAL: Duration = Duration::from_millis(100);
+
 /// How far one viewer has been sent the current frame.
 #[derive(Debug, Default)]
 pub struct ClientCursor {
     epoch: Option<u64>,
     sent: Vec<u64>,
     done_sent: bool,
+    last_progress: Option<Instant>,
 }
 
 impl ClientCursor {
@@ -179,7 +185,11 @@ impl ClientCursor {
             }
         }
         let sent: u64 = self.sent.iter().sum();
-        if sent_any {
+        let progress_due = self
+            .last_progress
+            .is_none_or(|at| at.elapsed() >= PROGRESS_INTERVAL);
+        if sent_any && progress_due {
+            self.last_progress = Some(Instant::now());
             out.push(Message::Progress(Progress {
                 epoch: state.epoch,
                 done: sent,

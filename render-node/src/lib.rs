@@ -7,6 +7,7 @@
 //! contract (`cluster`) or anything about viewers and TCP (`relay`).
 
 pub mod camera;
+pub mod order_report;
 pub mod rank;
 pub mod scene;
 pub mod xray;

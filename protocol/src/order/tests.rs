@@ -17,22 +17,13 @@ fn first_four_to_the_k_pixels_are_the_coarse_grid() {
 }
 
 #[test]
-fn order_is_a_permutation_for_odd_sizes() {
-    for (w, h) in [(1, 1), (1, 7), (13, 5), (70, 70), (65, 64)] {
-        let mut pixels = PixelOrder::new(w, h).as_slice().to_vec();
-        pixels.sort_unstable();
-        assert_eq!(pixels, (0..w * h).collect::<Vec<_>>(), "{w}x{h}");
-    }
-}
-
-#[test]
 fn the_first_pixel_is_the_top_left_corner() {
     assert_eq!(PixelOrder::new(17, 9).pixel(0), 0);
 }
 
 proptest! {
     #[test]
-    fn ranks_partition_the_order(pixels in 1u64..5000, ranks in 1u32..300, which in 0usize..3) {
+    fn ranks_partition_the_order(pixels in 1u64..5000, ranks in 1u32..300, which in 0usize..4) {
         let selector = Selector::ALL[which];
         let slots = Slots::new(pixels, ranks, selector);
         let mut seen = vec![false; pixels as usize];
@@ -105,28 +96,45 @@ fn load_balance_table() {
         }
     }
 }
+/// The order of a `width x height` image is a permutation, and for every
+/// level k its prefix is exactly the image's pixels on the coarse grid of
+/// stride `2^(bits - k)` ("coarser grid first", also when cropped).
+fn check_order(width: u32, height: u32) {
+    let order = PixelOrder::new(width, height);
+    let pixels = order.as_slice();
+    let mut seen = vec![false; pixels.len()];
+    for &p in pixels {
+        assert!(
+            !std::mem::replace(&mut seen[p as usize], true),
+            "{width}x{height}: pixel {p} twice"
+        );
+    }
+    assert!(seen.iter().all(|&s| s), "{width}x{height}: not every pixel");
+    let bits = 32 - (width.max(height).max(1) - 1).leading_zeros();
+    for k in 0..=bits {
+        let stride = 1u32 << (bits - k);
+        let on_grid =
+            |p: u32| (p % width).is_multiple_of(stride) && (p / width).is_multiple_of(stride);
+        let count = (width.div_ceil(stride) * height.div_ceil(stride)) as usize;
+        assert!(
+            pixels[..count].iter().all(|&p| on_grid(p)),
+            "{width}x{height}: level {k} prefix"
+        );
+    }
+}
 
 #[test]
-#[ignore = "exploration for issue 5; run with --ignored --nocapture"]
-fn const_selector_with_odd_rank_counts() {
-    let order = PixelOrder::new(512, 512);
-    for (name, cost) in cost_maps() {
-        let worst = (3..=255)
-            .step_by(2)
-            .map(|n| {
-                (
-                    load_balance(&rank_work(
-                        &Slots::new(order.len() as u64, n, Selector::Const),
-                        &order,
-                        &cost,
-                    )),
-                    n,
-                )
-            })
-            .fold((2.0, 0), |a, b| if b.0 < a.0 { b } else { a });
-        println!(
-            "{name:>10} const, odd n: worst min/max {:.4} at n = {}",
-            worst.0, worst.1
-        );
+fn order_is_coarse_first_for_every_size_up_to_70_by_70() {
+    for width in 1..=70 {
+        for height in 1..=70 {
+            check_order(width, height);
+        }
+    }
+}
+
+#[test]
+fn order_is_coarse_first_for_large_and_thin_images() {
+    for (width, height) in [(1920, 1080), (4097, 3), (1, 100_000), (100_000, 1)] {
+        check_order(width, height);
     }
 }
