@@ -18,6 +18,10 @@ struct Args {
     /// Address to listen on. Port 0 picks a free port (see the endpoint file).
     #[arg(long, default_value = "127.0.0.1:0")]
     listen: SocketAddr,
+    /// Listen on a Unix socket at this path instead (mode 0600), e.g. for
+    /// `ssh -L PORT:/path/to/socket`.
+    #[arg(long, conflicts_with = "listen")]
+    listen_unix: Option<PathBuf>,
     /// Allow a non-loopback --listen address (exposes the relay to the network).
     #[arg(long)]
     allow_remote: bool,
@@ -115,13 +119,26 @@ fn run(job: &cluster::Job, args: Args) -> Result<()> {
         .enable_all()
         .build()
         .context("starting the async runtime")?;
-    let listener = runtime
-        .block_on(tokio::net::TcpListener::bind(args.listen))
-        .with_context(|| format!("binding {}", args.listen))?;
-    let address = listener.local_addr()?;
-    if !address.ip().is_loopback() {
-        tracing::warn!("listening on non-loopback address {address}: reachable from the network");
-    }
+    let listener = match &args.listen_unix {
+        Some(path) => {
+            let _guard = runtime.enter();
+            server::Listener::bind_unix(path.clone())
+                .with_context(|| format!("binding Unix socket {}", path.display()))?
+        }
+        None => {
+            let listener = runtime
+                .block_on(tokio::net::TcpListener::bind(args.listen))
+                .with_context(|| format!("binding {}", args.listen))?;
+            if !listener.local_addr()?.ip().is_loopback() {
+                tracing::warn!(
+                    "listening on non-loopback address {}: reachable from the network",
+                    args.listen
+                );
+            }
+            server::Listener::Tcp(listener)
+        }
+    };
+    let address = listener.endpoint()?;
     auth::write_private_file(
         &state_dir.join("relay.pid"),
         &format!("{}\n", std::process::id()),

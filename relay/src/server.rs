@@ -1,15 +1,19 @@
-//! The TCP server: accept loop, connection limit, graceful shutdown. It
-//! binds loopback unless told otherwise: the intended way in from a
-//! workstation is an ssh tunnel, and a token alone is no reason to expose a
-//! shared front end's port to its whole network.
+//! The server: accept loop, connection limit, graceful shutdown. It listens
+//! on loopback TCP or on a Unix socket (mode 0600, in the 0700 state
+//! directory) unless told otherwise: the intended way in from a workstation
+//! is an ssh tunnel (`-L PORT:HOST:PORT` or `-L PORT:/path/to/socket`), and a
+//! token alone is no reason to expose a shared front end's port to its whole
+//! network.
 
 use crate::frame_store::FrameStore;
 use crate::ToCluster;
 use protocol::{ErrorCode, ErrorMessage, Message};
+use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{mpsc, Arc};
 use std::time::Duration;
-use tokio::net::TcpListener;
+use tokio::io::{AsyncRead, AsyncWrite};
+use tokio::net::{TcpListener, UnixListener};
 use tokio::sync::Semaphore;
 
 #[derive(Clone, Debug)]
@@ -48,15 +52,75 @@ impl Shared {
     }
 }
 
+/// Where viewers connect.
+pub enum Listener {
+    Tcp(TcpListener),
+    /// Removed from the file system when dropped.
+    Unix {
+        listener: UnixListener,
+        path: PathBuf,
+    },
+}
+
+type Reader = Box<dyn AsyncRead + Unpin + Send>;
+type Writer = Box<dyn AsyncWrite + Unpin + Send>;
+
+impl Listener {
+    /// Binds a Unix socket at `path` that only this user may connect to.
+    pub fn bind_unix(path: PathBuf) -> std::io::Result<Self> {
+        use std::os::unix::fs::{FileTypeExt, PermissionsExt};
+        // A socket left by a killed relay would make bind fail; anything
+        // else at that path is not ours to delete.
+        if std::fs::symlink_metadata(&path).is_ok_and(|m| m.file_type().is_socket()) {
+            std::fs::remove_file(&path)?;
+        }
+        let listener = UnixListener::bind(&path)?;
+        std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o600))?;
+        Ok(Listener::Unix { listener, path })
+    }
+
+    /// What a viewer passes to `--connect`: `HOST:PORT` or `unix:PATH`.
+    pub fn endpoint(&self) -> std::io::Result<String> {
+        Ok(match self {
+            Listener::Tcp(listener) => listener.local_addr()?.to_string(),
+            Listener::Unix { path, .. } => format!("unix:{}", path.display()),
+        })
+    }
+
+    async fn accept(&self) -> std::io::Result<(Reader, Writer, String)> {
+        match self {
+            Listener::Tcp(listener) => {
+                let (stream, peer) = listener.accept().await?;
+                let _ = stream.set_nodelay(true);
+                let (reader, writer) = stream.into_split();
+                Ok((Box::new(reader), Box::new(writer), peer.to_string()))
+            }
+            Listener::Unix { listener, .. } => {
+                let (stream, _) = listener.accept().await?;
+                let (reader, writer) = stream.into_split();
+                Ok((Box::new(reader), Box::new(writer), "unix socket".into()))
+            }
+        }
+    }
+}
+
+impl Drop for Listener {
+    fn drop(&mut self) {
+        if let Listener::Unix { path, .. } = self {
+            let _ = std::fs::remove_file(path);
+        }
+    }
+}
+
 /// Serves until SIGINT or SIGTERM, then asks the cluster loop to stop the
 /// render ranks and wakes every connection so that it closes.
-pub async fn serve(listener: TcpListener, shared: Arc<Shared>) -> std::io::Result<()> {
+pub async fn serve(listener: Listener, shared: Arc<Shared>) -> std::io::Result<()> {
     use tokio::signal::unix::{signal, SignalKind};
     let mut interrupt = signal(SignalKind::interrupt())?;
     let mut terminate = signal(SignalKind::terminate())?;
     let slots = Arc::new(Semaphore::new(shared.config.max_clients));
     loop {
-        let (stream, peer) = tokio::select! {
+        let (reader, mut writer, peer) = tokio::select! {
             accepted = listener.accept() => match accepted {
                 Ok(connection) => connection,
                 // Out of file descriptors and the like: keep serving the others.
@@ -69,11 +133,9 @@ pub async fn serve(listener: TcpListener, shared: Arc<Shared>) -> std::io::Resul
             _ = interrupt.recv() => break,
             _ = terminate.recv() => break,
         };
-        let _ = stream.set_nodelay(true);
         let shared = shared.clone();
         let permit = slots.clone().try_acquire_owned();
         tokio::spawn(async move {
-            let (reader, mut writer) = stream.into_split();
             let Ok(_permit) = permit else {
                 let mut writer = protocol::connection::FrameWriter::new(&mut writer);
                 let message = format!(
@@ -88,7 +150,7 @@ pub async fn serve(listener: TcpListener, shared: Arc<Shared>) -> std::io::Resul
                     .await;
                 return;
             };
-            crate::client::handle(reader, writer, shared, peer.to_string()).await;
+            crate::client::handle(reader, writer, shared, peer).await;
         });
     }
     tracing::info!("shutting down");

@@ -284,6 +284,30 @@ pub fn digest(image: &Image) -> String {
     text
 }
 
-pub fn temp_path(name: &str) -> PathBuf {
-    fresh_dir("out").join(name)
+/// A private scratch directory for a test's files, removed on drop (kept
+/// when the test fails, for a look).
+pub struct Scratch(PathBuf);
+
+impl Scratch {
+    pub fn new() -> Self {
+        Scratch(fresh_dir("scratch"))
+    }
+
+    pub fn path(&self, name: &str) -> PathBuf {
+        self.0.join(name)
+    }
+}
+
+impl Default for Scratch {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        if !std::thread::panicking() {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
 }

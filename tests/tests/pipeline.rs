@@ -1,7 +1,7 @@
 //! The whole pipeline, real parts only: `mpirun` with the relay and render
 //! ranks, TCP on loopback, the viewer binary in headless mode.
 
-use sparsecast_tests::{digest, headless, read_png, temp_path, Job, JobSpec};
+use sparsecast_tests::{digest, headless, read_png, Job, JobSpec, Scratch};
 use std::time::{Duration, Instant};
 
 fn render_default_scene(render_ranks: u32) -> sparsecast_tests::Image {
@@ -10,7 +10,8 @@ fn render_default_scene(render_ranks: u32) -> sparsecast_tests::Image {
         ..Default::default()
     })
     .unwrap();
-    let out = temp_path("frame.png");
+    let scratch = Scratch::new();
+    let out = scratch.path("frame.png");
     let result = headless(&job, &[], &out).unwrap();
     let stdout = String::from_utf8_lossy(&result.stdout);
     assert!(
@@ -70,4 +71,36 @@ fn a_rank_that_panics_ends_the_whole_job_within_seconds() {
         "{stderr}"
     );
     assert!(elapsed < Duration::from_secs(15), "took {elapsed:?}");
+}
+
+#[test]
+fn the_relay_serves_on_a_private_unix_socket_and_removes_it_at_the_end() {
+    use std::os::unix::fs::{FileTypeExt, PermissionsExt};
+    let scratch = Scratch::new();
+    let socket = scratch.path("relay.sock");
+    let socket_arg = socket.to_str().unwrap().to_string();
+    let mut job = Job::start(&JobSpec {
+        relay_args: &["--listen-unix", &socket_arg],
+        ..Default::default()
+    })
+    .unwrap();
+    assert_eq!(job.address, format!("unix:{socket_arg}"));
+    let metadata = std::fs::metadata(&socket).unwrap();
+    assert!(metadata.file_type().is_socket());
+    assert_eq!(
+        metadata.permissions().mode() & 0o777,
+        0o600,
+        "the socket must be private to its user"
+    );
+    let out = scratch.path("frame.png");
+    let result = headless(&job, &[], &out).unwrap();
+    let stdout = String::from_utf8_lossy(&result.stdout);
+    assert!(
+        result.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    assert!(stdout.contains("frame complete: 65536 pixels"), "{stdout}");
+    assert!(job.stop().unwrap().success(), "{}", job.stderr());
+    assert!(!socket.exists(), "the relay left its socket behind");
 }

@@ -6,24 +6,40 @@ use protocol::assemble::FrameAssembler;
 use protocol::connection::{FrameReader, FrameWriter};
 use protocol::{FrameDone, Hello, Message, View, ViewChange, Welcome, PROTOCOL_VERSION};
 use std::time::Duration;
-use tokio::net::tcp::{OwnedReadHalf, OwnedWriteHalf};
-use tokio::net::TcpStream;
+use tokio::io::{AsyncRead, AsyncWrite};
+use tokio::net::{TcpStream, UnixStream};
+
+type Reader = Box<dyn AsyncRead + Unpin + Send>;
+type Writer = Box<dyn AsyncWrite + Unpin + Send>;
 
 pub struct Connection {
-    pub reader: FrameReader<OwnedReadHalf>,
-    pub writer: FrameWriter<OwnedWriteHalf>,
+    pub reader: FrameReader<Reader>,
+    pub writer: FrameWriter<Writer>,
     pub welcome: Welcome,
 }
 
-/// Connects to `address` (host:port) and authenticates with `token`, within
+/// Opens `HOST:PORT`, or the Unix socket of `unix:PATH`.
+async fn open(address: &str) -> Result<(Reader, Writer)> {
+    if let Some(path) = address.strip_prefix("unix:") {
+        let stream = UnixStream::connect(path)
+            .await
+            .with_context(|| format!("cannot reach the relay's socket {path}"))?;
+        let (reader, writer) = stream.into_split();
+        return Ok((Box::new(reader), Box::new(writer)));
+    }
+    let stream = TcpStream::connect(address)
+        .await
+        .with_context(|| format!("cannot reach the relay at {address}"))?;
+    stream.set_nodelay(true)?;
+    let (reader, writer) = stream.into_split();
+    Ok((Box::new(reader), Box::new(writer)))
+}
+
+/// Connects to `address` (`host:port` or `unix:path`) and authenticates with `token`, within
 /// `timeout`. A refusal by the relay comes back as an error quoting it.
 pub async fn connect(address: &str, token: &str, timeout: Duration) -> Result<Connection> {
     let attempt = async {
-        let stream = TcpStream::connect(address)
-            .await
-            .with_context(|| format!("cannot reach the relay at {address}"))?;
-        stream.set_nodelay(true)?;
-        let (reader, writer) = stream.into_split();
+        let (reader, writer) = open(address).await?;
         let (mut reader, mut writer) = (FrameReader::new(reader), FrameWriter::new(writer));
         writer.write_magic().await?;
         let hello = Hello {

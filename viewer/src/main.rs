@@ -12,7 +12,8 @@ use viewer::headless::{self, Until};
     about = "The sparsecast viewer: connects to a relay and shows the image refining"
 )]
 struct Args {
-    /// Relay address, host:port (usually a loopback port or an ssh tunnel).
+    /// Relay address: host:port (usually a loopback port or an ssh tunnel),
+    /// or unix:PATH for the relay's Unix socket.
     #[arg(long)]
     connect: String,
     /// The relay's token (or set SPARSECAST_TOKEN, or use --token-file).
