@@ -45,31 +45,21 @@ fn assert_none_of(package: &str, forbidden: &[&str]) {
     }
 }
 
+/// What a workstation build (viewer and protocol) must never pull in.
+const CLUSTER_SIDE: &[&str] = &[
+    "mpi",
+    "mpi-sys",
+    "cluster",
+    "render-node",
+    "relay",
+    "sparse-grid",
+];
+
 #[test]
 fn crates_depend_one_way_and_the_viewer_never_links_mpi() {
-    assert_none_of(
-        "viewer",
-        &[
-            "mpi",
-            "mpi-sys",
-            "cluster",
-            "render-node",
-            "relay",
-            "sparse-grid",
-        ],
-    );
-    assert_none_of(
-        "protocol",
-        &[
-            "mpi",
-            "mpi-sys",
-            "cluster",
-            "render-node",
-            "relay",
-            "sparse-grid",
-            "viewer",
-        ],
-    );
+    assert_none_of("viewer", CLUSTER_SIDE);
+    assert_none_of("protocol", CLUSTER_SIDE);
+    assert_none_of("protocol", &["viewer"]);
     assert_none_of(
         "sparse-grid",
         &[

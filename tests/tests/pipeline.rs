@@ -4,15 +4,10 @@
 use sparsecast_tests::{digest, headless, read_png, Job, JobSpec, Scratch};
 use std::time::{Duration, Instant};
 
-fn render_default_scene(render_ranks: u32) -> sparsecast_tests::Image {
-    let mut job = Job::start(&JobSpec {
-        render_ranks,
-        ..Default::default()
-    })
-    .unwrap();
-    let scratch = Scratch::new();
-    let out = scratch.path("frame.png");
-    let result = headless(&job, &[], &out).unwrap();
+/// Runs the headless viewer on `job` until the default scene's frame is
+/// complete; returns the frame as written to `out`.
+fn receive_default_frame(job: &Job, out: &std::path::Path) -> sparsecast_tests::Image {
+    let result = headless(job, &[], out).unwrap();
     let stdout = String::from_utf8_lossy(&result.stdout);
     assert!(
         result.status.success(),
@@ -25,6 +20,17 @@ fn render_default_scene(render_ranks: u32) -> sparsecast_tests::Image {
         "no progress lines: {stdout}"
     );
     assert!(stdout.contains("frame complete: 65536 pixels"), "{stdout}");
+    read_png(out).unwrap()
+}
+
+fn render_default_scene(render_ranks: u32) -> sparsecast_tests::Image {
+    let mut job = Job::start(&JobSpec {
+        render_ranks,
+        ..Default::default()
+    })
+    .unwrap();
+    let scratch = Scratch::new();
+    let frame = receive_default_frame(&job, &scratch.path("frame.png"));
     let status = job.stop().unwrap();
     assert!(
         status.success(),
@@ -36,7 +42,7 @@ fn render_default_scene(render_ranks: u32) -> sparsecast_tests::Image {
         "{}",
         job.stdout()
     );
-    read_png(&out).unwrap()
+    frame
 }
 
 #[test]
@@ -92,15 +98,7 @@ fn the_relay_serves_on_a_private_unix_socket_and_removes_it_at_the_end() {
         0o600,
         "the socket must be private to its user"
     );
-    let out = scratch.path("frame.png");
-    let result = headless(&job, &[], &out).unwrap();
-    let stdout = String::from_utf8_lossy(&result.stdout);
-    assert!(
-        result.status.success(),
-        "{stdout}\n{}",
-        String::from_utf8_lossy(&result.stderr)
-    );
-    assert!(stdout.contains("frame complete: 65536 pixels"), "{stdout}");
+    receive_default_frame(&job, &scratch.path("frame.png"));
     assert!(job.stop().unwrap().success(), "{}", job.stderr());
     assert!(!socket.exists(), "the relay left its socket behind");
 }
