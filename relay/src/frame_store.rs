@@ -188,7 +188,8 @@ impl ClientCursor {
         let progress_due = self
             .last_progress
             .is_none_or(|at| at.elapsed() >= PROGRESS_INTERVAL);
-        if sent_any && progress_due {
+        // The last progress of a frame always goes out: it says "all sent".
+        if sent_any && (progress_due || sent == state.slots.pixels) {
             self.last_progress = Some(Instant::now());
             out.push(Message::Progress(Progress {
                 epoch: state.epoch,

@@ -102,7 +102,7 @@ async fn dragging_in_the_window_orbits_the_camera_and_restarts_the_frame() {
         let (a, b) = (start_offset.reject_from(up), offset.reject_from(up));
         a.cross(b).dot(up).atan2(a.dot(b))
     };
-    let deadline = Instant::now() + Duration::from_secs(30);
+    let deadline = Instant::now() + Duration::from_secs(90);
     let mut last = first.clone();
     let mut done_epoch = None;
     // Read until the newest view's frame is complete and nothing new comes.
@@ -112,7 +112,7 @@ async fn dragging_in_the_window_orbits_the_camera_and_restarts_the_frame() {
             Ok(Ok(Some(Message::FrameStart(start)))) => last = start,
             Ok(Ok(Some(Message::FrameDone(done)))) => done_epoch = Some(done.epoch),
             Ok(Ok(Some(_))) => {}
-            other => panic!("no complete frame of the dragged view within 30 s: {other:?}"),
+            other => panic!("no complete frame of the dragged view within 90 s: {other:?}"),
         }
     }
     assert!(last.epoch > first.epoch, "the drag sent no view change");

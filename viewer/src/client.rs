@@ -35,8 +35,9 @@ async fn open(address: &str) -> Result<(Reader, Writer)> {
     Ok((Box::new(reader), Box::new(writer)))
 }
 
-/// Connects to `address` (`host:port` or `unix:path`) and authenticates with `token`, within
-/// `timeout`. A refusal by the relay comes back as an error quoting it.
+/// Connects to `address` (`host:port` or `unix:path`) and authenticates
+/// with `token`, within `timeout`. A refusal by the relay comes back as an
+/// error quoting it.
 pub async fn connect(address: &str, token: &str, timeout: Duration) -> Result<Connection> {
     let attempt = async {
         let (reader, writer) = open(address).await?;

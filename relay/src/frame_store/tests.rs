@@ -101,3 +101,27 @@ fn a_new_epoch_restarts_the_client_with_a_frame_start() {
     cursor.collect(&store.lock(), 1 << 20, &mut out);
     assert!(matches!(&out[..], [Message::FrameStart(s)] if s.epoch == 2 && s.view.width == 3));
 }
+
+#[test]
+fn the_last_progress_of_a_frame_is_never_rate_limited() {
+    let store = FrameStore::new(1, view(4, 2), 1);
+    let mut cursor = ClientCursor::default();
+    let mut out = Vec::new();
+    store.accept(0, &batch(1, 0, 0, 3)).unwrap();
+    cursor.collect(&store.lock(), 1 << 20, &mut out);
+    store.accept(0, &batch(1, 0, 3, 5)).unwrap();
+    out.clear();
+    // Well within PROGRESS_INTERVAL of the first progress message.
+    cursor.collect(&store.lock(), 1 << 20, &mut out);
+    let last = out
+        .iter()
+        .filter_map(|m| {
+            if let Message::Progress(p) = m {
+                Some(p.done)
+            } else {
+                None
+            }
+        })
+        .next_back();
+    assert_eq!(last, Some(8));
+}
