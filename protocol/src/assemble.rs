@@ -3,6 +3,7 @@
 
 use crate::message::{FrameStart, PixelBatch};
 use crate::order::{PixelOrder, Slots};
+use crate::preview::{reconstruct, Fill};
 
 /// What [`FrameAssembler::apply`] did with a batch.
 #[derive(Debug, PartialEq, Eq)]
@@ -29,11 +30,7 @@ pub struct FrameAssembler {
 impl FrameAssembler {
     pub fn new(start: FrameStart) -> Self {
         let order = PixelOrder::new(start.view.width, start.view.height);
-        let slots = Slots::new(
-            order.len() as u64,
-            start.render_ranks.max(1),
-            start.selector,
-        );
+        let slots = Slots::with_order(&order, start.render_ranks.max(1), start.selector);
         let pixels = order.len();
         Self {
             start,
@@ -101,31 +98,10 @@ impl FrameAssembler {
 }
 
 impl FrameAssembler {
-    /// The image with every missing pixel filled from the nearest received
-    /// pixel of a coarser level: the top-left corner of the smallest aligned
-    /// `2^k x 2^k` block around it whose corner has arrived. Because the order
-    /// renders coarse grids first, these corners are what the early rays are.
-    pub fn preview_rgba(&self) -> Vec<u8> {
-        let (width, height) = (self.start.view.width, self.start.view.height);
-        let mut out = self.rgba.clone();
-        for y in 0..height {
-            for x in 0..width {
-                let pixel = (y * width + x) as usize;
-                if self.received[pixel] {
-                    continue;
-                }
-                let anchor = (1..32)
-                    .map(|k| {
-                        let mask = !((1u32 << k) - 1);
-                        ((y & mask) * width + (x & mask)) as usize
-                    })
-                    .find(|&anchor| self.received[anchor]);
-                if let Some(anchor) = anchor {
-                    out.copy_within(anchor * 4..anchor * 4 + 4, pixel * 4);
-                }
-            }
-        }
-        out
+    /// The image with the missing pixels filled by `fill` (see [`crate::preview`]).
+    pub fn preview_rgba(&self, fill: Fill) -> Vec<u8> {
+        let view = &self.start.view;
+        reconstruct(fill, view.width, view.height, &self.rgba, &self.received)
     }
 }
 
@@ -157,7 +133,7 @@ mod tests {
     #[test]
     fn batches_of_every_rank_fill_the_image_and_stale_ones_are_dropped() {
         let mut frame = FrameAssembler::new(start(4, 2));
-        let slots = Slots::new(45, 2, Selector::Linear);
+        let slots = Slots::new(9, 5, 2, Selector::Linear);
         assert_eq!(
             frame.apply(&PixelBatch {
                 epoch: 3,
@@ -217,7 +193,7 @@ mod tests {
                 rgba: vec![200, 100, 50, 255],
             })
             .unwrap();
-        let preview = frame.preview_rgba();
+        let preview = frame.preview_rgba(Fill::PullPush);
         assert!(preview.chunks_exact(4).all(|p| p == [200, 100, 50, 255]));
     }
 }

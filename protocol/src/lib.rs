@@ -10,7 +10,8 @@
 //! - [`message`] and [`frame`]: the messages and their length-prefixed byte
 //!   encoding (documented in `PROTOCOL.md` beside this crate).
 //! - [`connection`] (feature `tokio`): reading and writing frames on a stream.
-//! - [`assemble`]: turning pixel batches back into an image.
+//! - [`assemble`]: turning pixel batches back into an image, and
+//!   [`preview`]: filling the pixels not yet received.
 //!
 //! It does not own any transport policy (that is the relay's), MPI (the
 //! `cluster` crate's) or rendering. It must build on a workstation without MPI.
@@ -21,9 +22,10 @@ pub mod connection;
 pub mod frame;
 pub mod message;
 pub mod order;
+pub mod preview;
 
 pub use frame::{decode_body, encode_body, encode_frame, ProtocolError, MAGIC, MAX_FRAME_LEN};
 pub use message::*;
 
 /// Bumped on every incompatible change of the wire format.
-pub const PROTOCOL_VERSION: u32 = 1;
+pub const PROTOCOL_VERSION: u32 = 2;

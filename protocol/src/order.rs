@@ -14,6 +14,7 @@
 //! slot a rank whose `i(t, r)` falls past the image end renders nothing.
 
 use serde::{Deserialize, Serialize};
+use std::sync::Arc;
 
 /// The selection function `i~(t)`: rank `r` renders offset
 /// `(i~(t) + r) mod n` of slot `t`.
@@ -24,25 +25,35 @@ pub enum Selector {
     Const,
     /// `i~(t) = t`, the paper's second trivial choice.
     Linear,
-    /// `i~(t)` = the sum of the base-`n` digits of `t`. Within any run of
-    /// slots that differ in one base-`n` digit it visits every offset once,
-    /// at every digit position; for `n = 4^j` each rank thus samples every
-    /// coarse cell of the image at evenly spread sub-positions.
+    /// `i~(t)` = the sum of the base-`n` digits of `t`. Exact for `n = 4^j`
+    /// (see `TwoAdic`), poor for `n` with an odd factor above one.
     DigitSum,
-    /// `const` for odd `n` and `digit_sum` for even `n`. With `n` odd,
-    /// `t n mod 4^k` runs through every residue, and the low base-4 digits of
-    /// an order position are its pixel's coarse cell: a fixed offset already
-    /// spreads a rank over every cell. The best measured (BENCHMARKS.md).
+    /// A tile-counting heuristic like the paper's (its Fig. 11): in each slot
+    /// `i~(t)` picks the candidate whose pixel lies in the tiles rank 0 has
+    /// visited least so far, coarse tiles first. Needs a table of one offset
+    /// per slot, built in O(pixels log pixels) by every party from the image
+    /// size alone.
+    Tiles,
+    /// sparsecast's own, the default: with `n = 2^a q`, `q` odd, `i~(t)` is
+    /// the sum of the base-`2^a` digits of `t`, modulo `2^a` (`0` for odd
+    /// `n`). An order position's low base-4 digits are its pixel's coarse
+    /// cell, so a rank is spread evenly when its positions `p_t` take every
+    /// residue modulo `2^K` once in every aligned block of `2^K` slots, for
+    /// every `K`. `t n` alone does so for odd `n`; for even `n` it leaves the
+    /// low `a` bits to `i~(t) mod 2^a`, and a digit sum is a bijection in each
+    /// digit given the others. Adding `r` carries into the high part as a
+    /// function of the low bits only, so the property holds for every rank.
     #[default]
-    Adaptive,
+    TwoAdic,
 }
 
 impl Selector {
-    pub const ALL: [Selector; 4] = [
+    pub const ALL: [Selector; 5] = [
         Selector::Const,
         Selector::Linear,
         Selector::DigitSum,
-        Selector::Adaptive,
+        Selector::Tiles,
+        Selector::TwoAdic,
     ];
 
     pub fn name(self) -> &'static str {
@@ -50,27 +61,77 @@ impl Selector {
             Selector::Const => "const",
             Selector::Linear => "linear",
             Selector::DigitSum => "digit_sum",
-            Selector::Adaptive => "adaptive",
+            Selector::Tiles => "tiles",
+            Selector::TwoAdic => "two_adic",
         }
     }
 
+    /// `i~(slot)` for the arithmetic selectors (`Tiles` uses its table).
     fn offset(self, slot: u64, ranks: u64) -> u64 {
         match self {
-            Selector::Adaptive if ranks % 2 == 1 => Selector::Const.offset(slot, ranks),
-            Selector::Adaptive => Selector::DigitSum.offset(slot, ranks),
-            Selector::Const => 0,
+            Selector::Const | Selector::Tiles => 0,
             Selector::Linear => slot,
-            Selector::DigitSum if ranks < 2 => 0,
-            Selector::DigitSum => {
-                let (mut rest, mut sum) = (slot, 0);
-                while rest > 0 {
-                    sum += rest % ranks;
-                    rest /= ranks;
+            Selector::DigitSum => digit_sum(slot, ranks),
+            Selector::TwoAdic => {
+                let low_bits = ranks.trailing_zeros();
+                if low_bits == 0 {
+                    0
+                } else {
+                    digit_sum(slot, 1 << low_bits) % (1 << low_bits)
                 }
-                sum
             }
         }
     }
+}
+
+fn digit_sum(mut rest: u64, base: u64) -> u64 {
+    if base < 2 {
+        return 0;
+    }
+    let mut sum = 0;
+    while rest > 0 {
+        sum += rest % base;
+        rest /= base;
+    }
+    sum
+}
+
+/// The tile-counting heuristic's offsets, one per slot. Tiles are the
+/// aligned squares of every level from the coarsest down to the one with
+/// about as many tiles as a rank has rays (tiles "a bit larger than n"
+/// pixels); a candidate's score is its tiles' visit counts, coarsest first.
+fn tile_offsets(order: &PixelOrder, ranks: u64) -> Arc<[u32]> {
+    let pixels = order.len() as u64;
+    let slots = pixels.div_ceil(ranks);
+    let bits = 32 - (order.width.max(order.height).max(1) - 1).leading_zeros();
+    let levels: Vec<u32> = (1..=bits)
+        .take_while(|k| 1u64 << (2 * k) <= 4 * slots)
+        .collect();
+    let mut visits: Vec<Vec<u32>> = levels.iter().map(|k| vec![0; 1 << (2 * k)]).collect();
+    let tiles_of = |position: u64| {
+        let pixel = order.pixel(position);
+        let (x, y) = (pixel % order.width, pixel / order.width);
+        levels.iter().map(move |&k| {
+            let shift = bits - k;
+            (((y >> shift) << k) + (x >> shift)) as usize
+        })
+    };
+    let mut offsets = Vec::with_capacity(slots as usize);
+    for slot in 0..slots {
+        let len = (pixels - slot * ranks).min(ranks);
+        let score = |o: u64| -> Vec<u32> {
+            tiles_of(slot * ranks + o)
+                .zip(&visits)
+                .map(|(tile, counts)| counts[tile])
+                .collect()
+        };
+        let best = (0..len).min_by_key(|&o| score(o)).unwrap_or(0);
+        for (tile, counts) in tiles_of(slot * ranks + best).zip(visits.iter_mut()) {
+            counts[tile] += 1;
+        }
+        offsets.push(best as u32);
+    }
+    offsets.into()
 }
 
 /// The Bayer digit of one bit pair: (0,0) first, then the diagonal (1,1),
@@ -132,21 +193,42 @@ impl PixelOrder {
     }
 }
 
-/// Slots and the rank assignment, pure arithmetic (no per-pixel storage).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// Slots and the rank assignment: arithmetic, plus for `Tiles` one offset
+/// per slot.
+#[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Slots {
     pub pixels: u64,
     pub ranks: u32,
     pub selector: Selector,
+    tile_offsets: Option<Arc<[u32]>>,
 }
 
 impl Slots {
-    pub fn new(pixels: u64, ranks: u32, selector: Selector) -> Self {
+    /// The assignment of a `width x height` image. O(1) for the arithmetic
+    /// selectors; `Tiles` builds its table from the image's order.
+    pub fn new(width: u32, height: u32, ranks: u32, selector: Selector) -> Self {
+        match selector {
+            Selector::Tiles => Self::with_order(&PixelOrder::new(width, height), ranks, selector),
+            _ => Self::arithmetic(width as u64 * height as u64, ranks, selector),
+        }
+    }
+
+    /// As [`Slots::new`], reusing an order the caller already has.
+    pub fn with_order(order: &PixelOrder, ranks: u32, selector: Selector) -> Self {
+        let mut slots = Self::arithmetic(order.len() as u64, ranks, selector);
+        if selector == Selector::Tiles {
+            slots.tile_offsets = Some(tile_offsets(order, ranks as u64));
+        }
+        slots
+    }
+
+    fn arithmetic(pixels: u64, ranks: u32, selector: Selector) -> Self {
         assert!(ranks >= 1, "at least one render rank");
         Self {
             pixels,
             ranks,
             selector,
+            tile_offsets: None,
         }
     }
 
@@ -159,13 +241,22 @@ impl Slots {
         (self.pixels - slot * self.ranks as u64).min(self.ranks as u64)
     }
 
+    /// `i~(slot) mod n`: rank `r` renders offset `(i~ + r) mod n` of the slot.
+    pub fn offset(&self, slot: u64) -> u64 {
+        let n = self.ranks as u64;
+        match &self.tile_offsets {
+            Some(table) => table[slot as usize] as u64,
+            None => self.selector.offset(slot, n) % n,
+        }
+    }
+
     /// Order position rendered by `rank` in `slot`, if any.
     pub fn position(&self, rank: u32, slot: u64) -> Option<u64> {
         if slot >= self.count() {
             return None;
         }
         let n = self.ranks as u64;
-        let i = (self.selector.offset(slot, n) % n + rank as u64) % n;
+        let i = (self.offset(slot) + rank as u64) % n;
         (i < self.slot_len(slot)).then_some(slot * n + i)
     }
 
@@ -180,15 +271,18 @@ impl Slots {
 
 /// Each rank's total work for a per-pixel cost map (row-major, one entry
 /// per pixel): the quantity whose min/max is the paper's load balance.
+/// O(pixels), one pass over the slots.
 pub fn rank_work(slots: &Slots, order: &PixelOrder, cost: &[f64]) -> Vec<f64> {
-    (0..slots.ranks)
-        .map(|rank| {
-            (0..slots.count())
-                .filter_map(|slot| slots.position(rank, slot))
-                .map(|position| cost[order.pixel(position) as usize])
-                .sum()
-        })
-        .collect()
+    let n = slots.ranks as u64;
+    let mut work = vec![0.0; slots.ranks as usize];
+    for slot in 0..slots.count() {
+        let offset = slots.offset(slot);
+        for i in 0..slots.slot_len(slot) {
+            let rank = (i + n - offset) % n;
+            work[rank as usize] += cost[order.pixel(slot * n + i) as usize];
+        }
+    }
+    work
 }
 
 /// min over ranks of work divided by max over ranks (1 is perfect).

@@ -28,7 +28,7 @@ impl FrameState {
         Self {
             epoch,
             view,
-            slots: Slots::new(view.pixels(), render_ranks, Selector::default()),
+            slots: Slots::new(view.width, view.height, render_ranks, Selector::default()),
             rank_rgba: vec![Vec::new(); render_ranks as usize],
             done: 0,
             started: Instant::now(),

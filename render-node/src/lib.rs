@@ -6,8 +6,11 @@
 //! does not own the sparse-grid numerics (`sparse-grid`), the MPI message
 //! contract (`cluster`) or anything about viewers and TCP (`relay`).
 
+pub mod balance_report;
 pub mod camera;
 pub mod order_report;
+pub mod preview_report;
 pub mod rank;
+pub mod render;
 pub mod scene;
 pub mod xray;

@@ -1,9 +1,10 @@
 //! `render-node`: one render rank of a sparsecast MPI job. Start it with the
 //! relay as rank 0: `mpirun -n 1 relay : -n N render-node`.
 
-use anyhow::{bail, Result};
+use anyhow::{bail, Context, Result};
 use clap::Parser;
-use protocol::order::Selector;
+use protocol::order::{PixelOrder, Selector};
+use render_node::balance_report;
 use render_node::order_report::{self, Assignment};
 use render_node::{rank, scene::Scene};
 use std::time::Duration;
@@ -33,6 +34,44 @@ struct Args {
 enum Tool {
     /// Show the pixel order and rank assignment of an image size and rank count.
     Order(OrderArgs),
+    /// Load balance of every selection function for a range of rank counts.
+    Balance(BalanceArgs),
+    /// Preview quality (PSNR against the final image) after early fractions.
+    Preview(PreviewArgs),
+}
+
+#[derive(clap::Args, Debug)]
+struct PreviewArgs {
+    /// Scene to render (JSON; default: the built-in scene).
+    #[arg(long)]
+    scene: Option<std::path::PathBuf>,
+    /// Override the scene's image width and height.
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=8192))]
+    size: Option<u32>,
+    /// Render ranks whose progress is simulated.
+    #[arg(long, default_value_t = 4, value_parser = clap::value_parser!(u32).range(1..=100_000))]
+    ranks: u32,
+}
+
+#[derive(clap::Args, Debug)]
+struct BalanceArgs {
+    #[arg(long, default_value_t = 512, value_parser = clap::value_parser!(u32).range(1..=4096))]
+    width: u32,
+    #[arg(long, default_value_t = 512, value_parser = clap::value_parser!(u32).range(1..=4096))]
+    height: u32,
+    /// Fewest render ranks.
+    #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u32).range(1..=4096))]
+    min_ranks: u32,
+    /// Most render ranks.
+    #[arg(long, default_value_t = 256, value_parser = clap::value_parser!(u32).range(1..=4096))]
+    max_ranks: u32,
+    /// Scene whose real render gives the `scene` cost map (JSON; default:
+    /// the built-in scene).
+    #[arg(long)]
+    scene: Option<std::path::PathBuf>,
+    /// Write `ranks,cost_map,selector,balance` rows to this CSV file.
+    #[arg(long)]
+    csv: Option<std::path::PathBuf>,
 }
 
 #[derive(clap::Args, Debug)]
@@ -44,8 +83,8 @@ struct OrderArgs {
     /// Number of render ranks.
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=100_000))]
     ranks: u32,
-    /// Selection function i~: const, linear, digit_sum or adaptive.
-    #[arg(long, default_value = "adaptive", value_parser = parse_selector)]
+    /// Selection function i~: const, linear, digit_sum, tiles or two_adic.
+    #[arg(long, default_value = "two_adic", value_parser = parse_selector)]
     selector: Selector,
     /// Write `order,rank,x,y` per pixel to this CSV file.
     #[arg(long)]
@@ -97,10 +136,58 @@ fn order(args: &OrderArgs) -> Result<()> {
     Ok(())
 }
 
+/// A scene file, or the built-in scene.
+fn load_scene(path: Option<&std::path::Path>) -> Result<Scene> {
+    match path {
+        Some(path) => Scene::from_bytes(
+            &std::fs::read(path).with_context(|| format!("reading {}", path.display()))?,
+        )
+        .with_context(|| format!("in {}", path.display())),
+        None => Ok(Scene::default()),
+    }
+}
+
+fn balance(args: &BalanceArgs) -> Result<()> {
+    if args.min_ranks > args.max_ranks {
+        bail!(
+            "--min-ranks {} is above --max-ranks {}",
+            args.min_ranks,
+            args.max_ranks
+        );
+    }
+    let scene = load_scene(args.scene.as_deref())?;
+    let maps = balance_report::cost_maps(&scene, args.width, args.height)?;
+    let order = PixelOrder::new(args.width, args.height);
+    let rows = balance_report::table(&order, &maps, args.min_ranks..=args.max_ranks);
+    if let Some(path) = &args.csv {
+        balance_report::write_csv(&rows, path)?;
+        println!("wrote {}", path.display());
+    }
+    println!(
+        "{}x{} pixels, {}..={} render ranks; scene cost: {}",
+        args.width,
+        args.height,
+        args.min_ranks,
+        args.max_ranks,
+        scene.description()
+    );
+    balance_report::print_summary(&rows, &maps);
+    Ok(())
+}
+
 fn main() -> Result<()> {
     let args = Args::parse();
-    if let Some(Tool::Order(order_args)) = &args.command {
-        return order(order_args);
+    match &args.command {
+        Some(Tool::Order(order_args)) => return order(order_args),
+        Some(Tool::Balance(balance_args)) => return balance(balance_args),
+        Some(Tool::Preview(preview_args)) => {
+            let mut scene = load_scene(preview_args.scene.as_deref())?;
+            if let Some(size) = preview_args.size {
+                (scene.view.width, scene.view.height) = (size, size);
+            }
+            return render_node::preview_report::report(&scene, preview_args.ranks);
+        }
+        None => {}
     }
     let job = cluster::start("render-node")?;
     if job.rank == cluster::RELAY_RANK || job.size < 2 {

@@ -20,7 +20,7 @@ pub struct Assignment {
 impl Assignment {
     pub fn new(width: u32, height: u32, ranks: u32, selector: Selector) -> Self {
         let order = PixelOrder::new(width, height);
-        let slots = Slots::new(order.len() as u64, ranks, selector);
+        let slots = Slots::with_order(&order, ranks, selector);
         let mut rank_of = vec![0; order.len()];
         let mut position_of = vec![0; order.len()];
         for rank in 0..ranks {

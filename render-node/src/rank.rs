@@ -114,11 +114,7 @@ impl RenderRank<'_> {
             self.order = PixelOrder::new(view.width, view.height);
         }
         let me = (self.job.rank - 1) as u32;
-        let slots = Slots::new(
-            self.order.len() as u64,
-            self.job.render_ranks(),
-            Selector::default(),
-        );
+        let slots = Slots::with_order(&self.order, self.job.render_ranks(), Selector::default());
         let mut batch = PixelBatch {
             epoch,
             rank: me,

@@ -121,7 +121,10 @@ impl ViewerApp {
         self.texture_stale = false;
         let view = frame.start.view;
         let size = [view.width as usize, view.height as usize];
-        let image = egui::ColorImage::from_rgba_unmultiplied(size, &frame.preview_rgba());
+        let image = egui::ColorImage::from_rgba_unmultiplied(
+            size,
+            &frame.preview_rgba(protocol::preview::Fill::PullPush),
+        );
         match &mut self.texture {
             Some(texture) if texture.size() == size => {
                 texture.set(image, egui::TextureOptions::NEAREST)

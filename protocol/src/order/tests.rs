@@ -21,81 +21,109 @@ fn the_first_pixel_is_the_top_left_corner() {
     assert_eq!(PixelOrder::new(17, 9).pixel(0), 0);
 }
 
-proptest! {
-    #[test]
-    fn ranks_partition_the_order(pixels in 1u64..5000, ranks in 1u32..300, which in 0usize..4) {
-        let selector = Selector::ALL[which];
-        let slots = Slots::new(pixels, ranks, selector);
-        let mut seen = vec![false; pixels as usize];
-        for rank in 0..ranks {
-            let mut count = 0;
-            for slot in 0..slots.count() {
-                if let Some(p) = slots.position(rank, slot) {
-                    prop_assert!(!seen[p as usize], "position {} twice", p);
-                    prop_assert!(p / ranks as u64 == slot);
+/// Slots partition the order; ranks' sets are disjoint and cover the image;
+/// every rank gets floor(s/n) or ceil(s/n) rays and exactly one per full slot.
+fn check_partition(slots: &Slots) {
+    let (pixels, ranks) = (slots.pixels, slots.ranks);
+    let mut seen = vec![false; pixels as usize];
+    for rank in 0..ranks {
+        let mut count = 0;
+        for slot in 0..slots.count() {
+            match slots.position(rank, slot) {
+                Some(p) => {
+                    assert!(!seen[p as usize], "{slots:?}: position {p} twice");
+                    assert_eq!(p / ranks as u64, slot, "{slots:?}: outside its slot");
                     seen[p as usize] = true;
                     count += 1;
                 }
+                None => assert_eq!(slot, slots.count() - 1, "{slots:?}: a full slot skipped"),
             }
-            prop_assert_eq!(count, slots.rays_of(rank));
-            let (lo, hi) = (pixels / ranks as u64, pixels.div_ceil(ranks as u64));
-            prop_assert!(count == lo || count == hi);
         }
-        prop_assert!(seen.iter().all(|&s| s));
+        assert_eq!(count, slots.rays_of(rank), "{slots:?}");
+        let (lo, hi) = (pixels / ranks as u64, pixels.div_ceil(ranks as u64));
+        assert!(
+            count == lo || count == hi,
+            "{slots:?}: rank {rank} has {count}"
+        );
     }
+    assert!(seen.iter().all(|&s| s), "{slots:?}: not every position");
 }
 
-/// Cost maps of a 512 x 512 image: uniform, the right half empty (rays that
-/// miss cost almost nothing), and a bump (most work in the middle).
-fn cost_maps() -> Vec<(&'static str, Vec<f64>)> {
-    let side = 512usize;
-    let at = |f: &dyn Fn(f64, f64) -> f64| -> Vec<f64> {
-        (0..side * side)
-            .map(|p| {
-                f(
-                    (p % side) as f64 / side as f64,
-                    (p / side) as f64 / side as f64,
-                )
-            })
-            .collect()
-    };
-    vec![
-        ("uniform", at(&|_, _| 1.0)),
-        ("half empty", at(&|x, _| if x < 0.5 { 1.0 } else { 0.01 })),
-        (
-            "bump",
-            at(&|x, y| 0.01 + (-((x - 0.4).powi(2) + (y - 0.55).powi(2)) / 0.02).exp()),
-        ),
-    ]
+proptest! {
+    #[test]
+    fn ranks_partition_the_order(width in 1u32..80, height in 1u32..80, ranks in 1u32..=300, which in 0usize..5) {
+        check_partition(&Slots::new(width, height, ranks, Selector::ALL[which]));
+    }
 }
 
 #[test]
-#[ignore = "prints the load-balance table; run with --ignored --nocapture"]
-fn load_balance_table() {
-    let order = PixelOrder::new(512, 512);
-    for (name, cost) in cost_maps() {
-        for selector in Selector::ALL {
-            let worst = (2..=256)
-                .map(|n| {
-                    (
-                        load_balance(&rank_work(
-                            &Slots::new(order.len() as u64, n, selector),
-                            &order,
-                            &cost,
-                        )),
-                        n,
-                    )
-                })
-                .fold((2.0, 0), |a, b| if b.0 < a.0 { b } else { a });
-            println!(
-                "{name:>10} {:>9}: worst min/max {:.4} at n = {}",
-                selector.name(),
-                worst.0,
-                worst.1
-            );
+fn ranks_partition_every_size_to_70_by_70_for_some_rank_counts() {
+    for width in 1..=70 {
+        for height in 1..=70 {
+            let order = PixelOrder::new(width, height);
+            for ranks in [1, 2, 3, 4, 5, 7, 16, 64, 300] {
+                for selector in Selector::ALL {
+                    check_partition(&Slots::with_order(&order, ranks, selector));
+                }
+            }
         }
     }
 }
+
+#[test]
+fn ranks_partition_large_images_for_every_rank_count_to_300() {
+    for (width, height) in [(1920, 1080), (4097, 3), (1, 100_000)] {
+        let order = PixelOrder::new(width, height);
+        for ranks in 1..=300 {
+            check_partition(&Slots::with_order(&order, ranks, Selector::TwoAdic));
+        }
+        for selector in Selector::ALL {
+            check_partition(&Slots::with_order(&order, 97, selector));
+        }
+    }
+}
+
+/// The property `TwoAdic` is built on: in every aligned block of `2^K` full
+/// slots, each rank's positions take every residue modulo `2^K` once, so
+/// each rank meets every coarse cell of every level equally often.
+#[test]
+fn two_adic_spreads_every_rank_over_every_residue_at_every_scale() {
+    let pixels = 1u64 << 14;
+    for ranks in 1..=300u32 {
+        let slots = Slots::new(128, 128, ranks, Selector::TwoAdic);
+        let full = pixels / ranks as u64;
+        for bits in 1..=(63 - full.leading_zeros()) {
+            let block = 1u64 << bits;
+            for start in (0..full - block + 1).step_by(block as usize) {
+                for rank in 0..ranks {
+                    let mut hit = vec![false; block as usize];
+                    for slot in start..start + block {
+                        let p = slots.position(rank, slot).unwrap();
+                        let residue = (p % block) as usize;
+                        assert!(
+                            !std::mem::replace(&mut hit[residue], true),
+                            "n = {ranks}, rank {rank}, block of {block} at slot {start}: residue {residue} twice"
+                        );
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn the_trivial_selectors_cluster_where_the_paper_says() {
+    // n = 4 divides 64: with i~ = const, rank 0 only ever renders order
+    // positions 0 mod 4, whose lowest base-4 digit (the coarsest level)
+    // puts them all in the top-left quadrant: the paper's Fig. 10.
+    let slots = Slots::new(64, 64, 4, Selector::Const);
+    let order = PixelOrder::new(64, 64);
+    assert!((0..slots.count()).all(|t| {
+        let pixel = order.pixel(slots.position(0, t).unwrap());
+        pixel % 64 < 32 && pixel / 64 < 32
+    }));
+}
+
 /// The order of a `width x height` image is a permutation, and for every
 /// level k its prefix is exactly the image's pixels on the coarse grid of
 /// stride `2^(bits - k)` ("coarser grid first", also when cropped).

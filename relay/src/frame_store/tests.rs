@@ -46,7 +46,7 @@ fn stale_batches_are_dropped_and_gaps_refused() {
 #[test]
 fn a_slow_client_gets_everything_in_bounded_pieces_and_one_frame_done() {
     let store = FrameStore::new(1, view(10, 7), 3);
-    let slots = store.lock().slots;
+    let slots = store.lock().slots.clone();
     for rank in 0..3 {
         let rays = slots.rays_of(rank) as u32;
         store.accept(rank, &batch(1, rank, 0, rays / 2)).unwrap();
