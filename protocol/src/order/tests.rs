@@ -57,14 +57,32 @@ proptest! {
 }
 
 #[test]
-fn ranks_partition_every_size_to_70_by_70_for_some_rank_counts() {
-    for width in 1..=70 {
-        for height in 1..=70 {
-            let order = PixelOrder::new(width, height);
-            for ranks in [1, 2, 3, 4, 5, 7, 16, 64, 300] {
-                for selector in Selector::ALL {
-                    check_partition(&Slots::with_order(&order, ranks, selector));
+fn ranks_partition_every_size_to_70_by_70_for_every_rank_count_to_300() {
+    // 1.8e9 positions: one width per thread at a time.
+    let next_width = std::sync::atomic::AtomicU32::new(1);
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    std::thread::scope(|scope| {
+        for _ in 0..threads {
+            scope.spawn(|| loop {
+                let width = next_width.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                if width > 70 {
+                    return;
                 }
+                check_partitions_of_width(width);
+            });
+        }
+    });
+}
+
+fn check_partitions_of_width(width: u32) {
+    for height in 1..=70 {
+        let order = PixelOrder::new(width, height);
+        for ranks in 1..=300 {
+            check_partition(&Slots::with_order(&order, ranks, Selector::default()));
+        }
+        for ranks in [2, 3, 4, 5, 7, 16, 64, 300] {
+            for selector in Selector::ALL {
+                check_partition(&Slots::with_order(&order, ranks, selector));
             }
         }
     }
