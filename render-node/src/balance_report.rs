@@ -126,14 +126,11 @@ pub fn print_summary(rows: &[Row], maps: &[CostMap]) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use sparse_grid::RegularGrid;
 
-    /// The built-in scene's real per-ray cost at 256 x 256. The cost is
-    /// samples times subspaces, so a level-1 grid gives the same map up to a
-    /// constant factor, which balance ignores.
+    /// The built-in scene's real per-ray cost at 256 x 256.
     fn scene_cost() -> Vec<f64> {
         let scene = Scene::default();
-        let grid = RegularGrid::from_function(1, sparse_grid::analytic::blobs).unwrap();
+        let grid = scene.build_grid().unwrap();
         let mut view = scene.view;
         (view.width, view.height) = (256, 256);
         let frame = render_frame(&grid, &scene.xray, &view, 2).unwrap();

@@ -6,6 +6,7 @@
 //! does not own the sparse-grid numerics (`sparse-grid`), the MPI message
 //! contract (`cluster`) or anything about viewers and TCP (`relay`).
 
+pub mod accuracy_report;
 pub mod balance_report;
 pub mod camera;
 pub mod order_report;

@@ -38,6 +38,26 @@ enum Tool {
     Balance(BalanceArgs),
     /// Preview quality (PSNR against the final image) after early fractions.
     Preview(PreviewArgs),
+    /// X-ray speed against error: exact segments and sampling at several steps.
+    Accuracy(AccuracyArgs),
+}
+
+#[derive(clap::Args, Debug)]
+struct AccuracyArgs {
+    /// Built-in function sampled on the grid.
+    #[arg(long, default_value = "blobs")]
+    function: String,
+    #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u32).range(1..=20))]
+    level: u32,
+    /// Image width and height.
+    #[arg(long, default_value_t = 512, value_parser = clap::value_parser!(u32).range(1..=8192))]
+    size: u32,
+    /// Sample steps of the sampled method, as 1/step (e.g. 256,1024).
+    #[arg(long, value_delimiter = ',', default_value = "256,1024")]
+    steps: Vec<u32>,
+    /// Render only every STRIDE-th pixel in x and y (frame times scaled up).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=1024))]
+    stride: u32,
 }
 
 #[derive(clap::Args, Debug)]
@@ -180,6 +200,21 @@ fn main() -> Result<()> {
     match &args.command {
         Some(Tool::Order(order_args)) => return order(order_args),
         Some(Tool::Balance(balance_args)) => return balance(balance_args),
+        Some(Tool::Accuracy(a)) => {
+            let mut scene = Scene {
+                function: a.function.clone(),
+                level: a.level,
+                ..Scene::default()
+            };
+            (scene.view.width, scene.view.height) = (a.size, a.size);
+            let steps: Vec<f64> = a.steps.iter().map(|&s| 1.0 / s.max(1) as f64).collect();
+            return render_node::accuracy_report::report(
+                &scene.build_grid()?,
+                &scene.view,
+                &steps,
+                a.stride,
+            );
+        }
         Some(Tool::Preview(preview_args)) => {
             let mut scene = load_scene(preview_args.scene.as_deref())?;
             if let Some(size) = preview_args.size {

@@ -16,9 +16,9 @@ pub struct Frame {
     /// The X-ray line integral of each pixel's ray.
     pub integral: Vec<f64>,
     pub rgba: Vec<u8>,
-    /// Each ray's deterministic cost: basis-function evaluations (samples
-    /// times subspaces). This, not wall time, is what load balance is
-    /// measured on, so the figures repeat exactly.
+    /// Each ray's deterministic cost ([`XRay::integrate`]: basis-function
+    /// terms). This, not wall time, is what load balance is measured on, so
+    /// the figures repeat exactly.
     pub cost: Vec<u64>,
 }
 
@@ -27,7 +27,6 @@ pub fn render_frame(grid: &RegularGrid, xray: &XRay, view: &View, threads: usize
     let camera = PinholeCamera::new(view).map_err(anyhow::Error::msg)?;
     let (width, height) = (view.width, view.height);
     let next_row = AtomicU32::new(0);
-    let subspaces = grid.subspaces().len() as u64;
     let render_rows = || {
         let mut rows = Vec::new();
         loop {
@@ -52,7 +51,7 @@ pub fn render_frame(grid: &RegularGrid, xray: &XRay, view: &View, threads: usize
     });
     rows.sort_unstable_by_key(|(y, _)| *y);
     let pixels = rows.into_iter().flat_map(|(_, row)| row);
-    let (integral, samples): (Vec<f64>, Vec<u64>) = pixels.unzip();
+    let (integral, cost): (Vec<f64>, Vec<u64>) = pixels.unzip();
     Ok(Frame {
         width,
         height,
@@ -64,7 +63,7 @@ pub fn render_frame(grid: &RegularGrid, xray: &XRay, view: &View, threads: usize
             })
             .collect(),
         integral,
-        cost: samples.into_iter().map(|s| s * subspaces).collect(),
+        cost,
     })
 }
 
@@ -79,7 +78,7 @@ mod tests {
     use crate::scene::Scene;
 
     #[test]
-    fn a_local_frame_matches_the_ranks_shading_and_costs_by_samples() {
+    fn a_local_frame_matches_the_ranks_shading_and_costs() {
         let scene = Scene::default();
         let grid = RegularGrid::from_function(2, sparse_grid::analytic::blobs).unwrap();
         let mut view = scene.view;
@@ -89,8 +88,7 @@ mod tests {
         for (pixel, rgba) in frame.rgba.chunks_exact(4).enumerate() {
             let ray = camera.ray(pixel as u32 % 16, pixel as u32 / 16);
             assert_eq!(rgba, scene.xray.shade(&grid, &ray));
-            let samples = scene.xray.integrate(&grid, &ray).1;
-            assert_eq!(frame.cost[pixel], samples * grid.subspaces().len() as u64);
+            assert_eq!(frame.cost[pixel], scene.xray.integrate(&grid, &ray).1);
         }
         // The default camera sees the cube in the middle, not in the corner.
         assert_eq!(frame.cost[0], 0);

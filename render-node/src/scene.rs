@@ -2,7 +2,7 @@
 //! built-in default scene needs no file: three Gaussian blobs sampled on a
 //! level-6 grid (1023 points, 56 subspaces).
 
-use crate::xray::XRay;
+use crate::xray::{Method, XRay};
 use anyhow::{anyhow, Context, Result};
 use protocol::{Camera, View};
 use serde::{Deserialize, Serialize};
@@ -37,6 +37,7 @@ impl Default for Scene {
             xray: XRay {
                 step: 1.0 / 256.0,
                 exposure: 6.0,
+                method: Method::Exact,
             },
         }
     }

@@ -1,9 +1,10 @@
 //! Sparse grids in three dimensions: the hierarchical linear basis, compact
-//! storage, hierarchization and pointwise evaluation.
+//! storage, hierarchization, pointwise evaluation, and the exact restriction
+//! of an interpolant to a line ([`ray`]: piecewise cubic segments).
 //!
 //! This crate owns the numerics of sparse-grid interpolants and nothing else:
-//! it knows nothing of rays, cameras, pixels, MPI or the network. The renderer
-//! (`render-node`) builds on it.
+//! it knows nothing of cameras, pixels, shading, MPI or the network. The
+//! renderer (`render-node`) builds on it.
 //!
 //! Conventions follow the paper and SG++'s `linear` grid: a point is a level
 //! vector `l` (every `l_j >= 1`) and an odd index vector `i` with
@@ -14,11 +15,15 @@
 //!
 //! Tolerances: all arithmetic is f64; hierarchization and evaluation are exact
 //! up to rounding (relative error a small multiple of machine epsilon times the
-//! number of subspaces), which the tests check at 1e-12 relative.
+//! number of subspaces), which the tests check at 1e-12 relative. Ray
+//! segments agree with pointwise evaluation to 1e-10 of the data's value
+//! range up to level 14 (tested).
 
 pub mod analytic;
 mod error;
+pub mod ray;
 mod regular;
 
 pub use error::GridError;
+pub use ray::{RaySegments, Segment};
 pub use regular::{GridPoint, RegularGrid, Subspace, DIM, MAX_LEVEL};

@@ -75,6 +75,7 @@ pub struct RegularGrid {
     /// `u32::MAX` where `|l|_1 > n + 2`. O(1) lookup, no hashing.
     subspace_of_level: Vec<u32>,
     coefficients: Vec<f64>,
+    pub(crate) crossing_tables: crate::ray::CrossingTables,
 }
 
 impl RegularGrid {
@@ -112,6 +113,7 @@ impl RegularGrid {
         }
         Ok(Self {
             level,
+            crossing_tables: crate::ray::CrossingTables::new(&subspaces, level),
             subspaces,
             subspace_of_level,
             coefficients: vec![0.0; offset],

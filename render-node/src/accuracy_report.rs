@@ -1,0 +1,143 @@
+//! `render-node accuracy`: X-ray speed against error. Renders one view of a
+//! function's sparse grid with the exact segment integrals and with the
+//! sampled midpoint rule at several steps, and reports each one's time per
+//! frame and error against the exact integrals (which the sparse-grid tests
+//! check against Gauss-Legendre quadrature to 1e-10).
+//!
+//! Sampling at fine steps on fine grids takes hours per frame, so every
+//! method can render a regular subset of the pixels (every `stride`-th in x
+//! and y, the same pixels for all); the frame time is then the subset's time
+//! times `stride^2`, and is reported as such.
+
+use crate::camera::PinholeCamera;
+use crate::render::default_threads;
+use crate::xray::{Method, XRay};
+use anyhow::Result;
+use protocol::View;
+use sparse_grid::RegularGrid;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Instant;
+
+/// One method's result on the chosen pixels.
+pub struct Run {
+    pub label: String,
+    pub integrals: Vec<f64>,
+    /// Estimated seconds per full frame.
+    pub frame_seconds: f64,
+    pub work: u64,
+}
+
+/// Integrals of the pixels `(x, y)` with `x, y` multiples of `stride`.
+pub fn run(
+    grid: &RegularGrid,
+    xray: &XRay,
+    view: &View,
+    stride: u32,
+    label: String,
+) -> Result<Run> {
+    let camera = PinholeCamera::new(view).map_err(anyhow::Error::msg)?;
+    let pixels: Vec<(u32, u32)> = (0..view.height)
+        .step_by(stride as usize)
+        .flat_map(|y| {
+            (0..view.width)
+                .step_by(stride as usize)
+                .map(move |x| (x, y))
+        })
+        .collect();
+    let next = AtomicUsize::new(0);
+    let started = Instant::now();
+    let mut results: Vec<(usize, f64, u64)> = std::thread::scope(|scope| {
+        let workers: Vec<_> = (0..default_threads())
+            .map(|_| {
+                scope.spawn(|| {
+                    let mut out = Vec::new();
+                    loop {
+                        // Rows of the subset at a time keep the counter cold.
+                        let first = next.fetch_add(64, Ordering::Relaxed);
+                        if first >= pixels.len() {
+                            return out;
+                        }
+                        for (k, &(x, y)) in pixels.iter().enumerate().skip(first).take(64) {
+                            let (integral, work) = xray.integrate(grid, &camera.ray(x, y));
+                            out.push((k, integral, work));
+                        }
+                    }
+                })
+            })
+            .collect();
+        workers
+            .into_iter()
+            .flat_map(|w| w.join().expect("worker panicked"))
+            .collect()
+    });
+    let seconds = started.elapsed().as_secs_f64();
+    results.sort_unstable_by_key(|r| r.0);
+    Ok(Run {
+        label,
+        integrals: results.iter().map(|r| r.1).collect(),
+        frame_seconds: seconds * (stride as f64).powi(2),
+        work: results.iter().map(|r| r.2).sum(),
+    })
+}
+
+/// Max and RMS of `a - b`.
+pub fn errors(a: &[f64], b: &[f64]) -> (f64, f64) {
+    let (mut max, mut sum) = (0.0f64, 0.0);
+    for (x, y) in a.iter().zip(b) {
+        let e = (x - y).abs();
+        max = max.max(e);
+        sum += e * e;
+    }
+    (max, (sum / a.len().max(1) as f64).sqrt())
+}
+
+/// Renders exact and sampled at each step; prints one line per method.
+pub fn report(grid: &RegularGrid, view: &View, steps: &[f64], stride: u32) -> Result<()> {
+    let exact = XRay {
+        step: 1.0,
+        exposure: 1.0,
+        method: Method::Exact,
+    };
+    let reference = run(grid, &exact, view, stride, "exact".into())?;
+    let peak = reference.integrals.iter().cloned().fold(0.0f64, f64::max);
+    println!(
+        "level {}, {} points, {}x{} (every {stride}th pixel), max integral {peak:.6}",
+        grid.level(),
+        grid.num_points(),
+        view.width,
+        view.height
+    );
+    println!("method                    frame (s)   speed-up   terms/ray   max error   RMS error   max error / max integral");
+    let mut runs = vec![];
+    for &step in steps {
+        let sampled = XRay {
+            step,
+            method: Method::Sampled,
+            ..exact
+        };
+        runs.push(run(
+            grid,
+            &sampled,
+            view,
+            stride,
+            format!("sampled, step 1/{:.0}", 1.0 / step),
+        )?);
+    }
+    runs.push(reference);
+    let exact_seconds = runs.last().expect("the exact run").frame_seconds;
+    let reference = &runs.last().expect("the exact run").integrals.clone();
+    for run in &runs {
+        let (max, rms) = errors(&run.integrals, reference);
+        println!(
+            "{:<25} {:>9.2} {:>9.1}x {:>11.0} {:>11.2e} {:>11.2e} {:>12.2e}",
+            run.label,
+            run.frame_seconds,
+            run.frame_seconds / exact_seconds,
+            run.work as f64 / run.integrals.len() as f64,
+            max,
+            rms,
+            max / peak.max(f64::MIN_POSITIVE)
+        );
+    }
+    Ok(())
+}

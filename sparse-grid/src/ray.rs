@@ -1,0 +1,473 @@
+//! The interpolant along a ray, exactly: a piecewise cubic polynomial.
+//!
+//! Along `x(s) = o + s d` every basis function of subspace `l` is a product
+//! of three hats, each linear in `s` between consecutive crossings of the
+//! dyadic planes `x_j = k 2^-n` (`n` the grid's level). So between two
+//! crossings the interpolant is a cubic, and [`RaySegments`] yields those
+//! cubics one segment at a time.
+//!
+//! Crossing a plane `x_j = k 2^-n` whose level is exactly `L` (`k 2^(L-n)`
+//! odd) changes only the subspaces with `l_j >= L`: for `l_j = L` the plane
+//! is the hat's peak (its slope flips), for `l_j > L` it is the boundary of
+//! two supports (the basis function, and with it the surplus, changes; the
+//! hat is zero there). Both changes vanish at the crossing, so each adds
+//! `u * (quadratic)` to the segment's cubic, where `u` is the distance past
+//! the crossing: about `sum_L 2^(L-1) #{l : l_j >= L}` updates per dimension
+//! across the cube instead of one basis function per subspace per sample.
+//!
+//! Numerics: each cubic is kept in the local coordinate `u = s - start` of
+//! its segment (a Taylor shift moves it on), the ray is re-based at its
+//! entry so `s` stays small even for a far camera, a hat's value comes from
+//! the integer cell index plus the offset inside one finest cell (no
+//! cancellation at fine levels), and the cubic is recomputed from scratch
+//! every [`REFRESH_CROSSINGS`] crossings so that rounding cannot drift.
+
+use crate::regular::{RegularGrid, Subspace, DIM, MAX_LEVEL};
+
+/// Crossings between two full recomputations of the current cubic.
+pub const REFRESH_CROSSINGS: u32 = 128;
+
+/// One piece of the interpolant along a ray: for `s` in
+/// `[start, start + length]`, `f(x(s)) = c[0] + c[1] u + c[2] u^2 + c[3] u^3`
+/// with `u = s - start`. The length is kept apart from the start because a
+/// far camera makes `start` large: `end - start` would lose digits.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Segment {
+    pub start: f64,
+    pub length: f64,
+    pub cubic: [f64; 4],
+}
+
+impl Segment {
+    pub fn end(&self) -> f64 {
+        self.start + self.length
+    }
+
+    /// The value at local coordinate `u` (`0 <= u <= len`).
+    pub fn value_at(&self, u: f64) -> f64 {
+        let c = &self.cubic;
+        c[0] + u * (c[1] + u * (c[2] + u * c[3]))
+    }
+
+    /// `d f / d s` at local coordinate `u`.
+    pub fn derivative_at(&self, u: f64) -> f64 {
+        let c = &self.cubic;
+        c[1] + u * (2.0 * c[2] + u * 3.0 * c[3])
+    }
+
+    /// The exact integral over the segment.
+    pub fn integral(&self) -> f64 {
+        let (c, h) = (&self.cubic, self.length);
+        h * (c[0] + h * (c[1] / 2.0 + h * (c[2] / 3.0 + h * c[3] / 4.0)))
+    }
+
+    /// The exact maximum over the segment: the larger end, or an interior
+    /// root of the derivative.
+    pub fn max(&self) -> f64 {
+        let h = self.length;
+        let mut best = self.value_at(0.0).max(self.value_at(h));
+        let [_, c1, c2, c3] = self.cubic;
+        for u in quadratic_roots(3.0 * c3, 2.0 * c2, c1) {
+            if u > 0.0 && u < h {
+                best = best.max(self.value_at(u));
+            }
+        }
+        best
+    }
+}
+
+/// Real roots of `a u^2 + b u + c` (degenerate cases included), by the
+/// cancellation-free formula.
+fn quadratic_roots(a: f64, b: f64, c: f64) -> Vec<f64> {
+    if a == 0.0 {
+        return if b == 0.0 { vec![] } else { vec![-c / b] };
+    }
+    let discriminant = b * b - 4.0 * a * c;
+    if discriminant < 0.0 {
+        return vec![];
+    }
+    let q = -0.5 * (b + b.signum() * discriminant.sqrt());
+    if q == 0.0 {
+        return vec![0.0];
+    }
+    vec![q / a, c / q]
+}
+
+/// What a crossing needs of one subspace, inline: its levels and where its
+/// surpluses start, with the shifts of its packed index.
+#[derive(Clone, Copy, Debug)]
+struct Term {
+    offset: usize,
+    level: [u8; DIM],
+    /// Bit positions of dimensions 1 and 2 in the packed index.
+    shift: [u8; 2],
+}
+
+impl Term {
+    fn new(subspace: &Subspace) -> Self {
+        let [l0, l1, _] = subspace.level;
+        Self {
+            offset: subspace.offset,
+            level: subspace.level,
+            shift: [l0 - 1, l0 + l1 - 2],
+        }
+    }
+
+    /// Storage position of the basis function with packed indices `index`.
+    fn position(&self, index: [usize; DIM]) -> usize {
+        self.offset + (index[0] | index[1] << self.shift[0] | index[2] << self.shift[1])
+    }
+}
+
+/// Per dimension, the subspaces ordered by `l_j` from finest to coarsest,
+/// so that "every subspace with `l_j >= L`" is a prefix; and every subspace
+/// in storage order, for full recomputations.
+#[derive(Clone, Debug)]
+pub(crate) struct CrossingTables {
+    by_level: [Vec<Term>; DIM],
+    /// `prefix[j][L]`: how many subspaces have `l_j >= L`.
+    prefix: [Vec<u32>; DIM],
+    all: Vec<Term>,
+}
+
+impl CrossingTables {
+    pub(crate) fn new(subspaces: &[Subspace], level: u32) -> Self {
+        let all: Vec<Term> = subspaces.iter().map(Term::new).collect();
+        let by_level = std::array::from_fn(|j| {
+            let mut terms = all.clone();
+            terms.sort_by_key(|t| std::cmp::Reverse(t.level[j]));
+            terms
+        });
+        let prefix = std::array::from_fn(|j| {
+            (0..=level + 1)
+                .map(|l| subspaces.iter().filter(|s| s.level[j] as u32 >= l).count() as u32)
+                .collect()
+        });
+        Self {
+            by_level,
+            prefix,
+            all,
+        }
+    }
+}
+
+/// A linear factor on the current segment: value at the segment's start
+/// and slope in `s`.
+#[derive(Clone, Copy, Debug, Default)]
+struct Linear {
+    value: f64,
+    slope: f64,
+}
+
+/// The hat of one level in one dimension on the current stretch of the ray:
+/// `value + slope (s - anchor)`, exact at its anchor (the crossing where it
+/// began: 0 at a support boundary, 1 at a peak), and the packed index of its
+/// basis function. It changes only when the ray crosses a plane of its
+/// dimension whose level is at most its own.
+#[derive(Clone, Copy, Debug, Default)]
+struct Piece {
+    anchor: f64,
+    value: f64,
+    slope: f64,
+    index: usize,
+}
+
+impl Piece {
+    fn at(&self, s: f64) -> Linear {
+        Linear {
+            value: self.value + self.slope * (s - self.anchor),
+            slope: self.slope,
+        }
+    }
+}
+
+/// Per-dimension state of the walk.
+#[derive(Clone, Copy, Debug)]
+struct Axis {
+    /// Index of the finest cell (width `2^-n`) the segment lies in.
+    cell: i64,
+    /// +1 or -1 along the ray, 0 if the ray is parallel to the planes.
+    step: i64,
+    /// Ray parameter (re-based) of the next plane crossing.
+    next: f64,
+}
+
+const LEVELS: usize = MAX_LEVEL as usize + 1;
+
+/// The exact cubic segments of a grid's interpolant along a ray; see the
+/// module documentation.
+pub struct RaySegments<'g> {
+    grid: &'g RegularGrid,
+    /// The ray re-based at its entry: `x(s') = origin + s' direction`.
+    origin: [f64; DIM],
+    direction: [f64; DIM],
+    /// `2^-n / d_j`: the ray parameter per finest cell along `j`, signed.
+    per_cell: [f64; DIM],
+    entry: f64,
+    /// Re-based parameters of the current segment's start and the exit.
+    start: f64,
+    leave: f64,
+    axes: [Axis; DIM],
+    cubic: [f64; 4],
+    pieces: [[Piece; LEVELS]; DIM],
+    /// `2^l |d_j|`: a level-`l` hat's slope along the ray, up to sign.
+    speed: [[f64; LEVELS]; DIM],
+    since_refresh: u32,
+    work: u64,
+    done: bool,
+}
+
+impl RegularGrid {
+    /// The segments of the interpolant along `origin + s direction` for `s`
+    /// in `[enter, leave]`, which must lie inside the unit cube (clip first).
+    /// An empty or inverted interval yields nothing.
+    pub fn ray_segments(
+        &self,
+        origin: [f64; DIM],
+        direction: [f64; DIM],
+        enter: f64,
+        leave: f64,
+    ) -> RaySegments<'_> {
+        let based: [f64; DIM] = std::array::from_fn(|j| origin[j] + enter * direction[j]);
+        let mut walk = RaySegments {
+            grid: self,
+            origin: based,
+            direction,
+            per_cell: std::array::from_fn(|j| 1.0 / ((1u64 << self.level()) as f64 * direction[j])),
+            entry: enter,
+            start: 0.0,
+            leave: leave - enter,
+            axes: [Axis {
+                cell: 0,
+                step: 0,
+                next: f64::INFINITY,
+            }; DIM],
+            cubic: [0.0; 4],
+            pieces: [[Piece::default(); LEVELS]; DIM],
+            speed: std::array::from_fn(|j| {
+                std::array::from_fn(|l| (1u64 << l) as f64 * direction[j].abs())
+            }),
+            since_refresh: 0,
+            work: 0,
+            // Also done for NaN bounds.
+            done: leave.partial_cmp(&enter) != Some(std::cmp::Ordering::Greater),
+        };
+        if !walk.done {
+            for j in 0..DIM {
+                walk.start_axis(j);
+            }
+            walk.refresh();
+        }
+        walk
+    }
+}
+
+impl RaySegments<'_> {
+    /// Subspace terms computed so far (full recomputations count every
+    /// subspace, crossings the changed ones): the walk's deterministic cost.
+    pub fn work(&self) -> u64 {
+        self.work
+    }
+
+    fn finest(&self) -> u32 {
+        self.grid.level()
+    }
+
+    /// The cell the ray starts in along `j` and every level's hat there,
+    /// from the cell index and the offset inside the finest cell.
+    fn start_axis(&mut self, j: usize) {
+        let n = self.finest();
+        let cells = 1i64 << n;
+        let scaled = (self.origin[j] * cells as f64).clamp(0.0, cells as f64);
+        let step = (self.direction[j] > 0.0) as i64 - (self.direction[j] < 0.0) as i64;
+        let floor = scaled.floor();
+        // On a plane, take the cell the ray moves into.
+        let cell = if step < 0 && floor == scaled {
+            floor as i64 - 1
+        } else {
+            floor as i64
+        }
+        .clamp(0, cells - 1);
+        self.axes[j] = Axis {
+            cell,
+            step,
+            next: f64::INFINITY,
+        };
+        self.axes[j].next = self.next_crossing(j);
+        // Offset inside the finest cell, in units of the cell: [0, 1].
+        let offset = (scaled - cell as f64).clamp(0.0, 1.0);
+        for l in 1..=n {
+            let shift = n - l + 1;
+            let k = cell >> shift;
+            let cells_per_half = (1u64 << (n - l)) as f64;
+            let value = if self.rising(cell, l) {
+                ((cell - (k << shift)) as f64 + offset) / cells_per_half
+            } else {
+                ((((k + 1) << shift) - cell) as f64 - offset) / cells_per_half
+            };
+            self.pieces[j][l as usize] = self.piece(j, l, cell, 0.0, value);
+        }
+    }
+
+    /// Is `cell` in the rising (left) half of its level-`l` hat?
+    fn rising(&self, cell: i64, l: u32) -> bool {
+        (cell >> (self.finest() - l)) & 1 == 0
+    }
+
+    fn piece(&self, j: usize, l: u32, cell: i64, anchor: f64, value: f64) -> Piece {
+        let slope = self.speed[j][l as usize] * self.axes[j].step as f64;
+        Piece {
+            anchor,
+            value,
+            slope: if self.rising(cell, l) { slope } else { -slope },
+            index: (cell >> (self.finest() - l + 1)) as usize,
+        }
+    }
+
+    /// Re-based parameter where the ray leaves the current cell along `j`.
+    fn next_crossing(&self, j: usize) -> f64 {
+        let axis = &self.axes[j];
+        if axis.step == 0 {
+            return f64::INFINITY;
+        }
+        let plane = axis.cell + (axis.step > 0) as i64;
+        let cells = (1u64 << self.finest()) as f64;
+        (plane as f64 - self.origin[j] * cells) * self.per_cell[j]
+    }
+
+    fn indices(&self, term: &Term) -> [usize; DIM] {
+        std::array::from_fn(|j| self.pieces[j][term.level[j] as usize].index)
+    }
+
+    /// The current segment's cubic from scratch: every subspace's basis
+    /// function, a product of three linear factors, times its surplus.
+    fn refresh(&mut self) {
+        let coefficients = self.grid.coefficients();
+        let mut cubic = [0.0; 4];
+        for term in &self.grid.crossing_tables.all {
+            let [a, b, c] =
+                std::array::from_fn(|j| self.pieces[j][term.level[j] as usize].at(self.start));
+            let q = quadratic(a, b);
+            let alpha = coefficients[term.position(self.indices(term))];
+            cubic[0] += alpha * q[0] * c.value;
+            cubic[1] += alpha * (q[0] * c.slope + q[1] * c.value);
+            cubic[2] += alpha * (q[1] * c.slope + q[2] * c.value);
+            cubic[3] += alpha * q[2] * c.slope;
+        }
+        self.cubic = cubic;
+        self.since_refresh = 0;
+        self.work += self.grid.subspaces().len() as u64;
+    }
+
+    /// Moves the cubic's origin forward by `delta` (a Taylor shift).
+    fn shift(&mut self, delta: f64) {
+        let [c0, c1, c2, c3] = self.cubic;
+        self.cubic = [
+            c0 + delta * (c1 + delta * (c2 + delta * c3)),
+            c1 + delta * (2.0 * c2 + delta * 3.0 * c3),
+            c2 + delta * 3.0 * c3,
+            c3,
+        ];
+    }
+
+    /// Crosses the next plane along `j` at re-based `s`: moves the cell,
+    /// starts the new hats of levels `>= L`, and adds the change of every
+    /// subspace with `l_j >= L`.
+    fn cross(&mut self, j: usize, s: f64) {
+        let n = self.finest();
+        let axis = self.axes[j];
+        let plane = axis.cell + (axis.step > 0) as i64;
+        let plane_level = n - plane.trailing_zeros();
+        let cell = axis.cell + axis.step;
+        self.axes[j].cell = cell;
+        self.axes[j].next = self.next_crossing(j);
+        let mut old_index = [0usize; LEVELS];
+        for l in plane_level..=n {
+            old_index[l as usize] = self.pieces[j][l as usize].index;
+            let value = if l == plane_level { 1.0 } else { 0.0 };
+            self.pieces[j][l as usize] = self.piece(j, l, cell, s, value);
+        }
+        self.shift(s - self.start);
+        self.start = s;
+        self.since_refresh += 1;
+        if self.since_refresh >= REFRESH_CROSSINGS {
+            self.refresh();
+            return;
+        }
+        let (i1, i2) = match j {
+            0 => (1, 2),
+            1 => (0, 2),
+            _ => (0, 1),
+        };
+        let tables = &self.grid.crossing_tables;
+        let coefficients = self.grid.coefficients();
+        let changed = tables.prefix[j][plane_level as usize] as usize;
+        self.work += changed as u64;
+        let mut added = [0.0; 3];
+        for term in &tables.by_level[j][..changed] {
+            let l = term.level[j] as usize;
+            let mut index = self.indices(term);
+            let alpha = coefficients[term.position(index)];
+            let weight = if l == plane_level as usize {
+                // The hat's peak: value 1, slope flips from +2^L|d| to -2^L|d|.
+                -2.0 * self.speed[j][l] * alpha
+            } else {
+                // Two supports meet: the old hat ends with slope -2^l|d| at 0,
+                // the new one starts with slope +2^l|d|.
+                index[j] = old_index[l];
+                let before = coefficients[term.position(index)];
+                self.speed[j][l] * (alpha + before)
+            };
+            let q = quadratic(
+                self.pieces[i1][term.level[i1] as usize].at(s),
+                self.pieces[i2][term.level[i2] as usize].at(s),
+            );
+            for (a, q) in added.iter_mut().zip(q) {
+                *a += weight * q;
+            }
+        }
+        for (c, a) in self.cubic[1..].iter_mut().zip(added) {
+            *c += a;
+        }
+    }
+}
+
+/// `(a.value + a.slope u) (b.value + b.slope u)` as coefficients in `u`.
+fn quadratic(a: Linear, b: Linear) -> [f64; 3] {
+    [
+        a.value * b.value,
+        a.value * b.slope + a.slope * b.value,
+        a.slope * b.slope,
+    ]
+}
+
+impl Iterator for RaySegments<'_> {
+    type Item = Segment;
+
+    fn next(&mut self) -> Option<Segment> {
+        if self.done {
+            return None;
+        }
+        let (j, s) = (0..DIM)
+            .map(|j| (j, self.axes[j].next))
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .expect("three axes");
+        let end = s.min(self.leave).max(self.start);
+        let segment = Segment {
+            start: self.entry + self.start,
+            length: end - self.start,
+            cubic: self.cubic,
+        };
+        let cells = 1i64 << self.finest();
+        let next_cell = self.axes[j].cell + self.axes[j].step;
+        if s >= self.leave || !(0..cells).contains(&next_cell) {
+            self.done = true;
+        } else {
+            self.cross(j, end);
+        }
+        Some(segment)
+    }
+}
+
+#[cfg(test)]
+mod tests;

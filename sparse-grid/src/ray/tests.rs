@@ -1,0 +1,275 @@
+use super::*;
+use crate::analytic;
+
+/// A small deterministic generator (SplitMix64) so failures repeat.
+struct Random(u64);
+
+impl Random {
+    fn next(&mut self) -> f64 {
+        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+    }
+
+    fn point(&mut self) -> [f64; 3] {
+        [self.next(), self.next(), self.next()]
+    }
+}
+
+/// The parameter interval of `o + s d` inside the unit cube.
+fn clip(o: [f64; 3], d: [f64; 3]) -> Option<(f64, f64)> {
+    let (mut enter, mut leave) = (f64::NEG_INFINITY, f64::INFINITY);
+    for j in 0..3 {
+        if d[j] == 0.0 {
+            if !(0.0..=1.0).contains(&o[j]) {
+                return None;
+            }
+            continue;
+        }
+        let (a, b) = (-o[j] / d[j], (1.0 - o[j]) / d[j]);
+        enter = enter.max(a.min(b));
+        leave = leave.min(a.max(b));
+    }
+    (enter < leave).then_some((enter, leave))
+}
+
+/// Checks every segment against pointwise evaluation at its ends and at
+/// interior points; returns the segments. `tolerance` is relative to
+/// `range`, the data's value range.
+fn check_ray(
+    grid: &RegularGrid,
+    o: [f64; 3],
+    d: [f64; 3],
+    range: f64,
+    tolerance: f64,
+) -> Vec<Segment> {
+    let Some((enter, leave)) = clip(o, d) else {
+        return vec![];
+    };
+    let segments: Vec<Segment> = grid.ray_segments(o, d, enter, leave).collect();
+    let at = |s: f64| std::array::from_fn(|j| (o[j] + s * d[j]).clamp(0.0, 1.0));
+    let mut covered = enter;
+    for segment in &segments {
+        assert!(
+            (segment.start - covered).abs() <= 1e-12 * (1.0 + covered.abs()),
+            "gap before {segment:?}"
+        );
+        assert!(segment.length >= 0.0);
+        covered = segment.end();
+        for t in [0.0, 0.25, 0.5, 0.9, 1.0] {
+            let u = t * segment.length;
+            let exact = grid.evaluate(at(segment.start + u));
+            let walked = segment.value_at(u);
+            assert!(
+                (walked - exact).abs() <= tolerance * range,
+                "level {}: ray {o:?} + s {d:?}, s = {}: segment {walked}, pointwise {exact}",
+                grid.level(),
+                segment.start + u
+            );
+        }
+    }
+    assert!(
+        (covered - leave).abs() <= 1e-12 * (1.0 + leave.abs()),
+        "ends at {covered}, not {leave}"
+    );
+    segments
+}
+
+fn random_ray(random: &mut Random) -> ([f64; 3], [f64; 3]) {
+    let a = random.point().map(|c| 1.4 * c - 0.2);
+    let b = random.point().map(|c| 1.4 * c - 0.2);
+    (a, std::array::from_fn(|j| b[j] - a[j]))
+}
+
+#[test]
+fn segments_agree_with_pointwise_evaluation_on_random_rays_at_every_level() {
+    let mut random = Random(7);
+    for (level, rays) in [
+        (1, 200),
+        (2, 200),
+        (4, 200),
+        (6, 200),
+        (8, 60),
+        (10, 12),
+        (12, 3),
+        (14, 1),
+    ] {
+        let grid = RegularGrid::from_function(level, analytic::blobs).unwrap();
+        for _ in 0..rays {
+            let (o, d) = random_ray(&mut random);
+            check_ray(&grid, o, d, 1.0, 1e-10);
+        }
+    }
+}
+
+#[test]
+fn a_segment_count_matches_the_planes_crossed() {
+    // Along x at y = z = 0.3 a level-4 grid has planes every 1/16: 16 cells.
+    let grid = RegularGrid::from_function(4, analytic::blobs).unwrap();
+    let segments = check_ray(&grid, [-1.0, 0.3, 0.3], [1.0, 0.0, 0.0], 1.0, 1e-12);
+    assert_eq!(segments.len(), 16);
+    assert!(segments
+        .iter()
+        .all(|s| (s.length - 1.0 / 16.0).abs() < 1e-15));
+}
+
+#[test]
+fn hard_rays_in_planes_through_vertices_along_axes_and_grazing() {
+    let grid = RegularGrid::from_function(6, analytic::blobs).unwrap();
+    let cases: [([f64; 3], [f64; 3]); 8] = [
+        // In the dyadic plane z = 1/2, and in z = 3/8.
+        ([-0.5, 0.2, 0.5], [1.0, 0.3, 0.0]),
+        ([-0.5, 0.2, 0.375], [1.0, 0.31, 0.0]),
+        // Along the main diagonal, through every grid vertex (x,x,x).
+        ([-1.0, -1.0, -1.0], [1.0, 1.0, 1.0]),
+        // Through vertices on a plane diagonal, exactly on grid lines.
+        ([0.25, -1.0, -1.0], [0.0, 1.0, 1.0]),
+        // Axis-aligned on a grid line (y = z = 1/4).
+        ([0.25, 0.25, -3.0], [0.0, 0.0, 1.0]),
+        // Grazing a face (x = 1) and an edge (x = 0, y = 0).
+        ([1.0, -0.5, 0.4], [0.0, 1.0, 0.1]),
+        ([0.0, 0.0, -1.0], [0.0, 0.0, 1.0]),
+        // Starting inside, towards a corner.
+        ([0.5, 0.5, 0.5], [1.0, 1.0, 1.0]),
+    ];
+    for (o, d) in cases {
+        check_ray(&grid, o, d, 1.0, 1e-12);
+    }
+    // Missing the cube: no segments.
+    assert!(clip([2.0, 2.0, 2.0], [1.0, 0.0, 0.0]).is_none());
+    assert_eq!(
+        grid.ray_segments([0.5; 3], [1.0, 0.0, 0.0], 0.3, 0.3)
+            .count(),
+        0
+    );
+}
+
+#[test]
+fn a_camera_a_million_box_sizes_away_keeps_full_precision() {
+    let grid = RegularGrid::from_function(8, analytic::blobs).unwrap();
+    let target = [0.43, 0.51, 0.62];
+    let eye = [1.0e6, 0.7e6, 0.4e6];
+    let d: [f64; 3] = std::array::from_fn(|j| target[j] - eye[j]);
+    let norm = d.iter().map(|c| c * c).sum::<f64>().sqrt();
+    let d = d.map(|c| c / norm);
+    let (enter, leave) = clip(eye, d).unwrap();
+    let total: f64 = grid
+        .ray_segments(eye, d, enter, leave)
+        .map(|s| s.integral())
+        .sum();
+    // The same ray described from its entry point.
+    let near: [f64; 3] = std::array::from_fn(|j| eye[j] + enter * d[j]);
+    let reference: f64 = grid
+        .ray_segments(near, d, 0.0, leave - enter)
+        .map(|s| s.integral())
+        .sum();
+    assert!(
+        (total - reference).abs() <= 1e-12 * reference.abs(),
+        "{total} against {reference}"
+    );
+    check_ray(&grid, eye, d, 1.0, 1e-9);
+}
+
+/// Gauss-Legendre on each segment (5 points: exact for degree 9) of the
+/// pointwise interpolant, against the segments' closed-form integrals.
+#[test]
+fn integrals_agree_with_gauss_legendre_quadrature_of_pointwise_values() {
+    let nodes = [
+        (0.0, 128.0 / 225.0),
+        (-0.538_469_310_105_683_1, 0.478_628_670_499_366_5),
+        (0.538_469_310_105_683_1, 0.478_628_670_499_366_5),
+        (-0.906_179_845_938_664, 0.236_926_885_056_189_08),
+        (0.906_179_845_938_664, 0.236_926_885_056_189_08),
+    ];
+    let mut random = Random(11);
+    for level in [3, 7, 10] {
+        let grid = RegularGrid::from_function(level, analytic::marschner_lobb).unwrap();
+        for _ in 0..5 {
+            let (o, d) = random_ray(&mut random);
+            let Some((enter, leave)) = clip(o, d) else {
+                continue;
+            };
+            let (mut exact, mut quadrature) = (0.0, 0.0);
+            for segment in grid.ray_segments(o, d, enter, leave) {
+                exact += segment.integral();
+                let half = segment.length / 2.0;
+                for (x, w) in nodes {
+                    let s = segment.start + half * (1.0 + x);
+                    let p = std::array::from_fn(|j| (o[j] + s * d[j]).clamp(0.0, 1.0));
+                    quadrature += half * w * grid.evaluate(p);
+                }
+            }
+            assert!(
+                (exact - quadrature).abs() <= 1e-10 * (1.0 + quadrature.abs()),
+                "level {level}: {exact} against {quadrature}"
+            );
+        }
+    }
+}
+
+#[test]
+fn the_maximum_of_a_segment_is_exact() {
+    // f = u (1 - u) ... as a cubic: max of -u^3 + u at u = 1/sqrt(3).
+    let segment = Segment {
+        start: 0.0,
+        length: 1.0,
+        cubic: [0.0, 1.0, 0.0, -1.0],
+    };
+    let expected = 2.0 / (3.0 * 3f64.sqrt());
+    assert!((segment.max() - expected).abs() < 1e-15);
+    let rising = Segment {
+        start: 0.0,
+        length: 2.0,
+        cubic: [1.0, 2.0, 0.0, 0.0],
+    };
+    assert_eq!(rising.max(), 5.0);
+}
+
+/// Values around 1e6 with detail 1e-3: segments agree with pointwise
+/// evaluation to 1e-13 of the value range (about 25 ulps of 1e6: sums of
+/// surpluses that large round so), and the detail survives as well as f64
+/// allows: walking `1e6 + 1e-3 g` minus walking `1e6` gives `1e-3 g` to
+/// 1e-13 of the value range (1e-7, a 1e-4 part of the detail), as pointwise
+/// evaluation does.
+#[test]
+fn values_around_a_million_with_detail_a_thousandth_stay_exact() {
+    let level = 7;
+    let with_detail =
+        RegularGrid::from_function(level, |x| 1.0e6 + 1.0e-3 * analytic::blobs(x)).unwrap();
+    let offset = RegularGrid::from_function(level, |_| 1.0e6).unwrap();
+    let detail = RegularGrid::from_function(level, analytic::blobs).unwrap();
+    let mut random = Random(3);
+    for _ in 0..20 {
+        let (o, d) = random_ray(&mut random);
+        let Some((enter, leave)) = clip(o, d) else {
+            continue;
+        };
+        check_ray(&with_detail, o, d, 1.0e6, 1e-13);
+        let walks = [&with_detail, &offset, &detail]
+            .map(|g| g.ray_segments(o, d, enter, leave).collect::<Vec<_>>());
+        for ((a, b), c) in walks[0].iter().zip(&walks[1]).zip(&walks[2]) {
+            for t in [0.0, 0.5, 1.0] {
+                let u = t * a.length;
+                let difference = a.value_at(u) - b.value_at(u);
+                let expected = 1.0e-3 * c.value_at(u);
+                assert!(
+                    (difference - expected).abs() <= 1e-13 * 1.0e6,
+                    "detail {difference} against {expected}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn a_discontinuous_field_is_walked_exactly_as_its_interpolant() {
+    let step = |x: [f64; 3]| if x[0] + 0.5 * x[1] > 0.6 { 1.0 } else { 0.0 };
+    let grid = RegularGrid::from_function(8, step).unwrap();
+    let mut random = Random(5);
+    for _ in 0..40 {
+        let (o, d) = random_ray(&mut random);
+        check_ray(&grid, o, d, 1.0, 1e-10);
+    }
+}
