@@ -24,7 +24,7 @@ if [ ! -x "$out/venv/bin/python" ]; then
 fi
 "$out/venv/bin/python" "$SPARSECAST_ROOT/scripts/plot_balance.py" "$out/balance.csv" "$SPARSECAST_ROOT/docs/balance.png"
 
-for scene in "" "$SPARSECAST_ROOT/scenes/marschner-lobb.json"; do
+for scene in "" "$SPARSECAST_ROOT/scenes/marschner-lobb.toml"; do
     "$bin/render-node" preview --size 512 --ranks 4 ${scene:+--scene "$scene"}
 done
 

@@ -11,7 +11,8 @@
 //!   encoding (documented in `PROTOCOL.md` beside this crate).
 //! - [`connection`] (feature `tokio`): reading and writing frames on a stream.
 //! - [`assemble`]: turning pixel batches back into an image, and
-//!   [`preview`]: filling the pixels not yet received.
+//!   [`preview`]: filling the pixels not yet received; `image_file`
+//!   (feature `files`): writing frames as PNG and OpenEXR.
 //!
 //! It does not own any transport policy (that is the relay's), MPI (the
 //! `cluster` crate's) or rendering. It must build on a workstation without MPI.
@@ -20,6 +21,8 @@ pub mod assemble;
 #[cfg(feature = "tokio")]
 pub mod connection;
 pub mod frame;
+#[cfg(feature = "files")]
+pub mod image_file;
 pub mod message;
 pub mod order;
 pub mod preview;

@@ -30,7 +30,7 @@ struct Args {
     /// Default: $XDG_RUNTIME_DIR/sparsecast, else /tmp/sparsecast-$USER.
     #[arg(long)]
     state_dir: Option<PathBuf>,
-    /// Scene file (JSON); default: the built-in scene.
+    /// Scene file (TOML, see scenes/); default: the built-in scene.
     #[arg(long)]
     scene: Option<PathBuf>,
     /// Most viewers served at once.

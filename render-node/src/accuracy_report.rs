@@ -10,8 +10,9 @@
 //! times `stride^2`, and is reported as such.
 
 use crate::camera::PinholeCamera;
+use crate::model::Model;
 use crate::render::default_threads;
-use crate::xray::{Method, XRay};
+use crate::shading::{Method, Mode, Shading};
 use anyhow::Result;
 use protocol::View;
 use sparse_grid::RegularGrid;
@@ -28,13 +29,7 @@ pub struct Run {
 }
 
 /// Integrals of the pixels `(x, y)` with `x, y` multiples of `stride`.
-pub fn run(
-    grid: &RegularGrid,
-    xray: &XRay,
-    view: &View,
-    stride: u32,
-    label: String,
-) -> Result<Run> {
+pub fn run(model: &Model, xray: &Shading, view: &View, stride: u32, label: String) -> Result<Run> {
     let camera = PinholeCamera::new(view).map_err(anyhow::Error::msg)?;
     let pixels: Vec<(u32, u32)> = (0..view.height)
         .step_by(stride as usize)
@@ -58,7 +53,7 @@ pub fn run(
                             return out;
                         }
                         for (k, &(x, y)) in pixels.iter().enumerate().skip(first).take(64) {
-                            let (integral, work) = xray.integrate(grid, &camera.ray(x, y));
+                            let (integral, work) = xray.trace(model, &camera.ray(x, y));
                             out.push((k, integral, work));
                         }
                     }
@@ -91,52 +86,64 @@ pub fn errors(a: &[f64], b: &[f64]) -> (f64, f64) {
     (max, (sum / a.len().max(1) as f64).sqrt())
 }
 
-/// Renders exact and sampled at each step; prints one line per method.
-pub fn report(grid: &RegularGrid, view: &View, steps: &[f64], stride: u32) -> Result<()> {
-    let exact = XRay {
+/// Renders exact, exact with each tolerance, and sampled at each step;
+/// prints one line per method, errors against the exact frame.
+pub fn report(
+    grid: RegularGrid,
+    view: &View,
+    steps: &[f64],
+    tolerances: &[f64],
+    stride: u32,
+) -> Result<()> {
+    let exact = Shading {
+        mode: Mode::Xray,
+        method: Method::Exact,
         step: 1.0,
         exposure: 1.0,
-        method: Method::Exact,
     };
-    let reference = run(grid, &exact, view, stride, "exact".into())?;
-    let peak = reference.integrals.iter().cloned().fold(0.0f64, f64::max);
     println!(
-        "level {}, {} points, {}x{} (every {stride}th pixel), max integral {peak:.6}",
+        "level {}, {} points, {}x{} (every {stride}th pixel)",
         grid.level(),
         grid.num_points(),
         view.width,
         view.height
     );
-    println!("method                    frame (s)   speed-up   terms/ray   max error   RMS error   max error / max integral");
+    let mut model = Model::exact(grid);
+    let reference = run(&model, &exact, view, stride, "exact".into())?;
     let mut runs = vec![];
     for &step in steps {
-        let sampled = XRay {
+        let sampled = Shading {
             step,
             method: Method::Sampled,
             ..exact
         };
-        runs.push(run(
-            grid,
-            &sampled,
-            view,
-            stride,
-            format!("sampled, step 1/{:.0}", 1.0 / step),
-        )?);
+        let label = format!("sampled, step 1/{:.0}", 1.0 / step);
+        runs.push(run(&model, &sampled, view, stride, label)?);
     }
-    runs.push(reference);
-    let exact_seconds = runs.last().expect("the exact run").frame_seconds;
-    let reference = &runs.last().expect("the exact run").integrals.clone();
-    for run in &runs {
-        let (max, rms) = errors(&run.integrals, reference);
+    for &tolerance in tolerances {
+        model = Model::new(model.grid, tolerance);
+        let t = &model.tables;
+        let label = format!(
+            "exact, tolerance {tolerance:.0e} (bound {:.1e}, {} subspaces, finest {:?})",
+            t.error_bound(),
+            t.kept_subspaces(),
+            t.finest_levels()
+        );
+        runs.push(run(&model, &exact, view, stride, label)?);
+    }
+    let peak = reference.integrals.iter().cloned().fold(0.0f64, f64::max);
+    println!("max integral {peak:.6}; errors against the exact frame");
+    println!("frame (s)  speed-up  terms/ray  max error  RMS error  method");
+    for run in runs.iter().chain([&reference]) {
+        let (max, rms) = errors(&run.integrals, &reference.integrals);
         println!(
-            "{:<25} {:>9.2} {:>9.1}x {:>11.0} {:>11.2e} {:>11.2e} {:>12.2e}",
-            run.label,
+            "{:>9.2} {:>8.2}x {:>10.0} {:>10.2e} {:>10.2e}  {}",
             run.frame_seconds,
-            run.frame_seconds / exact_seconds,
+            reference.frame_seconds / run.frame_seconds,
             run.work as f64 / run.integrals.len() as f64,
             max,
             rms,
-            max / peak.max(f64::MIN_POSITIVE)
+            run.label
         );
     }
     Ok(())

@@ -32,8 +32,12 @@ pub fn cost_maps(scene: &Scene, width: u32, height: u32) -> Result<Vec<CostMap>>
         .collect();
     let mut view = scene.view;
     (view.width, view.height) = (width, height);
-    let grid = scene.build_grid()?;
-    let frame = render_frame(&grid, &scene.xray, &view, default_threads())?;
+    let frame = render_frame(
+        &scene.build_model()?,
+        &scene.shading,
+        &view,
+        default_threads(),
+    )?;
     maps.push(CostMap {
         name: "scene".into(),
         cost: frame.cost.iter().map(|&c| c as f64).collect(),
@@ -130,10 +134,10 @@ mod tests {
     /// The built-in scene's real per-ray cost at 256 x 256.
     fn scene_cost() -> Vec<f64> {
         let scene = Scene::default();
-        let grid = scene.build_grid().unwrap();
+        let grid = scene.build_model().unwrap();
         let mut view = scene.view;
         (view.width, view.height) = (256, 256);
-        let frame = render_frame(&grid, &scene.xray, &view, 2).unwrap();
+        let frame = render_frame(&grid, &scene.shading, &view, 2).unwrap();
         frame.cost.iter().map(|&c| c as f64).collect()
     }
 

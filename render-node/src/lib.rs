@@ -9,9 +9,10 @@
 pub mod accuracy_report;
 pub mod balance_report;
 pub mod camera;
+pub mod model;
 pub mod order_report;
 pub mod preview_report;
 pub mod rank;
 pub mod render;
 pub mod scene;
-pub mod xray;
+pub mod shading;

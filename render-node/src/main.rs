@@ -40,6 +40,21 @@ enum Tool {
     Preview(PreviewArgs),
     /// X-ray speed against error: exact segments and sampling at several steps.
     Accuracy(AccuracyArgs),
+    /// Render a scene on this machine, on every core, to a PNG or EXR file.
+    Render(RenderArgs),
+}
+
+#[derive(clap::Args, Debug)]
+struct RenderArgs {
+    /// Scene to render (TOML; default: the built-in scene).
+    #[arg(long)]
+    scene: Option<std::path::PathBuf>,
+    /// Output: `.png` (the grey display) or `.exr` (the raw values as floats).
+    #[arg(short, long)]
+    output: std::path::PathBuf,
+    /// Worker threads (default: every core).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=1024))]
+    threads: Option<u32>,
 }
 
 #[derive(clap::Args, Debug)]
@@ -55,6 +70,9 @@ struct AccuracyArgs {
     /// Sample steps of the sampled method, as 1/step (e.g. 256,1024).
     #[arg(long, value_delimiter = ',', default_value = "256,1024")]
     steps: Vec<u32>,
+    /// Scene tolerances for the exact method (data units), e.g. 1e-3,1e-2.
+    #[arg(long, value_delimiter = ',')]
+    tolerances: Vec<f64>,
     /// Render only every STRIDE-th pixel in x and y (frame times scaled up).
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=1024))]
     stride: u32,
@@ -62,7 +80,7 @@ struct AccuracyArgs {
 
 #[derive(clap::Args, Debug)]
 struct PreviewArgs {
-    /// Scene to render (JSON; default: the built-in scene).
+    /// Scene to render (TOML; default: the built-in scene).
     #[arg(long)]
     scene: Option<std::path::PathBuf>,
     /// Override the scene's image width and height.
@@ -85,7 +103,7 @@ struct BalanceArgs {
     /// Most render ranks.
     #[arg(long, default_value_t = 256, value_parser = clap::value_parser!(u32).range(1..=4096))]
     max_ranks: u32,
-    /// Scene whose real render gives the `scene` cost map (JSON; default:
+    /// Scene whose real render gives the `scene` cost map (TOML; default:
     /// the built-in scene).
     #[arg(long)]
     scene: Option<std::path::PathBuf>,
@@ -156,6 +174,55 @@ fn order(args: &OrderArgs) -> Result<()> {
     Ok(())
 }
 
+fn render(args: &RenderArgs) -> Result<()> {
+    use protocol::image_file::{self, Format};
+    let format = Format::of(&args.output)?;
+    let scene = load_scene(args.scene.as_deref())?;
+    let model = scene.build_model()?;
+    let threads = args
+        .threads
+        .map_or_else(render_node::render::default_threads, |t| t as usize);
+    let bar = indicatif::ProgressBar::new(scene.view.height as u64).with_style(
+        indicatif::ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:40}] {pos}/{len} rows, eta {eta}",
+        )
+        .expect("a valid template"),
+    );
+    let started = std::time::Instant::now();
+    let frame = render_node::render::render_frame_with_progress(
+        &model,
+        &scene.shading,
+        &scene.view,
+        threads,
+        &|| bar.inc(1),
+    )?;
+    bar.finish_and_clear();
+    match format {
+        Format::Png => image_file::write_png(&args.output, frame.width, frame.height, &frame.rgba)?,
+        Format::Exr => {
+            image_file::write_exr_values(&args.output, frame.width, frame.height, &frame.integral)?
+        }
+    }
+    let range = frame
+        .integral
+        .iter()
+        .fold((f64::MAX, f64::MIN), |(lo, hi), &v| (lo.min(v), hi.max(v)));
+    println!(
+        "{}: {}x{} in {:.2} s on {threads} threads; values {:.6e}..{:.6e}; {} (error bound {:.1e} of {} subspaces kept); wrote {}",
+        scene.description(),
+        frame.width,
+        frame.height,
+        started.elapsed().as_secs_f64(),
+        range.0,
+        range.1,
+        format!("{:?} {:?}", scene.shading.mode, scene.shading.method).to_lowercase(),
+        model.tables.error_bound(),
+        model.tables.kept_subspaces(),
+        args.output.display()
+    );
+    Ok(())
+}
+
 /// A scene file, or the built-in scene.
 fn load_scene(path: Option<&std::path::Path>) -> Result<Scene> {
     match path {
@@ -208,13 +275,18 @@ fn main() -> Result<()> {
             };
             (scene.view.width, scene.view.height) = (a.size, a.size);
             let steps: Vec<f64> = a.steps.iter().map(|&s| 1.0 / s.max(1) as f64).collect();
+            if let Some(bad) = a.tolerances.iter().find(|t| !(**t >= 0.0 && t.is_finite())) {
+                bail!("--tolerances: {bad} is not a number >= 0");
+            }
             return render_node::accuracy_report::report(
-                &scene.build_grid()?,
+                scene.build_grid()?,
                 &scene.view,
                 &steps,
+                &a.tolerances,
                 a.stride,
             );
         }
+        Some(Tool::Render(r)) => return render(r),
         Some(Tool::Preview(preview_args)) => {
             let mut scene = load_scene(preview_args.scene.as_deref())?;
             if let Some(size) = preview_args.size {

@@ -63,16 +63,12 @@ impl Assignment {
             .iter()
             .flat_map(|&rank| rank_colour(rank))
             .collect();
-        let file =
-            std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?;
-        let mut encoder = png::Encoder::new(std::io::BufWriter::new(file), self.width, self.height);
-        encoder.set_color(png::ColorType::Rgba);
-        encoder.set_depth(png::BitDepth::Eight);
-        let mut writer = encoder.write_header()?;
-        writer.write_image_data(&rgba)?;
-        writer
-            .finish()
-            .with_context(|| format!("writing {}", path.display()))
+        Ok(protocol::image_file::write_png(
+            path,
+            self.width,
+            self.height,
+            &rgba,
+        )?)
     }
 
     /// Spatial evenness: the image cut into square tiles that hold about 16

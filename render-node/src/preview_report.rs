@@ -66,8 +66,12 @@ pub fn measure(frame: &Frame, ranks: u32) -> Vec<Quality> {
 
 /// Renders `scene` at its view and prints the table.
 pub fn report(scene: &Scene, ranks: u32) -> Result<()> {
-    let grid = scene.build_grid()?;
-    let frame = render_frame(&grid, &scene.xray, &scene.view, default_threads())?;
+    let frame = render_frame(
+        &scene.build_model()?,
+        &scene.shading,
+        &scene.view,
+        default_threads(),
+    )?;
     println!(
         "{}, {}x{}, {ranks} ranks ({})",
         scene.description(),
@@ -92,6 +96,7 @@ pub fn report(scene: &Scene, ranks: u32) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::Model;
     use sparse_grid::RegularGrid;
 
     #[test]
@@ -103,10 +108,11 @@ mod tests {
             assert!(!on_grid || r, "pixel {p} of the coarse grid missing");
         }
         let scene = Scene::default();
-        let grid = RegularGrid::from_function(4, sparse_grid::analytic::blobs).unwrap();
+        let grid =
+            Model::exact(RegularGrid::from_function(4, sparse_grid::analytic::blobs).unwrap());
         let mut view = scene.view;
         (view.width, view.height) = (64, 64);
-        let frame = render_frame(&grid, &scene.xray, &view, 2).unwrap();
+        let frame = render_frame(&grid, &scene.shading, &view, 2).unwrap();
         for q in measure(&frame, 3) {
             assert!(
                 q.pull_push > q.nearest,

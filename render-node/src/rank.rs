@@ -3,12 +3,12 @@
 //! everything the moment the relay announces a new epoch.
 
 use crate::camera::PinholeCamera;
+use crate::model::Model;
 use crate::scene::Scene;
 use anyhow::{Context, Result};
 use cluster::{Command, Job, SceneInfo};
 use protocol::order::{PixelOrder, Selector, Slots};
 use protocol::{PixelBatch, View};
-use sparse_grid::RegularGrid;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -36,7 +36,7 @@ enum Ended {
 struct RenderRank<'a> {
     job: &'a Job,
     scene: &'a Scene,
-    grid: RegularGrid,
+    model: Model,
     options: RankOptions,
     /// The order depends only on the image size: kept across epochs.
     order: PixelOrder,
@@ -49,8 +49,8 @@ struct RenderRank<'a> {
 
 /// Runs until the relay says shut down.
 pub fn run(job: &Job, scene: &Scene, options: RankOptions) -> Result<()> {
-    let grid = scene
-        .build_grid()
+    let model = scene
+        .build_model()
         .context("building the scene's sparse grid")?;
     if job.rank == cluster::RELAY_RANK + 1 {
         job.send_scene_info(&SceneInfo {
@@ -66,7 +66,7 @@ pub fn run(job: &Job, scene: &Scene, options: RankOptions) -> Result<()> {
     let mut rank = RenderRank {
         job,
         scene,
-        grid,
+        model,
         options,
         order: PixelOrder::new(0, 0),
         rays_rendered: 0,
@@ -136,7 +136,7 @@ impl RenderRank<'_> {
             let ray = camera.ray(pixel % view.width, pixel / view.width);
             batch
                 .rgba
-                .extend_from_slice(&self.scene.xray.shade(&self.grid, &ray));
+                .extend_from_slice(&self.scene.shading.shade(&self.model, &ray));
             self.count_ray();
             if batch.count() as usize >= self.options.batch_pixels
                 || batch_started.elapsed() >= self.options.batch_interval

@@ -1,8 +1,10 @@
-//! What to render: the dataset, the first view, the X-ray parameters. The
-//! built-in default scene needs no file: three Gaussian blobs sampled on a
-//! level-6 grid (1023 points, 56 subspaces).
+//! What to render: the dataset, the first view, the shading and the
+//! tolerance, read from a TOML file (see `scenes/`). The built-in default
+//! scene needs no file: three Gaussian blobs sampled on a level-6 grid (1023
+//! points, 56 subspaces), X-ray, exact.
 
-use crate::xray::{Method, XRay};
+use crate::model::Model;
+use crate::shading::{Method, Mode, Shading};
 use anyhow::{anyhow, Context, Result};
 use protocol::{Camera, View};
 use serde::{Deserialize, Serialize};
@@ -16,7 +18,12 @@ pub struct Scene {
     /// Level of the regular sparse grid the function is sampled on.
     pub level: u32,
     pub view: View,
-    pub xray: XRay,
+    pub shading: Shading,
+    /// Data units the exact renderer may deviate from the full interpolant
+    /// by, at most, anywhere: subspaces whose surpluses sum to less are left
+    /// out (see `Model`). 0, the default, renders the grid exactly.
+    #[serde(default)]
+    pub tolerance: f64,
 }
 
 impl Default for Scene {
@@ -34,33 +41,54 @@ impl Default for Scene {
                 width: 256,
                 height: 256,
             },
-            xray: XRay {
+            shading: Shading {
+                mode: Mode::Xray,
+                method: Method::Exact,
                 step: 1.0 / 256.0,
                 exposure: 6.0,
-                method: Method::Exact,
             },
+            tolerance: 0.0,
         }
     }
 }
 
 impl Scene {
-    /// Parses a scene (JSON); empty input is the built-in default scene.
+    /// Parses a scene (TOML, as in `scenes/`); empty input is the built-in
+    /// default scene. Errors name the field (and the line) at fault.
     pub fn from_bytes(bytes: &[u8]) -> Result<Self> {
         if bytes.is_empty() {
             return Ok(Self::default());
         }
-        let scene: Scene = serde_json::from_slice(bytes).context("invalid scene file")?;
+        let text = std::str::from_utf8(bytes).context("invalid scene file: not UTF-8 text")?;
+        let scene: Scene = toml::from_str(text).context("invalid scene file")?;
         scene
             .view
             .validate()
             .map_err(|e| anyhow!("invalid scene view: {e}"))?;
-        if !(scene.xray.step > 0.0 && scene.xray.step.is_finite()) {
+        if !(scene.shading.step > 0.0 && scene.shading.step.is_finite()) {
             return Err(anyhow!(
-                "invalid scene: xray.step must be a positive number, got {}",
-                scene.xray.step
+                "invalid scene: shading.step must be a positive number, got {}",
+                scene.shading.step
+            ));
+        }
+        if !scene.shading.exposure.is_finite() {
+            return Err(anyhow!(
+                "invalid scene: shading.exposure must be a finite number, got {}",
+                scene.shading.exposure
+            ));
+        }
+        if !(scene.tolerance >= 0.0 && scene.tolerance.is_finite()) {
+            return Err(anyhow!(
+                "invalid scene: tolerance must be a number >= 0, got {}",
+                scene.tolerance
             ));
         }
         Ok(scene)
+    }
+
+    /// The grid and the subspaces the tolerance keeps.
+    pub fn build_model(&self) -> Result<Model> {
+        Ok(Model::new(self.build_grid()?, self.tolerance))
     }
 
     pub fn build_grid(&self) -> Result<RegularGrid> {
@@ -79,5 +107,61 @@ impl Scene {
             "{} on a regular level-{} sparse grid (linear basis)",
             self.function, self.level
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_built_in_scene_is_scenes_blobs_toml() {
+        let file = include_bytes!("../../scenes/blobs.toml");
+        assert_eq!(Scene::from_bytes(file).unwrap(), Scene::default());
+    }
+
+    #[test]
+    fn the_committed_scenes_parse_and_bad_ones_name_their_field() {
+        for entry in std::fs::read_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes")).unwrap() {
+            let path = entry.unwrap().path();
+            let scene = Scene::from_bytes(&std::fs::read(&path).unwrap());
+            assert!(scene.is_ok(), "{}: {:?}", path.display(), scene.err());
+        }
+        let good = std::fs::read_to_string(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../scenes/marschner-lobb.toml"
+        ))
+        .unwrap();
+        let cases = [
+            (good.replace("mode = \"xray\"", "mode = \"glow\""), "mode"),
+            (good.replace("width = 512", "width = 0"), "view"),
+            (
+                good.replace("step = 0.00390625", "step = -1.0"),
+                "shading.step",
+            ),
+            (
+                good.replace("eye = [2.1, 1.5, 2.6]", "eye = [0.5, 0.5, 0.5]"),
+                "view",
+            ),
+            (good.replace("level = 7", "levle = 7"), "levle"),
+            (
+                good.replace("tolerance = 0.0", "tolerance = -1.0"),
+                "tolerance",
+            ),
+        ];
+        for (text, field) in cases {
+            let error = format!("{:#}", Scene::from_bytes(text.as_bytes()).unwrap_err());
+            assert!(error.contains(field), "{field}: {error}");
+        }
+        let unknown = Scene {
+            function: "nothing".into(),
+            ..Scene::default()
+        };
+        let error = unknown.build_grid().unwrap_err().to_string();
+        assert!(
+            error.contains("nothing") && error.contains("blobs"),
+            "{error}"
+        );
+        assert!(Scene::from_bytes(b"\xff\xfe").is_err());
     }
 }

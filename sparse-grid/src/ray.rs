@@ -119,35 +119,98 @@ impl Term {
     }
 }
 
-/// Per dimension, the subspaces ordered by `l_j` from finest to coarsest,
-/// so that "every subspace with `l_j >= L`" is a prefix; and every subspace
-/// in storage order, for full recomputations.
+/// The subspaces a walk uses, arranged for it: every kept subspace, and per
+/// dimension the kept subspaces ordered by `l_j` from finest to coarsest, so
+/// that "every subspace with `l_j >= L`" is a prefix. With some subspaces
+/// left out ([`RegularGrid::ray_tables`]), a dimension's finest kept level
+/// can drop below the grid's, and the walk then crosses only the planes of
+/// that coarser resolution.
 #[derive(Clone, Debug)]
-pub(crate) struct CrossingTables {
-    by_level: [Vec<Term>; DIM],
-    /// `prefix[j][L]`: how many subspaces have `l_j >= L`.
-    prefix: [Vec<u32>; DIM],
+pub struct RayTables {
     all: Vec<Term>,
+    by_level: [Vec<Term>; DIM],
+    /// `prefix[j][L]`: how many kept subspaces have `l_j >= L`.
+    prefix: [Vec<u32>; DIM],
+    /// Per dimension, the finest kept level (0 if nothing is kept).
+    finest: [u32; DIM],
+    /// Bound on `|f - f_kept|` anywhere: the sum over left-out subspaces of
+    /// their largest surplus (one basis function per subspace is nonzero at
+    /// a point, and it is at most 1).
+    bound: f64,
 }
 
-impl CrossingTables {
-    pub(crate) fn new(subspaces: &[Subspace], level: u32) -> Self {
-        let all: Vec<Term> = subspaces.iter().map(Term::new).collect();
+impl RayTables {
+    pub(crate) fn new(subspaces: &[Subspace], keep: impl Fn(usize) -> bool, bound: f64) -> Self {
+        let all: Vec<Term> = (0..subspaces.len())
+            .filter(|&s| keep(s))
+            .map(|s| Term::new(&subspaces[s]))
+            .collect();
+        let finest =
+            std::array::from_fn(|j| all.iter().map(|t| t.level[j] as u32).max().unwrap_or(0));
         let by_level = std::array::from_fn(|j| {
             let mut terms = all.clone();
             terms.sort_by_key(|t| std::cmp::Reverse(t.level[j]));
             terms
         });
         let prefix = std::array::from_fn(|j| {
-            (0..=level + 1)
-                .map(|l| subspaces.iter().filter(|s| s.level[j] as u32 >= l).count() as u32)
+            (0..=finest[j] + 1)
+                .map(|l| all.iter().filter(|t| t.level[j] as u32 >= l).count() as u32)
                 .collect()
         });
         Self {
+            all,
             by_level,
             prefix,
-            all,
+            finest,
+            bound,
         }
+    }
+
+    /// Bound on the difference between the kept and the full interpolant.
+    pub fn error_bound(&self) -> f64 {
+        self.bound
+    }
+
+    pub fn kept_subspaces(&self) -> usize {
+        self.all.len()
+    }
+
+    /// Per dimension, the finest level a walk resolves.
+    pub fn finest_levels(&self) -> [u32; DIM] {
+        self.finest
+    }
+}
+
+impl RegularGrid {
+    /// Tables that leave out the subspaces with the smallest surpluses, as
+    /// many as keep the sum of their largest surpluses within `tolerance`:
+    /// the walk then differs from the full interpolant by at most that sum
+    /// ([`RayTables::error_bound`]) at every point, and an X-ray integral by
+    /// at most the chord length times it. `tolerance = 0` leaves out only
+    /// subspaces whose surpluses are all zero.
+    pub fn ray_tables(&self, tolerance: f64) -> RayTables {
+        let coefficients = self.coefficients();
+        let largest: Vec<f64> = self
+            .subspaces()
+            .iter()
+            .map(|s| {
+                coefficients[s.offset..s.offset + s.num_points()]
+                    .iter()
+                    .fold(0.0f64, |m, c| m.max(c.abs()))
+            })
+            .collect();
+        let mut by_size: Vec<usize> = (0..largest.len()).collect();
+        by_size.sort_by(|&a, &b| largest[a].total_cmp(&largest[b]));
+        let mut left_out = vec![false; largest.len()];
+        let mut bound = 0.0;
+        for s in by_size {
+            if bound + largest[s] > tolerance.max(0.0) {
+                break;
+            }
+            bound += largest[s];
+            left_out[s] = true;
+        }
+        RayTables::new(self.subspaces(), |s| !left_out[s], bound)
     }
 }
 
@@ -198,6 +261,7 @@ const LEVELS: usize = MAX_LEVEL as usize + 1;
 /// module documentation.
 pub struct RaySegments<'g> {
     grid: &'g RegularGrid,
+    tables: &'g RayTables,
     /// The ray re-based at its entry: `x(s') = origin + s' direction`.
     origin: [f64; DIM],
     direction: [f64; DIM],
@@ -228,12 +292,28 @@ impl RegularGrid {
         enter: f64,
         leave: f64,
     ) -> RaySegments<'_> {
+        self.ray_segments_with(&self.all_subspaces, origin, direction, enter, leave)
+    }
+
+    /// As [`RegularGrid::ray_segments`], walking only the subspaces `tables`
+    /// keeps (made by [`RegularGrid::ray_tables`] of this grid).
+    pub fn ray_segments_with<'g>(
+        &'g self,
+        tables: &'g RayTables,
+        origin: [f64; DIM],
+        direction: [f64; DIM],
+        enter: f64,
+        leave: f64,
+    ) -> RaySegments<'g> {
         let based: [f64; DIM] = std::array::from_fn(|j| origin[j] + enter * direction[j]);
         let mut walk = RaySegments {
             grid: self,
+            tables,
             origin: based,
             direction,
-            per_cell: std::array::from_fn(|j| 1.0 / ((1u64 << self.level()) as f64 * direction[j])),
+            per_cell: std::array::from_fn(|j| {
+                1.0 / ((1u64 << tables.finest[j]) as f64 * direction[j])
+            }),
             entry: enter,
             start: 0.0,
             leave: leave - enter,
@@ -269,14 +349,15 @@ impl RaySegments<'_> {
         self.work
     }
 
-    fn finest(&self) -> u32 {
-        self.grid.level()
+    /// The finest level resolved along `j`.
+    fn finest(&self, j: usize) -> u32 {
+        self.tables.finest[j]
     }
 
     /// The cell the ray starts in along `j` and every level's hat there,
     /// from the cell index and the offset inside the finest cell.
     fn start_axis(&mut self, j: usize) {
-        let n = self.finest();
+        let n = self.finest(j);
         let cells = 1i64 << n;
         let scaled = (self.origin[j] * cells as f64).clamp(0.0, cells as f64);
         let step = (self.direction[j] > 0.0) as i64 - (self.direction[j] < 0.0) as i64;
@@ -300,7 +381,7 @@ impl RaySegments<'_> {
             let shift = n - l + 1;
             let k = cell >> shift;
             let cells_per_half = (1u64 << (n - l)) as f64;
-            let value = if self.rising(cell, l) {
+            let value = if self.rising(j, cell, l) {
                 ((cell - (k << shift)) as f64 + offset) / cells_per_half
             } else {
                 ((((k + 1) << shift) - cell) as f64 - offset) / cells_per_half
@@ -309,9 +390,9 @@ impl RaySegments<'_> {
         }
     }
 
-    /// Is `cell` in the rising (left) half of its level-`l` hat?
-    fn rising(&self, cell: i64, l: u32) -> bool {
-        (cell >> (self.finest() - l)) & 1 == 0
+    /// Is `cell` of dimension `j` in the rising (left) half of its level-`l` hat?
+    fn rising(&self, j: usize, cell: i64, l: u32) -> bool {
+        (cell >> (self.finest(j) - l)) & 1 == 0
     }
 
     fn piece(&self, j: usize, l: u32, cell: i64, anchor: f64, value: f64) -> Piece {
@@ -319,8 +400,12 @@ impl RaySegments<'_> {
         Piece {
             anchor,
             value,
-            slope: if self.rising(cell, l) { slope } else { -slope },
-            index: (cell >> (self.finest() - l + 1)) as usize,
+            slope: if self.rising(j, cell, l) {
+                slope
+            } else {
+                -slope
+            },
+            index: (cell >> (self.finest(j) - l + 1)) as usize,
         }
     }
 
@@ -331,7 +416,7 @@ impl RaySegments<'_> {
             return f64::INFINITY;
         }
         let plane = axis.cell + (axis.step > 0) as i64;
-        let cells = (1u64 << self.finest()) as f64;
+        let cells = (1u64 << self.finest(j)) as f64;
         (plane as f64 - self.origin[j] * cells) * self.per_cell[j]
     }
 
@@ -344,7 +429,7 @@ impl RaySegments<'_> {
     fn refresh(&mut self) {
         let coefficients = self.grid.coefficients();
         let mut cubic = [0.0; 4];
-        for term in &self.grid.crossing_tables.all {
+        for term in &self.tables.all {
             let [a, b, c] =
                 std::array::from_fn(|j| self.pieces[j][term.level[j] as usize].at(self.start));
             let q = quadratic(a, b);
@@ -356,7 +441,7 @@ impl RaySegments<'_> {
         }
         self.cubic = cubic;
         self.since_refresh = 0;
-        self.work += self.grid.subspaces().len() as u64;
+        self.work += self.tables.all.len() as u64;
     }
 
     /// Moves the cubic's origin forward by `delta` (a Taylor shift).
@@ -374,7 +459,7 @@ impl RaySegments<'_> {
     /// starts the new hats of levels `>= L`, and adds the change of every
     /// subspace with `l_j >= L`.
     fn cross(&mut self, j: usize, s: f64) {
-        let n = self.finest();
+        let n = self.finest(j);
         let axis = self.axes[j];
         let plane = axis.cell + (axis.step > 0) as i64;
         let plane_level = n - plane.trailing_zeros();
@@ -399,7 +484,7 @@ impl RaySegments<'_> {
             1 => (0, 2),
             _ => (0, 1),
         };
-        let tables = &self.grid.crossing_tables;
+        let tables = self.tables;
         let coefficients = self.grid.coefficients();
         let changed = tables.prefix[j][plane_level as usize] as usize;
         self.work += changed as u64;
@@ -458,7 +543,7 @@ impl Iterator for RaySegments<'_> {
             length: end - self.start,
             cubic: self.cubic,
         };
-        let cells = 1i64 << self.finest();
+        let cells = 1i64 << self.finest(j);
         let next_cell = self.axes[j].cell + self.axes[j].step;
         if s >= self.leave || !(0..cells).contains(&next_cell) {
             self.done = true;

@@ -75,7 +75,8 @@ pub struct RegularGrid {
     /// `u32::MAX` where `|l|_1 > n + 2`. O(1) lookup, no hashing.
     subspace_of_level: Vec<u32>,
     coefficients: Vec<f64>,
-    pub(crate) crossing_tables: crate::ray::CrossingTables,
+    /// Every subspace, arranged for ray walks.
+    pub(crate) all_subspaces: crate::ray::RayTables,
 }
 
 impl RegularGrid {
@@ -113,7 +114,7 @@ impl RegularGrid {
         }
         Ok(Self {
             level,
-            crossing_tables: crate::ray::CrossingTables::new(&subspaces, level),
+            all_subspaces: crate::ray::RayTables::new(&subspaces, |_| true, 0.0),
             subspaces,
             subspace_of_level,
             coefficients: vec![0.0; offset],

@@ -121,7 +121,7 @@ async fn receive(options: &Options) -> Result<Captured> {
             }
             let view = frame.start.view;
             for path in &options.outputs {
-                crate::image_file::write(path, view.width, view.height, &frame.rgba)?;
+                protocol::image_file::write(path, view.width, view.height, &frame.rgba)?;
                 println!("wrote {}", path.display());
             }
             return Ok(Captured {

@@ -3,14 +3,13 @@
 //! pixels arrive, and send view changes.
 //!
 //! This crate owns the client side of a connection ([`client`]), the camera
-//! interaction ([`orbit`]), image files ([`image_file`]) and the two front
+//! interaction ([`orbit`]) and the two front
 //! ends ([`app`], [`headless`]). It speaks only `protocol` and never links
 //! MPI: a workstation has none.
 
 pub mod app;
 pub mod client;
 pub mod headless;
-pub mod image_file;
 pub mod orbit;
 
 /// Where the token comes from: `--token`, `SPARSECAST_TOKEN`, or a file.

@@ -273,3 +273,68 @@ fn a_discontinuous_field_is_walked_exactly_as_its_interpolant() {
         check_ray(&grid, o, d, 1.0, 1e-10);
     }
 }
+
+#[test]
+fn leaving_out_small_subspaces_stays_within_the_stated_bound() {
+    let grid = RegularGrid::from_function(10, analytic::blobs).unwrap();
+    let full_work: u64;
+    {
+        let (o, d) = ([2.1, 1.5, 2.6], [-0.6, -0.45, -0.66]);
+        let (enter, leave) = clip(o, d).unwrap();
+        let mut walk = grid.ray_segments(o, d, enter, leave);
+        walk.by_ref().for_each(drop);
+        full_work = walk.work();
+    }
+    let mut random = Random(17);
+    // Per-subspace maxima bound the whole cube, so little goes at 1e-4.
+    for tolerance in [1e-4, 1e-3, 1e-2] {
+        let tables = grid.ray_tables(tolerance);
+        assert!(tables.error_bound() <= tolerance);
+        assert!(tables.kept_subspaces() < grid.subspaces().len());
+        for _ in 0..20 {
+            let (o, d) = random_ray(&mut random);
+            let Some((enter, leave)) = clip(o, d) else {
+                continue;
+            };
+            for segment in grid.ray_segments_with(&tables, o, d, enter, leave) {
+                for t in [0.0, 0.5, 1.0] {
+                    let u = t * segment.length;
+                    let s = segment.start + u;
+                    let x = std::array::from_fn(|j| (o[j] + s * d[j]).clamp(0.0, 1.0));
+                    let error = (segment.value_at(u) - grid.evaluate(x)).abs();
+                    assert!(
+                        error <= tables.error_bound() + 1e-12,
+                        "tolerance {tolerance}: error {error} above bound {}",
+                        tables.error_bound()
+                    );
+                }
+            }
+        }
+        // The same ray as above costs less.
+        let (o, d) = ([2.1, 1.5, 2.6], [-0.6, -0.45, -0.66]);
+        let (enter, leave) = clip(o, d).unwrap();
+        let mut walk = grid.ray_segments_with(&tables, o, d, enter, leave);
+        walk.by_ref().for_each(drop);
+        assert!(walk.work() < full_work, "tolerance {tolerance}");
+    }
+    // A smooth field needs fewer fine levels at a loose tolerance.
+    assert!(grid
+        .ray_tables(1e-2)
+        .finest_levels()
+        .iter()
+        .any(|&l| l < 10));
+}
+
+#[test]
+fn a_zero_field_keeps_no_subspace_and_walks_as_one_zero_segment() {
+    let grid = RegularGrid::new(6).unwrap();
+    let tables = grid.ray_tables(0.0);
+    assert_eq!(tables.kept_subspaces(), 0);
+    assert_eq!(tables.error_bound(), 0.0);
+    let segments: Vec<Segment> = grid
+        .ray_segments_with(&tables, [-1.0, 0.3, 0.4], [1.0, 0.0, 0.0], 1.0, 2.0)
+        .collect();
+    assert_eq!(segments.len(), 1);
+    assert_eq!(segments[0].cubic, [0.0; 4]);
+    assert_eq!(segments[0].length, 1.0);
+}
