@@ -1,85 +1,13 @@
 //! The relay against real clients over real sockets: good ones, bad ones
 //! and view changes, with the MPI job behind it.
 
-use bytes::BytesMut;
-use protocol::frame::{encode_frame, parse_frame, MAGIC};
-use protocol::{Camera, ErrorCode, Hello, Message, View, PROTOCOL_VERSION};
+mod common;
+
+use common::{exchange, hello, next, receive_frame, refusal, TIMEOUT};
+use protocol::frame::MAGIC;
+use protocol::{Camera, ErrorCode, Message, View, PROTOCOL_VERSION};
 use sparsecast_tests::{digest, Image, Job, JobSpec};
-use std::io::{Read, Write};
-use std::net::TcpStream;
-use std::time::Duration;
 use viewer::client::{connect, Reception, Update};
-
-const TIMEOUT: Duration = Duration::from_secs(60);
-
-/// Sends `bytes` raw and returns every message until the relay closes.
-fn exchange(address: &str, bytes: &[u8]) -> Vec<Message> {
-    let mut stream = TcpStream::connect(address).unwrap();
-    stream
-        .set_read_timeout(Some(Duration::from_secs(20)))
-        .unwrap();
-    stream.write_all(bytes).unwrap();
-    let mut received = Vec::new();
-    stream
-        .read_to_end(&mut received)
-        .expect("the relay should close the connection");
-    let mut messages = Vec::new();
-    let mut rest = &received[..];
-    while let Ok(Some((message, used))) = parse_frame(rest) {
-        messages.push(message);
-        rest = &rest[used..];
-    }
-    messages
-}
-
-fn hello(version: u32, token: &str) -> Vec<u8> {
-    let mut bytes = BytesMut::from(&MAGIC[..]);
-    let hello = Hello {
-        protocol_version: version,
-        token: token.into(),
-        client: "test".into(),
-    };
-    encode_frame(&Message::Hello(hello), &mut bytes);
-    bytes.to_vec()
-}
-
-fn refusal(messages: &[Message]) -> (ErrorCode, String) {
-    match messages {
-        [Message::Error(error)] => (error.code, error.message.clone()),
-        other => panic!("expected one error message, got {other:?}"),
-    }
-}
-
-/// The next message, within [`TIMEOUT`].
-async fn next(connection: &mut viewer::client::Connection) -> Message {
-    let read = tokio::time::timeout(TIMEOUT, connection.reader.read_message());
-    read.await
-        .expect("no message in time")
-        .expect("a valid message")
-        .expect("the relay closed the connection")
-}
-
-/// Reads until a frame of epoch `min_epoch` or later is complete.
-async fn receive_frame(
-    connection: &mut viewer::client::Connection,
-    reception: &mut Reception,
-    min_epoch: u64,
-) -> Image {
-    loop {
-        let message = next(connection).await;
-        if let Update::Done(_) = reception.apply(message).unwrap() {
-            let frame = reception.frame.as_ref().unwrap();
-            if frame.epoch() >= min_epoch {
-                let view = frame.start.view;
-                return Image {
-                    width: view.width,
-                    height: view.height,
-                    rgba: frame.rgba.clone(),
-                };
-            }
-        }
-    }
-}
 
 #[tokio::test(flavor = "current_thread")]
 async fn bad_clients_get_clear_errors_while_a_good_client_is_served() {

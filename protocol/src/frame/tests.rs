@@ -144,3 +144,20 @@ proptest! {
         let _ = parse_frame(&bytes);
     }
 }
+
+proptest! {
+    /// Views are f64 cameras in JSON: every bit must survive, or a client
+    /// could not recognise the frame of the view it asked for.
+    #[test]
+    fn views_round_trip_bit_for_bit(eye in proptest::array::uniform3(-1e6f64..1e6), fov in 1e-3f64..179.0) {
+        let view = View {
+            camera: Camera { eye, target: [0.5, 0.25, 1.0 / 3.0], up: [0.0, 1.0, 0.0], vertical_fov_deg: fov },
+            width: 7,
+            height: 5,
+        };
+        let mut bytes = bytes::BytesMut::new();
+        encode_frame(&Message::ViewChange(ViewChange { view }), &mut bytes);
+        let (decoded, _) = parse_frame(&bytes).unwrap().unwrap();
+        prop_assert_eq!(decoded, Message::ViewChange(ViewChange { view }));
+    }
+}

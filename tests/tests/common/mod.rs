@@ -1,0 +1,83 @@
+//! Helpers shared by the relay tests: raw exchanges and frame reception
+//! over real sockets.
+#![allow(dead_code)] // each test crate uses its own subset
+
+use bytes::BytesMut;
+use protocol::frame::{encode_frame, parse_frame, MAGIC};
+use protocol::{ErrorCode, Hello, Message};
+use sparsecast_tests::Image;
+use std::io::{Read, Write};
+use std::net::TcpStream;
+use std::time::Duration;
+use viewer::client::{Reception, Update};
+
+pub const TIMEOUT: Duration = Duration::from_secs(60);
+
+/// Sends `bytes` raw and returns every message until the relay closes.
+pub fn exchange(address: &str, bytes: &[u8]) -> Vec<Message> {
+    let mut stream = TcpStream::connect(address).unwrap();
+    stream
+        .set_read_timeout(Some(Duration::from_secs(20)))
+        .unwrap();
+    stream.write_all(bytes).unwrap();
+    let mut received = Vec::new();
+    stream
+        .read_to_end(&mut received)
+        .expect("the relay should close the connection");
+    let mut messages = Vec::new();
+    let mut rest = &received[..];
+    while let Ok(Some((message, used))) = parse_frame(rest) {
+        messages.push(message);
+        rest = &rest[used..];
+    }
+    messages
+}
+
+pub fn hello(version: u32, token: &str) -> Vec<u8> {
+    let mut bytes = BytesMut::from(&MAGIC[..]);
+    let hello = Hello {
+        protocol_version: version,
+        token: token.into(),
+        client: "test".into(),
+    };
+    encode_frame(&Message::Hello(hello), &mut bytes);
+    bytes.to_vec()
+}
+
+pub fn refusal(messages: &[Message]) -> (ErrorCode, String) {
+    match messages {
+        [Message::Error(error)] => (error.code, error.message.clone()),
+        other => panic!("expected one error message, got {other:?}"),
+    }
+}
+
+/// The next message, within [`TIMEOUT`].
+pub async fn next(connection: &mut viewer::client::Connection) -> Message {
+    let read = tokio::time::timeout(TIMEOUT, connection.reader.read_message());
+    read.await
+        .expect("no message in time")
+        .expect("a valid message")
+        .expect("the relay closed the connection")
+}
+
+/// Reads until a frame of epoch `min_epoch` or later is complete.
+pub async fn receive_frame(
+    connection: &mut viewer::client::Connection,
+    reception: &mut Reception,
+    min_epoch: u64,
+) -> Image {
+    loop {
+        let message = next(connection).await;
+        if let Update::Done(_) = reception.apply(message).unwrap() {
+            let frame = reception.frame.as_ref().unwrap();
+            if frame.epoch() >= min_epoch {
+                let view = frame.start.view;
+                return Image {
+                    width: view.width,
+                    height: view.height,
+                    rgba: frame.rgba.clone(),
+                };
+            }
+        }
+    }
+}

@@ -1,0 +1,253 @@
+//! The relay under pressure, real parts only: a crowd of connections, a
+//! viewer killed and restarted again and again, a storm of view changes.
+
+mod common;
+
+use common::{next, receive_frame, TIMEOUT};
+use protocol::{Camera, Message, View};
+use sparsecast_tests::{bin, read_png, Image, Job, JobSpec, Scratch};
+use std::io::{BufRead, BufReader, Read, Write};
+use std::net::TcpStream;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+use viewer::client::{connect, Reception};
+
+/// A scene whose frames take about a second on two ranks here, so that
+/// "mid-frame" is a wide window: the blobs on a level-10 grid, 128 x 128.
+fn slow_scene(scratch: &Scratch) -> String {
+    let scene = include_str!("../../scenes/blobs.toml")
+        .replace("level = 6", "level = 10")
+        .replace("width = 256", "width = 128")
+        .replace("height = 256", "height = 128");
+    let path = scratch.path("slow.toml");
+    std::fs::write(&path, scene).unwrap();
+    path.to_str().unwrap().to_string()
+}
+
+fn view(eye: [f64; 3]) -> View {
+    View {
+        camera: Camera {
+            eye,
+            target: [0.5, 0.5, 0.5],
+            up: [0.0, 1.0, 0.0],
+            vertical_fov_deg: 28.0,
+        },
+        width: 128,
+        height: 128,
+    }
+}
+
+/// The relay's resident memory in KiB, from /proc.
+fn relay_rss_kib(job: &Job) -> u64 {
+    let pid = std::fs::read_to_string(job.dir.join("relay.pid")).unwrap();
+    let status = std::fs::read_to_string(format!("/proc/{}/status", pid.trim())).unwrap();
+    let line = status.lines().find(|l| l.starts_with("VmRSS:")).unwrap();
+    line.split_whitespace().nth(1).unwrap().parse().unwrap()
+}
+
+#[tokio::test(flavor = "current_thread")]
+async fn two_hundred_connections_at_once_leave_the_good_client_served() {
+    let mut job = Job::start(&JobSpec::default()).unwrap();
+    let mut good = connect(&job.address, &job.token(), TIMEOUT).await.unwrap();
+    // Half never finish the handshake, half send garbage; 64 viewers at most.
+    let crowd: Vec<TcpStream> = (0..200)
+        .map(|i| {
+            let mut stream = TcpStream::connect(&job.address).unwrap();
+            if i % 2 == 1 {
+                let _ = stream.write_all(b"\x00\xffnot a sparsecast peer at all");
+            }
+            stream
+        })
+        .collect();
+    let frame = receive_frame(&mut good, &mut Reception::default(), 0).await;
+    assert_eq!((frame.width, frame.height), (256, 256));
+    // The relay closes every one of them: at once (garbage, over the limit)
+    // or when the 5 s handshake timeout runs out.
+    let started = Instant::now();
+    for (i, mut stream) in crowd.into_iter().enumerate() {
+        stream
+            .set_read_timeout(Some(Duration::from_secs(20)))
+            .unwrap();
+        let mut rest = Vec::new();
+        stream
+            .read_to_end(&mut rest)
+            .unwrap_or_else(|e| panic!("connection {i} still open after the timeout: {e}"));
+    }
+    assert!(started.elapsed() < Duration::from_secs(20));
+    // And the relay still takes new viewers.
+    let mut late = connect(&job.address, &job.token(), TIMEOUT).await.unwrap();
+    assert_eq!(
+        receive_frame(&mut late, &mut Reception::default(), 0).await,
+        frame
+    );
+    assert!(job.stop().unwrap().success(), "{}", job.stderr());
+}
+
+/// Runs the headless viewer binary (its `--timeout` bounds it); with
+/// `kill_mid_frame` it is SIGKILLed at its first progress line between 10 %
+/// and 100 %, and the function returns whether that happened before the
+/// frame completed.
+fn viewer_run(job: &Job, args: &[&str], output: &std::path::Path, kill_mid_frame: bool) -> bool {
+    let mut child = Command::new(bin("viewer"))
+        .args([
+            "--headless",
+            "--timeout",
+            "60",
+            "--connect",
+            &job.address,
+            "--token-file",
+        ])
+        .arg(&job.token_file)
+        .args(args)
+        .arg("-o")
+        .arg(output)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let stdout = BufReader::new(child.stdout.take().unwrap());
+    let mut killed_mid_frame = false;
+    for line in stdout.lines() {
+        let line = line.unwrap();
+        let percent = line
+            .strip_prefix("progress")
+            .and_then(|rest| rest.trim().split('%').next())
+            .and_then(|p| p.trim().parse::<f64>().ok());
+        if kill_mid_frame && percent.is_some_and(|p| (10.0..100.0).contains(&p)) {
+            child.kill().unwrap(); // SIGKILL: no goodbye to the relay
+            killed_mid_frame = true;
+            break;
+        }
+    }
+    let status = child.wait().unwrap();
+    assert!(
+        kill_mid_frame || status.success(),
+        "viewer failed: {status}"
+    );
+    killed_mid_frame
+}
+
+#[test]
+fn a_viewer_killed_mid_frame_and_restarted_twenty_times_ends_with_the_complete_frame() {
+    let scratch = Scratch::new();
+    let scene = slow_scene(&scratch);
+    let job = Job::start(&JobSpec {
+        render_ranks: 2,
+        relay_args: &["--scene", &scene],
+        ..Default::default()
+    })
+    .unwrap();
+    let views = [view([2.1, 1.5, 2.6]), view([-1.2, 1.8, 2.4])];
+    let view_files: Vec<String> = views
+        .iter()
+        .enumerate()
+        .map(|(i, v)| {
+            let path = scratch.path(&format!("view{i}.json"));
+            std::fs::write(&path, serde_json::to_string(v).unwrap()).unwrap();
+            path.to_str().unwrap().to_string()
+        })
+        .collect();
+    let mut reference: [Option<Image>; 2] = [None, None];
+    let mut killed_mid_frame = 0;
+    let out = scratch.path("frame.png");
+    for round in 0..20 {
+        let which = round % 2;
+        // A viewer asks for the view (a new epoch) and dies mid-frame...
+        if viewer_run(&job, &["--view", &view_files[which]], &out, true) {
+            killed_mid_frame += 1;
+        }
+        // ...and a restarted one, asking for nothing, gets the whole frame.
+        viewer_run(&job, &[], &out, false);
+        let frame = read_png(&out).unwrap();
+        assert_eq!((frame.width, frame.height), (128, 128), "round {round}");
+        match &reference[which] {
+            None => reference[which] = Some(frame),
+            Some(expected) => assert!(&frame == expected, "round {round}: frame differs"),
+        }
+    }
+    assert!(reference[0] != reference[1], "the two views look alike");
+    assert!(
+        killed_mid_frame >= 15,
+        "only {killed_mid_frame} of 20 kills came before the frame was done"
+    );
+    let mut job = job;
+    assert!(job.stop().unwrap().success(), "{}", job.stderr());
+}
+
+/// The storm's `k`-th view: an orbit around the cube.
+fn storm_view(k: u32) -> View {
+    let angle = k as f64 * 0.02;
+    view([0.5 + 2.4 * angle.cos(), 1.5, 0.5 + 2.4 * angle.sin()])
+}
+
+#[tokio::test(flavor = "current_thread")]
+async fn a_view_change_storm_never_shows_a_stale_pixel_and_ends_on_the_last_view() {
+    const CHANGES: u32 = 500; // 50 a second for 10 s
+    let scratch = Scratch::new();
+    let scene = slow_scene(&scratch);
+    let mut job = Job::start(&JobSpec {
+        render_ranks: 2,
+        relay_args: &["--scene", &scene],
+        ..Default::default()
+    })
+    .unwrap();
+    let mut storm = connect(&job.address, &job.token(), TIMEOUT).await.unwrap();
+    let mut watcher = connect(&job.address, &job.token(), TIMEOUT).await.unwrap();
+    let rss_before = relay_rss_kib(&job);
+    let storm = tokio::spawn(async move {
+        for k in 0..CHANGES {
+            storm.send_view(storm_view(k)).await.unwrap();
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+        storm
+    });
+    // The watcher reads along until the last view's frame is complete.
+    let last = storm_view(CHANGES - 1);
+    let (mut reception, mut newest, mut peak_rss) = (Reception::default(), 0u64, rss_before);
+    let deadline = Instant::now() + Duration::from_secs(60);
+    for count in 0u64.. {
+        assert!(
+            Instant::now() < deadline,
+            "no settled frame after the storm"
+        );
+        let message = next(&mut watcher).await;
+        match &message {
+            Message::FrameStart(start) => {
+                assert!(start.epoch >= newest, "epochs went back");
+                newest = start.epoch;
+            }
+            Message::Pixels(batch) => assert_eq!(batch.epoch, newest, "a stale pixel batch"),
+            Message::Progress(p) => assert_eq!(p.epoch, newest, "stale progress"),
+            Message::FrameDone(done) => assert_eq!(done.epoch, newest, "a stale frame done"),
+            _ => {}
+        }
+        let update = reception.apply(message).unwrap();
+        if count % 200 == 0 {
+            peak_rss = peak_rss.max(relay_rss_kib(&job));
+        }
+        let frame = reception.frame.as_ref().unwrap();
+        if matches!(update, viewer::client::Update::Done(_)) && frame.start.view == last {
+            break;
+        }
+    }
+    assert!(newest >= CHANGES as u64 - 1, "ended on epoch {newest}");
+    let settled = Image {
+        width: 128,
+        height: 128,
+        rgba: reception.frame.as_ref().unwrap().rgba.clone(),
+    };
+    // It equals a fresh render of the last view.
+    let mut storm = storm.await.unwrap();
+    storm.send_view(last).await.unwrap();
+    let fresh = receive_frame(&mut watcher, &mut reception, newest + 1).await;
+    assert!(
+        settled == fresh,
+        "the storm's last frame differs from a fresh one"
+    );
+    // One frame of 128 x 128 and a few buffers: far below 64 MiB of growth.
+    assert!(
+        peak_rss < rss_before + 64 * 1024,
+        "relay memory grew from {rss_before} KiB to {peak_rss} KiB"
+    );
+    assert!(job.stop().unwrap().success(), "{}", job.stderr());
+}
