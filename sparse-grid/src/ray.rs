@@ -17,10 +17,13 @@
 //!
 //! Numerics: each cubic is kept in the local coordinate `u = s - start` of
 //! its segment (a Taylor shift moves it on), the ray is re-based at its
-//! entry so `s` stays small even for a far camera, a hat's value comes from
-//! the integer cell index plus the offset inside one finest cell (no
+//! entry so `s` stays small even for a far camera, each hat is anchored
+//! where it began (exactly 0 or 1 at a crossing; at the entry, from the
+//! integer cell index plus the offset inside one finest cell, so no
 //! cancellation at fine levels), and the cubic is recomputed from scratch
 //! every [`REFRESH_CROSSINGS`] crossings so that rounding cannot drift.
+//! With [`RayTables`] that leave subspaces out, a dimension is walked at the
+//! resolution of its finest kept level.
 
 use crate::regular::{RegularGrid, Subspace, DIM, MAX_LEVEL};
 
