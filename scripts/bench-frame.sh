@@ -15,13 +15,10 @@ bin="$SPARSECAST_ROOT/target/release"
 one_frame() {
     local ranks=$1 state
     state="$(mktemp -d)"
-    timeout -k 5 300 mpirun -n 1 "$bin/relay" --state-dir "$state" : -n "$ranks" "$bin/render-node" >"$state/job.log" 2>&1 &
-    local job=$!
-    for _ in $(seq 300); do [ -f "$state/endpoint" ] && break; sleep 0.1; done
+    start_job "$ranks" "$state"
     "$bin/viewer" --headless --connect "$(cat "$state/endpoint")" --token-file "$state/token" -o "$state/frame.png" \
         | sed -n 's/^frame complete: \([0-9]*\) pixels in \([0-9]*\) ms.*, \([0-9.]*\) bytes\/pixel$/\1 \2 \3/p'
-    kill -TERM "$(cat "$state/relay.pid")"
-    wait "$job" || true
+    stop_job "$state"
     rm -rf "$state"
 }
 

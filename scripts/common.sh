@@ -44,3 +44,22 @@ mpi_environment() {
 build_release() {
     (cd "$SPARSECAST_ROOT" && cargo build --release --workspace --all-targets --locked)
 }
+
+# start_job RANKS STATE_DIR: the MPI job (relay + RANKS render ranks) in the
+# background, bounded to 5 minutes; waits until the relay has written its
+# endpoint. Sets JOB_PID.
+start_job() {
+    local ranks=$1 state=$2 bin="$SPARSECAST_ROOT/target/release"
+    timeout -k 5 300 mpirun -n 1 "$bin/relay" --state-dir "$state" : -n "$ranks" "$bin/render-node" >"$state/job.log" 2>&1 &
+    JOB_PID=$!
+    for _ in $(seq 300); do [ -f "$state/endpoint" ] && return 0; sleep 0.1; done
+    echo "the relay did not start; its log:" >&2
+    cat "$state/job.log" >&2
+    return 1
+}
+
+# stop_job STATE_DIR: SIGTERM to the relay ends the job cleanly.
+stop_job() {
+    kill -TERM "$(cat "$1/relay.pid")"
+    wait "$JOB_PID" || true
+}

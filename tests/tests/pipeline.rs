@@ -102,3 +102,27 @@ fn the_relay_serves_on_a_private_unix_socket_and_removes_it_at_the_end() {
     assert!(job.stop().unwrap().success(), "{}", job.stderr());
     assert!(!socket.exists(), "the relay left its socket behind");
 }
+
+#[test]
+fn the_viewer_measures_view_change_latency() {
+    let mut job = Job::start(&JobSpec::default()).unwrap();
+    let out = std::process::Command::new("timeout")
+        .args(["-k", "5", "60"])
+        .arg(sparsecast_tests::bin("viewer"))
+        .args(["--connect", &job.address, "--token-file"])
+        .arg(&job.token_file)
+        .args(["--latency", "5"])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        stdout.contains("view change to first pixel over 5 changes: median"),
+        "{stdout}"
+    );
+    assert!(job.stop().unwrap().success(), "{}", job.stderr());
+}

@@ -10,6 +10,7 @@
 pub mod app;
 pub mod client;
 pub mod headless;
+pub mod latency;
 pub mod orbit;
 
 /// Where the token comes from: `--token`, `SPARSECAST_TOKEN`, or a file.

@@ -37,6 +37,10 @@ struct Args {
     /// Headless: give up after this many seconds.
     #[arg(long, default_value_t = 120.0)]
     timeout: f64,
+    /// Measure instead: send this many view changes and print the time from
+    /// each to the first pixel of its frame (median, p99, max).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=100_000))]
+    latency: Option<u32>,
     /// Window: close once a frame is complete.
     #[arg(long)]
     exit_when_done: bool,
@@ -51,6 +55,18 @@ fn main() {
 
 fn run(args: Args) -> Result<()> {
     let token = viewer::resolve_token(args.token, args.token_file.as_deref())?;
+    if let Some(rounds) = args.latency {
+        let latencies =
+            viewer::latency::measure(&args.connect, &token, rounds, Duration::from_secs(30))?;
+        let (median, p99, max) = viewer::latency::summary(&latencies);
+        println!(
+            "view change to first pixel over {rounds} changes: median {:.2} ms, p99 {:.2} ms, max {:.2} ms",
+            median.as_secs_f64() * 1e3,
+            p99.as_secs_f64() * 1e3,
+            max.as_secs_f64() * 1e3
+        );
+        return Ok(());
+    }
     if !args.headless {
         return viewer::app::run(viewer::app::Options {
             address: args.connect,
