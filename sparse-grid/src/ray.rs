@@ -540,15 +540,18 @@ impl Iterator for RaySegments<'_> {
             .map(|j| (j, self.axes[j].next))
             .min_by(|a, b| a.1.total_cmp(&b.1))
             .expect("three axes");
-        let end = s.min(self.leave).max(self.start);
+        let cells = 1i64 << self.finest(j);
+        let next_cell = self.axes[j].cell + self.axes[j].step;
+        // The last segment runs to the exit, also when rounding puts the
+        // cube's boundary plane a hair before it.
+        let last = s >= self.leave || !(0..cells).contains(&next_cell);
+        let end = if last { self.leave } else { s }.max(self.start);
         let segment = Segment {
             start: self.entry + self.start,
             length: end - self.start,
             cubic: self.cubic,
         };
-        let cells = 1i64 << self.finest(j);
-        let next_cell = self.axes[j].cell + self.axes[j].step;
-        if s >= self.leave || !(0..cells).contains(&next_cell) {
+        if last {
             self.done = true;
         } else {
             self.cross(j, end);
