@@ -9,14 +9,12 @@
 //! and y, the same pixels for all); the frame time is then the subset's time
 //! times `stride^2`, and is reported as such.
 
-use crate::camera::PinholeCamera;
 use crate::model::Model;
-use crate::render::default_threads;
+use crate::render::{default_threads, trace_rows};
 use crate::shading::{Method, Mode, Shading};
 use anyhow::Result;
 use protocol::View;
 use sparse_grid::RegularGrid;
-use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 /// One method's result on the chosen pixels.
@@ -30,48 +28,16 @@ pub struct Run {
 
 /// Integrals of the pixels `(x, y)` with `x, y` multiples of `stride`.
 pub fn run(model: &Model, xray: &Shading, view: &View, stride: u32, label: String) -> Result<Run> {
-    let camera = PinholeCamera::new(view).map_err(anyhow::Error::msg)?;
-    let pixels: Vec<(u32, u32)> = (0..view.height)
-        .step_by(stride as usize)
-        .flat_map(|y| {
-            (0..view.width)
-                .step_by(stride as usize)
-                .map(move |x| (x, y))
-        })
-        .collect();
-    let next = AtomicUsize::new(0);
+    let rows: Vec<u32> = (0..view.height).step_by(stride as usize).collect();
     let started = Instant::now();
-    let mut results: Vec<(usize, f64, u64)> = std::thread::scope(|scope| {
-        let workers: Vec<_> = (0..default_threads())
-            .map(|_| {
-                scope.spawn(|| {
-                    let mut out = Vec::new();
-                    loop {
-                        // Rows of the subset at a time keep the counter cold.
-                        let first = next.fetch_add(64, Ordering::Relaxed);
-                        if first >= pixels.len() {
-                            return out;
-                        }
-                        for (k, &(x, y)) in pixels.iter().enumerate().skip(first).take(64) {
-                            let (integral, work) = xray.trace(model, &camera.ray(x, y));
-                            out.push((k, integral, work));
-                        }
-                    }
-                })
-            })
-            .collect();
-        workers
-            .into_iter()
-            .flat_map(|w| w.join().expect("worker panicked"))
-            .collect()
-    });
+    let traced = trace_rows(model, xray, view, &rows, stride, default_threads(), &|| {})?;
     let seconds = started.elapsed().as_secs_f64();
-    results.sort_unstable_by_key(|r| r.0);
+    let pixels: Vec<(f64, u64)> = traced.into_iter().flatten().collect();
     Ok(Run {
         label,
-        integrals: results.iter().map(|r| r.1).collect(),
+        integrals: pixels.iter().map(|p| p.0).collect(),
         frame_seconds: seconds * (stride as f64).powi(2),
-        work: results.iter().map(|r| r.2).sum(),
+        work: pixels.iter().map(|p| p.1).sum(),
     })
 }
 

@@ -175,52 +175,11 @@ fn order(args: &OrderArgs) -> Result<()> {
 }
 
 fn render(args: &RenderArgs) -> Result<()> {
-    use protocol::image_file::{self, Format};
-    let format = Format::of(&args.output)?;
     let scene = load_scene(args.scene.as_deref())?;
-    let model = scene.build_model()?;
     let threads = args
         .threads
         .map_or_else(render_node::render::default_threads, |t| t as usize);
-    let bar = indicatif::ProgressBar::new(scene.view.height as u64).with_style(
-        indicatif::ProgressStyle::with_template(
-            "{elapsed_precise} [{bar:40}] {pos}/{len} rows, eta {eta}",
-        )
-        .expect("a valid template"),
-    );
-    let started = std::time::Instant::now();
-    let frame = render_node::render::render_frame_with_progress(
-        &model,
-        &scene.shading,
-        &scene.view,
-        threads,
-        &|| bar.inc(1),
-    )?;
-    bar.finish_and_clear();
-    match format {
-        Format::Png => image_file::write_png(&args.output, frame.width, frame.height, &frame.rgba)?,
-        Format::Exr => {
-            image_file::write_exr_values(&args.output, frame.width, frame.height, &frame.integral)?
-        }
-    }
-    let range = frame
-        .integral
-        .iter()
-        .fold((f64::MAX, f64::MIN), |(lo, hi), &v| (lo.min(v), hi.max(v)));
-    println!(
-        "{}: {}x{} in {:.2} s on {threads} threads; values {:.6e}..{:.6e}; {} (error bound {:.1e} of {} subspaces kept); wrote {}",
-        scene.description(),
-        frame.width,
-        frame.height,
-        started.elapsed().as_secs_f64(),
-        range.0,
-        range.1,
-        format!("{:?} {:?}", scene.shading.mode, scene.shading.method).to_lowercase(),
-        model.tables.error_bound(),
-        model.tables.kept_subspaces(),
-        args.output.display()
-    );
-    Ok(())
+    render_node::render::render_to_file(&scene, &args.output, threads)
 }
 
 /// A scene file, or the built-in scene.

@@ -3,10 +3,13 @@
 
 use crate::camera::PinholeCamera;
 use crate::model::Model;
+use crate::scene::Scene;
 use crate::shading::Shading;
 use anyhow::Result;
+use protocol::image_file::{self, Format};
 use protocol::View;
-use std::sync::atomic::{AtomicU32, Ordering};
+use std::path::Path;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// One rendered frame, row-major, top row first.
 #[derive(Clone, Debug)]
@@ -35,39 +38,15 @@ pub fn render_frame(
 /// As [`render_frame`], calling `row_done` after each row (from any worker).
 pub fn render_frame_with_progress(
     model: &Model,
-    xray: &Shading,
+    shading: &Shading,
     view: &View,
     threads: usize,
     row_done: &(dyn Fn() + Sync),
 ) -> Result<Frame> {
-    let camera = PinholeCamera::new(view).map_err(anyhow::Error::msg)?;
     let (width, height) = (view.width, view.height);
-    let next_row = AtomicU32::new(0);
-    let render_rows = || {
-        let mut rows = Vec::new();
-        loop {
-            let y = next_row.fetch_add(1, Ordering::Relaxed);
-            if y >= height {
-                return rows;
-            }
-            let row: Vec<(f64, u64)> = (0..width)
-                .map(|x| xray.trace(model, &camera.ray(x, y)))
-                .collect();
-            rows.push((y, row));
-            row_done();
-        }
-    };
-    let mut rows: Vec<(u32, Vec<(f64, u64)>)> = std::thread::scope(|scope| {
-        let workers: Vec<_> = (0..threads.max(1))
-            .map(|_| scope.spawn(render_rows))
-            .collect();
-        workers
-            .into_iter()
-            .flat_map(|w| w.join().expect("render worker panicked"))
-            .collect()
-    });
-    rows.sort_unstable_by_key(|(y, _)| *y);
-    let pixels = rows.into_iter().flat_map(|(_, row)| row);
+    let rows: Vec<u32> = (0..height).collect();
+    let traced = trace_rows(model, shading, view, &rows, 1, threads, row_done)?;
+    let pixels = traced.into_iter().flatten();
     let (integral, cost): (Vec<f64>, Vec<u64>) = pixels.unzip();
     Ok(Frame {
         width,
@@ -75,13 +54,95 @@ pub fn render_frame_with_progress(
         rgba: integral
             .iter()
             .flat_map(|&i| {
-                let g = xray.grey(i);
+                let g = shading.grey(i);
                 [g, g, g, 255]
             })
             .collect(),
         integral,
         cost,
     })
+}
+
+/// Traces the pixels `(x, y)` of `view` for `y` in `rows` and every
+/// `stride`-th `x` from 0, rows handed out to `threads` workers, calling
+/// `row_done` after each. Returns `(value, cost)` per pixel, row by row in
+/// the order of `rows`.
+pub fn trace_rows(
+    model: &Model,
+    shading: &Shading,
+    view: &View,
+    rows: &[u32],
+    stride: u32,
+    threads: usize,
+    row_done: &(dyn Fn() + Sync),
+) -> Result<Vec<Vec<(f64, u64)>>> {
+    let camera = PinholeCamera::new(view).map_err(anyhow::Error::msg)?;
+    let next_row = AtomicUsize::new(0);
+    let work = || {
+        let mut done = Vec::new();
+        loop {
+            let k = next_row.fetch_add(1, Ordering::Relaxed);
+            let Some(&y) = rows.get(k) else {
+                return done;
+            };
+            let row: Vec<(f64, u64)> = (0..view.width)
+                .step_by(stride.max(1) as usize)
+                .map(|x| shading.trace(model, &camera.ray(x, y)))
+                .collect();
+            done.push((k, row));
+            row_done();
+        }
+    };
+    let mut traced: Vec<(usize, Vec<(f64, u64)>)> = std::thread::scope(|scope| {
+        let workers: Vec<_> = (0..threads.max(1)).map(|_| scope.spawn(work)).collect();
+        workers
+            .into_iter()
+            .flat_map(|w| w.join().expect("render worker panicked"))
+            .collect()
+    });
+    traced.sort_unstable_by_key(|(k, _)| *k);
+    Ok(traced.into_iter().map(|(_, row)| row).collect())
+}
+
+/// `render-node render`: renders `scene` with a progress bar and writes
+/// `output` by its extension, PNG (the grey display) or EXR (the raw values
+/// as floats); prints a one-line summary.
+pub fn render_to_file(scene: &Scene, output: &Path, threads: usize) -> Result<()> {
+    let format = Format::of(output)?;
+    let model = scene.build_model()?;
+    let bar = indicatif::ProgressBar::new(scene.view.height as u64).with_style(
+        indicatif::ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:40}] {pos}/{len} rows, eta {eta}",
+        )
+        .expect("a valid template"),
+    );
+    let started = std::time::Instant::now();
+    let frame =
+        render_frame_with_progress(&model, &scene.shading, &scene.view, threads, &|| bar.inc(1))?;
+    bar.finish_and_clear();
+    match format {
+        Format::Png => image_file::write_png(output, frame.width, frame.height, &frame.rgba)?,
+        Format::Exr => {
+            image_file::write_exr_values(output, frame.width, frame.height, &frame.integral)?
+        }
+    }
+    let (low, high) = frame
+        .integral
+        .iter()
+        .fold((f64::MAX, f64::MIN), |(lo, hi), &v| (lo.min(v), hi.max(v)));
+    println!(
+        "{}: {}x{} in {:.2} s on {threads} threads; values {low:.6e}..{high:.6e}; {:?} {:?}, {} subspaces kept (error bound {:.1e}); wrote {}",
+        scene.description(),
+        frame.width,
+        frame.height,
+        started.elapsed().as_secs_f64(),
+        scene.shading.mode,
+        scene.shading.method,
+        model.tables.kept_subspaces(),
+        model.tables.error_bound(),
+        output.display()
+    );
+    Ok(())
 }
 
 /// Worker threads for a local render: every core.

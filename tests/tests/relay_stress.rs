@@ -8,6 +8,7 @@ use protocol::{Camera, Message, View};
 use sparsecast_tests::{bin, read_png, Image, Job, JobSpec, Scratch};
 use std::io::{BufRead, BufReader, Read, Write};
 use std::net::TcpStream;
+use std::os::unix::process::CommandExt;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 use viewer::client::{connect, Reception};
@@ -83,26 +84,22 @@ async fn two_hundred_connections_at_once_leave_the_good_client_served() {
     assert!(job.stop().unwrap().success(), "{}", job.stderr());
 }
 
-/// Runs the headless viewer binary (its `--timeout` bounds it); with
-/// `kill_mid_frame` it is SIGKILLed at its first progress line between 10 %
-/// and 100 %, and the function returns whether that happened before the
-/// frame completed.
+/// Runs the headless viewer binary, bounded by `timeout -k` in a process
+/// group of its own; with `kill_mid_frame` the group is SIGKILLed at the
+/// viewer's first progress line between 10 % and 100 %, and the function
+/// returns whether that happened before the frame completed.
 fn viewer_run(job: &Job, args: &[&str], output: &std::path::Path, kill_mid_frame: bool) -> bool {
-    let mut child = Command::new(bin("viewer"))
-        .args([
-            "--headless",
-            "--timeout",
-            "60",
-            "--connect",
-            &job.address,
-            "--token-file",
-        ])
+    let mut child = Command::new("timeout")
+        .args(["-k", "5", "60"])
+        .arg(bin("viewer"))
+        .args(["--headless", "--connect", &job.address, "--token-file"])
         .arg(&job.token_file)
         .args(args)
         .arg("-o")
         .arg(output)
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
+        .process_group(0)
         .spawn()
         .unwrap();
     let stdout = BufReader::new(child.stdout.take().unwrap());
@@ -114,7 +111,12 @@ fn viewer_run(job: &Job, args: &[&str], output: &std::path::Path, kill_mid_frame
             .and_then(|rest| rest.trim().split('%').next())
             .and_then(|p| p.trim().parse::<f64>().ok());
         if kill_mid_frame && percent.is_some_and(|p| (10.0..100.0).contains(&p)) {
-            child.kill().unwrap(); // SIGKILL: no goodbye to the relay
+            // SIGKILL to `timeout` and the viewer: no goodbye to the relay.
+            let group = format!("-{}", child.id());
+            Command::new("kill")
+                .args(["-KILL", "--", &group])
+                .status()
+                .unwrap();
             killed_mid_frame = true;
             break;
         }
