@@ -12,7 +12,8 @@ MPI_PACKAGES="libopenmpi-dev openmpi-bin libclang-dev"
 GUI_PACKAGES="libx11-6 libx11-xcb1 libxcursor1 libxi6 libxkbcommon-x11-0 libfontconfig1 libgl1-mesa-dri libegl1 libegl-mesa0"
 #   xvfb xauth                  a virtual X display for the window tests
 #   xdotool                     drags the mouse in that display, as a user would
-TEST_PACKAGES="xvfb xauth xdotool"
+#   openssh-server openssh-client  a real sshd on loopback for deploy/ssh's launcher tests
+TEST_PACKAGES="xvfb xauth xdotool openssh-server openssh-client"
 
 # ensure_packages PKG...: installs those not yet installed, saying which and why.
 ensure_packages() {
@@ -22,7 +23,7 @@ ensure_packages() {
     done
     [ ${#missing[@]} -eq 0 ] && return 0
     echo "sparsecast: installing missing system packages: ${missing[*]}"
-    echo "sparsecast: (OpenMPI and libclang to build and run the MPI job; X11/Mesa/Xvfb libraries for the viewer window)"
+    echo "sparsecast: (OpenMPI and libclang to build and run the MPI job; X11/Mesa/Xvfb libraries for the viewer window; OpenSSH for the tunnel tests)"
     local sudo=""
     [ "$(id -u)" -ne 0 ] && sudo="sudo"
     $sudo apt-get update -qq

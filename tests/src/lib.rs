@@ -7,6 +7,8 @@
 //! (`cargo build --release --workspace` first; the test script does), or
 //! from `SPARSECAST_BIN_DIR`.
 
+pub mod ssh;
+
 use anyhow::{bail, Context, Result};
 use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
@@ -40,7 +42,7 @@ pub fn bin(name: &str) -> PathBuf {
 }
 
 /// A fresh private directory for one job's state files.
-fn fresh_dir(label: &str) -> PathBuf {
+pub(crate) fn fresh_dir(label: &str) -> PathBuf {
     static COUNTER: AtomicU32 = AtomicU32::new(0);
     let dir = std::env::temp_dir().join(format!(
         "sparsecast-test-{}-{}-{label}",

@@ -3,8 +3,8 @@
 
 mod common;
 
-use common::{next, receive_frame, TIMEOUT};
-use protocol::{Camera, Message, View};
+use common::{next, receive_frame, slow_scene, view, view_file, TIMEOUT};
+use protocol::{Message, View};
 use sparsecast_tests::{bin, read_png, Image, Job, JobSpec, Scratch};
 use std::io::{BufRead, BufReader, Read, Write};
 use std::net::TcpStream;
@@ -12,31 +12,6 @@ use std::os::unix::process::CommandExt;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 use viewer::client::{connect, Reception};
-
-/// A scene whose frames take about a second on two ranks here, so that
-/// "mid-frame" is a wide window: the blobs on a level-10 grid, 128 x 128.
-fn slow_scene(scratch: &Scratch) -> String {
-    let scene = include_str!("../../scenes/blobs.toml")
-        .replace("level = 6", "level = 10")
-        .replace("width = 256", "width = 128")
-        .replace("height = 256", "height = 128");
-    let path = scratch.path("slow.toml");
-    std::fs::write(&path, scene).unwrap();
-    path.to_str().unwrap().to_string()
-}
-
-fn view(eye: [f64; 3]) -> View {
-    View {
-        camera: Camera {
-            eye,
-            target: [0.5, 0.5, 0.5],
-            up: [0.0, 1.0, 0.0],
-            vertical_fov_deg: 28.0,
-        },
-        width: 128,
-        height: 128,
-    }
-}
 
 /// The relay's resident memory in KiB, from /proc.
 fn relay_rss_kib(job: &Job) -> u64 {
@@ -132,22 +107,18 @@ fn viewer_run(job: &Job, args: &[&str], output: &std::path::Path, kill_mid_frame
 #[test]
 fn a_viewer_killed_mid_frame_and_restarted_twenty_times_ends_with_the_complete_frame() {
     let scratch = Scratch::new();
-    let scene = slow_scene(&scratch);
+    let scene = slow_scene(&scratch, 10, 128);
     let job = Job::start(&JobSpec {
         render_ranks: 2,
         relay_args: &["--scene", &scene],
         ..Default::default()
     })
     .unwrap();
-    let views = [view([2.1, 1.5, 2.6]), view([-1.2, 1.8, 2.4])];
+    let views = [view([2.1, 1.5, 2.6], 128), view([-1.2, 1.8, 2.4], 128)];
     let view_files: Vec<String> = views
         .iter()
         .enumerate()
-        .map(|(i, v)| {
-            let path = scratch.path(&format!("view{i}.json"));
-            std::fs::write(&path, serde_json::to_string(v).unwrap()).unwrap();
-            path.to_str().unwrap().to_string()
-        })
+        .map(|(i, v)| view_file(&scratch, &format!("view{i}.json"), v))
         .collect();
     let mut reference: [Option<Image>; 2] = [None, None];
     let mut killed_mid_frame = 0;
@@ -179,14 +150,14 @@ fn a_viewer_killed_mid_frame_and_restarted_twenty_times_ends_with_the_complete_f
 /// The storm's `k`-th view: an orbit around the cube.
 fn storm_view(k: u32) -> View {
     let angle = k as f64 * 0.02;
-    view([0.5 + 2.4 * angle.cos(), 1.5, 0.5 + 2.4 * angle.sin()])
+    view([0.5 + 2.4 * angle.cos(), 1.5, 0.5 + 2.4 * angle.sin()], 128)
 }
 
 #[tokio::test(flavor = "current_thread")]
 async fn a_view_change_storm_never_shows_a_stale_pixel_and_ends_on_the_last_view() {
     const CHANGES: u32 = 500; // 50 a second for 10 s
     let scratch = Scratch::new();
-    let scene = slow_scene(&scratch);
+    let scene = slow_scene(&scratch, 10, 128);
     let mut job = Job::start(&JobSpec {
         render_ranks: 2,
         relay_args: &["--scene", &scene],

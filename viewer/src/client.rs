@@ -18,6 +18,19 @@ pub struct Connection {
     pub welcome: Welcome,
 }
 
+/// The relay turned the connection down (wrong token, protocol version):
+/// unlike a lost connection, retrying cannot help.
+#[derive(Debug)]
+pub struct Refused(pub String);
+
+impl std::fmt::Display for Refused {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "the relay refused the connection: {}", self.0)
+    }
+}
+
+impl std::error::Error for Refused {}
+
 /// Opens `HOST:PORT`, or the Unix socket of `unix:PATH`.
 async fn open(address: &str) -> Result<(Reader, Writer)> {
     if let Some(path) = address.strip_prefix("unix:") {
@@ -55,9 +68,7 @@ pub async fn connect(address: &str, token: &str, timeout: Duration) -> Result<Co
                 writer,
                 welcome,
             }),
-            Some(Message::Error(error)) => {
-                bail!("the relay refused the connection: {}", error.message)
-            }
+            Some(Message::Error(error)) => Err(Refused(error.message).into()),
             Some(other) => bail!("the relay answered the hello with {other:?}"),
             None => bail!("the relay closed the connection during the handshake"),
         }

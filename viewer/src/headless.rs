@@ -3,8 +3,8 @@
 //! progress line per tenth of the frame, for people and for test logs.
 
 use crate::client::{self, Reception, Update};
-use anyhow::{bail, Context, Result};
-use protocol::View;
+use anyhow::Result;
+use protocol::{ProtocolError, View};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
@@ -58,37 +58,91 @@ pub fn run(options: &Options) -> Result<Captured> {
         .block_on(receive(options))
 }
 
+/// How one connection ended without the frame.
+enum Failure {
+    /// The connection could not be made or was lost (relay restarting, ssh
+    /// tunnel re-opened): worth another try.
+    Lost(anyhow::Error),
+    /// The relay refused us or sent something wrong: another try would end
+    /// the same way.
+    Fatal(anyhow::Error),
+}
+
+/// Connects, and reconnects with backoff while connections are lost, until
+/// the frame is captured or the overall timeout passes. A reconnecting
+/// client gets the relay's current frame from its start, so nothing
+/// received before the loss is needed afterwards.
 async fn receive(options: &Options) -> Result<Captured> {
     let deadline = Instant::now() + options.timeout;
-    let mut connection = client::connect(&options.address, &options.token, options.timeout).await?;
+    let mut backoff = Duration::from_millis(100);
+    loop {
+        match session(options, deadline).await {
+            Ok(captured) => return Ok(captured),
+            Err(Failure::Fatal(error)) => return Err(error),
+            Err(Failure::Lost(error)) => {
+                if Instant::now() + backoff >= deadline {
+                    return Err(error.context(format!(
+                        "gave up after {:?} without a complete frame",
+                        options.timeout
+                    )));
+                }
+                println!("connection lost: {error:#}; reconnecting in {backoff:?}");
+                tokio::time::sleep(backoff).await;
+                backoff = (backoff * 2).min(Duration::from_secs(2));
+            }
+        }
+    }
+}
+
+async fn session(options: &Options, deadline: Instant) -> Result<Captured, Failure> {
+    let left = deadline.saturating_duration_since(Instant::now());
+    let mut connection = client::connect(&options.address, &options.token, left)
+        .await
+        .map_err(|error| match error.downcast_ref::<client::Refused>() {
+            Some(_) => Failure::Fatal(error),
+            None => Failure::Lost(error),
+        })?;
     println!(
         "connected to {} (relay {}, {} render ranks)",
         options.address, connection.welcome.relay_version, connection.welcome.render_ranks
     );
-    if let Some(view) = options.view {
-        connection.send_view(view).await?;
-    }
     let mut reception = Reception::default();
+    let mut asked = false;
     let mut next_report = 0.0;
     loop {
         let left = deadline.saturating_duration_since(Instant::now());
-        let message = tokio::time::timeout(left, connection.reader.read_message())
-            .await
-            .with_context(|| {
-                format!(
+        let message = match tokio::time::timeout(left, connection.reader.read_message()).await {
+            Err(_) => {
+                return Err(Failure::Fatal(anyhow::anyhow!(
                     "timed out after {:?} waiting for the frame",
                     options.timeout
-                )
-            })??;
-        let Some(message) = message else {
-            bail!("the relay closed the connection before the frame was complete");
+                )))
+            }
+            // A cut connection (tunnel dropped, relay gone) is worth a retry;
+            // a malformed stream is not.
+            Ok(Err(error @ (ProtocolError::Io(_) | ProtocolError::Truncated))) => {
+                return Err(Failure::Lost(error.into()))
+            }
+            Ok(Err(error)) => return Err(Failure::Fatal(error.into())),
+            Ok(Ok(None)) => {
+                return Err(Failure::Lost(anyhow::anyhow!(
+                    "the relay closed the connection before the frame was complete"
+                )))
+            }
+            Ok(Ok(Some(message))) => message,
         };
-        let update = reception.apply(message)?;
+        let update = reception.apply(message).map_err(Failure::Fatal)?;
         let Some(frame) = &reception.frame else {
             continue;
         };
+        // Ask for the view only if the relay is not already on it: a view
+        // change restarts the frame, and a reconnect must not.
         let wanted = options.view.is_none_or(|view| frame.start.view == view);
         if !wanted {
+            if let (Some(view), false) = (options.view, asked) {
+                connection.send_view(view).await.map_err(Failure::Lost)?;
+                asked = true;
+            }
             continue;
         }
         if update == Update::NewFrame {
@@ -121,7 +175,8 @@ async fn receive(options: &Options) -> Result<Captured> {
             }
             let view = frame.start.view;
             for path in &options.outputs {
-                protocol::image_file::write(path, view.width, view.height, &frame.rgba)?;
+                protocol::image_file::write(path, view.width, view.height, &frame.rgba)
+                    .map_err(|error| Failure::Fatal(error.into()))?;
                 println!("wrote {}", path.display());
             }
             return Ok(Captured {

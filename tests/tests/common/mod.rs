@@ -4,8 +4,8 @@
 
 use bytes::BytesMut;
 use protocol::frame::{encode_frame, parse_frame, MAGIC};
-use protocol::{ErrorCode, Hello, Message};
-use sparsecast_tests::Image;
+use protocol::{Camera, ErrorCode, Hello, Message, View};
+use sparsecast_tests::{Image, Scratch};
 use std::io::{Read, Write};
 use std::net::TcpStream;
 use std::time::Duration;
@@ -80,4 +80,38 @@ pub async fn receive_frame(
             }
         }
     }
+}
+
+/// The default scene at `level` and `side` x `side` pixels: a frame that
+/// takes seconds, so that something can happen in the middle of it.
+pub fn slow_scene(scratch: &Scratch, level: u32, side: u32) -> String {
+    let scene = include_str!("../../../scenes/blobs.toml")
+        .replace("level = 6", &format!("level = {level}"))
+        .replace("width = 256", &format!("width = {side}"))
+        .replace("height = 256", &format!("height = {side}"));
+    let path = scratch.path("slow.toml");
+    std::fs::write(&path, scene).unwrap();
+    path.to_str().unwrap().to_string()
+}
+
+/// A view from `eye` of `side` x `side` pixels; its field of view (28°)
+/// differs from the scenes' (26°), so asking for it always starts a frame.
+pub fn view(eye: [f64; 3], side: u32) -> View {
+    View {
+        camera: Camera {
+            eye,
+            target: [0.5, 0.5, 0.5],
+            up: [0.0, 1.0, 0.0],
+            vertical_fov_deg: 28.0,
+        },
+        width: side,
+        height: side,
+    }
+}
+
+/// Writes `view` as JSON for `viewer --view`; returns the path.
+pub fn view_file(scratch: &Scratch, name: &str, view: &View) -> String {
+    let path = scratch.path(name);
+    std::fs::write(&path, serde_json::to_string(view).unwrap()).unwrap();
+    path.to_str().unwrap().to_string()
 }

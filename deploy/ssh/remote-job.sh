@@ -1,0 +1,137 @@
+# The front-end half of sparsecast-remote. The launcher pipes this file to
+# `bash -s -- COMMAND ARGS` over its ssh connection, so the front end needs
+# no copy of it and always runs the launcher's own version.
+#
+#   prepare SLURM                 make a private job directory, print its path
+#   start DIR RANKS BIN HOSTFILE SECONDS [MPIRUN ARGS...]
+#                                 start the MPI job in its own session
+#   submit DIR RANKS BIN TEMPLATE SECONDS
+#                                 the same through Slurm (sbatch)
+#   status DIR                    `ready ENDPOINT`, `waiting`, or `failed` + log
+#   token DIR                     the relay's token (read over ssh only)
+#   stop DIR                      end the job, wait for it, remove DIR
+#
+# A job outlives the ssh connection that started it (setsid, no terminal), so a
+# dropped tunnel loses nothing; `timeout` bounds it in case the launcher is
+# killed without a chance to stop it.
+set -euo pipefail
+
+fail() { echo "$(hostname): $*" >&2; exit 1; }
+
+# OpenMPI refuses root and more ranks than cores unless told.
+mpi_environment() {
+    if [ "$(id -u)" -eq 0 ]; then
+        export OMPI_ALLOW_RUN_AS_ROOT=1 OMPI_ALLOW_RUN_AS_ROOT_CONFIRM=1
+    fi
+    export OMPI_MCA_rmaps_base_oversubscribe=1
+}
+
+# binaries BIN: sets RELAY and RENDER_NODE, from BIN or else from PATH.
+binaries() {
+    if [ -n "$1" ]; then
+        RELAY="$1/relay" RENDER_NODE="$1/render-node"
+    else
+        RELAY="$(command -v relay || true)" RENDER_NODE="$(command -v render-node || true)"
+    fi
+    [ -n "$RELAY" ] && [ -x "$RELAY" ] ||
+        fail "no relay binary (looked in ${1:-PATH}): build sparsecast there, or pass --bin-dir"
+    [ -n "$RENDER_NODE" ] && [ -x "$RENDER_NODE" ] ||
+        fail "no render-node binary (looked in ${1:-PATH}): build sparsecast there, or pass --bin-dir"
+}
+
+job_alive() {
+    local dir=$1
+    if [ -f "$dir/slurm.job" ]; then
+        [ -n "$(squeue -h -j "$(cat "$dir/slurm.job")" 2>/dev/null)" ]
+    else
+        # mpirun gives each rank a process group of its own, but they all
+        # stay in the session setsid made.
+        [ -f "$dir/job.pid" ] && pgrep -s "$(cat "$dir/job.pid")" >/dev/null
+    fi
+}
+
+command=${1:?command}
+shift
+case "$command" in
+prepare)
+    # Slurm jobs run on compute nodes: their directory must be on a shared
+    # file system (home); an mpirun job's stays on the front end.
+    if [ "$1" = 1 ]; then
+        mkdir -p "$HOME/.sparsecast/jobs"
+        base="$HOME/.sparsecast/jobs"
+    else
+        base="${XDG_RUNTIME_DIR:-${TMPDIR:-/tmp}}"
+    fi
+    mktemp -d "$base/sparsecast-job.XXXXXX"
+    ;;
+start)
+    dir=$1 ranks=$2 bin=$3 hostfile=$4 seconds=$5
+    shift 5
+    command -v mpirun >/dev/null || fail "mpirun not found: install OpenMPI (openmpi-bin) or load its module"
+    binaries "$bin"
+    mpi_environment
+    scene=()
+    [ -f "$dir/scene.toml" ] && scene=(--scene "$dir/scene.toml")
+    # The relay, rank 0, stays here on the front end, where the tunnel ends;
+    # with a hostfile only the render ranks go to the compute nodes.
+    relay_host=() node_hosts=()
+    if [ -n "$hostfile" ]; then
+        [ -f "$hostfile" ] || fail "no hostfile $hostfile"
+        relay_host=(--host localhost) node_hosts=(--hostfile "$hostfile")
+    fi
+    setsid timeout -k 10 "$seconds" mpirun "$@" \
+        -n 1 "${relay_host[@]}" "$RELAY" --state-dir "$dir" --listen-unix "$dir/relay.sock" "${scene[@]}" \
+        : -n "$ranks" "${node_hosts[@]}" "$RENDER_NODE" \
+        </dev/null >"$dir/job.log" 2>&1 &
+    # setsid in a non-interactive shell execs: this pid leads the job's session.
+    echo $! >"$dir/job.pid"
+    ;;
+submit)
+    dir=$1 ranks=$2 bin=$3 template=$4 seconds=$5
+    command -v sbatch >/dev/null || fail "sbatch not found: is this a Slurm front end?"
+    binaries "$bin"
+    minutes=$(((seconds + 59) / 60))
+    scene=""
+    [ -f "$dir/scene.toml" ] && scene="$dir/scene.toml"
+    sed -e "s|@RANKS@|$((ranks + 1))|g" -e "s|@MINUTES@|$minutes|g" -e "s|@DIR@|$dir|g" \
+        -e "s|@RELAY@|$RELAY|g" -e "s|@RENDER_NODE@|$RENDER_NODE|g" -e "s|@SCENE@|$scene|g" \
+        "$template" >"$dir/job.sbatch"
+    sbatch --parsable --output="$dir/job.log" "$dir/job.sbatch" | cut -d';' -f1 >"$dir/slurm.job"
+    ;;
+status)
+    dir=$1
+    if [ -s "$dir/endpoint" ]; then
+        echo "ready $(cat "$dir/endpoint")"
+    elif job_alive "$dir"; then
+        echo waiting
+    else
+        echo failed
+        tail -n 30 "$dir/job.log" 2>/dev/null || true
+    fi
+    ;;
+token)
+    cat "$1/token"
+    ;;
+stop)
+    dir=$1
+    [ -d "$dir" ] || exit 0
+    if [ -f "$dir/slurm.job" ]; then
+        scancel "$(cat "$dir/slurm.job")" 2>/dev/null || true
+    else
+        # The relay ends the job cleanly on SIGTERM (every rank finalizes);
+        # whatever is left after 5 s is killed with its whole session.
+        if [ -f "$dir/relay.pid" ] && kill -TERM "$(cat "$dir/relay.pid")" 2>/dev/null; then
+            for _ in $(seq 50); do job_alive "$dir" || break; sleep 0.1; done
+        fi
+        if job_alive "$dir"; then
+            pkill -TERM -s "$(cat "$dir/job.pid")" || true
+            for _ in $(seq 20); do job_alive "$dir" || break; sleep 0.1; done
+            pkill -KILL -s "$(cat "$dir/job.pid")" || true
+        fi
+    fi
+    rm -rf "$dir"
+    ;;
+*)
+    fail "unknown command $command"
+    ;;
+esac
