@@ -13,7 +13,9 @@ GUI_PACKAGES="libx11-6 libx11-xcb1 libxcursor1 libxi6 libxkbcommon-x11-0 libfont
 #   xvfb xauth                  a virtual X display for the window tests
 #   xdotool                     drags the mouse in that display, as a user would
 #   openssh-server openssh-client  a real sshd on loopback for deploy/ssh's launcher tests
-TEST_PACKAGES="xvfb xauth xdotool openssh-server openssh-client"
+#   iproute2                    network namespaces as extra hosts for the multi-host test
+#   slurmctld slurmd slurm-client munge  a real one-node Slurm for the launcher's --slurm test
+TEST_PACKAGES="xvfb xauth xdotool openssh-server openssh-client iproute2 slurmctld slurmd slurm-client munge"
 
 # ensure_packages PKG...: installs those not yet installed, saying which and why.
 ensure_packages() {
@@ -23,7 +25,7 @@ ensure_packages() {
     done
     [ ${#missing[@]} -eq 0 ] && return 0
     echo "sparsecast: installing missing system packages: ${missing[*]}"
-    echo "sparsecast: (OpenMPI and libclang to build and run the MPI job; X11/Mesa/Xvfb libraries for the viewer window; OpenSSH for the tunnel tests)"
+    echo "sparsecast: (OpenMPI and libclang to build and run the MPI job; X11/Mesa/Xvfb libraries for the viewer window; OpenSSH, iproute2 and Slurm for the remote-launch tests)"
     local sudo=""
     [ "$(id -u)" -ne 0 ] && sudo="sudo"
     $sudo apt-get update -qq

@@ -5,8 +5,9 @@
 #   prepare SLURM                 make a private job directory, print its path
 #   start DIR RANKS BIN HOSTFILE SECONDS [MPIRUN ARGS...]
 #                                 start the MPI job in its own session
-#   submit DIR RANKS BIN TEMPLATE SECONDS
-#                                 the same through Slurm (sbatch)
+#   submit DIR RANKS BIN TEMPLATE SECONDS ADDRESS
+#                                 the same through Slurm (sbatch); the relay
+#                                 listens on ADDRESS (empty: the node's first)
 #   status DIR                    `ready ENDPOINT`, `waiting`, or `failed` + log
 #   token DIR                     the relay's token (read over ssh only)
 #   stop DIR                      end the job, wait for it, remove DIR
@@ -72,29 +73,33 @@ start)
     mpi_environment
     scene=()
     [ -f "$dir/scene.toml" ] && scene=(--scene "$dir/scene.toml")
-    # The relay, rank 0, stays here on the front end, where the tunnel ends;
-    # with a hostfile only the render ranks go to the compute nodes.
-    relay_host=() node_hosts=()
+    # The relay, rank 0, must stay here on the front end, where the tunnel
+    # ends. OpenMPI fills hosts in hostfile order, one slot at a time, so a
+    # hostfile that starts with this host and one slot puts rank 0 here and
+    # the render ranks on the hosts of the user's hostfile.
+    hosts=()
     if [ -n "$hostfile" ]; then
         [ -f "$hostfile" ] || fail "no hostfile $hostfile"
-        relay_host=(--host localhost) node_hosts=(--hostfile "$hostfile")
+        { echo "$(hostname) slots=1"; grep -v "^[[:space:]]*#" "$hostfile"; } >"$dir/hostfile"
+        hosts=(--hostfile "$dir/hostfile")
     fi
-    setsid timeout -k 10 "$seconds" mpirun "$@" \
-        -n 1 "${relay_host[@]}" "$RELAY" --state-dir "$dir" --listen-unix "$dir/relay.sock" "${scene[@]}" \
-        : -n "$ranks" "${node_hosts[@]}" "$RENDER_NODE" \
+    setsid timeout -k 10 "$seconds" mpirun "${hosts[@]}" "$@" \
+        -n 1 "$RELAY" --state-dir "$dir" --listen-unix "$dir/relay.sock" "${scene[@]}" \
+        : -n "$ranks" "$RENDER_NODE" \
         </dev/null >"$dir/job.log" 2>&1 &
     # setsid in a non-interactive shell execs: this pid leads the job's session.
     echo $! >"$dir/job.pid"
     ;;
 submit)
-    dir=$1 ranks=$2 bin=$3 template=$4 seconds=$5
+    dir=$1 ranks=$2 bin=$3 template=$4 seconds=$5 address=$6
     command -v sbatch >/dev/null || fail "sbatch not found: is this a Slurm front end?"
     binaries "$bin"
+    mpi_environment # sbatch passes the environment on to the job
     minutes=$(((seconds + 59) / 60))
     scene=""
     [ -f "$dir/scene.toml" ] && scene="$dir/scene.toml"
     sed -e "s|@RANKS@|$((ranks + 1))|g" -e "s|@MINUTES@|$minutes|g" -e "s|@DIR@|$dir|g" \
-        -e "s|@RELAY@|$RELAY|g" -e "s|@RENDER_NODE@|$RENDER_NODE|g" -e "s|@SCENE@|$scene|g" \
+        -e "s|@RELAY@|$RELAY|g" -e "s|@RENDER_NODE@|$RENDER_NODE|g" -e "s|@SCENE@|$scene|g" -e "s|@ADDRESS@|$address|g" \
         "$template" >"$dir/job.sbatch"
     sbatch --parsable --output="$dir/job.log" "$dir/job.sbatch" | cut -d';' -f1 >"$dir/slurm.job"
     ;;
@@ -117,6 +122,8 @@ stop)
     [ -d "$dir" ] || exit 0
     if [ -f "$dir/slurm.job" ]; then
         scancel "$(cat "$dir/slurm.job")" 2>/dev/null || true
+        # scancel only asks; the job is gone once squeue stops listing it.
+        for _ in $(seq 100); do job_alive "$dir" || break; sleep 0.1; done
     else
         # The relay ends the job cleanly on SIGTERM (every rank finalizes);
         # whatever is left after 5 s is killed with its whole session.

@@ -11,8 +11,10 @@ set -euo pipefail
 # there: it listens on that node's cluster address, which the front end can
 # reach but the outside cannot (--allow-remote says so explicitly); the token
 # is still required, and the launcher reads it over ssh from @DIR@ (home).
-address="$(hostname -I | awk '{print $1}'):0"
+# --relay-address picks another address of the node.
+address="@ADDRESS@"
+[ -n "$address" ] || address="$(hostname -I | awk '{print $1}')"
 scene=()
 [ -n "@SCENE@" ] && scene=(--scene "@SCENE@")
-exec mpirun -n 1 "@RELAY@" --state-dir "@DIR@" --listen "$address" --allow-remote "${scene[@]}" \
+exec mpirun -n 1 "@RELAY@" --state-dir "@DIR@" --listen "$address:0" --allow-remote "${scene[@]}" \
     : -n $((SLURM_NTASKS - 1)) "@RENDER_NODE@"

@@ -7,6 +7,7 @@
 //! (`cargo build --release --workspace` first; the test script does), or
 //! from `SPARSECAST_BIN_DIR`.
 
+pub mod slurm;
 pub mod ssh;
 
 use anyhow::{bail, Context, Result};

@@ -6,7 +6,8 @@
 mod common;
 
 use common::{slow_scene, view, view_file};
-use sparsecast_tests::ssh::SshServer;
+use sparsecast_tests::slurm::SlurmCluster;
+use sparsecast_tests::ssh::{SshServer, VirtualHosts};
 use sparsecast_tests::{bin, digest, headless, read_png, Job, JobSpec, Scratch};
 use std::io::{BufRead, BufReader};
 use std::os::unix::process::CommandExt;
@@ -83,21 +84,24 @@ struct Launcher {
 
 impl Launcher {
     fn start(server: &SshServer, host: &str, args: &[&str], viewer: &[&str]) -> Launcher {
+        // Loopback only for OpenMPI, as in every test job.
+        let mut loopback = mpirun_args(&["--mca", "btl_tcp_if_include", "lo"]);
+        loopback.extend(mpirun_args(&["--mca", "oob_tcp_if_include", "lo"]));
+        let args: Vec<&str> = loopback
+            .iter()
+            .map(String::as_str)
+            .chain(args.iter().copied())
+            .collect();
+        Launcher::start_with(&server.client_config, host, &args, viewer)
+    }
+
+    fn start_with(ssh_config: &Path, host: &str, args: &[&str], viewer: &[&str]) -> Launcher {
         let mut child = Command::new("timeout")
             .args(["-k", "5", "240"])
             .arg(launcher_path())
             .arg("-F")
-            .arg(&server.client_config)
+            .arg(ssh_config)
             .args(["--connect-timeout", "5"])
-            // Loopback only for OpenMPI, as in every test job.
-            .args([
-                "--mpirun-arg",
-                "--mca",
-                "--mpirun-arg",
-                "btl_tcp_if_include",
-            ])
-            .args(["--mpirun-arg", "lo", "--mpirun-arg", "--mca"])
-            .args(["--mpirun-arg", "oob_tcp_if_include", "--mpirun-arg", "lo"])
             .arg("--viewer")
             .arg(bin("viewer"))
             .args(args)
@@ -175,6 +179,13 @@ impl Drop for Launcher {
             let _ = child.wait();
         }
     }
+}
+
+/// `--mpirun-arg A` for each of `args`.
+fn mpirun_args(args: &[&str]) -> Vec<String> {
+    args.iter()
+        .flat_map(|arg| ["--mpirun-arg".to_string(), arg.to_string()])
+        .collect()
 }
 
 fn percent_of(line: &str) -> Option<f64> {
@@ -419,4 +430,176 @@ fn a_relay_that_never_reports_times_out_and_leaves_nothing_running() {
         .job_dir()
         .expect("the launcher names the job directory");
     assert!(!job_dir.exists(), "{} was left behind", job_dir.display());
+}
+
+/// The snapshot of the default scene's final frame (pipeline.rs keeps it).
+fn default_scene_snapshot() -> String {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/snapshots/pipeline__default_scene_final_frame.snap");
+    let text = std::fs::read_to_string(path).unwrap();
+    text.splitn(3, "---\n").nth(2).unwrap().to_string()
+}
+
+/// Three hosts on this machine, each a network namespace with its own sshd
+/// and hostname: the front end runs the relay, OpenMPI's ssh launcher puts
+/// one render rank on each of the other two, and this "workstation" reaches
+/// the relay only through the tunnel.
+#[test]
+fn render_ranks_on_two_other_hosts_stream_through_the_front_end() {
+    if skip_root_tests() {
+        return;
+    }
+    let hosts = VirtualHosts::start(&["fe", "h1", "h2"]).unwrap();
+    let scratch = Scratch::new();
+    let install = install(&scratch, "cluster-install");
+    let hostfile = scratch.path("hostfile");
+    let compute_nodes = format!(
+        "# the compute nodes\n{} slots=1\n{} slots=1\n",
+        hosts.addresses[1], hosts.addresses[2]
+    );
+    std::fs::write(&hostfile, compute_nodes).unwrap();
+    let agent = format!("ssh -F {}", hosts.client_config.display());
+    let mut args = mpirun_args(&["--mca", "plm_rsh_agent", &agent]);
+    for interfaces in ["btl_tcp_if_include", "oob_tcp_if_include"] {
+        args.extend(mpirun_args(&["--mca", interfaces, &hosts.network]));
+    }
+    let install_dir = install.to_str().unwrap();
+    for arg in ["--ranks", "2", "--bin-dir", install_dir, "--hostfile"] {
+        args.push(arg.to_string());
+    }
+    args.push(hostfile.to_str().unwrap().to_string());
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let out = scratch.path("frame.png");
+    let mut launcher = Launcher::start_with(
+        &hosts.client_config,
+        &hosts.addresses[0],
+        &args,
+        &["--headless", "-o", out.to_str().unwrap()],
+    );
+    // Which host runs which of this job's programs, while the job runs.
+    let programs_on = |host: &str| -> Vec<String> {
+        hosts
+            .pids(host)
+            .iter()
+            .filter_map(|pid| std::fs::read(format!("/proc/{pid}/cmdline")).ok())
+            .map(|cmdline| String::from_utf8_lossy(&cmdline).replace('\0', " "))
+            .filter(|cmdline| cmdline.starts_with(install_dir))
+            .collect()
+    };
+    let mut placement = None;
+    while let Some(line) = launcher.next_line() {
+        if line.contains("relay ready at") {
+            placement = Some([programs_on("fe"), programs_on("h1"), programs_on("h2")]);
+        }
+    }
+    let succeeded = launcher.wait(Duration::from_secs(60));
+    let output = launcher.output();
+    assert!(succeeded, "the launcher failed:\n{output}");
+    let [front_end, h1, h2] = placement.expect("the relay reported");
+    let count = |processes: &[String], program: &str| {
+        let suffix = format!("/{program} ");
+        processes.iter().filter(|cmd| cmd.contains(&suffix)).count()
+    };
+    assert_eq!(
+        (count(&front_end, "relay"), count(&front_end, "render-node")),
+        (1, 0),
+        "front end runs {front_end:?}"
+    );
+    assert_eq!(
+        (count(&h1, "render-node"), count(&h2, "render-node")),
+        (1, 1),
+        "h1 runs {h1:?}, h2 runs {h2:?}\n{output}"
+    );
+    assert!(output.contains("connected to unix:"), "{output}");
+    assert_eq!(digest(&read_png(&out).unwrap()), default_scene_snapshot());
+    assert_nothing_left(&install);
+}
+
+/// Tests that need root (network namespaces, Slurm daemons) run unless
+/// SPARSECAST_SKIP_ROOT_TESTS is set: leaving them out is a choice, never
+/// a silent default.
+fn skip_root_tests() -> bool {
+    let skip = std::env::var_os("SPARSECAST_SKIP_ROOT_TESTS").is_some();
+    if skip {
+        eprintln!("SPARSECAST_SKIP_ROOT_TESTS is set: this test is left out");
+    }
+    skip
+}
+
+/// `--slurm`: the job goes through a real (one-node) Slurm, sbatch from the
+/// template in deploy/ssh; the relay listens on the node's address (here
+/// loopback) and the tunnel forwards to it over TCP.
+#[test]
+fn through_slurm_the_frame_arrives_and_the_job_is_cancelled_at_the_end() {
+    if skip_root_tests() {
+        return;
+    }
+    let slurm = SlurmCluster::start().unwrap();
+    let server =
+        SshServer::start_with(&format!("SetEnv SLURM_CONF={}\n", slurm.config.display())).unwrap();
+    let scratch = Scratch::new();
+    let install = install(&scratch, "slurm-install");
+    let out = scratch.path("frame.png");
+    let mut launcher = Launcher::start(
+        &server,
+        "frontend",
+        &[
+            "--slurm",
+            "--relay-address",
+            "127.0.0.1",
+            "--ranks",
+            "2",
+            "--bin-dir",
+            install.to_str().unwrap(),
+        ],
+        &["--headless", "-o", out.to_str().unwrap()],
+    );
+    let succeeded = launcher.wait(Duration::from_secs(120));
+    let output = launcher.output();
+    assert!(succeeded, "the launcher failed:\n{output}");
+    assert!(output.contains("submitted the Slurm job"), "{output}");
+    assert!(output.contains("-> 127.0.0.1:"), "{output}");
+    assert_eq!(digest(&read_png(&out).unwrap()), default_scene_snapshot());
+    assert_eq!(slurm.queue(), "", "the job is still queued");
+    assert_nothing_left(&install);
+    let job_dir = launcher
+        .job_dir()
+        .expect("the launcher names the job directory");
+    assert!(!job_dir.exists(), "{} was left behind", job_dir.display());
+}
+
+/// `-J` and `-i` reach ssh: the connection hops through a jump host (the
+/// same sshd, reached first) with an identity given on the command line.
+#[test]
+fn a_jump_host_and_an_identity_file_are_honoured() {
+    let server = SshServer::start().unwrap();
+    let scratch = Scratch::new();
+    let install = install(&scratch, "jump-install");
+    let out = scratch.path("frame.png");
+    let identity = server.user_key();
+    let mut launcher = Launcher::start(
+        &server,
+        "frontend",
+        &[
+            "-J",
+            "frontend",
+            "-i",
+            identity.to_str().unwrap(),
+            "--ranks",
+            "1",
+            "--bin-dir",
+            install.to_str().unwrap(),
+        ],
+        &["--headless", "-o", out.to_str().unwrap()],
+    );
+    let succeeded = launcher.wait(Duration::from_secs(60));
+    let output = launcher.output();
+    assert!(succeeded, "the launcher failed:\n{output}");
+    assert_eq!(digest(&read_png(&out).unwrap()), default_scene_snapshot());
+    // Logins: the readiness probe, then the master connection's two, to
+    // the jump host and through it to the destination (the job's commands
+    // all share the master). Without the jump there would be two.
+    let logins = server.log().matches("Accepted publickey").count();
+    assert_eq!(logins, 3, "{}", server.log());
+    assert_nothing_left(&install);
 }
