@@ -59,10 +59,13 @@ fn processes_of(dir: &Path) -> String {
     String::from_utf8_lossy(&out.stdout).into_owned()
 }
 
-fn assert_nothing_left(install: &Path) {
+/// No process mentions any of `paths`: the job's install on the "front
+/// end", the ssh config on the "workstation" (every ssh the launcher starts
+/// names it).
+fn assert_nothing_left(paths: &[&Path]) {
     let start = Instant::now();
     loop {
-        let left = processes_of(install);
+        let left: String = paths.iter().map(|path| processes_of(path)).collect();
         if left.is_empty() {
             return;
         }
@@ -72,6 +75,15 @@ fn assert_nothing_left(install: &Path) {
         );
         std::thread::sleep(Duration::from_millis(100));
     }
+}
+
+/// Nothing left running, and the job's directory removed.
+fn assert_cleaned_up(launcher: &Launcher, paths: &[&Path]) {
+    assert_nothing_left(paths);
+    let job_dir = launcher
+        .job_dir()
+        .expect("the launcher names the job directory");
+    assert!(!job_dir.exists(), "{} was left behind", job_dir.display());
 }
 
 /// The launcher, running, with its output lines (stdout and stderr) as
@@ -274,11 +286,7 @@ fn through_ssh_the_frame_arrives_complete_even_when_the_tunnel_drops_mid_frame()
     assert_eq!(received, direct, "the tunnel changed the frame");
     insta::assert_snapshot!("remote_level10_frame", digest(&received));
 
-    assert_nothing_left(&install);
-    let job_dir = launcher
-        .job_dir()
-        .expect("the launcher names the job directory");
-    assert!(!job_dir.exists(), "{} was left behind", job_dir.display());
+    assert_cleaned_up(&launcher, &[&install, &server.client_config]);
 }
 
 #[test]
@@ -329,11 +337,7 @@ fn ending_the_launcher_stops_the_job_and_closes_the_tunnel() {
     let output = launcher.output();
     assert!(!succeeded, "{output}");
     assert!(output.contains("stopping the job"), "{output}");
-    assert_nothing_left(&install);
-    let job_dir = launcher
-        .job_dir()
-        .expect("the launcher names the job directory");
-    assert!(!job_dir.exists(), "{} was left behind", job_dir.display());
+    assert_cleaned_up(&launcher, &[&install, &server.client_config]);
     assert!(!out.exists());
 }
 
@@ -388,11 +392,7 @@ fn a_job_that_fails_to_start_is_reported_with_its_log_and_cleaned_up() {
         "{output}"
     );
     assert!(seconds < 60.0, "took {seconds} s");
-    assert_nothing_left(&install);
-    let job_dir = launcher
-        .job_dir()
-        .expect("the launcher names the job directory");
-    assert!(!job_dir.exists(), "{} was left behind", job_dir.display());
+    assert_cleaned_up(&launcher, &[&install, &server.client_config]);
 
     let missing = scratch.path("no-such-install");
     let (succeeded, output, _, _) = run_to_end(
@@ -425,11 +425,7 @@ fn a_relay_that_never_reports_times_out_and_leaves_nothing_running() {
         "{output}"
     );
     assert!(seconds < 40.0, "took {seconds} s");
-    assert_nothing_left(&install);
-    let job_dir = launcher
-        .job_dir()
-        .expect("the launcher names the job directory");
-    assert!(!job_dir.exists(), "{} was left behind", job_dir.display());
+    assert_cleaned_up(&launcher, &[&install, &server.client_config]);
 }
 
 /// The snapshot of the default scene's final frame (pipeline.rs keeps it).
@@ -512,7 +508,7 @@ fn render_ranks_on_two_other_hosts_stream_through_the_front_end() {
     );
     assert!(output.contains("connected to unix:"), "{output}");
     assert_eq!(digest(&read_png(&out).unwrap()), default_scene_snapshot());
-    assert_nothing_left(&install);
+    assert_nothing_left(&[&install, &hosts.client_config]);
 }
 
 /// Tests that need root (network namespaces, Slurm daemons) run unless
@@ -561,11 +557,7 @@ fn through_slurm_the_frame_arrives_and_the_job_is_cancelled_at_the_end() {
     assert!(output.contains("-> 127.0.0.1:"), "{output}");
     assert_eq!(digest(&read_png(&out).unwrap()), default_scene_snapshot());
     assert_eq!(slurm.queue(), "", "the job is still queued");
-    assert_nothing_left(&install);
-    let job_dir = launcher
-        .job_dir()
-        .expect("the launcher names the job directory");
-    assert!(!job_dir.exists(), "{} was left behind", job_dir.display());
+    assert_cleaned_up(&launcher, &[&install, &server.client_config]);
 }
 
 /// `-J` and `-i` reach ssh: the connection hops through a jump host (the
@@ -601,5 +593,5 @@ fn a_jump_host_and_an_identity_file_are_honoured() {
     // all share the master). Without the jump there would be two.
     let logins = server.log().matches("Accepted publickey").count();
     assert_eq!(logins, 3, "{}", server.log());
-    assert_nothing_left(&install);
+    assert_nothing_left(&[&install, &server.client_config]);
 }
