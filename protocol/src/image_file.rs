@@ -36,25 +36,39 @@ pub fn write_png(path: &Path, width: u32, height: u32, rgba: &[u8]) -> Result<()
 
 /// The 8-bit values as floats in [0, 1].
 pub fn write_exr(path: &Path, width: u32, height: u32, rgba: &[u8]) -> Result<()> {
-    let channel =
-        |x: usize, y: usize, c: usize| rgba[(y * width as usize + x) * 4 + c] as f32 / 255.0;
-    exr::prelude::write_rgba_file(path, width as usize, height as usize, |x, y| {
-        (
-            channel(x, y, 0),
-            channel(x, y, 1),
-            channel(x, y, 2),
-            channel(x, y, 3),
-        )
+    write_exr_with(path, width, height, |i| {
+        let [r, g, b, a] = std::array::from_fn(|c| rgba[4 * i + c] as f32 / 255.0);
+        (r, g, b, a)
     })
-    .map_err(|e| write_error(path, e))
 }
 
 /// Raw pixel values (an X-ray integral, a maximum) in the R, G and B float
 /// channels, alpha 1: what a grey display mapping would lose.
 pub fn write_exr_values(path: &Path, width: u32, height: u32, values: &[f64]) -> Result<()> {
-    exr::prelude::write_rgba_file(path, width as usize, height as usize, |x, y| {
-        let v = values[y * width as usize + x] as f32;
+    write_exr_with(path, width, height, |i| {
+        let v = values[i] as f32;
         (v, v, v, 1.0)
+    })
+}
+
+/// Float colours (volume rendering, iso-surfaces) as they were composited,
+/// before any rounding to 8 bits.
+pub fn write_exr_colors(path: &Path, width: u32, height: u32, colors: &[[f32; 4]]) -> Result<()> {
+    write_exr_with(path, width, height, |i| {
+        let [r, g, b, a] = colors[i];
+        (r, g, b, a)
+    })
+}
+
+/// An RGBA float file whose pixel `i` (row-major) is `pixel(i)`.
+fn write_exr_with(
+    path: &Path,
+    width: u32,
+    height: u32,
+    pixel: impl Fn(usize) -> (f32, f32, f32, f32) + Sync,
+) -> Result<()> {
+    exr::prelude::write_rgba_file(path, width as usize, height as usize, |x, y| {
+        pixel(y * width as usize + x)
     })
     .map_err(|e| write_error(path, e))
 }

@@ -1,8 +1,16 @@
-//! `render-node accuracy`: X-ray speed against error. Renders one view of a
-//! function's sparse grid with the exact segment integrals and with the
-//! sampled midpoint rule at several steps, and reports each one's time per
-//! frame and error against the exact integrals (which the sparse-grid tests
-//! check against Gauss-Legendre quadrature to 1e-10).
+//! `render-node accuracy`: speed against error, for any mode. Renders one
+//! view of a scene's sparse grid with a high-accuracy reference, the exact
+//! method, the exact method with each tolerance (and, for volume and
+//! iso-surfaces, without early ray termination), and the sampled method at
+//! several steps, and reports each one's time per frame and error against
+//! the reference: of the raw values for X-ray and MIP, of the colour
+//! channels (in [0, 1]) for volume and iso-surfaces.
+//!
+//! The reference is the exact method without early termination; for the
+//! volume mode also with a step 8 times finer than the scene's, since its
+//! sample sum is a quadrature of the emission-absorption integral. (The
+//! X-ray reference, the exact integrals, is checked against Gauss-Legendre
+//! quadrature to 1e-10 by the sparse-grid tests.)
 //!
 //! Sampling at fine steps on fine grids takes hours per frame, so every
 //! method can render a regular subset of the pixels (every `stride`-th in x
@@ -20,24 +28,49 @@ use std::time::Instant;
 /// One method's result on the chosen pixels.
 pub struct Run {
     pub label: String,
-    pub integrals: Vec<f64>,
+    /// Per pixel the raw value (X-ray, MIP) or the three colour channels.
+    pub values: Vec<f64>,
     /// Estimated seconds per full frame.
     pub frame_seconds: f64,
     pub work: u64,
+    pub pixels: usize,
 }
 
-/// Integrals of the pixels `(x, y)` with `x, y` multiples of `stride`.
-pub fn run(model: &Model, xray: &Shading, view: &View, stride: u32, label: String) -> Result<Run> {
+/// The pixels `(x, y)` with `x, y` multiples of `stride`.
+pub fn run(
+    model: &Model,
+    shading: &Shading,
+    view: &View,
+    stride: u32,
+    label: String,
+) -> Result<Run> {
     let rows: Vec<u32> = (0..view.height).step_by(stride as usize).collect();
     let started = Instant::now();
-    let traced = trace_rows(model, xray, view, &rows, stride, default_threads(), &|| {})?;
+    let traced = trace_rows(
+        model,
+        shading,
+        view,
+        &rows,
+        stride,
+        default_threads(),
+        &|| {},
+    )?;
     let seconds = started.elapsed().as_secs_f64();
-    let pixels: Vec<(f64, u64)> = traced.into_iter().flatten().collect();
+    let pixels: Vec<_> = traced.into_iter().flatten().collect();
+    let values = if shading.is_composite() {
+        pixels
+            .iter()
+            .flat_map(|p| [p.rgba[0], p.rgba[1], p.rgba[2]])
+            .collect()
+    } else {
+        pixels.iter().map(|p| p.value).collect()
+    };
     Ok(Run {
         label,
-        integrals: pixels.iter().map(|p| p.0).collect(),
+        values,
         frame_seconds: seconds * (stride as f64).powi(2),
-        work: pixels.iter().map(|p| p.1).sum(),
+        work: pixels.iter().map(|p| p.cost).sum(),
+        pixels: pixels.len(),
     })
 }
 
@@ -52,39 +85,74 @@ pub fn errors(a: &[f64], b: &[f64]) -> (f64, f64) {
     (max, (sum / a.len().max(1) as f64).sqrt())
 }
 
-/// Renders exact, exact with each tolerance, and sampled at each step;
-/// prints one line per method, errors against the exact frame.
+/// Renders the reference, the exact method (with each tolerance), and the
+/// sampled method at each step; prints one line per method.
 pub fn report(
     grid: RegularGrid,
+    shading: &Shading,
     view: &View,
     steps: &[f64],
     tolerances: &[f64],
     stride: u32,
 ) -> Result<()> {
     let exact = Shading {
-        mode: Mode::Xray,
         method: Method::Exact,
-        step: 1.0,
-        exposure: 1.0,
+        ..shading.clone()
+    };
+    let reference_shading = Shading {
+        saturation: 1.0,
+        step: match shading.mode {
+            Mode::Volume => shading.step / 8.0,
+            _ => shading.step,
+        },
+        ..exact.clone()
     };
     println!(
-        "level {}, {} points, {}x{} (every {stride}th pixel)",
+        "{:?}, level {}, {} points, {}x{} (every {stride}th pixel)",
+        shading.mode,
         grid.level(),
         grid.num_points(),
         view.width,
         view.height
     );
     let mut model = Model::exact(grid);
-    let reference = run(&model, &exact, view, stride, "exact".into())?;
+    let reference = run(&model, &reference_shading, view, stride, "reference".into())?;
+    let base = run(&model, &exact, view, stride, "exact".into())?;
     let mut runs = vec![];
+    if shading.is_composite() {
+        let unstopped = Shading {
+            saturation: 1.0,
+            ..exact.clone()
+        };
+        runs.push(run(
+            &model,
+            &unstopped,
+            view,
+            stride,
+            "exact, no early termination".into(),
+        )?);
+    }
     for &step in steps {
         let sampled = Shading {
             step,
             method: Method::Sampled,
-            ..exact
+            ..exact.clone()
         };
         let label = format!("sampled, step 1/{:.0}", 1.0 / step);
         runs.push(run(&model, &sampled, view, stride, label)?);
+        if shading.mode == Mode::Volume {
+            let label = format!("exact, step 1/{:.0}", 1.0 / step);
+            runs.push(run(
+                &model,
+                &Shading {
+                    step,
+                    ..exact.clone()
+                },
+                view,
+                stride,
+                label,
+            )?);
+        }
     }
     for &tolerance in tolerances {
         model = Model::new(model.grid, tolerance);
@@ -97,16 +165,16 @@ pub fn report(
         );
         runs.push(run(&model, &exact, view, stride, label)?);
     }
-    let peak = reference.integrals.iter().cloned().fold(0.0f64, f64::max);
-    println!("max integral {peak:.6}; errors against the exact frame");
-    println!("frame (s)  speed-up  terms/ray  max error  RMS error  method");
-    for run in runs.iter().chain([&reference]) {
-        let (max, rms) = errors(&run.integrals, &reference.integrals);
+    let peak = reference.values.iter().cloned().fold(0.0f64, f64::max);
+    println!("largest reference value {peak:.6}; errors against the reference");
+    println!("frame (s)  x exact  terms/ray  max error  RMS error  method");
+    for run in [&base].into_iter().chain(&runs).chain([&reference]) {
+        let (max, rms) = errors(&run.values, &reference.values);
         println!(
-            "{:>9.2} {:>8.2}x {:>10.0} {:>10.2e} {:>10.2e}  {}",
+            "{:>9.2} {:>7.2}x {:>10.0} {:>10.2e} {:>10.2e}  {}",
             run.frame_seconds,
-            reference.frame_seconds / run.frame_seconds,
-            run.work as f64 / run.integrals.len() as f64,
+            run.frame_seconds / base.frame_seconds,
+            run.work as f64 / run.pixels.max(1) as f64,
             max,
             rms,
             run.label

@@ -49,7 +49,8 @@ struct RenderArgs {
     /// Scene to render (TOML; default: the built-in scene).
     #[arg(long)]
     scene: Option<std::path::PathBuf>,
-    /// Output: `.png` (the grey display) or `.exr` (the raw values as floats).
+    /// Output: `.png` (the display) or `.exr` (floats: raw X-ray/MIP values,
+    /// composited colours otherwise).
     #[arg(short, long)]
     output: std::path::PathBuf,
     /// Worker threads (default: every core).
@@ -59,9 +60,14 @@ struct RenderArgs {
 
 #[derive(clap::Args, Debug)]
 struct AccuracyArgs {
-    /// Built-in function sampled on the grid.
-    #[arg(long, default_value = "blobs")]
-    function: String,
+    /// Scene whose shading (mode, transfer function, surfaces) is measured
+    /// (TOML; default: the built-in scene, X-ray).
+    #[arg(long)]
+    scene: Option<std::path::PathBuf>,
+    /// Built-in function sampled on the grid (default: the scene's).
+    #[arg(long)]
+    function: Option<String>,
+    /// Grid level (default 8).
     #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u32).range(1..=20))]
     level: u32,
     /// Image width and height.
@@ -227,11 +233,11 @@ fn main() -> Result<()> {
         Some(Tool::Order(order_args)) => return order(order_args),
         Some(Tool::Balance(balance_args)) => return balance(balance_args),
         Some(Tool::Accuracy(a)) => {
-            let mut scene = Scene {
-                function: a.function.clone(),
-                level: a.level,
-                ..Scene::default()
-            };
+            let mut scene = load_scene(a.scene.as_deref())?;
+            scene.level = a.level;
+            if let Some(function) = &a.function {
+                scene.function = function.clone();
+            }
             (scene.view.width, scene.view.height) = (a.size, a.size);
             let steps: Vec<f64> = a.steps.iter().map(|&s| 1.0 / s.max(1) as f64).collect();
             if let Some(bad) = a.tolerances.iter().find(|t| !(**t >= 0.0 && t.is_finite())) {
@@ -239,6 +245,7 @@ fn main() -> Result<()> {
             }
             return render_node::accuracy_report::report(
                 scene.build_grid()?,
+                &scene.shading,
                 &scene.view,
                 &steps,
                 &a.tolerances,

@@ -1,13 +1,17 @@
 //! A dataset ready to render: the sparse grid and the subspaces the scene's
 //! tolerance keeps for the exact walk ("model only what a scene needs").
 
-use sparse_grid::{RayTables, RegularGrid};
+use crate::camera::Ray;
+use sparse_grid::{RaySegments, RayTables, RegularGrid};
 
 pub struct Model {
     pub grid: RegularGrid,
     /// The subspaces exact rays walk: those whose surpluses can change the
     /// field by more than the tolerance, all together.
     pub tables: RayTables,
+    /// A bound on `|f|` anywhere ([`RegularGrid::magnitude_bound`]): the
+    /// scale of tolerances relative to the data.
+    pub magnitude: f64,
 }
 
 impl Model {
@@ -15,11 +19,28 @@ impl Model {
     /// 0 keeps every subspace with a nonzero surplus).
     pub fn new(grid: RegularGrid, tolerance: f64) -> Self {
         let tables = grid.ray_tables(tolerance);
-        Self { grid, tables }
+        let magnitude = grid.magnitude_bound();
+        Self {
+            grid,
+            tables,
+            magnitude,
+        }
     }
 
     /// The whole grid, nothing left out.
     pub fn exact(grid: RegularGrid) -> Self {
         Self::new(grid, 0.0)
+    }
+
+    /// The exact segments of `ray` over `[enter, leave]`, through the kept
+    /// subspaces.
+    pub fn walk(&self, ray: &Ray, enter: f64, leave: f64) -> RaySegments<'_> {
+        self.grid.ray_segments_with(
+            &self.tables,
+            ray.origin.to_array(),
+            ray.direction.to_array(),
+            enter,
+            leave,
+        )
     }
 }

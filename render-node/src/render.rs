@@ -4,7 +4,7 @@
 use crate::camera::PinholeCamera;
 use crate::model::Model;
 use crate::scene::Scene;
-use crate::shading::Shading;
+use crate::shading::{to_rgba8, Shading, Traced};
 use anyhow::Result;
 use protocol::image_file::{self, Format};
 use protocol::View;
@@ -16,10 +16,13 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 pub struct Frame {
     pub width: u32,
     pub height: u32,
-    /// Each pixel's value: the X-ray line integral or the maximum.
-    pub integral: Vec<f64>,
+    /// Each pixel's value ([`Traced::value`]): the X-ray line integral, the
+    /// maximum, or the opacity.
+    pub values: Vec<f64>,
+    /// The displayed colours before rounding to 8 bits.
+    pub colors: Vec<[f32; 4]>,
     pub rgba: Vec<u8>,
-    /// Each ray's deterministic cost ([`Shading::integrate`]: basis-function
+    /// Each ray's deterministic cost ([`Traced::cost`]: basis-function
     /// terms). This, not wall time, is what load balance is measured on, so
     /// the figures repeat exactly.
     pub cost: Vec<u64>,
@@ -46,26 +49,20 @@ pub fn render_frame_with_progress(
     let (width, height) = (view.width, view.height);
     let rows: Vec<u32> = (0..height).collect();
     let traced = trace_rows(model, shading, view, &rows, 1, threads, row_done)?;
-    let pixels = traced.into_iter().flatten();
-    let (integral, cost): (Vec<f64>, Vec<u64>) = pixels.unzip();
+    let pixels: Vec<Traced> = traced.into_iter().flatten().collect();
     Ok(Frame {
         width,
         height,
-        rgba: integral
-            .iter()
-            .flat_map(|&i| {
-                let g = shading.grey(i);
-                [g, g, g, 255]
-            })
-            .collect(),
-        integral,
-        cost,
+        values: pixels.iter().map(|p| p.value).collect(),
+        colors: pixels.iter().map(|p| p.rgba.map(|c| c as f32)).collect(),
+        rgba: pixels.iter().flat_map(|p| to_rgba8(p.rgba)).collect(),
+        cost: pixels.iter().map(|p| p.cost).collect(),
     })
 }
 
 /// Traces the pixels `(x, y)` of `view` for `y` in `rows` and every
 /// `stride`-th `x` from 0, rows handed out to `threads` workers, calling
-/// `row_done` after each. Returns `(value, cost)` per pixel, row by row in
+/// `row_done` after each. Returns each pixel's [`Traced`], row by row in
 /// the order of `rows`.
 pub fn trace_rows(
     model: &Model,
@@ -75,7 +72,7 @@ pub fn trace_rows(
     stride: u32,
     threads: usize,
     row_done: &(dyn Fn() + Sync),
-) -> Result<Vec<Vec<(f64, u64)>>> {
+) -> Result<Vec<Vec<Traced>>> {
     let camera = PinholeCamera::new(view).map_err(anyhow::Error::msg)?;
     let next_row = AtomicUsize::new(0);
     let work = || {
@@ -85,7 +82,7 @@ pub fn trace_rows(
             let Some(&y) = rows.get(k) else {
                 return done;
             };
-            let row: Vec<(f64, u64)> = (0..view.width)
+            let row: Vec<Traced> = (0..view.width)
                 .step_by(stride.max(1) as usize)
                 .map(|x| shading.trace(model, &camera.ray(x, y)))
                 .collect();
@@ -93,7 +90,7 @@ pub fn trace_rows(
             row_done();
         }
     };
-    let mut traced: Vec<(usize, Vec<(f64, u64)>)> = std::thread::scope(|scope| {
+    let mut traced: Vec<(usize, Vec<Traced>)> = std::thread::scope(|scope| {
         let workers: Vec<_> = (0..threads.max(1)).map(|_| scope.spawn(work)).collect();
         workers
             .into_iter()
@@ -105,8 +102,9 @@ pub fn trace_rows(
 }
 
 /// `render-node render`: renders `scene` with a progress bar and writes
-/// `output` by its extension, PNG (the grey display) or EXR (the raw values
-/// as floats); prints a one-line summary.
+/// `output` by its extension, PNG (the display) or EXR (floats: the raw
+/// values of X-ray and MIP, the composited colours otherwise); prints a
+/// one-line summary.
 pub fn render_to_file(scene: &Scene, output: &Path, threads: usize) -> Result<()> {
     let format = Format::of(output)?;
     let model = scene.build_model()?;
@@ -122,12 +120,15 @@ pub fn render_to_file(scene: &Scene, output: &Path, threads: usize) -> Result<()
     bar.finish_and_clear();
     match format {
         Format::Png => image_file::write_png(output, frame.width, frame.height, &frame.rgba)?,
+        Format::Exr if scene.shading.is_composite() => {
+            image_file::write_exr_colors(output, frame.width, frame.height, &frame.colors)?
+        }
         Format::Exr => {
-            image_file::write_exr_values(output, frame.width, frame.height, &frame.integral)?
+            image_file::write_exr_values(output, frame.width, frame.height, &frame.values)?
         }
     }
     let (low, high) = frame
-        .integral
+        .values
         .iter()
         .fold((f64::MAX, f64::MIN), |(lo, hi), &v| (lo.min(v), hi.max(v)));
     println!(
@@ -168,7 +169,7 @@ mod tests {
         for (pixel, rgba) in frame.rgba.chunks_exact(4).enumerate() {
             let ray = camera.ray(pixel as u32 % 16, pixel as u32 / 16);
             assert_eq!(rgba, scene.shading.shade(&grid, &ray));
-            assert_eq!(frame.cost[pixel], scene.shading.trace(&grid, &ray).1);
+            assert_eq!(frame.cost[pixel], scene.shading.trace(&grid, &ray).cost);
         }
         // The default camera sees the cube in the middle, not in the corner.
         assert_eq!(frame.cost[0], 0);

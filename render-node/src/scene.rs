@@ -46,6 +46,10 @@ impl Default for Scene {
                 method: Method::Exact,
                 step: 1.0 / 256.0,
                 exposure: 6.0,
+                transfer: Vec::new(),
+                isosurfaces: Vec::new(),
+                saturation: 0.99,
+                background: [0.0; 3],
             },
             tolerance: 0.0,
         }
@@ -65,18 +69,10 @@ impl Scene {
             .view
             .validate()
             .map_err(|e| anyhow!("invalid scene view: {e}"))?;
-        if !(scene.shading.step > 0.0 && scene.shading.step.is_finite()) {
-            return Err(anyhow!(
-                "invalid scene: shading.step must be a positive number, got {}",
-                scene.shading.step
-            ));
-        }
-        if !scene.shading.exposure.is_finite() {
-            return Err(anyhow!(
-                "invalid scene: shading.exposure must be a finite number, got {}",
-                scene.shading.exposure
-            ));
-        }
+        scene
+            .shading
+            .validate()
+            .map_err(|e| anyhow!("invalid scene: {e}"))?;
         if !(scene.tolerance >= 0.0 && scene.tolerance.is_finite()) {
             return Err(anyhow!(
                 "invalid scene: tolerance must be a number >= 0, got {}",
@@ -149,7 +145,51 @@ mod tests {
                 "tolerance",
             ),
         ];
-        for (text, field) in cases {
+        let volume = include_str!("../../scenes/blobs-volume.toml");
+        let iso = include_str!("../../scenes/blobs-iso.toml");
+        let first_point = volume.find("[[shading.transfer]]").unwrap();
+        let more_cases = [
+            (
+                good.replace("mode = \"xray\"", "mode = \"volume\""),
+                "shading.transfer is empty",
+            ),
+            (
+                volume[..first_point].to_string(),
+                "shading.transfer is empty",
+            ),
+            (
+                volume.replace("value = 0.3", "value = 0.95"),
+                "shading.transfer is not sorted",
+            ),
+            (
+                volume.replace("density = 3.0", "density = -3.0"),
+                "shading.transfer[1].density",
+            ),
+            (
+                iso.replace("opacity = 0.3", "opacity = 0.0"),
+                "shading.isosurfaces[0].opacity",
+            ),
+            (
+                iso[..iso.find("[[shading.isosurfaces]]").unwrap()].to_string(),
+                "shading.isosurfaces is empty",
+            ),
+            (
+                iso.replace("saturation = 0.99", "saturation = 1.5"),
+                "shading.saturation",
+            ),
+            (
+                iso.replace(
+                    "background = [0.05, 0.05, 0.08]",
+                    "background = [0.05, 2.0, 0.08]",
+                ),
+                "shading.background",
+            ),
+            (
+                good.replace("function = \"marschner_lobb\"", ""),
+                "function",
+            ),
+        ];
+        for (text, field) in cases.into_iter().chain(more_cases) {
             let error = format!("{:#}", Scene::from_bytes(text.as_bytes()).unwrap_err());
             assert!(error.contains(field), "{field}: {error}");
         }

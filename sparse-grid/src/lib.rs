@@ -25,5 +25,5 @@ pub mod ray;
 mod regular;
 
 pub use error::GridError;
-pub use ray::{RaySegments, RayTables, Segment};
+pub use ray::{Crossing, LevelCrossings, RaySegments, RayTables, Segment};
 pub use regular::{GridPoint, RegularGrid, Subspace, DIM, MAX_LEVEL};

@@ -27,6 +27,9 @@
 
 use crate::regular::{RegularGrid, Subspace, DIM, MAX_LEVEL};
 
+mod level_set;
+pub use level_set::{Crossing, LevelCrossings};
+
 /// Crossings between two full recomputations of the current cubic.
 pub const REFRESH_CROSSINGS: u32 = 128;
 
@@ -67,15 +70,28 @@ impl Segment {
     /// The exact maximum over the segment: the larger end, or an interior
     /// root of the derivative.
     pub fn max(&self) -> f64 {
-        let h = self.length;
-        let mut best = self.value_at(0.0).max(self.value_at(h));
-        let [_, c1, c2, c3] = self.cubic;
-        for u in quadratic_roots(3.0 * c3, 2.0 * c2, c1) {
-            if u > 0.0 && u < h {
-                best = best.max(self.value_at(u));
-            }
+        self.range().1
+    }
+
+    /// The exact minimum and maximum over the segment.
+    pub fn range(&self) -> (f64, f64) {
+        let (a, b) = (self.value_at(0.0), self.value_at(self.length));
+        let mut range = (a.min(b), a.max(b));
+        for u in self.critical_points() {
+            let v = self.value_at(u);
+            range = (range.0.min(v), range.1.max(v));
         }
-        best
+        range
+    }
+
+    /// The roots of the derivative inside `(0, length)`, ascending: between
+    /// two consecutive ones (and the ends) the cubic is monotone.
+    pub fn critical_points(&self) -> impl Iterator<Item = f64> {
+        let [_, c1, c2, c3] = self.cubic;
+        let mut roots = quadratic_roots(3.0 * c3, 2.0 * c2, c1);
+        roots.retain(|&u| u > 0.0 && u < self.length);
+        roots.sort_by(f64::total_cmp);
+        roots.into_iter()
     }
 }
 

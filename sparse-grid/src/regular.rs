@@ -251,35 +251,75 @@ impl RegularGrid {
     /// The interpolant at `x`: the sum over subspaces of the one basis
     /// function whose support contains `x`, times its surplus. Zero outside
     /// the unit cube (the basis vanishes on its boundary).
+    /// A bound on `|f|` anywhere: the sum over subspaces of their largest
+    /// surplus (at a point one basis function per subspace is nonzero, and
+    /// it is at most 1). A scale for tolerances relative to the data.
+    pub fn magnitude_bound(&self) -> f64 {
+        self.subspaces
+            .iter()
+            .map(|s| {
+                self.coefficients[s.offset..s.offset + s.num_points()]
+                    .iter()
+                    .fold(0.0f64, |m, c| m.max(c.abs()))
+            })
+            .sum()
+    }
+
     pub fn evaluate(&self, x: [f64; DIM]) -> f64 {
+        self.evaluate_with(x, false).0
+    }
+
+    /// The value and the gradient at `x`. The interpolant is piecewise
+    /// (multi)linear, so the gradient jumps across grid planes; on a plane
+    /// `x_j = k 2^-l` its component `j` is the limit from the `+x_j` side
+    /// (from the `-x_j` side on the face `x_j = 1`). Outside the unit cube
+    /// both are 0.
+    pub fn evaluate_with_gradient(&self, x: [f64; DIM]) -> (f64, [f64; DIM]) {
+        self.evaluate_with(x, true)
+    }
+
+    fn evaluate_with(&self, x: [f64; DIM], with_gradient: bool) -> (f64, [f64; DIM]) {
         if x.iter().any(|c| !(0.0..=1.0).contains(c)) {
-            return 0.0;
+            return (0.0, [0.0; DIM]);
         }
         let n = self.level as usize;
-        // Per dimension and level: the hat value and the packed index k_j of
-        // the one basis function of that level whose support holds x_j.
+        // Per dimension and level: the value and slope of the one hat of that
+        // level whose support holds x_j, and its packed index k_j.
         let mut hat = [[0.0f64; MAX_LEVEL as usize + 1]; DIM];
+        let mut slope = [[0.0f64; MAX_LEVEL as usize + 1]; DIM];
         let mut packed = [[0usize; MAX_LEVEL as usize + 1]; DIM];
         for j in 0..DIM {
             for l in 1..=n {
-                let scaled = x[j] * (1u64 << l) as f64; // exact: a power of two
+                let scale = (1u64 << l) as f64;
+                let scaled = x[j] * scale; // exact: a power of two
                 let k = ((scaled * 0.5) as usize).min((1 << (l - 1)) - 1);
-                hat[j][l] = (1.0 - (scaled - (2 * k + 1) as f64).abs()).max(0.0);
+                let offset = scaled - (2 * k + 1) as f64;
+                hat[j][l] = (1.0 - offset.abs()).max(0.0);
+                // k is the hat that holds x_j + 0 (x_j - 0 at x_j = 1), so
+                // its slope there is the one-sided limit.
+                slope[j][l] = if offset < 0.0 { scale } else { -scale };
                 packed[j][l] = k;
             }
         }
-        let mut value = 0.0;
+        let (mut value, mut gradient) = (0.0, [0.0; DIM]);
         for subspace in &self.subspaces {
             let [l0, l1, l2] = subspace.level.map(|l| l as usize);
-            let basis = hat[0][l0] * hat[1][l1] * hat[2][l2];
-            if basis == 0.0 {
+            let (h0, h1, h2) = (hat[0][l0], hat[1][l1], hat[2][l2]);
+            let basis = h0 * h1 * h2;
+            if basis == 0.0 && !with_gradient {
                 continue;
             }
             let position =
                 packed[0][l0] | packed[1][l1] << (l0 - 1) | packed[2][l2] << (l0 + l1 - 2);
-            value += basis * self.coefficients[subspace.offset + position];
+            let surplus = self.coefficients[subspace.offset + position];
+            value += basis * surplus;
+            if with_gradient {
+                gradient[0] += slope[0][l0] * h1 * h2 * surplus;
+                gradient[1] += h0 * slope[1][l1] * h2 * surplus;
+                gradient[2] += h0 * h1 * slope[2][l2] * surplus;
+            }
         }
-        value
+        (value, gradient)
     }
 }
 

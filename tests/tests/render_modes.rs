@@ -17,33 +17,44 @@ fn render(args: &[&str]) -> Output {
         .expect("running render-node render")
 }
 
-/// Renders the built-in scene with `mode` to a PNG and returns its digest.
-fn mode_digest(scratch: &Scratch, mode: &str) -> String {
+/// The built-in scene's blobs in each mode: X-ray is the built-in scene
+/// itself; volume and iso-surfaces need a transfer function or surfaces,
+/// which their scene files add.
+fn mode_scene(mode: &str) -> String {
+    match mode {
+        "volume" => include_str!("../../scenes/blobs-volume.toml").into(),
+        "iso" => include_str!("../../scenes/blobs-iso.toml").into(),
+        _ => BLOBS.replace("mode = \"xray\"", &format!("mode = \"{mode}\"")),
+    }
+}
+
+/// Renders the built-in scene with `mode` to `name` (.png or .exr).
+fn render_mode(scratch: &Scratch, mode: &str, name: &str) -> std::path::PathBuf {
     let scene = scratch.path(&format!("{mode}.toml"));
-    std::fs::write(
-        &scene,
-        BLOBS.replace("mode = \"xray\"", &format!("mode = \"{mode}\"")),
-    )
-    .unwrap();
-    let png = scratch.path(&format!("{mode}.png"));
+    std::fs::write(&scene, mode_scene(mode)).unwrap();
+    let output = scratch.path(name);
     let out = render(&[
         "--scene",
         scene.to_str().unwrap(),
         "-o",
-        png.to_str().unwrap(),
+        output.to_str().unwrap(),
     ]);
     assert!(
         out.status.success(),
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    digest(&read_png(&png).unwrap())
+    output
+}
+
+fn mode_digest(scratch: &Scratch, mode: &str) -> String {
+    digest(&read_png(&render_mode(scratch, mode, &format!("{mode}.png"))).unwrap())
 }
 
 #[test]
 fn every_mode_of_the_built_in_scene_is_its_snapshot_and_repeats() {
     let scratch = Scratch::new();
-    for mode in ["xray", "mip"] {
+    for mode in ["xray", "mip", "volume", "iso"] {
         let first = mode_digest(&scratch, mode);
         insta::assert_snapshot!(format!("built_in_scene_{mode}"), first);
         assert_eq!(
@@ -62,6 +73,45 @@ fn every_mode_of_the_built_in_scene_is_its_snapshot_and_repeats() {
     );
 }
 
+/// The first layer of an EXR file as RGBA floats, row-major.
+fn read_exr(path: &std::path::Path) -> (usize, Vec<[f32; 4]>) {
+    let image = exr::prelude::read_first_rgba_layer_from_file(
+        path,
+        |resolution, _| {
+            (
+                resolution.width(),
+                vec![[0f32; 4]; resolution.width() * resolution.height()],
+            )
+        },
+        |(width, pixels), position, (r, g, b, a): (f32, f32, f32, f32)| {
+            pixels[position.y() * *width + position.x()] = [r, g, b, a]
+        },
+    )
+    .unwrap();
+    image.layer_data.channel_data.pixels
+}
+
+#[test]
+fn exr_output_of_the_colour_modes_keeps_the_unrounded_colours() {
+    let scratch = Scratch::new();
+    for mode in ["volume", "iso"] {
+        let (_, floats) = read_exr(&render_mode(&scratch, mode, &format!("{mode}.exr")));
+        let png = read_png(&render_mode(&scratch, mode, &format!("{mode}.png"))).unwrap();
+        let mut fractional = 0;
+        for (float, bytes) in floats.iter().zip(png.rgba.chunks_exact(4)) {
+            for c in 0..4 {
+                let scaled = float[c] * 255.0;
+                assert!(
+                    (scaled - bytes[c] as f32).abs() <= 0.5 + 1e-3,
+                    "{mode}: {float:?} against {bytes:?}"
+                );
+                fractional += (scaled.fract().abs() > 1e-3) as u32;
+            }
+        }
+        assert!(fractional > 1000, "{mode}: the EXR holds only 8-bit values");
+    }
+}
+
 #[test]
 fn exr_output_keeps_the_raw_integrals() {
     let scratch = Scratch::new();
@@ -74,15 +124,8 @@ fn exr_output_keeps_the_raw_integrals() {
     );
     let stdout = String::from_utf8_lossy(&out.stdout);
     // The summary states the value range; the file holds those values.
-    let image = exr::prelude::read_first_rgba_layer_from_file(
-        &exr_path,
-        |resolution, _| vec![0f32; resolution.width() * resolution.height()],
-        |pixels, position, (r, _g, _b, _a): (f32, f32, f32, f32)| {
-            pixels[position.y() * 256 + position.x()] = r
-        },
-    )
-    .unwrap();
-    let values = &image.layer_data.channel_data.pixels;
+    let (_, pixels) = read_exr(&exr_path);
+    let values: Vec<f32> = pixels.iter().map(|p| p[0]).collect();
     let max = values.iter().cloned().fold(f32::MIN, f32::max);
     // Integrals, not grey levels: the blobs' longest chord integral is ~0.23.
     assert!(max > 0.2 && max < 0.3, "max {max}; {stdout}");

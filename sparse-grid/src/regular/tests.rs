@@ -177,3 +177,54 @@ proptest! {
         prop_assert!((at - below).abs() < 1e-9 && (at - above).abs() < 1e-9);
     }
 }
+
+/// Central differences of the piecewise-trilinear interpolant inside one
+/// cell (no plane of the finest level between x - h and x + h) are exact up
+/// to rounding: the function is linear in each coordinate there.
+#[test]
+fn the_gradient_is_the_derivative_inside_a_cell() {
+    let grid = RegularGrid::from_function(7, smooth).unwrap();
+    let cell = 1.0 / 128.0;
+    for point in [[0.3, 0.6, 0.2], [0.71, 0.05, 0.93], [0.5 + cell / 2.0; 3]] {
+        let (value, gradient) = grid.evaluate_with_gradient(point);
+        assert_eq!(value, grid.evaluate(point));
+        let h = cell * 1e-3;
+        for j in 0..3 {
+            let (mut plus, mut minus) = (point, point);
+            plus[j] += h;
+            minus[j] -= h;
+            let difference = (grid.evaluate(plus) - grid.evaluate(minus)) / (2.0 * h);
+            let scale = 1.0 + gradient[j].abs();
+            assert!(
+                (difference - gradient[j]).abs() < 1e-8 * scale,
+                "{point:?} dim {j}: {} against {difference}",
+                gradient[j]
+            );
+        }
+    }
+}
+
+/// On a grid plane (nodes of every level included) the gradient is the
+/// one-sided limit from +x_j, and on the face x_j = 1 the one from -x_j.
+#[test]
+fn on_grid_planes_and_faces_the_gradient_is_one_sided() {
+    let grid = RegularGrid::from_function(5, smooth).unwrap();
+    let h = 1e-9;
+    for x in [0.0, 0.25, 0.5, 0.59375, 1.0] {
+        let point = [x, 0.4, 0.7];
+        let (_, gradient) = grid.evaluate_with_gradient(point);
+        let side = if x < 1.0 { h } else { -h };
+        let mut nudged = point;
+        nudged[0] += side;
+        let one_sided = (grid.evaluate(nudged) - grid.evaluate(point)) / side;
+        assert!(
+            (gradient[0] - one_sided).abs() < 1e-5 * (1.0 + one_sided.abs()),
+            "x = {x}: {} against {one_sided}",
+            gradient[0]
+        );
+    }
+    assert_eq!(
+        grid.evaluate_with_gradient([1.5, 0.5, 0.5]),
+        (0.0, [0.0; 3])
+    );
+}

@@ -1,0 +1,253 @@
+//! What a ray shows, in four modes, each by two methods.
+//!
+//! Modes: the X-ray line integral of the field inside the unit cube (the
+//! paper's Fig. 13); its maximum (maximum intensity projection); direct
+//! volume rendering (emission-absorption through a transfer function); and
+//! semi-transparent shaded iso-surfaces (the paper's Fig. 14).
+//!
+//! Methods: `exact` walks the interpolant's cubic segments
+//! (`sparse_grid::ray`): closed-form integrals, exact maxima, volume samples
+//! taken from the cubics, iso-surface hits as their roots. `sampled`, kept as
+//! the reference it is measured against, evaluates the grid pointwise at
+//! midpoints spaced at most `step` apart.
+//!
+//! Display: X-ray and MIP map a value `v` to grey `1 - exp(-k max(v, 0))`
+//! (float output keeps `v`); volume and iso-surfaces composite colour front
+//! to back over `background` (float output keeps the composited colour).
+
+mod composite;
+mod iso;
+mod transfer;
+mod volume;
+
+pub use iso::IsoSurface;
+pub use transfer::ControlPoint;
+
+use crate::camera::Ray;
+use crate::model::Model;
+
+/// What a pixel shows.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Mode {
+    /// The line integral of the field along the ray inside the cube.
+    #[default]
+    Xray,
+    /// The maximum of the field along the ray inside the cube (0 for a ray
+    /// that misses it).
+    Mip,
+    /// Emission-absorption through `transfer`, front to back.
+    Volume,
+    /// The `isosurfaces`, semi-transparent, lit from the eye.
+    Iso,
+}
+
+/// How the value is computed.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Method {
+    /// From the exact cubic segments (up to rounding).
+    #[default]
+    Exact,
+    /// From pointwise midpoint samples with steps no longer than `step`.
+    Sampled,
+}
+
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Shading {
+    #[serde(default)]
+    pub mode: Mode,
+    #[serde(default)]
+    pub method: Method,
+    /// Largest sample spacing in world units: the sampled method's, and the
+    /// volume mode's (both methods) for its emission-absorption sum. The
+    /// ray's interval is split into equal steps no longer than this.
+    pub step: f64,
+    /// `k` in the grey mapping `1 - exp(-k v)` of X-ray and MIP.
+    pub exposure: f64,
+    /// Volume mode: control points, sorted by value (see [`ControlPoint`]).
+    #[serde(default)]
+    pub transfer: Vec<ControlPoint>,
+    /// Iso mode: the surfaces.
+    #[serde(default)]
+    pub isosurfaces: Vec<IsoSurface>,
+    /// Volume and iso modes: a ray stops once its opacity reaches this
+    /// (early ray termination; 1 never stops early). What lies behind can
+    /// change the pixel by at most `1 - saturation`.
+    #[serde(default = "default_saturation")]
+    pub saturation: f64,
+    /// Volume and iso modes: the colour behind the volume, RGB in [0, 1].
+    #[serde(default)]
+    pub background: [f64; 3],
+}
+
+fn default_saturation() -> f64 {
+    0.99
+}
+
+/// What one ray gives.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Traced {
+    /// X-ray: the integral; MIP: the maximum; volume and iso: the opacity.
+    pub value: f64,
+    /// The displayed colour, RGBA in [0, 1] (alpha 1: composited over the
+    /// background already).
+    pub rgba: [f64; 4],
+    /// The deterministic cost: basis-function terms computed (samples times
+    /// subspaces when sampled, subspace updates of the segment walk when
+    /// exact, plus one per cubic evaluated).
+    pub cost: u64,
+}
+
+impl Shading {
+    /// What `ray` shows. The exact method walks the subspaces `model` keeps,
+    /// so it is within `model.tables.error_bound()` of the full interpolant
+    /// pointwise (times the chord length for an integral); the sampled method
+    /// evaluates the whole grid.
+    pub fn trace(&self, model: &Model, ray: &Ray) -> Traced {
+        let Some((enter, leave)) = ray.clip_to_unit_cube() else {
+            return self.nothing();
+        };
+        let (value, cost) = match (self.mode, self.method) {
+            (Mode::Volume, _) => {
+                return volume::trace(self, model, ray, enter, leave);
+            }
+            (Mode::Iso, _) => {
+                return iso::trace(self, model, ray, enter, leave);
+            }
+            (mode, Method::Exact) => {
+                let mut walk = model.walk(ray, enter, leave);
+                let value = match mode {
+                    Mode::Xray => walk.by_ref().map(|segment| segment.integral()).sum(),
+                    _ => walk
+                        .by_ref()
+                        .map(|segment| segment.max())
+                        .fold(f64::MIN, f64::max),
+                };
+                (value, walk.work())
+            }
+            (mode, Method::Sampled) => {
+                let samples = Samples::new(enter, leave, self.step);
+                let values = samples
+                    .positions()
+                    .map(|s| model.grid.evaluate(ray.at(s).to_array()));
+                let value = match mode {
+                    Mode::Xray => values.sum::<f64>() * samples.spacing,
+                    _ => values.fold(f64::MIN, f64::max),
+                };
+                (value, samples.count * model.grid.subspaces().len() as u64)
+            }
+        };
+        let g = self.grey(value);
+        Traced {
+            value,
+            rgba: [g, g, g, 1.0],
+            cost,
+        }
+    }
+
+    /// A ray that misses the cube: black for X-ray and MIP, the background
+    /// otherwise.
+    fn nothing(&self) -> Traced {
+        let [r, g, b] = match self.mode {
+            Mode::Xray | Mode::Mip => [0.0; 3],
+            Mode::Volume | Mode::Iso => self.background,
+        };
+        Traced {
+            value: 0.0,
+            rgba: [r, g, b, 1.0],
+            cost: 0,
+        }
+    }
+
+    /// Whether the display is a colour composite (float output: colours)
+    /// rather than a grey mapping of a raw value (float output: the value).
+    pub fn is_composite(&self) -> bool {
+        matches!(self.mode, Mode::Volume | Mode::Iso)
+    }
+
+    /// The grey level of an X-ray or MIP value, in [0, 1].
+    pub fn grey(&self, value: f64) -> f64 {
+        1.0 - (-self.exposure * value.max(0.0)).exp()
+    }
+
+    pub fn shade(&self, model: &Model, ray: &Ray) -> [u8; 4] {
+        to_rgba8(self.trace(model, ray).rgba)
+    }
+
+    /// Why these settings cannot render, naming the field.
+    pub fn validate(&self) -> Result<(), String> {
+        if !(self.step > 0.0 && self.step.is_finite()) {
+            return Err(format!(
+                "shading.step must be a positive number, got {}",
+                self.step
+            ));
+        }
+        if !self.exposure.is_finite() {
+            return Err(format!(
+                "shading.exposure must be a finite number, got {}",
+                self.exposure
+            ));
+        }
+        if !(self.saturation > 0.0 && self.saturation <= 1.0) {
+            return Err(format!(
+                "shading.saturation must be in (0, 1], got {}",
+                self.saturation
+            ));
+        }
+        if !self.background.iter().all(|c| (0.0..=1.0).contains(c)) {
+            return Err(format!(
+                "shading.background must be RGB in [0, 1], got {:?}",
+                self.background
+            ));
+        }
+        transfer::validate(&self.transfer)?;
+        iso::validate(&self.isosurfaces)?;
+        match self.mode {
+            Mode::Volume if self.transfer.is_empty() => Err(
+                "shading.transfer is empty: volume mode needs at least one control point".into(),
+            ),
+            Mode::Iso if self.isosurfaces.is_empty() => {
+                Err("shading.isosurfaces is empty: iso mode needs at least one surface".into())
+            }
+            _ => Ok(()),
+        }
+    }
+}
+
+/// RGBA in [0, 1] to 8 bits, rounded.
+pub fn to_rgba8(rgba: [f64; 4]) -> [u8; 4] {
+    rgba.map(|c| (c * 255.0).round().clamp(0.0, 255.0) as u8)
+}
+
+/// Equally spaced midpoints filling `[enter, leave]`, at most `step` apart:
+/// the sampled method's, and the volume mode's for both methods.
+#[derive(Clone, Copy, Debug)]
+struct Samples {
+    enter: f64,
+    spacing: f64,
+    count: u64,
+}
+
+impl Samples {
+    fn new(enter: f64, leave: f64, step: f64) -> Self {
+        let count = ((leave - enter) / step).ceil().max(1.0) as u64;
+        Self {
+            enter,
+            spacing: (leave - enter) / count as f64,
+            count,
+        }
+    }
+
+    fn at(&self, k: u64) -> f64 {
+        self.enter + (k as f64 + 0.5) * self.spacing
+    }
+
+    fn positions(&self) -> impl Iterator<Item = f64> + '_ {
+        (0..self.count).map(|k| self.at(k))
+    }
+}
+
+#[cfg(test)]
+mod tests;
