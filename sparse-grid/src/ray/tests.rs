@@ -83,25 +83,100 @@ fn random_ray(random: &mut Random) -> ([f64; 3], [f64; 3]) {
     (a, std::array::from_fn(|j| b[j] - a[j]))
 }
 
+/// 5-point Gauss-Legendre nodes and weights on [-1, 1]: exact for
+/// polynomials up to degree 9, so for each segment's cubic.
+const GAUSS_LEGENDRE: [(f64, f64); 5] = [
+    (0.0, 128.0 / 225.0),
+    (-0.538_469_310_105_683_1, 0.478_628_670_499_366_5),
+    (0.538_469_310_105_683_1, 0.478_628_670_499_366_5),
+    (-0.906_179_845_938_664, 0.236_926_885_056_189_08),
+    (0.906_179_845_938_664, 0.236_926_885_056_189_08),
+];
+
+/// The exactness figure: 10^5 random rays (entering, leaving,
+/// missing and grazing the cube, from outside and inside) across levels 1 to
+/// 14, on a smooth field (blobs) and the hard Marschner-Lobb signal. Every
+/// segment's cubic agrees with pointwise evaluation at its ends and at its
+/// Gauss-Legendre nodes to 1e-10 of the value range (1 for both fields),
+/// and each ray's closed-form integral agrees with Gauss-Legendre
+/// quadrature of pointwise values to 1e-10 relative. Fewer rays at the
+/// fine levels, where one ray crosses up to 49 000 planes.
 #[test]
-fn segments_agree_with_pointwise_evaluation_on_random_rays_at_every_level() {
-    let mut random = Random(7);
-    for (level, rays) in [
-        (1, 200),
-        (2, 200),
-        (4, 200),
-        (6, 200),
-        (8, 60),
-        (10, 12),
-        (12, 3),
-        (14, 1),
-    ] {
-        let grid = RegularGrid::from_function(level, analytic::blobs).unwrap();
-        for _ in 0..rays {
-            let (o, d) = random_ray(&mut random);
-            check_ray(&grid, o, d, 1.0, 1e-10);
+fn a_hundred_thousand_random_rays_agree_with_pointwise_evaluation_and_quadrature() {
+    const RAYS: [(u32, usize); 14] = [
+        (1, 10_000),
+        (2, 10_000),
+        (3, 10_000),
+        (4, 20_000),
+        (5, 20_000),
+        (6, 20_000),
+        (7, 6_000),
+        (8, 3_000),
+        (9, 600),
+        (10, 300),
+        (11, 60),
+        (12, 30),
+        (13, 6),
+        (14, 4),
+    ];
+    assert_eq!(RAYS.iter().map(|r| r.1).sum::<usize>(), 100_000);
+    let fields: [fn([f64; 3]) -> f64; 2] = [analytic::blobs, analytic::marschner_lobb];
+    let checked: usize = std::thread::scope(|scope| {
+        let workers: Vec<_> = (0..2)
+            .map(|worker| {
+                scope.spawn(move || {
+                    let mut random = Random(1000 + worker);
+                    let mut checked = 0;
+                    for (level, rays) in RAYS {
+                        let field = fields[(level % 2) as usize];
+                        let grid = RegularGrid::from_function(level, field).unwrap();
+                        for _ in 0..rays / 2 {
+                            let (o, d) = random_ray(&mut random);
+                            check_ray_by_quadrature(&grid, o, d);
+                            checked += 1;
+                        }
+                    }
+                    checked
+                })
+            })
+            .collect();
+        workers.into_iter().map(|w| w.join().unwrap()).sum()
+    });
+    assert_eq!(checked, 100_000);
+}
+
+fn check_ray_by_quadrature(grid: &RegularGrid, o: [f64; 3], d: [f64; 3]) {
+    let Some((enter, leave)) = clip(o, d) else {
+        assert_eq!(grid.ray_segments(o, d, 1.0, 0.0).count(), 0);
+        return;
+    };
+    let at = |s: f64| std::array::from_fn(|j| (o[j] + s * d[j]).clamp(0.0, 1.0));
+    let (mut integral, mut quadrature) = (0.0, 0.0);
+    let mut covered = enter;
+    for segment in grid.ray_segments(o, d, enter, leave) {
+        assert!((segment.start - covered).abs() <= 1e-12 * (1.0 + covered.abs()));
+        covered = segment.end();
+        let half = segment.length / 2.0;
+        let nodes = GAUSS_LEGENDRE.iter().map(|&(x, w)| (half * (1.0 + x), half * w));
+        for (u, weight) in nodes.chain([(0.0, 0.0), (segment.length, 0.0)]) {
+            let pointwise = grid.evaluate(at(segment.start + u));
+            let walked = segment.value_at(u);
+            assert!(
+                (walked - pointwise).abs() <= 1e-10,
+                "level {}: ray {o:?} + s {d:?} at s = {}: segment {walked}, pointwise {pointwise}",
+                grid.level(),
+                segment.start + u
+            );
+            quadrature += weight * pointwise;
         }
+        integral += segment.integral();
     }
+    assert!((covered - leave).abs() <= 1e-12 * (1.0 + leave.abs()));
+    assert!(
+        (integral - quadrature).abs() <= 1e-10 * (1.0 + quadrature.abs()),
+        "level {}: integral {integral} against quadrature {quadrature}",
+        grid.level()
+    );
 }
 
 #[test]
@@ -176,13 +251,7 @@ fn a_camera_a_million_box_sizes_away_keeps_full_precision() {
 /// pointwise interpolant, against the segments' closed-form integrals.
 #[test]
 fn integrals_agree_with_gauss_legendre_quadrature_of_pointwise_values() {
-    let nodes = [
-        (0.0, 128.0 / 225.0),
-        (-0.538_469_310_105_683_1, 0.478_628_670_499_366_5),
-        (0.538_469_310_105_683_1, 0.478_628_670_499_366_5),
-        (-0.906_179_845_938_664, 0.236_926_885_056_189_08),
-        (0.906_179_845_938_664, 0.236_926_885_056_189_08),
-    ];
+    let nodes = GAUSS_LEGENDRE;
     let mut random = Random(11);
     for level in [3, 7, 10] {
         let grid = RegularGrid::from_function(level, analytic::marschner_lobb).unwrap();
