@@ -117,6 +117,7 @@ mod tests {
             target: [0.0; 3],
             up: [0.0, 1.0, 0.0],
             vertical_fov_deg: 30.0,
+            orthographic_height: None,
         };
         FrameStart {
             epoch,

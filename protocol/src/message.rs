@@ -3,14 +3,19 @@
 
 use serde::{Deserialize, Serialize};
 
-/// A pinhole camera: the eye looks at `target`; `up` fixes the roll;
-/// `vertical_fov_deg` is the full vertical field of view in degrees.
+/// The camera: the eye looks at `target`; `up` fixes the roll. A pinhole
+/// camera by default, with `vertical_fov_deg` the full vertical field of
+/// view in degrees; orthographic when `orthographic_height` is set, the
+/// image then spanning that many world units vertically (rays parallel to
+/// the viewing direction, starting on the plane through the eye).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Camera {
     pub eye: [f64; 3],
     pub target: [f64; 3],
     pub up: [f64; 3],
     pub vertical_fov_deg: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub orthographic_height: Option<f64>,
 }
 
 /// Everything that determines a frame: a change of any of it is a new epoch.
@@ -58,6 +63,13 @@ impl View {
         }
         if c.eye == c.target {
             return Err("camera eye equals its target: it looks nowhere".into());
+        }
+        if let Some(height) = c.orthographic_height {
+            if !(height > 0.0 && height.is_finite()) {
+                return Err(format!(
+                    "orthographic height {height} is not a positive number of world units"
+                ));
+            }
         }
         if !(c.vertical_fov_deg > 0.0 && c.vertical_fov_deg < 180.0) {
             return Err(format!(

@@ -1,7 +1,7 @@
 //! A dataset ready to render: the sparse grid and the subspaces the scene's
 //! tolerance keeps for the exact walk ("model only what a scene needs").
 
-use crate::camera::Ray;
+use crate::camera::{Ray, WorldBox};
 use sparse_grid::{RaySegments, RayTables, RegularGrid};
 
 pub struct Model {
@@ -12,6 +12,8 @@ pub struct Model {
     /// A bound on `|f|` anywhere ([`RegularGrid::magnitude_bound`]): the
     /// scale of tolerances relative to the data.
     pub magnitude: f64,
+    /// Where the grid's unit cube is in the world.
+    pub world: WorldBox,
 }
 
 impl Model {
@@ -24,6 +26,7 @@ impl Model {
             grid,
             tables,
             magnitude,
+            world: WorldBox::default(),
         }
     }
 
@@ -32,8 +35,8 @@ impl Model {
         Self::new(grid, 0.0)
     }
 
-    /// The exact segments of `ray` over `[enter, leave]`, through the kept
-    /// subspaces.
+    /// The exact segments of `ray` (in grid coordinates) over
+    /// `[enter, leave]`, through the kept subspaces.
     pub fn walk(&self, ray: &Ray, enter: f64, leave: f64) -> RaySegments<'_> {
         self.grid.ray_segments_with(
             &self.tables,

@@ -2,7 +2,7 @@
 //! assigned coarse-to-fine order, stream them in batches, and drop
 //! everything the moment the relay announces a new epoch.
 
-use crate::camera::PinholeCamera;
+use crate::camera::CameraRays;
 use crate::model::Model;
 use crate::scene::Scene;
 use anyhow::{Context, Result};
@@ -109,7 +109,7 @@ impl RenderRank<'_> {
     fn render_frame(&mut self, epoch: u64, view: &View) -> Result<Ended> {
         // The relay validates views before it sends them; a failure here is
         // a bug, reported loudly rather than rendered as garbage.
-        let camera = PinholeCamera::new(view).map_err(anyhow::Error::msg)?;
+        let camera = CameraRays::new(view).map_err(anyhow::Error::msg)?;
         if (self.order.width, self.order.height) != (view.width, view.height) {
             self.order = PixelOrder::new(view.width, view.height);
         }

@@ -1,7 +1,7 @@
 //! Whole frames on one machine, on every core, without MPI: the reference
 //! images and per-ray cost maps that the order and preview figures need.
 
-use crate::camera::PinholeCamera;
+use crate::camera::CameraRays;
 use crate::model::Model;
 use crate::scene::Scene;
 use crate::shading::{to_rgba8, Shading, Traced};
@@ -73,7 +73,7 @@ pub fn trace_rows(
     threads: usize,
     row_done: &(dyn Fn() + Sync),
 ) -> Result<Vec<Vec<Traced>>> {
-    let camera = PinholeCamera::new(view).map_err(anyhow::Error::msg)?;
+    let camera = CameraRays::new(view).map_err(anyhow::Error::msg)?;
     let next_row = AtomicUsize::new(0);
     let work = || {
         let mut done = Vec::new();
@@ -165,7 +165,7 @@ mod tests {
         let mut view = scene.view;
         (view.width, view.height) = (16, 12);
         let frame = render_frame(&grid, &scene.shading, &view, 3).unwrap();
-        let camera = PinholeCamera::new(&view).unwrap();
+        let camera = CameraRays::new(&view).unwrap();
         for (pixel, rgba) in frame.rgba.chunks_exact(4).enumerate() {
             let ray = camera.ray(pixel as u32 % 16, pixel as u32 / 16);
             assert_eq!(rgba, scene.shading.shade(&grid, &ray));
@@ -174,5 +174,60 @@ mod tests {
         // The default camera sees the cube in the middle, not in the corner.
         assert_eq!(frame.cost[0], 0);
         assert!(frame.cost[6 * 16 + 8] > 0);
+    }
+
+    #[test]
+    fn a_world_box_twice_the_size_seen_from_twice_as_far_doubles_every_integral() {
+        let scene = Scene::default();
+        let mut view = scene.view;
+        (view.width, view.height) = (24, 24);
+        let model = scene.build_model().unwrap();
+        let near = render_frame(&model, &scene.shading, &view, 2).unwrap();
+        let mut far_view = view;
+        let camera = &mut far_view.camera;
+        (camera.eye, camera.target) = (camera.eye.map(|c| 2.0 * c), camera.target.map(|c| 2.0 * c));
+        let mut big = scene.build_model().unwrap();
+        big.world = crate::camera::WorldBox {
+            min: [0.0; 3],
+            max: [2.0; 3],
+        };
+        let far = render_frame(&big, &scene.shading, &far_view, 2).unwrap();
+        assert!(near.values.iter().any(|&v| v > 0.1));
+        for (a, b) in near.values.iter().zip(&far.values) {
+            assert!((2.0 * a - b).abs() < 1e-12, "{a} against {b}");
+        }
+    }
+
+    #[test]
+    fn an_orthographic_view_down_an_axis_integrates_along_it() {
+        // f = hat(x) hat(y) hat(z): along z at (x, y) the integral is
+        // hat(x) hat(y) / 2.
+        let model = Model::exact(
+            sparse_grid::RegularGrid::from_function(1, |x| {
+                x.iter().map(|&c| 1.0 - (2.0 * c - 1.0).abs()).product()
+            })
+            .unwrap(),
+        );
+        let view = View {
+            camera: protocol::Camera {
+                eye: [0.5, 0.5, 5.0],
+                target: [0.5, 0.5, 0.0],
+                up: [0.0, 1.0, 0.0],
+                vertical_fov_deg: 30.0,
+                orthographic_height: Some(1.0),
+            },
+            width: 8,
+            height: 8,
+        };
+        let frame = render_frame(&model, &Scene::default().shading, &view, 1).unwrap();
+        let hat = |c: f64| 1.0 - (2.0 * c - 1.0).abs();
+        for (pixel, value) in frame.values.iter().enumerate() {
+            let x = (pixel % 8) as f64 / 8.0 + 1.0 / 16.0;
+            let y = 1.0 - ((pixel / 8) as f64 / 8.0 + 1.0 / 16.0);
+            assert!(
+                (value - hat(x) * hat(y) / 2.0).abs() < 1e-15,
+                "pixel {pixel}: {value}"
+            );
+        }
     }
 }

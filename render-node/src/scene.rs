@@ -3,6 +3,7 @@
 //! scene needs no file: three Gaussian blobs sampled on a level-6 grid (1023
 //! points, 56 subspaces), X-ray, exact.
 
+use crate::camera::WorldBox;
 use crate::model::Model;
 use crate::shading::{Method, Mode, Shading};
 use anyhow::{anyhow, Context, Result};
@@ -24,6 +25,10 @@ pub struct Scene {
     /// out (see `Model`). 0, the default, renders the grid exactly.
     #[serde(default)]
     pub tolerance: f64,
+    /// Where the dataset's unit cube is in the world the camera sees
+    /// (default: the unit cube).
+    #[serde(default)]
+    pub world_box: WorldBox,
 }
 
 impl Default for Scene {
@@ -37,6 +42,7 @@ impl Default for Scene {
                     target: [0.5, 0.5, 0.5],
                     up: [0.0, 1.0, 0.0],
                     vertical_fov_deg: 26.0,
+                    orthographic_height: None,
                 },
                 width: 256,
                 height: 256,
@@ -52,6 +58,7 @@ impl Default for Scene {
                 background: [0.0; 3],
             },
             tolerance: 0.0,
+            world_box: WorldBox::default(),
         }
     }
 }
@@ -72,6 +79,7 @@ impl Scene {
         scene
             .shading
             .validate()
+            .and_then(|()| scene.world_box.validate())
             .map_err(|e| anyhow!("invalid scene: {e}"))?;
         if !(scene.tolerance >= 0.0 && scene.tolerance.is_finite()) {
             return Err(anyhow!(
@@ -82,9 +90,11 @@ impl Scene {
         Ok(scene)
     }
 
-    /// The grid and the subspaces the tolerance keeps.
+    /// The grid, the subspaces the tolerance keeps, and where it is.
     pub fn build_model(&self) -> Result<Model> {
-        Ok(Model::new(self.build_grid()?, self.tolerance))
+        let mut model = Model::new(self.build_grid()?, self.tolerance);
+        model.world = self.world_box;
+        Ok(model)
     }
 
     pub fn build_grid(&self) -> Result<RegularGrid> {
@@ -187,6 +197,10 @@ mod tests {
             (
                 good.replace("function = \"marschner_lobb\"", ""),
                 "function",
+            ),
+            (
+                format!("{good}\n[world_box]\nmin = [0.0, 0.0, 0.0]\nmax = [1.0, -1.0, 1.0]\n"),
+                "world_box",
             ),
         ];
         for (text, field) in cases.into_iter().chain(more_cases) {

@@ -73,6 +73,7 @@ async fn a_view_change_mid_frame_yields_the_new_view_with_no_old_pixel() {
             target: [0.5, 0.5, 0.5],
             up: [0.0, 0.0, 1.0],
             vertical_fov_deg: 30.0,
+            orthographic_height: None,
         },
         width: 96,
         height: 80,

@@ -35,6 +35,7 @@ mod tests {
             target: [0.5; 3],
             up: [0.0, 1.0, 0.0],
             vertical_fov_deg: 30.0,
+            orthographic_height: None,
         };
         let turned = orbit(
             &camera,

@@ -8,6 +8,7 @@ fn camera() -> Camera {
         target: [0.5; 3],
         up: [0.0, 1.0, 0.0],
         vertical_fov_deg: 40.0,
+        orthographic_height: None,
     }
 }
 
@@ -149,9 +150,13 @@ proptest! {
     /// Views are f64 cameras in JSON: every bit must survive, or a client
     /// could not recognise the frame of the view it asked for.
     #[test]
-    fn views_round_trip_bit_for_bit(eye in proptest::array::uniform3(-1e6f64..1e6), fov in 1e-3f64..179.0) {
+    fn views_round_trip_bit_for_bit(
+        eye in proptest::array::uniform3(-1e6f64..1e6),
+        fov in 1e-3f64..179.0,
+        orthographic_height in proptest::option::of(1e-9f64..1e9),
+    ) {
         let view = View {
-            camera: Camera { eye, target: [0.5, 0.25, 1.0 / 3.0], up: [0.0, 1.0, 0.0], vertical_fov_deg: fov },
+            camera: Camera { eye, target: [0.5, 0.25, 1.0 / 3.0], up: [0.0, 1.0, 0.0], vertical_fov_deg: fov, orthographic_height },
             width: 7,
             height: 5,
         };

@@ -9,6 +9,7 @@ fn view(width: u32, height: u32) -> View {
             target: [0.5; 3],
             up: [0.0, 1.0, 0.0],
             vertical_fov_deg: 30.0,
+            orthographic_height: None,
         },
         width,
         height,

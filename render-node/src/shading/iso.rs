@@ -13,7 +13,6 @@ use super::composite::Compositor;
 use super::{Method, Samples, Shading, Traced};
 use crate::camera::Ray;
 use crate::model::Model;
-use glam::DVec3;
 use sparse_grid::{Crossing, LevelCrossings};
 
 /// One surface: where the field equals `value`, in `color` (RGB in [0, 1])
@@ -138,14 +137,16 @@ pub fn trace(shading: &Shading, model: &Model, ray: &Ray, enter: f64, leave: f64
     }
 }
 
-/// The colour of `surface` at `ray.at(s)`: lit from the eye, two-sided,
+/// The colour of `surface` at `ray.at(s)` (`ray` in grid coordinates):
+/// lit from the eye, two-sided,
 /// with the normal along the interpolant's gradient there (facing the eye
 /// where the gradient vanishes, as on a flat patch).
 fn lit(surface: &IsoSurface, model: &Model, ray: &Ray, s: f64) -> [f64; 3] {
     let (_, gradient) = model.grid.evaluate_with_gradient(ray.at(s).to_array());
-    let normal = DVec3::from_array(gradient);
+    let normal = model.world.gradient_to_world(gradient);
+    let towards_eye = -model.world.direction_to_world(ray.direction);
     let facing = if normal.length() > 0.0 {
-        normal.normalize().dot(-ray.direction).abs()
+        normal.normalize().dot(towards_eye.normalize()).abs()
     } else {
         1.0
     };

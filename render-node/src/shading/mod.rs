@@ -101,11 +101,14 @@ pub struct Traced {
 }
 
 impl Shading {
-    /// What `ray` shows. The exact method walks the subspaces `model` keeps,
+    /// What `world_ray` shows. The exact method walks the subspaces `model` keeps,
     /// so it is within `model.tables.error_bound()` of the full interpolant
     /// pointwise (times the chord length for an integral); the sampled method
     /// evaluates the whole grid.
-    pub fn trace(&self, model: &Model, ray: &Ray) -> Traced {
+    pub fn trace(&self, model: &Model, world_ray: &Ray) -> Traced {
+        // From here on the ray is in grid coordinates, its parameter still
+        // world distance.
+        let ray = &model.world.to_grid(world_ray);
         let Some((enter, leave)) = ray.clip_to_unit_cube() else {
             return self.nothing();
         };

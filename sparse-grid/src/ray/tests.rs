@@ -157,7 +157,9 @@ fn check_ray_by_quadrature(grid: &RegularGrid, o: [f64; 3], d: [f64; 3]) {
         assert!((segment.start - covered).abs() <= 1e-12 * (1.0 + covered.abs()));
         covered = segment.end();
         let half = segment.length / 2.0;
-        let nodes = GAUSS_LEGENDRE.iter().map(|&(x, w)| (half * (1.0 + x), half * w));
+        let nodes = GAUSS_LEGENDRE
+            .iter()
+            .map(|&(x, w)| (half * (1.0 + x), half * w));
         for (u, weight) in nodes.chain([(0.0, 0.0), (segment.length, 0.0)]) {
             let pointwise = grid.evaluate(at(segment.start + u));
             let walked = segment.value_at(u);

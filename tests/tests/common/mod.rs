@@ -103,6 +103,7 @@ pub fn view(eye: [f64; 3], side: u32) -> View {
             target: [0.5, 0.5, 0.5],
             up: [0.0, 1.0, 0.0],
             vertical_fov_deg: 28.0,
+            orthographic_height: None,
         },
         width: side,
         height: side,
