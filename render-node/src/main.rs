@@ -67,6 +67,10 @@ struct AccuracyArgs {
     /// Built-in function sampled on the grid (default: the scene's).
     #[arg(long)]
     function: Option<String>,
+    /// Mode (default: the scene's; volume and iso need the scene's
+    /// transfer function or surfaces).
+    #[arg(long, value_enum)]
+    mode: Option<render_node::shading::Mode>,
     /// Grid level (default 8).
     #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u32).range(1..=20))]
     level: u32,
@@ -237,6 +241,10 @@ fn main() -> Result<()> {
             scene.level = a.level;
             if let Some(function) = &a.function {
                 scene.function = function.clone();
+            }
+            if let Some(mode) = a.mode {
+                scene.shading.mode = mode;
+                scene.shading.validate().map_err(anyhow::Error::msg)?;
             }
             (scene.view.width, scene.view.height) = (a.size, a.size);
             let steps: Vec<f64> = a.steps.iter().map(|&s| 1.0 / s.max(1) as f64).collect();

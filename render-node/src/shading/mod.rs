@@ -27,7 +27,9 @@ use crate::camera::Ray;
 use crate::model::Model;
 
 /// What a pixel shows.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum Mode {
     /// The line integral of the field along the ray inside the cube.
