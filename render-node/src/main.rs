@@ -238,10 +238,14 @@ fn main() -> Result<()> {
         Some(Tool::Balance(balance_args)) => return balance(balance_args),
         Some(Tool::Accuracy(a)) => {
             let mut scene = load_scene(a.scene.as_deref())?;
-            scene.level = a.level;
+            scene.level = Some(a.level);
             if let Some(function) = &a.function {
-                scene.function = function.clone();
+                scene.function = Some(function.clone());
             }
+            if scene.function.is_none() {
+                bail!("accuracy samples a built-in function: give --function");
+            }
+            scene.dataset = None;
             if let Some(mode) = a.mode {
                 scene.shading.mode = mode;
                 scene.shading.validate().map_err(anyhow::Error::msg)?;

@@ -14,10 +14,19 @@ use sparse_grid::RegularGrid;
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Scene {
-    /// Name of a built-in analytic function (`sparse_grid::analytic`).
-    pub function: String,
+    /// Name of a built-in analytic function (`sparse_grid::analytic`),
+    /// sampled on the regular grid of `level`; or else `dataset`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub function: Option<String>,
     /// Level of the regular sparse grid the function is sampled on.
-    pub level: u32,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub level: Option<u32>,
+    /// A grid file (`.sgrid`, made by `sgrid build`) instead of `function`
+    /// and `level`. A relative path is relative to the working directory of
+    /// the program that reads the scene (each render rank, or `render-node
+    /// render`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dataset: Option<std::path::PathBuf>,
     pub view: View,
     pub shading: Shading,
     /// Data units the exact renderer may deviate from the full interpolant
@@ -34,8 +43,9 @@ pub struct Scene {
 impl Default for Scene {
     fn default() -> Self {
         Self {
-            function: "blobs".into(),
-            level: 6,
+            function: Some("blobs".into()),
+            level: Some(6),
+            dataset: None,
             view: View {
                 camera: Camera {
                     eye: [2.1, 1.5, 2.6],
@@ -76,6 +86,7 @@ impl Scene {
             .view
             .validate()
             .map_err(|e| anyhow!("invalid scene view: {e}"))?;
+        scene.source()?;
         scene
             .shading
             .validate()
@@ -97,23 +108,51 @@ impl Scene {
         Ok(model)
     }
 
+    /// Where the grid comes from: a file, or a function and a level.
+    fn source(&self) -> Result<Source<'_>> {
+        match (&self.dataset, &self.function, self.level) {
+            (Some(path), None, None) => Ok(Source::File(path)),
+            (None, Some(function), Some(level)) => Ok(Source::Function(function, level)),
+            (Some(_), _, _) => Err(anyhow!(
+                "invalid scene: dataset (a grid file) replaces function and level; give one or the other"
+            )),
+            (None, None, _) => Err(anyhow!(
+                "invalid scene: no dataset: give function and level, or dataset (a grid file)"
+            )),
+            (None, Some(_), None) => Err(anyhow!("invalid scene: function needs a level")),
+        }
+    }
+
     pub fn build_grid(&self) -> Result<RegularGrid> {
-        let f = sparse_grid::analytic::by_name(&self.function).ok_or_else(|| {
-            anyhow!(
-                "unknown function {:?} in scene: the built-in ones are {:?}",
-                self.function,
-                sparse_grid::analytic::NAMES
-            )
-        })?;
-        Ok(RegularGrid::from_function(self.level, f)?)
+        match self.source()? {
+            Source::File(path) => sparse_grid::file::load(path)
+                .with_context(|| format!("reading the scene's dataset {}", path.display())),
+            Source::Function(function, level) => {
+                let f = sparse_grid::analytic::by_name(function).ok_or_else(|| {
+                    anyhow!(
+                        "unknown function {function:?} in scene: the built-in ones are {:?}",
+                        sparse_grid::analytic::NAMES
+                    )
+                })?;
+                Ok(RegularGrid::from_function(level, f)?)
+            }
+        }
     }
 
     pub fn description(&self) -> String {
-        format!(
-            "{} on a regular level-{} sparse grid (linear basis)",
-            self.function, self.level
-        )
+        match self.source() {
+            Ok(Source::File(path)) => format!("grid file {} (linear basis)", path.display()),
+            Ok(Source::Function(function, level)) => {
+                format!("{function} on a regular level-{level} sparse grid (linear basis)")
+            }
+            Err(_) => "an incomplete scene".into(),
+        }
     }
+}
+
+enum Source<'a> {
+    File(&'a std::path::Path),
+    Function(&'a str, u32),
 }
 
 #[cfg(test)]
@@ -196,7 +235,12 @@ mod tests {
             ),
             (
                 good.replace("function = \"marschner_lobb\"", ""),
-                "function",
+                "no dataset",
+            ),
+            (good.replace("level = 7", ""), "function needs a level"),
+            (
+                good.replace("level = 7", "dataset = \"x.sgrid\""),
+                "replaces function and level",
             ),
             (
                 format!("{good}\n[world_box]\nmin = [0.0, 0.0, 0.0]\nmax = [1.0, -1.0, 1.0]\n"),
@@ -208,7 +252,7 @@ mod tests {
             assert!(error.contains(field), "{field}: {error}");
         }
         let unknown = Scene {
-            function: "nothing".into(),
+            function: Some("nothing".into()),
             ..Scene::default()
         };
         let error = unknown.build_grid().unwrap_err().to_string();

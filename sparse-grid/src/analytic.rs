@@ -115,8 +115,11 @@ pub fn genz_discontinuous(x: [f64; 3]) -> f64 {
     }
 }
 
+/// A field on the unit cube.
+pub type Field = fn([f64; 3]) -> f64;
+
 /// The built-in functions by name, as scenes and `render-node` take them.
-const FUNCTIONS: [(&str, fn([f64; 3]) -> f64); 9] = [
+const FUNCTIONS: [(&str, Field); 9] = [
     ("blobs", blobs),
     ("marschner_lobb", marschner_lobb),
     ("gaussian", gaussian),
@@ -128,7 +131,7 @@ const FUNCTIONS: [(&str, fn([f64; 3]) -> f64); 9] = [
     ("genz_discontinuous", genz_discontinuous),
 ];
 
-pub fn by_name(name: &str) -> Option<fn([f64; 3]) -> f64> {
+pub fn by_name(name: &str) -> Option<Field> {
     FUNCTIONS.iter().find(|(n, _)| *n == name).map(|(_, f)| *f)
 }
 

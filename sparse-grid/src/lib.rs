@@ -2,7 +2,8 @@
 //! storage, hierarchization, pointwise evaluation, and the exact restriction
 //! of an interpolant to a line ([`ray`]: piecewise cubic segments).
 //!
-//! This crate owns the numerics of sparse-grid interpolants and nothing else:
+//! This crate owns the numerics of sparse-grid interpolants, and their
+//! native file format ([`file`]), and nothing else:
 //! it knows nothing of cameras, pixels, shading, MPI or the network. The
 //! renderer (`render-node`) builds on it.
 //!
@@ -21,6 +22,7 @@
 
 pub mod analytic;
 mod error;
+pub mod file;
 pub mod ray;
 mod regular;
 

@@ -143,6 +143,43 @@ impl RegularGrid {
         Ok(grid)
     }
 
+    /// The grid of `level` with these hierarchical surpluses (in the
+    /// compact layout's order, as [`RegularGrid::coefficients`] gives them).
+    pub fn from_surpluses(level: u32, surpluses: Vec<f64>) -> Result<Self, GridError> {
+        let mut grid = Self::new(level)?;
+        if surpluses.len() != grid.coefficients.len() {
+            return Err(GridError::WrongValueCount {
+                expected: grid.coefficients.len(),
+                got: surpluses.len(),
+            });
+        }
+        if let Some(position) = surpluses.iter().position(|v| !v.is_finite()) {
+            let point = grid.point_at(position);
+            return Err(GridError::NonFiniteValue {
+                x: point.coordinates(),
+                level: point.level,
+                index: point.index,
+                value: surpluses[position],
+            });
+        }
+        grid.coefficients = surpluses;
+        Ok(grid)
+    }
+
+    /// The number of points of the regular grid of `level`, without building
+    /// it: `sum over k = 3..n+2 of C(k-1, 2) 2^(k-3)` (SG++'s `regular(n)`).
+    pub fn points_at_level(level: u32) -> Result<usize, GridError> {
+        if !(1..=MAX_LEVEL).contains(&level) {
+            return Err(GridError::LevelOutOfRange {
+                level,
+                max: MAX_LEVEL,
+            });
+        }
+        Ok((3..=level as usize + 2)
+            .map(|k| (k - 1) * (k - 2) / 2 * (1 << (k - 3)))
+            .sum())
+    }
+
     pub fn level(&self) -> u32 {
         self.level
     }

@@ -179,3 +179,71 @@ fn bad_scenes_and_outputs_are_refused_with_the_problem_named() {
     let wrong = render(&["-o", scratch.path("out.jpg").to_str().unwrap()]);
     assert!(String::from_utf8_lossy(&wrong.stderr).contains(".png or .exr"));
 }
+
+/// A grid file made by `sgrid build` renders exactly as the function it was
+/// built from; a damaged one is refused with the file and the damage named.
+#[test]
+fn a_scene_can_take_its_grid_from_a_file_made_by_sgrid() {
+    let scratch = Scratch::new();
+    let grid = scratch.path("blobs6.sgrid");
+    let built = Command::new(bin("sgrid"))
+        .args(["build", "--function", "blobs", "--level", "6", "-o"])
+        .arg(&grid)
+        .output()
+        .unwrap();
+    assert!(
+        built.status.success(),
+        "{}",
+        String::from_utf8_lossy(&built.stderr)
+    );
+    let info = Command::new(bin("sgrid"))
+        .arg("info")
+        .arg(&grid)
+        .output()
+        .unwrap();
+    let info = String::from_utf8_lossy(&info.stdout);
+    assert!(
+        info.contains("points     1023") && info.contains("level      6"),
+        "{info}"
+    );
+
+    let scene = scratch.path("from-file.toml");
+    let text = BLOBS.replace(
+        "function = \"blobs\"\nlevel = 6",
+        &format!("dataset = {:?}", grid.to_str().unwrap()),
+    );
+    assert!(text.contains("dataset"));
+    std::fs::write(&scene, &text).unwrap();
+    let png = scratch.path("from-file.png");
+    let out = render(&[
+        "--scene",
+        scene.to_str().unwrap(),
+        "-o",
+        png.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(
+        digest(&read_png(&png).unwrap()),
+        mode_digest(&scratch, "xray"),
+        "the file renders differently from its function"
+    );
+
+    let bytes = std::fs::read(&grid).unwrap();
+    std::fs::write(&grid, &bytes[..bytes.len() - 100]).unwrap();
+    let out = render(&[
+        "--scene",
+        scene.to_str().unwrap(),
+        "-o",
+        png.to_str().unwrap(),
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("blobs6.sgrid") && stderr.contains("truncated"),
+        "{stderr}"
+    );
+}

@@ -228,3 +228,33 @@ fn on_grid_planes_and_faces_the_gradient_is_one_sided() {
         (0.0, [0.0; 3])
     );
 }
+
+#[test]
+fn point_counts_without_building_and_grids_from_surpluses() {
+    for level in 1..=MAX_LEVEL {
+        assert_eq!(
+            RegularGrid::points_at_level(level).unwrap(),
+            expected_points(level)
+        );
+    }
+    assert!(RegularGrid::points_at_level(0).is_err());
+    let grid = RegularGrid::from_function(4, smooth).unwrap();
+    let copy = RegularGrid::from_surpluses(4, grid.coefficients().to_vec()).unwrap();
+    assert_eq!(
+        copy.evaluate([0.3, 0.2, 0.9]),
+        grid.evaluate([0.3, 0.2, 0.9])
+    );
+    assert_eq!(
+        RegularGrid::from_surpluses(4, vec![0.0; 3]).unwrap_err(),
+        GridError::WrongValueCount {
+            expected: grid.num_points(),
+            got: 3
+        }
+    );
+    let mut bad = grid.coefficients().to_vec();
+    bad[7] = f64::INFINITY;
+    assert!(matches!(
+        RegularGrid::from_surpluses(4, bad),
+        Err(GridError::NonFiniteValue { .. })
+    ));
+}
