@@ -2,8 +2,9 @@
 //! storage, hierarchization, pointwise evaluation, and the exact restriction
 //! of an interpolant to a line ([`ray`]: piecewise cubic segments).
 //!
-//! This crate owns the numerics of sparse-grid interpolants, and their
-//! native file format ([`file`]), and nothing else:
+//! This crate owns the numerics of sparse-grid interpolants, their native
+//! file format ([`file`]), SG++'s text formats ([`sgpp`]) and uniform
+//! volumes to resample ([`volume`]), and nothing else:
 //! it knows nothing of cameras, pixels, shading, MPI or the network. The
 //! renderer (`render-node`) builds on it.
 //!
@@ -25,6 +26,8 @@ mod error;
 pub mod file;
 pub mod ray;
 mod regular;
+pub mod sgpp;
+pub mod volume;
 
 pub use error::GridError;
 pub use ray::{Crossing, LevelCrossings, RaySegments, RayTables, Segment};

@@ -2,7 +2,9 @@
 //! see `sparse_grid::file`).
 
 use clap::{Parser, Subcommand};
-use sparse_grid::{analytic, file, RegularGrid};
+use sparse_grid::volume::{SampleType, Volume};
+use sparse_grid::{analytic, file, sgpp, RegularGrid};
+use std::io::{BufRead, Write};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -18,24 +20,69 @@ struct Args {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Sample a built-in function on the regular grid of a level and
-    /// hierarchize it into a grid file.
+    /// Sample a built-in function or a uniform volume on the regular grid
+    /// of a level and hierarchize it into a grid file.
     Build {
-        /// One of the built-in functions (`sgrid build --function list`).
+        /// One of the built-in functions.
+        #[arg(long, group = "source")]
+        function: Option<String>,
+        /// An NRRD volume (raw encoding), resampled trilinearly.
+        #[arg(long, group = "source")]
+        volume: Option<PathBuf>,
+        /// A headerless raw volume (x fastest); needs --dims and --type.
+        #[arg(long, group = "source", requires_all = ["dims", "sample_type"])]
+        raw: Option<PathBuf>,
+        /// The raw volume's size, e.g. 256,256,128.
+        #[arg(long, value_delimiter = ',')]
+        dims: Option<Vec<usize>>,
+        /// The raw volume's sample type: u8, i8, u16, i16, u32, i32, f32, f64.
+        #[arg(long = "type")]
+        sample_type: Option<String>,
+        /// The raw volume's samples are big-endian (default little).
         #[arg(long)]
-        function: String,
+        big_endian: bool,
         #[arg(long, value_parser = clap::value_parser!(u32).range(1..=20))]
         level: u32,
         #[arg(short, long)]
         output: PathBuf,
     },
+    /// Convert SG++ text files (Grid::serialize, DataVector::toString of the
+    /// hierarchical coefficients) of a regular `linear` grid to a grid file.
+    ImportSgpp {
+        grid: PathBuf,
+        alpha: PathBuf,
+        #[arg(short, long)]
+        output: PathBuf,
+    },
+    /// Write a grid file as SG++ text files (grid and coefficients).
+    ExportSgpp {
+        file: PathBuf,
+        grid: PathBuf,
+        alpha: PathBuf,
+    },
     /// Basis, storage, level, points, subspaces and value bounds of a file.
     Info { file: PathBuf },
-    /// The interpolant's value and gradient at a point of the unit cube.
+    /// The interpolant at points: `x,y,z` per line of a CSV file (or `-`
+    /// for standard input; `#` starts a comment), one value per line on
+    /// standard output with 17 significant digits.
     Eval {
         file: PathBuf,
-        #[arg(num_args = 3, value_names = ["X", "Y", "Z"], allow_negative_numbers = true)]
-        point: Vec<f64>,
+        #[arg(long)]
+        points: PathBuf,
+        /// Also print the gradient: `value,df/dx,df/dy,df/dz`.
+        #[arg(long)]
+        gradient: bool,
+    },
+    /// Max and RMS error of the grid against a built-in function at random
+    /// points of the unit cube.
+    Error {
+        file: PathBuf,
+        #[arg(long)]
+        function: String,
+        #[arg(long, default_value_t = 100_000, value_parser = clap::value_parser!(u64).range(1..=100_000_000))]
+        samples: u64,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
     },
 }
 
@@ -50,27 +97,93 @@ fn run(args: Args) -> Result<(), String> {
     match args.command {
         Command::Build {
             function,
+            volume,
+            raw,
+            dims,
+            sample_type,
+            big_endian,
             level,
             output,
         } => {
-            let f = analytic::by_name(&function).ok_or_else(|| {
-                format!(
-                    "unknown function {function:?}: the built-in ones are {:?}",
-                    analytic::NAMES
-                )
-            })?;
             let started = Instant::now();
-            let grid = RegularGrid::from_function(level, f).map_err(|e| e.to_string())?;
+            let (grid, source) = match (function, volume, raw) {
+                (Some(function), None, None) => {
+                    let f = builtin(&function)?;
+                    (RegularGrid::from_function(level, f), function)
+                }
+                (None, volume, raw) => {
+                    let (volume, path) = match (volume, raw) {
+                        (Some(path), None) => (Volume::read_nrrd(&path), path),
+                        (None, Some(path)) => {
+                            let dims = dims.expect("clap requires --dims");
+                            if dims.len() != 3 {
+                                return Err(format!("--dims needs 3 sizes, got {dims:?}"));
+                            }
+                            let name = sample_type.expect("clap requires --type");
+                            let kind = SampleType::parse(&name).ok_or_else(|| {
+                                format!("--type {name:?} is not one of u8, i8, u16, i16, u32, i32, f32, f64")
+                            })?;
+                            (
+                                Volume::read_raw(
+                                    &path,
+                                    [dims[0], dims[1], dims[2]],
+                                    kind,
+                                    big_endian,
+                                ),
+                                path,
+                            )
+                        }
+                        _ => return Err("give one of --function, --volume or --raw".into()),
+                    };
+                    let volume = volume.map_err(|e| e.to_string())?;
+                    (
+                        RegularGrid::from_function(level, |x| volume.sample(x)),
+                        format!("{} ({:?} voxels)", path.display(), volume.dims),
+                    )
+                }
+                _ => return Err("give one of --function, --volume or --raw".into()),
+            };
+            let grid = grid.map_err(|e| e.to_string())?;
             file::save(&grid, &output).map_err(|e| format!("{}: {e}", output.display()))?;
             println!(
-                "{function} on the level-{level} regular grid: {} points in {:.2} s; wrote {}",
+                "{source} on the level-{level} regular grid: {} points in {:.2} s; wrote {}",
                 grid.num_points(),
                 started.elapsed().as_secs_f64(),
                 output.display()
             );
         }
+        Command::ImportSgpp {
+            grid,
+            alpha,
+            output,
+        } => {
+            let read = |path: &PathBuf| {
+                std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))
+            };
+            let imported = sgpp::import(&read(&grid)?, &read(&alpha)?)
+                .map_err(|e| format!("{} and {}: {e}", grid.display(), alpha.display()))?;
+            file::save(&imported, &output).map_err(|e| format!("{}: {e}", output.display()))?;
+            println!(
+                "SG++ linear grid, regular level {}, {} points; wrote {}",
+                imported.level(),
+                imported.num_points(),
+                output.display()
+            );
+        }
+        Command::ExportSgpp {
+            file: path,
+            grid,
+            alpha,
+        } => {
+            let loaded = load(&path)?;
+            let (grid_text, alpha_text) = sgpp::export(&loaded);
+            for (target, text) in [(&grid, grid_text), (&alpha, alpha_text)] {
+                std::fs::write(target, text).map_err(|e| format!("{}: {e}", target.display()))?;
+            }
+            println!("wrote {} and {}", grid.display(), alpha.display());
+        }
         Command::Info { file: path } => {
-            let grid = file::load(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+            let grid = load(&path)?;
             let mut nodal = grid.clone();
             nodal.dehierarchize();
             let (low, high) = nodal
@@ -91,20 +204,130 @@ fn run(args: Args) -> Result<(), String> {
                 "  |f| <=     {:.6e} anywhere (sum of largest surpluses)",
                 grid.magnitude_bound()
             );
-        }
-        Command::Eval { file: path, point } => {
-            let grid = file::load(&path).map_err(|e| format!("{}: {e}", path.display()))?;
-            let x = [point[0], point[1], point[2]];
-            if x.iter().any(|c| !(0.0..=1.0).contains(c)) {
-                return Err(format!("the point {x:?} is outside the unit cube [0, 1]^3"));
-            }
-            let (value, gradient) = grid.evaluate_with_gradient(x);
-            println!("f{x:?} = {value:.17e}");
+            let bytes = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
             println!(
-                "grad f = [{:.17e}, {:.17e}, {:.17e}]",
-                gradient[0], gradient[1], gradient[2]
+                "  bytes      {bytes} in the file, {} in memory (8 per point and {} per subspace)",
+                8 * grid.num_points()
+                    + grid.subspaces().len() * std::mem::size_of::<sparse_grid::Subspace>(),
+                std::mem::size_of::<sparse_grid::Subspace>()
+            );
+            println!("  surpluses per level |l|_1: points, largest |surplus|, RMS surplus");
+            let coefficients = grid.coefficients();
+            for sum in 3..=grid.level() + 2 {
+                let (mut count, mut largest, mut squares) = (0usize, 0.0f64, 0.0);
+                for subspace in grid.subspaces() {
+                    if subspace.level.iter().map(|&l| l as u32).sum::<u32>() == sum {
+                        for c in
+                            &coefficients[subspace.offset..subspace.offset + subspace.num_points()]
+                        {
+                            count += 1;
+                            largest = largest.max(c.abs());
+                            squares += c * c;
+                        }
+                    }
+                }
+                let rms = (squares / count.max(1) as f64).sqrt();
+                println!("    {sum:>2}  {count:>9}  {largest:.3e}  {rms:.3e}");
+            }
+        }
+        Command::Eval {
+            file: path,
+            points,
+            gradient,
+        } => {
+            let grid = load(&path)?;
+            let input: Box<dyn BufRead> = if points.as_os_str() == "-" {
+                Box::new(std::io::stdin().lock())
+            } else {
+                let file = std::fs::File::open(&points)
+                    .map_err(|e| format!("{}: {e}", points.display()))?;
+                Box::new(std::io::BufReader::new(file))
+            };
+            let mut out = std::io::BufWriter::new(std::io::stdout().lock());
+            for (number, line) in input.lines().enumerate() {
+                let line = line.map_err(|e| format!("{}: {e}", points.display()))?;
+                let content = line.split('#').next().unwrap_or("").trim();
+                if content.is_empty() {
+                    continue;
+                }
+                let x = parse_point(content).map_err(|problem| {
+                    format!("{} line {}: {problem}", points.display(), number + 1)
+                })?;
+                let (value, g) = grid.evaluate_with_gradient(x);
+                let written = if gradient {
+                    writeln!(
+                        out,
+                        "{value:.16e},{:.16e},{:.16e},{:.16e}",
+                        g[0], g[1], g[2]
+                    )
+                } else {
+                    writeln!(out, "{value:.16e}")
+                };
+                written.map_err(|e| format!("writing the values: {e}"))?;
+            }
+        }
+        Command::Error {
+            file: path,
+            function,
+            samples,
+            seed,
+        } => {
+            let grid = load(&path)?;
+            let f = builtin(&function)?;
+            let mut random = seed;
+            let (mut max, mut sum) = (0.0f64, 0.0);
+            for _ in 0..samples {
+                let x = std::array::from_fn(|_| split_mix(&mut random));
+                let e = (grid.evaluate(x) - f(x)).abs();
+                max = max.max(e);
+                sum += e * e;
+            }
+            println!(
+                "{function} against {}: max error {max:.6e}, RMS error {:.6e} at {samples} random points",
+                path.display(),
+                (sum / samples as f64).sqrt()
             );
         }
     }
     Ok(())
+}
+
+fn load(path: &std::path::Path) -> Result<RegularGrid, String> {
+    file::load(path).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+fn builtin(name: &str) -> Result<analytic::Field, String> {
+    analytic::by_name(name).ok_or_else(|| {
+        format!(
+            "unknown function {name:?}: the built-in ones are {:?}",
+            analytic::NAMES
+        )
+    })
+}
+
+/// `x,y,z` in the unit cube.
+fn parse_point(text: &str) -> Result<[f64; 3], String> {
+    let fields: Vec<&str> = text.split(',').map(str::trim).collect();
+    let [x, y, z] = fields[..] else {
+        return Err(format!("expected x,y,z, got {text:?}"));
+    };
+    let mut point = [0.0; 3];
+    for (c, field) in point.iter_mut().zip([x, y, z]) {
+        *c = field
+            .parse()
+            .map_err(|_| format!("{field:?} is not a number"))?;
+        if !(0.0..=1.0).contains(c) {
+            return Err(format!("{field} is outside the unit cube [0, 1]"));
+        }
+    }
+    Ok(point)
+}
+
+/// SplitMix64: uniform in [0, 1), repeatable from the seed.
+fn split_mix(state: &mut u64) -> f64 {
+    *state = state.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    let mut z = *state;
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
 }

@@ -1,0 +1,90 @@
+"""Makes the SG++ fixtures of sparse-grid/tests/fixtures with SG++ itself
+(pysgpp 3.3.1), the oracle for `sgrid import-sgpp` / `export-sgpp`:
+
+  python3 -m venv target/sgpp && target/sgpp/bin/pip install pysgpp==3.3.1 "numpy<2"
+  target/sgpp/bin/python scripts/sgpp-fixtures.py [EXPORTED.grid EXPORTED.alpha]
+
+Writes linear-l4.grid and linear-l4.alpha (a regular level-4 `linear` grid,
+hierarchized from a smooth function) and linear-l4.evals (points and SG++'s
+OperationEval values there); and linear-hard-points.csv: SG++'s values of
+regular `linear` grids of levels 2 to 10, hierarchized from a smooth, a
+kinked and a discontinuous Genz function (the same definitions as
+sparse_grid::analytic), at hard points: grid points, dyadic planes, faces,
+edges and corners of the cube, x = 1 - 2^-20 and the next float after 0.5. Given a grid and coefficients exported by
+sparsecast, it instead loads them in SG++ and prints its values at the same
+points, to compare with `sgrid eval`.
+"""
+import math
+import os
+import sys
+
+import pysgpp
+
+HERE = os.path.join(os.path.dirname(__file__), "..", "sparse-grid", "tests", "fixtures")
+POINTS = [(0.3, 0.6, 0.2), (0.71, 0.05, 0.93), (0.5, 0.5, 0.5), (0.125, 0.875, 0.4375), (0.99, 0.01, 0.5)]
+
+
+def f(x):
+    return math.sin(3 * x[0]) * (1 + x[1] * x[1]) * math.exp(2 * x[2])
+
+
+def evaluate(grid, alpha):
+    op = pysgpp.createOperationEval(grid)
+    return [op.eval(alpha, pysgpp.DataVector(list(p))) for p in POINTS]
+
+
+if len(sys.argv) == 3:
+    grid = pysgpp.Grid.unserialize(open(sys.argv[1]).read())
+    # pysgpp has no DataVector parser; the text is plain scientific notation.
+    text = open(sys.argv[2]).read().strip()
+    alpha = pysgpp.DataVector([float(t) for t in text[1:-1].split(",")])
+    for p, v in zip(POINTS, evaluate(grid, alpha)):
+        print(*p, repr(v))
+    sys.exit(0)
+
+grid = pysgpp.Grid.createLinearGrid(3)
+grid.getGenerator().regular(4)
+storage = grid.getStorage()
+alpha = pysgpp.DataVector(grid.getSize())
+for i in range(grid.getSize()):
+    point = storage.getPoint(i)
+    alpha[i] = f([storage.getCoordinate(point, d) for d in range(3)])
+pysgpp.createOperationHierarchisation(grid).doHierarchisation(alpha)
+with open(os.path.join(HERE, "linear-l4.grid"), "w") as out:
+    out.write(grid.serialize())
+with open(os.path.join(HERE, "linear-l4.alpha"), "w") as out:
+    out.write(alpha.toString())
+with open(os.path.join(HERE, "linear-l4.evals"), "w") as out:
+    for p, v in zip(POINTS, evaluate(grid, alpha)):
+        out.write("%r %r %r %r\n" % (p[0], p[1], p[2], v))
+
+# Genz functions as in sparse_grid::analytic (a = 5, u = (0.55, 0.45, 0.5)).
+A, U = 5.0, (0.55, 0.45, 0.5)
+GENZ = {
+    "genz_gaussian": lambda x: math.exp(-A * A * sum((x[i] - U[i]) ** 2 for i in range(3))),
+    "genz_continuous": lambda x: math.exp(-A * sum(abs(x[i] - U[i]) for i in range(3))),
+    "genz_discontinuous": lambda x: 0.0 if x[0] > U[0] or x[1] > U[1] else math.exp(A * sum(x) / 3.0),
+}
+NEXT = math.nextafter(0.5, 1.0)
+HARD = [
+    (0.5, 0.5, 0.5), (0.25, 0.75, 0.5), (0.375, 0.625, 0.125),  # grid points
+    (0.5, 0.3, 0.7), (0.3, 0.25, 0.9), (0.6, 0.45, 0.0625),  # on dyadic planes
+    (0.0, 0.4, 0.6), (1.0, 0.4, 0.6), (0.3, 0.0, 1.0), (0.0, 0.0, 0.0), (1.0, 1.0, 1.0), (0.0, 1.0, 0.5),
+    (1 - 2.0 ** -20, 0.5, 0.5), (NEXT, NEXT, NEXT), (0.55, 0.45, 0.5), (0.71, 0.05, 0.93),
+]
+with open(os.path.join(HERE, "linear-hard-points.csv"), "w") as out:
+    out.write("# function,level,x,y,z,SG++ value (pysgpp 3.3.1, scripts/sgpp-fixtures.py)\n")
+    for name, f in GENZ.items():
+        for level in range(2, 11):
+            grid = pysgpp.Grid.createLinearGrid(3)
+            grid.getGenerator().regular(level)
+            storage = grid.getStorage()
+            alpha = pysgpp.DataVector(grid.getSize())
+            for i in range(grid.getSize()):
+                point = storage.getPoint(i)
+                alpha[i] = f([storage.getCoordinate(point, d) for d in range(3)])
+            pysgpp.createOperationHierarchisation(grid).doHierarchisation(alpha)
+            op = pysgpp.createOperationEval(grid)
+            for x in HARD:
+                value = op.eval(alpha, pysgpp.DataVector(list(x)))
+                out.write("%s,%d,%r,%r,%r,%r\n" % (name, level, x[0], x[1], x[2], value))

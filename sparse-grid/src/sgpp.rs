@@ -1,0 +1,358 @@
+//! SG++'s text formats, for grids of the `linear` basis: the grid as
+//! `Grid::serialize` writes it (serialization version 9, SG++ 3.x) and the
+//! coefficients as `DataVector::toString` writes them. Checked against
+//! SG++ 3.3.1 itself: `scripts/sgpp-fixtures.py` made the fixtures in
+//! `tests/fixtures`, and reads back what [`export`] writes.
+//!
+//! Grid text, whitespace-separated: the type name; `version dim points`;
+//! `0` and one bounding-box entry `left right dirichletLeft dirichletRight`
+//! per dimension; then per point `dim`, `l_0 i_0 l_1 i_1 ...` and a leaf
+//! flag. Coefficient `k` belongs to point `k` in file order. The point set
+//! must be a regular grid (this build has no adaptive storage yet), in any
+//! order; the bounding box must be the unit cube (place the cube in the
+//! world with the scene's `world_box` instead).
+
+use crate::regular::{GridPoint, RegularGrid, DIM, MAX_LEVEL};
+
+/// Why SG++ text could not be imported, naming the problem and where.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum SgppError {
+    #[error("the SG++ grid text ends early: expected {0}")]
+    Truncated(&'static str),
+    #[error("SG++ grid text: {what} {token:?} is not a valid number")]
+    Number { what: &'static str, token: String },
+    #[error("SG++ grid type {0:?} is not supported: this build imports `linear` grids (linearBoundary and modlinear are not implemented yet)")]
+    Basis(String),
+    #[error("this is SG++ coefficient text (a DataVector), not a grid: give the grid file first, then the coefficients")]
+    SwappedFiles,
+    #[error("SG++ serialization version {0} is not supported: this build reads version 9 (SG++ 3.x); re-serialize the grid with a current SG++")]
+    Version(u64),
+    #[error("the grid is {0}-dimensional; sparsecast renders 3D grids")]
+    Dimension(u64),
+    #[error("the bounding box is not the unit cube in dimension {0} (got {1}); place the cube in the world with the scene's world_box instead")]
+    BoundingBox(usize, String),
+    #[error("point {point}: {problem}")]
+    Point { point: usize, problem: String },
+    #[error("the {points} points are not a regular sparse grid: a level-{level} regular grid has {expected} points with |l|_1 <= {max_sum} (adaptive grids are not supported yet)")]
+    NotRegular {
+        points: usize,
+        level: u32,
+        expected: usize,
+        max_sum: u32,
+    },
+    #[error("the coefficient text is not an SG++ DataVector `[v0, v1, ...]`")]
+    VectorSyntax,
+    #[error("coefficient {index} {token:?} is not a finite number")]
+    Coefficient { index: usize, token: String },
+    #[error("{grid} grid points but {coefficients} coefficients")]
+    CountMismatch { grid: usize, coefficients: usize },
+}
+
+struct Tokens<'a>(std::str::SplitWhitespace<'a>);
+
+impl Tokens<'_> {
+    fn text(&mut self, what: &'static str) -> Result<&str, SgppError> {
+        self.0.next().ok_or(SgppError::Truncated(what))
+    }
+
+    fn int(&mut self, what: &'static str) -> Result<u64, SgppError> {
+        let token = self.text(what)?;
+        token.parse().map_err(|_| SgppError::Number {
+            what,
+            token: token.into(),
+        })
+    }
+
+    fn float(&mut self, what: &'static str) -> Result<f64, SgppError> {
+        let token = self.text(what)?;
+        token.parse().map_err(|_| SgppError::Number {
+            what,
+            token: token.into(),
+        })
+    }
+}
+
+/// A regular grid from SG++'s grid text and its coefficients (the
+/// hierarchical surpluses, as SG++ holds them).
+pub fn import(grid_text: &str, coefficients_text: &str) -> Result<RegularGrid, SgppError> {
+    let points = parse_points(grid_text)?;
+    let values = parse_vector(coefficients_text)?;
+    if values.len() != points.len() {
+        return Err(SgppError::CountMismatch {
+            grid: points.len(),
+            coefficients: values.len(),
+        });
+    }
+    let max_sum = points
+        .iter()
+        .map(|p| p.level.iter().map(|&l| l as u32).sum::<u32>())
+        .max()
+        .unwrap_or(DIM as u32);
+    let level = max_sum.saturating_sub(DIM as u32 - 1).max(1);
+    let expected = RegularGrid::points_at_level(level).unwrap_or(usize::MAX);
+    if level > MAX_LEVEL || expected != points.len() {
+        return Err(SgppError::NotRegular {
+            points: points.len(),
+            level,
+            expected,
+            max_sum: level + DIM as u32 - 1,
+        });
+    }
+    let mut surpluses = vec![0.0; expected];
+    let mut seen = vec![false; expected];
+    let shape = RegularGrid::new(level).expect("level checked");
+    for (k, (point, value)) in points.iter().zip(values).enumerate() {
+        let position = shape.position_of(*point).ok_or_else(|| SgppError::Point {
+            point: k,
+            problem: format!("{point:?} is not a point of the regular grid"),
+        })?;
+        if std::mem::replace(&mut seen[position], true) {
+            return Err(SgppError::Point {
+                point: k,
+                problem: format!("{point:?} appears twice"),
+            });
+        }
+        surpluses[position] = value;
+    }
+    Ok(RegularGrid::from_surpluses(level, surpluses).expect("count and values checked"))
+}
+
+fn parse_points(text: &str) -> Result<Vec<GridPoint>, SgppError> {
+    let mut tokens = Tokens(text.split_whitespace());
+    let basis = tokens.text("the grid type")?;
+    if basis.starts_with('[') {
+        return Err(SgppError::SwappedFiles);
+    }
+    if basis != "linear" {
+        return Err(SgppError::Basis(basis.into()));
+    }
+    let version = tokens.int("the serialization version")?;
+    if version != 9 {
+        return Err(SgppError::Version(version));
+    }
+    let dim = tokens.int("the dimension")?;
+    if dim != DIM as u64 {
+        return Err(SgppError::Dimension(dim));
+    }
+    let count = tokens.int("the number of points")?;
+    // Each point takes 2 + 2 dim tokens: a count the text cannot hold is
+    // refused before anything is allocated for it.
+    if count > (text.len() / (2 + 4 * DIM)) as u64 {
+        return Err(SgppError::Truncated(
+            "as many points as the header announces",
+        ));
+    }
+    if tokens.int("the bounding-box flag")? != 0 {
+        return Err(SgppError::BoundingBox(0, "a stretched grid".into()));
+    }
+    for j in 0..DIM {
+        let entry = [
+            tokens.float("a bounding-box left end")?,
+            tokens.float("a bounding-box right end")?,
+            tokens.float("a Dirichlet flag")?,
+            tokens.float("a Dirichlet flag")?,
+        ];
+        if entry != [0.0, 1.0, 0.0, 0.0] {
+            return Err(SgppError::BoundingBox(j, format!("{entry:?}")));
+        }
+    }
+    (0..count as usize)
+        .map(|k| {
+            let bad = |problem: String| SgppError::Point { point: k, problem };
+            if tokens.int("a point's dimension")? != DIM as u64 {
+                return Err(bad("its dimension is not 3".into()));
+            }
+            let mut point = GridPoint {
+                level: [0; DIM],
+                index: [0; DIM],
+            };
+            for j in 0..DIM {
+                let (l, i) = (tokens.int("a level")?, tokens.int("an index")?);
+                if !(1..=MAX_LEVEL as u64).contains(&l) || i % 2 == 0 || i >= 1 << l {
+                    return Err(bad(format!(
+                        "level {l} and index {i} in dimension {j} are not a point of the linear basis (levels 1 to {MAX_LEVEL}, odd indices below 2^level)"
+                    )));
+                }
+                (point.level[j], point.index[j]) = (l as u8, i as u32);
+            }
+            if tokens.int("a leaf flag")? > 1 {
+                return Err(bad("its leaf flag is not 0 or 1".into()));
+            }
+            Ok(point)
+        })
+        .collect()
+}
+
+/// The values of an SG++ DataVector's text, `[v0, v1, ...]`.
+pub fn parse_vector(text: &str) -> Result<Vec<f64>, SgppError> {
+    let inner = text
+        .trim()
+        .strip_prefix('[')
+        .and_then(|t| t.strip_suffix(']'))
+        .ok_or(SgppError::VectorSyntax)?;
+    if inner.trim().is_empty() {
+        return Ok(Vec::new());
+    }
+    inner
+        .split(',')
+        .enumerate()
+        .map(|(index, token)| {
+            let token = token.trim();
+            match token.parse::<f64>() {
+                Ok(v) if v.is_finite() => Ok(v),
+                _ => Err(SgppError::Coefficient {
+                    index,
+                    token: token.into(),
+                }),
+            }
+        })
+        .collect()
+}
+
+/// SG++'s grid text and coefficient text for `grid`, as SG++ 3.x writes
+/// them (points in this crate's storage order).
+pub fn export(grid: &RegularGrid) -> (String, String) {
+    let n = grid.num_points();
+    let finest = grid.level() + DIM as u32 - 1;
+    let mut text = format!("linear\n9 {DIM} {n}\n0\n");
+    text.push_str(&"0.000000e+00 1.000000e+00 0 0 ".repeat(DIM));
+    text.push('\n');
+    for position in 0..n {
+        let point = grid.point_at(position);
+        text.push_str(&format!("{DIM}\n"));
+        for j in 0..DIM {
+            text.push_str(&format!("{} {} ", point.level[j], point.index[j]));
+        }
+        let sum: u32 = point.level.iter().map(|&l| l as u32).sum();
+        text.push_str(&format!("\n{}\n", (sum == finest) as u8));
+    }
+    let mut vector = String::from("[");
+    for (k, value) in grid.coefficients().iter().enumerate() {
+        if k > 0 {
+            vector.push_str(if k % 20 == 0 { ", \n" } else { ", " });
+        }
+        vector.push_str(&scientific(*value));
+    }
+    vector.push(']');
+    (text, vector)
+}
+
+/// `%.20e` as C++ writes it: 21 significant digits (enough to round-trip
+/// any f64) and a signed exponent of at least two digits.
+fn scientific(value: f64) -> String {
+    let text = format!("{value:.20e}");
+    let (mantissa, exponent) = text.split_once('e').expect("{:e} has an exponent");
+    let exponent: i32 = exponent.parse().expect("an integer exponent");
+    let sign = if exponent < 0 { '-' } else { '+' };
+    format!("{mantissa}e{sign}{:02}", exponent.abs())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const GRID: &str = include_str!("../tests/fixtures/linear-l4.grid");
+    const ALPHA: &str = include_str!("../tests/fixtures/linear-l4.alpha");
+    const EVALS: &str = include_str!("../tests/fixtures/linear-l4.evals");
+
+    #[test]
+    fn a_grid_made_by_sgpp_evaluates_as_sgpp_evaluates_it() {
+        let grid = import(GRID, ALPHA).unwrap();
+        assert_eq!((grid.level(), grid.num_points()), (4, 111));
+        for line in EVALS.lines() {
+            let v: Vec<f64> = line
+                .split_whitespace()
+                .map(|t| t.parse().unwrap())
+                .collect();
+            let ours = grid.evaluate([v[0], v[1], v[2]]);
+            assert!(
+                (ours - v[3]).abs() <= 1e-13 * v[3].abs().max(1.0),
+                "{line}: {ours}"
+            );
+        }
+    }
+
+    /// Our hierarchization and evaluation against SG++'s, on grids we both
+    /// build from the same function: levels 2 to 10, smooth, kinked and
+    /// discontinuous, at grid points, on dyadic planes, faces, edges and
+    /// corners, at 1 - 2^-20 and at the next float after 0.5. Tolerance:
+    /// 1e-12 of the grid's value range.
+    #[test]
+    fn hierarchization_and_evaluation_agree_with_sgpp_at_hard_points() {
+        let csv = include_str!("../tests/fixtures/linear-hard-points.csv");
+        let mut grids = std::collections::HashMap::new();
+        let mut checked = 0;
+        for line in csv.lines().filter(|l| !l.starts_with('#')) {
+            let fields: Vec<&str> = line.split(',').collect();
+            let (name, level) = (fields[0], fields[1].parse::<u32>().unwrap());
+            let [x, y, z, sgpp] = std::array::from_fn(|k| fields[2 + k].parse::<f64>().unwrap());
+            let (grid, range) = grids.entry((name, level)).or_insert_with(|| {
+                let f = crate::analytic::by_name(name).unwrap();
+                let grid = RegularGrid::from_function(level, f).unwrap();
+                let mut nodal = grid.clone();
+                nodal.dehierarchize();
+                let values = nodal.coefficients();
+                let high = values.iter().cloned().fold(f64::MIN, f64::max);
+                let low = values.iter().cloned().fold(f64::MAX, f64::min);
+                (grid, (high - low).max(f64::MIN_POSITIVE))
+            });
+            let ours = grid.evaluate([x, y, z]);
+            assert!(
+                (ours - sgpp).abs() <= 1e-12 * *range,
+                "{name} level {level} at ({x}, {y}, {z}): {ours} against SG++ {sgpp}"
+            );
+            checked += 1;
+        }
+        assert_eq!(checked, 3 * 9 * 16);
+    }
+
+    #[test]
+    fn export_then_import_is_bit_exact_and_looks_like_sgpp() {
+        let grid = import(GRID, ALPHA).unwrap();
+        let (text, vector) = export(&grid);
+        let again = import(&text, &vector).unwrap();
+        let bits = |g: &RegularGrid| {
+            g.coefficients()
+                .iter()
+                .map(|c| c.to_bits())
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(bits(&again), bits(&grid));
+        assert!(text.starts_with("linear\n9 3 111\n0\n0.000000e+00 1.000000e+00 0 0 "));
+        assert_eq!(
+            scientific(3.389_340_620_080_999_7),
+            "3.38934062008099967755e+00"
+        );
+        assert_eq!(scientific(-4.2e-12), "-4.19999999999999987513e-12");
+        assert_eq!(vector.lines().count(), 111usize.div_ceil(20));
+    }
+
+    #[test]
+    fn what_cannot_be_imported_is_named() {
+        let error = |grid: &str, alpha: &str| import(grid, alpha).unwrap_err().to_string();
+        assert!(error(&GRID.replacen("linear", "modlinear", 1), ALPHA).contains("modlinear"));
+        assert!(error(&GRID.replacen("9 3 111", "7 3 111", 1), ALPHA).contains("version 7"));
+        assert!(error(&GRID.replacen("9 3 111", "9 2 111", 1), ALPHA).contains("2-dimensional"));
+        assert!(error(&GRID.replacen("9 3 111", "9 3 99999999", 1), ALPHA).contains("ends early"));
+        assert!(error(&GRID[..GRID.len() / 2], ALPHA).contains("ends early"));
+        let boxed = GRID.replacen("0.000000e+00 1.000000e+00", "0.000000e+00 2.000000e+00", 1);
+        assert!(error(&boxed, ALPHA).contains("bounding box"));
+        // Drop the last point: 110 points are no regular grid.
+        let cut = GRID
+            .trim_end()
+            .rsplitn(4, '\n')
+            .last()
+            .unwrap()
+            .replacen("111", "110", 1);
+        let fewer: Vec<&str> = ALPHA.trim_end_matches(']').rsplitn(2, ',').collect();
+        assert!(error(&cut, &format!("{}]", fewer[1])).contains("not a regular sparse grid"));
+        assert!(error(GRID, "[1.0, 2.0]").contains("111 grid points but 2 coefficients"));
+        assert!(error(ALPHA, GRID).contains("give the grid file first"));
+        assert!(error(GRID, "1.0, 2.0").contains("DataVector"));
+        assert!(error(GRID, &ALPHA.replacen("e+00", "e+999", 1)).contains("coefficient 0"));
+        let even = GRID.replacen("\n2 1 1 1 1 1 \n", "\n2 2 1 1 1 1 \n", 1);
+        assert!(error(&even, ALPHA).contains("point 1"));
+        let twice = GRID.replacen("\n2 3 1 1 1 1 \n", "\n2 1 1 1 1 1 \n", 1);
+        assert!(error(&twice, ALPHA).contains("appears twice"));
+    }
+}

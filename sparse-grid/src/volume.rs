@@ -1,0 +1,418 @@
+//! Uniform volumes, to be resampled onto a sparse grid: NRRD files (raw
+//! encoding, attached or detached data) and headerless raw files whose
+//! dimensions and sample type the user gives.
+//!
+//! Voxel `(i, j, k)` of an `n_x x n_y x n_z` volume sits at the centre of
+//! its cell, `x = (i + 1/2) / n_x` (NRRD's `cell` centering); between
+//! centres the volume is trilinear, beyond the outermost centres constant.
+//! The sparse grid's interior basis is zero on the cube's faces, so what
+//! the volume holds there is lost; a volume that does not vanish at its
+//! faces is best given a margin.
+//!
+//! Nothing is trusted: the header is read within [`MAX_HEADER`] bytes, the
+//! voxel count is bounded by [`MAX_VOXELS`], and the data's length must
+//! match before any of it is read.
+
+use std::io::Read;
+use std::path::{Path, PathBuf};
+
+/// Most bytes of NRRD header read before the data must begin.
+pub const MAX_HEADER: usize = 64 * 1024;
+/// Most voxels accepted (2^31: 16 GiB of f64 after conversion).
+pub const MAX_VOXELS: u64 = 1 << 31;
+
+/// Why a volume could not be read, naming the file and the problem.
+#[derive(Debug, thiserror::Error)]
+pub enum VolumeError {
+    #[error("{path}: {source}")]
+    Io {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("{path}: {problem}")]
+    Header { path: String, problem: String },
+    #[error("{path}: the data is {actual} bytes, but {dims:?} voxels of {kind} take {expected}")]
+    Length {
+        path: String,
+        dims: [usize; 3],
+        kind: SampleType,
+        expected: u64,
+        actual: u64,
+    },
+    #[error("{path}: voxel {index} is {value}, not a finite number")]
+    NonFinite {
+        path: String,
+        index: usize,
+        value: f64,
+    },
+}
+
+/// How one voxel is stored.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SampleType {
+    U8,
+    I8,
+    U16,
+    I16,
+    U32,
+    I32,
+    F32,
+    F64,
+}
+
+impl SampleType {
+    pub fn size(self) -> usize {
+        match self {
+            SampleType::U8 | SampleType::I8 => 1,
+            SampleType::U16 | SampleType::I16 => 2,
+            SampleType::U32 | SampleType::I32 | SampleType::F32 => 4,
+            SampleType::F64 => 8,
+        }
+    }
+
+    /// From a name as NRRD writes it (`uchar`, `short`, `float`, ...) or
+    /// as `sgrid` takes it (`u8`, `i16`, `f32`, ...).
+    pub fn parse(name: &str) -> Option<Self> {
+        Some(match name.trim() {
+            "u8" | "uchar" | "unsigned char" | "uint8" | "uint8_t" => SampleType::U8,
+            "i8" | "signed char" | "int8" | "int8_t" => SampleType::I8,
+            "u16" | "ushort" | "unsigned short" | "uint16" | "uint16_t" => SampleType::U16,
+            "i16" | "short" | "signed short" | "int16" | "int16_t" => SampleType::I16,
+            "u32" | "uint" | "unsigned int" | "uint32" | "uint32_t" => SampleType::U32,
+            "i32" | "int" | "signed int" | "int32" | "int32_t" => SampleType::I32,
+            "f32" | "float" => SampleType::F32,
+            "f64" | "double" => SampleType::F64,
+            _ => return None,
+        })
+    }
+
+    fn decode(self, bytes: &[u8], big_endian: bool) -> f64 {
+        macro_rules! read {
+            ($t:ty) => {{
+                let array = bytes.try_into().expect("one sample");
+                if big_endian {
+                    <$t>::from_be_bytes(array) as f64
+                } else {
+                    <$t>::from_le_bytes(array) as f64
+                }
+            }};
+        }
+        match self {
+            SampleType::U8 => bytes[0] as f64,
+            SampleType::I8 => bytes[0] as i8 as f64,
+            SampleType::U16 => read!(u16),
+            SampleType::I16 => read!(i16),
+            SampleType::U32 => read!(u32),
+            SampleType::I32 => read!(i32),
+            SampleType::F32 => read!(f32),
+            SampleType::F64 => read!(f64),
+        }
+    }
+}
+
+impl std::fmt::Display for SampleType {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}", format!("{self:?}").to_lowercase())
+    }
+}
+
+/// A uniform volume, x fastest, as f64.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Volume {
+    pub dims: [usize; 3],
+    pub values: Vec<f64>,
+}
+
+impl Volume {
+    /// The volume's trilinear interpolant at `x` in the unit cube.
+    pub fn sample(&self, x: [f64; 3]) -> f64 {
+        let mut base = [0usize; 3];
+        let mut weight = [0.0f64; 3];
+        for j in 0..3 {
+            let n = self.dims[j];
+            let t = (x[j] * n as f64 - 0.5).clamp(0.0, (n - 1) as f64);
+            base[j] = (t.floor() as usize).min(n.saturating_sub(2));
+            weight[j] = if n == 1 { 0.0 } else { t - base[j] as f64 };
+        }
+        let at = |i: usize, j: usize, k: usize| {
+            let (i, j, k) = (
+                (base[0] + i).min(self.dims[0] - 1),
+                (base[1] + j).min(self.dims[1] - 1),
+                (base[2] + k).min(self.dims[2] - 1),
+            );
+            self.values[i + self.dims[0] * (j + self.dims[1] * k)]
+        };
+        let mut value = 0.0;
+        for (k, wk) in [(0, 1.0 - weight[2]), (1, weight[2])] {
+            for (j, wj) in [(0, 1.0 - weight[1]), (1, weight[1])] {
+                for (i, wi) in [(0, 1.0 - weight[0]), (1, weight[0])] {
+                    value += wi * wj * wk * at(i, j, k);
+                }
+            }
+        }
+        value
+    }
+
+    /// A headerless raw file of `dims` voxels of `kind`, x fastest.
+    pub fn read_raw(
+        path: &Path,
+        dims: [usize; 3],
+        kind: SampleType,
+        big_endian: bool,
+    ) -> Result<Volume, VolumeError> {
+        let name = path.display().to_string();
+        check_dims(&name, dims)?;
+        let mut file = std::fs::File::open(path).map_err(io(path))?;
+        let actual = file.metadata().map_err(io(path))?.len();
+        read_samples(&name, &mut file, actual, dims, kind, big_endian)
+    }
+
+    /// An NRRD file (magic `NRRD000N`), raw encoding, 3D, data attached
+    /// after the blank line or in a detached `data file`.
+    pub fn read_nrrd(path: &Path) -> Result<Volume, VolumeError> {
+        let name = path.display().to_string();
+        let header_error = |problem: String| VolumeError::Header {
+            path: name.clone(),
+            problem,
+        };
+        let mut file = std::fs::File::open(path).map_err(io(path))?;
+        let total = file.metadata().map_err(io(path))?.len();
+        let mut head = vec![0u8; MAX_HEADER.min(total as usize)];
+        file.read_exact(&mut head).map_err(io(path))?;
+        if !head.starts_with(b"NRRD000") {
+            return Err(header_error("not an NRRD file (no NRRD000x magic)".into()));
+        }
+        let end = head
+            .windows(2)
+            .position(|w| w == b"\n\n")
+            .ok_or_else(|| header_error(format!("no end of header within {MAX_HEADER} bytes")))?;
+        let text = std::str::from_utf8(&head[..end])
+            .map_err(|_| header_error("the header is not text".into()))?;
+        let mut fields = std::collections::HashMap::new();
+        for line in text.lines().skip(1) {
+            if line.starts_with('#') || line.trim().is_empty() {
+                continue;
+            }
+            if let Some((key, value)) = line.split_once(": ") {
+                fields.insert(key.trim().to_lowercase(), value.trim().to_string());
+            } else if !line.contains(":=") {
+                return Err(header_error(format!("malformed header line {line:?}")));
+            }
+        }
+        let field = |key: &str| {
+            fields
+                .get(key)
+                .ok_or_else(|| header_error(format!("no `{key}` field")))
+        };
+        let kind = SampleType::parse(field("type")?)
+            .ok_or_else(|| header_error(format!("unsupported type {:?}", fields["type"])))?;
+        if field("dimension")? != "3" {
+            return Err(header_error(format!(
+                "dimension {} is not 3",
+                fields["dimension"]
+            )));
+        }
+        let sizes: Vec<usize> = field("sizes")?
+            .split_whitespace()
+            .map(|s| {
+                s.parse()
+                    .map_err(|_| header_error(format!("bad size {s:?}")))
+            })
+            .collect::<Result<_, _>>()?;
+        let dims: [usize; 3] = sizes
+            .try_into()
+            .map_err(|_| header_error("sizes must list 3 numbers".into()))?;
+        check_dims(&name, dims)?;
+        let encoding = field("encoding")?;
+        if encoding != "raw" {
+            return Err(header_error(format!(
+                "encoding {encoding:?} is not supported: convert to raw first (e.g. `unu save -e raw`)"
+            )));
+        }
+        let big_endian = match fields.get("endian").map(String::as_str) {
+            None if kind.size() == 1 => false,
+            Some("little") => false,
+            Some("big") => true,
+            other => {
+                return Err(header_error(format!(
+                    "endian {other:?} is not little or big"
+                )))
+            }
+        };
+        let detached = fields.get("data file").or_else(|| fields.get("datafile"));
+        match detached {
+            Some(data) => {
+                let data_path: PathBuf = path.parent().unwrap_or(Path::new(".")).join(data);
+                Volume::read_raw(&data_path, dims, kind, big_endian)
+            }
+            None => {
+                use std::io::Seek;
+                let start = (end + 2) as u64;
+                file.seek(std::io::SeekFrom::Start(start))
+                    .map_err(io(path))?;
+                read_samples(&name, &mut file, total - start, dims, kind, big_endian)
+            }
+        }
+    }
+}
+
+fn io(path: &Path) -> impl Fn(std::io::Error) -> VolumeError + '_ {
+    move |source| VolumeError::Io {
+        path: path.display().to_string(),
+        source,
+    }
+}
+
+fn check_dims(path: &str, dims: [usize; 3]) -> Result<(), VolumeError> {
+    let voxels = dims.iter().map(|&d| d as u64).product::<u64>();
+    if dims.contains(&0) || voxels > MAX_VOXELS {
+        return Err(VolumeError::Header {
+            path: path.into(),
+            problem: format!(
+                "{dims:?} voxels: each side must be at least 1 and the total at most {MAX_VOXELS}"
+            ),
+        });
+    }
+    Ok(())
+}
+
+fn read_samples(
+    path: &str,
+    reader: &mut impl Read,
+    available: u64,
+    dims: [usize; 3],
+    kind: SampleType,
+    big_endian: bool,
+) -> Result<Volume, VolumeError> {
+    let count = dims.iter().product::<usize>();
+    let expected = (count * kind.size()) as u64;
+    if available != expected {
+        return Err(VolumeError::Length {
+            path: path.into(),
+            dims,
+            kind,
+            expected,
+            actual: available,
+        });
+    }
+    let mut bytes = vec![0u8; expected as usize];
+    reader
+        .read_exact(&mut bytes)
+        .map_err(|source| VolumeError::Io {
+            path: path.into(),
+            source,
+        })?;
+    let values: Vec<f64> = bytes
+        .chunks_exact(kind.size())
+        .map(|sample| kind.decode(sample, big_endian))
+        .collect();
+    if let Some((index, &value)) = values.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+        return Err(VolumeError::NonFinite {
+            path: path.into(),
+            index,
+            value,
+        });
+    }
+    Ok(Volume { dims, values })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scratch(name: &str) -> PathBuf {
+        std::env::temp_dir().join(format!("sgrid-volume-{}-{name}", std::process::id()))
+    }
+
+    #[test]
+    fn trilinear_between_cell_centres_constant_beyond() {
+        // 2 x 1 x 1: centres at x = 1/4 (value 0) and 3/4 (value 8).
+        let volume = Volume {
+            dims: [2, 1, 1],
+            values: vec![0.0, 8.0],
+        };
+        assert_eq!(volume.sample([0.25, 0.5, 0.5]), 0.0);
+        assert_eq!(volume.sample([0.5, 0.1, 0.9]), 4.0);
+        assert_eq!(volume.sample([0.75, 0.5, 0.5]), 8.0);
+        assert_eq!(volume.sample([1.0, 0.5, 0.5]), 8.0);
+        assert_eq!(volume.sample([0.0, 0.5, 0.5]), 0.0);
+        // A linear field is reproduced exactly between centres.
+        let n = 5;
+        let values = (0..n * n * n)
+            .map(|v| {
+                let (i, j, k) = (v % n, v / n % n, v / (n * n));
+                (i + 2 * j + 3 * k) as f64
+            })
+            .collect();
+        let volume = Volume {
+            dims: [n; 3],
+            values,
+        };
+        let x = [0.37, 0.52, 0.61];
+        let expected: f64 = (0..3)
+            .map(|j| (j + 1) as f64 * (x[j] * n as f64 - 0.5))
+            .sum();
+        assert!((volume.sample(x) - expected).abs() < 1e-12);
+    }
+
+    #[test]
+    fn nrrd_attached_and_detached_and_raw_read_the_same_voxels() {
+        let voxels: Vec<u16> = (0..24).map(|v| v * 1000).collect();
+        let bytes: Vec<u8> = voxels.iter().flat_map(|v| v.to_be_bytes()).collect();
+        let header = "NRRD0004\n# made by a test\ntype: ushort\ndimension: 3\nsizes: 2 3 4\nencoding: raw\nendian: big\n";
+        let attached = scratch("attached.nrrd");
+        std::fs::write(&attached, [header.as_bytes(), b"\n", &bytes].concat()).unwrap();
+        let raw = scratch("data.raw");
+        std::fs::write(&raw, &bytes).unwrap();
+        let detached = scratch("detached.nhdr");
+        let data_name = raw.file_name().unwrap().to_str().unwrap();
+        std::fs::write(&detached, format!("{header}data file: {data_name}\n\n")).unwrap();
+        let expected = Volume {
+            dims: [2, 3, 4],
+            values: voxels.iter().map(|&v| v as f64).collect(),
+        };
+        assert_eq!(Volume::read_nrrd(&attached).unwrap(), expected);
+        assert_eq!(Volume::read_nrrd(&detached).unwrap(), expected);
+        assert_eq!(
+            Volume::read_raw(&raw, [2, 3, 4], SampleType::U16, true).unwrap(),
+            expected
+        );
+        for path in [attached, detached, raw] {
+            std::fs::remove_file(path).unwrap();
+        }
+    }
+
+    #[test]
+    fn bad_volumes_are_refused_with_the_problem_named() {
+        let path = scratch("bad.nrrd");
+        let error = |content: &[u8]| {
+            std::fs::write(&path, content).unwrap();
+            Volume::read_nrrd(&path).unwrap_err().to_string()
+        };
+        let good =
+            "NRRD0004\ntype: float\ndimension: 3\nsizes: 2 2 2\nencoding: raw\nendian: little\n\n";
+        let data = [0u8; 32];
+        assert!(error(b"P6\n").contains("not an NRRD file"));
+        assert!(error(good.replace("float", "quaternion").as_bytes()).contains("unsupported type"));
+        assert!(error(good.replace("dimension: 3", "dimension: 2").as_bytes()).contains("not 3"));
+        assert!(error(good.replace("raw", "gzip").as_bytes()).contains("unu save -e raw"));
+        assert!(error(good.replace("2 2 2", "0 2 2").as_bytes()).contains("at least 1"));
+        assert!(error(good.replace("2 2 2", "99999 99999 99999").as_bytes()).contains("at most"));
+        assert!(error(&[good.as_bytes(), &data[..31]].concat()).contains("31 bytes"));
+        assert!(error(good.trim_end().as_bytes()).contains("no end of header"));
+        let mut nan = data;
+        nan[4..8].copy_from_slice(&f32::NAN.to_le_bytes());
+        assert!(error(&[good.as_bytes(), &nan].concat()).contains("voxel 1 is NaN"));
+        std::fs::remove_file(&path).unwrap();
+        let missing = Volume::read_raw(
+            Path::new("/nonexistent.raw"),
+            [1, 1, 1],
+            SampleType::U8,
+            false,
+        );
+        assert!(missing
+            .unwrap_err()
+            .to_string()
+            .contains("/nonexistent.raw"));
+    }
+}
