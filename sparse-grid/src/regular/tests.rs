@@ -258,3 +258,29 @@ fn point_counts_without_building_and_grids_from_surpluses() {
         Err(GridError::NonFiniteValue { .. })
     ));
 }
+
+/// Extreme magnitudes: fields scaled to 1e300 and 1e-300 (no overflow, no
+/// underflow on the way) give back every sample to 1e-12 of their scale
+/// after hierarchization and evaluation; 1e6 plus detail 1e-3 gives it back
+/// to 1e-9 absolute, a millionth of the detail (the offset alone rounds by
+/// 1e6 * 2^-52 = 2.2e-10 per operation).
+#[test]
+fn extreme_magnitudes_hierarchize_and_evaluate_within_tolerance() {
+    for (scale, offset, tolerance) in [
+        (1e300, 0.0, 1e-12 * 1e300),
+        (1e-300, 0.0, 1e-12 * 1e-300),
+        (1e-3, 1e6, 1e-9),
+    ] {
+        let f = |x: [f64; 3]| offset + scale * smooth(x);
+        let grid = RegularGrid::from_function(6, f).unwrap();
+        assert!(grid.coefficients().iter().all(|c| c.is_finite()));
+        for position in (0..grid.num_points()).step_by(7) {
+            let x = grid.point_at(position).coordinates();
+            let error = (grid.evaluate(x) - f(x)).abs();
+            assert!(
+                error <= tolerance,
+                "scale {scale:e}, offset {offset:e}: error {error:e} at {x:?}"
+            );
+        }
+    }
+}
