@@ -73,6 +73,18 @@ enum Command {
         #[arg(long)]
         gradient: bool,
     },
+    /// Measure (for scripts/bench-sgpp.sh): hierarchization of the regular
+    /// grid of a level, and pointwise evaluation at the points of a CSV
+    /// file, on one core; prints points per second and the sum of the
+    /// values (to check against a peer's).
+    Bench {
+        #[arg(long, value_parser = clap::value_parser!(u32).range(1..=20))]
+        level: u32,
+        #[arg(long)]
+        points: PathBuf,
+        #[arg(long, default_value = "genz_gaussian")]
+        function: String,
+    },
     /// Max and RMS error of the grid against a built-in function at random
     /// points of the unit cube.
     Error {
@@ -265,6 +277,39 @@ fn run(args: Args) -> Result<(), String> {
                 };
                 written.map_err(|e| format!("writing the values: {e}"))?;
             }
+        }
+        Command::Bench {
+            level,
+            points,
+            function,
+        } => {
+            let f = builtin(&function)?;
+            let text = std::fs::read_to_string(&points)
+                .map_err(|e| format!("{}: {e}", points.display()))?;
+            let xs: Vec<[f64; 3]> = text
+                .lines()
+                .filter(|l| !l.trim().is_empty())
+                .enumerate()
+                .map(|(n, l)| {
+                    parse_point(l).map_err(|e| format!("{} line {}: {e}", points.display(), n + 1))
+                })
+                .collect::<Result<_, _>>()?;
+            let mut grid = RegularGrid::from_function(level, f).map_err(|e| e.to_string())?;
+            grid.dehierarchize();
+            let started = Instant::now();
+            grid.hierarchize();
+            let hierarchize = started.elapsed().as_secs_f64();
+            let (mut rounds, mut sum) = (0u32, 0.0);
+            let started = Instant::now();
+            while rounds == 0 || started.elapsed().as_secs_f64() < 0.5 {
+                sum = xs.iter().map(|&x| grid.evaluate(x)).sum::<f64>();
+                rounds += 1;
+            }
+            let rate = (rounds as usize * xs.len()) as f64 / started.elapsed().as_secs_f64();
+            println!(
+                "sparsecast level {level}: {} points, hierarchize {hierarchize:.4} s, evaluate {rate:.0} points/s, sum {sum:.15e}",
+                grid.num_points()
+            );
         }
         Command::Error {
             file: path,

@@ -1,0 +1,31 @@
+#!/usr/bin/env bash
+# sparsecast's sparse-grid evaluation and hierarchization against SG++
+# (pysgpp 3.3.1, installed into a venv under target/bench), in one run, on
+# the same grids (regular `linear`, levels 6 to 12, sampled from
+# genz_gaussian) and the same 20000 random points, one core each
+# (OMP_NUM_THREADS=1 for SG++). Output: target/bench/sgpp.txt.
+#
+#   bash scripts/bench-sgpp.sh
+set -euo pipefail
+source "$(dirname "$0")/common.sh"
+cd "$SPARSECAST_ROOT"
+cargo build --release --locked -p sparse-grid --bin sgrid
+venv=target/bench/sgpp-venv
+if [ ! -x "$venv/bin/python" ]; then
+    python3 -m venv "$venv"
+    "$venv/bin/pip" install -q pysgpp==3.3.1 "numpy<2"
+fi
+mkdir -p target/bench
+points=target/bench/points-20000.csv
+python3 -c "
+import random
+random.seed(20000)
+print('\n'.join('%r,%r,%r' % (random.random(), random.random(), random.random()) for _ in range(20000)))
+" >"$points"
+{
+    echo "# $(date -u +%F) on $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs), one core each"
+    for level in 6 8 10 12; do
+        taskset -c 0 target/release/sgrid bench --level "$level" --points "$points"
+        OMP_NUM_THREADS=1 taskset -c 0 "$venv/bin/python" scripts/bench_sgpp.py "$level" "$points"
+    done
+} | tee target/bench/sgpp.txt

@@ -1,0 +1,52 @@
+"""SG++'s side of scripts/bench-sgpp.sh: on the regular `linear` grid of a
+level, sampled from genz_gaussian (as sparse_grid::analytic defines it),
+time hierarchization and pointwise evaluation (OperationEval, one point at a
+time, and OperationMultipleEval, all at once) at the points of a CSV file,
+one core. Prints points per second and the sum of the values.
+
+  python bench_sgpp.py LEVEL POINTS.csv
+"""
+import math
+import sys
+import time
+
+import pysgpp
+
+A, U = 5.0, (0.55, 0.45, 0.5)
+
+
+def f(x):
+    return math.exp(-A * A * sum((x[i] - U[i]) ** 2 for i in range(3)))
+
+
+level, path = int(sys.argv[1]), sys.argv[2]
+points = [tuple(map(float, line.split(","))) for line in open(path) if line.strip()]
+grid = pysgpp.Grid.createLinearGrid(3)
+grid.getGenerator().regular(level)
+storage = grid.getStorage()
+alpha = pysgpp.DataVector(grid.getSize())
+for i in range(grid.getSize()):
+    p = storage.getPoint(i)
+    alpha[i] = f([storage.getCoordinate(p, d) for d in range(3)])
+started = time.perf_counter()
+pysgpp.createOperationHierarchisation(grid).doHierarchisation(alpha)
+hierarchize = time.perf_counter() - started
+
+op = pysgpp.createOperationEval(grid)
+vectors = [pysgpp.DataVector(list(p)) for p in points]
+started = time.perf_counter()
+total = sum(op.eval(alpha, v) for v in vectors)
+single = len(points) / (time.perf_counter() - started)
+
+matrix = pysgpp.DataMatrix(len(points), 3)
+for row, p in enumerate(points):
+    for d in range(3):
+        matrix.set(row, d, p[d])
+result = pysgpp.DataVector(len(points))
+started = time.perf_counter()
+pysgpp.createOperationMultipleEval(grid, matrix).mult(alpha, result)
+multiple = len(points) / (time.perf_counter() - started)
+print(
+    "SG++ level %d: %d points, hierarchize %.4f s, evaluate %.0f points/s (OperationEval), %.0f points/s (OperationMultipleEval), sum %.15e"
+    % (level, grid.getSize(), hierarchize, single, multiple, total)
+)
