@@ -77,6 +77,28 @@ pub struct RegularGrid {
     coefficients: Vec<f64>,
     /// Every subspace, arranged for ray walks.
     pub(crate) all_subspaces: crate::ray::RayTables,
+    /// Every subspace arranged for pointwise evaluation: rows of fixed
+    /// `(l_0, l_1)`, each the offsets of `l_2 = 1, 2, ...` ([`EvalRow`]).
+    eval_rows: Vec<EvalRow>,
+    eval_offsets: Vec<usize>,
+}
+
+/// Hat tables of one point: see [`RegularGrid::hats`].
+struct Hats {
+    hat: [[f64; MAX_LEVEL as usize + 1]; DIM],
+    slope: [[f64; MAX_LEVEL as usize + 1]; DIM],
+    packed: [[usize; MAX_LEVEL as usize + 1]; DIM],
+}
+
+/// The subspaces `(l_0, l_1, 1..=len)`, whose offsets are
+/// `eval_offsets[start..start + len]`: evaluation multiplies the first two
+/// hats once per row.
+#[derive(Clone, Copy, Debug)]
+struct EvalRow {
+    l0: u8,
+    l1: u8,
+    start: u32,
+    len: u32,
 }
 
 impl RegularGrid {
@@ -112,12 +134,30 @@ impl RegularGrid {
                 }
             }
         }
+        let (mut eval_rows, mut eval_offsets) = (Vec::new(), Vec::new());
+        for l0 in 1..=n {
+            for l1 in 1..=n + 1 - l0 {
+                let start = eval_offsets.len() as u32;
+                for l2 in 1..=n + 2 - l0 - l1 {
+                    let s = subspace_of_level[(l0 * (n + 1) + l1) * (n + 1) + l2];
+                    eval_offsets.push(subspaces[s as usize].offset);
+                }
+                eval_rows.push(EvalRow {
+                    l0: l0 as u8,
+                    l1: l1 as u8,
+                    start,
+                    len: eval_offsets.len() as u32 - start,
+                });
+            }
+        }
         Ok(Self {
             level,
             all_subspaces: crate::ray::RayTables::new(&subspaces, |_| true, 0.0),
             subspaces,
             subspace_of_level,
             coefficients: vec![0.0; offset],
+            eval_rows,
+            eval_offsets,
         })
     }
 
@@ -303,7 +343,29 @@ impl RegularGrid {
     }
 
     pub fn evaluate(&self, x: [f64; DIM]) -> f64 {
-        self.evaluate_with(x, false).0
+        if x.iter().any(|c| !(0.0..=1.0).contains(c)) {
+            return 0.0;
+        }
+        let Hats { hat, packed, .. } = self.hats(x);
+        // sum over (l0, l1) of hat0 hat1 * (sum over l2 of hat2 * surplus):
+        // one multiply-add and one load per subspace in the inner loop.
+        let mut value = 0.0;
+        for row in &self.eval_rows {
+            let (l0, l1) = (row.l0 as usize, row.l1 as usize);
+            let outer = hat[0][l0] * hat[1][l1];
+            if outer == 0.0 {
+                continue;
+            }
+            let base = packed[0][l0] | packed[1][l1] << (l0 - 1);
+            let shift = l0 + l1 - 2;
+            let offsets = &self.eval_offsets[row.start as usize..(row.start + row.len) as usize];
+            let mut inner = 0.0;
+            for (l2, &offset) in (1..).zip(offsets) {
+                inner += hat[2][l2] * self.coefficients[offset + (base | packed[2][l2] << shift)];
+            }
+            value += outer * inner;
+        }
+        value
     }
 
     /// The value and the gradient at `x`. The interpolant is piecewise
@@ -312,51 +374,47 @@ impl RegularGrid {
     /// (from the `-x_j` side on the face `x_j = 1`). Outside the unit cube
     /// both are 0.
     pub fn evaluate_with_gradient(&self, x: [f64; DIM]) -> (f64, [f64; DIM]) {
-        self.evaluate_with(x, true)
-    }
-
-    fn evaluate_with(&self, x: [f64; DIM], with_gradient: bool) -> (f64, [f64; DIM]) {
         if x.iter().any(|c| !(0.0..=1.0).contains(c)) {
             return (0.0, [0.0; DIM]);
         }
-        let n = self.level as usize;
-        // Per dimension and level: the value and slope of the one hat of that
-        // level whose support holds x_j, and its packed index k_j.
-        let mut hat = [[0.0f64; MAX_LEVEL as usize + 1]; DIM];
-        let mut slope = [[0.0f64; MAX_LEVEL as usize + 1]; DIM];
-        let mut packed = [[0usize; MAX_LEVEL as usize + 1]; DIM];
-        for j in 0..DIM {
-            for l in 1..=n {
-                let scale = (1u64 << l) as f64;
-                let scaled = x[j] * scale; // exact: a power of two
-                let k = ((scaled * 0.5) as usize).min((1 << (l - 1)) - 1);
-                let offset = scaled - (2 * k + 1) as f64;
-                hat[j][l] = (1.0 - offset.abs()).max(0.0);
-                // k is the hat that holds x_j + 0 (x_j - 0 at x_j = 1), so
-                // its slope there is the one-sided limit.
-                slope[j][l] = if offset < 0.0 { scale } else { -scale };
-                packed[j][l] = k;
-            }
-        }
+        let Hats { hat, slope, packed } = self.hats(x);
         let (mut value, mut gradient) = (0.0, [0.0; DIM]);
         for subspace in &self.subspaces {
             let [l0, l1, l2] = subspace.level.map(|l| l as usize);
             let (h0, h1, h2) = (hat[0][l0], hat[1][l1], hat[2][l2]);
-            let basis = h0 * h1 * h2;
-            if basis == 0.0 && !with_gradient {
-                continue;
-            }
             let position =
                 packed[0][l0] | packed[1][l1] << (l0 - 1) | packed[2][l2] << (l0 + l1 - 2);
             let surplus = self.coefficients[subspace.offset + position];
-            value += basis * surplus;
-            if with_gradient {
-                gradient[0] += slope[0][l0] * h1 * h2 * surplus;
-                gradient[1] += h0 * slope[1][l1] * h2 * surplus;
-                gradient[2] += h0 * h1 * slope[2][l2] * surplus;
-            }
+            value += h0 * h1 * h2 * surplus;
+            gradient[0] += slope[0][l0] * h1 * h2 * surplus;
+            gradient[1] += h0 * slope[1][l1] * h2 * surplus;
+            gradient[2] += h0 * h1 * slope[2][l2] * surplus;
         }
         (value, gradient)
+    }
+
+    /// Per dimension and level: the value and slope of the one hat of that
+    /// level whose support holds `x_j`, and its packed index `k_j`.
+    fn hats(&self, x: [f64; DIM]) -> Hats {
+        let mut hats = Hats {
+            hat: [[0.0; MAX_LEVEL as usize + 1]; DIM],
+            slope: [[0.0; MAX_LEVEL as usize + 1]; DIM],
+            packed: [[0; MAX_LEVEL as usize + 1]; DIM],
+        };
+        for (j, &xj) in x.iter().enumerate() {
+            for l in 1..=self.level as usize {
+                let scale = (1u64 << l) as f64;
+                let scaled = xj * scale; // exact: a power of two
+                let k = ((scaled * 0.5) as usize).min((1 << (l - 1)) - 1);
+                let offset = scaled - (2 * k + 1) as f64;
+                hats.hat[j][l] = (1.0 - offset.abs()).max(0.0);
+                // k is the hat that holds x_j + 0 (x_j - 0 at x_j = 1), so
+                // its slope there is the one-sided limit.
+                hats.slope[j][l] = if offset < 0.0 { scale } else { -scale };
+                hats.packed[j][l] = k;
+            }
+        }
+        hats
     }
 }
 

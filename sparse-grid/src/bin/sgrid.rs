@@ -219,8 +219,7 @@ fn run(args: Args) -> Result<(), String> {
             let bytes = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
             println!(
                 "  bytes      {bytes} in the file, {} in memory (8 per point and {} per subspace)",
-                8 * grid.num_points()
-                    + grid.subspaces().len() * std::mem::size_of::<sparse_grid::Subspace>(),
+                8 * grid.num_points() + std::mem::size_of_val(grid.subspaces()),
                 std::mem::size_of::<sparse_grid::Subspace>()
             );
             println!("  surpluses per level |l|_1: points, largest |surplus|, RMS surplus");

@@ -187,7 +187,8 @@ fn the_gradient_is_the_derivative_inside_a_cell() {
     let cell = 1.0 / 128.0;
     for point in [[0.3, 0.6, 0.2], [0.71, 0.05, 0.93], [0.5 + cell / 2.0; 3]] {
         let (value, gradient) = grid.evaluate_with_gradient(point);
-        assert_eq!(value, grid.evaluate(point));
+        // The two sum the same terms in different orders.
+        assert!((value - grid.evaluate(point)).abs() < 1e-14 * value.abs().max(1.0));
         let h = cell * 1e-3;
         for j in 0..3 {
             let (mut plus, mut minus) = (point, point);
