@@ -164,8 +164,22 @@ impl RegularGrid {
     /// Samples `f` at every grid point and hierarchizes. Refuses NaN and
     /// infinite samples, naming the point.
     pub fn from_function(level: u32, f: impl Fn([f64; DIM]) -> f64) -> Result<Self, GridError> {
+        Self::from_function_with_progress(level, f, |_, _| {})
+    }
+
+    /// As [`RegularGrid::from_function`], calling `progress(done, total)`
+    /// every 2^16 samples (for a progress bar on fine levels).
+    pub fn from_function_with_progress(
+        level: u32,
+        f: impl Fn([f64; DIM]) -> f64,
+        progress: impl Fn(usize, usize),
+    ) -> Result<Self, GridError> {
         let mut grid = Self::new(level)?;
-        for position in 0..grid.coefficients.len() {
+        let total = grid.coefficients.len();
+        for position in 0..total {
+            if position % (1 << 16) == 0 {
+                progress(position, total);
+            }
             let point = grid.point_at(position);
             let x = point.coordinates();
             let value = f(x);
@@ -179,6 +193,7 @@ impl RegularGrid {
             }
             grid.coefficients[position] = value;
         }
+        progress(total, total);
         grid.hierarchize();
         Ok(grid)
     }
@@ -366,6 +381,24 @@ impl RegularGrid {
             value += outer * inner;
         }
         value
+    }
+
+    /// [`RegularGrid::evaluate`] at every point, split into contiguous
+    /// chunks over `threads` threads; the values are those of pointwise
+    /// evaluation, bit for bit, in the order of `points`.
+    pub fn evaluate_batch(&self, points: &[[f64; DIM]], threads: usize) -> Vec<f64> {
+        let chunk = points.len().div_ceil(threads.max(1)).max(1);
+        let mut values = vec![0.0; points.len()];
+        std::thread::scope(|scope| {
+            for (xs, out) in points.chunks(chunk).zip(values.chunks_mut(chunk)) {
+                scope.spawn(move || {
+                    for (x, v) in xs.iter().zip(out) {
+                        *v = self.evaluate(*x);
+                    }
+                });
+            }
+        });
+        values
     }
 
     /// The value and the gradient at `x`. The interpolant is piecewise

@@ -121,7 +121,7 @@ fn run(args: Args) -> Result<(), String> {
             let (grid, source) = match (function, volume, raw) {
                 (Some(function), None, None) => {
                     let f = builtin(&function)?;
-                    (RegularGrid::from_function(level, f), function)
+                    (sample(level, f), function)
                 }
                 (None, volume, raw) => {
                     let (volume, path) = match (volume, raw) {
@@ -149,7 +149,7 @@ fn run(args: Args) -> Result<(), String> {
                     };
                     let volume = volume.map_err(|e| e.to_string())?;
                     (
-                        RegularGrid::from_function(level, |x| volume.sample(x)),
+                        sample(level, |x| volume.sample(x)),
                         format!("{} ({:?} voxels)", path.display(), volume.dims),
                     )
                 }
@@ -255,27 +255,45 @@ fn run(args: Args) -> Result<(), String> {
                 Box::new(std::io::BufReader::new(file))
             };
             let mut out = std::io::BufWriter::new(std::io::stdout().lock());
+            let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+            // Points go in chunks of CHUNK: evaluated on every core, memory
+            // bounded however long the input.
+            const CHUNK: usize = 1 << 16;
+            let mut chunk = Vec::with_capacity(CHUNK);
+            let mut flush = |chunk: &mut Vec<[f64; 3]>| -> Result<(), String> {
+                let failed = |e: std::io::Error| format!("writing the values: {e}");
+                if gradient {
+                    for x in chunk.iter() {
+                        let (value, g) = grid.evaluate_with_gradient(*x);
+                        writeln!(
+                            out,
+                            "{value:.16e},{:.16e},{:.16e},{:.16e}",
+                            g[0], g[1], g[2]
+                        )
+                        .map_err(failed)?;
+                    }
+                } else {
+                    for value in grid.evaluate_batch(chunk, threads) {
+                        writeln!(out, "{value:.16e}").map_err(failed)?;
+                    }
+                }
+                chunk.clear();
+                Ok(())
+            };
             for (number, line) in input.lines().enumerate() {
                 let line = line.map_err(|e| format!("{}: {e}", points.display()))?;
                 let content = line.split('#').next().unwrap_or("").trim();
                 if content.is_empty() {
                     continue;
                 }
-                let x = parse_point(content).map_err(|problem| {
+                chunk.push(parse_point(content).map_err(|problem| {
                     format!("{} line {}: {problem}", points.display(), number + 1)
-                })?;
-                let (value, g) = grid.evaluate_with_gradient(x);
-                let written = if gradient {
-                    writeln!(
-                        out,
-                        "{value:.16e},{:.16e},{:.16e},{:.16e}",
-                        g[0], g[1], g[2]
-                    )
-                } else {
-                    writeln!(out, "{value:.16e}")
-                };
-                written.map_err(|e| format!("writing the values: {e}"))?;
+                })?);
+                if chunk.len() == CHUNK {
+                    flush(&mut chunk)?;
+                }
             }
+            flush(&mut chunk)?;
         }
         Command::Bench {
             level,
@@ -374,4 +392,25 @@ fn split_mix(state: &mut u64) -> f64 {
     z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
     ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+}
+
+/// Samples `f` on the grid of `level` with a progress bar on stderr
+/// (hidden when stderr is not a terminal, or for grids under 2^20 points).
+fn sample(level: u32, f: impl Fn([f64; 3]) -> f64) -> Result<RegularGrid, sparse_grid::GridError> {
+    let bar = indicatif::ProgressBar::hidden();
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:40}] {pos}/{len} samples, eta {eta}",
+        )
+        .expect("a valid template"),
+    );
+    let grid = RegularGrid::from_function_with_progress(level, f, |done, total| {
+        if done == 0 && total >= 1 << 20 {
+            bar.set_draw_target(indicatif::ProgressDrawTarget::stderr());
+            bar.set_length(total as u64);
+        }
+        bar.set_position(done as u64);
+    });
+    bar.finish_and_clear();
+    grid
 }

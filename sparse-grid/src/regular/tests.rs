@@ -285,3 +285,21 @@ fn extreme_magnitudes_hierarchize_and_evaluate_within_tolerance() {
         }
     }
 }
+
+#[test]
+fn batched_evaluation_is_pointwise_evaluation_bit_for_bit() {
+    let grid = RegularGrid::from_function(6, smooth).unwrap();
+    let points: Vec<[f64; 3]> = (0..1001)
+        .map(|k| {
+            let t = k as f64 / 1000.0;
+            [t, (3.0 * t).fract(), (7.0 * t).fract()]
+        })
+        .collect();
+    for threads in [1, 2, 3, 64] {
+        let batch = grid.evaluate_batch(&points, threads);
+        for (x, v) in points.iter().zip(&batch) {
+            assert_eq!(v.to_bits(), grid.evaluate(*x).to_bits());
+        }
+    }
+    assert!(grid.evaluate_batch(&[], 4).is_empty());
+}
