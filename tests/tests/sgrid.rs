@@ -143,3 +143,52 @@ fn an_nrrd_volume_is_resampled_onto_a_grid() {
     std::fs::write(&volume, b"NRRD0004\ntype: double\n").unwrap();
     assert!(failure(&sgrid(&build)).contains("ramp.nrrd"));
 }
+
+/// `--tolerance` picks the coarsest level whose finest surpluses are below
+/// it, and says so when no level up to `--max-level` gets there.
+#[test]
+fn a_tolerance_chooses_the_level_or_names_the_shortfall() {
+    let scratch = Scratch::new();
+    let grid = scratch.path("blobs.sgrid");
+    let built = text(&sgrid(&[
+        p("build"),
+        p("--function"),
+        p("blobs"),
+        p("--tolerance"),
+        p("1e-2"),
+        p("-o"),
+        &grid,
+    ]));
+    let level: u32 = built
+        .split("level-")
+        .nth(1)
+        .unwrap()
+        .split(' ')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    let info = text(&sgrid(&[p("info"), &grid]));
+    // The finest row of the per-level statistics is within the tolerance.
+    let finest = info.lines().last().unwrap();
+    let largest: f64 = finest.split_whitespace().nth(2).unwrap().parse().unwrap();
+    assert!(
+        largest <= 1e-2 && (3..=14).contains(&level),
+        "{built}\n{info}"
+    );
+    let short = failure(&sgrid(&[
+        p("build"),
+        p("--function"),
+        p("genz_discontinuous"),
+        p("--tolerance"),
+        p("1e-3"),
+        p("--max-level"),
+        p("6"),
+        p("-o"),
+        &grid,
+    ]));
+    assert!(
+        short.contains("no level up to 6 reaches --tolerance"),
+        "{short}"
+    );
+}

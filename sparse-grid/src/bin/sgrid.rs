@@ -22,6 +22,7 @@ struct Args {
 enum Command {
     /// Sample a built-in function or a uniform volume on the regular grid
     /// of a level and hierarchize it into a grid file.
+    #[command(group = clap::ArgGroup::new("size").required(true))]
     Build {
         /// One of the built-in functions.
         #[arg(long, group = "source")]
@@ -41,8 +42,19 @@ enum Command {
         /// The raw volume's samples are big-endian (default little).
         #[arg(long)]
         big_endian: bool,
-        #[arg(long, value_parser = clap::value_parser!(u32).range(1..=20))]
-        level: u32,
+        /// The regular grid's level.
+        #[arg(long, value_parser = clap::value_parser!(u32).range(1..=20), group = "size")]
+        level: Option<u32>,
+        /// Instead of --level: the coarsest level whose finest subspaces'
+        /// surpluses are all at most this (data units), up to --max-level.
+        #[arg(long, group = "size")]
+        tolerance: Option<f64>,
+        #[arg(long, default_value_t = 14, value_parser = clap::value_parser!(u32).range(1..=20))]
+        max_level: u32,
+        /// With --tolerance: the coarsest level considered (a coarse grid
+        /// can miss a feature entirely and look converged).
+        #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..=20))]
+        min_level: u32,
         #[arg(short, long)]
         output: PathBuf,
     },
@@ -115,14 +127,16 @@ fn run(args: Args) -> Result<(), String> {
             sample_type,
             big_endian,
             level,
+            tolerance,
+            max_level,
+            min_level,
             output,
         } => {
             let started = Instant::now();
-            let (grid, source) = match (function, volume, raw) {
-                (Some(function), None, None) => {
-                    let f = builtin(&function)?;
-                    (sample(level, f), function)
-                }
+            let (field, source): (Box<dyn Fn([f64; 3]) -> f64>, String) = match (
+                function, volume, raw,
+            ) {
+                (Some(function), None, None) => (Box::new(builtin(&function)?), function),
                 (None, volume, raw) => {
                     let (volume, path) = match (volume, raw) {
                         (Some(path), None) => (Volume::read_nrrd(&path), path),
@@ -148,14 +162,17 @@ fn run(args: Args) -> Result<(), String> {
                         _ => return Err("give one of --function, --volume or --raw".into()),
                     };
                     let volume = volume.map_err(|e| e.to_string())?;
-                    (
-                        sample(level, |x| volume.sample(x)),
-                        format!("{} ({:?} voxels)", path.display(), volume.dims),
-                    )
+                    let source = format!("{} ({:?} voxels)", path.display(), volume.dims);
+                    (Box::new(move |x| volume.sample(x)), source)
                 }
                 _ => return Err("give one of --function, --volume or --raw".into()),
             };
-            let grid = grid.map_err(|e| e.to_string())?;
+            let grid = match (level, tolerance) {
+                (Some(level), _) => sample(level, &field).map_err(|e| e.to_string())?,
+                (None, Some(tolerance)) => to_tolerance(&field, tolerance, min_level..=max_level)?,
+                (None, None) => unreachable!("clap requires --level or --tolerance"),
+            };
+            let level = grid.level();
             file::save(&grid, &output).map_err(|e| format!("{}: {e}", output.display()))?;
             println!(
                 "{source} on the level-{level} regular grid: {} points in {:.2} s; wrote {}",
@@ -396,7 +413,7 @@ fn split_mix(state: &mut u64) -> f64 {
 
 /// Samples `f` on the grid of `level` with a progress bar on stderr
 /// (hidden when stderr is not a terminal, or for grids under 2^20 points).
-fn sample(level: u32, f: impl Fn([f64; 3]) -> f64) -> Result<RegularGrid, sparse_grid::GridError> {
+fn sample(level: u32, f: &dyn Fn([f64; 3]) -> f64) -> Result<RegularGrid, sparse_grid::GridError> {
     let bar = indicatif::ProgressBar::hidden();
     bar.set_style(
         indicatif::ProgressStyle::with_template(
@@ -413,4 +430,39 @@ fn sample(level: u32, f: impl Fn([f64; 3]) -> f64) -> Result<RegularGrid, sparse
     });
     bar.finish_and_clear();
     grid
+}
+
+/// The coarsest regular grid in `levels` whose finest subspaces
+/// (`|l|_1 = n + 2`) have no surplus above `tolerance`: the usual
+/// a-posteriori indicator of what a further level would still add. (With
+/// the interior basis a field that is not 0 on the cube's faces keeps
+/// surpluses of about half its boundary values at every level there.)
+fn to_tolerance(
+    field: &dyn Fn([f64; 3]) -> f64,
+    tolerance: f64,
+    levels: std::ops::RangeInclusive<u32>,
+) -> Result<RegularGrid, String> {
+    let max_level = *levels.end();
+    if !(tolerance > 0.0 && tolerance.is_finite()) {
+        return Err(format!(
+            "--tolerance must be a positive number, got {tolerance}"
+        ));
+    }
+    let mut largest = f64::INFINITY;
+    for level in levels {
+        let grid = sample(level, field).map_err(|e| e.to_string())?;
+        let finest = level + 2;
+        largest = grid
+            .subspaces()
+            .iter()
+            .filter(|s| s.level.iter().map(|&l| l as u32).sum::<u32>() == finest)
+            .flat_map(|s| &grid.coefficients()[s.offset..s.offset + s.num_points()])
+            .fold(0.0f64, |m, c| m.max(c.abs()));
+        if largest <= tolerance {
+            return Ok(grid);
+        }
+    }
+    Err(format!(
+        "no level up to {max_level} reaches --tolerance {tolerance}: the finest surpluses are still {largest:.3e}; raise --max-level or the tolerance"
+    ))
 }
