@@ -110,6 +110,9 @@ enum Command {
     },
 }
 
+/// A field on the unit cube to sample.
+type Field = dyn Fn([f64; 3]) -> f64;
+
 fn main() {
     if let Err(error) = run(Args::parse()) {
         eprintln!("sgrid: {error}");
@@ -133,9 +136,7 @@ fn run(args: Args) -> Result<(), String> {
             output,
         } => {
             let started = Instant::now();
-            let (field, source): (Box<dyn Fn([f64; 3]) -> f64>, String) = match (
-                function, volume, raw,
-            ) {
+            let (field, source): (Box<Field>, String) = match (function, volume, raw) {
                 (Some(function), None, None) => (Box::new(builtin(&function)?), function),
                 (None, volume, raw) => {
                     let (volume, path) = match (volume, raw) {
@@ -413,7 +414,7 @@ fn split_mix(state: &mut u64) -> f64 {
 
 /// Samples `f` on the grid of `level` with a progress bar on stderr
 /// (hidden when stderr is not a terminal, or for grids under 2^20 points).
-fn sample(level: u32, f: &dyn Fn([f64; 3]) -> f64) -> Result<RegularGrid, sparse_grid::GridError> {
+fn sample(level: u32, f: &Field) -> Result<RegularGrid, sparse_grid::GridError> {
     let bar = indicatif::ProgressBar::hidden();
     bar.set_style(
         indicatif::ProgressStyle::with_template(
@@ -438,7 +439,7 @@ fn sample(level: u32, f: &dyn Fn([f64; 3]) -> f64) -> Result<RegularGrid, sparse
 /// the interior basis a field that is not 0 on the cube's faces keeps
 /// surpluses of about half its boundary values at every level there.)
 fn to_tolerance(
-    field: &dyn Fn([f64; 3]) -> f64,
+    field: &Field,
     tolerance: f64,
     levels: std::ops::RangeInclusive<u32>,
 ) -> Result<RegularGrid, String> {
