@@ -50,6 +50,11 @@ impl FrameAssembler {
         self.slots.pixels
     }
 
+    /// The frame's order and rank assignment (each rank's share of rays).
+    pub fn slots(&self) -> &Slots {
+        &self.slots
+    }
+
     pub fn is_complete(&self) -> bool {
         self.done == self.total()
     }

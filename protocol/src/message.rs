@@ -130,11 +130,20 @@ impl PixelBatch {
     }
 }
 
+/// Relay to client, at most every 250 ms per client and once when every
+/// pixel is out: how far the frame is.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Progress {
     pub epoch: u64,
+    /// Pixels sent to this client so far.
     pub done: u64,
     pub total: u64,
+    /// Rays each render rank has delivered to the relay (index r: rank
+    /// r + 1): the live load balance. Each rank's share is known from the
+    /// order (`Slots::rays_of`).
+    pub rank_done: Vec<u64>,
+    /// Rays the ranks delivered per second since the frame began.
+    pub rays_per_second: f64,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -45,6 +45,25 @@ impl FrameState {
         }
     }
 
+    /// Progress as told to a client that has been sent `sent` pixels.
+    pub fn progress(&self, sent: u64) -> Progress {
+        let seconds = self
+            .elapsed
+            .unwrap_or_else(|| self.started.elapsed())
+            .as_secs_f64();
+        Progress {
+            epoch: self.epoch,
+            done: sent,
+            total: self.slots.pixels,
+            rank_done: (0..self.rank_rgba.len()).map(|r| self.rays_of(r)).collect(),
+            rays_per_second: if seconds > 0.0 {
+                self.done as f64 / seconds
+            } else {
+                0.0
+            },
+        }
+    }
+
     pub fn rays_of(&self, rank: usize) -> u64 {
         (self.rank_rgba[rank].len() / 4) as u64
     }
@@ -141,9 +160,10 @@ impl FrameStore {
 }
 
 /// Progress messages to one viewer are at least this far apart: per write
-/// they would cost a tenth of a byte per pixel, and the viewer counts pixels
-/// itself anyway.
-pub const PROGRESS_INTERVAL: Duration = Duration::from_millis(100);
+/// they would cost a tenth of a byte per pixel (more with many ranks, whose
+/// per-rank counts they carry), and the viewer counts pixels itself anyway;
+/// four a second is enough for the percentage and the rank figures.
+pub const PROGRESS_INTERVAL: Duration = Duration::from_millis(250);
 
 /// How far one viewer has been sent the current frame.
 #[derive(Debug, Default)]
@@ -191,11 +211,7 @@ impl ClientCursor {
         // The last progress of a frame always goes out: it says "all sent".
         if sent_any && (progress_due || sent == state.slots.pixels) {
             self.last_progress = Some(Instant::now());
-            out.push(Message::Progress(Progress {
-                epoch: state.epoch,
-                done: sent,
-                total: state.slots.pixels,
-            }));
+            out.push(Message::Progress(state.progress(sent)));
         }
         if sent == state.slots.pixels && !self.done_sent {
             self.done_sent = true;

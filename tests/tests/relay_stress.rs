@@ -64,19 +64,7 @@ async fn two_hundred_connections_at_once_leave_the_good_client_served() {
 /// viewer's first progress line between 10 % and 100 %, and the function
 /// returns whether that happened before the frame completed.
 fn viewer_run(job: &Job, args: &[&str], output: &std::path::Path, kill_mid_frame: bool) -> bool {
-    let mut child = Command::new("timeout")
-        .args(["-k", "5", "60"])
-        .arg(bin("viewer"))
-        .args(["--headless", "--connect", &job.address, "--token-file"])
-        .arg(&job.token_file)
-        .args(args)
-        .arg("-o")
-        .arg(output)
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .process_group(0)
-        .spawn()
-        .unwrap();
+    let mut child = spawn_viewer(job, args, output);
     let stdout = BufReader::new(child.stdout.take().unwrap());
     let mut killed_mid_frame = false;
     for line in stdout.lines() {
@@ -102,6 +90,55 @@ fn viewer_run(job: &Job, args: &[&str], output: &std::path::Path, kill_mid_frame
         "viewer failed: {status}"
     );
     killed_mid_frame
+}
+
+/// The headless viewer binary on `job`, writing `output`, bounded by
+/// `timeout -k` in a process group of its own, stdout piped.
+fn spawn_viewer(job: &Job, args: &[&str], output: &std::path::Path) -> std::process::Child {
+    Command::new("timeout")
+        .args(["-k", "5", "60"])
+        .arg(bin("viewer"))
+        .args(["--headless", "--connect", &job.address, "--token-file"])
+        .arg(&job.token_file)
+        .args(args)
+        .arg("-o")
+        .arg(output)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .process_group(0)
+        .spawn()
+        .unwrap()
+}
+
+/// A client on a 100 KB/s link still ends with the complete frame, and a
+/// fast client watching the same frame is not held up by it: the slow one
+/// costs the relay a bounded write budget, not the ranks' throughput (that
+/// is measured by scripts/bench-slow-client.sh, BENCHMARKS.md).
+#[test]
+fn a_client_reading_at_100_kb_per_s_gets_the_complete_frame_and_holds_up_no_one() {
+    let scratch = Scratch::new();
+    // 512 x 512 pixels, about 1.07 MB on the wire: about 11 s at 100 KB/s.
+    let scene = slow_scene(&scratch, 6, 512);
+    let job = Job::start(&JobSpec {
+        render_ranks: 2,
+        relay_args: &["--scene", &scene],
+        ..Default::default()
+    })
+    .unwrap();
+    let (slow_png, fast_png) = (scratch.path("slow.png"), scratch.path("fast.png"));
+    let mut slow = spawn_viewer(&job, &["--max-read-rate", "100000"], &slow_png);
+    let started = Instant::now();
+    let fast = sparsecast_tests::headless(&job, &[], &fast_png).unwrap();
+    assert!(fast.status.success(), "{fast:?}");
+    let fast_seconds = started.elapsed().as_secs_f64();
+    assert!(
+        slow.try_wait().unwrap().is_none(),
+        "the slow client finished as fast as the fast one ({fast_seconds:.1} s): not slow"
+    );
+    assert!(slow.wait().unwrap().success());
+    let slow_seconds = started.elapsed().as_secs_f64();
+    assert!(slow_seconds > 5.0, "{slow_seconds} s for 1 MB at 100 KB/s");
+    assert_eq!(read_png(&slow_png).unwrap(), read_png(&fast_png).unwrap());
 }
 
 #[test]

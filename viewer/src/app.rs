@@ -104,7 +104,7 @@ impl ViewerApp {
                             ctx.send_viewport_cmd(egui::ViewportCommand::Close);
                         }
                     }
-                    Ok(Update::Nothing) => {}
+                    Ok(Update::Nothing | Update::Progress) => {}
                     Err(error) => self.status = format!("error: {error:#}"),
                 },
             }

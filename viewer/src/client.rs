@@ -4,7 +4,7 @@
 use anyhow::{bail, Context, Result};
 use protocol::assemble::FrameAssembler;
 use protocol::connection::{FrameReader, FrameWriter};
-use protocol::{FrameDone, Hello, Message, View, ViewChange, Welcome, PROTOCOL_VERSION};
+use protocol::{FrameDone, Hello, Message, Progress, View, ViewChange, Welcome, PROTOCOL_VERSION};
 use std::time::Duration;
 use tokio::io::{AsyncRead, AsyncWrite};
 use tokio::net::{TcpStream, UnixStream};
@@ -93,6 +93,8 @@ pub enum Update {
     NewFrame,
     Pixels,
     Done(FrameDone),
+    /// A progress report of the current frame (in `Reception::progress`).
+    Progress,
     Nothing,
 }
 
@@ -102,6 +104,8 @@ pub enum Update {
 pub struct Reception {
     pub frame: Option<FrameAssembler>,
     pub done: Option<FrameDone>,
+    /// The newest progress report of the current frame.
+    pub progress: Option<Progress>,
 }
 
 impl Reception {
@@ -110,6 +114,7 @@ impl Reception {
             Message::FrameStart(start) => {
                 self.frame = Some(FrameAssembler::new(start));
                 self.done = None;
+                self.progress = None;
                 Update::NewFrame
             }
             Message::Pixels(batch) => {
@@ -136,7 +141,18 @@ impl Reception {
                 _ => Update::Nothing,
             },
             Message::Error(error) => bail!("the relay reports: {}", error.message),
-            Message::Progress(_) => Update::Nothing,
+            Message::Progress(progress) => {
+                if self
+                    .frame
+                    .as_ref()
+                    .is_some_and(|f| f.epoch() == progress.epoch)
+                {
+                    self.progress = Some(progress);
+                    Update::Progress
+                } else {
+                    Update::Nothing
+                }
+            }
             other => bail!("unexpected message from the relay: {other:?}"),
         })
     }

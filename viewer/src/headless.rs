@@ -40,6 +40,9 @@ pub struct Options {
     pub outputs: Vec<PathBuf>,
     /// Give up after this long in all.
     pub timeout: Duration,
+    /// Read no faster than this many bytes per second (a slow network, for
+    /// tests and benchmarks of the relay); None reads as fast as it can.
+    pub max_read_rate: Option<f64>,
 }
 
 /// The frame as written.
@@ -108,6 +111,7 @@ async fn session(options: &Options, deadline: Instant) -> Result<Captured, Failu
     );
     let mut reception = Reception::default();
     let mut asked = false;
+    let connected = Instant::now();
     let mut next_report = 0.0;
     loop {
         let left = deadline.saturating_duration_since(Instant::now());
@@ -131,6 +135,10 @@ async fn session(options: &Options, deadline: Instant) -> Result<Captured, Failu
             }
             Ok(Ok(Some(message))) => message,
         };
+        if let Some(rate) = options.max_read_rate {
+            let due = Duration::from_secs_f64(connection.reader.bytes_read() as f64 / rate);
+            tokio::time::sleep(due.saturating_sub(connected.elapsed())).await;
+        }
         let update = reception.apply(message).map_err(Failure::Fatal)?;
         let Some(frame) = &reception.frame else {
             continue;
@@ -149,12 +157,19 @@ async fn session(options: &Options, deadline: Instant) -> Result<Captured, Failu
             next_report = 0.0;
         }
         let percent = 100.0 * frame.fraction_done();
-        if percent >= next_report {
+        // Reported at the relay's progress messages, which follow the
+        // pixels they count, so the rank figures are current.
+        let reportable = matches!(update, Update::Progress | Update::NewFrame);
+        if reportable && percent >= next_report {
             println!(
-                "progress {percent:5.1}% ({}/{} pixels, epoch {})",
+                "progress {percent:5.1}% ({}/{} pixels, epoch {}){}",
                 frame.done,
                 frame.total(),
-                frame.epoch()
+                frame.epoch(),
+                reception
+                    .progress
+                    .as_ref()
+                    .map_or(String::new(), |p| ranks_summary(p, frame))
             );
             next_report = (percent / 10.0).floor() * 10.0 + 10.0;
         }
@@ -188,4 +203,29 @@ async fn session(options: &Options, deadline: Instant) -> Result<Captured, Failu
             });
         }
     }
+}
+
+/// `; 1.2 M rays/s, ranks 38-42 % done` from the relay's latest progress:
+/// the spread between the slowest and the fastest rank is the live load
+/// balance.
+fn ranks_summary(
+    progress: &protocol::Progress,
+    frame: &protocol::assemble::FrameAssembler,
+) -> String {
+    let slots = frame.slots();
+    let fractions = progress
+        .rank_done
+        .iter()
+        .enumerate()
+        .map(|(r, &done)| done as f64 / slots.rays_of(r as u32).max(1) as f64);
+    let (low, high) = fractions.fold((f64::MAX, f64::MIN), |(lo, hi), f| (lo.min(f), hi.max(f)));
+    if progress.rank_done.is_empty() {
+        return String::new();
+    }
+    format!(
+        "; {:.2} M rays/s, ranks {:.0}-{:.0} % done",
+        progress.rays_per_second / 1e6,
+        100.0 * low,
+        100.0 * high
+    )
 }

@@ -41,6 +41,10 @@ struct Args {
     /// each to the first pixel of its frame (median, p99, max).
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=100_000))]
     latency: Option<u32>,
+    /// Headless: read at most this many bytes per second, like a client on
+    /// a slow link (for tests and benchmarks of the relay).
+    #[arg(long, value_parser = positive_rate)]
+    max_read_rate: Option<f64>,
     /// Window: close once a frame is complete.
     #[arg(long)]
     exit_when_done: bool,
@@ -102,6 +106,16 @@ fn run(args: Args) -> Result<()> {
         until: args.until,
         outputs: args.outputs,
         timeout: Duration::from_secs_f64(args.timeout),
+        max_read_rate: args.max_read_rate,
     })?;
     Ok(())
+}
+
+fn positive_rate(text: &str) -> Result<f64, String> {
+    match text.parse::<f64>() {
+        Ok(rate) if rate > 0.0 && rate.is_finite() => Ok(rate),
+        _ => Err(format!(
+            "expected a positive number of bytes per second, got {text:?}"
+        )),
+    }
 }

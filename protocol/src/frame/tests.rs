@@ -46,6 +46,8 @@ fn samples() -> Vec<Message> {
             epoch: 7,
             done: 10,
             total: 3072,
+            rank_done: vec![4, 6],
+            rays_per_second: 1.5e6,
         }),
         Message::FrameDone(FrameDone {
             epoch: 7,
