@@ -142,7 +142,8 @@ pub struct Progress {
     /// r + 1): the live load balance. Each rank's share is known from the
     /// order (`Slots::rays_of`).
     pub rank_done: Vec<u64>,
-    /// Rays the ranks delivered per second since the frame began.
+    /// Rays the ranks delivered per second, from the frame's first batch
+    /// (to its last, once complete).
     pub rays_per_second: f64,
 }
 

@@ -20,6 +20,9 @@ pub struct FrameState {
     rank_rgba: Vec<Vec<u8>>,
     pub done: u64,
     started: Instant,
+    /// When the first batch came in: rays/s counts from here, so that the
+    /// first frame's rate does not include the job's start-up.
+    first_batch: Option<Instant>,
     pub elapsed: Option<Duration>,
 }
 
@@ -32,6 +35,7 @@ impl FrameState {
             rank_rgba: vec![Vec::new(); render_ranks as usize],
             done: 0,
             started: Instant::now(),
+            first_batch: None,
             elapsed: None,
         }
     }
@@ -47,10 +51,9 @@ impl FrameState {
 
     /// Progress as told to a client that has been sent `sent` pixels.
     pub fn progress(&self, sent: u64) -> Progress {
-        let seconds = self
-            .elapsed
-            .unwrap_or_else(|| self.started.elapsed())
-            .as_secs_f64();
+        let first = self.first_batch.unwrap_or(self.started);
+        let end = self.elapsed.map_or_else(Instant::now, |e| self.started + e);
+        let seconds = end.saturating_duration_since(first).as_secs_f64();
         Progress {
             epoch: self.epoch,
             done: sent,
@@ -99,6 +102,7 @@ impl FrameState {
                 self.slots.rays_of(rank)
             ));
         }
+        self.first_batch.get_or_insert_with(Instant::now);
         self.rank_rgba[r].extend_from_slice(&batch.rgba);
         self.done += batch.count() as u64;
         if self.is_complete() {

@@ -54,6 +54,8 @@ struct ViewerApp {
     wanted: Option<View>,
     wanted_sent: bool,
     exit_when_done: bool,
+    /// When the current frame's start arrived (for elapsed and remaining).
+    frame_started: Option<std::time::Instant>,
 }
 
 impl ViewerApp {
@@ -76,6 +78,7 @@ impl ViewerApp {
             wanted: None,
             wanted_sent: true,
             exit_when_done: options.exit_when_done,
+            frame_started: None,
         }
     }
 
@@ -91,6 +94,7 @@ impl ViewerApp {
                     Ok(Update::NewFrame) => {
                         self.texture_stale = true;
                         self.status = "rendering".into();
+                        self.frame_started = Some(std::time::Instant::now());
                     }
                     Ok(Update::Pixels) => self.texture_stale = true,
                     Ok(Update::Done(done)) => {
@@ -149,14 +153,13 @@ impl eframe::App for ViewerApp {
                 }
             });
             if let Some(frame) = &self.reception.frame {
-                let fraction = frame.fraction_done() as f32;
-                ui.add(egui::ProgressBar::new(fraction).text(format!(
-                    "{:.1}% complete ({}/{} pixels, epoch {})",
-                    fraction * 100.0,
-                    frame.done,
-                    frame.total(),
-                    frame.epoch()
-                )));
+                crate::status::FrameStatus {
+                    frame,
+                    progress: self.reception.progress.as_ref(),
+                    started: self.frame_started,
+                    done: self.reception.done.as_ref(),
+                }
+                .show(ui);
             }
         });
         egui::CentralPanel::default().show(ui, |ui| {

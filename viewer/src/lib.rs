@@ -3,7 +3,8 @@
 //! pixels arrive, and send view changes.
 //!
 //! This crate owns the client side of a connection ([`client`]), the camera
-//! interaction ([`orbit`]) and the two front
+//! interaction ([`orbit`]), the window's frame status (`status`: progress,
+//! rays/s, time left, a bar per render rank) and the two front
 //! ends ([`app`], [`headless`]). It speaks only `protocol` and never links
 //! MPI: a workstation has none.
 
@@ -12,6 +13,7 @@ pub mod client;
 pub mod headless;
 pub mod latency;
 pub mod orbit;
+mod status;
 
 /// Where the token comes from: `--token`, `SPARSECAST_TOKEN`, or a file.
 pub fn resolve_token(
