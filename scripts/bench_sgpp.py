@@ -6,28 +6,15 @@ one core. Prints points per second and the sum of the values.
 
   python bench_sgpp.py LEVEL POINTS.csv
 """
-import math
 import sys
 import time
 
 import pysgpp
-
-A, U = 5.0, (0.55, 0.45, 0.5)
-
-
-def f(x):
-    return math.exp(-A * A * sum((x[i] - U[i]) ** 2 for i in range(3)))
-
+from sgpp_grids import GENZ, sampled
 
 level, path = int(sys.argv[1]), sys.argv[2]
 points = [tuple(map(float, line.split(","))) for line in open(path) if line.strip()]
-grid = pysgpp.Grid.createLinearGrid(3)
-grid.getGenerator().regular(level)
-storage = grid.getStorage()
-alpha = pysgpp.DataVector(grid.getSize())
-for i in range(grid.getSize()):
-    p = storage.getPoint(i)
-    alpha[i] = f([storage.getCoordinate(p, d) for d in range(3)])
+grid, alpha = sampled(level, GENZ["genz_gaussian"])
 started = time.perf_counter()
 pysgpp.createOperationHierarchisation(grid).doHierarchisation(alpha)
 hierarchize = time.perf_counter() - started

@@ -19,6 +19,7 @@ import os
 import sys
 
 import pysgpp
+from sgpp_grids import GENZ, hierarchized
 
 HERE = os.path.join(os.path.dirname(__file__), "..", "sparse-grid", "tests", "fixtures")
 POINTS = [(0.3, 0.6, 0.2), (0.71, 0.05, 0.93), (0.5, 0.5, 0.5), (0.125, 0.875, 0.4375), (0.99, 0.01, 0.5)]
@@ -42,14 +43,7 @@ if len(sys.argv) == 3:
         print(*p, repr(v))
     sys.exit(0)
 
-grid = pysgpp.Grid.createLinearGrid(3)
-grid.getGenerator().regular(4)
-storage = grid.getStorage()
-alpha = pysgpp.DataVector(grid.getSize())
-for i in range(grid.getSize()):
-    point = storage.getPoint(i)
-    alpha[i] = f([storage.getCoordinate(point, d) for d in range(3)])
-pysgpp.createOperationHierarchisation(grid).doHierarchisation(alpha)
+grid, alpha = hierarchized(4, f)
 with open(os.path.join(HERE, "linear-l4.grid"), "w") as out:
     out.write(grid.serialize())
 with open(os.path.join(HERE, "linear-l4.alpha"), "w") as out:
@@ -58,13 +52,6 @@ with open(os.path.join(HERE, "linear-l4.evals"), "w") as out:
     for p, v in zip(POINTS, evaluate(grid, alpha)):
         out.write("%r %r %r %r\n" % (p[0], p[1], p[2], v))
 
-# Genz functions as in sparse_grid::analytic (a = 5, u = (0.55, 0.45, 0.5)).
-A, U = 5.0, (0.55, 0.45, 0.5)
-GENZ = {
-    "genz_gaussian": lambda x: math.exp(-A * A * sum((x[i] - U[i]) ** 2 for i in range(3))),
-    "genz_continuous": lambda x: math.exp(-A * sum(abs(x[i] - U[i]) for i in range(3))),
-    "genz_discontinuous": lambda x: 0.0 if x[0] > U[0] or x[1] > U[1] else math.exp(A * sum(x) / 3.0),
-}
 NEXT = math.nextafter(0.5, 1.0)
 HARD = [
     (0.5, 0.5, 0.5), (0.25, 0.75, 0.5), (0.375, 0.625, 0.125),  # grid points
@@ -76,14 +63,7 @@ with open(os.path.join(HERE, "linear-hard-points.csv"), "w") as out:
     out.write("# function,level,x,y,z,SG++ value (pysgpp 3.3.1, scripts/sgpp-fixtures.py)\n")
     for name, f in GENZ.items():
         for level in range(2, 11):
-            grid = pysgpp.Grid.createLinearGrid(3)
-            grid.getGenerator().regular(level)
-            storage = grid.getStorage()
-            alpha = pysgpp.DataVector(grid.getSize())
-            for i in range(grid.getSize()):
-                point = storage.getPoint(i)
-                alpha[i] = f([storage.getCoordinate(point, d) for d in range(3)])
-            pysgpp.createOperationHierarchisation(grid).doHierarchisation(alpha)
+            grid, alpha = hierarchized(level, f)
             op = pysgpp.createOperationEval(grid)
             for x in HARD:
                 value = op.eval(alpha, pysgpp.DataVector(list(x)))

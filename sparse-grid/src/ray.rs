@@ -89,27 +89,31 @@ impl Segment {
     pub fn critical_points(&self) -> impl Iterator<Item = f64> {
         let [_, c1, c2, c3] = self.cubic;
         let mut roots = quadratic_roots(3.0 * c3, 2.0 * c2, c1);
-        roots.retain(|&u| u > 0.0 && u < self.length);
-        roots.sort_by(f64::total_cmp);
-        roots.into_iter()
+        if roots[1] < roots[0] {
+            roots.swap(0, 1);
+        }
+        let length = self.length;
+        roots.into_iter().filter(move |&u| u > 0.0 && u < length)
     }
 }
 
 /// Real roots of `a u^2 + b u + c` (degenerate cases included), by the
-/// cancellation-free formula.
-fn quadratic_roots(a: f64, b: f64, c: f64) -> Vec<f64> {
+/// cancellation-free formula; NaN fills the places of missing roots, so
+/// that the per-segment callers allocate nothing.
+fn quadratic_roots(a: f64, b: f64, c: f64) -> [f64; 2] {
+    const NONE: f64 = f64::NAN;
     if a == 0.0 {
-        return if b == 0.0 { vec![] } else { vec![-c / b] };
+        return [if b == 0.0 { NONE } else { -c / b }, NONE];
     }
     let discriminant = b * b - 4.0 * a * c;
     if discriminant < 0.0 {
-        return vec![];
+        return [NONE; 2];
     }
     let q = -0.5 * (b + b.signum() * discriminant.sqrt());
     if q == 0.0 {
-        return vec![0.0];
+        return [0.0, NONE];
     }
-    vec![q / a, c / q]
+    [q / a, c / q]
 }
 
 /// What a crossing needs of one subspace, inline: its levels and where its

@@ -200,13 +200,19 @@ impl Job {
     }
 }
 
+/// SIGKILL to the process group `child` leads (it was spawned with
+/// `process_group(0)`), then reaps it: how every harness process ends.
+pub fn kill_group(child: &mut Child) {
+    let _ = Command::new("kill")
+        .args(["-KILL", "--", &format!("-{}", child.id())])
+        .status();
+    let _ = child.wait();
+}
+
 impl Drop for Job {
     fn drop(&mut self) {
         if let Some(mut child) = self.child.take() {
-            let _ = Command::new("kill")
-                .args(["-KILL", "--", &format!("-{}", child.id())])
-                .status();
-            let _ = child.wait();
+            kill_group(&mut child);
         }
         if !std::thread::panicking() {
             let _ = std::fs::remove_dir_all(&self.dir);
@@ -214,19 +220,25 @@ impl Drop for Job {
     }
 }
 
-/// Runs the headless viewer against `job`, bounded by `timeout -k`.
-pub fn headless(job: &Job, extra: &[&str], output: &Path) -> Result<Output> {
-    let output = Command::new("timeout")
-        .args(["-k", "5", "90"])
+/// The headless viewer on `job` with `extra` arguments, writing `output`,
+/// bounded by `timeout -k` after `limit_secs`.
+pub fn headless_command(job: &Job, extra: &[&str], output: &Path, limit_secs: u32) -> Command {
+    let mut command = Command::new("timeout");
+    command
+        .args(["-k", "5", &limit_secs.to_string()])
         .arg(bin("viewer"))
         .args(["--headless", "--connect", &job.address, "--token-file"])
         .arg(&job.token_file)
         .args(extra)
         .arg("-o")
         .arg(output)
-        .stdin(Stdio::null())
-        .output()?;
-    Ok(output)
+        .stdin(Stdio::null());
+    command
+}
+
+/// Runs the headless viewer against `job`, bounded by `timeout -k`.
+pub fn headless(job: &Job, extra: &[&str], output: &Path) -> Result<Output> {
+    Ok(headless_command(job, extra, output, 90).output()?)
 }
 
 /// A decoded RGBA8 image.

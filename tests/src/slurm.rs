@@ -142,10 +142,7 @@ impl SlurmCluster {
 impl Drop for SlurmCluster {
     fn drop(&mut self) {
         for daemon in self.daemons.iter_mut().rev() {
-            let _ = Command::new("kill")
-                .args(["-KILL", "--", &format!("-{}", daemon.id())])
-                .status();
-            let _ = daemon.wait();
+            crate::kill_group(daemon);
         }
         if !std::thread::panicking() {
             let _ = std::fs::remove_dir_all(&self.dir);

@@ -8,6 +8,7 @@
 //!   (with its own hostname) on a private bridge, each with sshd on port 22:
 //!   what OpenMPI's ssh launcher needs to place ranks on "other hosts".
 
+use crate::kill_group;
 use anyhow::{bail, Context, Result};
 use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
@@ -170,13 +171,6 @@ fn wait_for_ssh(config: &Path, host: &str, log: impl Fn() -> String) -> Result<(
         }
         std::thread::sleep(Duration::from_millis(100));
     }
-}
-
-fn kill_group(child: &mut Child) {
-    let _ = Command::new("kill")
-        .args(["-KILL", "--", &format!("-{}", child.id())])
-        .status();
-    let _ = child.wait();
 }
 
 pub struct SshServer {

@@ -5,7 +5,7 @@ mod common;
 
 use common::{next, receive_frame, slow_scene, view, view_file, TIMEOUT};
 use protocol::{Message, View};
-use sparsecast_tests::{bin, read_png, Image, Job, JobSpec, Scratch};
+use sparsecast_tests::{read_png, Image, Job, JobSpec, Scratch};
 use std::io::{BufRead, BufReader, Read, Write};
 use std::net::TcpStream;
 use std::os::unix::process::CommandExt;
@@ -95,15 +95,7 @@ fn viewer_run(job: &Job, args: &[&str], output: &std::path::Path, kill_mid_frame
 /// The headless viewer binary on `job`, writing `output`, bounded by
 /// `timeout -k` in a process group of its own, stdout piped.
 fn spawn_viewer(job: &Job, args: &[&str], output: &std::path::Path) -> std::process::Child {
-    Command::new("timeout")
-        .args(["-k", "5", "60"])
-        .arg(bin("viewer"))
-        .args(["--headless", "--connect", &job.address, "--token-file"])
-        .arg(&job.token_file)
-        .args(args)
-        .arg("-o")
-        .arg(output)
-        .stdin(Stdio::null())
+    sparsecast_tests::headless_command(job, args, output, 60)
         .stdout(Stdio::piped())
         .process_group(0)
         .spawn()

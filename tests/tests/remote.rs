@@ -185,10 +185,7 @@ impl Launcher {
 impl Drop for Launcher {
     fn drop(&mut self) {
         if let Some(mut child) = self.child.take() {
-            let _ = Command::new("kill")
-                .args(["-KILL", "--", &format!("-{}", child.id())])
-                .status();
-            let _ = child.wait();
+            sparsecast_tests::kill_group(&mut child);
         }
     }
 }

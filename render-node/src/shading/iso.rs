@@ -165,12 +165,7 @@ pub fn validate(surfaces: &[IsoSurface]) -> Result<(), String> {
                 surface.value
             ));
         }
-        if !surface.color.iter().all(|c| (0.0..=1.0).contains(c)) {
-            return Err(format!(
-                "shading.isosurfaces[{i}].color must be RGB in [0, 1], got {:?}",
-                surface.color
-            ));
-        }
+        super::check_rgb(&format!("shading.isosurfaces[{i}].color"), surface.color)?;
         if !(surface.opacity > 0.0 && surface.opacity <= 1.0) {
             return Err(format!(
                 "shading.isosurfaces[{i}].opacity must be in (0, 1], got {}",

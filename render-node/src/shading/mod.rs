@@ -209,12 +209,7 @@ impl Shading {
                 self.saturation
             ));
         }
-        if !self.background.iter().all(|c| (0.0..=1.0).contains(c)) {
-            return Err(format!(
-                "shading.background must be RGB in [0, 1], got {:?}",
-                self.background
-            ));
-        }
+        check_rgb("shading.background", self.background)?;
         transfer::validate(&self.transfer)?;
         iso::validate(&self.isosurfaces)?;
         match self.mode {
@@ -226,6 +221,15 @@ impl Shading {
             }
             _ => Ok(()),
         }
+    }
+}
+
+/// Why `color` (the scene field `field`) is no RGB colour in [0, 1].
+fn check_rgb(field: &str, color: [f64; 3]) -> Result<(), String> {
+    if color.iter().all(|c| (0.0..=1.0).contains(c)) {
+        Ok(())
+    } else {
+        Err(format!("{field} must be RGB in [0, 1], got {color:?}"))
     }
 }
 

@@ -50,12 +50,7 @@ pub fn validate(points: &[ControlPoint]) -> Result<(), String> {
                 p.value
             ));
         }
-        if !p.color.iter().all(|c| (0.0..=1.0).contains(c)) {
-            return Err(format!(
-                "shading.transfer[{i}].color must be RGB in [0, 1], got {:?}",
-                p.color
-            ));
-        }
+        super::check_rgb(&format!("shading.transfer[{i}].color"), p.color)?;
         if !(p.density >= 0.0 && p.density.is_finite()) {
             return Err(format!(
                 "shading.transfer[{i}].density must be a finite number >= 0, got {}",
