@@ -1,6 +1,6 @@
 """What scripts/sgpp-fixtures.py and scripts/bench_sgpp.py share: the Genz
-functions as sparse_grid::analytic defines them, and SG++ regular `linear`
-grids hierarchized from a function."""
+functions as sparse_grid::analytic defines them, and SG++ regular grids
+(linear, linearBoundary, modlinear) hierarchized from a function."""
 import math
 
 import pysgpp
@@ -14,9 +14,17 @@ GENZ = {
 }
 
 
-def sampled(level, f):
-    """The regular level-`level` `linear` grid and f's values at its points."""
-    grid = pysgpp.Grid.createLinearGrid(3)
+CREATE = {
+    "linear": pysgpp.Grid.createLinearGrid,
+    "linearBoundary": pysgpp.Grid.createLinearBoundaryGrid,
+    "modlinear": pysgpp.Grid.createModLinearGrid,
+}
+
+
+def sampled(level, f, basis="linear"):
+    """The regular level-`level` grid of `basis` (an SG++ type name) and f's
+    values at its points."""
+    grid = CREATE[basis](3)
     grid.getGenerator().regular(level)
     storage = grid.getStorage()
     alpha = pysgpp.DataVector(grid.getSize())
@@ -26,8 +34,26 @@ def sampled(level, f):
     return grid, alpha
 
 
-def hierarchized(level, f):
+def hierarchized(level, f, basis="linear"):
     """As `sampled`, with the values hierarchized into surpluses."""
-    grid, alpha = sampled(level, f)
+    grid, alpha = sampled(level, f, basis)
     pysgpp.createOperationHierarchisation(grid).doHierarchisation(alpha)
+    return grid, alpha
+
+
+def refined(f, basis, start=3, steps=5, per_step=10):
+    """SG++'s surplus refinement from the regular level-`start` grid: `steps`
+    times, the `per_step` points with the largest surpluses get their
+    children (and missing ancestors); the grid is re-sampled and
+    hierarchized each time."""
+    grid, alpha = hierarchized(start, f, basis)
+    storage = grid.getStorage()
+    for _ in range(steps):
+        functor = pysgpp.SurplusRefinementFunctor(alpha, per_step)
+        grid.getGenerator().refine(functor)
+        alpha = pysgpp.DataVector(grid.getSize())
+        for i in range(grid.getSize()):
+            point = storage.getPoint(i)
+            alpha[i] = f([storage.getCoordinate(point, d) for d in range(3)])
+        pysgpp.createOperationHierarchisation(grid).doHierarchisation(alpha)
     return grid, alpha

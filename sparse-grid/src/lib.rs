@@ -21,14 +21,20 @@
 //! segments agree with pointwise evaluation to 1e-10 of the data's value
 //! range up to level 14 (tested).
 
+pub mod adaptive;
 pub mod analytic;
+mod basis;
 mod error;
 pub mod file;
+mod grid;
 pub mod ray;
 mod regular;
 pub mod sgpp;
 pub mod volume;
 
+pub use adaptive::{AdaptiveError, AdaptiveGrid};
+pub use basis::Basis;
 pub use error::GridError;
+pub use grid::Grid;
 pub use ray::{Crossing, LevelCrossings, RaySegments, RayTables, Segment};
 pub use regular::{GridPoint, RegularGrid, Subspace, DIM, MAX_LEVEL};

@@ -25,7 +25,8 @@
 //! With [`RayTables`] that leave subspaces out, a dimension is walked at the
 //! resolution of its finest kept level.
 
-use crate::regular::{RegularGrid, Subspace, DIM, MAX_LEVEL};
+use crate::basis::{slot_level, Basis, LEFT, RIGHT, SLOTS};
+use crate::regular::{RegularGrid, Subspace, DIM};
 
 mod level_set;
 pub use level_set::{Crossing, LevelCrossings};
@@ -116,11 +117,12 @@ fn quadratic_roots(a: f64, b: f64, c: f64) -> [f64; 2] {
     [q / a, c / q]
 }
 
-/// What a crossing needs of one subspace, inline: its levels and where its
-/// surpluses start, with the shifts of its packed index.
+/// What a crossing needs of one subspace, inline: its slots and levels,
+/// where its surpluses start, and the shifts of its packed index.
 #[derive(Clone, Copy, Debug)]
 struct Term {
     offset: usize,
+    slot: [u8; DIM],
     level: [u8; DIM],
     /// Bit positions of dimensions 1 and 2 in the packed index.
     shift: [u8; 2],
@@ -128,11 +130,12 @@ struct Term {
 
 impl Term {
     fn new(subspace: &Subspace) -> Self {
-        let [l0, l1, _] = subspace.level;
+        let [_, b1, b2] = subspace.shifts();
         Self {
             offset: subspace.offset,
-            level: subspace.level,
-            shift: [l0 - 1, l0 + l1 - 2],
+            slot: subspace.slot,
+            level: subspace.level(),
+            shift: [b1 as u8, b2 as u8],
         }
     }
 
@@ -156,6 +159,8 @@ pub struct RayTables {
     prefix: [Vec<u32>; DIM],
     /// Per dimension, the finest kept level (0 if nothing is kept).
     finest: [u32; DIM],
+    /// Whether a kept subspace has a boundary slot (level 0).
+    boundary: bool,
     /// Bound on `|f - f_kept|` anywhere: the sum over left-out subspaces of
     /// their largest surplus (one basis function per subspace is nonzero at
     /// a point, and it is at most 1).
@@ -181,6 +186,7 @@ impl RayTables {
                 .collect()
         });
         Self {
+            boundary: all.iter().any(|t| t.level.contains(&0)),
             all,
             by_level,
             prefix,
@@ -212,16 +218,7 @@ impl RegularGrid {
     /// at most the chord length times it. `tolerance = 0` leaves out only
     /// subspaces whose surpluses are all zero.
     pub fn ray_tables(&self, tolerance: f64) -> RayTables {
-        let coefficients = self.coefficients();
-        let largest: Vec<f64> = self
-            .subspaces()
-            .iter()
-            .map(|s| {
-                coefficients[s.offset..s.offset + s.num_points()]
-                    .iter()
-                    .fold(0.0f64, |m, c| m.max(c.abs()))
-            })
-            .collect();
+        let largest = self.subspace_bounds();
         let mut by_size: Vec<usize> = (0..largest.len()).collect();
         by_size.sort_by(|&a, &b| largest[a].total_cmp(&largest[b]));
         let mut left_out = vec![false; largest.len()];
@@ -278,8 +275,6 @@ struct Axis {
     next: f64,
 }
 
-const LEVELS: usize = MAX_LEVEL as usize + 1;
-
 /// The exact cubic segments of a grid's interpolant along a ray; see the
 /// module documentation.
 pub struct RaySegments<'g> {
@@ -296,9 +291,8 @@ pub struct RaySegments<'g> {
     leave: f64,
     axes: [Axis; DIM],
     cubic: [f64; 4],
-    pieces: [[Piece; LEVELS]; DIM],
-    /// `2^l |d_j|`: a level-`l` hat's slope along the ray, up to sign.
-    speed: [[f64; LEVELS]; DIM],
+    /// Per dimension and slot, the current function's factor.
+    pieces: [[Piece; SLOTS]; DIM],
     since_refresh: u32,
     work: u64,
     done: bool,
@@ -346,10 +340,7 @@ impl RegularGrid {
                 next: f64::INFINITY,
             }; DIM],
             cubic: [0.0; 4],
-            pieces: [[Piece::default(); LEVELS]; DIM],
-            speed: std::array::from_fn(|j| {
-                std::array::from_fn(|l| (1u64 << l) as f64 * direction[j].abs())
-            }),
+            pieces: [[Piece::default(); SLOTS]; DIM],
             since_refresh: 0,
             work: 0,
             // Also done for NaN bounds.
@@ -377,7 +368,7 @@ impl RaySegments<'_> {
         self.tables.finest[j]
     }
 
-    /// The cell the ray starts in along `j` and every level's hat there,
+    /// The cell the ray starts in along `j` and every slot's factor there,
     /// from the cell index and the offset inside the finest cell.
     fn start_axis(&mut self, j: usize) {
         let n = self.finest(j);
@@ -400,16 +391,30 @@ impl RaySegments<'_> {
         self.axes[j].next = self.next_crossing(j);
         // Offset inside the finest cell, in units of the cell: [0, 1].
         let offset = (scaled - cell as f64).clamp(0.0, 1.0);
+        let basis = self.grid.basis();
         for l in 1..=n {
             let shift = n - l + 1;
             let k = cell >> shift;
             let cells_per_half = (1u64 << (n - l)) as f64;
-            let value = if self.rising(j, cell, l) {
+            let rising = self.rising(j, cell, l);
+            let hat = if rising {
                 ((cell - (k << shift)) as f64 + offset) / cells_per_half
             } else {
                 ((((k + 1) << shift) - cell) as f64 - offset) / cells_per_half
             };
-            self.pieces[j][l as usize] = self.piece(j, l, cell, 0.0, value);
+            let slot = l as u8;
+            let value = match basis {
+                Basis::ModLinear if l == 1 => 1.0,
+                // On the half facing the boundary, 2 - hat.
+                _ if basis.extrapolates(slot, k as usize) && rising == (k == 0) => 2.0 - hat,
+                _ => hat,
+            };
+            self.pieces[j][slot as usize] = self.piece(j, slot, cell, 0.0, value);
+        }
+        if self.tables.boundary {
+            let x = self.origin[j].clamp(0.0, 1.0);
+            self.pieces[j][LEFT as usize] = self.piece(j, LEFT, cell, 0.0, 1.0 - x);
+            self.pieces[j][RIGHT as usize] = self.piece(j, RIGHT, cell, 0.0, x);
         }
     }
 
@@ -418,17 +423,19 @@ impl RaySegments<'_> {
         (cell >> (self.finest(j) - l)) & 1 == 0
     }
 
-    fn piece(&self, j: usize, l: u32, cell: i64, anchor: f64, value: f64) -> Piece {
-        let slope = self.speed[j][l as usize] * self.axes[j].step as f64;
+    /// The factor of `slot` along `j` in `cell`, with `value` at `anchor`.
+    fn piece(&self, j: usize, slot: u8, cell: i64, anchor: f64, value: f64) -> Piece {
+        let l = slot_level(slot);
+        let index = match l {
+            0 => 0,
+            _ => (cell >> (self.finest(j) - l + 1)) as usize,
+        };
+        let rising = l > 0 && self.rising(j, cell, l);
         Piece {
             anchor,
             value,
-            slope: if self.rising(j, cell, l) {
-                slope
-            } else {
-                -slope
-            },
-            index: (cell >> (self.finest(j) - l + 1)) as usize,
+            slope: self.grid.basis().slope(slot, index, rising) * self.direction[j],
+            index,
         }
     }
 
@@ -444,7 +451,7 @@ impl RaySegments<'_> {
     }
 
     fn indices(&self, term: &Term) -> [usize; DIM] {
-        std::array::from_fn(|j| self.pieces[j][term.level[j] as usize].index)
+        std::array::from_fn(|j| self.pieces[j][term.slot[j] as usize].index)
     }
 
     /// The current segment's cubic from scratch: every subspace's basis
@@ -454,7 +461,7 @@ impl RaySegments<'_> {
         let mut cubic = [0.0; 4];
         for term in &self.tables.all {
             let [a, b, c] =
-                std::array::from_fn(|j| self.pieces[j][term.level[j] as usize].at(self.start));
+                std::array::from_fn(|j| self.pieces[j][term.slot[j] as usize].at(self.start));
             let q = quadratic(a, b);
             let alpha = coefficients[term.position(self.indices(term))];
             cubic[0] += alpha * q[0] * c.value;
@@ -489,11 +496,15 @@ impl RaySegments<'_> {
         let cell = axis.cell + axis.step;
         self.axes[j].cell = cell;
         self.axes[j].next = self.next_crossing(j);
-        let mut old_index = [0usize; LEVELS];
+        // The factors of levels >= L start again: at 1 on the plane that is
+        // their grid point (level L), at 0 where two supports meet (finer).
+        let mut old = [(0usize, 0.0f64); SLOTS];
         for l in plane_level..=n {
-            old_index[l as usize] = self.pieces[j][l as usize].index;
+            let slot = l as u8;
+            let piece = &self.pieces[j][slot as usize];
+            old[slot as usize] = (piece.index, piece.slope);
             let value = if l == plane_level { 1.0 } else { 0.0 };
-            self.pieces[j][l as usize] = self.piece(j, l, cell, s, value);
+            self.pieces[j][slot as usize] = self.piece(j, slot, cell, s, value);
         }
         self.shift(s - self.start);
         self.start = s;
@@ -513,22 +524,24 @@ impl RaySegments<'_> {
         self.work += changed as u64;
         let mut added = [0.0; 3];
         for term in &tables.by_level[j][..changed] {
-            let l = term.level[j] as usize;
+            // The factor along j is continuous at the crossing, so the
+            // subspace's term changes by (new slope x new surplus - old
+            // slope x old surplus) u times the other two factors.
+            let slot = term.slot[j] as usize;
             let mut index = self.indices(term);
             let alpha = coefficients[term.position(index)];
-            let weight = if l == plane_level as usize {
-                // The hat's peak: value 1, slope flips from +2^L|d| to -2^L|d|.
-                -2.0 * self.speed[j][l] * alpha
+            let (old_index, old_slope) = old[slot];
+            let slope = self.pieces[j][slot].slope;
+            let weight = if old_index == index[j] {
+                // Its grid point: the same function bends (hats) or not.
+                (slope - old_slope) * alpha
             } else {
-                // Two supports meet: the old hat ends with slope -2^l|d| at 0,
-                // the new one starts with slope +2^l|d|.
-                index[j] = old_index[l];
-                let before = coefficients[term.position(index)];
-                self.speed[j][l] * (alpha + before)
+                index[j] = old_index;
+                slope * alpha - old_slope * coefficients[term.position(index)]
             };
             let q = quadratic(
-                self.pieces[i1][term.level[i1] as usize].at(s),
-                self.pieces[i2][term.level[i2] as usize].at(s),
+                self.pieces[i1][term.slot[i1] as usize].at(s),
+                self.pieces[i2][term.slot[i2] as usize].at(s),
             );
             for (a, q) in added.iter_mut().zip(q) {
                 *a += weight * q;

@@ -1,7 +1,8 @@
-//! The regular sparse grid of level n with the interior linear basis, stored
+//! The regular sparse grid of level n in any of the three bases, stored
 //! without hashing: subspaces are laid out one after another and a point's
 //! position is its subspace's offset plus its index packed in binary.
 
+use crate::basis::{hat, slot_bits, slot_level, slot_of, Basis, Factor, RIGHT, SLOTS};
 use crate::GridError;
 
 pub const DIM: usize = 3;
@@ -10,50 +11,65 @@ pub const DIM: usize = 3;
 /// (1.6 GB of surpluses), more than any scene on one node should need.
 pub const MAX_LEVEL: u32 = 20;
 
-/// One hierarchical subspace `W_l`: all basis functions of level vector `l`,
-/// `2^(|l|_1 - 3)` of them, stored at `offset..offset + num_points()`.
+/// One hierarchical subspace: all basis functions of one slot per
+/// dimension ([`crate::basis`]; the slot is the level, except that
+/// level 0 has two), stored at `offset..offset + num_points()`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Subspace {
-    pub level: [u8; DIM],
+    pub slot: [u8; DIM],
     pub offset: usize,
 }
 
 impl Subspace {
-    /// Number of basis functions: the product of `2^(l_j - 1)`.
+    /// Number of basis functions: the product of `2^(l_j - 1)` (one for a
+    /// boundary slot).
     pub fn num_points(&self) -> usize {
-        1usize << (self.level_sum() - DIM as u32)
+        1usize << self.slot.iter().map(|&s| slot_bits(s)).sum::<u32>()
     }
 
-    fn level_sum(&self) -> u32 {
-        self.level.iter().map(|&l| l as u32).sum()
+    /// The level vector (0 in a boundary slot).
+    pub fn level(&self) -> [u8; DIM] {
+        self.slot.map(|s| slot_level(s) as u8)
     }
 
-    /// Position inside the subspace of the point with odd indices `index`:
+    /// `|l|_1` with level 0 counted as 1 ([`GridPoint::effective_level_sum`]).
+    pub fn effective_level_sum(&self) -> u32 {
+        self.slot.iter().map(|&s| slot_level(s).max(1)).sum()
+    }
+
+    /// Bit position of each dimension's index in the packed position.
+    pub(crate) fn shifts(&self) -> [u32; DIM] {
+        let [b0, b1, _] = self.slot.map(slot_bits);
+        [0, b0, b0 + b1]
+    }
+
+    /// Position inside the subspace of the point with indices `index`:
     /// `k_j = (i_j - 1) / 2` packed with `l_j - 1` bits per dimension.
     fn local_position(&self, index: [u32; DIM]) -> usize {
-        let mut position = 0usize;
-        let mut shift = 0u32;
-        for (&i, &l) in index.iter().zip(&self.level) {
-            position |= ((i as usize - 1) >> 1) << shift;
-            shift += l as u32 - 1;
-        }
-        position
+        let shifts = self.shifts();
+        (0..DIM)
+            .map(|j| (((index[j] as usize).max(1) - 1) >> 1) << shifts[j])
+            .fold(0, |a, b| a | b)
     }
 
     /// Inverse of [`Subspace::local_position`].
     fn index_at(&self, mut position: usize) -> [u32; DIM] {
         let mut index = [0u32; DIM];
-        for (i, &l) in index.iter_mut().zip(&self.level) {
-            let bits = l as u32 - 1;
-            *i = 2 * (position & ((1 << bits) - 1)) as u32 + 1;
+        for (i, &s) in index.iter_mut().zip(&self.slot) {
+            let bits = slot_bits(s);
+            *i = match slot_level(s) {
+                0 => (s == RIGHT) as u32,
+                _ => 2 * (position & ((1 << bits) - 1)) as u32 + 1,
+            };
             position >>= bits;
         }
         index
     }
 }
 
-/// A grid point: level and odd index per dimension.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// A grid point: level and index per dimension (odd indices below
+/// `2^level`; at level 0, index 0 or 1 for the points `x = 0` and `x = 1`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct GridPoint {
     pub level: [u8; DIM],
     pub index: [u32; DIM],
@@ -63,145 +79,188 @@ impl GridPoint {
     pub fn coordinates(&self) -> [f64; DIM] {
         std::array::from_fn(|j| self.index[j] as f64 / (1u64 << self.level[j]) as f64)
     }
+
+    /// Whether the basis has this point: odd indices below `2^l` at levels
+    /// 1 to [`MAX_LEVEL`], and indices 0 and 1 at level 0 for a basis with
+    /// boundary points.
+    pub fn is_valid_in(&self, basis: Basis) -> bool {
+        (0..DIM).all(|j| {
+            let (l, i) = (self.level[j], self.index[j]);
+            match l {
+                0 => basis.has_boundary_points() && i <= 1,
+                _ => l as u32 <= MAX_LEVEL && i % 2 == 1 && i < 1 << l,
+            }
+        })
+    }
+
+    /// `|l|_1` with level 0 counted as 1: a regular grid of level `n` holds
+    /// the points with `effective_level_sum() <= n + 2`.
+    pub fn effective_level_sum(&self) -> u32 {
+        self.level.iter().map(|&l| (l as u32).max(1)).sum()
+    }
 }
 
 /// A regular sparse grid with one coefficient per point: nodal values before
 /// [`RegularGrid::hierarchize`], hierarchical surpluses after.
 #[derive(Clone, Debug)]
 pub struct RegularGrid {
+    basis: Basis,
     level: u32,
     subspaces: Vec<Subspace>,
-    /// Dense table from a level vector to its subspace: `(n+1)^3` entries,
-    /// `u32::MAX` where `|l|_1 > n + 2`. O(1) lookup, no hashing.
-    subspace_of_level: Vec<u32>,
+    /// Dense table from a slot vector to its subspace: `(n+2)^3` entries,
+    /// `u32::MAX` where the subspace is not in the grid. O(1), no hashing.
+    subspace_of_slot: Vec<u32>,
     coefficients: Vec<f64>,
     /// Every subspace, arranged for ray walks.
     pub(crate) all_subspaces: crate::ray::RayTables,
     /// Every subspace arranged for pointwise evaluation: rows of fixed
-    /// `(l_0, l_1)`, each the offsets of `l_2 = 1, 2, ...` ([`EvalRow`]).
+    /// `(s_0, s_1)`, each the offsets of consecutive slots `s_2`
+    /// ([`EvalRow`]).
     eval_rows: Vec<EvalRow>,
     eval_offsets: Vec<usize>,
 }
 
-/// Hat tables of one point: see [`RegularGrid::hats`].
-struct Hats {
-    hat: [[f64; MAX_LEVEL as usize + 1]; DIM],
-    slope: [[f64; MAX_LEVEL as usize + 1]; DIM],
-    packed: [[usize; MAX_LEVEL as usize + 1]; DIM],
+/// Factor tables of one point: see [`RegularGrid::factors`].
+struct Factors {
+    value: [[f64; SLOTS]; DIM],
+    slope: [[f64; SLOTS]; DIM],
+    packed: [[usize; SLOTS]; DIM],
 }
 
-/// The subspaces `(l_0, l_1, 1..=len)`, whose offsets are
+/// The subspaces `(s_0, s_1, first..first + len)`, whose offsets are
 /// `eval_offsets[start..start + len]`: evaluation multiplies the first two
-/// hats once per row.
+/// factors once per row.
 #[derive(Clone, Copy, Debug)]
 struct EvalRow {
-    l0: u8,
-    l1: u8,
+    slot: [u8; 2],
+    first: u8,
+    /// Bit positions of the indices of dimensions 1 and 2.
+    shift: [u8; 2],
     start: u32,
     len: u32,
 }
 
 impl RegularGrid {
-    /// The grid of level `level` with every coefficient zero.
+    /// The `linear` grid of level `level` with every coefficient zero.
     pub fn new(level: u32) -> Result<Self, GridError> {
-        if !(1..=MAX_LEVEL).contains(&level) {
-            return Err(GridError::LevelOutOfRange {
-                level,
-                max: MAX_LEVEL,
-            });
-        }
+        Self::empty(Basis::Linear, level)
+    }
+
+    /// The grid of `basis` and `level` with every coefficient zero: the
+    /// points of SG++'s `regular(level)`, `effective_level_sum <= n + 2`.
+    pub fn empty(basis: Basis, level: u32) -> Result<Self, GridError> {
+        check_level(level)?;
         let n = level as usize;
+        let side = n + 2;
+        let key = |s: u8| if s == RIGHT { n + 1 } else { s as usize };
+        let effective = |s: u8| slot_level(s).max(1) as usize;
         let mut subspaces = Vec::new();
-        let mut subspace_of_level = vec![u32::MAX; (n + 1).pow(3)];
+        let mut subspace_of_slot = vec![u32::MAX; side.pow(3)];
         let mut offset = 0usize;
-        // Coarse subspaces first: |l|_1 = 3, 4, ..., n + 2.
-        for level_sum in DIM..=n + 2 {
-            for l0 in 1..=n {
-                for l1 in 1..=n {
-                    let Some(l2) = level_sum.checked_sub(l0 + l1) else {
-                        continue;
-                    };
-                    if !(1..=n).contains(&l2) {
-                        continue;
+        // Coarse subspaces first.
+        for sum in DIM..=n + 2 {
+            for s0 in basis.slots(level) {
+                for s1 in basis.slots(level) {
+                    for s2 in basis.slots(level) {
+                        if effective(s0) + effective(s1) + effective(s2) != sum {
+                            continue;
+                        }
+                        let subspace = Subspace {
+                            slot: [s0, s1, s2],
+                            offset,
+                        };
+                        subspace_of_slot[(key(s0) * side + key(s1)) * side + key(s2)] =
+                            subspaces.len() as u32;
+                        offset += subspace.num_points();
+                        subspaces.push(subspace);
                     }
-                    let subspace = Subspace {
-                        level: [l0 as u8, l1 as u8, l2 as u8],
-                        offset,
-                    };
-                    subspace_of_level[(l0 * (n + 1) + l1) * (n + 1) + l2] = subspaces.len() as u32;
-                    offset += subspace.num_points();
-                    subspaces.push(subspace);
                 }
             }
         }
         let (mut eval_rows, mut eval_offsets) = (Vec::new(), Vec::new());
-        for l0 in 1..=n {
-            for l1 in 1..=n + 1 - l0 {
-                let start = eval_offsets.len() as u32;
-                for l2 in 1..=n + 2 - l0 - l1 {
-                    let s = subspace_of_level[(l0 * (n + 1) + l1) * (n + 1) + l2];
-                    eval_offsets.push(subspaces[s as usize].offset);
+        for s0 in basis.slots(level) {
+            for s1 in basis.slots(level) {
+                let Some(room) = (n + 2).checked_sub(effective(s0) + effective(s1)) else {
+                    continue;
+                };
+                if room == 0 {
+                    continue;
                 }
-                eval_rows.push(EvalRow {
-                    l0: l0 as u8,
-                    l1: l1 as u8,
-                    start,
-                    len: eval_offsets.len() as u32 - start,
-                });
+                // Slots LEFT = 0, 1, ..., room are consecutive; RIGHT is a
+                // row of its own.
+                let runs: &[(u8, u8)] = if basis.has_boundary_points() {
+                    &[(0, room as u8), (RIGHT, RIGHT)]
+                } else {
+                    &[(1, room as u8)]
+                };
+                for &(first, last) in runs {
+                    let start = eval_offsets.len() as u32;
+                    for s2 in first..=last {
+                        let s = subspace_of_slot[(key(s0) * side + key(s1)) * side + key(s2)];
+                        eval_offsets.push(subspaces[s as usize].offset);
+                    }
+                    eval_rows.push(EvalRow {
+                        slot: [s0, s1],
+                        first,
+                        shift: [slot_bits(s0) as u8, (slot_bits(s0) + slot_bits(s1)) as u8],
+                        start,
+                        len: eval_offsets.len() as u32 - start,
+                    });
+                }
             }
         }
         Ok(Self {
+            basis,
             level,
             all_subspaces: crate::ray::RayTables::new(&subspaces, |_| true, 0.0),
             subspaces,
-            subspace_of_level,
+            subspace_of_slot,
             coefficients: vec![0.0; offset],
             eval_rows,
             eval_offsets,
         })
     }
 
-    /// Samples `f` at every grid point and hierarchizes. Refuses NaN and
-    /// infinite samples, naming the point.
+    /// Samples `f` at every point of the `linear` grid and hierarchizes.
+    /// Refuses NaN and infinite samples, naming the point.
     pub fn from_function(level: u32, f: impl Fn([f64; DIM]) -> f64) -> Result<Self, GridError> {
-        Self::from_function_with_progress(level, f, |_, _| {})
+        Self::sample(Basis::Linear, level, f, |_, _| {})
     }
 
-    /// As [`RegularGrid::from_function`], calling `progress(done, total)`
-    /// every 2^16 samples (for a progress bar on fine levels).
-    pub fn from_function_with_progress(
+    /// Samples `f` at every point of the grid of `basis` and `level` and
+    /// hierarchizes, calling `progress(done, total)` every 2^16 samples
+    /// (for a progress bar on fine levels). Refuses NaN and infinite
+    /// samples, naming the point.
+    pub fn sample(
+        basis: Basis,
         level: u32,
         f: impl Fn([f64; DIM]) -> f64,
         progress: impl Fn(usize, usize),
     ) -> Result<Self, GridError> {
-        let mut grid = Self::new(level)?;
+        let mut grid = Self::empty(basis, level)?;
         let total = grid.coefficients.len();
         for position in 0..total {
             if position % (1 << 16) == 0 {
                 progress(position, total);
             }
             let point = grid.point_at(position);
-            let x = point.coordinates();
-            let value = f(x);
-            if !value.is_finite() {
-                return Err(GridError::NonFiniteValue {
-                    x,
-                    level: point.level,
-                    index: point.index,
-                    value,
-                });
-            }
-            grid.coefficients[position] = value;
+            let value = f(point.coordinates());
+            grid.coefficients[position] = finite(point, value)?;
         }
         progress(total, total);
         grid.hierarchize();
         Ok(grid)
     }
 
-    /// The grid of `level` with these hierarchical surpluses (in the
-    /// compact layout's order, as [`RegularGrid::coefficients`] gives them).
-    pub fn from_surpluses(level: u32, surpluses: Vec<f64>) -> Result<Self, GridError> {
-        let mut grid = Self::new(level)?;
+    /// The grid of `basis` and `level` with these hierarchical surpluses (in
+    /// the compact layout's order, as [`RegularGrid::coefficients`] gives
+    /// them).
+    pub fn from_surpluses(
+        basis: Basis,
+        level: u32,
+        surpluses: Vec<f64>,
+    ) -> Result<Self, GridError> {
+        let mut grid = Self::empty(basis, level)?;
         if surpluses.len() != grid.coefficients.len() {
             return Err(GridError::WrongValueCount {
                 expected: grid.coefficients.len(),
@@ -209,30 +268,36 @@ impl RegularGrid {
             });
         }
         if let Some(position) = surpluses.iter().position(|v| !v.is_finite()) {
-            let point = grid.point_at(position);
-            return Err(GridError::NonFiniteValue {
-                x: point.coordinates(),
-                level: point.level,
-                index: point.index,
-                value: surpluses[position],
-            });
+            finite(grid.point_at(position), surpluses[position])?;
         }
         grid.coefficients = surpluses;
         Ok(grid)
     }
 
-    /// The number of points of the regular grid of `level`, without building
-    /// it: `sum over k = 3..n+2 of C(k-1, 2) 2^(k-3)` (SG++'s `regular(n)`).
-    pub fn points_at_level(level: u32) -> Result<usize, GridError> {
-        if !(1..=MAX_LEVEL).contains(&level) {
-            return Err(GridError::LevelOutOfRange {
-                level,
-                max: MAX_LEVEL,
-            });
+    /// The number of points of the regular grid of `basis` and `level`,
+    /// without building it: with `c(e)` the points of one dimension at
+    /// effective level `e` (`2^(e-1)`, and 3 at `e = 1` with boundary
+    /// points), the sum over `e_0 + e_1 + e_2 <= n + 2` of the products.
+    pub fn points_at_level(basis: Basis, level: u32) -> Result<usize, GridError> {
+        check_level(level)?;
+        let n = level as usize;
+        let count = |e: usize| match e {
+            1 if basis.has_boundary_points() => 3,
+            _ => 1usize << (e - 1),
+        };
+        let mut total = 0;
+        for e0 in 1..=n {
+            for e1 in 1..=n + 1 - e0 {
+                for e2 in 1..=n + 2 - e0 - e1 {
+                    total += count(e0) * count(e1) * count(e2);
+                }
+            }
         }
-        Ok((3..=level as usize + 2)
-            .map(|k| (k - 1) * (k - 2) / 2 * (1 << (k - 3)))
-            .sum())
+        Ok(total)
+    }
+
+    pub fn basis(&self) -> Basis {
+        self.basis
     }
 
     pub fn level(&self) -> u32 {
@@ -256,18 +321,19 @@ impl RegularGrid {
         let s = self.subspaces.partition_point(|s| s.offset <= position) - 1;
         let subspace = self.subspaces[s];
         GridPoint {
-            level: subspace.level,
+            level: subspace.level(),
             index: subspace.index_at(position - subspace.offset),
         }
     }
 
-    fn subspace(&self, level: [u8; DIM]) -> Option<&Subspace> {
-        let n = self.level as usize + 1;
-        if level.iter().any(|&l| l as usize >= n || l == 0) {
+    fn subspace(&self, slot: [u8; DIM]) -> Option<&Subspace> {
+        let n = self.level as usize;
+        let side = n + 2;
+        let key = |s: u8| if s == RIGHT { n + 1 } else { s as usize };
+        if slot.iter().any(|&s| key(s) > n + 1) {
             return None;
         }
-        let key = (level[0] as usize * n + level[1] as usize) * n + level[2] as usize;
-        match self.subspace_of_level[key] {
+        match self.subspace_of_slot[(key(slot[0]) * side + key(slot[1])) * side + key(slot[2])] {
             u32::MAX => None,
             s => Some(&self.subspaces[s as usize]),
         }
@@ -275,39 +341,52 @@ impl RegularGrid {
 
     /// Storage position of a point, or None if it is not in the grid.
     pub fn position_of(&self, point: GridPoint) -> Option<usize> {
-        let subspace = self.subspace(point.level)?;
-        let valid =
-            (0..DIM).all(|j| point.index[j] % 2 == 1 && point.index[j] < 1 << point.level[j]);
-        valid.then(|| subspace.offset + subspace.local_position(point.index))
-    }
-
-    /// The 1D hierarchical neighbour of `point` in dimension `j` on the side
-    /// `step` (-1 left, +1 right): the coarser point at `x_j -+ 2^-l_j`, or
-    /// None on the boundary, where the basis vanishes.
-    fn neighbour(&self, point: GridPoint, j: usize, step: i64) -> Option<usize> {
-        let i = point.index[j] as i64 + step;
-        if i == 0 || i == 1 << point.level[j] {
+        if !point.is_valid_in(self.basis) {
             return None;
         }
-        let zeros = (i as u32).trailing_zeros();
-        let mut neighbour = point;
-        neighbour.level[j] -= zeros as u8;
-        neighbour.index[j] = (i as u32) >> zeros;
-        self.position_of(neighbour)
+        self.position_of_valid(point)
     }
 
-    /// Applies `u(x) += sign * (u(left) + u(right)) / 2` along every
+    /// [`RegularGrid::position_of`] for a point known to be valid in the basis.
+    fn position_of_valid(&self, point: GridPoint) -> Option<usize> {
+        let slot = std::array::from_fn(|j| slot_of(point.level[j], point.index[j]));
+        let subspace = self.subspace(slot)?;
+        Some(subspace.offset + subspace.local_position(point.index))
+    }
+
+    /// The coefficient of the point with level `level` and index `index`
+    /// in dimension `j` and the levels and indices of `point` elsewhere
+    /// (0 if there is none).
+    fn along(&self, point: GridPoint, j: usize, level: u32, index: u32) -> f64 {
+        let mut p = point;
+        (p.level[j], p.index[j]) = (level as u8, index);
+        self.position_of_valid(p)
+            .map_or(0.0, |q| self.coefficients[q])
+    }
+
+    /// The interpolant of the coarser levels of dimension `j` at `point`,
+    /// from the current coefficients along the pole through it
+    /// ([`Basis::coarse_interpolant`]).
+    fn coarse_interpolant(&self, point: GridPoint, j: usize) -> f64 {
+        let (l, i) = (point.level[j] as u32, point.index[j]);
+        self.basis
+            .coarse_interpolant(l, i, |level, index| self.along(point, j, level, index))
+    }
+
+    /// Applies `u(x) += sign * (coarse interpolant at x)` along every
     /// dimension. Visiting levels finest first (sign -1) keeps each point's
-    /// 1D parents nodal when it is updated; coarsest first (sign +1) undoes it.
+    /// coarser points nodal when it is updated; coarsest first (sign +1)
+    /// undoes it.
     fn transform(&mut self, sign: f64) {
         for j in 0..DIM {
-            // Only l_j matters along dimension j: a point's 1D parents have a
-            // strictly smaller l_j, so equal l_j never depend on each other.
+            // Only l_j matters along dimension j: the points an update reads
+            // have a strictly smaller l_j, so equal l_j never depend on each
+            // other.
             let mut by_level: Vec<usize> = (0..self.subspaces.len()).collect();
             by_level.sort_by_key(|&s| {
-                let l = self.subspaces[s].level[j];
+                let l = slot_level(self.subspaces[s].slot[j]);
                 if sign < 0.0 {
-                    u8::MAX - l
+                    u32::MAX - l
                 } else {
                     l
                 }
@@ -316,15 +395,11 @@ impl RegularGrid {
                 let subspace = self.subspaces[s];
                 for local in 0..subspace.num_points() {
                     let point = GridPoint {
-                        level: subspace.level,
+                        level: subspace.level(),
                         index: subspace.index_at(local),
                     };
-                    let parents: f64 = [-1, 1]
-                        .into_iter()
-                        .filter_map(|step| self.neighbour(point, j, step))
-                        .map(|p| self.coefficients[p])
-                        .sum();
-                    self.coefficients[subspace.offset + local] += sign * 0.5 * parents;
+                    let coarse = self.coarse_interpolant(point, j);
+                    self.coefficients[subspace.offset + local] += sign * coarse;
                 }
             }
         }
@@ -340,47 +415,60 @@ impl RegularGrid {
         self.transform(1.0);
     }
 
-    /// The interpolant at `x`: the sum over subspaces of the one basis
-    /// function whose support contains `x`, times its surplus. Zero outside
-    /// the unit cube (the basis vanishes on its boundary).
-    /// A bound on `|f|` anywhere: the sum over subspaces of their largest
-    /// surplus (at a point one basis function per subspace is nonzero, and
-    /// it is at most 1). A scale for tolerances relative to the data.
-    pub fn magnitude_bound(&self) -> f64 {
+    /// The largest value of any basis function of a subspace.
+    pub(crate) fn peak(&self, subspace: &Subspace) -> f64 {
+        subspace.slot.iter().map(|&s| self.basis.peak(s)).product()
+    }
+
+    /// Per subspace, its largest `|surplus|` times its largest basis value:
+    /// a bound on its share of `|f|` anywhere (one basis function per
+    /// subspace is non-zero at a point).
+    pub(crate) fn subspace_bounds(&self) -> Vec<f64> {
         self.subspaces
             .iter()
             .map(|s| {
-                self.coefficients[s.offset..s.offset + s.num_points()]
+                let largest = self.coefficients[s.offset..s.offset + s.num_points()]
                     .iter()
-                    .fold(0.0f64, |m, c| m.max(c.abs()))
+                    .fold(0.0f64, |m, c| m.max(c.abs()));
+                largest * self.peak(s)
             })
-            .sum()
+            .collect()
     }
 
+    /// A bound on `|f|` anywhere: the sum of [`RegularGrid::subspace_bounds`].
+    /// A scale for tolerances relative to the data.
+    pub fn magnitude_bound(&self) -> f64 {
+        self.subspace_bounds().iter().sum()
+    }
+
+    /// The interpolant at `x`: the sum over subspaces of the one basis
+    /// function whose support contains `x`, times its surplus. Zero outside
+    /// the unit cube.
     pub fn evaluate(&self, x: [f64; DIM]) -> f64 {
         if x.iter().any(|c| !(0.0..=1.0).contains(c)) {
             return 0.0;
         }
-        let Hats { hat, packed, .. } = self.hats(x);
-        // sum over (l0, l1) of hat0 hat1 * (sum over l2 of hat2 * surplus):
+        let factors = self.factors(x);
+        let (value, packed) = (&factors.value, &factors.packed);
+        // sum over (s0, s1) of phi0 phi1 * (sum over s2 of phi2 * surplus):
         // one multiply-add and one load per subspace in the inner loop.
-        let mut value = 0.0;
+        let mut sum = 0.0;
         for row in &self.eval_rows {
-            let (l0, l1) = (row.l0 as usize, row.l1 as usize);
-            let outer = hat[0][l0] * hat[1][l1];
+            let [s0, s1] = row.slot.map(|s| s as usize);
+            let outer = value[0][s0] * value[1][s1];
             if outer == 0.0 {
                 continue;
             }
-            let base = packed[0][l0] | packed[1][l1] << (l0 - 1);
-            let shift = l0 + l1 - 2;
+            let base = packed[0][s0] | packed[1][s1] << row.shift[0];
+            let shift = row.shift[1];
             let offsets = &self.eval_offsets[row.start as usize..(row.start + row.len) as usize];
             let mut inner = 0.0;
-            for (l2, &offset) in (1..).zip(offsets) {
-                inner += hat[2][l2] * self.coefficients[offset + (base | packed[2][l2] << shift)];
+            for (s2, &offset) in (row.first as usize..).zip(offsets) {
+                inner += value[2][s2] * self.coefficients[offset + (base | packed[2][s2] << shift)];
             }
-            value += outer * inner;
+            sum += outer * inner;
         }
-        value
+        sum
     }
 
     /// [`RegularGrid::evaluate`] at every point, split into contiguous
@@ -410,45 +498,81 @@ impl RegularGrid {
         if x.iter().any(|c| !(0.0..=1.0).contains(c)) {
             return (0.0, [0.0; DIM]);
         }
-        let Hats { hat, slope, packed } = self.hats(x);
+        let Factors {
+            value: phi,
+            slope,
+            packed,
+        } = self.factors(x);
         let (mut value, mut gradient) = (0.0, [0.0; DIM]);
         for subspace in &self.subspaces {
-            let [l0, l1, l2] = subspace.level.map(|l| l as usize);
-            let (h0, h1, h2) = (hat[0][l0], hat[1][l1], hat[2][l2]);
-            let position =
-                packed[0][l0] | packed[1][l1] << (l0 - 1) | packed[2][l2] << (l0 + l1 - 2);
+            let [s0, s1, s2] = subspace.slot.map(|s| s as usize);
+            let (h0, h1, h2) = (phi[0][s0], phi[1][s1], phi[2][s2]);
+            let [_, shift1, shift2] = subspace.shifts();
+            let position = packed[0][s0] | packed[1][s1] << shift1 | packed[2][s2] << shift2;
             let surplus = self.coefficients[subspace.offset + position];
             value += h0 * h1 * h2 * surplus;
-            gradient[0] += slope[0][l0] * h1 * h2 * surplus;
-            gradient[1] += h0 * slope[1][l1] * h2 * surplus;
-            gradient[2] += h0 * h1 * slope[2][l2] * surplus;
+            gradient[0] += slope[0][s0] * h1 * h2 * surplus;
+            gradient[1] += h0 * slope[1][s1] * h2 * surplus;
+            gradient[2] += h0 * h1 * slope[2][s2] * surplus;
         }
         (value, gradient)
     }
 
-    /// Per dimension and level: the value and slope of the one hat of that
-    /// level whose support holds `x_j`, and its packed index `k_j`.
-    fn hats(&self, x: [f64; DIM]) -> Hats {
-        let mut hats = Hats {
-            hat: [[0.0; MAX_LEVEL as usize + 1]; DIM],
-            slope: [[0.0; MAX_LEVEL as usize + 1]; DIM],
-            packed: [[0; MAX_LEVEL as usize + 1]; DIM],
+    /// Per dimension and slot: the value and slope of the one function of
+    /// the slot whose support holds `x_j`, and its packed index `k_j`.
+    fn factors(&self, x: [f64; DIM]) -> Factors {
+        let mut factors = Factors {
+            value: [[0.0; SLOTS]; DIM],
+            slope: [[0.0; SLOTS]; DIM],
+            packed: [[0; SLOTS]; DIM],
+        };
+        let mut set = |j: usize, slot: u8, factor: Factor| {
+            let s = slot as usize;
+            factors.value[j][s] = factor.value;
+            factors.slope[j][s] = factor.slope;
+            factors.packed[j][s] = factor.packed;
         };
         for (j, &xj) in x.iter().enumerate() {
-            for l in 1..=self.level as usize {
-                let scale = (1u64 << l) as f64;
-                let scaled = xj * scale; // exact: a power of two
-                let k = ((scaled * 0.5) as usize).min((1 << (l - 1)) - 1);
-                let offset = scaled - (2 * k + 1) as f64;
-                hats.hat[j][l] = (1.0 - offset.abs()).max(0.0);
-                // k is the hat that holds x_j + 0 (x_j - 0 at x_j = 1), so
-                // its slope there is the one-sided limit.
-                hats.slope[j][l] = if offset < 0.0 { scale } else { -scale };
-                hats.packed[j][l] = k;
+            match self.basis {
+                // The paper's basis, on the hot path: hats only.
+                Basis::Linear => {
+                    for l in 1..=self.level {
+                        set(j, l as u8, hat(l, xj));
+                    }
+                }
+                basis => {
+                    for slot in basis.slots(self.level) {
+                        set(j, slot, basis.factor(slot, xj));
+                    }
+                }
             }
         }
-        hats
+        factors
     }
+}
+
+fn check_level(level: u32) -> Result<(), GridError> {
+    if (1..=MAX_LEVEL).contains(&level) {
+        Ok(())
+    } else {
+        Err(GridError::LevelOutOfRange {
+            level,
+            max: MAX_LEVEL,
+        })
+    }
+}
+
+/// `value`, or the error naming `point` if it is NaN or infinite.
+fn finite(point: GridPoint, value: f64) -> Result<f64, GridError> {
+    if value.is_finite() {
+        return Ok(value);
+    }
+    Err(GridError::NonFiniteValue {
+        x: point.coordinates(),
+        level: point.level,
+        index: point.index,
+        value,
+    })
 }
 
 #[cfg(test)]

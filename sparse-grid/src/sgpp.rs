@@ -1,4 +1,5 @@
-//! SG++'s text formats, for grids of the `linear` basis: the grid as
+//! SG++'s text formats, for grids of the `linear`, `linearBoundary` and
+//! `modlinear` bases: the grid as
 //! `Grid::serialize` writes it (serialization version 9, SG++ 3.x) and the
 //! coefficients as `DataVector::toString` writes them. Checked against
 //! SG++ 3.3.1 itself: `scripts/sgpp-fixtures.py` made the fixtures in
@@ -7,12 +8,15 @@
 //! Grid text, whitespace-separated: the type name; `version dim points`;
 //! `0` and one bounding-box entry `left right dirichletLeft dirichletRight`
 //! per dimension; then per point `dim`, `l_0 i_0 l_1 i_1 ...` and a leaf
-//! flag. Coefficient `k` belongs to point `k` in file order. The point set
-//! must be a regular grid (this build has no adaptive storage yet), in any
-//! order; the bounding box must be the unit cube (place the cube in the
-//! world with the scene's `world_box` instead).
+//! flag; `linearBoundary` adds its boundary level (which must be 1, SG++'s
+//! default). Coefficient `k` belongs to point `k` in file order. The point set
+//! is a regular grid in any order for [`import`], and any set closed under
+//! hierarchical parents for [`import_adaptive`]; the bounding box must be
+//! the unit cube (place the cube in the world with the scene's `world_box`
+//! instead).
 
 use crate::regular::{GridPoint, RegularGrid, DIM, MAX_LEVEL};
+use crate::{AdaptiveError, AdaptiveGrid, Basis};
 
 /// Why SG++ text could not be imported, naming the problem and where.
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -21,8 +25,10 @@ pub enum SgppError {
     Truncated(&'static str),
     #[error("SG++ grid text: {what} {token:?} is not a valid number")]
     Number { what: &'static str, token: String },
-    #[error("SG++ grid type {0:?} is not supported: this build imports `linear` grids (linearBoundary and modlinear are not implemented yet)")]
+    #[error("SG++ grid type {0:?} is not supported: this build imports `linear`, `linearBoundary` and `modlinear` grids")]
     Basis(String),
+    #[error("the linearBoundary grid has boundary level {0}; this build reads boundary level 1 (SG++'s default)")]
+    BoundaryLevel(u64),
     #[error("this is SG++ coefficient text (a DataVector), not a grid: give the grid file first, then the coefficients")]
     SwappedFiles,
     #[error("SG++ serialization version {0} is not supported: this build reads version 9 (SG++ 3.x); re-serialize the grid with a current SG++")]
@@ -33,7 +39,7 @@ pub enum SgppError {
     BoundingBox(usize, String),
     #[error("point {point}: {problem}")]
     Point { point: usize, problem: String },
-    #[error("the {points} points are not a regular sparse grid: a level-{level} regular grid has {expected} points with |l|_1 <= {max_sum} (adaptive grids are not supported yet)")]
+    #[error("the {points} points are not a regular sparse grid: a level-{level} regular grid has {expected} points with |l|_1 <= {max_sum}, level 0 counted as 1 (import it as an adaptive grid)")]
     NotRegular {
         points: usize,
         level: u32,
@@ -46,6 +52,8 @@ pub enum SgppError {
     Coefficient { index: usize, token: String },
     #[error("{grid} grid points but {coefficients} coefficients")]
     CountMismatch { grid: usize, coefficients: usize },
+    #[error(transparent)]
+    Adaptive(#[from] AdaptiveError),
 }
 
 struct Tokens<'a>(std::str::SplitWhitespace<'a>);
@@ -75,7 +83,7 @@ impl Tokens<'_> {
 /// A regular grid from SG++'s grid text and its coefficients (the
 /// hierarchical surpluses, as SG++ holds them).
 pub fn import(grid_text: &str, coefficients_text: &str) -> Result<RegularGrid, SgppError> {
-    let points = parse_points(grid_text)?;
+    let (basis, points) = parse_points(grid_text)?;
     let values = parse_vector(coefficients_text)?;
     if values.len() != points.len() {
         return Err(SgppError::CountMismatch {
@@ -85,11 +93,11 @@ pub fn import(grid_text: &str, coefficients_text: &str) -> Result<RegularGrid, S
     }
     let max_sum = points
         .iter()
-        .map(|p| p.level.iter().map(|&l| l as u32).sum::<u32>())
+        .map(GridPoint::effective_level_sum)
         .max()
         .unwrap_or(DIM as u32);
     let level = max_sum.saturating_sub(DIM as u32 - 1).max(1);
-    let expected = RegularGrid::points_at_level(level).unwrap_or(usize::MAX);
+    let expected = RegularGrid::points_at_level(basis, level).unwrap_or(usize::MAX);
     if level > MAX_LEVEL || expected != points.len() {
         return Err(SgppError::NotRegular {
             points: points.len(),
@@ -100,7 +108,7 @@ pub fn import(grid_text: &str, coefficients_text: &str) -> Result<RegularGrid, S
     }
     let mut surpluses = vec![0.0; expected];
     let mut seen = vec![false; expected];
-    let shape = RegularGrid::new(level).expect("level checked");
+    let shape = RegularGrid::empty(basis, level).expect("level checked");
     for (k, (point, value)) in points.iter().zip(values).enumerate() {
         let position = shape.position_of(*point).ok_or_else(|| SgppError::Point {
             point: k,
@@ -114,18 +122,33 @@ pub fn import(grid_text: &str, coefficients_text: &str) -> Result<RegularGrid, S
         }
         surpluses[position] = value;
     }
-    Ok(RegularGrid::from_surpluses(level, surpluses).expect("count and values checked"))
+    Ok(RegularGrid::from_surpluses(basis, level, surpluses).expect("count and values checked"))
 }
 
-fn parse_points(text: &str) -> Result<Vec<GridPoint>, SgppError> {
+/// An adaptive grid from SG++'s grid text and its coefficients: any point
+/// set closed under hierarchical parents, as SG++'s refinement makes them.
+pub fn import_adaptive(
+    grid_text: &str,
+    coefficients_text: &str,
+) -> Result<AdaptiveGrid, SgppError> {
+    let (basis, points) = parse_points(grid_text)?;
+    let values = parse_vector(coefficients_text)?;
+    if values.len() != points.len() {
+        return Err(SgppError::CountMismatch {
+            grid: points.len(),
+            coefficients: values.len(),
+        });
+    }
+    Ok(AdaptiveGrid::from_points(basis, &points, &values)?)
+}
+
+fn parse_points(text: &str) -> Result<(Basis, Vec<GridPoint>), SgppError> {
     let mut tokens = Tokens(text.split_whitespace());
-    let basis = tokens.text("the grid type")?;
-    if basis.starts_with('[') {
+    let name = tokens.text("the grid type")?;
+    if name.starts_with('[') {
         return Err(SgppError::SwappedFiles);
     }
-    if basis != "linear" {
-        return Err(SgppError::Basis(basis.into()));
-    }
+    let basis = Basis::from_sgpp_name(name).ok_or_else(|| SgppError::Basis(name.into()))?;
     let version = tokens.int("the serialization version")?;
     if version != 9 {
         return Err(SgppError::Version(version));
@@ -156,7 +179,7 @@ fn parse_points(text: &str) -> Result<Vec<GridPoint>, SgppError> {
             return Err(SgppError::BoundingBox(j, format!("{entry:?}")));
         }
     }
-    (0..count as usize)
+    let points = (0..count as usize)
         .map(|k| {
             let bad = |problem: String| SgppError::Point { point: k, problem };
             if tokens.int("a point's dimension")? != DIM as u64 {
@@ -168,19 +191,38 @@ fn parse_points(text: &str) -> Result<Vec<GridPoint>, SgppError> {
             };
             for j in 0..DIM {
                 let (l, i) = (tokens.int("a level")?, tokens.int("an index")?);
-                if !(1..=MAX_LEVEL as u64).contains(&l) || i % 2 == 0 || i >= 1 << l {
+                let levels = if l > MAX_LEVEL as u64 || i >= 1 << l.max(1) {
+                    None
+                } else {
+                    let mut one = point;
+                    (one.level, one.index) = ([1; DIM], [1; DIM]);
+                    (one.level[j], one.index[j]) = (l as u8, i as u32);
+                    one.is_valid_in(basis).then_some((l as u8, i as u32))
+                };
+                let Some((l, i)) = levels else {
                     return Err(bad(format!(
-                        "level {l} and index {i} in dimension {j} are not a point of the linear basis (levels 1 to {MAX_LEVEL}, odd indices below 2^level)"
+                        "level {l} and index {i} in dimension {j} are not a point of the {basis} basis ({})",
+                        match basis.has_boundary_points() {
+                            true => format!("levels 1 to {MAX_LEVEL} with odd indices below 2^level, or level 0 with index 0 or 1"),
+                            false => format!("levels 1 to {MAX_LEVEL}, odd indices below 2^level"),
+                        }
                     )));
-                }
-                (point.level[j], point.index[j]) = (l as u8, i as u32);
+                };
+                (point.level[j], point.index[j]) = (l, i);
             }
             if tokens.int("a leaf flag")? > 1 {
                 return Err(bad("its leaf flag is not 0 or 1".into()));
             }
             Ok(point)
         })
-        .collect()
+        .collect::<Result<Vec<_>, _>>()?;
+    if basis.has_boundary_points() {
+        let boundary_level = tokens.int("the boundary level")?;
+        if boundary_level != 1 {
+            return Err(SgppError::BoundaryLevel(boundary_level));
+        }
+    }
+    Ok((basis, points))
 }
 
 /// The values of an SG++ DataVector's text, `[v0, v1, ...]`.
@@ -212,22 +254,43 @@ pub fn parse_vector(text: &str) -> Result<Vec<f64>, SgppError> {
 /// SG++'s grid text and coefficient text for `grid`, as SG++ 3.x writes
 /// them (points in this crate's storage order).
 pub fn export(grid: &RegularGrid) -> (String, String) {
-    let n = grid.num_points();
     let finest = grid.level() + DIM as u32 - 1;
-    let mut text = format!("linear\n9 {DIM} {n}\n0\n");
+    let points: Vec<GridPoint> = (0..grid.num_points()).map(|p| grid.point_at(p)).collect();
+    // SG++ marks the finest interior points of a regular grid as leaves.
+    let leaf =
+        |point: &GridPoint| !point.level.contains(&0) && point.effective_level_sum() == finest;
+    write(grid.basis(), &points, grid.coefficients(), leaf)
+}
+
+/// SG++'s grid text and coefficient text for an adaptive grid, points in
+/// its order, leaves marked.
+pub fn export_adaptive(grid: &AdaptiveGrid) -> (String, String) {
+    write(grid.basis(), grid.points(), grid.coefficients(), |p| {
+        grid.is_leaf(p)
+    })
+}
+
+fn write(
+    basis: Basis,
+    points: &[GridPoint],
+    coefficients: &[f64],
+    leaf: impl Fn(&GridPoint) -> bool,
+) -> (String, String) {
+    let mut text = format!("{}\n9 {DIM} {}\n0\n", basis.sgpp_name(), points.len());
     text.push_str(&"0.000000e+00 1.000000e+00 0 0 ".repeat(DIM));
     text.push('\n');
-    for position in 0..n {
-        let point = grid.point_at(position);
+    for point in points {
         text.push_str(&format!("{DIM}\n"));
         for j in 0..DIM {
             text.push_str(&format!("{} {} ", point.level[j], point.index[j]));
         }
-        let sum: u32 = point.level.iter().map(|&l| l as u32).sum();
-        text.push_str(&format!("\n{}\n", (sum == finest) as u8));
+        text.push_str(&format!("\n{}\n", leaf(point) as u8));
+    }
+    if basis.has_boundary_points() {
+        text.push_str("1\n");
     }
     let mut vector = String::from("[");
-    for (k, value) in grid.coefficients().iter().enumerate() {
+    for (k, value) in coefficients.iter().enumerate() {
         if k > 0 {
             vector.push_str(if k % 20 == 0 { ", \n" } else { ", " });
         }
@@ -255,31 +318,75 @@ mod tests {
     const ALPHA: &str = include_str!("../tests/fixtures/linear-l4.alpha");
     const EVALS: &str = include_str!("../tests/fixtures/linear-l4.evals");
 
+    /// SG++'s grid, coefficients and values at five points, per basis.
+    const MADE_BY_SGPP: [(Basis, &str, &str, &str, u32, usize); 3] = [
+        (Basis::Linear, GRID, ALPHA, EVALS, 4, 111),
+        (
+            Basis::LinearBoundary,
+            include_str!("../tests/fixtures/linearBoundary-l3.grid"),
+            include_str!("../tests/fixtures/linearBoundary-l3.alpha"),
+            include_str!("../tests/fixtures/linearBoundary-l3.evals"),
+            3,
+            225,
+        ),
+        (
+            Basis::ModLinear,
+            include_str!("../tests/fixtures/modlinear-l3.grid"),
+            include_str!("../tests/fixtures/modlinear-l3.alpha"),
+            include_str!("../tests/fixtures/modlinear-l3.evals"),
+            3,
+            31,
+        ),
+    ];
+
     #[test]
     fn a_grid_made_by_sgpp_evaluates_as_sgpp_evaluates_it() {
-        let grid = import(GRID, ALPHA).unwrap();
-        assert_eq!((grid.level(), grid.num_points()), (4, 111));
-        for line in EVALS.lines() {
-            let v: Vec<f64> = line
-                .split_whitespace()
-                .map(|t| t.parse().unwrap())
-                .collect();
-            let ours = grid.evaluate([v[0], v[1], v[2]]);
-            assert!(
-                (ours - v[3]).abs() <= 1e-13 * v[3].abs().max(1.0),
-                "{line}: {ours}"
+        for (basis, grid, alpha, evals, level, points) in MADE_BY_SGPP {
+            let grid = import(grid, alpha).unwrap();
+            assert_eq!(
+                (grid.basis(), grid.level(), grid.num_points()),
+                (basis, level, points)
             );
+            for line in evals.lines() {
+                let v: Vec<f64> = line
+                    .split_whitespace()
+                    .map(|t| t.parse().unwrap())
+                    .collect();
+                let ours = grid.evaluate([v[0], v[1], v[2]]);
+                assert!(
+                    (ours - v[3]).abs() <= 1e-13 * v[3].abs().max(1.0),
+                    "{basis} {line}: {ours}"
+                );
+            }
         }
     }
 
     /// Our hierarchization and evaluation against SG++'s, on grids we both
-    /// build from the same function: levels 2 to 10, smooth, kinked and
-    /// discontinuous, at grid points, on dyadic planes, faces, edges and
-    /// corners, at 1 - 2^-20 and at the next float after 0.5. Tolerance:
-    /// 1e-12 of the grid's value range.
+    /// build from the same function, for each basis: levels 2 to 10, smooth,
+    /// kinked and discontinuous, at grid points, on dyadic planes, faces,
+    /// edges and corners, at 1 - 2^-20 and at the next float after 0.5.
+    /// Tolerance: 1e-12 of the grid's value range.
     #[test]
     fn hierarchization_and_evaluation_agree_with_sgpp_at_hard_points() {
-        let csv = include_str!("../tests/fixtures/linear-hard-points.csv");
+        for (basis, csv) in [
+            (
+                Basis::Linear,
+                include_str!("../tests/fixtures/linear-hard-points.csv"),
+            ),
+            (
+                Basis::LinearBoundary,
+                include_str!("../tests/fixtures/linearBoundary-hard-points.csv"),
+            ),
+            (
+                Basis::ModLinear,
+                include_str!("../tests/fixtures/modlinear-hard-points.csv"),
+            ),
+        ] {
+            agrees_at_hard_points(basis, csv);
+        }
+    }
+
+    fn agrees_at_hard_points(basis: Basis, csv: &str) {
         let mut grids = std::collections::HashMap::new();
         let mut checked = 0;
         for line in csv.lines().filter(|l| !l.starts_with('#')) {
@@ -288,7 +395,7 @@ mod tests {
             let [x, y, z, sgpp] = std::array::from_fn(|k| fields[2 + k].parse::<f64>().unwrap());
             let (grid, range) = grids.entry((name, level)).or_insert_with(|| {
                 let f = crate::analytic::by_name(name).unwrap();
-                let grid = RegularGrid::from_function(level, f).unwrap();
+                let grid = RegularGrid::sample(basis, level, f, |_, _| {}).unwrap();
                 let mut nodal = grid.clone();
                 nodal.dehierarchize();
                 let values = nodal.coefficients();
@@ -299,7 +406,7 @@ mod tests {
             let ours = grid.evaluate([x, y, z]);
             assert!(
                 (ours - sgpp).abs() <= 1e-12 * *range,
-                "{name} level {level} at ({x}, {y}, {z}): {ours} against SG++ {sgpp}"
+                "{basis} {name} level {level} at ({x}, {y}, {z}): {ours} against SG++ {sgpp}"
             );
             checked += 1;
         }
@@ -330,7 +437,17 @@ mod tests {
     #[test]
     fn what_cannot_be_imported_is_named() {
         let error = |grid: &str, alpha: &str| import(grid, alpha).unwrap_err().to_string();
-        assert!(error(&GRID.replacen("linear", "modlinear", 1), ALPHA).contains("modlinear"));
+        let truncated = GRID.replacen("linear", "linearTruncatedBoundary", 1);
+        assert!(error(&truncated, ALPHA).contains("\"linearTruncatedBoundary\" is not supported"));
+        // A boundary point is not a point of the interior bases.
+        let boundary = GRID.replacen("\n3\n1 1 1 1 1 1 \n", "\n3\n0 1 1 1 1 1 \n", 1);
+        assert_ne!(boundary, GRID);
+        assert!(error(&boundary, ALPHA)
+            .contains("level 0 and index 1 in dimension 0 are not a point of the linear basis"));
+        let grid = boundary.replacen("linear", "linearBoundary", 1);
+        assert!(error(&grid, ALPHA).contains("ends early: expected the boundary level"));
+        let deeper = format!("{}\n2\n", grid.trim_end());
+        assert!(error(&deeper, ALPHA).contains("boundary level 2"));
         assert!(error(&GRID.replacen("9 3 111", "7 3 111", 1), ALPHA).contains("version 7"));
         assert!(error(&GRID.replacen("9 3 111", "9 2 111", 1), ALPHA).contains("2-dimensional"));
         assert!(error(&GRID.replacen("9 3 111", "9 3 99999999", 1), ALPHA).contains("ends early"));

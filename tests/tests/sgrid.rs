@@ -192,3 +192,120 @@ fn a_tolerance_chooses_the_level_or_names_the_shortfall() {
         "{short}"
     );
 }
+
+/// SG++'s adaptive grids of every basis come in as adaptive files, evaluate
+/// to SG++'s values at the hard points, and go out as SG++ text again, bit
+/// for bit; `build --adaptive` refines to a tolerance and `info` and
+/// `error` describe what it made.
+#[test]
+fn adaptive_grids_of_every_basis_go_in_and_out() {
+    let scratch = Scratch::new();
+    let hard = std::fs::read_to_string(fixture("adaptive-hard-points.csv")).unwrap();
+    for basis in ["linear", "linearBoundary", "modlinear"] {
+        let (grid, alpha) = (
+            fixture(&format!("adaptive-{basis}.grid")),
+            fixture(&format!("adaptive-{basis}.alpha")),
+        );
+        let native = scratch.path(&format!("{basis}.sgrid"));
+        let said = text(&sgrid(&[p("import-sgpp"), &grid, &alpha, p("-o"), &native]));
+        assert!(
+            said.contains(&format!("SG++ {basis} grid, adaptive")),
+            "{said}"
+        );
+        let info = text(&sgrid(&[p("info"), &native]));
+        assert!(
+            info.contains("storage    adaptive") && info.contains(&format!("basis      {basis} ")),
+            "{info}"
+        );
+        let cases: Vec<(&str, f64)> = hard
+            .lines()
+            .filter(|l| l.starts_with(&format!("{basis},genz_continuous,")))
+            .map(|l| {
+                let (point, value) = l.splitn(3, ',').nth(2).unwrap().rsplit_once(',').unwrap();
+                (point, value.parse().unwrap())
+            })
+            .collect();
+        assert_eq!(cases.len(), 16);
+        let points = scratch.path("hard.csv");
+        std::fs::write(
+            &points,
+            cases
+                .iter()
+                .map(|c| format!("{}\n", c.0))
+                .collect::<String>(),
+        )
+        .unwrap();
+        let values = text(&sgrid(&[p("eval"), &native, p("--points"), &points]));
+        for (ours, (x, sgpp)) in values.lines().zip(&cases) {
+            let ours: f64 = ours.parse().unwrap();
+            assert!(
+                (ours - sgpp).abs() <= 1e-12,
+                "{basis} at {x}: {ours} against SG++ {sgpp}"
+            );
+        }
+        let (out_grid, out_alpha) = (scratch.path("out.grid"), scratch.path("out.alpha"));
+        text(&sgrid(&[p("export-sgpp"), &native, &out_grid, &out_alpha]));
+        let again = scratch.path("again.sgrid");
+        text(&sgrid(&[
+            p("import-sgpp"),
+            &out_grid,
+            &out_alpha,
+            p("-o"),
+            &again,
+        ]));
+        assert_eq!(
+            std::fs::read(&again).unwrap(),
+            std::fs::read(&native).unwrap()
+        );
+    }
+    let built = scratch.path("built.sgrid");
+    let said = text(&sgrid(&[
+        p("build"),
+        p("--function"),
+        p("genz_continuous"),
+        p("--basis"),
+        p("linearBoundary"),
+        p("--tolerance"),
+        p("1e-3"),
+        p("--adaptive"),
+        p("--min-level"),
+        p("2"),
+        p("-o"),
+        &built,
+    ]));
+    assert!(
+        said.contains("adaptive (finest level 11) linearBoundary grid: 7476 points"),
+        "{said}"
+    );
+    let error = text(&sgrid(&[
+        p("error"),
+        &built,
+        p("--function"),
+        p("genz_continuous"),
+    ]));
+    let max: f64 = error
+        .split("max error ")
+        .nth(1)
+        .unwrap()
+        .split(',')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(max < 3e-3, "{error}");
+    // A command-line mistake: clap's exit code 2, the value named.
+    let unknown = sgrid(&[
+        p("build"),
+        p("--function"),
+        p("blobs"),
+        p("--basis"),
+        p("poly"),
+        p("--level"),
+        p("3"),
+        p("-o"),
+        &built,
+    ]);
+    let stderr = String::from_utf8_lossy(&unknown.stderr);
+    assert_eq!(unknown.status.code(), Some(2));
+    assert!(stderr.contains("unknown basis \"poly\""), "{stderr}");
+}

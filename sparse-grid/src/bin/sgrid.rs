@@ -3,7 +3,7 @@
 
 use clap::{Parser, Subcommand};
 use sparse_grid::volume::{SampleType, Volume};
-use sparse_grid::{analytic, file, sgpp, RegularGrid};
+use sparse_grid::{analytic, file, sgpp, AdaptiveGrid, Basis, Grid, RegularGrid};
 use std::io::{BufRead, Write};
 use std::path::PathBuf;
 use std::time::Instant;
@@ -42,6 +42,10 @@ enum Command {
         /// The raw volume's samples are big-endian (default little).
         #[arg(long)]
         big_endian: bool,
+        /// The basis: linear (zero on the boundary), linearBoundary or
+        /// modlinear (SG++'s names and functions).
+        #[arg(long, default_value = "linear")]
+        basis: Basis,
         /// The regular grid's level.
         #[arg(long, value_parser = clap::value_parser!(u32).range(1..=20), group = "size")]
         level: Option<u32>,
@@ -51,6 +55,14 @@ enum Command {
         tolerance: Option<f64>,
         #[arg(long, default_value_t = 14, value_parser = clap::value_parser!(u32).range(1..=20))]
         max_level: u32,
+        /// With --tolerance: build an adaptive grid instead, refining from
+        /// the regular grid of --min-level every point whose surplus
+        /// exceeds the tolerance (down to level 20).
+        #[arg(long, requires = "tolerance")]
+        adaptive: bool,
+        /// With --adaptive: stop refining at this many points.
+        #[arg(long, default_value_t = 10_000_000)]
+        max_points: usize,
         /// With --tolerance: the coarsest level considered (a coarse grid
         /// can miss a feature entirely and look converged).
         #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..=20))]
@@ -59,7 +71,8 @@ enum Command {
         output: PathBuf,
     },
     /// Convert SG++ text files (Grid::serialize, DataVector::toString of the
-    /// hierarchical coefficients) of a regular `linear` grid to a grid file.
+    /// hierarchical coefficients) of a regular linear, linearBoundary or
+    /// modlinear grid to a grid file.
     ImportSgpp {
         grid: PathBuf,
         alpha: PathBuf,
@@ -96,6 +109,8 @@ enum Command {
         points: PathBuf,
         #[arg(long, default_value = "genz_gaussian")]
         function: String,
+        #[arg(long, default_value = "linear")]
+        basis: Basis,
     },
     /// Max and RMS error of the grid against a built-in function at random
     /// points of the unit cube.
@@ -129,10 +144,13 @@ fn run(args: Args) -> Result<(), String> {
             dims,
             sample_type,
             big_endian,
+            basis,
             level,
             tolerance,
             max_level,
             min_level,
+            adaptive,
+            max_points,
             output,
         } => {
             let started = Instant::now();
@@ -169,14 +187,37 @@ fn run(args: Args) -> Result<(), String> {
                 _ => return Err("give one of --function, --volume or --raw".into()),
             };
             let grid = match (level, tolerance) {
-                (Some(level), _) => sample(level, &field).map_err(|e| e.to_string())?,
-                (None, Some(tolerance)) => to_tolerance(&field, tolerance, min_level..=max_level)?,
+                (Some(level), _) => {
+                    Grid::Regular(sample(basis, level, &field).map_err(|e| e.to_string())?)
+                }
+                (None, Some(tolerance)) if adaptive => {
+                    let (grid, refinement) = AdaptiveGrid::refine_to_tolerance(
+                        basis, min_level, &field, tolerance, max_points,
+                    )
+                    .map_err(|e| e.to_string())?;
+                    if refinement.unresolved > 0.0 {
+                        eprintln!(
+                            "sgrid: surpluses up to {:.3e} are left at level 20 or at --max-points {max_points}",
+                            refinement.unresolved
+                        );
+                    }
+                    Grid::Adaptive(grid)
+                }
+                (None, Some(tolerance)) => Grid::Regular(to_tolerance(
+                    basis,
+                    &field,
+                    tolerance,
+                    min_level..=max_level,
+                )?),
                 (None, None) => unreachable!("clap requires --level or --tolerance"),
             };
-            let level = grid.level();
-            file::save(&grid, &output).map_err(|e| format!("{}: {e}", output.display()))?;
+            file::save_any(&grid, &output).map_err(|e| format!("{}: {e}", output.display()))?;
+            let kind = match &grid {
+                Grid::Regular(g) => format!("level-{} regular", g.level()),
+                Grid::Adaptive(g) => format!("adaptive (finest level {})", g.finest_level()),
+            };
             println!(
-                "{source} on the level-{level} regular grid: {} points in {:.2} s; wrote {}",
+                "{source} on the {kind} {basis} grid: {} points in {:.2} s; wrote {}",
                 grid.num_points(),
                 started.elapsed().as_secs_f64(),
                 output.display()
@@ -190,12 +231,26 @@ fn run(args: Args) -> Result<(), String> {
             let read = |path: &PathBuf| {
                 std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))
             };
-            let imported = sgpp::import(&read(&grid)?, &read(&alpha)?)
-                .map_err(|e| format!("{} and {}: {e}", grid.display(), alpha.display()))?;
-            file::save(&imported, &output).map_err(|e| format!("{}: {e}", output.display()))?;
+            let (grid_text, alpha_text) = (read(&grid)?, read(&alpha)?);
+            let named =
+                |e: sgpp::SgppError| format!("{} and {}: {e}", grid.display(), alpha.display());
+            // A regular point set gets the compact layout; any other the
+            // adaptive storage.
+            let imported = match sgpp::import(&grid_text, &alpha_text) {
+                Ok(regular) => Grid::Regular(regular),
+                Err(sgpp::SgppError::NotRegular { .. }) => {
+                    Grid::Adaptive(sgpp::import_adaptive(&grid_text, &alpha_text).map_err(named)?)
+                }
+                Err(e) => return Err(named(e)),
+            };
+            file::save_any(&imported, &output).map_err(|e| format!("{}: {e}", output.display()))?;
+            let kind = match &imported {
+                Grid::Regular(g) => format!("regular level {}", g.level()),
+                Grid::Adaptive(g) => format!("adaptive, finest level {}", g.finest_level()),
+            };
             println!(
-                "SG++ linear grid, regular level {}, {} points; wrote {}",
-                imported.level(),
+                "SG++ {} grid, {kind}, {} points; wrote {}",
+                imported.basis(),
                 imported.num_points(),
                 output.display()
             );
@@ -205,8 +260,10 @@ fn run(args: Args) -> Result<(), String> {
             grid,
             alpha,
         } => {
-            let loaded = load(&path)?;
-            let (grid_text, alpha_text) = sgpp::export(&loaded);
+            let (grid_text, alpha_text) = match load(&path)? {
+                Grid::Regular(g) => sgpp::export(&g),
+                Grid::Adaptive(g) => sgpp::export_adaptive(&g),
+            };
             for (target, text) in [(&grid, grid_text), (&alpha, alpha_text)] {
                 std::fs::write(target, text).map_err(|e| format!("{}: {e}", target.display()))?;
             }
@@ -214,45 +271,63 @@ fn run(args: Args) -> Result<(), String> {
         }
         Command::Info { file: path } => {
             let grid = load(&path)?;
-            let mut nodal = grid.clone();
-            nodal.dehierarchize();
+            let nodal = grid.nodal_values();
             let (low, high) = nodal
-                .coefficients()
                 .iter()
                 .fold((f64::MAX, f64::MIN), |(lo, hi), &v| (lo.min(v), hi.max(v)));
             println!("{}", path.display());
-            println!("  basis      linear (zero on the boundary; SG++ `linear`)");
-            println!(
-                "  storage    regular, compact layout (format version {})",
-                file::VERSION
-            );
-            println!("  level      {}", grid.level());
-            println!("  points     {}", grid.num_points());
-            println!("  subspaces  {}", grid.subspaces().len());
-            println!("  values     {low:.6e} .. {high:.6e} at the grid points");
-            println!(
-                "  |f| <=     {:.6e} anywhere (sum of largest surpluses)",
-                grid.magnitude_bound()
-            );
+            let about = match grid.basis() {
+                Basis::Linear => "zero on the boundary",
+                Basis::LinearBoundary => "with boundary points",
+                Basis::ModLinear => "extrapolating to the boundary",
+            };
+            println!("  basis      {} ({about}; SG++ names)", grid.basis());
             let bytes = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
-            println!(
-                "  bytes      {bytes} in the file, {} in memory (8 per point and {} per subspace)",
-                8 * grid.num_points() + std::mem::size_of_val(grid.subspaces()),
-                std::mem::size_of::<sparse_grid::Subspace>()
-            );
-            println!("  surpluses per level |l|_1: points, largest |surplus|, RMS surplus");
-            let coefficients = grid.coefficients();
-            for sum in 3..=grid.level() + 2 {
+            match &grid {
+                Grid::Regular(g) => {
+                    println!(
+                        "  storage    regular, compact layout (format version {})",
+                        file::VERSION
+                    );
+                    println!("  level      {}", g.level());
+                    println!("  points     {}", g.num_points());
+                    println!("  subspaces  {}", g.subspaces().len());
+                    println!(
+                        "  |f| <=     {:.6e} anywhere (sum of largest surpluses)",
+                        g.magnitude_bound()
+                    );
+                    println!(
+                        "  bytes      {bytes} in the file, {} in memory (8 per point and {} per subspace)",
+                        8 * g.num_points() + std::mem::size_of_val(g.subspaces()),
+                        std::mem::size_of::<sparse_grid::Subspace>()
+                    );
+                }
+                Grid::Adaptive(g) => {
+                    println!(
+                        "  storage    adaptive, a point list (format version {})",
+                        file::VERSION
+                    );
+                    println!("  level      {} (finest)", g.finest_level());
+                    println!("  points     {}", g.num_points());
+                    println!("  subspaces  {} present", g.num_subspaces());
+                    println!("  bytes      {bytes} in the file");
+                }
+            }
+            println!("  values     {low:.6e} .. {high:.6e} at the grid points");
+            let points = grid.points();
+            println!("  surpluses per level |l|_1 (level 0 counted as 1): points, largest |surplus|, RMS surplus");
+            let finest = points
+                .iter()
+                .map(|(p, _)| p.effective_level_sum())
+                .max()
+                .unwrap_or(3);
+            for sum in 3..=finest {
                 let (mut count, mut largest, mut squares) = (0usize, 0.0f64, 0.0);
-                for subspace in grid.subspaces() {
-                    if subspace.level.iter().map(|&l| l as u32).sum::<u32>() == sum {
-                        for c in
-                            &coefficients[subspace.offset..subspace.offset + subspace.num_points()]
-                        {
-                            count += 1;
-                            largest = largest.max(c.abs());
-                            squares += c * c;
-                        }
+                for (point, c) in &points {
+                    if point.effective_level_sum() == sum {
+                        count += 1;
+                        largest = largest.max(c.abs());
+                        squares += c * c;
                     }
                 }
                 let rms = (squares / count.max(1) as f64).sqrt();
@@ -317,6 +392,7 @@ fn run(args: Args) -> Result<(), String> {
             level,
             points,
             function,
+            basis,
         } => {
             let f = builtin(&function)?;
             let text = std::fs::read_to_string(&points)
@@ -329,7 +405,8 @@ fn run(args: Args) -> Result<(), String> {
                     parse_point(l).map_err(|e| format!("{} line {}: {e}", points.display(), n + 1))
                 })
                 .collect::<Result<_, _>>()?;
-            let mut grid = RegularGrid::from_function(level, f).map_err(|e| e.to_string())?;
+            let mut grid =
+                RegularGrid::sample(basis, level, f, |_, _| {}).map_err(|e| e.to_string())?;
             grid.dehierarchize();
             let started = Instant::now();
             grid.hierarchize();
@@ -342,7 +419,7 @@ fn run(args: Args) -> Result<(), String> {
             }
             let rate = (rounds as usize * xs.len()) as f64 / started.elapsed().as_secs_f64();
             println!(
-                "sparsecast level {level}: {} points, hierarchize {hierarchize:.4} s, evaluate {rate:.0} points/s, sum {sum:.15e}",
+                "sparsecast {basis} level {level}: {} points, hierarchize {hierarchize:.4} s, evaluate {rate:.0} points/s, sum {sum:.15e}",
                 grid.num_points()
             );
         }
@@ -372,8 +449,8 @@ fn run(args: Args) -> Result<(), String> {
     Ok(())
 }
 
-fn load(path: &std::path::Path) -> Result<RegularGrid, String> {
-    file::load(path).map_err(|e| format!("{}: {e}", path.display()))
+fn load(path: &std::path::Path) -> Result<Grid, String> {
+    file::load_any(path).map_err(|e| format!("{}: {e}", path.display()))
 }
 
 fn builtin(name: &str) -> Result<analytic::Field, String> {
@@ -414,7 +491,7 @@ fn split_mix(state: &mut u64) -> f64 {
 
 /// Samples `f` on the grid of `level` with a progress bar on stderr
 /// (hidden when stderr is not a terminal, or for grids under 2^20 points).
-fn sample(level: u32, f: &Field) -> Result<RegularGrid, sparse_grid::GridError> {
+fn sample(basis: Basis, level: u32, f: &Field) -> Result<RegularGrid, sparse_grid::GridError> {
     let bar = indicatif::ProgressBar::hidden();
     bar.set_style(
         indicatif::ProgressStyle::with_template(
@@ -422,7 +499,7 @@ fn sample(level: u32, f: &Field) -> Result<RegularGrid, sparse_grid::GridError> 
         )
         .expect("a valid template"),
     );
-    let grid = RegularGrid::from_function_with_progress(level, f, |done, total| {
+    let grid = RegularGrid::sample(basis, level, f, |done, total| {
         if done == 0 && total >= 1 << 20 {
             bar.set_draw_target(indicatif::ProgressDrawTarget::stderr());
             bar.set_length(total as u64);
@@ -439,6 +516,7 @@ fn sample(level: u32, f: &Field) -> Result<RegularGrid, sparse_grid::GridError> 
 /// the interior basis a field that is not 0 on the cube's faces keeps
 /// surpluses of about half its boundary values at every level there.)
 fn to_tolerance(
+    basis: Basis,
     field: &Field,
     tolerance: f64,
     levels: std::ops::RangeInclusive<u32>,
@@ -451,12 +529,12 @@ fn to_tolerance(
     }
     let mut largest = f64::INFINITY;
     for level in levels {
-        let grid = sample(level, field).map_err(|e| e.to_string())?;
+        let grid = sample(basis, level, field).map_err(|e| e.to_string())?;
         let finest = level + 2;
         largest = grid
             .subspaces()
             .iter()
-            .filter(|s| s.level.iter().map(|&l| l as u32).sum::<u32>() == finest)
+            .filter(|s| s.effective_level_sum() == finest)
             .flat_map(|s| &grid.coefficients()[s.offset..s.offset + s.num_points()])
             .fold(0.0f64, |m, c| m.max(c.abs()));
         if largest <= tolerance {

@@ -1,5 +1,6 @@
 use super::*;
 use crate::analytic;
+use crate::Basis;
 
 /// A small deterministic generator (SplitMix64) so failures repeat.
 struct Random(u64);
@@ -192,26 +193,29 @@ fn a_segment_count_matches_the_planes_crossed() {
         .all(|s| (s.length - 1.0 / 16.0).abs() < 1e-15));
 }
 
+/// Rays in dyadic planes, through vertices, along grid lines, grazing
+/// faces and edges, and starting inside.
+const HARD_RAYS: [([f64; 3], [f64; 3]); 8] = [
+    // In the dyadic plane z = 1/2, and in z = 3/8.
+    ([-0.5, 0.2, 0.5], [1.0, 0.3, 0.0]),
+    ([-0.5, 0.2, 0.375], [1.0, 0.31, 0.0]),
+    // Along the main diagonal, through every grid vertex (x,x,x).
+    ([-1.0, -1.0, -1.0], [1.0, 1.0, 1.0]),
+    // Through vertices on a plane diagonal, exactly on grid lines.
+    ([0.25, -1.0, -1.0], [0.0, 1.0, 1.0]),
+    // Axis-aligned on a grid line (y = z = 1/4).
+    ([0.25, 0.25, -3.0], [0.0, 0.0, 1.0]),
+    // Grazing a face (x = 1) and an edge (x = 0, y = 0).
+    ([1.0, -0.5, 0.4], [0.0, 1.0, 0.1]),
+    ([0.0, 0.0, -1.0], [0.0, 0.0, 1.0]),
+    // Starting inside, towards a corner.
+    ([0.5, 0.5, 0.5], [1.0, 1.0, 1.0]),
+];
+
 #[test]
 fn hard_rays_in_planes_through_vertices_along_axes_and_grazing() {
     let grid = RegularGrid::from_function(6, analytic::blobs).unwrap();
-    let cases: [([f64; 3], [f64; 3]); 8] = [
-        // In the dyadic plane z = 1/2, and in z = 3/8.
-        ([-0.5, 0.2, 0.5], [1.0, 0.3, 0.0]),
-        ([-0.5, 0.2, 0.375], [1.0, 0.31, 0.0]),
-        // Along the main diagonal, through every grid vertex (x,x,x).
-        ([-1.0, -1.0, -1.0], [1.0, 1.0, 1.0]),
-        // Through vertices on a plane diagonal, exactly on grid lines.
-        ([0.25, -1.0, -1.0], [0.0, 1.0, 1.0]),
-        // Axis-aligned on a grid line (y = z = 1/4).
-        ([0.25, 0.25, -3.0], [0.0, 0.0, 1.0]),
-        // Grazing a face (x = 1) and an edge (x = 0, y = 0).
-        ([1.0, -0.5, 0.4], [0.0, 1.0, 0.1]),
-        ([0.0, 0.0, -1.0], [0.0, 0.0, 1.0]),
-        // Starting inside, towards a corner.
-        ([0.5, 0.5, 0.5], [1.0, 1.0, 1.0]),
-    ];
-    for (o, d) in cases {
+    for (o, d) in HARD_RAYS {
         check_ray(&grid, o, d, 1.0, 1e-12);
     }
     // Missing the cube: no segments.
@@ -408,4 +412,52 @@ fn a_zero_field_keeps_no_subspace_and_walks_as_one_zero_segment() {
     assert_eq!(segments.len(), 1);
     assert_eq!(segments[0].cubic, [0.0; 4]);
     assert_eq!(segments[0].length, 1.0);
+}
+
+/// A smooth field that is far from zero on the whole boundary, so that the
+/// boundary functions of linearBoundary and modlinear carry weight.
+fn tilted(x: [f64; 3]) -> f64 {
+    1.0 + 0.5 * x[0] - 0.3 * x[1] * x[2] + 0.2 * (4.0 * x[2]).sin() + 0.5 * analytic::blobs(x)
+}
+
+/// The other two bases walk exactly too: 12 000 random rays per basis over
+/// levels 1 to 10 on a field with large boundary values, the kinked Genz
+/// function and Marschner-Lobb (values within [0, 2]; the 1e-10 tolerance
+/// of the check is relative to that range), and the hard rays of the
+/// linear basis.
+#[test]
+fn boundary_and_modified_bases_walk_exactly_on_random_and_hard_rays() {
+    const RAYS: [(u32, usize); 10] = [
+        (1, 2000),
+        (2, 2000),
+        (3, 2000),
+        (4, 2000),
+        (5, 1500),
+        (6, 1500),
+        (7, 600),
+        (8, 300),
+        (9, 60),
+        (10, 40),
+    ];
+    let fields: [fn([f64; 3]) -> f64; 3] =
+        [tilted, analytic::genz_continuous, analytic::marschner_lobb];
+    std::thread::scope(|scope| {
+        for basis in [Basis::LinearBoundary, Basis::ModLinear] {
+            scope.spawn(move || {
+                let mut random = Random(7 + basis.code() as u64);
+                for (level, rays) in RAYS {
+                    let field = fields[level as usize % 3];
+                    let grid = RegularGrid::sample(basis, level, field, |_, _| {}).unwrap();
+                    for _ in 0..rays {
+                        let (o, d) = random_ray(&mut random);
+                        check_ray_by_quadrature(&grid, o, d);
+                    }
+                }
+                let grid = RegularGrid::sample(basis, 6, tilted, |_, _| {}).unwrap();
+                for (o, d) in HARD_RAYS {
+                    check_ray(&grid, o, d, 2.0, 1e-12);
+                }
+            });
+        }
+    });
 }

@@ -1,4 +1,5 @@
 use super::*;
+use crate::Basis;
 use proptest::prelude::*;
 
 /// |l|_1 <= n + 2 point count: sum over k = 3..n+2 of C(k-1, 2) 2^(k-3).
@@ -234,19 +235,19 @@ fn on_grid_planes_and_faces_the_gradient_is_one_sided() {
 fn point_counts_without_building_and_grids_from_surpluses() {
     for level in 1..=MAX_LEVEL {
         assert_eq!(
-            RegularGrid::points_at_level(level).unwrap(),
+            RegularGrid::points_at_level(Basis::Linear, level).unwrap(),
             expected_points(level)
         );
     }
-    assert!(RegularGrid::points_at_level(0).is_err());
+    assert!(RegularGrid::points_at_level(Basis::Linear, 0).is_err());
     let grid = RegularGrid::from_function(4, smooth).unwrap();
-    let copy = RegularGrid::from_surpluses(4, grid.coefficients().to_vec()).unwrap();
+    let copy = RegularGrid::from_surpluses(Basis::Linear, 4, grid.coefficients().to_vec()).unwrap();
     assert_eq!(
         copy.evaluate([0.3, 0.2, 0.9]),
         grid.evaluate([0.3, 0.2, 0.9])
     );
     assert_eq!(
-        RegularGrid::from_surpluses(4, vec![0.0; 3]).unwrap_err(),
+        RegularGrid::from_surpluses(Basis::Linear, 4, vec![0.0; 3]).unwrap_err(),
         GridError::WrongValueCount {
             expected: grid.num_points(),
             got: 3
@@ -255,7 +256,7 @@ fn point_counts_without_building_and_grids_from_surpluses() {
     let mut bad = grid.coefficients().to_vec();
     bad[7] = f64::INFINITY;
     assert!(matches!(
-        RegularGrid::from_surpluses(4, bad),
+        RegularGrid::from_surpluses(Basis::Linear, 4, bad),
         Err(GridError::NonFiniteValue { .. })
     ));
 }
@@ -302,4 +303,141 @@ fn batched_evaluation_is_pointwise_evaluation_bit_for_bit() {
         }
     }
     assert!(grid.evaluate_batch(&[], 4).is_empty());
+}
+
+/// SG++ `regular(n)` sizes of the other bases (pysgpp 3.3.1): modlinear
+/// has linear's points; linearBoundary counts level 0 as level 1.
+#[test]
+fn point_counts_of_the_other_bases_match_sgpp() {
+    for (basis, level, points) in [
+        (Basis::LinearBoundary, 1, 27),
+        (Basis::LinearBoundary, 2, 81),
+        (Basis::LinearBoundary, 6, 3713),
+        (Basis::LinearBoundary, 10, 114_689),
+        (Basis::ModLinear, 2, 7),
+        (Basis::ModLinear, 10, 47103),
+    ] {
+        assert_eq!(
+            RegularGrid::empty(basis, level).unwrap().num_points(),
+            points
+        );
+        assert_eq!(RegularGrid::points_at_level(basis, level).unwrap(), points);
+    }
+    for basis in Basis::ALL {
+        let grid = RegularGrid::empty(basis, 5).unwrap();
+        for position in 0..grid.num_points() {
+            let point = grid.point_at(position);
+            assert!(point.effective_level_sum() <= 7);
+            assert_eq!(grid.position_of(point), Some(position), "{basis} {point:?}");
+        }
+    }
+}
+
+/// For every basis: samples come back at the grid points (to 1e-12
+/// relative), dehierarchization undoes hierarchization, and the gradient is
+/// the derivative inside a cell.
+#[test]
+fn every_basis_interpolates_and_inverts_its_hierarchization() {
+    for basis in Basis::ALL {
+        for level in [1, 2, 5] {
+            let mut grid = RegularGrid::sample(basis, level, smooth, |_, _| {}).unwrap();
+            let surpluses = grid.coefficients().to_vec();
+            for position in 0..grid.num_points() {
+                let x = grid.point_at(position).coordinates();
+                let (got, want) = (grid.evaluate(x), smooth(x));
+                assert!(
+                    (got - want).abs() <= 1e-12 * 8.0,
+                    "{basis} {level} {x:?}: {got} vs {want}"
+                );
+            }
+            grid.dehierarchize();
+            for position in 0..grid.num_points() {
+                let x = grid.point_at(position).coordinates();
+                assert!((grid.coefficients()[position] - smooth(x)).abs() <= 1e-12 * 8.0);
+            }
+            grid.hierarchize();
+            for (a, b) in grid.coefficients().iter().zip(&surpluses) {
+                assert!((a - b).abs() <= 1e-12 * 8.0, "{basis} {level}");
+            }
+        }
+        let grid = RegularGrid::sample(basis, 6, smooth, |_, _| {}).unwrap();
+        let h = 1e-3 / 64.0;
+        for point in [[0.3, 0.6, 0.2], [0.71, 0.05, 0.93], [0.99, 0.005, 0.51]] {
+            let (value, gradient) = grid.evaluate_with_gradient(point);
+            assert!((value - grid.evaluate(point)).abs() < 1e-14 * value.abs().max(1.0));
+            for j in 0..3 {
+                let (mut plus, mut minus) = (point, point);
+                (plus[j], minus[j]) = (point[j] + h, point[j] - h);
+                let difference = (grid.evaluate(plus) - grid.evaluate(minus)) / (2.0 * h);
+                assert!(
+                    (difference - gradient[j]).abs() < 1e-8 * (1.0 + gradient[j].abs()),
+                    "{basis} {point:?} dim {j}: {} against {difference}",
+                    gradient[j]
+                );
+            }
+        }
+    }
+}
+
+/// Trilinear functions lie in the span of linearBoundary's level 0, and
+/// affine ones in modlinear's levels 1 and 2: both are reproduced
+/// everywhere (faces and corners included), with their exact gradient.
+#[test]
+fn linear_functions_are_exact_on_linear_boundary_grids() {
+    let trilinear =
+        |x: [f64; 3]| 1.0 + 2.0 * x[0] - 3.0 * x[1] + 0.5 * x[2] + 4.0 * x[0] * x[1] * x[2];
+    let affine = |x: [f64; 3]| 1.0 + 2.0 * x[0] - 3.0 * x[1] + 0.5 * x[2];
+    let boundary = RegularGrid::sample(Basis::LinearBoundary, 4, trilinear, |_, _| {}).unwrap();
+    let modified = RegularGrid::sample(Basis::ModLinear, 2, affine, |_, _| {}).unwrap();
+    let mut random = 12345u64;
+    let mut next = || {
+        random = random
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (random >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let corners = [
+        [0.0; 3],
+        [1.0; 3],
+        [1.0, 0.0, 1.0],
+        [0.0, 0.5, 1.0],
+        [0.25, 1.0, 0.0],
+    ];
+    let points: Vec<[f64; 3]> = corners
+        .into_iter()
+        .chain((0..500).map(|_| [next(), next(), next()]))
+        .collect();
+    for x in points {
+        let want = trilinear(x);
+        let (value, gradient) = boundary.evaluate_with_gradient(x);
+        assert!(
+            (value - want).abs() < 1e-14 * 8.0,
+            "linearBoundary at {x:?}: {value} vs {want}"
+        );
+        let exact = [
+            2.0 + 4.0 * x[1] * x[2],
+            -3.0 + 4.0 * x[0] * x[2],
+            0.5 + 4.0 * x[0] * x[1],
+        ];
+        for j in 0..3 {
+            assert!(
+                (gradient[j] - exact[j]).abs() < 1e-12,
+                "{x:?} {j}: {gradient:?}"
+            );
+        }
+        let (value, gradient) = modified.evaluate_with_gradient(x);
+        assert!(
+            (value - affine(x)).abs() < 1e-14 * 8.0,
+            "modlinear at {x:?}: {value}"
+        );
+        for (g, e) in gradient.iter().zip([2.0, -3.0, 0.5]) {
+            assert!(
+                (g - e).abs() < 1e-12,
+                "modlinear gradient at {x:?}: {gradient:?}"
+            );
+        }
+    }
+    // The interior basis cannot: it is 0 on the boundary.
+    let interior = RegularGrid::from_function(4, affine).unwrap();
+    assert_eq!(interior.evaluate([0.0, 0.3, 0.3]), 0.0);
 }

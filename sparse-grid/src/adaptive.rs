@@ -1,0 +1,461 @@
+//! Spatially adaptive sparse grids: any point set closed under 1D
+//! hierarchical parents (what SG++'s refinement produces), in any of the
+//! three bases, built to a tolerance by surplus-based refinement and thinned
+//! by coarsening, so a scene keeps only the points that carry detail.
+//!
+//! Storage suits a sparse point set: the points and their coefficients in
+//! insertion order, one hash map from point to position, and per subspace
+//! present (a slot per dimension, as in [`crate::basis`]) a hash map from the
+//! packed index to the position. Evaluation visits the subspaces present,
+//! one look-up each; a regular grid's compact layout is faster and stays the
+//! choice for regular point sets.
+
+use crate::basis::{slot_bits, slot_of, Basis, Factor, SLOTS};
+use crate::regular::{GridPoint, RegularGrid, DIM, MAX_LEVEL};
+use crate::GridError;
+use std::collections::HashMap;
+
+/// One subspace present in an adaptive grid and where its points are.
+#[derive(Clone, Debug)]
+struct Present {
+    slot: [u8; DIM],
+    shifts: [u32; DIM],
+    positions: HashMap<usize, usize>,
+}
+
+/// An adaptive sparse grid with one coefficient per point: nodal values
+/// before [`AdaptiveGrid::hierarchize`], hierarchical surpluses after.
+#[derive(Clone, Debug)]
+pub struct AdaptiveGrid {
+    basis: Basis,
+    points: Vec<GridPoint>,
+    coefficients: Vec<f64>,
+    position: HashMap<GridPoint, usize>,
+    subspaces: Vec<Present>,
+    subspace_of_slot: HashMap<[u8; DIM], usize>,
+    finest: u32,
+}
+
+/// How an adaptive construction went.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Refinement {
+    pub rounds: u32,
+    /// The largest `|surplus| x peak` of a point that could not be refined
+    /// further (its children would pass [`MAX_LEVEL`] or `max_points`), or
+    /// 0 if every point reached the tolerance.
+    pub unresolved: f64,
+}
+
+impl AdaptiveGrid {
+    /// An empty grid of `basis`.
+    pub fn new(basis: Basis) -> Self {
+        Self {
+            basis,
+            points: Vec::new(),
+            coefficients: Vec::new(),
+            position: HashMap::new(),
+            subspaces: Vec::new(),
+            subspace_of_slot: HashMap::new(),
+            finest: 0,
+        }
+    }
+
+    /// The points of `grid` with its coefficients.
+    pub fn from_regular(grid: &RegularGrid) -> Self {
+        let mut adaptive = Self::new(grid.basis());
+        for (position, &c) in grid.coefficients().iter().enumerate() {
+            adaptive.push(grid.point_at(position), c);
+        }
+        adaptive
+    }
+
+    /// The grid of these points with these coefficients (hierarchical
+    /// surpluses), refusing invalid points, repeats, a point whose 1D
+    /// parent is missing, and non-finite coefficients, each named.
+    pub fn from_points(
+        basis: Basis,
+        points: &[GridPoint],
+        coefficients: &[f64],
+    ) -> Result<Self, AdaptiveError> {
+        if points.len() != coefficients.len() {
+            return Err(AdaptiveError::Count {
+                points: points.len(),
+                coefficients: coefficients.len(),
+            });
+        }
+        let mut grid = Self::new(basis);
+        for (k, (&point, &c)) in points.iter().zip(coefficients).enumerate() {
+            if !point.is_valid_in(basis) {
+                return Err(AdaptiveError::Invalid { k, point, basis });
+            }
+            if !c.is_finite() {
+                return Err(AdaptiveError::NonFinite { k, point, value: c });
+            }
+            if grid.position.contains_key(&point) {
+                return Err(AdaptiveError::Repeated { k, point });
+            }
+            grid.push(point, c);
+        }
+        for (k, &point) in points.iter().enumerate() {
+            if let Some(parent) = parents(basis, point).find(|p| !grid.position.contains_key(p)) {
+                return Err(AdaptiveError::Orphan { k, point, parent });
+            }
+        }
+        Ok(grid)
+    }
+
+    pub fn basis(&self) -> Basis {
+        self.basis
+    }
+
+    pub fn num_points(&self) -> usize {
+        self.points.len()
+    }
+
+    pub fn points(&self) -> &[GridPoint] {
+        &self.points
+    }
+
+    pub fn coefficients(&self) -> &[f64] {
+        &self.coefficients
+    }
+
+    /// The finest level in any dimension.
+    pub fn finest_level(&self) -> u32 {
+        self.finest
+    }
+
+    pub fn num_subspaces(&self) -> usize {
+        self.subspaces.len()
+    }
+
+    pub fn position_of(&self, point: &GridPoint) -> Option<usize> {
+        self.position.get(point).copied()
+    }
+
+    /// Appends a point known to be new and valid.
+    fn push(&mut self, point: GridPoint, coefficient: f64) {
+        let position = self.points.len();
+        self.points.push(point);
+        self.coefficients.push(coefficient);
+        self.position.insert(point, position);
+        self.finest = self
+            .finest
+            .max(point.level.iter().map(|&l| l as u32).max().unwrap_or(0));
+        let slot: [u8; DIM] = std::array::from_fn(|j| slot_of(point.level[j], point.index[j]));
+        let s = *self.subspace_of_slot.entry(slot).or_insert_with(|| {
+            let [b0, b1, _] = slot.map(slot_bits);
+            self.subspaces.push(Present {
+                slot,
+                shifts: [0, b0, b0 + b1],
+                positions: HashMap::new(),
+            });
+            self.subspaces.len() - 1
+        });
+        let present = &mut self.subspaces[s];
+        let local = (0..DIM)
+            .map(|j| (((point.index[j] as usize).max(1) - 1) >> 1) << present.shifts[j])
+            .fold(0, |a, b| a | b);
+        present.positions.insert(local, position);
+    }
+
+    /// Adds `point` and every missing ancestor (1D parents, recursively),
+    /// with coefficients from `f`, if that is at most `room` points; returns
+    /// whether it did.
+    fn insert_closed(
+        &mut self,
+        point: GridPoint,
+        f: &impl Fn([f64; DIM]) -> f64,
+        room: usize,
+    ) -> bool {
+        let mut missing = Vec::new();
+        self.missing_closure(point, &mut missing);
+        if missing.len() > room {
+            return false;
+        }
+        for p in missing {
+            self.push(p, f(p.coordinates()));
+        }
+        true
+    }
+
+    /// `point` and its missing ancestors, parents before children.
+    fn missing_closure(&self, point: GridPoint, missing: &mut Vec<GridPoint>) {
+        if self.position.contains_key(&point) || missing.contains(&point) {
+            return;
+        }
+        for parent in parents(self.basis, point) {
+            self.missing_closure(parent, missing);
+        }
+        missing.push(point);
+    }
+
+    /// Along every dimension, `u(x) += sign * (coarse interpolant at x)`,
+    /// finest level first to hierarchize (sign -1), coarsest first to undo
+    /// it (sign +1): the regular grid's algorithm, on the point list.
+    fn transform(&mut self, sign: f64) {
+        for j in 0..DIM {
+            let mut order: Vec<usize> = (0..self.points.len()).collect();
+            order.sort_by_key(|&p| {
+                let l = self.points[p].level[j] as i32;
+                if sign < 0.0 {
+                    -l
+                } else {
+                    l
+                }
+            });
+            for p in order {
+                let point = self.points[p];
+                let (l, i) = (point.level[j] as u32, point.index[j]);
+                let coarse = self.basis.coarse_interpolant(l, i, |level, index| {
+                    let mut q = point;
+                    (q.level[j], q.index[j]) = (level as u8, index);
+                    self.position.get(&q).map_or(0.0, |&q| self.coefficients[q])
+                });
+                self.coefficients[p] += sign * coarse;
+            }
+        }
+    }
+
+    pub fn hierarchize(&mut self) {
+        self.transform(-1.0);
+    }
+
+    pub fn dehierarchize(&mut self) {
+        self.transform(1.0);
+    }
+
+    /// The interpolant at `x` (0 outside the unit cube): per subspace
+    /// present, the one basis function whose support holds `x`, if the grid
+    /// has it.
+    pub fn evaluate(&self, x: [f64; DIM]) -> f64 {
+        self.evaluate_with_gradient(x).0
+    }
+
+    /// The value and gradient at `x`, with the regular grid's one-sided
+    /// convention on grid planes.
+    pub fn evaluate_with_gradient(&self, x: [f64; DIM]) -> (f64, [f64; DIM]) {
+        if x.iter().any(|c| !(0.0..=1.0).contains(c)) {
+            return (0.0, [0.0; DIM]);
+        }
+        let mut factors = [[Factor {
+            value: 0.0,
+            slope: 0.0,
+            packed: 0,
+        }; SLOTS]; DIM];
+        for (j, &xj) in x.iter().enumerate() {
+            for slot in self.basis.slots(self.finest.max(1)) {
+                factors[j][slot as usize] = self.basis.factor(slot, xj);
+            }
+        }
+        let (mut value, mut gradient) = (0.0, [0.0; DIM]);
+        for present in &self.subspaces {
+            let [a, b, c] = std::array::from_fn(|j| factors[j][present.slot[j] as usize]);
+            let product = a.value * b.value * c.value;
+            let local = a.packed | b.packed << present.shifts[1] | c.packed << present.shifts[2];
+            let Some(&p) = present.positions.get(&local) else {
+                continue;
+            };
+            let surplus = self.coefficients[p];
+            value += product * surplus;
+            gradient[0] += a.slope * b.value * c.value * surplus;
+            gradient[1] += a.value * b.slope * c.value * surplus;
+            gradient[2] += a.value * b.value * c.slope * surplus;
+        }
+        (value, gradient)
+    }
+
+    /// Is `point` a leaf: none of its children in any dimension present?
+    pub fn is_leaf(&self, point: &GridPoint) -> bool {
+        (0..DIM).all(|j| children(*point, j).all(|c| !self.position.contains_key(&c)))
+    }
+
+    /// Surplus-based adaptive construction: starting from the regular grid
+    /// of `basis` and `start_level` sampled from `f`, every point whose
+    /// `|surplus|` times its basis function's peak exceeds `tolerance` gets
+    /// its children in every dimension (with their missing ancestors), and
+    /// the grid is re-hierarchized, until no point exceeds the tolerance or
+    /// refining would pass [`MAX_LEVEL`] or `max_points`. Refuses NaN and
+    /// infinite samples, naming the point.
+    pub fn refine_to_tolerance(
+        basis: Basis,
+        start_level: u32,
+        f: impl Fn([f64; DIM]) -> f64,
+        tolerance: f64,
+        max_points: usize,
+    ) -> Result<(Self, Refinement), AdaptiveError> {
+        if !(tolerance > 0.0 && tolerance.is_finite()) {
+            return Err(AdaptiveError::Tolerance(tolerance));
+        }
+        let start = RegularGrid::empty(basis, start_level)?;
+        let mut nodal = Self::new(basis);
+        for position in 0..start.num_points() {
+            let point = start.point_at(position);
+            nodal.push(point, f(point.coordinates()));
+        }
+        let (mut rounds, mut capped) = (0, false);
+        loop {
+            nodal.check_finite()?;
+            let mut grid = nodal.clone();
+            grid.hierarchize();
+            let over: Vec<GridPoint> = (0..grid.num_points())
+                .filter(|&p| grid.coefficients[p].abs() * grid.peak(&grid.points[p]) > tolerance)
+                .map(|p| grid.points[p])
+                .collect();
+            let mut wanted: Vec<GridPoint> = over
+                .iter()
+                .flat_map(|&p| (0..DIM).flat_map(move |j| children(p, j)))
+                .filter(|c| !grid.position.contains_key(c))
+                .collect();
+            wanted.sort_by_key(|c| (c.level, c.index));
+            wanted.dedup();
+            if wanted.is_empty() || capped {
+                // What is left over the tolerance and cannot be refined:
+                // everything when capped, else points at the finest level.
+                let unresolved = over
+                    .iter()
+                    .filter(|p| capped || (0..DIM).any(|j| children(**p, j).next().is_none()))
+                    .map(|p| grid.coefficients[grid.position[p]].abs() * grid.peak(p))
+                    .fold(0.0, f64::max);
+                return Ok((grid, Refinement { rounds, unresolved }));
+            }
+            for child in wanted {
+                let room = max_points.saturating_sub(nodal.num_points());
+                if !nodal.insert_closed(child, &f, room) {
+                    capped = true;
+                    break;
+                }
+            }
+            rounds += 1;
+        }
+    }
+
+    /// Removes, repeatedly, every leaf whose `|surplus|` times its peak is
+    /// below `threshold`: the interpolant changes by at most the sum of what
+    /// was removed (returned with the number of points removed), and the
+    /// other surpluses stay valid because a leaf is nobody's ancestor.
+    pub fn coarsen(&mut self, threshold: f64) -> (usize, f64) {
+        let (mut removed, mut bound) = (0, 0.0);
+        loop {
+            let small: Vec<usize> = (0..self.points.len())
+                .filter(|&p| {
+                    let point = &self.points[p];
+                    self.coefficients[p].abs() * self.peak(point) < threshold && self.is_leaf(point)
+                })
+                .collect();
+            if small.is_empty() || small.len() == self.points.len() {
+                return (removed, bound);
+            }
+            let drop: std::collections::HashSet<usize> = small.iter().copied().collect();
+            bound += small
+                .iter()
+                .map(|&p| self.coefficients[p].abs() * self.peak(&self.points[p]))
+                .sum::<f64>();
+            removed += small.len();
+            let kept: Vec<(GridPoint, f64)> = (0..self.points.len())
+                .filter(|p| !drop.contains(p))
+                .map(|p| (self.points[p], self.coefficients[p]))
+                .collect();
+            *self = Self::new(self.basis);
+            for (point, c) in kept {
+                self.push(point, c);
+            }
+        }
+    }
+
+    /// The largest value of the basis function of `point`.
+    fn peak(&self, point: &GridPoint) -> f64 {
+        (0..DIM)
+            .map(|j| self.basis.peak(slot_of(point.level[j], point.index[j])))
+            .product()
+    }
+
+    fn check_finite(&self) -> Result<(), AdaptiveError> {
+        match self.coefficients.iter().position(|c| !c.is_finite()) {
+            None => Ok(()),
+            Some(k) => Err(AdaptiveError::Grid(GridError::NonFiniteValue {
+                x: self.points[k].coordinates(),
+                level: self.points[k].level,
+                index: self.points[k].index,
+                value: self.coefficients[k],
+            })),
+        }
+    }
+}
+
+/// The 1D hierarchical parents of `point` in every dimension: the coarser
+/// neighbour one level up; with boundary points, level 1 has the two
+/// level-0 points as parents.
+pub fn parents(basis: Basis, point: GridPoint) -> impl Iterator<Item = GridPoint> {
+    (0..DIM).flat_map(move |j| {
+        let (l, i) = (point.level[j] as u32, point.index[j]);
+        let with = move |level: u32, index: u32| {
+            let mut p = point;
+            (p.level[j], p.index[j]) = (level as u8, index);
+            p
+        };
+        let up: Vec<GridPoint> = match l {
+            0 => vec![],
+            1 if basis.has_boundary_points() => vec![with(0, 0), with(0, 1)],
+            1 => vec![],
+            _ => {
+                let half = (i - 1) / 2;
+                vec![with(l - 1, if half % 2 == 1 { half } else { half + 1 })]
+            }
+        };
+        up.into_iter()
+    })
+}
+
+/// The children of `point` in dimension `j` (none past [`MAX_LEVEL`]):
+/// `(l + 1, 2i -+ 1)`, and `(1, 1)` for a level-0 point.
+pub fn children(point: GridPoint, j: usize) -> impl Iterator<Item = GridPoint> {
+    let (l, i) = (point.level[j] as u32, point.index[j]);
+    let indices: &[u32] = match l {
+        0 => &[1],
+        _ if l >= MAX_LEVEL => &[],
+        _ => &[0, 1],
+    };
+    indices.iter().map(move |&k| {
+        let mut c = point;
+        (c.level[j], c.index[j]) = match l {
+            0 => (1, 1),
+            _ => (l as u8 + 1, 2 * i - 1 + 2 * k),
+        };
+        c
+    })
+}
+
+/// Why an adaptive grid could not be built, naming the point.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum AdaptiveError {
+    #[error("{points} points but {coefficients} coefficients")]
+    Count { points: usize, coefficients: usize },
+    #[error("point {k} {point:?} is not a point of the {basis} basis")]
+    Invalid {
+        k: usize,
+        point: GridPoint,
+        basis: Basis,
+    },
+    #[error("point {k} {point:?} appears twice")]
+    Repeated { k: usize, point: GridPoint },
+    #[error("point {k} {point:?} has no parent {parent:?}: an adaptive grid must hold every point's hierarchical ancestors (as SG++'s refinement makes them)")]
+    Orphan {
+        k: usize,
+        point: GridPoint,
+        parent: GridPoint,
+    },
+    #[error("coefficient {k} of point {point:?} is {value}, not a finite number")]
+    NonFinite {
+        k: usize,
+        point: GridPoint,
+        value: f64,
+    },
+    #[error("the tolerance must be a positive number, got {0}")]
+    Tolerance(f64),
+    #[error(transparent)]
+    Grid(#[from] GridError),
+}
+
+#[cfg(test)]
+mod tests;
