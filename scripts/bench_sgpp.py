@@ -1,10 +1,10 @@
-"""SG++'s side of scripts/bench-sgpp.sh: on the regular `linear` grid of a
-level, sampled from genz_gaussian (as sparse_grid::analytic defines it),
+"""SG++'s side of scripts/bench-sgpp.sh: on the regular grid of a basis
+(linear or linearBoundary) and level, sampled from genz_gaussian (as sparse_grid::analytic defines it),
 time hierarchization and pointwise evaluation (OperationEval, one point at a
 time, and OperationMultipleEval, all at once) at the points of a CSV file,
 one core. Prints points per second and the sum of the values.
 
-  python bench_sgpp.py LEVEL POINTS.csv
+  python bench_sgpp.py BASIS LEVEL POINTS.csv
 """
 import sys
 import time
@@ -12,9 +12,9 @@ import time
 import pysgpp
 from sgpp_grids import GENZ, sampled
 
-level, path = int(sys.argv[1]), sys.argv[2]
+basis, level, path = sys.argv[1], int(sys.argv[2]), sys.argv[3]
 points = [tuple(map(float, line.split(","))) for line in open(path) if line.strip()]
-grid, alpha = sampled(level, GENZ["genz_gaussian"])
+grid, alpha = sampled(level, GENZ["genz_gaussian"], basis)
 started = time.perf_counter()
 pysgpp.createOperationHierarchisation(grid).doHierarchisation(alpha)
 hierarchize = time.perf_counter() - started
@@ -34,6 +34,6 @@ started = time.perf_counter()
 pysgpp.createOperationMultipleEval(grid, matrix).mult(alpha, result)
 multiple = len(points) / (time.perf_counter() - started)
 print(
-    "SG++ level %d: %d points, hierarchize %.4f s, evaluate %.0f points/s (OperationEval), %.0f points/s (OperationMultipleEval), sum %.15e"
-    % (level, grid.getSize(), hierarchize, single, multiple, total)
+    "SG++ %s level %d: %d points, hierarchize %.4f s, evaluate %.0f points/s (OperationEval), %.0f points/s (OperationMultipleEval), sum %.15e"
+    % (basis, level, grid.getSize(), hierarchize, single, multiple, total)
 )

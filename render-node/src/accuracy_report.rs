@@ -22,7 +22,7 @@ use crate::render::{default_threads, trace_rows};
 use crate::shading::{Method, Mode, Shading};
 use anyhow::Result;
 use protocol::View;
-use sparse_grid::RegularGrid;
+use sparse_grid::Grid;
 use std::time::Instant;
 
 /// One method's result on the chosen pixels.
@@ -88,7 +88,7 @@ pub fn errors(a: &[f64], b: &[f64]) -> (f64, f64) {
 /// Renders the reference, the exact method (with each tolerance), and the
 /// sampled method at each step; prints one line per method.
 pub fn report(
-    grid: RegularGrid,
+    grid: Grid,
     shading: &Shading,
     view: &View,
     steps: &[f64],
@@ -108,8 +108,9 @@ pub fn report(
         ..exact.clone()
     };
     println!(
-        "{:?}, level {}, {} points, {}x{} (every {stride}th pixel)",
+        "{:?}, {} basis, level {}, {} points, {}x{} (every {stride}th pixel)",
         shading.mode,
+        grid.basis(),
         grid.level(),
         grid.num_points(),
         view.width,

@@ -2,14 +2,15 @@
 //! tolerance keeps for the exact walk ("model only what a scene needs").
 
 use crate::camera::{Ray, WorldBox};
-use sparse_grid::{RaySegments, RayTables, RegularGrid};
+use sparse_grid::{Grid, RaySegments, RayTables};
 
 pub struct Model {
-    pub grid: RegularGrid,
+    /// A regular or an adaptive grid, in any basis.
+    pub grid: Grid,
     /// The subspaces exact rays walk: those whose surpluses can change the
     /// field by more than the tolerance, all together.
     pub tables: RayTables,
-    /// A bound on `|f|` anywhere ([`RegularGrid::magnitude_bound`]): the
+    /// A bound on `|f|` anywhere ([`Grid::magnitude_bound`]): the
     /// scale of tolerances relative to the data.
     pub magnitude: f64,
     /// Where the grid's unit cube is in the world.
@@ -19,7 +20,8 @@ pub struct Model {
 impl Model {
     /// Keeps every subspace that matters above `tolerance` (data units;
     /// 0 keeps every subspace with a nonzero surplus).
-    pub fn new(grid: RegularGrid, tolerance: f64) -> Self {
+    pub fn new(grid: impl Into<Grid>, tolerance: f64) -> Self {
+        let grid = grid.into();
         let tables = grid.ray_tables(tolerance);
         let magnitude = grid.magnitude_bound();
         Self {
@@ -31,7 +33,7 @@ impl Model {
     }
 
     /// The whole grid, nothing left out.
-    pub fn exact(grid: RegularGrid) -> Self {
+    pub fn exact(grid: impl Into<Grid>) -> Self {
         Self::new(grid, 0.0)
     }
 

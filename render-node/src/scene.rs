@@ -9,7 +9,7 @@ use crate::shading::{Method, Mode, Shading};
 use anyhow::{anyhow, Context, Result};
 use protocol::{Camera, View};
 use serde::{Deserialize, Serialize};
-use sparse_grid::RegularGrid;
+use sparse_grid::{Basis, Grid, RegularGrid};
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -21,6 +21,11 @@ pub struct Scene {
     /// Level of the regular sparse grid the function is sampled on.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub level: Option<u32>,
+    /// The basis the function is sampled in: `linear` (the default; zero
+    /// on the boundary), `linearBoundary` or `modlinear` (SG++'s names).
+    /// A grid file carries its own.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub basis: Option<String>,
     /// A grid file (`.sgrid`, made by `sgrid build`) instead of `function`
     /// and `level`. A relative path is relative to the working directory of
     /// the program that reads the scene (each render rank, or `render-node
@@ -45,6 +50,7 @@ impl Default for Scene {
         Self {
             function: Some("blobs".into()),
             level: Some(6),
+            basis: None,
             dataset: None,
             view: View {
                 camera: Camera {
@@ -87,6 +93,7 @@ impl Scene {
             .validate()
             .map_err(|e| anyhow!("invalid scene view: {e}"))?;
         scene.source()?;
+        scene.basis()?;
         scene
             .shading
             .validate()
@@ -111,6 +118,9 @@ impl Scene {
     /// Where the grid comes from: a file, or a function and a level.
     fn source(&self) -> Result<Source<'_>> {
         match (&self.dataset, &self.function, self.level) {
+            (Some(_), _, _) if self.basis.is_some() => Err(anyhow!(
+                "invalid scene: a grid file carries its basis; basis is for function and level"
+            )),
             (Some(path), None, None) => Ok(Source::File(path)),
             (None, Some(function), Some(level)) => Ok(Source::Function(function, level)),
             (Some(_), _, _) => Err(anyhow!(
@@ -123,9 +133,19 @@ impl Scene {
         }
     }
 
-    pub fn build_grid(&self) -> Result<RegularGrid> {
+    /// The basis a function is sampled in.
+    fn basis(&self) -> Result<Basis> {
+        match &self.basis {
+            None => Ok(Basis::Linear),
+            Some(name) => name
+                .parse()
+                .map_err(|e| anyhow!("invalid scene: basis: {e}")),
+        }
+    }
+
+    pub fn build_grid(&self) -> Result<Grid> {
         match self.source()? {
-            Source::File(path) => sparse_grid::file::load(path)
+            Source::File(path) => sparse_grid::file::load_any(path)
                 .with_context(|| format!("reading the scene's dataset {}", path.display())),
             Source::Function(function, level) => {
                 let f = sparse_grid::analytic::by_name(function).ok_or_else(|| {
@@ -134,16 +154,17 @@ impl Scene {
                         sparse_grid::analytic::NAMES
                     )
                 })?;
-                Ok(RegularGrid::from_function(level, f)?)
+                Ok(RegularGrid::sample(self.basis()?, level, f, |_, _| {})?.into())
             }
         }
     }
 
     pub fn description(&self) -> String {
         match self.source() {
-            Ok(Source::File(path)) => format!("grid file {} (linear basis)", path.display()),
+            Ok(Source::File(path)) => format!("grid file {}", path.display()),
             Ok(Source::Function(function, level)) => {
-                format!("{function} on a regular level-{level} sparse grid (linear basis)")
+                let basis = self.basis().map_or("?".into(), |b| b.to_string());
+                format!("{function} on a regular level-{level} sparse grid ({basis} basis)")
             }
             Err(_) => "an incomplete scene".into(),
         }
@@ -246,6 +267,15 @@ mod tests {
                 format!("{good}\n[world_box]\nmin = [0.0, 0.0, 0.0]\nmax = [1.0, -1.0, 1.0]\n"),
                 "world_box",
             ),
+            (
+                good.replace("level = 7", "level = 7\nbasis = \"poly\""),
+                "basis: unknown basis \"poly\"",
+            ),
+            (
+                good.replace("function = \"marschner_lobb\"", "dataset = \"x.sgrid\"")
+                    .replace("level = 7", "basis = \"modlinear\""),
+                "a grid file carries its basis",
+            ),
         ];
         for (text, field) in cases.into_iter().chain(more_cases) {
             let error = format!("{:#}", Scene::from_bytes(text.as_bytes()).unwrap_err());
@@ -261,5 +291,14 @@ mod tests {
             "{error}"
         );
         assert!(Scene::from_bytes(b"\xff\xfe").is_err());
+        let modlinear = Scene {
+            basis: Some("modlinear".into()),
+            ..Scene::default()
+        };
+        assert_eq!(
+            modlinear.build_grid().unwrap().basis(),
+            sparse_grid::Basis::ModLinear
+        );
+        assert!(modlinear.description().contains("modlinear basis"));
     }
 }

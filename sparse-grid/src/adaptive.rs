@@ -11,7 +11,7 @@
 //! choice for regular point sets.
 
 use crate::basis::{slot_bits, slot_of, Basis, Factor, SLOTS};
-use crate::regular::{GridPoint, RegularGrid, DIM, MAX_LEVEL};
+use crate::regular::{GridPoint, RegularGrid, Subspace, DIM, MAX_LEVEL};
 use crate::GridError;
 use std::collections::HashMap;
 
@@ -263,6 +263,43 @@ impl AdaptiveGrid {
             gradient[2] += a.value * b.value * c.slope * surplus;
         }
         (value, gradient)
+    }
+
+    /// The surplus of the point at packed position `local` of the
+    /// `subspace`-th subspace present, 0 if the grid has no such point.
+    #[inline]
+    pub(crate) fn surplus_in(&self, subspace: usize, local: usize) -> f64 {
+        self.subspaces[subspace]
+            .positions
+            .get(&local)
+            .map_or(0.0, |&p| self.coefficients[p])
+    }
+
+    /// The subspaces present (their offset is their number, as
+    /// [`AdaptiveGrid::surplus_in`] takes it) and per subspace its largest
+    /// `|surplus|` times its basis functions' peak: a bound on its share of
+    /// `|f|` anywhere.
+    pub(crate) fn subspace_bounds(&self) -> (Vec<Subspace>, Vec<f64>) {
+        let subspaces: Vec<Subspace> = (self.subspaces.iter().enumerate())
+            .map(|(offset, present)| Subspace {
+                slot: present.slot,
+                offset,
+            })
+            .collect();
+        let bounds = (self.subspaces.iter())
+            .map(|present| {
+                let peak: f64 = present.slot.iter().map(|&s| self.basis.peak(s)).product();
+                let largest = (present.positions.values())
+                    .fold(0.0f64, |m, &p| m.max(self.coefficients[p].abs()));
+                largest * peak
+            })
+            .collect();
+        (subspaces, bounds)
+    }
+
+    /// A bound on `|f|` anywhere: the sum of the subspaces' bounds.
+    pub fn magnitude_bound(&self) -> f64 {
+        self.subspace_bounds().1.iter().sum()
     }
 
     /// Is `point` a leaf: none of its children in any dimension present?

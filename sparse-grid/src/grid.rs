@@ -1,13 +1,25 @@
-//! A grid of either storage, for the code that reads files and answers
-//! questions about any grid (the `sgrid` tool): regular grids in the
-//! compact layout, adaptive ones as point sets.
+//! A grid of either storage, for the code that reads files, renders and
+//! answers questions about any grid: regular grids in the compact layout,
+//! adaptive ones as point sets.
 
-use crate::{AdaptiveGrid, Basis, GridPoint, RegularGrid, DIM};
+use crate::{AdaptiveGrid, Basis, GridPoint, RaySegments, RayTables, RegularGrid, DIM};
 
 #[derive(Clone, Debug)]
 pub enum Grid {
     Regular(RegularGrid),
     Adaptive(AdaptiveGrid),
+}
+
+impl From<RegularGrid> for Grid {
+    fn from(grid: RegularGrid) -> Self {
+        Grid::Regular(grid)
+    }
+}
+
+impl From<AdaptiveGrid> for Grid {
+    fn from(grid: AdaptiveGrid) -> Self {
+        Grid::Adaptive(grid)
+    }
 }
 
 impl Grid {
@@ -83,6 +95,46 @@ impl Grid {
                 .copied()
                 .zip(g.coefficients().iter().copied())
                 .collect(),
+        }
+    }
+
+    /// The subspaces a walk visits (of a regular grid, all of its level).
+    pub fn num_subspaces(&self) -> usize {
+        match self {
+            Grid::Regular(g) => g.subspaces().len(),
+            Grid::Adaptive(g) => g.num_subspaces(),
+        }
+    }
+
+    /// A bound on `|f|` anywhere: a scale for tolerances.
+    pub fn magnitude_bound(&self) -> f64 {
+        match self {
+            Grid::Regular(g) => g.magnitude_bound(),
+            Grid::Adaptive(g) => g.magnitude_bound(),
+        }
+    }
+
+    /// [`RegularGrid::ray_tables`] or [`AdaptiveGrid::ray_tables`].
+    pub fn ray_tables(&self, tolerance: f64) -> RayTables {
+        match self {
+            Grid::Regular(g) => g.ray_tables(tolerance),
+            Grid::Adaptive(g) => g.ray_tables(tolerance),
+        }
+    }
+
+    /// The exact segments along a ray, through the subspaces `tables`
+    /// (made by [`Grid::ray_tables`] of this grid) keeps.
+    pub fn ray_segments_with<'g>(
+        &'g self,
+        tables: &'g RayTables,
+        origin: [f64; DIM],
+        direction: [f64; DIM],
+        enter: f64,
+        leave: f64,
+    ) -> RaySegments<'g> {
+        match self {
+            Grid::Regular(g) => g.ray_segments_with(tables, origin, direction, enter, leave),
+            Grid::Adaptive(g) => g.ray_segments_with(tables, origin, direction, enter, leave),
         }
     }
 }

@@ -27,6 +27,7 @@
 
 use crate::basis::{slot_level, Basis, LEFT, RIGHT, SLOTS};
 use crate::regular::{RegularGrid, Subspace, DIM};
+use crate::AdaptiveGrid;
 
 mod level_set;
 pub use level_set::{Crossing, LevelCrossings};
@@ -139,9 +140,30 @@ impl Term {
         }
     }
 
-    /// Storage position of the basis function with packed indices `index`.
-    fn position(&self, index: [usize; DIM]) -> usize {
-        self.offset + (index[0] | index[1] << self.shift[0] | index[2] << self.shift[1])
+    /// Position inside the subspace of the basis function with packed
+    /// indices `index`.
+    fn local(&self, index: [usize; DIM]) -> usize {
+        index[0] | index[1] << self.shift[0] | index[2] << self.shift[1]
+    }
+}
+
+/// Where a walk reads surpluses: a regular grid's compact layout (a term's
+/// offset plus its packed index), or an adaptive grid's subspaces (a term's
+/// offset is its subspace's number; a missing point has surplus 0).
+#[derive(Clone, Copy, Debug)]
+enum Surpluses<'g> {
+    Compact(&'g [f64]),
+    Adaptive(&'g AdaptiveGrid),
+}
+
+impl Surpluses<'_> {
+    #[inline]
+    fn at(&self, term: &Term, index: [usize; DIM]) -> f64 {
+        let local = term.local(index);
+        match self {
+            Surpluses::Compact(c) => c[term.offset + local],
+            Surpluses::Adaptive(grid) => grid.surplus_in(term.offset, local),
+        }
     }
 }
 
@@ -208,6 +230,24 @@ impl RayTables {
     pub fn finest_levels(&self) -> [u32; DIM] {
         self.finest
     }
+
+    /// Tables that leave out the subspaces with the smallest `bounds`
+    /// (each a bound on the subspace's share of `|f|`), as many as keep
+    /// their sum within `tolerance`.
+    pub(crate) fn within(subspaces: &[Subspace], bounds: &[f64], tolerance: f64) -> Self {
+        let mut by_size: Vec<usize> = (0..bounds.len()).collect();
+        by_size.sort_by(|&a, &b| bounds[a].total_cmp(&bounds[b]));
+        let mut left_out = vec![false; bounds.len()];
+        let mut bound = 0.0;
+        for s in by_size {
+            if bound + bounds[s] > tolerance.max(0.0) {
+                break;
+            }
+            bound += bounds[s];
+            left_out[s] = true;
+        }
+        RayTables::new(subspaces, |s| !left_out[s], bound)
+    }
 }
 
 impl RegularGrid {
@@ -218,19 +258,38 @@ impl RegularGrid {
     /// at most the chord length times it. `tolerance = 0` leaves out only
     /// subspaces whose surpluses are all zero.
     pub fn ray_tables(&self, tolerance: f64) -> RayTables {
-        let largest = self.subspace_bounds();
-        let mut by_size: Vec<usize> = (0..largest.len()).collect();
-        by_size.sort_by(|&a, &b| largest[a].total_cmp(&largest[b]));
-        let mut left_out = vec![false; largest.len()];
-        let mut bound = 0.0;
-        for s in by_size {
-            if bound + largest[s] > tolerance.max(0.0) {
-                break;
-            }
-            bound += largest[s];
-            left_out[s] = true;
-        }
-        RayTables::new(self.subspaces(), |s| !left_out[s], bound)
+        RayTables::within(self.subspaces(), &self.subspace_bounds(), tolerance)
+    }
+}
+
+impl AdaptiveGrid {
+    /// As [`RegularGrid::ray_tables`]: the subspaces present, less the
+    /// smallest ones within `tolerance`.
+    pub fn ray_tables(&self, tolerance: f64) -> RayTables {
+        let (subspaces, bounds) = self.subspace_bounds();
+        RayTables::within(&subspaces, &bounds, tolerance)
+    }
+
+    /// As [`RegularGrid::ray_segments_with`], on the adaptive grid that
+    /// made `tables` ([`AdaptiveGrid::ray_tables`]). A dimension is walked
+    /// at the resolution of its finest level.
+    pub fn ray_segments_with<'g>(
+        &'g self,
+        tables: &'g RayTables,
+        origin: [f64; DIM],
+        direction: [f64; DIM],
+        enter: f64,
+        leave: f64,
+    ) -> RaySegments<'g> {
+        let surpluses = Surpluses::Adaptive(self);
+        RaySegments::new(
+            self.basis(),
+            surpluses,
+            tables,
+            origin,
+            direction,
+            [enter, leave],
+        )
     }
 }
 
@@ -278,7 +337,8 @@ struct Axis {
 /// The exact cubic segments of a grid's interpolant along a ray; see the
 /// module documentation.
 pub struct RaySegments<'g> {
-    grid: &'g RegularGrid,
+    basis: Basis,
+    surpluses: Surpluses<'g>,
     tables: &'g RayTables,
     /// The ray re-based at its entry: `x(s') = origin + s' direction`.
     origin: [f64; DIM],
@@ -322,9 +382,31 @@ impl RegularGrid {
         enter: f64,
         leave: f64,
     ) -> RaySegments<'g> {
+        let surpluses = Surpluses::Compact(self.coefficients());
+        RaySegments::new(
+            self.basis(),
+            surpluses,
+            tables,
+            origin,
+            direction,
+            [enter, leave],
+        )
+    }
+}
+
+impl<'g> RaySegments<'g> {
+    fn new(
+        basis: Basis,
+        surpluses: Surpluses<'g>,
+        tables: &'g RayTables,
+        origin: [f64; DIM],
+        direction: [f64; DIM],
+        [enter, leave]: [f64; 2],
+    ) -> Self {
         let based: [f64; DIM] = std::array::from_fn(|j| origin[j] + enter * direction[j]);
         let mut walk = RaySegments {
-            grid: self,
+            basis,
+            surpluses,
             tables,
             origin: based,
             direction,
@@ -391,7 +473,7 @@ impl RaySegments<'_> {
         self.axes[j].next = self.next_crossing(j);
         // Offset inside the finest cell, in units of the cell: [0, 1].
         let offset = (scaled - cell as f64).clamp(0.0, 1.0);
-        let basis = self.grid.basis();
+        let basis = self.basis;
         for l in 1..=n {
             let shift = n - l + 1;
             let k = cell >> shift;
@@ -434,7 +516,7 @@ impl RaySegments<'_> {
         Piece {
             anchor,
             value,
-            slope: self.grid.basis().slope(slot, index, rising) * self.direction[j],
+            slope: self.basis.slope(slot, index, rising) * self.direction[j],
             index,
         }
     }
@@ -457,13 +539,12 @@ impl RaySegments<'_> {
     /// The current segment's cubic from scratch: every subspace's basis
     /// function, a product of three linear factors, times its surplus.
     fn refresh(&mut self) {
-        let coefficients = self.grid.coefficients();
         let mut cubic = [0.0; 4];
         for term in &self.tables.all {
             let [a, b, c] =
                 std::array::from_fn(|j| self.pieces[j][term.slot[j] as usize].at(self.start));
             let q = quadratic(a, b);
-            let alpha = coefficients[term.position(self.indices(term))];
+            let alpha = self.surpluses.at(term, self.indices(term));
             cubic[0] += alpha * q[0] * c.value;
             cubic[1] += alpha * (q[0] * c.slope + q[1] * c.value);
             cubic[2] += alpha * (q[1] * c.slope + q[2] * c.value);
@@ -519,7 +600,7 @@ impl RaySegments<'_> {
             _ => (0, 1),
         };
         let tables = self.tables;
-        let coefficients = self.grid.coefficients();
+        let surpluses = self.surpluses;
         let changed = tables.prefix[j][plane_level as usize] as usize;
         self.work += changed as u64;
         let mut added = [0.0; 3];
@@ -529,7 +610,7 @@ impl RaySegments<'_> {
             // slope x old surplus) u times the other two factors.
             let slot = term.slot[j] as usize;
             let mut index = self.indices(term);
-            let alpha = coefficients[term.position(index)];
+            let alpha = surpluses.at(term, index);
             let (old_index, old_slope) = old[slot];
             let slope = self.pieces[j][slot].slope;
             let weight = if old_index == index[j] {
@@ -537,7 +618,7 @@ impl RaySegments<'_> {
                 (slope - old_slope) * alpha
             } else {
                 index[j] = old_index;
-                slope * alpha - old_slope * coefficients[term.position(index)]
+                slope * alpha - old_slope * surpluses.at(term, index)
             };
             let q = quadratic(
                 self.pieces[i1][term.slot[i1] as usize].at(s),

@@ -2,7 +2,7 @@
 //! without hashing: subspaces are laid out one after another and a point's
 //! position is its subspace's offset plus its index packed in binary.
 
-use crate::basis::{hat, slot_bits, slot_level, slot_of, Basis, Factor, RIGHT, SLOTS};
+use crate::basis::{hat, slot_bits, slot_level, slot_of, Basis, Factor, LEFT, RIGHT, SLOTS};
 use crate::GridError;
 
 pub const DIM: usize = 3;
@@ -354,25 +354,6 @@ impl RegularGrid {
         Some(subspace.offset + subspace.local_position(point.index))
     }
 
-    /// The coefficient of the point with level `level` and index `index`
-    /// in dimension `j` and the levels and indices of `point` elsewhere
-    /// (0 if there is none).
-    fn along(&self, point: GridPoint, j: usize, level: u32, index: u32) -> f64 {
-        let mut p = point;
-        (p.level[j], p.index[j]) = (level as u8, index);
-        self.position_of_valid(p)
-            .map_or(0.0, |q| self.coefficients[q])
-    }
-
-    /// The interpolant of the coarser levels of dimension `j` at `point`,
-    /// from the current coefficients along the pole through it
-    /// ([`Basis::coarse_interpolant`]).
-    fn coarse_interpolant(&self, point: GridPoint, j: usize) -> f64 {
-        let (l, i) = (point.level[j] as u32, point.index[j]);
-        self.basis
-            .coarse_interpolant(l, i, |level, index| self.along(point, j, level, index))
-    }
-
     /// Applies `u(x) += sign * (coarse interpolant at x)` along every
     /// dimension. Visiting levels finest first (sign -1) keeps each point's
     /// coarser points nodal when it is updated; coarsest first (sign +1)
@@ -393,12 +374,31 @@ impl RegularGrid {
             });
             for &s in &by_level {
                 let subspace = self.subspaces[s];
+                let l = slot_level(subspace.slot[j]);
+                // The subspaces of the pole through this one along j, by
+                // slot: where their surpluses start and their index shifts.
+                let pole: [Option<(usize, [u32; DIM])>; SLOTS] = std::array::from_fn(|slot| {
+                    let mut slots = subspace.slot;
+                    slots[j] = slot as u8;
+                    (slot_level(slot as u8) < l || l == 0)
+                        .then(|| self.subspace(slots))
+                        .flatten()
+                        .map(|t| (t.offset, t.shifts()))
+                });
+                let (shifts, bits) = (subspace.shifts(), subspace.slot.map(slot_bits));
                 for local in 0..subspace.num_points() {
-                    let point = GridPoint {
-                        level: subspace.level(),
-                        index: subspace.index_at(local),
+                    let k: [usize; DIM] =
+                        std::array::from_fn(|d| (local >> shifts[d]) & ((1 << bits[d]) - 1));
+                    // A coarser point of the pole: k with k_j replaced.
+                    let value = |level: u32, index: u32| {
+                        let Some((offset, at)) = pole[slot_of(level as u8, index) as usize] else {
+                            return 0.0;
+                        };
+                        let mut k = k;
+                        k[j] = (index.max(1) as usize - 1) >> 1;
+                        self.coefficients[offset + (k[0] << at[0] | k[1] << at[1] | k[2] << at[2])]
                     };
-                    let coarse = self.coarse_interpolant(point, j);
+                    let coarse = self.basis.coarse_interpolant(l, 2 * k[j] as u32 + 1, value);
                     self.coefficients[subspace.offset + local] += sign * coarse;
                 }
             }
@@ -448,8 +448,7 @@ impl RegularGrid {
         if x.iter().any(|c| !(0.0..=1.0).contains(c)) {
             return 0.0;
         }
-        let factors = self.factors(x);
-        let (value, packed) = (&factors.value, &factors.packed);
+        let (value, packed) = self.values(x);
         // sum over (s0, s1) of phi0 phi1 * (sum over s2 of phi2 * surplus):
         // one multiply-add and one load per subspace in the inner loop.
         let mut sum = 0.0;
@@ -520,6 +519,32 @@ impl RegularGrid {
 
     /// Per dimension and slot: the value and slope of the one function of
     /// the slot whose support holds `x_j`, and its packed index `k_j`.
+    /// [`RegularGrid::factors`] without the slopes, for evaluation.
+    #[allow(clippy::type_complexity)]
+    fn values(&self, x: [f64; DIM]) -> ([[f64; SLOTS]; DIM], [[usize; SLOTS]; DIM]) {
+        let (mut value, mut packed) = ([[0.0; SLOTS]; DIM], [[0; SLOTS]; DIM]);
+        for (j, &xj) in x.iter().enumerate() {
+            for slot in 1..=self.level as u8 {
+                let Factor {
+                    value: v,
+                    packed: k,
+                    ..
+                } = match self.basis {
+                    // The paper's basis, on the hot path: hats only.
+                    Basis::Linear => hat(slot as u32, xj),
+                    basis => basis.factor(slot, xj),
+                };
+                (value[j][slot as usize], packed[j][slot as usize]) = (v, k);
+            }
+            if self.basis.has_boundary_points() {
+                for slot in [LEFT, RIGHT] {
+                    value[j][slot as usize] = self.basis.factor(slot, xj).value;
+                }
+            }
+        }
+        (value, packed)
+    }
+
     fn factors(&self, x: [f64; DIM]) -> Factors {
         let mut factors = Factors {
             value: [[0.0; SLOTS]; DIM],

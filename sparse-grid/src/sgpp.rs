@@ -83,14 +83,7 @@ impl Tokens<'_> {
 /// A regular grid from SG++'s grid text and its coefficients (the
 /// hierarchical surpluses, as SG++ holds them).
 pub fn import(grid_text: &str, coefficients_text: &str) -> Result<RegularGrid, SgppError> {
-    let (basis, points) = parse_points(grid_text)?;
-    let values = parse_vector(coefficients_text)?;
-    if values.len() != points.len() {
-        return Err(SgppError::CountMismatch {
-            grid: points.len(),
-            coefficients: values.len(),
-        });
-    }
+    let (basis, points, values) = parse(grid_text, coefficients_text)?;
     let max_sum = points
         .iter()
         .map(GridPoint::effective_level_sum)
@@ -131,6 +124,15 @@ pub fn import_adaptive(
     grid_text: &str,
     coefficients_text: &str,
 ) -> Result<AdaptiveGrid, SgppError> {
+    let (basis, points, values) = parse(grid_text, coefficients_text)?;
+    Ok(AdaptiveGrid::from_points(basis, &points, &values)?)
+}
+
+/// The basis, the points and their coefficients, as many of each.
+fn parse(
+    grid_text: &str,
+    coefficients_text: &str,
+) -> Result<(Basis, Vec<GridPoint>, Vec<f64>), SgppError> {
     let (basis, points) = parse_points(grid_text)?;
     let values = parse_vector(coefficients_text)?;
     if values.len() != points.len() {
@@ -139,7 +141,7 @@ pub fn import_adaptive(
             coefficients: values.len(),
         });
     }
-    Ok(AdaptiveGrid::from_points(basis, &points, &values)?)
+    Ok((basis, points, values))
 }
 
 fn parse_points(text: &str) -> Result<(Basis, Vec<GridPoint>), SgppError> {

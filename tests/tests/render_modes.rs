@@ -180,6 +180,27 @@ fn bad_scenes_and_outputs_are_refused_with_the_problem_named() {
     assert!(String::from_utf8_lossy(&wrong.stderr).contains(".png or .exr"));
 }
 
+/// `scene` renders to `png` as the built-in scene's X-ray does.
+fn assert_renders_as_blobs(scratch: &Scratch, scene: &std::path::Path, png: &std::path::Path) {
+    let out = render(&[
+        "--scene",
+        scene.to_str().unwrap(),
+        "-o",
+        png.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(
+        digest(&read_png(png).unwrap()),
+        mode_digest(scratch, "xray"),
+        "{} renders differently from the function",
+        scene.display()
+    );
+}
+
 /// A grid file made by `sgrid build` renders exactly as the function it was
 /// built from; a damaged one is refused with the file and the damage named.
 #[test]
@@ -215,22 +236,36 @@ fn a_scene_can_take_its_grid_from_a_file_made_by_sgrid() {
     assert!(text.contains("dataset"));
     std::fs::write(&scene, &text).unwrap();
     let png = scratch.path("from-file.png");
-    let out = render(&[
-        "--scene",
-        scene.to_str().unwrap(),
-        "-o",
-        png.to_str().unwrap(),
-    ]);
+    assert_renders_as_blobs(&scratch, &scene, &png);
+
+    // The same points in adaptive storage (a tolerance nothing exceeds
+    // refines nothing): walked through hash look-ups, the same picture.
+    let adaptive = scratch.path("blobs6-adaptive.sgrid");
+    let built = Command::new(bin("sgrid"))
+        .args([
+            "build",
+            "--function",
+            "blobs",
+            "--adaptive",
+            "--tolerance",
+            "1e9",
+        ])
+        .args(["--min-level", "6", "-o"])
+        .arg(&adaptive)
+        .output()
+        .unwrap();
+    let said = String::from_utf8_lossy(&built.stdout);
     assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+        said.contains("adaptive (finest level 6) linear grid: 1023 points"),
+        "{said}"
     );
-    assert_eq!(
-        digest(&read_png(&png).unwrap()),
-        mode_digest(&scratch, "xray"),
-        "the file renders differently from its function"
-    );
+    let adaptive_scene = scratch.path("adaptive.toml");
+    std::fs::write(
+        &adaptive_scene,
+        text.replace("blobs6.sgrid", "blobs6-adaptive.sgrid"),
+    )
+    .unwrap();
+    assert_renders_as_blobs(&scratch, &adaptive_scene, &png);
 
     let bytes = std::fs::read(&grid).unwrap();
     std::fs::write(&grid, &bytes[..bytes.len() - 100]).unwrap();

@@ -35,6 +35,24 @@ fn failure(output: &Output) -> String {
     String::from_utf8_lossy(&output.stderr).into_owned()
 }
 
+/// Exported to SG++ text and imported again, a grid file is the same bytes.
+fn assert_round_trip(scratch: &Scratch, native: &Path) {
+    let (out_grid, out_alpha) = (scratch.path("out.grid"), scratch.path("out.alpha"));
+    text(&sgrid(&[p("export-sgpp"), native, &out_grid, &out_alpha]));
+    let again = scratch.path("again.sgrid");
+    text(&sgrid(&[
+        p("import-sgpp"),
+        &out_grid,
+        &out_alpha,
+        p("-o"),
+        &again,
+    ]));
+    assert_eq!(
+        std::fs::read(&again).unwrap(),
+        std::fs::read(native).unwrap()
+    );
+}
+
 #[test]
 fn sgpp_files_go_in_and_come_out_with_sgpps_values() {
     let scratch = Scratch::new();
@@ -69,20 +87,8 @@ fn sgpp_files_go_in_and_come_out_with_sgpps_values() {
         );
     }
 
-    let (out_grid, out_alpha) = (scratch.path("out.grid"), scratch.path("out.alpha"));
-    text(&sgrid(&[p("export-sgpp"), &native, &out_grid, &out_alpha]));
+    assert_round_trip(&scratch, &native);
     let again = scratch.path("again.sgrid");
-    text(&sgrid(&[
-        p("import-sgpp"),
-        &out_grid,
-        &out_alpha,
-        p("-o"),
-        &again,
-    ]));
-    assert_eq!(
-        std::fs::read(&again).unwrap(),
-        std::fs::read(&native).unwrap()
-    );
 
     let swapped = failure(&sgrid(&[p("import-sgpp"), &alpha, &grid, p("-o"), &again]));
     assert!(swapped.contains("linear-l4.alpha") && swapped.contains("grid file first"));
@@ -243,20 +249,7 @@ fn adaptive_grids_of_every_basis_go_in_and_out() {
                 "{basis} at {x}: {ours} against SG++ {sgpp}"
             );
         }
-        let (out_grid, out_alpha) = (scratch.path("out.grid"), scratch.path("out.alpha"));
-        text(&sgrid(&[p("export-sgpp"), &native, &out_grid, &out_alpha]));
-        let again = scratch.path("again.sgrid");
-        text(&sgrid(&[
-            p("import-sgpp"),
-            &out_grid,
-            &out_alpha,
-            p("-o"),
-            &again,
-        ]));
-        assert_eq!(
-            std::fs::read(&again).unwrap(),
-            std::fs::read(&native).unwrap()
-        );
+        assert_round_trip(&scratch, &native);
     }
     let built = scratch.path("built.sgrid");
     let said = text(&sgrid(&[

@@ -117,7 +117,7 @@ pub fn trace(shading: &Shading, model: &Model, ray: &Ray, enter: f64, leave: f64
                 }
                 previous = Some((s, v));
             }
-            taken * model.grid.subspaces().len() as u64
+            taken * model.grid.num_subspaces() as u64
         }
     };
     hits.sort_by(|a, b| a.s.total_cmp(&b.s));
@@ -125,7 +125,7 @@ pub fn trace(shading: &Shading, model: &Model, ray: &Ray, enter: f64, leave: f64
     for hit in &hits {
         let surface = &surfaces[hit.surface];
         compositor.add(lit(surface, model, ray, hit.s), surface.opacity);
-        cost += model.grid.subspaces().len() as u64;
+        cost += model.grid.num_subspaces() as u64;
         if compositor.saturated() {
             break;
         }

@@ -149,7 +149,7 @@ impl Shading {
                     Mode::Xray => values.sum::<f64>() * samples.spacing,
                     _ => values.fold(f64::MIN, f64::max),
                 };
-                (value, samples.count * model.grid.subspaces().len() as u64)
+                (value, samples.count * model.grid.num_subspaces() as u64)
             }
         };
         let g = self.grey(value);

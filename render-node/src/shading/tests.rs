@@ -314,3 +314,59 @@ fn discontinuous_data_gives_one_surface_per_jump() {
         "two half-opaque layers: {traced:?}"
     );
 }
+
+/// Every mode renders adaptive grids and the other bases: a regular grid
+/// stored as an adaptive one shades like the regular grid (every mode, the
+/// same interpolant walked through hash look-ups instead of the compact
+/// layout: 1e-12), and an adaptive modlinear grid's exact X-ray agrees with
+/// fine midpoint sampling of it.
+#[test]
+fn adaptive_grids_and_other_bases_render_in_every_mode() {
+    use sparse_grid::{AdaptiveGrid, Basis};
+    let regular = RegularGrid::sample(
+        Basis::LinearBoundary,
+        5,
+        sparse_grid::analytic::blobs,
+        |_, _| {},
+    )
+    .unwrap();
+    let adaptive = Model::exact(AdaptiveGrid::from_regular(&regular));
+    let regular = Model::exact(regular);
+    for mode in [Mode::Xray, Mode::Mip, Mode::Volume, Mode::Iso] {
+        let shading = colour_shading(mode, Method::Exact);
+        for ray in camera_rays() {
+            let (a, b) = (
+                shading.trace(&adaptive, &ray),
+                shading.trace(&regular, &ray),
+            );
+            assert!(
+                (a.value - b.value).abs() < 1e-12,
+                "{mode:?}: {} against {}",
+                a.value,
+                b.value
+            );
+            for (x, y) in a.rgba.iter().zip(b.rgba) {
+                assert!(
+                    (x - y).abs() < 1e-9,
+                    "{mode:?}: {:?} against {:?}",
+                    a.rgba,
+                    b.rgba
+                );
+            }
+        }
+    }
+    let (refined, _) = AdaptiveGrid::refine_to_tolerance(
+        Basis::ModLinear,
+        2,
+        sparse_grid::analytic::genz_continuous,
+        1e-2,
+        100_000,
+    )
+    .unwrap();
+    let model = Model::exact(refined);
+    for ray in camera_rays().into_iter().step_by(8) {
+        let exact = xray(Method::Exact, 1.0).trace(&model, &ray).value;
+        let sampled = xray(Method::Sampled, 2e-5).trace(&model, &ray).value;
+        assert!((exact - sampled).abs() < 1e-6, "{exact} against {sampled}");
+    }
+}

@@ -33,7 +33,7 @@ pub fn trace(shading: &Shading, model: &Model, ray: &Ray, enter: f64, leave: f64
                     break;
                 }
             }
-            taken * model.grid.subspaces().len() as u64
+            taken * model.grid.num_subspaces() as u64
         }
         Method::Exact => {
             let mut walk = model.walk(ray, enter, leave);

@@ -1,6 +1,6 @@
 use super::*;
 use crate::analytic;
-use crate::Basis;
+use crate::{AdaptiveGrid, Basis};
 
 /// A small deterministic generator (SplitMix64) so failures repeat.
 struct Random(u64);
@@ -146,15 +146,52 @@ fn a_hundred_thousand_random_rays_agree_with_pointwise_evaluation_and_quadrature
     assert_eq!(checked, 100_000);
 }
 
-fn check_ray_by_quadrature(grid: &RegularGrid, o: [f64; 3], d: [f64; 3]) {
+/// What the exactness checks need of a grid: its walk and its pointwise
+/// values.
+trait Walked {
+    fn segments(&self, o: [f64; 3], d: [f64; 3], enter: f64, leave: f64) -> Vec<Segment>;
+    fn evaluate(&self, x: [f64; 3]) -> f64;
+    fn level(&self) -> u32;
+}
+
+impl Walked for RegularGrid {
+    fn segments(&self, o: [f64; 3], d: [f64; 3], enter: f64, leave: f64) -> Vec<Segment> {
+        self.ray_segments(o, d, enter, leave).collect()
+    }
+    fn evaluate(&self, x: [f64; 3]) -> f64 {
+        RegularGrid::evaluate(self, x)
+    }
+    fn level(&self) -> u32 {
+        RegularGrid::level(self)
+    }
+}
+
+/// An adaptive grid with the tables of all its subspaces.
+struct Adaptive(AdaptiveGrid, RayTables);
+
+impl Walked for Adaptive {
+    fn segments(&self, o: [f64; 3], d: [f64; 3], enter: f64, leave: f64) -> Vec<Segment> {
+        self.0
+            .ray_segments_with(&self.1, o, d, enter, leave)
+            .collect()
+    }
+    fn evaluate(&self, x: [f64; 3]) -> f64 {
+        self.0.evaluate(x)
+    }
+    fn level(&self) -> u32 {
+        self.0.finest_level()
+    }
+}
+
+fn check_ray_by_quadrature(grid: &impl Walked, o: [f64; 3], d: [f64; 3]) {
     let Some((enter, leave)) = clip(o, d) else {
-        assert_eq!(grid.ray_segments(o, d, 1.0, 0.0).count(), 0);
+        assert!(grid.segments(o, d, 1.0, 0.0).is_empty());
         return;
     };
     let at = |s: f64| std::array::from_fn(|j| (o[j] + s * d[j]).clamp(0.0, 1.0));
     let (mut integral, mut quadrature) = (0.0, 0.0);
     let mut covered = enter;
-    for segment in grid.ray_segments(o, d, enter, leave) {
+    for segment in grid.segments(o, d, enter, leave) {
         assert!((segment.start - covered).abs() <= 1e-12 * (1.0 + covered.abs()));
         covered = segment.end();
         let half = segment.length / 2.0;
@@ -460,4 +497,71 @@ fn boundary_and_modified_bases_walk_exactly_on_random_and_hard_rays() {
             });
         }
     });
+}
+
+/// Adaptive grids walk exactly: every basis refined to a tolerance from
+/// level 2 (the kinked Genz function, finest levels 9 to 13) and a grid
+/// refined to level 13 along x only, 50 random rays each (a ray crosses up
+/// to 3 x 2^13 planes, each segment checked at 7 points), against
+/// pointwise evaluation and quadrature (1e-10); and a walk that leaves out
+/// small subspaces stays within its bound.
+#[test]
+fn adaptive_grids_walk_exactly() {
+    let kink = |x: [f64; 3]| (x[0] - 1.0 / 3.0).abs() + 0.25 * x[1] - 0.5 * x[2];
+    // The interior basis refines without end next to a boundary where the
+    // field is not 0, so it gets a field that vanishes there.
+    let vanishing = |x: [f64; 3]| {
+        let bump: f64 = x.iter().map(|c| (std::f64::consts::PI * c).sin()).product();
+        bump * analytic::genz_continuous(x)
+    };
+    let mut cases: Vec<AdaptiveGrid> = [
+        (Basis::Linear, vanishing as fn([f64; 3]) -> f64),
+        (Basis::LinearBoundary, analytic::genz_continuous),
+        (Basis::ModLinear, analytic::genz_continuous),
+    ]
+    .into_iter()
+    .map(|(basis, f)| {
+        let grid = AdaptiveGrid::refine_to_tolerance(basis, 2, f, 3e-3, 100_000)
+            .unwrap()
+            .0;
+        assert!(
+            (7..=13).contains(&grid.finest_level()),
+            "{basis}: {}",
+            grid.finest_level()
+        );
+        grid
+    })
+    .collect();
+    let one_way =
+        AdaptiveGrid::refine_to_tolerance(Basis::LinearBoundary, 2, kink, 1e-4, 100_000).unwrap();
+    assert_eq!(one_way.0.finest_level(), 13);
+    cases.push(one_way.0);
+    const RAYS: usize = 50;
+    for grid in cases {
+        let mut random = Random(99);
+        let tables = grid.ray_tables(0.0);
+        let walked = Adaptive(grid, tables);
+        for _ in 0..RAYS {
+            let (o, d) = random_ray(&mut random);
+            check_ray_by_quadrature(&walked, o, d);
+        }
+        let Adaptive(grid, _) = walked;
+        let tables = grid.ray_tables(1e-2);
+        assert!(tables.kept_subspaces() < grid.num_subspaces());
+        for _ in 0..RAYS {
+            let (o, d) = random_ray(&mut random);
+            let Some((enter, leave)) = clip(o, d) else {
+                continue;
+            };
+            for segment in grid.ray_segments_with(&tables, o, d, enter, leave) {
+                let x = std::array::from_fn(|j| (o[j] + segment.start * d[j]).clamp(0.0, 1.0));
+                let error = (segment.value_at(0.0) - grid.evaluate(x)).abs();
+                assert!(
+                    error <= tables.error_bound() + 1e-12,
+                    "{error} > {}",
+                    tables.error_bound()
+                );
+            }
+        }
+    }
 }

@@ -52,36 +52,6 @@ fn positions_are_a_bijection() {
 }
 
 #[test]
-fn interpolant_reproduces_samples_at_grid_points() {
-    for level in [1, 2, 4, 6] {
-        let grid = RegularGrid::from_function(level, smooth).unwrap();
-        for position in 0..grid.num_points() {
-            let x = grid.point_at(position).coordinates();
-            let (got, want) = (grid.evaluate(x), smooth(x));
-            assert!(
-                (got - want).abs() <= 1e-12 * 8.0,
-                "level {level} at {x:?}: {got} vs {want}"
-            );
-        }
-    }
-}
-
-#[test]
-fn dehierarchize_undoes_hierarchize() {
-    let mut grid = RegularGrid::from_function(6, smooth).unwrap();
-    let surpluses = grid.coefficients().to_vec();
-    grid.dehierarchize();
-    for position in 0..grid.num_points() {
-        let x = grid.point_at(position).coordinates();
-        assert!((grid.coefficients()[position] - smooth(x)).abs() <= 1e-12 * 8.0);
-    }
-    grid.hierarchize();
-    for (a, b) in grid.coefficients().iter().zip(&surpluses) {
-        assert!((a - b).abs() <= 1e-12 * 8.0);
-    }
-}
-
-#[test]
 fn a_single_basis_function_has_one_surplus() {
     // The hat of point (l, i) = ((2, 1, 3), (3, 1, 5)) lies in the space, so
     // hierarchization must find exactly that surplus and nothing else.
@@ -339,7 +309,7 @@ fn point_counts_of_the_other_bases_match_sgpp() {
 #[test]
 fn every_basis_interpolates_and_inverts_its_hierarchization() {
     for basis in Basis::ALL {
-        for level in [1, 2, 5] {
+        for level in [1, 2, 4, 6] {
             let mut grid = RegularGrid::sample(basis, level, smooth, |_, _| {}).unwrap();
             let surpluses = grid.coefficients().to_vec();
             for position in 0..grid.num_points() {
