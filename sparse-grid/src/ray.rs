@@ -156,17 +156,6 @@ enum Surpluses<'g> {
     Adaptive(&'g AdaptiveGrid),
 }
 
-impl Surpluses<'_> {
-    #[inline]
-    fn at(&self, term: &Term, index: [usize; DIM]) -> f64 {
-        let local = term.local(index);
-        match self {
-            Surpluses::Compact(c) => c[term.offset + local],
-            Surpluses::Adaptive(grid) => grid.surplus_in(term.offset, local),
-        }
-    }
-}
-
 /// The subspaces a walk uses, arranged for it: every kept subspace, and per
 /// dimension the kept subspaces ordered by `l_j` from finest to coarsest, so
 /// that "every subspace with `l_j >= L`" is a prefix. With some subspaces
@@ -353,6 +342,10 @@ pub struct RaySegments<'g> {
     cubic: [f64; 4],
     /// Per dimension and slot, the current function's factor.
     pieces: [[Piece; SLOTS]; DIM],
+    /// `2^l d_j`: a level-`l` hat's slope along the ray on its rising half.
+    speed: [[f64; SLOTS]; DIM],
+    /// At a crossing, the index and slope each changed slot had before it.
+    old: [(usize, f64); SLOTS],
     since_refresh: u32,
     work: u64,
     done: bool,
@@ -423,6 +416,10 @@ impl<'g> RaySegments<'g> {
             }; DIM],
             cubic: [0.0; 4],
             pieces: [[Piece::default(); SLOTS]; DIM],
+            speed: std::array::from_fn(|j| {
+                std::array::from_fn(|l| (1u64 << l.min(63)) as f64 * direction[j])
+            }),
+            old: [(0, 0.0); SLOTS],
             since_refresh: 0,
             work: 0,
             // Also done for NaN bounds.
@@ -513,10 +510,22 @@ impl RaySegments<'_> {
             _ => (cell >> (self.finest(j) - l + 1)) as usize,
         };
         let rising = l > 0 && self.rising(j, cell, l);
+        let slope = match self.basis {
+            // Hats: +-2^l along x, so +-2^l d_j along the ray.
+            Basis::Linear | Basis::LinearBoundary if l > 0 => {
+                let speed = self.speed[j][slot as usize];
+                if rising {
+                    speed
+                } else {
+                    -speed
+                }
+            }
+            basis => basis.slope(slot, index, rising) * self.direction[j],
+        };
         Piece {
             anchor,
             value,
-            slope: self.basis.slope(slot, index, rising) * self.direction[j],
+            slope,
             index,
         }
     }
@@ -539,12 +548,20 @@ impl RaySegments<'_> {
     /// The current segment's cubic from scratch: every subspace's basis
     /// function, a product of three linear factors, times its surplus.
     fn refresh(&mut self) {
+        // One loop per storage, so the hot loops do not branch on it.
+        match self.surpluses {
+            Surpluses::Compact(c) => self.refresh_with(|t, i| c[t.offset + t.local(i)]),
+            Surpluses::Adaptive(g) => self.refresh_with(|t, i| g.surplus_in(t.offset, t.local(i))),
+        }
+    }
+
+    fn refresh_with(&mut self, surplus: impl Fn(&Term, [usize; DIM]) -> f64) {
         let mut cubic = [0.0; 4];
         for term in &self.tables.all {
             let [a, b, c] =
                 std::array::from_fn(|j| self.pieces[j][term.slot[j] as usize].at(self.start));
             let q = quadratic(a, b);
-            let alpha = self.surpluses.at(term, self.indices(term));
+            let alpha = surplus(term, self.indices(term));
             cubic[0] += alpha * q[0] * c.value;
             cubic[1] += alpha * (q[0] * c.slope + q[1] * c.value);
             cubic[2] += alpha * (q[1] * c.slope + q[2] * c.value);
@@ -579,11 +596,10 @@ impl RaySegments<'_> {
         self.axes[j].next = self.next_crossing(j);
         // The factors of levels >= L start again: at 1 on the plane that is
         // their grid point (level L), at 0 where two supports meet (finer).
-        let mut old = [(0usize, 0.0f64); SLOTS];
         for l in plane_level..=n {
             let slot = l as u8;
             let piece = &self.pieces[j][slot as usize];
-            old[slot as usize] = (piece.index, piece.slope);
+            self.old[slot as usize] = (piece.index, piece.slope);
             let value = if l == plane_level { 1.0 } else { 0.0 };
             self.pieces[j][slot as usize] = self.piece(j, slot, cell, s, value);
         }
@@ -594,13 +610,31 @@ impl RaySegments<'_> {
             self.refresh();
             return;
         }
+        match self.surpluses {
+            Surpluses::Compact(c) => {
+                self.add_changes(j, s, plane_level, |t, i| c[t.offset + t.local(i)])
+            }
+            Surpluses::Adaptive(g) => {
+                self.add_changes(j, s, plane_level, |t, i| g.surplus_in(t.offset, t.local(i)))
+            }
+        }
+    }
+
+    /// Adds to the cubic the change at the crossing of every subspace with
+    /// `l_j >= plane_level`.
+    fn add_changes(
+        &mut self,
+        j: usize,
+        s: f64,
+        plane_level: u32,
+        surplus: impl Fn(&Term, [usize; DIM]) -> f64,
+    ) {
         let (i1, i2) = match j {
             0 => (1, 2),
             1 => (0, 2),
             _ => (0, 1),
         };
         let tables = self.tables;
-        let surpluses = self.surpluses;
         let changed = tables.prefix[j][plane_level as usize] as usize;
         self.work += changed as u64;
         let mut added = [0.0; 3];
@@ -610,15 +644,15 @@ impl RaySegments<'_> {
             // slope x old surplus) u times the other two factors.
             let slot = term.slot[j] as usize;
             let mut index = self.indices(term);
-            let alpha = surpluses.at(term, index);
-            let (old_index, old_slope) = old[slot];
+            let alpha = surplus(term, index);
+            let (old_index, old_slope) = self.old[slot];
             let slope = self.pieces[j][slot].slope;
             let weight = if old_index == index[j] {
                 // Its grid point: the same function bends (hats) or not.
                 (slope - old_slope) * alpha
             } else {
                 index[j] = old_index;
-                slope * alpha - old_slope * surpluses.at(term, index)
+                slope * alpha - old_slope * surplus(term, index)
             };
             let q = quadratic(
                 self.pieces[i1][term.slot[i1] as usize].at(s),

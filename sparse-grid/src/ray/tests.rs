@@ -458,13 +458,13 @@ fn tilted(x: [f64; 3]) -> f64 {
 }
 
 /// The other two bases walk exactly too: 12 000 random rays per basis over
-/// levels 1 to 10 on a field with large boundary values, the kinked Genz
+/// levels 1 to 14 on a field with large boundary values, the kinked Genz
 /// function and Marschner-Lobb (values within [0, 2]; the 1e-10 tolerance
 /// of the check is relative to that range), and the hard rays of the
 /// linear basis.
 #[test]
 fn boundary_and_modified_bases_walk_exactly_on_random_and_hard_rays() {
-    const RAYS: [(u32, usize); 10] = [
+    const RAYS: [(u32, usize); 12] = [
         (1, 2000),
         (2, 2000),
         (3, 2000),
@@ -474,7 +474,9 @@ fn boundary_and_modified_bases_walk_exactly_on_random_and_hard_rays() {
         (7, 600),
         (8, 300),
         (9, 60),
-        (10, 40),
+        (10, 30),
+        (12, 6),
+        (14, 4),
     ];
     let fields: [fn([f64; 3]) -> f64; 3] =
         [tilted, analytic::genz_continuous, analytic::marschner_lobb];
