@@ -6,7 +6,7 @@
 # the peers): interior grids (sparsecast and SG++ `linear`, Tasmanian
 # localp-zero: the same point sets) at levels 6 to 12, and boundary grids
 # (sparsecast and SG++ linearBoundary; Tasmanian localp-boundary, whose
-# levels count differently) at levels 4 to 8. Output:
+# levels count differently) at levels 6 to 12. Output:
 # target/bench/sgpp.txt.
 #
 #   bash scripts/bench-sgpp.sh
@@ -41,7 +41,7 @@ print('\n'.join('%r,%r,%r' % (random.random(), random.random(), random.random())
         peer scripts/bench_sgpp.py linear "$level" "$points"
         peer scripts/bench_tasmanian.py interior "$level" "$points"
     done
-    for level in 4 6 8; do
+    for level in 6 8 10 12; do
         taskset -c 0 target/release/sgrid bench --basis linearBoundary --level "$level" --points "$points"
         peer scripts/bench_sgpp.py linearBoundary "$level" "$points"
         peer scripts/bench_tasmanian.py boundary "$level" "$points"

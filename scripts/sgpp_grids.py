@@ -41,7 +41,7 @@ def hierarchized(level, f, basis="linear"):
     return grid, alpha
 
 
-def refined(f, basis, start=3, steps=5, per_step=10):
+def refined(f, basis, start=2, steps=12, per_step=6):
     """SG++'s surplus refinement from the regular level-`start` grid: `steps`
     times, the `per_step` points with the largest surpluses get their
     children (and missing ancestors); the grid is re-sampled and

@@ -321,6 +321,19 @@ impl AdaptiveGrid {
         tolerance: f64,
         max_points: usize,
     ) -> Result<(Self, Refinement), AdaptiveError> {
+        Self::refine_with_progress(basis, start_level, f, tolerance, max_points, |_, _| {})
+    }
+
+    /// As [`AdaptiveGrid::refine_to_tolerance`], calling `progress(round,
+    /// points)` before each round's hierarchization (for a progress bar).
+    pub fn refine_with_progress(
+        basis: Basis,
+        start_level: u32,
+        f: impl Fn([f64; DIM]) -> f64,
+        tolerance: f64,
+        max_points: usize,
+        mut progress: impl FnMut(u32, usize),
+    ) -> Result<(Self, Refinement), AdaptiveError> {
         if !(tolerance > 0.0 && tolerance.is_finite()) {
             return Err(AdaptiveError::Tolerance(tolerance));
         }
@@ -332,6 +345,7 @@ impl AdaptiveGrid {
         }
         let (mut rounds, mut capped) = (0, false);
         loop {
+            progress(rounds, nodal.num_points());
             nodal.check_finite()?;
             let mut grid = nodal.clone();
             grid.hierarchize();

@@ -523,18 +523,24 @@ impl RegularGrid {
     #[allow(clippy::type_complexity)]
     fn values(&self, x: [f64; DIM]) -> ([[f64; SLOTS]; DIM], [[usize; SLOTS]; DIM]) {
         let (mut value, mut packed) = ([[0.0; SLOTS]; DIM], [[0; SLOTS]; DIM]);
+        let n = self.level;
         for (j, &xj) in x.iter().enumerate() {
-            for slot in 1..=self.level as u8 {
-                let Factor {
-                    value: v,
-                    packed: k,
-                    ..
-                } = match self.basis {
-                    // The paper's basis, on the hot path: hats only.
-                    Basis::Linear => hat(slot as u32, xj),
-                    basis => basis.factor(slot, xj),
-                };
-                (value[j][slot as usize], packed[j][slot as usize]) = (v, k);
+            if self.basis == Basis::Linear {
+                // The paper's basis, on the hot path: every level's hat
+                // from one finest-cell index, k_l = cell >> (n - l + 1)
+                // (what `hat` computes level by level).
+                let cell = ((xj * (1u64 << n) as f64) as usize).min((1 << n) - 1);
+                for l in 1..=n {
+                    let k = cell >> (n - l + 1);
+                    let offset = xj * (1u64 << l) as f64 - (2 * k + 1) as f64;
+                    value[j][l as usize] = (1.0 - offset.abs()).max(0.0);
+                    packed[j][l as usize] = k;
+                }
+                continue;
+            }
+            for slot in 1..=n as u8 {
+                let factor = self.basis.factor(slot, xj);
+                (value[j][slot as usize], packed[j][slot as usize]) = (factor.value, factor.packed);
             }
             if self.basis.has_boundary_points() {
                 for slot in [LEFT, RIGHT] {

@@ -44,7 +44,8 @@ fn value_range(grid: &AdaptiveGrid) -> f64 {
     (high - low).max(f64::MIN_POSITIVE)
 }
 
-/// SG++'s adaptive grids (five rounds of its surplus refinement from level 3,
+/// SG++'s adaptive grids (twelve rounds of its surplus refinement from
+/// level 2, six points a round, reaching levels 4 to 14,
 /// every basis, the smooth, kinked and discontinuous Genz functions): our
 /// hierarchization of the samples gives SG++'s surpluses, and our
 /// evaluation SG++'s values at the hard points, to 1e-12 of the value range.

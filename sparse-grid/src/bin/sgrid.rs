@@ -191,10 +191,22 @@ fn run(args: Args) -> Result<(), String> {
                     Grid::Regular(sample(basis, level, &field).map_err(|e| e.to_string())?)
                 }
                 (None, Some(tolerance)) if adaptive => {
-                    let (grid, refinement) = AdaptiveGrid::refine_to_tolerance(
-                        basis, min_level, &field, tolerance, max_points,
+                    // A spinner on stderr (hidden when it is not a
+                    // terminal): rounds and points so far.
+                    let bar = indicatif::ProgressBar::new_spinner();
+                    let (grid, refinement) = AdaptiveGrid::refine_with_progress(
+                        basis,
+                        min_level,
+                        &field,
+                        tolerance,
+                        max_points,
+                        |round, points| {
+                            bar.set_message(format!("refinement round {round}: {points} points"));
+                            bar.tick();
+                        },
                     )
                     .map_err(|e| e.to_string())?;
+                    bar.finish_and_clear();
                     if refinement.unresolved > 0.0 {
                         eprintln!(
                             "sgrid: surpluses up to {:.3e} are left at level 20 or at --max-points {max_points}",
