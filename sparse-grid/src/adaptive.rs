@@ -229,12 +229,19 @@ impl AdaptiveGrid {
     /// present, the one basis function whose support holds `x`, if the grid
     /// has it.
     pub fn evaluate(&self, x: [f64; DIM]) -> f64 {
-        self.evaluate_with_gradient(x).0
+        self.sum::<false>(x).0
     }
 
     /// The value and gradient at `x`, with the regular grid's one-sided
     /// convention on grid planes.
     pub fn evaluate_with_gradient(&self, x: [f64; DIM]) -> (f64, [f64; DIM]) {
+        self.sum::<true>(x)
+    }
+
+    /// The value, and with `GRADIENT` the gradient, at `x` (0 outside the
+    /// unit cube): per subspace present, the one basis function whose
+    /// support holds `x`, if the grid has it.
+    fn sum<const GRADIENT: bool>(&self, x: [f64; DIM]) -> (f64, [f64; DIM]) {
         if x.iter().any(|c| !(0.0..=1.0).contains(c)) {
             return (0.0, [0.0; DIM]);
         }
@@ -251,16 +258,17 @@ impl AdaptiveGrid {
         let (mut value, mut gradient) = (0.0, [0.0; DIM]);
         for present in &self.subspaces {
             let [a, b, c] = std::array::from_fn(|j| factors[j][present.slot[j] as usize]);
-            let product = a.value * b.value * c.value;
             let local = a.packed | b.packed << present.shifts[1] | c.packed << present.shifts[2];
             let Some(&p) = present.positions.get(&local) else {
                 continue;
             };
             let surplus = self.coefficients[p];
-            value += product * surplus;
-            gradient[0] += a.slope * b.value * c.value * surplus;
-            gradient[1] += a.value * b.slope * c.value * surplus;
-            gradient[2] += a.value * b.value * c.slope * surplus;
+            value += a.value * b.value * c.value * surplus;
+            if GRADIENT {
+                gradient[0] += a.slope * b.value * c.value * surplus;
+                gradient[1] += a.value * b.slope * c.value * surplus;
+                gradient[2] += a.value * b.value * c.slope * surplus;
+            }
         }
         (value, gradient)
     }

@@ -99,9 +99,14 @@ impl Basis {
         self == Basis::LinearBoundary
     }
 
-    /// The lowest level of the basis: 0 with boundary points, else 1.
-    pub fn min_level(self) -> u8 {
-        !self.has_boundary_points() as u8
+    /// Whether the basis has the 1D point `(level, index)`: an odd index
+    /// below `2^level` at levels 1 to [`MAX_LEVEL`], and index 0 or 1 at
+    /// level 0 with boundary points.
+    pub fn has_point(self, level: u64, index: u64) -> bool {
+        match level {
+            0 => self.has_boundary_points() && index <= 1,
+            l => l <= MAX_LEVEL as u64 && index % 2 == 1 && index < 1 << l,
+        }
     }
 
     /// The slots of one dimension of a grid whose finest level is `n`,

@@ -118,24 +118,27 @@ fn quadratic_roots(a: f64, b: f64, c: f64) -> [f64; 2] {
     [q / a, c / q]
 }
 
-/// What a crossing needs of one subspace, inline: its slots and levels,
-/// where its surpluses start, and the shifts of its packed index.
+/// What a crossing needs of one subspace, inline: its slots, where its
+/// surpluses start, and the shifts of its packed index.
 #[derive(Clone, Copy, Debug)]
 struct Term {
     offset: usize,
     slot: [u8; DIM],
-    level: [u8; DIM],
     /// Bit positions of dimensions 1 and 2 in the packed index.
     shift: [u8; 2],
 }
 
 impl Term {
+    /// The level along `j` (0 in a boundary slot).
+    fn level(&self, j: usize) -> u32 {
+        slot_level(self.slot[j])
+    }
+
     fn new(subspace: &Subspace) -> Self {
         let [_, b1, b2] = subspace.shifts();
         Self {
             offset: subspace.offset,
             slot: subspace.slot,
-            level: subspace.level(),
             shift: [b1 as u8, b2 as u8],
         }
     }
@@ -184,20 +187,19 @@ impl RayTables {
             .filter(|&s| keep(s))
             .map(|s| Term::new(&subspaces[s]))
             .collect();
-        let finest =
-            std::array::from_fn(|j| all.iter().map(|t| t.level[j] as u32).max().unwrap_or(0));
+        let finest = std::array::from_fn(|j| all.iter().map(|t| t.level(j)).max().unwrap_or(0));
         let by_level = std::array::from_fn(|j| {
             let mut terms = all.clone();
-            terms.sort_by_key(|t| std::cmp::Reverse(t.level[j]));
+            terms.sort_by_key(|t| std::cmp::Reverse(t.level(j)));
             terms
         });
         let prefix = std::array::from_fn(|j| {
             (0..=finest[j] + 1)
-                .map(|l| all.iter().filter(|t| t.level[j] as u32 >= l).count() as u32)
+                .map(|l| all.iter().filter(|t| t.level(j) >= l).count() as u32)
                 .collect()
         });
         Self {
-            boundary: all.iter().any(|t| t.level.contains(&0)),
+            boundary: all.iter().any(|t| (0..DIM).any(|j| t.level(j) == 0)),
             all,
             by_level,
             prefix,

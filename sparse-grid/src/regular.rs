@@ -84,13 +84,7 @@ impl GridPoint {
     /// 1 to [`MAX_LEVEL`], and indices 0 and 1 at level 0 for a basis with
     /// boundary points.
     pub fn is_valid_in(&self, basis: Basis) -> bool {
-        (0..DIM).all(|j| {
-            let (l, i) = (self.level[j], self.index[j]);
-            match l {
-                0 => basis.has_boundary_points() && i <= 1,
-                _ => l as u32 <= MAX_LEVEL && i % 2 == 1 && i < 1 << l,
-            }
-        })
+        (0..DIM).all(|j| basis.has_point(self.level[j] as u64, self.index[j] as u64))
     }
 
     /// `|l|_1` with level 0 counted as 1: a regular grid of level `n` holds

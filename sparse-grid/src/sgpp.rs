@@ -193,15 +193,7 @@ fn parse_points(text: &str) -> Result<(Basis, Vec<GridPoint>), SgppError> {
             };
             for j in 0..DIM {
                 let (l, i) = (tokens.int("a level")?, tokens.int("an index")?);
-                let levels = if l > MAX_LEVEL as u64 || i >= 1 << l.max(1) {
-                    None
-                } else {
-                    let mut one = point;
-                    (one.level, one.index) = ([1; DIM], [1; DIM]);
-                    (one.level[j], one.index[j]) = (l as u8, i as u32);
-                    one.is_valid_in(basis).then_some((l as u8, i as u32))
-                };
-                let Some((l, i)) = levels else {
+                if !basis.has_point(l, i) {
                     return Err(bad(format!(
                         "level {l} and index {i} in dimension {j} are not a point of the {basis} basis ({})",
                         match basis.has_boundary_points() {
@@ -209,8 +201,8 @@ fn parse_points(text: &str) -> Result<(Basis, Vec<GridPoint>), SgppError> {
                             false => format!("levels 1 to {MAX_LEVEL}, odd indices below 2^level"),
                         }
                     )));
-                };
-                (point.level[j], point.index[j]) = (l, i);
+                }
+                (point.level[j], point.index[j]) = (l as u8, i as u32);
             }
             if tokens.int("a leaf flag")? > 1 {
                 return Err(bad("its leaf flag is not 0 or 1".into()));
