@@ -30,7 +30,7 @@ done
 
 for case in "64 4" "64 5" "65 5"; do
     set -- $case
-    for selector in const linear tiles two_adic; do
+    for selector in const linear tiles two_adic best; do
         "$bin/render-node" order --width "$1" --height "$1" --ranks "$2" --selector "$selector" \
             --png "$SPARSECAST_ROOT/docs/order/${1}x${1}-${2}ranks-${selector}.png"
     done

@@ -29,7 +29,7 @@ axes = grid.flatten()
 for ax, cost_map in zip(axes, maps):
     for selector in selectors:
         ranks, balance = series[(cost_map, selector)]
-        style = {"linewidth": 1.8, "zorder": 3} if selector == "two_adic" else {"linewidth": 0.7}
+        style = {"linewidth": 1.8, "zorder": 3} if selector == "best" else {"linewidth": 0.7}
         ax.plot(ranks, balance, label=selector, **style)
     ax.axhline(0.98, color="grey", linestyle="--", linewidth=0.8)
     ax.set_title(f"cost map: {cost_map}")

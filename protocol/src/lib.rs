@@ -31,4 +31,4 @@ pub use frame::{decode_body, encode_body, encode_frame, ProtocolError, MAGIC, MA
 pub use message::*;
 
 /// Bumped on every incompatible change of the wire format.
-pub const PROTOCOL_VERSION: u32 = 4;
+pub const PROTOCOL_VERSION: u32 = 5;

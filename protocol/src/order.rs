@@ -13,126 +13,12 @@
 //! `i(t, r) = (i~(t) + r) mod n`, for increasing `t`. In the last, partial
 //! slot a rank whose `i(t, r)` falls past the image end renders nothing.
 
-use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
-/// The selection function `i~(t)`: rank `r` renders offset
-/// `(i~(t) + r) mod n` of slot `t`.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Selector {
-    /// `i~(t) = 0`: clusters a rank's rays when `n` divides the image width.
-    Const,
-    /// `i~(t) = t`, the paper's second trivial choice.
-    Linear,
-    /// `i~(t)` = the sum of the base-`n` digits of `t`. Exact for `n = 4^j`
-    /// (see `TwoAdic`), poor for `n` with an odd factor above one.
-    DigitSum,
-    /// A tile-counting heuristic like the paper's (its Fig. 11): in each slot
-    /// `i~(t)` picks the candidate whose pixel lies in the tiles rank 0 has
-    /// visited least so far, coarse tiles first. Needs a table of one offset
-    /// per slot, built in O(pixels log pixels) by every party from the image
-    /// size alone.
-    Tiles,
-    /// sparsecast's own, the default: with `n = 2^a q`, `q` odd, `i~(t)` is
-    /// the sum of the base-`2^a` digits of `t`, modulo `2^a` (`0` for odd
-    /// `n`). An order position's low base-4 digits are its pixel's coarse
-    /// cell, so a rank is spread evenly when its positions `p_t` take every
-    /// residue modulo `2^K` once in every aligned block of `2^K` slots, for
-    /// every `K`. `t n` alone does so for odd `n`; for even `n` it leaves the
-    /// low `a` bits to `i~(t) mod 2^a`, and a digit sum is a bijection in each
-    /// digit given the others. Adding `r` carries into the high part as a
-    /// function of the low bits only, so the property holds for every rank.
-    #[default]
-    TwoAdic,
-}
+pub mod prior;
+mod selector;
 
-impl Selector {
-    pub const ALL: [Selector; 5] = [
-        Selector::Const,
-        Selector::Linear,
-        Selector::DigitSum,
-        Selector::Tiles,
-        Selector::TwoAdic,
-    ];
-
-    pub fn name(self) -> &'static str {
-        match self {
-            Selector::Const => "const",
-            Selector::Linear => "linear",
-            Selector::DigitSum => "digit_sum",
-            Selector::Tiles => "tiles",
-            Selector::TwoAdic => "two_adic",
-        }
-    }
-
-    /// `i~(slot)` for the arithmetic selectors (`Tiles` uses its table).
-    fn offset(self, slot: u64, ranks: u64) -> u64 {
-        match self {
-            Selector::Const | Selector::Tiles => 0,
-            Selector::Linear => slot,
-            Selector::DigitSum => digit_sum(slot, ranks),
-            Selector::TwoAdic => {
-                let low_bits = ranks.trailing_zeros();
-                if low_bits == 0 {
-                    0
-                } else {
-                    digit_sum(slot, 1 << low_bits) % (1 << low_bits)
-                }
-            }
-        }
-    }
-}
-
-fn digit_sum(mut rest: u64, base: u64) -> u64 {
-    if base < 2 {
-        return 0;
-    }
-    let mut sum = 0;
-    while rest > 0 {
-        sum += rest % base;
-        rest /= base;
-    }
-    sum
-}
-
-/// The tile-counting heuristic's offsets, one per slot. Tiles are the
-/// aligned squares of every level from the coarsest down to the one with
-/// about as many tiles as a rank has rays (tiles "a bit larger than n"
-/// pixels); a candidate's score is its tiles' visit counts, coarsest first.
-fn tile_offsets(order: &PixelOrder, ranks: u64) -> Arc<[u32]> {
-    let pixels = order.len() as u64;
-    let slots = pixels.div_ceil(ranks);
-    let bits = 32 - (order.width.max(order.height).max(1) - 1).leading_zeros();
-    let levels: Vec<u32> = (1..=bits)
-        .take_while(|k| 1u64 << (2 * k) <= 4 * slots)
-        .collect();
-    let mut visits: Vec<Vec<u32>> = levels.iter().map(|k| vec![0; 1 << (2 * k)]).collect();
-    let tiles_of = |position: u64| {
-        let pixel = order.pixel(position);
-        let (x, y) = (pixel % order.width, pixel / order.width);
-        levels.iter().map(move |&k| {
-            let shift = bits - k;
-            (((y >> shift) << k) + (x >> shift)) as usize
-        })
-    };
-    let mut offsets = Vec::with_capacity(slots as usize);
-    for slot in 0..slots {
-        let len = (pixels - slot * ranks).min(ranks);
-        let score = |o: u64| -> Vec<u32> {
-            tiles_of(slot * ranks + o)
-                .zip(&visits)
-                .map(|(tile, counts)| counts[tile])
-                .collect()
-        };
-        let best = (0..len).min_by_key(|&o| score(o)).unwrap_or(0);
-        for (tile, counts) in tiles_of(slot * ranks + best).zip(visits.iter_mut()) {
-            counts[tile] += 1;
-        }
-        offsets.push(best as u32);
-    }
-    offsets.into()
-}
+pub use selector::Selector;
 
 /// The Bayer digit of one bit pair: (0,0) first, then the diagonal (1,1),
 /// then (1,0) and (0,1), as in the 2x2 recursive pattern.
@@ -205,19 +91,29 @@ pub struct Slots {
 
 impl Slots {
     /// The assignment of a `width x height` image. O(1) for the arithmetic
-    /// selectors; `Tiles` builds its table from the image's order.
+    /// selectors; `Tiles` builds its table from the image's order, and
+    /// `Best` is resolved to a concrete selector (O(pixels) once per size
+    /// and rank count, see [`prior`]).
     pub fn new(width: u32, height: u32, ranks: u32, selector: Selector) -> Self {
         match selector {
             Selector::Tiles => Self::with_order(&PixelOrder::new(width, height), ranks, selector),
+            Selector::Best => {
+                let chosen = prior::resolve_best(width, height, ranks, None);
+                Self::new(width, height, ranks, chosen)
+            }
             _ => Self::arithmetic(width as u64 * height as u64, ranks, selector),
         }
     }
 
     /// As [`Slots::new`], reusing an order the caller already has.
     pub fn with_order(order: &PixelOrder, ranks: u32, selector: Selector) -> Self {
+        let selector = match selector {
+            Selector::Best => prior::resolve_best(order.width, order.height, ranks, Some(order)),
+            concrete => concrete,
+        };
         let mut slots = Self::arithmetic(order.len() as u64, ranks, selector);
         if selector == Selector::Tiles {
-            slots.tile_offsets = Some(tile_offsets(order, ranks as u64));
+            slots.tile_offsets = Some(selector::tile_offsets(order, ranks as u64));
         }
         slots
     }
@@ -246,7 +142,7 @@ impl Slots {
         let n = self.ranks as u64;
         match &self.tile_offsets {
             Some(table) => table[slot as usize] as u64,
-            None => self.selector.offset(slot, n) % n,
+            None => self.selector.offset(slot, n, self.count()) % n,
         }
     }
 

@@ -137,11 +137,13 @@ impl FrameStore {
     }
 
     /// Starts a new epoch: every pixel of the old one is forgotten at once.
+    /// The new assignment is computed before taking the lock (resolving the
+    /// default selector for a new image size is O(pixels)), so writers are
+    /// never held up by it.
     pub fn begin(&self, epoch: u64, view: View) {
-        {
-            let mut state = self.lock();
-            *state = FrameState::new(epoch, view, state.slots.ranks);
-        }
+        let ranks = self.lock().slots.ranks;
+        let next = FrameState::new(epoch, view, ranks);
+        *self.lock() = next;
         self.notify();
     }
 

@@ -131,8 +131,8 @@ struct OrderArgs {
     /// Number of render ranks.
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=100_000))]
     ranks: u32,
-    /// Selection function i~: const, linear, digit_sum, tiles or two_adic.
-    #[arg(long, default_value = "two_adic", value_parser = parse_selector)]
+    /// Selection function i~: const, linear, digit_sum, tiles, two_adic or shuffled.
+    #[arg(long, default_value = "shuffled", value_parser = parse_selector)]
     selector: Selector,
     /// Write `order,rank,x,y` per pixel to this CSV file.
     #[arg(long)]

@@ -51,7 +51,7 @@ fn check_partition(slots: &Slots) {
 
 proptest! {
     #[test]
-    fn ranks_partition_the_order(width in 1u32..80, height in 1u32..80, ranks in 1u32..=300, which in 0usize..5) {
+    fn ranks_partition_the_order(width in 1u32..80, height in 1u32..80, ranks in 1u32..=300, which in 0usize..Selector::ALL.len()) {
         check_partition(&Slots::new(width, height, ranks, Selector::ALL[which]));
     }
 }
@@ -78,7 +78,9 @@ fn check_partitions_of_width(width: u32) {
     for height in 1..=70 {
         let order = PixelOrder::new(width, height);
         for ranks in 1..=300 {
-            check_partition(&Slots::with_order(&order, ranks, Selector::default()));
+            for selector in [Selector::Shuffled, Selector::Emulated] {
+                check_partition(&Slots::with_order(&order, ranks, selector));
+            }
         }
         for ranks in [2, 3, 4, 5, 7, 16, 64, 300] {
             for selector in Selector::ALL {
@@ -93,7 +95,12 @@ fn ranks_partition_large_images_for_every_rank_count_to_300() {
     for (width, height) in [(1920, 1080), (4097, 3), (1, 100_000)] {
         let order = PixelOrder::new(width, height);
         for ranks in 1..=300 {
-            check_partition(&Slots::with_order(&order, ranks, Selector::TwoAdic));
+            for selector in [Selector::TwoAdic, Selector::Shuffled, Selector::Emulated] {
+                check_partition(&Slots::with_order(&order, ranks, selector));
+            }
+        }
+        for ranks in [2, 3, 255, 256] {
+            check_partition(&Slots::with_order(&order, ranks, Selector::Best));
         }
         for selector in Selector::ALL {
             check_partition(&Slots::with_order(&order, 97, selector));
@@ -124,6 +131,57 @@ fn two_adic_spreads_every_rank_over_every_residue_at_every_scale() {
                         );
                     }
                 }
+            }
+        }
+    }
+}
+
+/// `Shuffled`'s property for `n = 2^a`: within each class of slots
+/// `t mod M` and each block of `n` slots of that class, each rank meets
+/// every residue of the order modulo `M n` (every cell of about `n` pixels)
+/// exactly once.
+#[test]
+fn shuffled_gives_every_rank_one_pixel_per_cell_per_block() {
+    for (width, height) in [(128, 128), (512, 512), (100, 37), (1920, 1080)] {
+        let pixels = width as u64 * height as u64;
+        for bits in 1..=8 {
+            let ranks = 1u32 << bits;
+            let n = ranks as u64;
+            let slots = Slots::new(width, height, ranks, Selector::Shuffled);
+            let full = pixels / n;
+            let classes = 1u64 << (63 - (slots.count() / n).max(1).leading_zeros());
+            let cell = classes * n;
+            let blocks = full / cell;
+            for rank in (0..ranks).step_by(7) {
+                let mut hit = vec![false; (cell * blocks) as usize];
+                for slot in 0..blocks * cell {
+                    let p = slots.position(rank, slot).unwrap();
+                    let block = slot / classes / n;
+                    let index = (block * cell + p % cell) as usize;
+                    assert!(
+                        !std::mem::replace(&mut hit[index], true),
+                        "{width}x{height}, n = {ranks}, rank {rank}: cell {} twice in block {block}",
+                        p % cell
+                    );
+                }
+                assert!(hit.iter().all(|&h| h));
+            }
+        }
+    }
+}
+
+/// The shuffle's building block is a bijection for every width it is used at.
+#[test]
+fn keyed_permutations_are_bijections() {
+    for bits in 1..=10 {
+        for key in [0, 1, 0xdead_beef, u64::MAX] {
+            let mut seen = vec![false; 1 << bits];
+            for x in 0..1u64 << bits {
+                let y = super::selector::keyed_permutation(x, bits, key) as usize;
+                assert!(
+                    !std::mem::replace(&mut seen[y], true),
+                    "bits {bits} key {key}"
+                );
             }
         }
     }
@@ -183,4 +241,34 @@ fn order_is_coarse_first_for_large_and_thin_images() {
     for (width, height) in [(1920, 1080), (4097, 3), (1, 100_000), (100_000, 1)] {
         check_order(width, height);
     }
+}
+
+/// `Best` resolves to one of its candidates, the same one for `new` and
+/// `with_order`, and small frames take `Shuffled`.
+#[test]
+fn best_resolves_to_a_candidate_consistently() {
+    for (width, height, ranks) in [(512, 512, 255), (512, 512, 236), (97, 61, 12), (64, 64, 5)] {
+        let order = PixelOrder::new(width, height);
+        let a = Slots::new(width, height, ranks, Selector::Best);
+        let b = Slots::with_order(&order, ranks, Selector::Best);
+        assert_eq!(a, b);
+        assert!(
+            Selector::CANDIDATES.contains(&a.selector),
+            "{:?}",
+            a.selector
+        );
+    }
+    assert_eq!(
+        Slots::new(8, 8, 7, Selector::Best).selector,
+        Selector::Shuffled
+    );
+}
+
+/// The prior's maps are a pure function of the size: the choice is the same
+/// on every machine only if they are.
+#[test]
+fn prior_maps_are_deterministic_and_have_empty_background() {
+    let a = super::prior::smooth_cost_map(64, 48, 3);
+    assert_eq!(a, super::prior::smooth_cost_map(64, 48, 3));
+    assert!(a.iter().any(|&c| c == 0.0) && a.iter().any(|&c| c > 10.0));
 }

@@ -1,0 +1,162 @@
+//! How `Selector::Best` is resolved: every party picks, for its image size
+//! and rank count, the candidate with the highest mean load balance over a
+//! fixed set of smooth synthetic cost maps, a prior of what scenes look like
+//! (a few soft blobs of work in an empty background), never the scene itself.
+//!
+//! The maps use only `+ - * /` on values derived from integer hashes, which
+//! IEEE 754 rounds identically on every machine, so the ranks, the relay and
+//! any viewer make the same choice without a message.
+
+use super::selector::mix;
+use super::{load_balance, PixelOrder, Selector, Slots};
+use std::collections::HashMap;
+use std::sync::Mutex;
+
+/// Synthetic maps averaged over.
+const MAPS: u64 = 16;
+/// Blobs of work per map.
+const BLOBS: u64 = 5;
+/// Below this many slots every candidate balances alike; take `Shuffled`.
+const MIN_SLOTS: u64 = 16;
+/// Resolved choices kept; a viewer may try many image sizes.
+const CACHE_ENTRIES: usize = 64;
+
+static CACHE: Mutex<Option<HashMap<(u32, u32, u32), Selector>>> = Mutex::new(None);
+
+/// The concrete selector `Best` stands for at this size and rank count.
+/// O(pixels) the first time for a size and rank count (building the order
+/// if the caller has none), then cached.
+pub fn resolve_best(width: u32, height: u32, ranks: u32, order: Option<&PixelOrder>) -> Selector {
+    let pixels = width as u64 * height as u64;
+    if pixels.div_ceil(ranks as u64) < MIN_SLOTS {
+        return Selector::Shuffled;
+    }
+    let key = (width, height, ranks);
+    if let Some(&chosen) = CACHE.lock().unwrap().get_or_insert_default().get(&key) {
+        return chosen;
+    }
+    let chosen = match order {
+        Some(order) => best_on_prior(order, ranks),
+        None => best_on_prior(&PixelOrder::new(width, height), ranks),
+    };
+    let mut cache = CACHE.lock().unwrap();
+    let cache = cache.get_or_insert_default();
+    if cache.len() >= CACHE_ENTRIES {
+        cache.clear();
+    }
+    cache.insert(key, chosen);
+    chosen
+}
+
+fn best_on_prior(order: &PixelOrder, ranks: u32) -> Selector {
+    let candidates: Vec<Slots> = Selector::CANDIDATES
+        .iter()
+        .map(|&candidate| Slots::with_order(order, ranks, candidate))
+        .collect();
+    // Sum of balances per candidate, maps spread over the cores.
+    let next_map = std::sync::atomic::AtomicU64::new(0);
+    let threads = std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .min(MAPS as usize);
+    let sums = std::thread::scope(|scope| {
+        let workers: Vec<_> = (0..threads)
+            .map(|_| {
+                scope.spawn(|| {
+                    let mut sums = vec![0.0; candidates.len()];
+                    loop {
+                        let map = next_map.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                        if map >= MAPS {
+                            return sums;
+                        }
+                        let cost = smooth_cost_map(order.width, order.height, map);
+                        let in_order: Vec<f64> = order
+                            .as_slice()
+                            .iter()
+                            .map(|&pixel| cost[pixel as usize])
+                            .collect();
+                        for (sum, slots) in sums.iter_mut().zip(&candidates) {
+                            *sum += load_balance(&rank_work_in_order(slots, &in_order));
+                        }
+                    }
+                })
+            })
+            .collect();
+        let mut total = vec![0.0; candidates.len()];
+        for worker in workers {
+            for (t, s) in total.iter_mut().zip(worker.join().expect("prior worker")) {
+                *t += s;
+            }
+        }
+        total
+    });
+    // Ties (identical assignments, e.g. Folded and Emulated for a power of
+    // two) go to the earlier candidate.
+    let mut best = 0;
+    for (k, sum) in sums.iter().enumerate() {
+        if *sum > sums[best] {
+            best = k;
+        }
+    }
+    Selector::CANDIDATES[best]
+}
+
+/// [`rank_work`] for a cost already laid out in order positions.
+fn rank_work_in_order(slots: &Slots, cost_in_order: &[f64]) -> Vec<f64> {
+    let n = slots.ranks as usize;
+    let mut work = vec![0.0; n];
+    for (slot, costs) in cost_in_order.chunks(n).enumerate() {
+        let offset = slots.offset(slot as u64) as usize;
+        for (i, cost) in costs.iter().enumerate() {
+            work[(i + n - offset) % n] += cost;
+        }
+    }
+    work
+}
+
+/// A number in `[0, 1)` from a hash: 53 bits, exactly representable.
+fn unit(seed: u64) -> f64 {
+    (mix(seed) >> 11) as f64 / (1u64 << 53) as f64
+}
+
+/// Map `map` of the prior, row-major: `BLOBS` blobs with centres anywhere
+/// in the image, radii 4 % to 27 % of its larger side and weights 0.5 to
+/// 1.5, each `(1 - d^2/r^2)^2` inside its radius; cost `10 + 100 v` where
+/// their sum `v` exceeds 0.05 and 0 elsewhere (rays that miss the data).
+pub fn smooth_cost_map(width: u32, height: u32, map: u64) -> Vec<f64> {
+    let size = width.max(height) as f64;
+    let blobs: Vec<[f64; 4]> = (0..BLOBS)
+        .map(|blob| {
+            let u = |k: u64| unit((map << 16) ^ (blob << 8) ^ k);
+            let radius = size * (0.04 + 0.23 * u(3));
+            [
+                width as f64 * u(1),
+                height as f64 * u(2),
+                radius,
+                0.5 + u(4),
+            ]
+        })
+        .collect();
+    // Each blob adds to its bounding box only; the order of the additions
+    // per pixel is fixed (blob by blob), so the sums are reproducible.
+    let mut sum = vec![0.0; width as usize * height as usize];
+    for &[cx, cy, radius, weight] in &blobs {
+        let rows = (cy - radius).floor().max(0.0) as u32..((cy + radius).ceil() as u32).min(height);
+        let columns =
+            (cx - radius).floor().max(0.0) as u32..((cx + radius).ceil() as u32).min(width);
+        for y in rows {
+            let dy = y as f64 + 0.5 - cy;
+            for x in columns.clone() {
+                let dx = x as f64 + 0.5 - cx;
+                let q = (dx * dx + dy * dy) / (radius * radius);
+                if q < 1.0 {
+                    sum[(y * width + x) as usize] += weight * (1.0 - q) * (1.0 - q);
+                }
+            }
+        }
+    }
+    let cost: Vec<f64> = sum
+        .into_iter()
+        .map(|v| if v > 0.05 { 10.0 + 100.0 * v } else { 0.0 })
+        .collect();
+    cost
+}
