@@ -21,7 +21,10 @@ const MIN_SLOTS: u64 = 16;
 /// Resolved choices kept; a viewer may try many image sizes.
 const CACHE_ENTRIES: usize = 64;
 
-static CACHE: Mutex<Option<HashMap<(u32, u32, u32), Selector>>> = Mutex::new(None);
+/// Resolved choices by (width, height, ranks).
+type Choices = HashMap<(u32, u32, u32), Selector>;
+
+static CACHE: Mutex<Option<Choices>> = Mutex::new(None);
 
 /// The concrete selector `Best` stands for at this size and rank count.
 /// O(pixels) the first time for a size and rank count (building the order
