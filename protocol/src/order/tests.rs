@@ -270,5 +270,5 @@ fn best_resolves_to_a_candidate_consistently() {
 fn prior_maps_are_deterministic_and_have_empty_background() {
     let a = super::prior::smooth_cost_map(64, 48, 3);
     assert_eq!(a, super::prior::smooth_cost_map(64, 48, 3));
-    assert!(a.iter().any(|&c| c == 0.0) && a.iter().any(|&c| c > 10.0));
+    assert!(a.contains(&0.0) && a.iter().any(|&c| c > 10.0));
 }
