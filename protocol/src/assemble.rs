@@ -23,6 +23,8 @@ pub struct FrameAssembler {
     slots: Slots,
     /// RGBA8, row-major, top row first.
     pub rgba: Vec<u8>,
+    /// The float pixels, row-major, when the frame's format carries them.
+    pub float: Option<Vec<[f32; 4]>>,
     received: Vec<bool>,
     pub done: u64,
 }
@@ -32,11 +34,13 @@ impl FrameAssembler {
         let order = PixelOrder::new(start.view.width, start.view.height);
         let slots = Slots::with_order(&order, start.render_ranks.max(1), start.selector);
         let pixels = order.len();
+        let float = (!start.view.pixel_format.is_rgba8()).then(|| vec![[0.0; 4]; pixels]);
         Self {
             start,
             order,
             slots,
             rgba: vec![0; pixels * 4],
+            float,
             received: vec![false; pixels],
             done: 0,
         }
@@ -73,6 +77,13 @@ impl FrameAssembler {
         if batch.epoch != self.start.epoch {
             return Ok(Applied::Stale);
         }
+        let format = self.start.view.pixel_format;
+        if batch.format != format {
+            return Err(format!(
+                "pixel batch in format {:?} but the frame's format is {format:?}",
+                batch.format
+            ));
+        }
         if batch.rank >= self.slots.ranks {
             return Err(format!(
                 "pixel batch from rank {} but the frame has {} ranks",
@@ -91,9 +102,14 @@ impl FrameAssembler {
                 self.slots.rays_of(batch.rank)
             )
         })?;
-        for (position, rgba) in positions.into_iter().zip(batch.rgba.chunks_exact(4)) {
+        let pixels = batch.rgba.chunks_exact(format.bytes_per_pixel());
+        for (position, bytes) in positions.into_iter().zip(pixels) {
             let pixel = self.order.pixel(position) as usize;
-            self.rgba[pixel * 4..pixel * 4 + 4].copy_from_slice(rgba);
+            let (display, float) = format.split(bytes);
+            self.rgba[pixel * 4..pixel * 4 + 4].copy_from_slice(&display);
+            if let Some(floats) = &mut self.float {
+                floats[pixel] = float;
+            }
             if !std::mem::replace(&mut self.received[pixel], true) {
                 self.done += 1;
             }
@@ -107,6 +123,30 @@ impl FrameAssembler {
     pub fn preview_rgba(&self, fill: Fill) -> Vec<u8> {
         let view = &self.start.view;
         reconstruct(fill, view.width, view.height, &self.rgba, &self.received)
+    }
+
+    /// The preview made from the first `positions` of the order alone (the
+    /// coarse-to-fine prefix, whatever else has arrived), once every one of
+    /// them has arrived; `None` before. It does not depend on the rank count
+    /// or on timing, which makes it a snapshot of "the preview after this
+    /// fraction of the rays".
+    pub fn prefix_preview(&self, positions: usize, fill: Fill) -> Option<Vec<u8>> {
+        let prefix = &self.order.as_slice()[..positions.min(self.order.len())];
+        if !prefix.iter().all(|&pixel| self.received[pixel as usize]) {
+            return None;
+        }
+        let mut in_prefix = vec![false; self.received.len()];
+        for &pixel in prefix {
+            in_prefix[pixel as usize] = true;
+        }
+        let view = &self.start.view;
+        Some(reconstruct(
+            fill,
+            view.width,
+            view.height,
+            &self.rgba,
+            &in_prefix,
+        ))
     }
 }
 
@@ -130,6 +170,7 @@ mod tests {
                 camera,
                 width: 9,
                 height: 5,
+                pixel_format: Default::default(),
             },
             render_ranks: ranks,
             selector: Selector::Linear,
@@ -145,6 +186,7 @@ mod tests {
                 epoch: 3,
                 rank: 0,
                 first_slot: 0,
+                format: crate::message::PixelFormat::Rgba8,
                 rgba: vec![9; 4]
             }),
             Ok(Applied::Stale)
@@ -156,6 +198,7 @@ mod tests {
                 epoch: 4,
                 rank,
                 first_slot: 0,
+                format: crate::message::PixelFormat::Rgba8,
                 rgba: vec![rank as u8 + 1; rays * 4],
             };
             assert_eq!(frame.apply(&batch), Ok(Applied::Stored));
@@ -171,6 +214,7 @@ mod tests {
             epoch: 1,
             rank: 1,
             first_slot: 20,
+            format: crate::message::PixelFormat::Rgba8,
             rgba: vec![0; 12],
         };
         assert!(frame
@@ -181,6 +225,7 @@ mod tests {
             epoch: 1,
             rank: 2,
             first_slot: 0,
+            format: crate::message::PixelFormat::Rgba8,
             rgba: vec![0; 4],
         };
         assert!(frame.apply(&bad_rank).is_err());
@@ -196,6 +241,7 @@ mod tests {
                 epoch: 1,
                 rank: 0,
                 first_slot: 0,
+                format: crate::message::PixelFormat::Rgba8,
                 rgba: vec![200, 100, 50, 255],
             })
             .unwrap();

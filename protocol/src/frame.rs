@@ -17,8 +17,13 @@ pub const MAX_FRAME_LEN: usize = 1 << 20;
 /// Pixel batch payload header: epoch u64, rank u32, first slot u32, count u32.
 const PIXEL_HEADER_LEN: usize = 20;
 
-/// Largest pixel count one batch can carry within [`MAX_FRAME_LEN`].
-pub const MAX_BATCH_PIXELS: usize = (MAX_FRAME_LEN - 1 - PIXEL_HEADER_LEN) / 4;
+/// Largest RGBA8 pixel count one batch can carry within [`MAX_FRAME_LEN`].
+pub const MAX_BATCH_PIXELS: usize = max_batch_pixels(PixelFormat::Rgba8);
+
+/// Largest pixel count of `format` one batch can carry.
+pub const fn max_batch_pixels(format: PixelFormat) -> usize {
+    (MAX_FRAME_LEN - 1 - PIXEL_HEADER_LEN) / format.bytes_per_pixel()
+}
 
 mod kind {
     pub const HELLO: u8 = 1;
@@ -29,6 +34,7 @@ mod kind {
     pub const PROGRESS: u8 = 6;
     pub const FRAME_DONE: u8 = 7;
     pub const ERROR: u8 = 8;
+    pub const PIXELS_FLOAT: u8 = 9;
 }
 
 #[derive(Debug, Error)]
@@ -71,7 +77,10 @@ pub fn encode_body(message: &Message, out: &mut BytesMut) {
 
 /// The body of `Message::Pixels(batch)`, without moving the batch into a message.
 pub fn encode_pixels_body(batch: &PixelBatch, out: &mut BytesMut) {
-    out.put_u8(kind::PIXELS);
+    out.put_u8(match batch.format {
+        PixelFormat::Rgba8 => kind::PIXELS,
+        PixelFormat::Rgba8Float => kind::PIXELS_FLOAT,
+    });
     out.put_u64_le(batch.epoch);
     out.put_u32_le(batch.rank);
     out.put_u32_le(batch.first_slot);
@@ -104,7 +113,7 @@ fn parse_json<'a, T: serde::Deserialize<'a>>(
     })
 }
 
-fn parse_pixels(payload: &[u8]) -> Result<PixelBatch, ProtocolError> {
+fn parse_pixels(payload: &[u8], format: PixelFormat) -> Result<PixelBatch, ProtocolError> {
     let malformed = |reason: String| ProtocolError::Malformed {
         kind: "pixel batch",
         reason,
@@ -119,9 +128,10 @@ fn parse_pixels(payload: &[u8]) -> Result<PixelBatch, ProtocolError> {
     let epoch = u64::from_le_bytes(payload[0..8].try_into().unwrap());
     let count = u32_at(16) as usize;
     let rgba = &payload[PIXEL_HEADER_LEN..];
-    if rgba.len() != count * 4 {
+    if rgba.len() != count * format.bytes_per_pixel() {
         return Err(malformed(format!(
-            "header says {count} pixels but {} bytes follow",
+            "header says {count} pixels of {} bytes but {} bytes follow",
+            format.bytes_per_pixel(),
             rgba.len()
         )));
     }
@@ -129,6 +139,7 @@ fn parse_pixels(payload: &[u8]) -> Result<PixelBatch, ProtocolError> {
         epoch,
         rank: u32_at(8),
         first_slot: u32_at(12),
+        format,
         rgba: rgba.to_vec(),
     })
 }
@@ -141,7 +152,8 @@ pub fn decode_body(body: &[u8]) -> Result<Message, ProtocolError> {
         kind::WELCOME => Message::Welcome(parse_json("welcome", payload)?),
         kind::VIEW_CHANGE => Message::ViewChange(parse_json("view change", payload)?),
         kind::FRAME_START => Message::FrameStart(parse_json("frame start", payload)?),
-        kind::PIXELS => Message::Pixels(parse_pixels(payload)?),
+        kind::PIXELS => Message::Pixels(parse_pixels(payload, PixelFormat::Rgba8)?),
+        kind::PIXELS_FLOAT => Message::Pixels(parse_pixels(payload, PixelFormat::Rgba8Float)?),
         kind::PROGRESS => Message::Progress(parse_json("progress", payload)?),
         kind::FRAME_DONE => Message::FrameDone(parse_json("frame done", payload)?),
         kind::ERROR => Message::Error(parse_json("error", payload)?),

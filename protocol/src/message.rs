@@ -18,12 +18,65 @@ pub struct Camera {
     pub orthographic_height: Option<f64>,
 }
 
+/// How a frame's pixels travel. `Rgba8` (the default) is the display;
+/// `Rgba8Float` adds the renderer's float pixel, what its EXR output holds
+/// (colours for volume and iso modes, the raw value for X-ray and MIP), so
+/// that a viewer can save an exact EXR. The display bytes are the same in
+/// both, so the image on screen does not depend on the format.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PixelFormat {
+    #[default]
+    Rgba8,
+    Rgba8Float,
+}
+
+impl PixelFormat {
+    /// RGBA8, then for `Rgba8Float` four little-endian f32.
+    pub const fn bytes_per_pixel(self) -> usize {
+        match self {
+            PixelFormat::Rgba8 => 4,
+            PixelFormat::Rgba8Float => 20,
+        }
+    }
+
+    pub fn is_rgba8(&self) -> bool {
+        *self == PixelFormat::Rgba8
+    }
+
+    /// Appends one pixel: its display bytes and, if this format has them,
+    /// its float channels.
+    pub fn push(self, display: [u8; 4], float: [f32; 4], out: &mut Vec<u8>) {
+        out.extend_from_slice(&display);
+        if self == PixelFormat::Rgba8Float {
+            for channel in float {
+                out.extend_from_slice(&channel.to_le_bytes());
+            }
+        }
+    }
+
+    /// Splits one pixel's bytes (`bytes_per_pixel` of them) into display
+    /// and float channels (zero for `Rgba8`).
+    pub fn split(self, pixel: &[u8]) -> ([u8; 4], [f32; 4]) {
+        let display = [pixel[0], pixel[1], pixel[2], pixel[3]];
+        let float = match self {
+            PixelFormat::Rgba8 => [0.0; 4],
+            PixelFormat::Rgba8Float => std::array::from_fn(|c| {
+                f32::from_le_bytes(pixel[4 + 4 * c..8 + 4 * c].try_into().unwrap())
+            }),
+        };
+        (display, float)
+    }
+}
+
 /// Everything that determines a frame: a change of any of it is a new epoch.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct View {
     pub camera: Camera,
     pub width: u32,
     pub height: u32,
+    #[serde(default, skip_serializing_if = "PixelFormat::is_rgba8")]
+    pub pixel_format: PixelFormat,
 }
 
 impl View {
@@ -114,19 +167,22 @@ pub struct FrameStart {
 }
 
 /// Consecutive rays of one rank: its rays in slots
-/// `first_slot .. first_slot + count`, as RGBA8. Positions are implied by the
-/// order and the assignment, so a pixel costs 4 bytes plus the header share.
+/// `first_slot .. first_slot + count`, in `format`. Positions are implied by
+/// the order and the assignment, so an RGBA8 pixel costs 4 bytes plus the
+/// header share.
 #[derive(Clone, Debug, PartialEq)]
 pub struct PixelBatch {
     pub epoch: u64,
     pub rank: u32,
     pub first_slot: u32,
+    pub format: PixelFormat,
+    /// `format.bytes_per_pixel()` bytes per ray.
     pub rgba: Vec<u8>,
 }
 
 impl PixelBatch {
     pub fn count(&self) -> u32 {
-        (self.rgba.len() / 4) as u32
+        (self.rgba.len() / self.format.bytes_per_pixel()) as u32
     }
 }
 

@@ -16,7 +16,7 @@ pub struct FrameState {
     pub epoch: u64,
     pub view: View,
     pub slots: Slots,
-    /// `rank_rgba[r]` holds rank r's first `len / 4` rays.
+    /// `rank_rgba[r]` holds rank r's first rays, in the view's pixel format.
     rank_rgba: Vec<Vec<u8>>,
     pub done: u64,
     started: Instant,
@@ -68,7 +68,7 @@ impl FrameState {
     }
 
     pub fn rays_of(&self, rank: usize) -> u64 {
-        (self.rank_rgba[rank].len() / 4) as u64
+        (self.rank_rgba[rank].len() / self.view.pixel_format.bytes_per_pixel()) as u64
     }
 
     pub fn is_complete(&self) -> bool {
@@ -83,6 +83,12 @@ impl FrameState {
             return Ok(false);
         }
         let r = rank as usize;
+        if batch.format != self.view.pixel_format {
+            return Err(format!(
+                "rank {rank} sent {:?} pixels for a {:?} frame",
+                batch.format, self.view.pixel_format
+            ));
+        }
         if batch.rank != rank || r >= self.rank_rgba.len() {
             return Err(format!(
                 "rank {rank} sent a batch labelled rank {}",
@@ -190,20 +196,23 @@ impl ClientCursor {
             self.done_sent = false;
             out.push(Message::FrameStart(state.frame_start()));
         }
-        let mut room = budget / 4;
+        let format = state.view.pixel_format;
+        let size = format.bytes_per_pixel();
+        let mut room = budget / size;
         let mut sent_any = false;
         for rank in 0..self.sent.len() {
             let have = state.rays_of(rank);
             while self.sent[rank] < have && room > 0 {
                 let count = (have - self.sent[rank])
                     .min(room as u64)
-                    .min(protocol::frame::MAX_BATCH_PIXELS as u64);
-                let from = self.sent[rank] as usize * 4;
+                    .min(protocol::frame::max_batch_pixels(format) as u64);
+                let from = self.sent[rank] as usize * size;
                 out.push(Message::Pixels(PixelBatch {
                     epoch: state.epoch,
                     rank: rank as u32,
                     first_slot: self.sent[rank] as u32,
-                    rgba: state.rank_rgba[rank][from..from + count as usize * 4].to_vec(),
+                    format,
+                    rgba: state.rank_rgba[rank][from..from + count as usize * size].to_vec(),
                 }));
                 self.sent[rank] += count;
                 room -= count as usize;

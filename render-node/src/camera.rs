@@ -174,6 +174,7 @@ mod tests {
             },
             width: 5,
             height: 3,
+            pixel_format: Default::default(),
         }
     }
 

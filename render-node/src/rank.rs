@@ -115,11 +115,17 @@ impl RenderRank<'_> {
         }
         let me = (self.job.rank - 1) as u32;
         let slots = Slots::with_order(&self.order, self.job.render_ranks(), Selector::default());
+        // A batch always fits one wire frame, whatever the format.
+        let batch_pixels = self
+            .options
+            .batch_pixels
+            .min(protocol::frame::max_batch_pixels(view.pixel_format));
         let mut batch = PixelBatch {
             epoch,
             rank: me,
             first_slot: 0,
-            rgba: Vec::with_capacity(self.options.batch_pixels * 4),
+            format: view.pixel_format,
+            rgba: Vec::with_capacity(batch_pixels * view.pixel_format.bytes_per_pixel()),
         };
         let mut batch_started = Instant::now();
         for slot in 0..slots.count() {
@@ -134,11 +140,11 @@ impl RenderRank<'_> {
             };
             let pixel = self.order.pixel(position);
             let ray = camera.ray(pixel % view.width, pixel / view.width);
-            batch
-                .rgba
-                .extend_from_slice(&self.scene.shading.shade(&self.model, &ray));
+            self.scene
+                .shading
+                .shade_into(&self.model, &ray, view.pixel_format, &mut batch.rgba);
             self.count_ray();
-            if batch.count() as usize >= self.options.batch_pixels
+            if batch.count() as usize >= batch_pixels
                 || batch_started.elapsed() >= self.options.batch_interval
             {
                 self.job.send_pixels(&batch);

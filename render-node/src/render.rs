@@ -218,6 +218,7 @@ mod tests {
             },
             width: 8,
             height: 8,
+            pixel_format: Default::default(),
         };
         let frame = render_frame(&model, &Scene::default().shading, &view, 1).unwrap();
         let hat = |c: f64| 1.0 - (2.0 * c - 1.0).abs();

@@ -62,6 +62,7 @@ impl Default for Scene {
                 },
                 width: 256,
                 height: 256,
+                pixel_format: Default::default(),
             },
             shading: Shading {
                 mode: Mode::Xray,

@@ -326,3 +326,34 @@ impl Drop for Scratch {
         }
     }
 }
+
+const BLOBS: &str = include_str!("../../scenes/blobs.toml");
+
+/// The built-in scene's blobs in each mode: X-ray is the built-in scene
+/// itself; volume and iso-surfaces need a transfer function or surfaces,
+/// which their scene files add.
+pub fn mode_scene(mode: &str) -> String {
+    match mode {
+        "volume" => include_str!("../../scenes/blobs-volume.toml").into(),
+        "iso" => include_str!("../../scenes/blobs-iso.toml").into(),
+        _ => BLOBS.replace("mode = \"xray\"", &format!("mode = \"{mode}\"")),
+    }
+}
+
+/// The first layer of an EXR file as RGBA floats, row-major.
+pub fn read_exr(path: &std::path::Path) -> (usize, Vec<[f32; 4]>) {
+    let image = exr::prelude::read_first_rgba_layer_from_file(
+        path,
+        |resolution, _| {
+            (
+                resolution.width(),
+                vec![[0f32; 4]; resolution.width() * resolution.height()],
+            )
+        },
+        |(width, pixels), position, (r, g, b, a): (f32, f32, f32, f32)| {
+            pixels[position.y() * *width + position.x()] = [r, g, b, a]
+        },
+    )
+    .unwrap();
+    image.layer_data.channel_data.pixels
+}

@@ -77,6 +77,7 @@ async fn a_view_change_mid_frame_yields_the_new_view_with_no_old_pixel() {
         },
         width: 96,
         height: 80,
+        pixel_format: Default::default(),
     };
     client.send_view(new_view).await.unwrap();
 

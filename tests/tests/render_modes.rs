@@ -2,7 +2,7 @@
 //! mode of the built-in scene as a snapshot, the EXR's raw values, and bad
 //! scenes refused with the field named.
 
-use sparsecast_tests::{bin, digest, read_png, Scratch};
+use sparsecast_tests::{bin, digest, mode_scene, read_exr, read_png, Scratch};
 use std::process::{Command, Output};
 
 const BLOBS: &str = include_str!("../../scenes/blobs.toml");
@@ -15,17 +15,6 @@ fn render(args: &[&str]) -> Output {
         .args(args)
         .output()
         .expect("running render-node render")
-}
-
-/// The built-in scene's blobs in each mode: X-ray is the built-in scene
-/// itself; volume and iso-surfaces need a transfer function or surfaces,
-/// which their scene files add.
-fn mode_scene(mode: &str) -> String {
-    match mode {
-        "volume" => include_str!("../../scenes/blobs-volume.toml").into(),
-        "iso" => include_str!("../../scenes/blobs-iso.toml").into(),
-        _ => BLOBS.replace("mode = \"xray\"", &format!("mode = \"{mode}\"")),
-    }
 }
 
 /// Renders the built-in scene with `mode` to `name` (.png or .exr).
@@ -71,24 +60,6 @@ fn every_mode_of_the_built_in_scene_is_its_snapshot_and_repeats() {
         digest(&read_png(&png).unwrap()),
         mode_digest(&scratch, "xray")
     );
-}
-
-/// The first layer of an EXR file as RGBA floats, row-major.
-fn read_exr(path: &std::path::Path) -> (usize, Vec<[f32; 4]>) {
-    let image = exr::prelude::read_first_rgba_layer_from_file(
-        path,
-        |resolution, _| {
-            (
-                resolution.width(),
-                vec![[0f32; 4]; resolution.width() * resolution.height()],
-            )
-        },
-        |(width, pixels), position, (r, g, b, a): (f32, f32, f32, f32)| {
-            pixels[position.y() * *width + position.x()] = [r, g, b, a]
-        },
-    )
-    .unwrap();
-    image.layer_data.channel_data.pixels
 }
 
 #[test]

@@ -4,7 +4,7 @@
 
 use crate::client::{self, Reception, Update};
 use anyhow::Result;
-use protocol::{ProtocolError, View};
+use protocol::{PixelFormat, ProtocolError, View};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
@@ -36,6 +36,9 @@ pub struct Options {
     pub token: String,
     /// Ask the relay for this view first, and wait for a frame of it.
     pub view: Option<View>,
+    /// Ask for the float pixel format (of `view`, or of the relay's current
+    /// view): EXR outputs then hold the renderer's floats.
+    pub float: bool,
     pub until: Until,
     pub outputs: Vec<PathBuf>,
     /// Give up after this long in all.
@@ -50,6 +53,8 @@ pub struct Captured {
     pub view: View,
     pub epoch: u64,
     pub rgba: Vec<u8>,
+    /// The float pixels, with the float pixel format.
+    pub float: Option<Vec<[f32; 4]>>,
     pub done: u64,
     pub total: u64,
 }
@@ -145,10 +150,10 @@ async fn session(options: &Options, deadline: Instant) -> Result<Captured, Failu
         };
         // Ask for the view only if the relay is not already on it: a view
         // change restarts the frame, and a reconnect must not.
-        let wanted = options.view.is_none_or(|view| frame.start.view == view);
-        if !wanted {
-            if let (Some(view), false) = (options.view, asked) {
-                connection.send_view(view).await.map_err(Failure::Lost)?;
+        let wanted = wanted_view(options, frame.start.view);
+        if frame.start.view != wanted {
+            if !asked {
+                connection.send_view(wanted).await.map_err(Failure::Lost)?;
                 asked = true;
             }
             continue;
@@ -190,18 +195,43 @@ async fn session(options: &Options, deadline: Instant) -> Result<Captured, Failu
             }
             let view = frame.start.view;
             for path in &options.outputs {
-                protocol::image_file::write(path, view.width, view.height, &frame.rgba)
-                    .map_err(|error| Failure::Fatal(error.into()))?;
+                write_output(path, frame).map_err(|error| Failure::Fatal(error.into()))?;
                 println!("wrote {}", path.display());
             }
             return Ok(Captured {
                 view,
                 epoch: frame.epoch(),
                 rgba: frame.rgba.clone(),
+                float: frame.float.clone(),
                 done: frame.done,
                 total: frame.total(),
             });
         }
+    }
+}
+
+/// The view this client waits for, given the relay's current one.
+fn wanted_view(options: &Options, current: View) -> View {
+    let mut view = options.view.unwrap_or(current);
+    if options.float {
+        view.pixel_format = PixelFormat::Rgba8Float;
+    }
+    view
+}
+
+/// PNG holds the display; EXR the float pixels when the frame has them,
+/// else the display's 8-bit values as floats.
+fn write_output(
+    path: &std::path::Path,
+    frame: &protocol::assemble::FrameAssembler,
+) -> Result<(), protocol::image_file::ImageFileError> {
+    use protocol::image_file::{self, Format};
+    let view = frame.start.view;
+    match (Format::of(path)?, &frame.float) {
+        (Format::Exr, Some(float)) => {
+            image_file::write_exr_colors(path, view.width, view.height, float)
+        }
+        _ => image_file::write(path, view.width, view.height, &frame.rgba),
     }
 }
 

@@ -28,6 +28,10 @@ struct Args {
     /// Headless: a JSON view to ask for first.
     #[arg(long)]
     view: Option<PathBuf>,
+    /// Headless: ask for the float pixel format, so that EXR outputs hold
+    /// the renderer's floats (colours, or raw X-ray/MIP values) exactly.
+    #[arg(long)]
+    float: bool,
     /// Headless: `done` or a percentage of pixels to wait for.
     #[arg(long, default_value = "done")]
     until: Until,
@@ -103,6 +107,7 @@ fn run(args: Args) -> Result<()> {
         address: args.connect,
         token,
         view,
+        float: args.float,
         until: args.until,
         outputs: args.outputs,
         timeout: Duration::from_secs_f64(args.timeout),

@@ -17,6 +17,7 @@ fn samples() -> Vec<Message> {
         camera: camera(),
         width: 64,
         height: 48,
+        pixel_format: Default::default(),
     };
     vec![
         Message::Hello(Hello {
@@ -40,6 +41,7 @@ fn samples() -> Vec<Message> {
             epoch: 7,
             rank: 2,
             first_slot: 10,
+            format: crate::message::PixelFormat::Rgba8,
             rgba: vec![1, 2, 3, 4, 5, 6, 7, 8],
         }),
         Message::Progress(Progress {
@@ -58,7 +60,50 @@ fn samples() -> Vec<Message> {
             code: ErrorCode::BadToken,
             message: "no".into(),
         }),
+        Message::ViewChange(ViewChange {
+            view: View {
+                pixel_format: PixelFormat::Rgba8Float,
+                ..view
+            },
+        }),
+        Message::Pixels(PixelBatch {
+            epoch: 7,
+            rank: 1,
+            first_slot: 3,
+            format: PixelFormat::Rgba8Float,
+            rgba: (0..40).collect(),
+        }),
     ]
+}
+
+#[test]
+fn float_batches_carry_twenty_bytes_a_pixel_and_wrong_lengths_are_named() {
+    let batch = PixelBatch {
+        epoch: 1,
+        rank: 0,
+        first_slot: 0,
+        format: PixelFormat::Rgba8Float,
+        rgba: vec![0; 60],
+    };
+    assert_eq!(batch.count(), 3);
+    let mut body = BytesMut::new();
+    encode_body(&Message::Pixels(batch), &mut body);
+    assert_eq!(body[0], 9);
+    // A float batch's header counting 3 pixels, with one byte missing.
+    let error = decode_body(&body[..body.len() - 1])
+        .unwrap_err()
+        .to_string();
+    assert!(error.contains("3 pixels of 20 bytes"), "{error}");
+    let mut pixel = Vec::new();
+    PixelFormat::Rgba8Float.push(
+        [1, 2, 3, 4],
+        [0.5, -1.0, 1e30, f32::MIN_POSITIVE],
+        &mut pixel,
+    );
+    assert_eq!(
+        PixelFormat::Rgba8Float.split(&pixel),
+        ([1, 2, 3, 4], [0.5, -1.0, 1e30, f32::MIN_POSITIVE])
+    );
 }
 
 #[test]
@@ -78,6 +123,7 @@ fn a_pixel_costs_four_bytes_plus_a_share_of_the_header() {
         epoch: 1,
         rank: 0,
         first_slot: 0,
+        format: crate::message::PixelFormat::Rgba8,
         rgba: vec![0; 4 * 256],
     });
     let mut buffer = BytesMut::new();
@@ -123,7 +169,7 @@ fn bad_bodies_get_errors_that_name_the_problem() {
     let err = decode_body(&short).unwrap_err();
     assert!(
         err.to_string()
-            .contains("header says 5 pixels but 8 bytes follow"),
+            .contains("header says 5 pixels of 4 bytes but 8 bytes follow"),
         "{err}"
     );
 }
@@ -136,7 +182,7 @@ proptest! {
     }
 
     #[test]
-    fn decoding_mutated_frames_never_panics(index in 0usize..8, flips in proptest::collection::vec((any::<usize>(), any::<u8>()), 1..8)) {
+    fn decoding_mutated_frames_never_panics(index in 0usize..10, flips in proptest::collection::vec((any::<usize>(), any::<u8>()), 1..8)) {
         let mut buffer = BytesMut::new();
         encode_frame(&samples()[index], &mut buffer);
         let mut bytes = buffer.to_vec();
@@ -161,6 +207,7 @@ proptest! {
             camera: Camera { eye, target: [0.5, 0.25, 1.0 / 3.0], up: [0.0, 1.0, 0.0], vertical_fov_deg: fov, orthographic_height },
             width: 7,
             height: 5,
+            pixel_format: Default::default(),
         };
         let mut bytes = bytes::BytesMut::new();
         encode_frame(&Message::ViewChange(ViewChange { view }), &mut bytes);

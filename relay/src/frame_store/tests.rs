@@ -13,6 +13,7 @@ fn view(width: u32, height: u32) -> View {
         },
         width,
         height,
+        pixel_format: Default::default(),
     }
 }
 
@@ -21,6 +22,7 @@ fn batch(epoch: u64, rank: u32, first_slot: u32, count: u32) -> PixelBatch {
         epoch,
         rank,
         first_slot,
+        format: protocol::PixelFormat::Rgba8,
         rgba: (0..count * 4).map(|k| (k + rank * 7) as u8).collect(),
     }
 }
@@ -42,6 +44,19 @@ fn stale_batches_are_dropped_and_gaps_refused() {
         .accept(1, &batch(3, 1, 0, 9))
         .unwrap_err()
         .contains("more than its 8"));
+}
+
+#[test]
+fn a_batch_in_another_pixel_format_than_the_frames_is_refused() {
+    let store = FrameStore::new(1, view(4, 4), 1);
+    let mut float = batch(1, 0, 0, 1);
+    float.format = protocol::PixelFormat::Rgba8Float;
+    float.rgba = vec![0; 20];
+    let error = store.accept(0, &float).unwrap_err();
+    assert!(
+        error.contains("Rgba8Float pixels for a Rgba8 frame"),
+        "{error}"
+    );
 }
 
 #[test]

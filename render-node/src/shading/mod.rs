@@ -25,6 +25,7 @@ pub use transfer::ControlPoint;
 
 use crate::camera::Ray;
 use crate::model::Model;
+use protocol::PixelFormat;
 
 /// What a pixel shows.
 #[derive(
@@ -187,6 +188,25 @@ impl Shading {
 
     pub fn shade(&self, model: &Model, ray: &Ray) -> [u8; 4] {
         to_rgba8(self.trace(model, ray).rgba)
+    }
+
+    /// A ray's pixel appended in `format`: the display bytes, and for the
+    /// float format what the EXR output holds for it.
+    pub fn shade_into(&self, model: &Model, ray: &Ray, format: PixelFormat, out: &mut Vec<u8>) {
+        let traced = self.trace(model, ray);
+        format.push(to_rgba8(traced.rgba), self.float_pixel(&traced), out);
+    }
+
+    /// The float pixel of a traced ray, as in the EXR output: the composited
+    /// colour (volume, iso), or the raw value in R, G and B with alpha 1
+    /// (X-ray, MIP).
+    pub fn float_pixel(&self, traced: &Traced) -> [f32; 4] {
+        if self.is_composite() {
+            traced.rgba.map(|c| c as f32)
+        } else {
+            let v = traced.value as f32;
+            [v, v, v, 1.0]
+        }
     }
 
     /// Why these settings cannot render, naming the field.

@@ -107,6 +107,7 @@ pub fn view(eye: [f64; 3], side: u32) -> View {
         },
         width: side,
         height: side,
+        pixel_format: Default::default(),
     }
 }
 

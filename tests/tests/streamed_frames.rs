@@ -1,0 +1,168 @@
+//! Streamed frames of every render mode, against the real MPI job over real
+//! sockets: the final frame and the previews after the first 1/64 and 1/16
+//! of the order are snapshots, the same for 1, 2, 3 and 5 render ranks; and
+//! the float pixel format carries exactly the offline renderer's floats.
+
+mod common;
+
+use common::{next, TIMEOUT};
+use protocol::preview::Fill;
+use sparsecast_tests::{
+    bin, digest, headless, mode_scene, read_exr, read_png, Image, Job, JobSpec, Scratch,
+};
+use viewer::client::{connect, Reception, Update};
+
+const MODES: [&str; 4] = ["xray", "mip", "volume", "iso"];
+/// The paper's Fig. 12 fractions that the issue asks snapshots of.
+const PREFIXES: [(&str, usize); 2] = [("1_64", 64), ("1_16", 16)];
+
+/// What one client saw of one frame: each prefix's preview, captured as
+/// soon as that prefix had arrived, and the complete frame.
+struct Streamed {
+    previews: Vec<Image>,
+    final_frame: Image,
+}
+
+fn image(width: u32, height: u32, rgba: Vec<u8>) -> Image {
+    Image {
+        width,
+        height,
+        rgba,
+    }
+}
+
+async fn stream_first_frame(job: &Job) -> Streamed {
+    let mut client = connect(&job.address, &job.token(), TIMEOUT).await.unwrap();
+    let mut reception = Reception::default();
+    let mut previews: Vec<Option<Image>> = vec![None; PREFIXES.len()];
+    loop {
+        let update = reception.apply(next(&mut client).await).unwrap();
+        let Some(frame) = &reception.frame else {
+            continue;
+        };
+        let view = frame.start.view;
+        for (slot, (_, divisor)) in previews.iter_mut().zip(PREFIXES) {
+            let positions = frame.total() as usize / divisor;
+            if slot.is_none() {
+                if let Some(rgba) = frame.prefix_preview(positions, Fill::PullPush) {
+                    *slot = Some(image(view.width, view.height, rgba));
+                }
+            }
+        }
+        if let Update::Done(_) = update {
+            let previews: Vec<Image> = previews.into_iter().map(Option::unwrap).collect();
+            return Streamed {
+                previews,
+                final_frame: image(view.width, view.height, frame.rgba.clone()),
+            };
+        }
+    }
+}
+
+fn start_job(scratch: &Scratch, mode: &str, render_ranks: u32) -> Job {
+    let scene = scratch.path(&format!("{mode}.toml"));
+    std::fs::write(&scene, mode_scene(mode)).unwrap();
+    Job::start(&JobSpec {
+        render_ranks,
+        relay_args: &["--scene", scene.to_str().unwrap()],
+        ..Default::default()
+    })
+    .unwrap()
+}
+
+#[tokio::test(flavor = "current_thread")]
+async fn every_mode_streams_its_snapshots_with_one_two_three_and_five_ranks() {
+    let scratch = Scratch::new();
+    for mode in MODES {
+        let mut reference: Option<Streamed> = None;
+        for ranks in [1, 2, 3, 5] {
+            let mut job = start_job(&scratch, mode, ranks);
+            let streamed = stream_first_frame(&job).await;
+            assert!(job.stop().unwrap().success(), "{}", job.stderr());
+            match &reference {
+                None => {
+                    insta::assert_snapshot!(
+                        format!("streamed_{mode}_final"),
+                        digest(&streamed.final_frame)
+                    );
+                    for ((name, _), preview) in PREFIXES.iter().zip(&streamed.previews) {
+                        insta::assert_snapshot!(
+                            format!("streamed_{mode}_preview_{name}"),
+                            digest(preview)
+                        );
+                    }
+                    reference = Some(streamed);
+                }
+                Some(first) => {
+                    assert!(
+                        streamed.final_frame == first.final_frame,
+                        "{mode}: final frame with {ranks} ranks differs from 1 rank"
+                    );
+                    for ((name, _), (a, b)) in PREFIXES
+                        .iter()
+                        .zip(streamed.previews.iter().zip(&first.previews))
+                    {
+                        assert!(
+                            a == b,
+                            "{mode}: preview after {name} with {ranks} ranks differs"
+                        );
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// The offline renderer's EXR of `mode`'s scene.
+fn offline_exr(scratch: &Scratch, mode: &str) -> Vec<[f32; 4]> {
+    let scene = scratch.path(&format!("offline-{mode}.toml"));
+    std::fs::write(&scene, mode_scene(mode)).unwrap();
+    let exr = scratch.path(&format!("offline-{mode}.exr"));
+    let out = std::process::Command::new("timeout")
+        .args(["-k", "5", "120"])
+        .arg(bin("render-node"))
+        .args(["render", "--scene", scene.to_str().unwrap(), "-o"])
+        .arg(&exr)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    read_exr(&exr).1
+}
+
+#[test]
+fn the_float_pixel_format_carries_the_offline_renderers_floats_exactly() {
+    let scratch = Scratch::new();
+    // X-ray (raw integrals) and volume rendering (composited colours).
+    for mode in ["xray", "volume"] {
+        let mut job = start_job(&scratch, mode, 3);
+        let exr = scratch.path(&format!("{mode}.exr"));
+        let png = scratch.path(&format!("{mode}.png"));
+        let result = headless(&job, &["--float", "-o", png.to_str().unwrap()], &exr).unwrap();
+        let stdout = String::from_utf8_lossy(&result.stdout);
+        assert!(result.status.success(), "{stdout}\n{}", job.stderr());
+        assert!(job.stop().unwrap().success(), "{}", job.stderr());
+        // 20 bytes a pixel plus the batch headers' share.
+        let per_pixel: f64 = stdout
+            .split("bytes received, ")
+            .nth(1)
+            .and_then(|rest| rest.split(' ').next())
+            .and_then(|n| n.parse().ok())
+            .expect("the viewer reports bytes per pixel");
+        assert!((20.0..20.5).contains(&per_pixel), "{per_pixel} B/px");
+        let streamed = read_exr(&exr).1;
+        let offline = offline_exr(&scratch, mode);
+        assert_eq!(streamed.len(), offline.len());
+        let same = streamed
+            .iter()
+            .zip(&offline)
+            .all(|(a, b)| a.map(f32::to_bits) == b.map(f32::to_bits));
+        assert!(same, "{mode}: streamed floats differ from the offline EXR");
+        // The display bytes are those of the RGBA8 format's snapshot.
+        let display = read_png(&png).unwrap();
+        insta::assert_snapshot!(format!("streamed_{mode}_final"), digest(&display));
+    }
+}
