@@ -8,11 +8,18 @@ use crate::ToCluster;
 use anyhow::{bail, Result};
 use cluster::{Command, Job, Report};
 use std::sync::mpsc::{Receiver, TryRecvError};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 /// How long the loop sleeps when there was nothing to do: bounds the added
 /// latency of a view change and of each batch.
 const IDLE_SLEEP: Duration = Duration::from_micros(500);
+
+/// After a batch, the loop only yields (no sleep) for this long: while
+/// batches stream in, a sleep would let the ranks' shared-memory queues
+/// fill up, and then they spin in MPI until the relay wakes. Ranks that
+/// render real rays send a batch every few milliseconds, so the loop still
+/// sleeps between them.
+const STREAMING_WINDOW: Duration = Duration::from_micros(200);
 
 /// Runs until a shutdown request, then tells every render rank to stop.
 pub fn run(
@@ -22,6 +29,7 @@ pub fn run(
     first_epoch: u64,
 ) -> Result<()> {
     let mut epoch = first_epoch;
+    let mut last_report = Instant::now();
     loop {
         let mut busy = false;
         while let Some(report) = job.poll_report()? {
@@ -47,7 +55,11 @@ pub fn run(
             Ok(ToCluster::Shutdown) | Err(TryRecvError::Disconnected) => break,
             Err(TryRecvError::Empty) => {}
         }
-        if !busy {
+        if busy {
+            last_report = Instant::now();
+        } else if last_report.elapsed() < STREAMING_WINDOW {
+            std::thread::yield_now();
+        } else {
             std::thread::sleep(IDLE_SLEEP);
         }
     }

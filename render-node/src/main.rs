@@ -27,6 +27,10 @@ struct Args {
     /// Test hook: panic after rendering this many rays.
     #[arg(long, hide = true)]
     panic_after_rays: Option<u64>,
+    /// Benchmark hook: send a constant pixel per ray without tracing it
+    /// (`scripts/bench-ingest.sh`, the relay's ingest rate).
+    #[arg(long, hide = true)]
+    flood: bool,
 }
 
 /// Tools that run without MPI.
@@ -287,6 +291,7 @@ fn main() -> Result<()> {
         batch_pixels: args.batch_pixels as usize,
         batch_interval: Duration::from_millis(args.batch_ms),
         panic_after_rays: args.panic_after_rays,
+        flood: args.flood,
     };
     let result = Scene::from_bytes(&scene_bytes).and_then(|scene| rank::run(&job, &scene, options));
     cluster::abort_on_error(result, "render-node");

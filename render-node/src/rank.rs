@@ -25,6 +25,9 @@ pub struct RankOptions {
     pub batch_interval: Duration,
     /// Fault injection for tests: panic after this many rays.
     pub panic_after_rays: Option<u64>,
+    /// Benchmark of the relay's ingest: send a constant pixel per ray
+    /// without tracing it, so that the ranks send as fast as MPI allows.
+    pub flood: bool,
 }
 
 /// How a frame ended.
@@ -127,6 +130,9 @@ impl RenderRank<'_> {
             format: view.pixel_format,
             rgba: Vec::with_capacity(batch_pixels * view.pixel_format.bytes_per_pixel()),
         };
+        if self.options.flood {
+            return self.flood_frame(&slots, batch, batch_pixels);
+        }
         let mut batch_started = Instant::now();
         for slot in 0..slots.count() {
             if let Some(command) = self.job.poll_command()? {
@@ -155,6 +161,35 @@ impl RenderRank<'_> {
         }
         if batch.count() > 0 {
             self.job.send_pixels(&batch);
+        }
+        Ok(Ended::Complete)
+    }
+
+    /// The ingest benchmark's frame: this rank's share as whole batches of
+    /// a constant pixel, as fast as MPI takes them, checking for a new view
+    /// between batches.
+    fn flood_frame(
+        &mut self,
+        slots: &Slots,
+        mut batch: PixelBatch,
+        batch_pixels: usize,
+    ) -> Result<Ended> {
+        let rays = slots.rays_of(batch.rank);
+        let mut pixel = Vec::new();
+        batch
+            .format
+            .push([128, 128, 128, 255], [0.5; 4], &mut pixel);
+        while (batch.first_slot as u64) < rays {
+            if let Some(command) = self.job.poll_command()? {
+                return Ok(Ended::Interrupted(command));
+            }
+            let count = (rays - batch.first_slot as u64).min(batch_pixels as u64) as usize;
+            batch.rgba.clear();
+            for _ in 0..count {
+                batch.rgba.extend_from_slice(&pixel);
+            }
+            self.job.send_pixels(&batch);
+            batch.first_slot += count as u32;
         }
         Ok(Ended::Complete)
     }

@@ -16,7 +16,9 @@ pub struct Options {
     pub exit_when_done: bool,
 }
 
-enum NetEvent {
+/// What the network thread tells the UI (public so that tests and the UI
+/// benchmark can drive the window without a relay).
+pub enum NetEvent {
     Status(String),
     Connected { render_ranks: u32 },
     Message(Message),
@@ -42,7 +44,7 @@ pub fn run(options: Options) -> anyhow::Result<()> {
     .map_err(|e| anyhow::anyhow!("could not open the viewer window: {e}"))
 }
 
-struct ViewerApp {
+pub struct ViewerApp {
     events: mpsc::Receiver<NetEvent>,
     views: tokio::sync::mpsc::UnboundedSender<View>,
     reception: Reception,
@@ -56,6 +58,10 @@ struct ViewerApp {
     exit_when_done: bool,
     /// When the current frame's start arrived (for elapsed and remaining).
     frame_started: Option<std::time::Instant>,
+    /// The first view seen: what Reset returns to.
+    home: Option<View>,
+    /// Show only the pixels received, no preview fill.
+    received_only: bool,
 }
 
 impl ViewerApp {
@@ -67,6 +73,16 @@ impl ViewerApp {
             .name("viewer-net".into())
             .spawn(move || network_thread(address, token, ctx, event_tx, view_rx))
             .expect("spawning the network thread");
+        Self::new(events, views, &options)
+    }
+
+    /// The UI fed by `events` and sending view changes to `views`: the
+    /// network thread's two ends, or a test's.
+    pub fn new(
+        events: mpsc::Receiver<NetEvent>,
+        views: tokio::sync::mpsc::UnboundedSender<View>,
+        options: &Options,
+    ) -> Self {
         Self {
             events,
             views,
@@ -79,6 +95,8 @@ impl ViewerApp {
             wanted_sent: true,
             exit_when_done: options.exit_when_done,
             frame_started: None,
+            home: None,
+            received_only: false,
         }
     }
 
@@ -93,6 +111,9 @@ impl ViewerApp {
                 NetEvent::Message(message) => match self.reception.apply(message) {
                     Ok(Update::NewFrame) => {
                         self.texture_stale = true;
+                        if self.home.is_none() {
+                            self.home = self.reception.frame.as_ref().map(|f| f.start.view);
+                        }
                         self.status = "rendering".into();
                         self.frame_started = Some(std::time::Instant::now());
                     }
@@ -125,10 +146,11 @@ impl ViewerApp {
         self.texture_stale = false;
         let view = frame.start.view;
         let size = [view.width as usize, view.height as usize];
-        let image = egui::ColorImage::from_rgba_unmultiplied(
-            size,
-            &frame.preview_rgba(protocol::preview::Fill::PullPush),
-        );
+        let fill = match self.received_only {
+            true => protocol::preview::Fill::None,
+            false => protocol::preview::Fill::PullPush,
+        };
+        let image = egui::ColorImage::from_rgba_unmultiplied(size, &frame.preview_rgba(fill));
         match &mut self.texture {
             Some(texture) if texture.size() == size => {
                 texture.set(image, egui::TextureOptions::NEAREST)
@@ -142,6 +164,13 @@ impl ViewerApp {
 
 impl eframe::App for ViewerApp {
     fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
+        self.show(ui);
+    }
+}
+
+impl ViewerApp {
+    /// The whole window's contents, one UI frame.
+    pub fn show(&mut self, ui: &mut egui::Ui) {
         let ctx = ui.ctx().clone();
         self.drain_events(&ctx);
         self.refresh_texture(&ctx);
@@ -162,6 +191,7 @@ impl eframe::App for ViewerApp {
                 .show(ui);
             }
         });
+        egui::Panel::top("tools").show(ui, |ui| self.toolbar(ui));
         egui::CentralPanel::default().show(ui, |ui| {
             let Some(texture) = &self.texture else {
                 ui.centered_and_justified(|ui| ui.label("waiting for the first frame"));
@@ -170,30 +200,161 @@ impl eframe::App for ViewerApp {
             let image = egui::Image::new(texture)
                 .fit_to_exact_size(ui.available_size())
                 .maintain_aspect_ratio(true);
-            let response = ui.add(image.sense(egui::Sense::drag()));
-            if response.drag_started() {
-                // Steer from what is on screen, which another viewer may
-                // have changed since our last drag.
-                self.wanted = None;
-            }
-            if response.dragged_by(egui::PointerButton::Primary) {
-                let delta = response.drag_delta();
-                if delta != egui::Vec2::ZERO {
-                    if let Some(frame) = &self.reception.frame {
-                        let mut view = self.wanted.unwrap_or(frame.start.view);
-                        view.camera =
-                            crate::orbit::orbit(&view.camera, delta.x as f64, delta.y as f64);
-                        self.wanted = Some(view);
-                        self.wanted_sent = false;
-                    }
-                }
-            }
+            let response = ui.add(image.sense(egui::Sense::click_and_drag()));
+            self.steer(ui, &response);
         });
+        self.shortcuts(&ctx);
         if !self.wanted_sent {
             if let Some(view) = self.wanted {
                 let _ = self.views.send(view);
             }
             self.wanted_sent = true;
+        }
+    }
+}
+
+impl ViewerApp {
+    /// The view to change: the one being steered to, else the one on screen.
+    fn steered_view(&self) -> Option<View> {
+        self.wanted
+            .or_else(|| self.reception.frame.as_ref().map(|f| f.start.view))
+    }
+
+    fn set_camera(&mut self, change: impl FnOnce(&protocol::Camera) -> protocol::Camera) {
+        if let Some(mut view) = self.steered_view() {
+            view.camera = change(&view.camera);
+            self.wanted = Some(view);
+            self.wanted_sent = false;
+        }
+    }
+
+    /// ParaView's mouse: left-drag orbits, shift- or middle-drag pans,
+    /// right-drag and the wheel zoom.
+    fn steer(&mut self, ui: &egui::Ui, response: &egui::Response) {
+        use crate::navigation::{orbit, pan, zoom, zoom_factor};
+        if response.drag_started() {
+            // Steer from what is on screen, which another viewer may have
+            // changed since our last drag.
+            self.wanted = None;
+        }
+        let delta = response.drag_delta();
+        let (dx, dy) = (delta.x as f64, delta.y as f64);
+        let shift = ui.input(|i| i.modifiers.shift);
+        let height = response.rect.height() as f64;
+        if delta != egui::Vec2::ZERO {
+            if response.dragged_by(egui::PointerButton::Middle)
+                || (shift && response.dragged_by(egui::PointerButton::Primary))
+            {
+                self.set_camera(|c| pan(c, dx, dy, height));
+            } else if response.dragged_by(egui::PointerButton::Primary) {
+                self.set_camera(|c| orbit(c, dx, dy));
+            } else if response.dragged_by(egui::PointerButton::Secondary) {
+                self.set_camera(|c| zoom(c, zoom_factor(-dy)));
+            }
+        }
+        if response.hovered() {
+            let scroll = ui.input(|i| i.smooth_scroll_delta.y) as f64;
+            if scroll != 0.0 {
+                self.set_camera(|c| zoom(c, zoom_factor(scroll)));
+            }
+        }
+    }
+
+    /// R resets, X/Y/Z look along the axis (with Shift, the opposite way),
+    /// + and - zoom.
+    fn shortcuts(&mut self, ctx: &egui::Context) {
+        use crate::navigation::{look_along, zoom, Axis};
+        use egui::Key;
+        if ctx.egui_wants_keyboard_input() {
+            return;
+        }
+        let (pressed, shift) = ctx.input(|i| {
+            let keys = [
+                Key::R,
+                Key::X,
+                Key::Y,
+                Key::Z,
+                Key::Plus,
+                Key::Equals,
+                Key::Minus,
+            ];
+            (keys.map(|k| i.key_pressed(k)), i.modifiers.shift)
+        });
+        let [reset, x, y, z, plus, equals, minus] = pressed;
+        if reset {
+            self.reset();
+        }
+        for (hit, plus_axis, minus_axis) in [
+            (x, Axis::PlusX, Axis::MinusX),
+            (y, Axis::PlusY, Axis::MinusY),
+            (z, Axis::PlusZ, Axis::MinusZ),
+        ] {
+            if hit {
+                let axis = if shift { minus_axis } else { plus_axis };
+                self.set_camera(|c| look_along(c, axis));
+            }
+        }
+        if plus || equals {
+            self.set_camera(|c| zoom(c, 0.8));
+        }
+        if minus {
+            self.set_camera(|c| zoom(c, 1.25));
+        }
+    }
+
+    fn reset(&mut self) {
+        if let Some(home) = self.home {
+            self.set_camera(|_| home.camera);
+        }
+    }
+
+    fn toolbar(&mut self, ui: &mut egui::Ui) {
+        use crate::navigation::{look_along, Axis};
+        ui.horizontal(|ui| {
+            if ui
+                .button("Reset")
+                .on_hover_text("R: the first view")
+                .clicked()
+            {
+                self.reset();
+            }
+            for axis in Axis::ALL {
+                let hover = format!("look along {} (X, Y, Z; Shift: minus)", axis.label());
+                if ui.button(axis.label()).on_hover_text(hover).clicked() {
+                    self.set_camera(|c| look_along(c, axis));
+                }
+            }
+            ui.separator();
+            if ui
+                .checkbox(&mut self.received_only, "received only")
+                .on_hover_text("show only the pixels received, no preview fill")
+                .changed()
+            {
+                self.texture_stale = true;
+            }
+            ui.separator();
+            for extension in ["png", "exr"] {
+                if ui
+                    .button(format!("Save {}", extension.to_uppercase()))
+                    .clicked()
+                {
+                    self.status = self.save(extension);
+                }
+            }
+        });
+    }
+
+    /// Writes the frame on screen (received pixels, no fill) to the current
+    /// directory; the EXR holds the float pixels when the frame has them.
+    fn save(&self, extension: &str) -> String {
+        let Some(frame) = &self.reception.frame else {
+            return "nothing to save yet".into();
+        };
+        let path =
+            std::path::PathBuf::from(format!("sparsecast-epoch{}.{extension}", frame.epoch()));
+        match crate::headless::write_output(&path, frame) {
+            Ok(()) => format!("saved {}", path.display()),
+            Err(error) => format!("could not save: {error}"),
         }
     }
 }
@@ -262,3 +423,6 @@ fn network_thread(
         }
     });
 }
+
+#[cfg(test)]
+mod tests;

@@ -221,7 +221,7 @@ fn wanted_view(options: &Options, current: View) -> View {
 
 /// PNG holds the display; EXR the float pixels when the frame has them,
 /// else the display's 8-bit values as floats.
-fn write_output(
+pub fn write_output(
     path: &std::path::Path,
     frame: &protocol::assemble::FrameAssembler,
 ) -> Result<(), protocol::image_file::ImageFileError> {

@@ -3,7 +3,7 @@
 //! pixels arrive, and send view changes.
 //!
 //! This crate owns the client side of a connection ([`client`]), the camera
-//! interaction ([`orbit`]), the window's frame status (`status`: progress,
+//! navigation ([`navigation`]), the window's frame status (`status`: progress,
 //! rays/s, time left, a bar per render rank) and the two front
 //! ends ([`app`], [`headless`]). It speaks only `protocol` and never links
 //! MPI: a workstation has none.
@@ -12,7 +12,7 @@ pub mod app;
 pub mod client;
 pub mod headless;
 pub mod latency;
-pub mod orbit;
+pub mod navigation;
 mod status;
 
 /// Where the token comes from: `--token`, `SPARSECAST_TOKEN`, or a file.

@@ -1,0 +1,265 @@
+//! The window's states as image snapshots (egui_kittest, wgpu on lavapipe,
+//! no display) and its interactions, fed by the network thread's events
+//! made by hand: a real frame's messages of a test pattern.
+//!
+//! Snapshots: `viewer/tests/snapshots/*.png`; `UPDATE_SNAPSHOTS=1` writes
+//! them anew. Timings are kept out of them (the frame's start time is
+//! cleared before each snapshot).
+
+use super::*;
+use crate::navigation::{look_along, orbit, Axis, RADIANS_PER_POINT};
+use egui_kittest::kittest::Queryable;
+use egui_kittest::Harness;
+use glam::DVec3;
+use protocol::order::{PixelOrder, Selector, Slots};
+use protocol::{Camera, FrameDone, FrameStart, PixelBatch, PixelFormat, Progress};
+
+const ADDRESS: &str = "127.0.0.1:4790";
+
+struct Window {
+    harness: Harness<'static, ViewerApp>,
+    events: mpsc::Sender<NetEvent>,
+    views: tokio::sync::mpsc::UnboundedReceiver<View>,
+}
+
+fn camera() -> Camera {
+    Camera {
+        eye: [0.5, 0.5, 3.0],
+        target: [0.5; 3],
+        up: [0.0, 1.0, 0.0],
+        vertical_fov_deg: 30.0,
+        orthographic_height: None,
+    }
+}
+
+fn frame_start() -> FrameStart {
+    FrameStart {
+        epoch: 1,
+        view: View {
+            camera: camera(),
+            width: 64,
+            height: 48,
+            pixel_format: PixelFormat::Rgba8,
+        },
+        render_ranks: 2,
+        selector: Selector::Shuffled,
+    }
+}
+
+/// Every rank's first `share` of its rays of a test pattern (a colour
+/// ramp with a dark disc), as the relay would send them.
+fn batches(start: &FrameStart, share: f64) -> Vec<PixelBatch> {
+    let view = start.view;
+    let order = PixelOrder::new(view.width, view.height);
+    let slots = Slots::with_order(&order, start.render_ranks, start.selector);
+    (0..start.render_ranks)
+        .map(|rank| {
+            let rays = (slots.rays_of(rank) as f64 * share) as u64;
+            let mut rgba = Vec::new();
+            for slot in 0..rays {
+                let pixel = order.pixel(slots.position(rank, slot).unwrap());
+                let (x, y) = (pixel % view.width, pixel / view.width);
+                let (dx, dy) = (x as f64 - 32.0, y as f64 - 24.0);
+                let disc = if dx * dx + dy * dy < 100.0 { 0.3 } else { 1.0 };
+                let shade = |v: f64| (v * disc) as u8;
+                rgba.extend_from_slice(&[shade(x as f64 * 4.0), shade(y as f64 * 5.0), 160, 255]);
+            }
+            PixelBatch {
+                epoch: start.epoch,
+                rank,
+                first_slot: 0,
+                format: PixelFormat::Rgba8,
+                rgba,
+            }
+        })
+        .collect()
+}
+
+fn progress(start: &FrameStart, batches: &[PixelBatch]) -> Progress {
+    let rank_done: Vec<u64> = batches.iter().map(|b| b.count() as u64).collect();
+    Progress {
+        epoch: start.epoch,
+        done: rank_done.iter().sum(),
+        total: start.view.pixels(),
+        rank_done,
+        rays_per_second: 1.25e6,
+    }
+}
+
+fn window() -> Window {
+    let (events, event_rx) = mpsc::channel();
+    let (view_tx, views) = tokio::sync::mpsc::unbounded_channel();
+    let options = Options {
+        address: ADDRESS.into(),
+        token: "unused".into(),
+        exit_when_done: false,
+    };
+    let app = ViewerApp::new(event_rx, view_tx, &options);
+    let harness = Harness::builder()
+        .with_size([720.0, 560.0])
+        .build_ui_state(|ui, app: &mut ViewerApp| app.show(ui), app);
+    Window {
+        harness,
+        events,
+        views,
+    }
+}
+
+impl Window {
+    fn send(&self, event: NetEvent) {
+        self.events.send(event).unwrap();
+    }
+
+    fn connect_and_start(&self) {
+        self.send(NetEvent::Connected { render_ranks: 2 });
+        self.send(NetEvent::Message(Message::FrameStart(frame_start())));
+    }
+
+    fn deliver(&self, share: f64) {
+        let start = frame_start();
+        let batches = batches(&start, share);
+        let progress = progress(&start, &batches);
+        for batch in batches {
+            self.send(NetEvent::Message(Message::Pixels(batch)));
+        }
+        self.send(NetEvent::Message(Message::Progress(progress)));
+    }
+
+    fn complete(&self) {
+        self.deliver(1.0);
+        self.send(NetEvent::Message(Message::FrameDone(FrameDone {
+            epoch: 1,
+            pixels: frame_start().view.pixels(),
+            elapsed_ms: 1234,
+        })));
+    }
+
+    /// Runs the UI until it settles, with no wall-clock time shown.
+    fn settle(&mut self) {
+        self.harness.run_steps(2);
+        self.harness.state_mut().frame_started = None;
+        self.harness.run_steps(2);
+    }
+
+    /// The newest view change the window sent, if any.
+    fn last_view_sent(&mut self) -> Option<View> {
+        let mut last = None;
+        while let Ok(view) = self.views.try_recv() {
+            last = Some(view);
+        }
+        last
+    }
+
+    fn image_centre(&self) -> egui::Pos2 {
+        // The image fills the central panel below the status and tools.
+        egui::pos2(360.0, 360.0)
+    }
+}
+
+#[test]
+fn connecting() {
+    let mut window = window();
+    window.settle();
+    window
+        .harness
+        .get_by_label_contains(&format!("connecting to {ADDRESS}"));
+    window.harness.snapshot("connecting");
+}
+
+#[test]
+fn refining_with_preview() {
+    let mut window = window();
+    window.connect_and_start();
+    window.deliver(1.0 / 16.0);
+    window.settle();
+    window.harness.get_by_label_contains("6.2% complete");
+    window.harness.snapshot("refining_with_preview");
+    // The received-only toggle shows the same frame without the fill.
+    window.harness.get_by_label("received only").click();
+    window.settle();
+    window.harness.snapshot("refining_received_only");
+}
+
+#[test]
+fn complete() {
+    let mut window = window();
+    window.connect_and_start();
+    window.complete();
+    window.settle();
+    window.harness.get_by_label_contains("frame time 1234 ms");
+    window.harness.get_by_label_contains("100.0% complete");
+    window.harness.snapshot("complete");
+}
+
+#[test]
+fn relay_gone() {
+    let mut window = window();
+    window.connect_and_start();
+    window.deliver(0.5);
+    window.send(NetEvent::Status(
+        "the relay closed the connection; reconnecting".into(),
+    ));
+    window.settle();
+    window.harness.get_by_label_contains("reconnecting");
+    window.harness.snapshot("relay_gone");
+}
+
+#[test]
+fn a_left_drag_orbits_the_camera_and_sends_one_view_change() {
+    let mut window = window();
+    window.connect_and_start();
+    window.complete();
+    window.settle();
+    assert_eq!(window.last_view_sent(), None);
+    let centre = window.image_centre();
+    window.harness.drag_at(centre);
+    window.harness.step();
+    for step in 1..=10 {
+        window
+            .harness
+            .hover_at(centre + egui::vec2(10.0 * step as f32, 0.0));
+        window.harness.step();
+    }
+    window.harness.drop_at(centre + egui::vec2(100.0, 0.0));
+    window.settle();
+    let sent = window.last_view_sent().expect("a view change");
+    // A horizontal drag turns about the up vector only; egui starts a drag
+    // after a few points, so the angle is that of 90 to 100 points.
+    let offset = DVec3::from_array(sent.camera.eye) - DVec3::splat(0.5);
+    let angle = offset.x.atan2(offset.z).abs();
+    let points = angle / RADIANS_PER_POINT;
+    assert!((90.0..=100.0 + 1e-9).contains(&points), "{points} points");
+    let expected = orbit(&camera(), points, 0.0);
+    for (a, b) in sent.camera.eye.iter().zip(expected.eye) {
+        assert!(
+            (a - b).abs() < 1e-9,
+            "{:?} against {:?}",
+            sent.camera,
+            expected
+        );
+    }
+    assert_eq!(sent.camera.up, camera().up);
+    assert_eq!((sent.width, sent.height), (64, 48));
+}
+
+#[test]
+fn a_preset_and_its_shortcut_send_a_view_change_that_restarts_the_frame() {
+    let mut window = window();
+    window.connect_and_start();
+    window.complete();
+    window.settle();
+    window.harness.get_by_label("+X").click();
+    window.settle();
+    let sent = window.last_view_sent().expect("a view change");
+    assert_eq!(sent.camera, look_along(&camera(), Axis::PlusX));
+    window
+        .harness
+        .key_press_modifiers(egui::Modifiers::SHIFT, egui::Key::Z);
+    window.settle();
+    let sent = window.last_view_sent().expect("a view change");
+    assert_eq!(sent.camera, look_along(&camera(), Axis::MinusZ));
+    // R returns to the first view.
+    window.harness.key_press(egui::Key::R);
+    window.settle();
+    assert_eq!(window.last_view_sent().unwrap().camera, camera());
+}
