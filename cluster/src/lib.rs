@@ -40,7 +40,7 @@ pub enum Command {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SceneInfo {
     pub view: View,
-    pub description: String,
+    pub dataset: protocol::DatasetFacts,
 }
 
 /// Render ranks to the relay.

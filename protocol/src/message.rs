@@ -148,6 +148,25 @@ pub struct Welcome {
     pub protocol_version: u32,
     pub relay_version: String,
     pub render_ranks: u32,
+    /// What is being rendered, as the first render rank built it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dataset: Option<DatasetFacts>,
+}
+
+/// The facts a viewer shows about the dataset.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct DatasetFacts {
+    /// The scene's one-line description (function or file).
+    pub description: String,
+    /// SG++'s name of the basis: `linear`, `linearBoundary`, `modlinear`.
+    pub basis: String,
+    /// `regular` or `adaptive`.
+    pub storage: String,
+    /// The finest level of any point (one-dimensional level sum).
+    pub level: u32,
+    pub points: u64,
+    /// Smallest and largest value at the grid points (0 if not finite).
+    pub value_range: [f64; 2],
 }
 
 /// Client to relay: render this view instead (starts a new epoch for all).

@@ -53,6 +53,7 @@ where
                 protocol_version: PROTOCOL_VERSION,
                 relay_version: env!("CARGO_PKG_VERSION").into(),
                 render_ranks: shared.store.lock().slots.ranks,
+                dataset: Some(shared.config.dataset.clone()),
             });
             match writer.send(&welcome).await {
                 Ok(()) => serve(&mut reader, &mut writer, &shared).await,

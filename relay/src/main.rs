@@ -147,7 +147,7 @@ fn run(job: &cluster::Job, args: Args) -> Result<()> {
     println!(
         "sparsecast relay: {} render ranks, scene: {}",
         job.render_ranks(),
-        info.description
+        info.dataset.description
     );
     println!("sparsecast relay: listening on {address}");
     println!(
@@ -157,6 +157,7 @@ fn run(job: &cluster::Job, args: Args) -> Result<()> {
 
     let (to_cluster, requests) = std::sync::mpsc::channel();
     let config = server::ServerConfig {
+        dataset: info.dataset.clone(),
         token,
         max_clients: args.max_clients,
         handshake_timeout: Duration::from_secs_f64(args.handshake_timeout),

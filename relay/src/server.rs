@@ -18,6 +18,8 @@ use tokio::sync::Semaphore;
 
 #[derive(Clone, Debug)]
 pub struct ServerConfig {
+    /// Told to every viewer in its welcome.
+    pub dataset: protocol::DatasetFacts,
     pub token: String,
     /// Connections beyond this are told so and closed.
     pub max_clients: usize,

@@ -18,6 +18,26 @@ pub struct Model {
 }
 
 impl Model {
+    /// What a viewer is told about this dataset.
+    pub fn facts(&self, description: String) -> protocol::DatasetFacts {
+        let values = self.grid.nodal_values();
+        let finite = |v: f64| if v.is_finite() { v } else { 0.0 };
+        let low = values.iter().cloned().fold(f64::INFINITY, f64::min);
+        let high = values.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+        protocol::DatasetFacts {
+            description,
+            basis: self.grid.basis().to_string(),
+            storage: match self.grid {
+                Grid::Regular(_) => "regular",
+                Grid::Adaptive(_) => "adaptive",
+            }
+            .into(),
+            level: self.grid.level(),
+            points: self.grid.num_points() as u64,
+            value_range: [finite(low), finite(high)],
+        }
+    }
+
     /// Keeps every subspace that matters above `tolerance` (data units;
     /// 0 keeps every subspace with a nonzero surplus).
     pub fn new(grid: impl Into<Grid>, tolerance: f64) -> Self {

@@ -58,7 +58,7 @@ pub fn run(job: &Job, scene: &Scene, options: RankOptions) -> Result<()> {
     if job.rank == cluster::RELAY_RANK + 1 {
         job.send_scene_info(&SceneInfo {
             view: scene.view,
-            description: scene.description(),
+            dataset: model.facts(scene.description()),
         });
     }
     let interrupted = Arc::new(AtomicBool::new(false));

@@ -147,7 +147,7 @@ fn the_float_pixel_format_carries_the_offline_renderers_floats_exactly() {
         assert!(job.stop().unwrap().success(), "{}", job.stderr());
         // 20 bytes a pixel plus the batch headers' share.
         let per_pixel: f64 = stdout
-            .split("bytes received, ")
+            .split("bytes received for it, ")
             .nth(1)
             .and_then(|rest| rest.split(' ').next())
             .and_then(|n| n.parse().ok())

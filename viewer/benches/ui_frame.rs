@@ -53,6 +53,7 @@ fn measure(side: u32, rays_per_second: f64) -> Vec<Duration> {
     events
         .send(NetEvent::Connected {
             render_ranks: RANKS,
+            dataset: None,
         })
         .unwrap();
     events

@@ -4,6 +4,7 @@
 //! moved, so it costs no CPU when idle.
 
 use crate::client::{self, Reception, Update};
+use crate::preview_worker::PreviewWorker;
 use eframe::egui;
 use protocol::{Message, View};
 use std::sync::mpsc;
@@ -20,7 +21,10 @@ pub struct Options {
 /// benchmark can drive the window without a relay).
 pub enum NetEvent {
     Status(String),
-    Connected { render_ranks: u32 },
+    Connected {
+        render_ranks: u32,
+        dataset: Option<protocol::DatasetFacts>,
+    },
     Message(Message),
 }
 
@@ -62,6 +66,12 @@ pub struct ViewerApp {
     home: Option<View>,
     /// Show only the pixels received, no preview fill.
     received_only: bool,
+    address: String,
+    /// What the relay said about the dataset.
+    dataset: Option<protocol::DatasetFacts>,
+    /// Makes the previews; started with the first UI frame (it needs the
+    /// context to wake the UI).
+    previews: Option<PreviewWorker>,
 }
 
 impl ViewerApp {
@@ -97,6 +107,9 @@ impl ViewerApp {
             frame_started: None,
             home: None,
             received_only: false,
+            previews: None,
+            address: options.address.clone(),
+            dataset: None,
         }
     }
 
@@ -104,8 +117,12 @@ impl ViewerApp {
         while let Ok(event) = self.events.try_recv() {
             match event {
                 NetEvent::Status(status) => self.status = status,
-                NetEvent::Connected { render_ranks } => {
+                NetEvent::Connected {
+                    render_ranks,
+                    dataset,
+                } => {
                     self.render_ranks = render_ranks;
+                    self.dataset = dataset;
                     self.status = "connected".into();
                 }
                 NetEvent::Message(message) => match self.reception.apply(message) {
@@ -136,28 +153,40 @@ impl ViewerApp {
         }
     }
 
+    /// Shows a preview that came back from the worker, and asks for the
+    /// next one when pixels arrived since; never waits.
     fn refresh_texture(&mut self, ctx: &egui::Context) {
+        let worker = self
+            .previews
+            .get_or_insert_with(|| PreviewWorker::start(ctx.clone()));
+        if let Some(preview) = worker.take() {
+            // A preview of an older epoch is stale: never shown.
+            let epoch = self.reception.frame.as_ref().map(|f| f.epoch());
+            if Some(preview.epoch) == epoch {
+                let size = preview.image.size;
+                match &mut self.texture {
+                    Some(texture) if texture.size() == size => {
+                        texture.set(preview.image, egui::TextureOptions::NEAREST)
+                    }
+                    _ => {
+                        self.texture = Some(ctx.load_texture(
+                            "frame",
+                            preview.image,
+                            egui::TextureOptions::NEAREST,
+                        ))
+                    }
+                }
+            }
+        }
         let Some(frame) = &self.reception.frame else {
             return;
         };
-        if !self.texture_stale {
-            return;
-        }
-        self.texture_stale = false;
-        let view = frame.start.view;
-        let size = [view.width as usize, view.height as usize];
         let fill = match self.received_only {
             true => protocol::preview::Fill::None,
             false => protocol::preview::Fill::PullPush,
         };
-        let image = egui::ColorImage::from_rgba_unmultiplied(size, &frame.preview_rgba(fill));
-        match &mut self.texture {
-            Some(texture) if texture.size() == size => {
-                texture.set(image, egui::TextureOptions::NEAREST)
-            }
-            _ => {
-                self.texture = Some(ctx.load_texture("frame", image, egui::TextureOptions::NEAREST))
-            }
+        if self.texture_stale && worker.request(frame, fill) {
+            self.texture_stale = false;
         }
     }
 }
@@ -176,11 +205,14 @@ impl ViewerApp {
         self.refresh_texture(&ctx);
         egui::Panel::top("status").show(ui, |ui| {
             ui.horizontal(|ui| {
-                ui.label(format!("relay: {}", self.status));
+                ui.label(format!("relay {}: {}", self.address, self.status));
                 if self.render_ranks > 0 {
                     ui.label(format!("{} render ranks", self.render_ranks));
                 }
             });
+            if let Some(facts) = &self.dataset {
+                ui.label(dataset_line(facts));
+            }
             if let Some(frame) = &self.reception.frame {
                 crate::status::FrameStatus {
                     frame,
@@ -359,6 +391,20 @@ impl ViewerApp {
     }
 }
 
+/// `blobs (linear basis, regular, level 6, 2561 points, values 0 to 1.25)`.
+fn dataset_line(facts: &protocol::DatasetFacts) -> String {
+    let number = |v: f64| match v.abs() {
+        0.0 => "0".to_string(),
+        a if (1e-3..1e5).contains(&a) => format!("{v:.4}"),
+        _ => format!("{v:.3e}"),
+    };
+    let [low, high] = facts.value_range.map(number);
+    format!(
+        "{} ({} basis, {}, level {}, {} points, values {low} to {high})",
+        facts.description, facts.basis, facts.storage, facts.level, facts.points
+    )
+}
+
 /// Connects, forwards messages to the UI, sends view changes; reconnects
 /// with backoff when the relay is gone.
 fn network_thread(
@@ -397,7 +443,12 @@ fn network_thread(
                 }
                 Ok(mut connection) => {
                     backoff = Duration::from_millis(250);
-                    if !send(NetEvent::Connected { render_ranks: connection.welcome.render_ranks }) {
+                    let welcome = &connection.welcome;
+                    let connected = NetEvent::Connected {
+                        render_ranks: welcome.render_ranks,
+                        dataset: welcome.dataset.clone(),
+                    };
+                    if !send(connected) {
                         return;
                     }
                     let lost = loop {

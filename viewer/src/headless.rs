@@ -118,6 +118,9 @@ async fn session(options: &Options, deadline: Instant) -> Result<Captured, Failu
     let mut asked = false;
     let connected = Instant::now();
     let mut next_report = 0.0;
+    // Bytes read when the current frame's start arrived: a frame's wire
+    // cost excludes what came before it (handshake, an earlier epoch).
+    let mut frame_bytes_start = 0;
     loop {
         let left = deadline.saturating_duration_since(Instant::now());
         let message = match tokio::time::timeout(left, connection.reader.read_message()).await {
@@ -160,6 +163,7 @@ async fn session(options: &Options, deadline: Instant) -> Result<Captured, Failu
         }
         if update == Update::NewFrame {
             next_report = 0.0;
+            frame_bytes_start = connection.reader.bytes_read();
         }
         let percent = 100.0 * frame.fraction_done();
         // Reported at the relay's progress messages, which follow the
@@ -184,9 +188,9 @@ async fn session(options: &Options, deadline: Instant) -> Result<Captured, Failu
         };
         if reached {
             if let Update::Done(done) = &update {
-                let bytes = connection.reader.bytes_read();
+                let bytes = connection.reader.bytes_read() - frame_bytes_start;
                 println!(
-                    "frame complete: {} pixels in {} ms (epoch {}); {bytes} bytes received, {:.3} bytes/pixel",
+                    "frame complete: {} pixels in {} ms (epoch {}); {bytes} bytes received for it, {:.3} bytes/pixel",
                     done.pixels,
                     done.elapsed_ms,
                     done.epoch,

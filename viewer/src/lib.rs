@@ -13,6 +13,7 @@ pub mod client;
 pub mod headless;
 pub mod latency;
 pub mod navigation;
+mod preview_worker;
 mod status;
 
 /// Where the token comes from: `--token`, `SPARSECAST_TOKEN`, or a file.

@@ -29,6 +29,14 @@ fn samples() -> Vec<Message> {
             protocol_version: 1,
             relay_version: "0.1.0".into(),
             render_ranks: 3,
+            dataset: Some(DatasetFacts {
+                description: "blobs".into(),
+                basis: "linear".into(),
+                storage: "regular".into(),
+                level: 6,
+                points: 2561,
+                value_range: [-0.5, 1.25],
+            }),
         }),
         Message::ViewChange(ViewChange { view }),
         Message::FrameStart(FrameStart {

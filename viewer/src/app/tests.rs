@@ -111,7 +111,17 @@ impl Window {
     }
 
     fn connect_and_start(&self) {
-        self.send(NetEvent::Connected { render_ranks: 2 });
+        self.send(NetEvent::Connected {
+            render_ranks: 2,
+            dataset: Some(protocol::DatasetFacts {
+                description: "test pattern".into(),
+                basis: "linear".into(),
+                storage: "regular".into(),
+                level: 6,
+                points: 2561,
+                value_range: [0.0, 1.25],
+            }),
+        });
         self.send(NetEvent::Message(Message::FrameStart(frame_start())));
     }
 
@@ -134,10 +144,20 @@ impl Window {
         })));
     }
 
-    /// Runs the UI until it settles, with no wall-clock time shown.
+    /// Runs the UI until it settles (events drained, the preview worker
+    /// idle), with no wall-clock time shown.
     fn settle(&mut self) {
         self.harness.run_steps(2);
         self.harness.state_mut().frame_started = None;
+        for _ in 0..400 {
+            self.harness.step();
+            let app = self.harness.state();
+            let working = app.previews.as_ref().is_some_and(|w| w.is_busy());
+            if !working && !app.texture_stale {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
         self.harness.run_steps(2);
     }
 
