@@ -61,6 +61,69 @@ fn the_viewer_window_shows_the_default_scene_to_completion() {
     assert!(job.stop().unwrap().success(), "{}", job.stderr());
 }
 
+/// The window's own screenshot of the completed frame (`viewer
+/// --screenshot-when-done`, eframe reading back what it drew) against the
+/// frame the headless viewer receives from the same job: every frame pixel,
+/// sampled at its centre on screen, is the streamed pixel.
+#[test]
+fn the_window_shows_exactly_the_streamed_frame() {
+    let mut job = Job::start(&JobSpec::default()).unwrap();
+    let shot = job.dir.join("shot.png");
+    let flags = format!("--screenshot-when-done {}", shot.display());
+    let output = under_xvfb(&job, &flags, "$VIEWER");
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    assert!(
+        output.status.success(),
+        "viewer window failed ({}): {stdout}\n{}",
+        output.status,
+        String::from_utf8_lossy(&output.stderr)
+    );
+    // "screenshot PATH: image at X Y size W H points, P pixels per point"
+    let numbers: Vec<f64> = stdout
+        .lines()
+        .find_map(|line| line.strip_prefix(&format!("screenshot {}: image at ", shot.display())))
+        .unwrap_or_else(|| panic!("no screenshot line: {stdout}"))
+        .split([' ', ','])
+        .filter_map(|word| word.parse().ok())
+        .collect();
+    let [x, y, width, height, pixels_per_point] = numbers[..] else {
+        panic!("unexpected screenshot line: {stdout}");
+    };
+    let streamed_png = job.dir.join("streamed.png");
+    let headless = sparsecast_tests::headless(&job, &[], &streamed_png).unwrap();
+    assert!(
+        headless.status.success(),
+        "{}",
+        String::from_utf8_lossy(&headless.stdout)
+    );
+    assert!(job.stop().unwrap().success(), "{}", job.stderr());
+    let screen = sparsecast_tests::read_png(&shot).unwrap();
+    let frame = sparsecast_tests::read_png(&streamed_png).unwrap();
+    let mut worst = 0u8;
+    for v in 0..frame.height {
+        for u in 0..frame.width {
+            let sx = (x + (u as f64 + 0.5) * width / frame.width as f64) * pixels_per_point;
+            let sy = (y + (v as f64 + 0.5) * height / frame.height as f64) * pixels_per_point;
+            fn at(image: &sparsecast_tests::Image, px: u32, py: u32) -> &[u8] {
+                let i = ((py * image.width + px) * 4) as usize;
+                &image.rgba[i..i + 3]
+            }
+            let on_screen = at(&screen, sx as u32, sy as u32);
+            let streamed = at(&frame, u, v);
+            for (a, b) in on_screen.iter().zip(streamed) {
+                worst = worst.max(a.abs_diff(*b));
+            }
+        }
+    }
+    println!("worst difference {worst}; image at {x} {y} size {width} {height}, {pixels_per_point} px/pt; screenshot {}x{}", screen.width, screen.height);
+    // The texture is sampled nearest, at texel centres: the same 8-bit
+    // values, up to one step of rounding in the sRGB round trip.
+    assert!(
+        worst <= 1,
+        "a pixel on screen differs by {worst} from the streamed one"
+    );
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn dragging_in_the_window_orbits_the_camera_and_restarts_the_frame() {
     let mut job = Job::start(&JobSpec::default()).unwrap();

@@ -42,6 +42,7 @@ fn measure(side: u32, rays_per_second: f64) -> Vec<Duration> {
         address: "bench".into(),
         token: String::new(),
         exit_when_done: false,
+        screenshot_when_done: None,
     };
     let app = ViewerApp::new(event_rx, view_tx, &options);
     let mut harness = Harness::builder()

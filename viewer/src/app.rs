@@ -15,6 +15,9 @@ pub struct Options {
     pub token: String,
     /// Close the window once a frame is complete (for scripted runs).
     pub exit_when_done: bool,
+    /// Once a frame is complete and on screen: save a screenshot of the
+    /// window here, print where the image is in it, and close.
+    pub screenshot_when_done: Option<std::path::PathBuf>,
 }
 
 /// What the network thread tells the UI (public so that tests and the UI
@@ -60,6 +63,9 @@ pub struct ViewerApp {
     wanted: Option<View>,
     wanted_sent: bool,
     exit_when_done: bool,
+    screenshot_when_done: Option<std::path::PathBuf>,
+    /// Where the image was drawn last, in points.
+    image_rect: Option<egui::Rect>,
     /// When the current frame's start arrived (for elapsed and remaining).
     frame_started: Option<std::time::Instant>,
     /// The first view seen: what Reset returns to.
@@ -104,6 +110,8 @@ impl ViewerApp {
             wanted: None,
             wanted_sent: true,
             exit_when_done: options.exit_when_done,
+            screenshot_when_done: options.screenshot_when_done.clone(),
+            image_rect: None,
             frame_started: None,
             home: None,
             received_only: false,
@@ -138,11 +146,13 @@ impl ViewerApp {
                     Ok(Update::Done(done)) => {
                         self.texture_stale = true;
                         self.status = format!("frame complete in {} ms", done.elapsed_ms);
-                        if self.exit_when_done {
+                        if self.exit_when_done || self.screenshot_when_done.is_some() {
                             println!(
                                 "frame complete: {} pixels in {} ms (epoch {})",
                                 done.pixels, done.elapsed_ms, done.epoch
                             );
+                        }
+                        if self.exit_when_done && self.screenshot_when_done.is_none() {
                             ctx.send_viewport_cmd(egui::ViewportCommand::Close);
                         }
                     }
@@ -233,9 +243,11 @@ impl ViewerApp {
                 .fit_to_exact_size(ui.available_size())
                 .maintain_aspect_ratio(true);
             let response = ui.add(image.sense(egui::Sense::click_and_drag()));
+            self.image_rect = Some(response.rect);
             self.steer(ui, &response);
         });
         self.shortcuts(&ctx);
+        self.screenshot_if_done(&ctx);
         if !self.wanted_sent {
             if let Some(view) = self.wanted {
                 let _ = self.views.send(view);
@@ -332,6 +344,43 @@ impl ViewerApp {
         if minus {
             self.set_camera(|c| zoom(c, 1.25));
         }
+    }
+
+    /// `--screenshot-when-done`: once the complete frame's preview is the
+    /// texture on screen, ask for a screenshot; its callback writes it,
+    /// says where the image is, and closes the window.
+    fn screenshot_if_done(&mut self, ctx: &egui::Context) {
+        let complete = self
+            .reception
+            .frame
+            .as_ref()
+            .is_some_and(|f| f.is_complete());
+        let shown = !self.texture_stale && self.previews.as_ref().is_some_and(|w| !w.is_busy());
+        let (Some(rect), true, true) = (self.image_rect, complete, shown) else {
+            return;
+        };
+        let Some(path) = self.screenshot_when_done.take() else {
+            return;
+        };
+        let pixels_per_point = ctx.pixels_per_point();
+        let closer = ctx.clone();
+        ctx.request_screenshot(move |image| {
+            let [width, height] = image.size;
+            let rgba: Vec<u8> = image.pixels.iter().flat_map(|c| c.to_array()).collect();
+            match protocol::image_file::write_png(&path, width as u32, height as u32, &rgba) {
+                Ok(()) => println!(
+                    "screenshot {}: image at {} {} size {} {} points, {pixels_per_point} pixels per point",
+                    path.display(),
+                    rect.min.x,
+                    rect.min.y,
+                    rect.width(),
+                    rect.height()
+                ),
+                Err(error) => eprintln!("viewer: {error}"),
+            }
+            closer.send_viewport_cmd(egui::ViewportCommand::Close);
+        });
+        ctx.request_repaint();
     }
 
     fn reset(&mut self) {

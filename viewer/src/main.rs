@@ -52,6 +52,10 @@ struct Args {
     /// Window: close once a frame is complete.
     #[arg(long)]
     exit_when_done: bool,
+    /// Window: once a frame is complete and shown, save a screenshot of the
+    /// window to this PNG, print where the image is in it, and close.
+    #[arg(long)]
+    screenshot_when_done: Option<PathBuf>,
 }
 
 fn main() {
@@ -80,6 +84,7 @@ fn run(args: Args) -> Result<()> {
             address: args.connect,
             token,
             exit_when_done: args.exit_when_done,
+            screenshot_when_done: args.screenshot_when_done,
         });
     }
     if args.outputs.is_empty() {

@@ -63,7 +63,6 @@ impl PreviewWorker {
         }
     }
 
-    #[cfg(test)]
     pub fn is_busy(&self) -> bool {
         self.in_flight
     }

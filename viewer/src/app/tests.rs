@@ -93,6 +93,7 @@ fn window() -> Window {
         address: ADDRESS.into(),
         token: "unused".into(),
         exit_when_done: false,
+        screenshot_when_done: None,
     };
     let app = ViewerApp::new(event_rx, view_tx, &options);
     let harness = Harness::builder()
