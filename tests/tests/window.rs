@@ -46,17 +46,23 @@ fn under_xvfb(job: &Job, viewer_flags: &str, script: &str) -> Output {
         .expect("running xvfb-run (is xvfb installed?)")
 }
 
-#[test]
-fn the_viewer_window_shows_the_default_scene_to_completion() {
-    let mut job = Job::start(&JobSpec::default()).unwrap();
-    let output = under_xvfb(&job, "--exit-when-done", "$VIEWER");
-    let stdout = String::from_utf8_lossy(&output.stdout);
+/// Runs the window with `flags` until it closes itself; its stdout.
+fn window_until_it_closes(job: &Job, flags: &str) -> String {
+    let output = under_xvfb(job, flags, "$VIEWER");
+    let stdout = String::from_utf8_lossy(&output.stdout).into_owned();
     assert!(
         output.status.success(),
         "viewer window failed ({}): {stdout}\n{}",
         output.status,
         String::from_utf8_lossy(&output.stderr)
     );
+    stdout
+}
+
+#[test]
+fn the_viewer_window_shows_the_default_scene_to_completion() {
+    let mut job = Job::start(&JobSpec::default()).unwrap();
+    let stdout = window_until_it_closes(&job, "--exit-when-done");
     assert!(stdout.contains("frame complete: 65536 pixels"), "{stdout}");
     assert!(job.stop().unwrap().success(), "{}", job.stderr());
 }
@@ -69,15 +75,8 @@ fn the_viewer_window_shows_the_default_scene_to_completion() {
 fn the_window_shows_exactly_the_streamed_frame() {
     let mut job = Job::start(&JobSpec::default()).unwrap();
     let shot = job.dir.join("shot.png");
-    let flags = format!("--screenshot-when-done {}", shot.display());
-    let output = under_xvfb(&job, &flags, "$VIEWER");
-    let stdout = String::from_utf8_lossy(&output.stdout);
-    assert!(
-        output.status.success(),
-        "viewer window failed ({}): {stdout}\n{}",
-        output.status,
-        String::from_utf8_lossy(&output.stderr)
-    );
+    let stdout =
+        window_until_it_closes(&job, &format!("--screenshot-when-done {}", shot.display()));
     // "screenshot PATH: image at X Y size W H points, P pixels per point"
     let numbers: Vec<f64> = stdout
         .lines()

@@ -138,19 +138,25 @@ pub fn look_along(camera: &Camera, axis: Axis) -> Camera {
     }
 }
 
+/// A camera on the +z axis looking at the unit cube's centre, for tests.
+#[cfg(test)]
+pub(crate) fn test_camera() -> Camera {
+    Camera {
+        eye: [0.5, 0.5, 3.0],
+        target: [0.5; 3],
+        up: [0.0, 1.0, 0.0],
+        vertical_fov_deg: 30.0,
+        orthographic_height: None,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
     fn orbiting_keeps_the_distance_and_turns_the_right_way() {
-        let camera = Camera {
-            eye: [0.5, 0.5, 3.0],
-            target: [0.5; 3],
-            up: [0.0, 1.0, 0.0],
-            vertical_fov_deg: 30.0,
-            orthographic_height: None,
-        };
+        let camera = camera();
         let turned = orbit(
             &camera,
             std::f64::consts::FRAC_PI_2 / RADIANS_PER_POINT,
@@ -168,15 +174,7 @@ mod tests {
         assert_eq!(orbit(&camera, 0.0, 0.0), camera);
     }
 
-    fn camera() -> Camera {
-        Camera {
-            eye: [0.5, 0.5, 3.0],
-            target: [0.5; 3],
-            up: [0.0, 1.0, 0.0],
-            vertical_fov_deg: 30.0,
-            orthographic_height: None,
-        }
-    }
+    use super::test_camera as camera;
 
     #[test]
     fn zoom_moves_the_eye_along_its_line_and_scales_orthographic_views() {

@@ -12,7 +12,7 @@ use egui_kittest::kittest::Queryable;
 use egui_kittest::Harness;
 use glam::DVec3;
 use protocol::order::{PixelOrder, Selector, Slots};
-use protocol::{Camera, FrameDone, FrameStart, PixelBatch, PixelFormat, Progress};
+use protocol::{FrameDone, FrameStart, PixelBatch, PixelFormat, Progress};
 
 const ADDRESS: &str = "127.0.0.1:4790";
 
@@ -22,15 +22,7 @@ struct Window {
     views: tokio::sync::mpsc::UnboundedReceiver<View>,
 }
 
-fn camera() -> Camera {
-    Camera {
-        eye: [0.5, 0.5, 3.0],
-        target: [0.5; 3],
-        up: [0.0, 1.0, 0.0],
-        vertical_fov_deg: 30.0,
-        orthographic_height: None,
-    }
-}
+use crate::navigation::test_camera as camera;
 
 fn frame_start() -> FrameStart {
     FrameStart {
