@@ -190,15 +190,68 @@ proptest! {
     }
 
     #[test]
-    fn decoding_mutated_frames_never_panics(index in 0usize..10, flips in proptest::collection::vec((any::<usize>(), any::<u8>()), 1..8)) {
-        let mut buffer = BytesMut::new();
-        encode_frame(&samples()[index], &mut buffer);
-        let mut bytes = buffer.to_vec();
+    fn decoding_mutated_corpus_frames_never_panics(pick in any::<usize>(), flips in proptest::collection::vec((any::<usize>(), any::<u8>()), 1..8)) {
+        let corpus = corpus();
+        let mut bytes = corpus[pick % corpus.len()].1.clone();
         for (at, value) in flips {
-            let at = at % bytes.len();
-            bytes[at] = value;
+            let at = at % bytes.len().max(1);
+            if let Some(byte) = bytes.get_mut(at) {
+                *byte = value;
+            }
         }
         let _ = parse_frame(&bytes);
+    }
+}
+
+/// The fuzz corpus, `protocol/fuzz-corpus/`: `valid-NN.bin`, the encoded
+/// frame of `samples()[NN]` (which pins the wire bytes of this version),
+/// and `hostile-*.bin`, frames that must be refused. The mutation test
+/// starts from all of them. `UPDATE_CORPUS=1` rewrites the valid ones.
+fn corpus() -> Vec<(String, Vec<u8>)> {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz-corpus");
+    let mut files: Vec<(String, Vec<u8>)> = std::fs::read_dir(&dir)
+        .expect("protocol/fuzz-corpus")
+        .map(|entry| {
+            let path = entry.unwrap().path();
+            let name = path.file_name().unwrap().to_string_lossy().into_owned();
+            (name, std::fs::read(&path).unwrap())
+        })
+        .collect();
+    files.sort();
+    files
+}
+
+#[test]
+fn the_corpus_decodes_as_committed() {
+    if std::env::var_os("UPDATE_CORPUS").is_some() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz-corpus");
+        for (index, message) in samples().iter().enumerate() {
+            let mut buffer = BytesMut::new();
+            encode_frame(message, &mut buffer);
+            std::fs::write(dir.join(format!("valid-{index:02}.bin")), &buffer).unwrap();
+        }
+    }
+    let corpus = corpus();
+    let samples = samples();
+    let valid: Vec<_> = corpus
+        .iter()
+        .filter(|(name, _)| name.starts_with("valid-"))
+        .collect();
+    assert_eq!(valid.len(), samples.len(), "one valid file per sample");
+    for ((name, bytes), sample) in valid.into_iter().zip(&samples) {
+        match parse_frame(bytes) {
+            Ok(Some((message, used))) => {
+                assert_eq!(&message, sample, "{name}");
+                assert_eq!(used, bytes.len(), "{name}");
+            }
+            other => panic!("{name}: {other:?}"),
+        }
+    }
+    for (name, bytes) in corpus
+        .iter()
+        .filter(|(name, _)| name.starts_with("hostile-"))
+    {
+        assert!(parse_frame(bytes).is_err(), "{name} was accepted");
     }
 }
 
