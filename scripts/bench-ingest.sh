@@ -5,7 +5,8 @@
 # figure is the relay's and MPI's, not the renderer's. One 2048 x 2048
 # frame (4.2 M pixels) per run, asked for by a view change once the
 # scene's first frame is complete, timed by the relay (epoch start to last
-# pixel in); batch sizes and rank counts interleaved round by round.
+# pixel in); first batch sizes (`--batch-pixels`; later batches grow to 16
+# times that) and rank counts interleaved round by round.
 #
 #   bash scripts/bench-ingest.sh [ROUNDS]
 set -euo pipefail
@@ -41,7 +42,7 @@ one_run() {
     stop_job "$state"
 }
 
-echo "ranks batch_pixels round pixels frame_ms Mpx_per_s bytes_per_pixel"
+echo "ranks first_batch round pixels frame_ms Mpx_per_s bytes_per_pixel"
 for round in $(seq "$rounds"); do
     for ranks in 1 2; do
         for batch in 256 4096; do

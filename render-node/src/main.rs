@@ -18,7 +18,8 @@ use std::time::Duration;
 struct Args {
     #[command(subcommand)]
     command: Option<Tool>,
-    /// Send a batch once it holds this many pixels.
+    /// Send a frame's first batch once it holds this many pixels (each later
+    /// one may hold twice as many as the one before, up to 16 times this).
     #[arg(long, default_value_t = 256, value_parser = clap::value_parser!(u32).range(1..=65536))]
     batch_pixels: u32,
     /// Send a batch once its oldest pixel is this many milliseconds old.

@@ -17,9 +17,41 @@ use std::time::{Duration, Instant};
 /// command before it finalizes on its own.
 const SHUTDOWN_GRACE: Duration = Duration::from_secs(10);
 
+/// Batches double after each one sent, up to this many times the first:
+/// the first pixels of a new view go out after a few rays, and a frame
+/// under way costs the relay one message per thousands of rays, not per
+/// hundreds (`scripts/bench-ingest.sh`).
+pub const BATCH_GROWTH: usize = 16;
+
+/// How many rays the next batch may hold.
+struct BatchLimit {
+    current: usize,
+    max: usize,
+}
+
+impl BatchLimit {
+    /// Starts at `first`; never more than one wire frame of `format` holds.
+    fn new(first: usize, format: protocol::PixelFormat) -> Self {
+        let cap = protocol::frame::max_batch_pixels(format);
+        Self {
+            current: first.min(cap),
+            max: (first * BATCH_GROWTH).min(cap),
+        }
+    }
+
+    fn get(&self) -> usize {
+        self.current
+    }
+
+    fn grow(&mut self) {
+        self.current = (self.current * 2).min(self.max);
+    }
+}
+
 #[derive(Clone, Debug)]
 pub struct RankOptions {
-    /// A batch is sent when it holds this many pixels...
+    /// A frame's first batch is sent when it holds this many pixels (later
+    /// ones when they hold up to [`BATCH_GROWTH`] times as many)...
     pub batch_pixels: usize,
     /// ...or when its oldest pixel is this old, so previews flow early.
     pub batch_interval: Duration,
@@ -118,20 +150,16 @@ impl RenderRank<'_> {
         }
         let me = (self.job.rank - 1) as u32;
         let slots = Slots::with_order(&self.order, self.job.render_ranks(), Selector::default());
-        // A batch always fits one wire frame, whatever the format.
-        let batch_pixels = self
-            .options
-            .batch_pixels
-            .min(protocol::frame::max_batch_pixels(view.pixel_format));
+        let mut limit = BatchLimit::new(self.options.batch_pixels, view.pixel_format);
         let mut batch = PixelBatch {
             epoch,
             rank: me,
             first_slot: 0,
             format: view.pixel_format,
-            rgba: Vec::with_capacity(batch_pixels * view.pixel_format.bytes_per_pixel()),
+            rgba: Vec::with_capacity(limit.max * view.pixel_format.bytes_per_pixel()),
         };
         if self.options.flood {
-            return self.flood_frame(&slots, batch, batch_pixels);
+            return self.flood_frame(&slots, batch, limit);
         }
         let mut batch_started = Instant::now();
         for slot in 0..slots.count() {
@@ -150,13 +178,14 @@ impl RenderRank<'_> {
                 .shading
                 .shade_into(&self.model, &ray, view.pixel_format, &mut batch.rgba);
             self.count_ray();
-            if batch.count() as usize >= batch_pixels
+            if batch.count() as usize >= limit.get()
                 || batch_started.elapsed() >= self.options.batch_interval
             {
                 self.job.send_pixels(&batch);
                 batch.first_slot += batch.count();
                 batch.rgba.clear();
                 batch_started = Instant::now();
+                limit.grow();
             }
         }
         if batch.count() > 0 {
@@ -172,7 +201,7 @@ impl RenderRank<'_> {
         &mut self,
         slots: &Slots,
         mut batch: PixelBatch,
-        batch_pixels: usize,
+        mut limit: BatchLimit,
     ) -> Result<Ended> {
         let rays = slots.rays_of(batch.rank);
         let mut pixel = Vec::new();
@@ -183,13 +212,14 @@ impl RenderRank<'_> {
             if let Some(command) = self.job.poll_command()? {
                 return Ok(Ended::Interrupted(command));
             }
-            let count = (rays - batch.first_slot as u64).min(batch_pixels as u64) as usize;
+            let count = (rays - batch.first_slot as u64).min(limit.get() as u64) as usize;
             batch.rgba.clear();
             for _ in 0..count {
                 batch.rgba.extend_from_slice(&pixel);
             }
             self.job.send_pixels(&batch);
             batch.first_slot += count as u32;
+            limit.grow();
         }
         Ok(Ended::Complete)
     }
@@ -202,5 +232,26 @@ impl RenderRank<'_> {
                 self.job.rank, self.rays_rendered
             );
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn batches_start_small_grow_sixteen_fold_and_always_fit_a_frame() {
+        let mut limit = BatchLimit::new(256, protocol::PixelFormat::Rgba8);
+        let sizes: Vec<usize> = (0..7)
+            .map(|_| {
+                let size = limit.get();
+                limit.grow();
+                size
+            })
+            .collect();
+        assert_eq!(sizes, [256, 512, 1024, 2048, 4096, 4096, 4096]);
+        let float = BatchLimit::new(65536, protocol::PixelFormat::Rgba8Float);
+        let cap = protocol::frame::max_batch_pixels(protocol::PixelFormat::Rgba8Float);
+        assert_eq!((float.get(), float.max), (cap, cap));
     }
 }
