@@ -29,6 +29,12 @@ impl<R: AsyncRead + Unpin> FrameReader<R> {
         self.bytes_read
     }
 
+    /// Bytes of the messages returned so far (what was read, less what is
+    /// still buffered): where in the stream the last message ended.
+    pub fn bytes_consumed(&self) -> u64 {
+        self.bytes_read - self.buffer.len() as u64
+    }
+
     async fn fill(&mut self) -> std::io::Result<usize> {
         let read = self.stream.read_buf(&mut self.buffer).await?;
         self.bytes_read += read as u64;

@@ -163,7 +163,7 @@ async fn session(options: &Options, deadline: Instant) -> Result<Captured, Failu
         }
         if update == Update::NewFrame {
             next_report = 0.0;
-            frame_bytes_start = connection.reader.bytes_read();
+            frame_bytes_start = connection.reader.bytes_consumed();
         }
         let percent = 100.0 * frame.fraction_done();
         // Reported at the relay's progress messages, which follow the
@@ -188,7 +188,7 @@ async fn session(options: &Options, deadline: Instant) -> Result<Captured, Failu
         };
         if reached {
             if let Update::Done(done) = &update {
-                let bytes = connection.reader.bytes_read() - frame_bytes_start;
+                let bytes = connection.reader.bytes_consumed() - frame_bytes_start;
                 println!(
                     "frame complete: {} pixels in {} ms (epoch {}); {bytes} bytes received for it, {:.3} bytes/pixel",
                     done.pixels,
