@@ -7,6 +7,8 @@
 //!   implicit assignment of rays to ranks (the paper's slots). Anyone who knows
 //!   the image size, the rank count and the selector can compute any rank's
 //!   sequence, which is why a pixel batch need not carry pixel positions.
+//!   The default selector is resolved per size and rank count from fixed
+//!   synthetic cost maps (`order::prior`), the same way by every party.
 //! - [`message`] and [`frame`]: the messages and their length-prefixed byte
 //!   encoding (documented in `PROTOCOL.md` beside this crate).
 //! - [`connection`] (feature `tokio`): reading and writing frames on a stream.

@@ -4,7 +4,8 @@
 //!
 //! This crate owns the client side of a connection ([`client`]), the camera
 //! navigation ([`navigation`]), the window's frame status (`status`: progress,
-//! rays/s, time left, a bar per render rank) and the two front
+//! rays/s, time left, a bar per render rank), the preview worker that keeps
+//! reconstruction off the UI thread (`preview_worker`) and the two front
 //! ends ([`app`], [`headless`]). It speaks only `protocol` and never links
 //! MPI: a workstation has none.
 
