@@ -276,3 +276,77 @@ fn a_preset_and_its_shortcut_send_a_view_change_that_restarts_the_frame() {
     window.settle();
     assert_eq!(window.last_view_sent().unwrap().camera, camera());
 }
+
+/// A relay's answer to one hello, written by hand: a length-prefixed frame
+/// of kind `kind` with a JSON payload.
+fn answer_hello(stream: &mut std::net::TcpStream, kind: u8, payload: serde_json::Value) {
+    use std::io::{Read, Write};
+    let mut magic_and_length = [0u8; 12];
+    stream.read_exact(&mut magic_and_length).unwrap();
+    let length = u32::from_be_bytes(magic_and_length[8..12].try_into().unwrap());
+    let mut hello = vec![0u8; length as usize];
+    stream.read_exact(&mut hello).unwrap();
+    let mut body = vec![kind];
+    body.extend(serde_json::to_vec(&payload).unwrap());
+    stream
+        .write_all(&(body.len() as u32).to_be_bytes())
+        .unwrap();
+    stream.write_all(&body).unwrap();
+}
+
+/// The window's network thread against a loopback server that first never
+/// answers (a stalled network), then refuses the token, then welcomes it:
+/// the status names each problem, and the window connects once the relay
+/// is back. (The relay here is a stand-in; the real one's refusals are
+/// tested in `tests/tests/relay_clients.rs`.)
+#[test]
+fn the_network_thread_names_each_problem_and_connects_when_the_relay_is_back() {
+    let listener = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    let address = listener.local_addr().unwrap().to_string();
+    std::thread::spawn(move || {
+        let (stalled, _) = listener.accept().unwrap();
+        let (mut refused, _) = listener.accept().unwrap();
+        drop(stalled);
+        let refusal = protocol::ErrorMessage {
+            code: protocol::ErrorCode::BadToken,
+            message: "wrong token".into(),
+        };
+        answer_hello(&mut refused, 8, serde_json::to_value(refusal).unwrap());
+        let (mut welcomed, _) = listener.accept().unwrap();
+        let welcome = protocol::Welcome {
+            protocol_version: protocol::PROTOCOL_VERSION,
+            relay_version: "test".into(),
+            render_ranks: 3,
+            dataset: None,
+        };
+        answer_hello(&mut welcomed, 2, serde_json::to_value(welcome).unwrap());
+        std::thread::sleep(Duration::from_secs(5));
+    });
+    let (events, event_rx) = mpsc::channel();
+    let (_views, view_rx) = tokio::sync::mpsc::unbounded_channel();
+    let ctx = egui::Context::default();
+    std::thread::spawn(move || network_thread(address, "token".into(), ctx, events, view_rx));
+    let mut statuses = Vec::new();
+    let deadline = std::time::Instant::now() + Duration::from_secs(30);
+    loop {
+        let left = deadline.saturating_duration_since(std::time::Instant::now());
+        match event_rx
+            .recv_timeout(left)
+            .expect("no connection within 30 s")
+        {
+            NetEvent::Status(status) => statuses.push(status),
+            NetEvent::Connected { render_ranks, .. } => {
+                assert_eq!(render_ranks, 3);
+                break;
+            }
+            NetEvent::Message(_) => {}
+        }
+    }
+    let said = |needle: &str| statuses.iter().any(|s| s.contains(needle));
+    assert!(said("no answer from the relay"), "{statuses:?}");
+    assert!(
+        said("the relay refused the connection: wrong token"),
+        "{statuses:?}"
+    );
+    assert!(said("retrying in"), "{statuses:?}");
+}
