@@ -169,13 +169,18 @@ impl Slots {
 /// per pixel): the quantity whose min/max is the paper's load balance.
 /// O(pixels), one pass over the slots.
 pub fn rank_work(slots: &Slots, order: &PixelOrder, cost: &[f64]) -> Vec<f64> {
+    rank_work_at(slots, |position| cost[order.pixel(position) as usize])
+}
+
+/// [`rank_work`] with the cost of each order position given directly.
+pub fn rank_work_at(slots: &Slots, cost_at: impl Fn(u64) -> f64) -> Vec<f64> {
     let n = slots.ranks as u64;
     let mut work = vec![0.0; slots.ranks as usize];
     for slot in 0..slots.count() {
         let offset = slots.offset(slot);
         for i in 0..slots.slot_len(slot) {
             let rank = (i + n - offset) % n;
-            work[rank as usize] += cost[order.pixel(slot * n + i) as usize];
+            work[rank as usize] += cost_at(slot * n + i);
         }
     }
     work

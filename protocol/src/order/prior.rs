@@ -8,7 +8,7 @@
 //! any viewer make the same choice without a message.
 
 use super::selector::mix;
-use super::{load_balance, PixelOrder, Selector, Slots};
+use super::{load_balance, rank_work_at, PixelOrder, Selector, Slots};
 use std::collections::HashMap;
 use std::sync::Mutex;
 
@@ -78,7 +78,7 @@ fn best_on_prior(order: &PixelOrder, ranks: u32) -> Selector {
                             .map(|&pixel| cost[pixel as usize])
                             .collect();
                         for (sum, slots) in sums.iter_mut().zip(&candidates) {
-                            *sum += load_balance(&rank_work_in_order(slots, &in_order));
+                            *sum += load_balance(&rank_work_at(slots, |p| in_order[p as usize]));
                         }
                     }
                 })
@@ -101,19 +101,6 @@ fn best_on_prior(order: &PixelOrder, ranks: u32) -> Selector {
         }
     }
     Selector::CANDIDATES[best]
-}
-
-/// [`rank_work`] for a cost already laid out in order positions.
-fn rank_work_in_order(slots: &Slots, cost_in_order: &[f64]) -> Vec<f64> {
-    let n = slots.ranks as usize;
-    let mut work = vec![0.0; n];
-    for (slot, costs) in cost_in_order.chunks(n).enumerate() {
-        let offset = slots.offset(slot as u64) as usize;
-        for (i, cost) in costs.iter().enumerate() {
-            work[(i + n - offset) % n] += cost;
-        }
-    }
-    work
 }
 
 /// A number in `[0, 1)` from a hash: 53 bits, exactly representable.
