@@ -14,7 +14,7 @@
 use anyhow::{bail, Context, Result};
 use mpi::point_to_point::MatchedReceiveVec;
 use mpi::traits::*;
-use protocol::{PixelBatch, View};
+use protocol::{PixelBatch, Rendering, View};
 use serde::{Deserialize, Serialize};
 
 /// Rank 0 of the world communicator is the relay.
@@ -26,11 +26,18 @@ mod tag {
     pub const PIXELS: i32 = 3;
 }
 
-/// Relay to render ranks.
+/// Relay to render ranks. (One per view change: the size of its variants
+/// does not matter.)
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub enum Command {
-    /// Abandon whatever is being rendered; render `view` as `epoch` from slot 0.
-    Render { epoch: u64, view: View },
+    /// Abandon whatever is being rendered; render `view` with `rendering`
+    /// (validated by the relay) as `epoch` from slot 0.
+    Render {
+        epoch: u64,
+        view: View,
+        rendering: Rendering,
+    },
     /// Leave the render loop and finalize MPI.
     Shutdown,
 }
@@ -40,10 +47,12 @@ pub enum Command {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SceneInfo {
     pub view: View,
+    pub rendering: Rendering,
     pub dataset: protocol::DatasetFacts,
 }
 
-/// Render ranks to the relay.
+/// Render ranks to the relay. (The scene info comes once.)
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug)]
 pub enum Report {
     SceneInfo(SceneInfo),

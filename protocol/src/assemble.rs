@@ -172,6 +172,7 @@ mod tests {
                 height: 5,
                 pixel_format: Default::default(),
             },
+            rendering: Default::default(),
             render_ranks: ranks,
             selector: Selector::Linear,
         }

@@ -11,6 +11,9 @@
 //!   synthetic cost maps (`order::prior`), the same way by every party.
 //! - [`message`] and [`frame`]: the messages and their length-prefixed byte
 //!   encoding (documented in `PROTOCOL.md` beside this crate).
+//! - [`rendering`]: how a frame is shaded (mode, transfer function,
+//!   iso-surfaces, tolerance) as data, and the checks that keep a bad
+//!   setting from reaching a render rank.
 //! - [`connection`] (feature `tokio`): reading and writing frames on a stream.
 //! - [`assemble`]: turning pixel batches back into an image, and
 //!   [`preview`]: filling the pixels not yet received; `image_file`
@@ -28,9 +31,11 @@ pub mod image_file;
 pub mod message;
 pub mod order;
 pub mod preview;
+pub mod rendering;
 
 pub use frame::{decode_body, encode_body, encode_frame, ProtocolError, MAGIC, MAX_FRAME_LEN};
 pub use message::*;
+pub use rendering::Rendering;
 
 /// Bumped on every incompatible change of the wire format.
-pub const PROTOCOL_VERSION: u32 = 5;
+pub const PROTOCOL_VERSION: u32 = 6;

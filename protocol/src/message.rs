@@ -69,7 +69,9 @@ impl PixelFormat {
     }
 }
 
-/// Everything that determines a frame: a change of any of it is a new epoch.
+/// Where a frame is seen from, its size and pixel format; with its
+/// [`crate::Rendering`], everything that determines the frame: a change of
+/// either is a new epoch.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct View {
     pub camera: Camera,
@@ -167,20 +169,38 @@ pub struct DatasetFacts {
     pub points: u64,
     /// Smallest and largest value at the grid points (0 if not finite).
     pub value_range: [f64; 2],
+    /// How the interpolant's values are distributed over the unit cube:
+    /// counts of [`HISTOGRAM_SAMPLES`] samples on a uniform lattice, in
+    /// equal bins over `value_range` (values beyond it count in the end
+    /// bins). What the viewer draws its transfer function over.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub histogram: Vec<u64>,
 }
 
-/// Client to relay: render this view instead (starts a new epoch for all).
+/// The histogram's samples: the cell centres of a 32³ lattice (never on a
+/// grid plane, where sparse-grid points crowd).
+pub const HISTOGRAM_SAMPLES: usize = 32 * 32 * 32;
+
+/// The histogram's bins.
+pub const HISTOGRAM_BINS: usize = 64;
+
+/// Client to relay: render this view instead (starts a new epoch for all),
+/// with this rendering, or the current one if `None`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ViewChange {
     pub view: View,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rendering: Option<crate::Rendering>,
 }
 
 /// Relay to client: from now on every pixel belongs to `epoch`, rendered
-/// with `view` by `render_ranks` ranks under `selector` (see [`crate::order`]).
+/// with `view` and `rendering` by `render_ranks` ranks under `selector`
+/// (see [`crate::order`]).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct FrameStart {
     pub epoch: u64,
     pub view: View,
+    pub rendering: crate::Rendering,
     pub render_ranks: u32,
     pub selector: crate::order::Selector,
 }

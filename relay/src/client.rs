@@ -143,8 +143,18 @@ async fn read_requests<R: AsyncRead + Unpin>(
                 change.view.validate().map_err(|e| {
                     Refusal(ErrorCode::BadView, format!("view change refused: {e}"))
                 })?;
+                // Checked here, so that no rank ever sees a rendering it
+                // cannot do (a rank that fails ends the whole job).
+                if let Some(rendering) = &change.rendering {
+                    rendering.validate().map_err(|e| {
+                        Refusal(ErrorCode::BadView, format!("rendering refused: {e}"))
+                    })?;
+                }
                 // The cluster loop only stops taking requests at shutdown.
-                let _ = shared.to_cluster.send(ToCluster::ViewChange(change.view));
+                let _ = shared.to_cluster.send(ToCluster::ViewChange {
+                    view: change.view,
+                    rendering: change.rendering,
+                });
             }
             other => {
                 return Err(Refusal(

@@ -29,6 +29,7 @@ pub fn run(
     first_epoch: u64,
 ) -> Result<()> {
     let mut epoch = first_epoch;
+    let mut rendering = store.lock().rendering.clone();
     let mut last_report = Instant::now();
     loop {
         let mut busy = false;
@@ -44,12 +45,21 @@ pub fn run(
             }
         }
         match requests.try_recv() {
-            Ok(ToCluster::ViewChange(view)) => {
+            Ok(ToCluster::ViewChange {
+                view,
+                rendering: new_rendering,
+            }) => {
                 busy = true;
                 epoch += 1;
-                store.begin(epoch, view);
+                rendering = new_rendering.unwrap_or(rendering);
+                store.begin(epoch, view, rendering.clone());
+                let command = Command::Render {
+                    epoch,
+                    view,
+                    rendering: rendering.clone(),
+                };
                 for rank in 1..job.size {
-                    job.send_command(rank, &Command::Render { epoch, view });
+                    job.send_command(rank, &command);
                 }
             }
             Ok(ToCluster::Shutdown) | Err(TryRecvError::Disconnected) => break,

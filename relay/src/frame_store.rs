@@ -6,7 +6,7 @@
 //! same buffers, and the relay's memory is one frame, not one per viewer.
 
 use protocol::order::{Selector, Slots};
-use protocol::{FrameDone, FrameStart, Message, PixelBatch, Progress, View};
+use protocol::{FrameDone, FrameStart, Message, PixelBatch, Progress, Rendering, View};
 use std::sync::{Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 use tokio::sync::watch;
@@ -15,6 +15,7 @@ use tokio::sync::watch;
 pub struct FrameState {
     pub epoch: u64,
     pub view: View,
+    pub rendering: Rendering,
     pub slots: Slots,
     /// `rank_rgba[r]` holds rank r's first rays, in the view's pixel format.
     rank_rgba: Vec<Vec<u8>>,
@@ -27,10 +28,11 @@ pub struct FrameState {
 }
 
 impl FrameState {
-    fn new(epoch: u64, view: View, render_ranks: u32) -> Self {
+    fn new(epoch: u64, view: View, rendering: Rendering, render_ranks: u32) -> Self {
         Self {
             epoch,
             view,
+            rendering,
             slots: Slots::new(view.width, view.height, render_ranks, Selector::default()),
             rank_rgba: vec![Vec::new(); render_ranks as usize],
             done: 0,
@@ -44,6 +46,7 @@ impl FrameState {
         FrameStart {
             epoch: self.epoch,
             view: self.view,
+            rendering: self.rendering.clone(),
             render_ranks: self.slots.ranks,
             selector: self.slots.selector,
         }
@@ -125,9 +128,9 @@ pub struct FrameStore {
 }
 
 impl FrameStore {
-    pub fn new(epoch: u64, view: View, render_ranks: u32) -> Self {
+    pub fn new(epoch: u64, view: View, rendering: Rendering, render_ranks: u32) -> Self {
         Self {
-            state: Mutex::new(FrameState::new(epoch, view, render_ranks)),
+            state: Mutex::new(FrameState::new(epoch, view, rendering, render_ranks)),
             changed: watch::Sender::new(0),
         }
     }
@@ -146,9 +149,9 @@ impl FrameStore {
     /// The new assignment is computed before taking the lock (resolving the
     /// default selector for a new image size is O(pixels)), so writers are
     /// never held up by it.
-    pub fn begin(&self, epoch: u64, view: View) {
+    pub fn begin(&self, epoch: u64, view: View, rendering: Rendering) {
         let ranks = self.lock().slots.ranks;
-        let next = FrameState::new(epoch, view, ranks);
+        let next = FrameState::new(epoch, view, rendering, ranks);
         *self.lock() = next;
         self.notify();
     }

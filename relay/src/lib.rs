@@ -18,9 +18,14 @@ pub mod cluster_loop;
 pub mod frame_store;
 pub mod server;
 
-/// What a client asks of the MPI side.
+/// What a client asks of the MPI side (rarely: its size does not matter).
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug)]
 pub enum ToCluster {
-    ViewChange(protocol::View),
+    /// A new view, with a new rendering or (`None`) the current one.
+    ViewChange {
+        view: protocol::View,
+        rendering: Option<protocol::Rendering>,
+    },
     Shutdown,
 }

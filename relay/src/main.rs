@@ -105,7 +105,12 @@ fn run(job: &cluster::Job, args: Args) -> Result<()> {
     };
     job.broadcast_bytes(scene);
     let info = job.wait_for_scene_info()?;
-    let store = Arc::new(FrameStore::new(0, info.view, job.render_ranks()));
+    let store = Arc::new(FrameStore::new(
+        0,
+        info.view,
+        info.rendering.clone(),
+        job.render_ranks(),
+    ));
 
     let state_dir = args.state_dir.clone().unwrap_or_else(default_state_dir);
     create_private_dir(&state_dir)?;

@@ -74,7 +74,7 @@ struct AccuracyArgs {
     function: Option<String>,
     /// Mode (default: the scene's; volume and iso need the scene's
     /// transfer function or surfaces).
-    #[arg(long, value_enum)]
+    #[arg(long)]
     mode: Option<render_node::shading::Mode>,
     /// Grid level (default 8).
     #[arg(long, default_value_t = 8, value_parser = clap::value_parser!(u32).range(1..=20))]

@@ -35,7 +35,47 @@ impl Model {
             level: self.grid.level(),
             points: self.grid.num_points() as u64,
             value_range: [finite(low), finite(high)],
+            histogram: self.histogram([finite(low), finite(high)]),
         }
+    }
+
+    /// Counts of the interpolant's values at the cell centres of a uniform
+    /// lattice ([`protocol::HISTOGRAM_SAMPLES`]), in
+    /// [`protocol::HISTOGRAM_BINS`] equal bins over `range`; values beyond
+    /// it (or all of them, for an empty range) count in the nearest end bin.
+    pub fn histogram(&self, range: [f64; 2]) -> Vec<u64> {
+        let side = (protocol::HISTOGRAM_SAMPLES as f64).cbrt().round() as usize;
+        let centre = |k: usize| (k as f64 + 0.5) / side as f64;
+        let points: Vec<[f64; 3]> = (0..side * side * side)
+            .map(|k| {
+                [
+                    centre(k % side),
+                    centre(k / side % side),
+                    centre(k / side / side),
+                ]
+            })
+            .collect();
+        let bins = protocol::HISTOGRAM_BINS;
+        let mut counts = vec![0; bins];
+        let width = range[1] - range[0];
+        for value in self
+            .grid
+            .evaluate_batch(&points, crate::render::default_threads())
+        {
+            let bin = if width > 0.0 {
+                ((value - range[0]) / width * bins as f64).floor()
+            } else {
+                0.0
+            };
+            // NaN and values below the range go to bin 0.
+            counts[(bin.max(0.0) as usize).min(bins - 1)] += 1;
+        }
+        counts
+    }
+
+    /// Keeps, from now on, the subspaces that matter above `tolerance`.
+    pub fn set_tolerance(&mut self, tolerance: f64) {
+        self.tables = self.grid.ray_tables(tolerance);
     }
 
     /// Keeps every subspace that matters above `tolerance` (data units;
@@ -67,5 +107,34 @@ impl Model {
             enter,
             leave,
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn the_histogram_counts_every_lattice_sample_once() {
+        let scene = crate::scene::Scene::default();
+        let model = scene.build_model().unwrap();
+        let facts = model.facts(String::new());
+        assert_eq!(facts.histogram.len(), protocol::HISTOGRAM_BINS);
+        let total: u64 = facts.histogram.iter().sum();
+        assert_eq!(total as usize, protocol::HISTOGRAM_SAMPLES);
+        // The blobs are mostly empty space: the lowest bin holds the most.
+        let most = facts.histogram.iter().max().unwrap();
+        assert_eq!(facts.histogram[0], *most);
+        // An empty range puts everything in bin 0; values far outside a
+        // range go to the end bins.
+        assert_eq!(
+            model.histogram([0.0, 0.0])[0] as usize,
+            protocol::HISTOGRAM_SAMPLES
+        );
+        let below = model.histogram([10.0, 11.0]);
+        assert_eq!(below[0] as usize, protocol::HISTOGRAM_SAMPLES);
+        let above = model.histogram([-11.0, -10.0]);
+        assert_eq!(
+            above[protocol::HISTOGRAM_BINS - 1] as usize,
+            protocol::HISTOGRAM_SAMPLES
+        );
     }
 }

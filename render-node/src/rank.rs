@@ -5,10 +5,11 @@
 use crate::camera::CameraRays;
 use crate::model::Model;
 use crate::scene::Scene;
+use crate::shading::Trace;
 use anyhow::{Context, Result};
 use cluster::{Command, Job, SceneInfo};
 use protocol::order::{PixelOrder, Selector, Slots};
-use protocol::{PixelBatch, View};
+use protocol::{PixelBatch, Rendering, View};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -62,7 +63,8 @@ pub struct RankOptions {
     pub flood: bool,
 }
 
-/// How a frame ended.
+/// How a frame ended (once a frame: its size does not matter).
+#[allow(clippy::large_enum_variant)]
 enum Ended {
     Complete,
     Interrupted(Command),
@@ -70,8 +72,10 @@ enum Ended {
 
 struct RenderRank<'a> {
     job: &'a Job,
-    scene: &'a Scene,
     model: Model,
+    /// The current frame's shading and tolerance (the model keeps the
+    /// subspaces this tolerance needs).
+    rendering: Rendering,
     options: RankOptions,
     /// The order depends only on the image size: kept across epochs.
     order: PixelOrder,
@@ -90,6 +94,7 @@ pub fn run(job: &Job, scene: &Scene, options: RankOptions) -> Result<()> {
     if job.rank == cluster::RELAY_RANK + 1 {
         job.send_scene_info(&SceneInfo {
             view: scene.view,
+            rendering: scene.rendering(),
             dataset: model.facts(scene.description()),
         });
     }
@@ -100,8 +105,8 @@ pub fn run(job: &Job, scene: &Scene, options: RankOptions) -> Result<()> {
     }
     let mut rank = RenderRank {
         job,
-        scene,
         model,
+        rendering: scene.rendering(),
         options,
         order: PixelOrder::new(0, 0),
         rays_rendered: 0,
@@ -110,10 +115,18 @@ pub fn run(job: &Job, scene: &Scene, options: RankOptions) -> Result<()> {
     let mut next = Command::Render {
         epoch: 0,
         view: scene.view,
+        rendering: scene.rendering(),
     };
     loop {
         let (epoch, view) = match next {
-            Command::Render { epoch, view } => (epoch, view),
+            Command::Render {
+                epoch,
+                view,
+                rendering,
+            } => {
+                rank.set_rendering(rendering);
+                (epoch, view)
+            }
             Command::Shutdown => return Ok(()),
         };
         next = match rank.render_frame(epoch, &view)? {
@@ -124,6 +137,15 @@ pub fn run(job: &Job, scene: &Scene, options: RankOptions) -> Result<()> {
 }
 
 impl RenderRank<'_> {
+    /// Renders with `rendering` from now on; a new tolerance re-selects the
+    /// subspaces the exact walk keeps (the grid itself stays).
+    fn set_rendering(&mut self, rendering: Rendering) {
+        if rendering.tolerance != self.rendering.tolerance {
+            self.model.set_tolerance(rendering.tolerance);
+        }
+        self.rendering = rendering;
+    }
+
     fn wait_for_command(&self) -> Result<Command> {
         let mut interrupted_at = None;
         loop {
@@ -174,9 +196,12 @@ impl RenderRank<'_> {
             };
             let pixel = self.order.pixel(position);
             let ray = camera.ray(pixel % view.width, pixel / view.width);
-            self.scene
-                .shading
-                .shade_into(&self.model, &ray, view.pixel_format, &mut batch.rgba);
+            self.rendering.shading.shade_into(
+                &self.model,
+                &ray,
+                view.pixel_format,
+                &mut batch.rgba,
+            );
             self.count_ray();
             if batch.count() as usize >= limit.get()
                 || batch_started.elapsed() >= self.options.batch_interval

@@ -4,7 +4,7 @@
 use crate::camera::CameraRays;
 use crate::model::Model;
 use crate::scene::Scene;
-use crate::shading::{to_rgba8, Shading, Traced};
+use crate::shading::{to_rgba8, Shading, Trace, Traced};
 use anyhow::Result;
 use protocol::image_file::{self, Format};
 use protocol::View;

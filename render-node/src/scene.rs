@@ -5,7 +5,7 @@
 
 use crate::camera::WorldBox;
 use crate::model::Model;
-use crate::shading::{Method, Mode, Shading};
+use crate::shading::Shading;
 use anyhow::{anyhow, Context, Result};
 use protocol::{Camera, View};
 use serde::{Deserialize, Serialize};
@@ -64,16 +64,7 @@ impl Default for Scene {
                 height: 256,
                 pixel_format: Default::default(),
             },
-            shading: Shading {
-                mode: Mode::Xray,
-                method: Method::Exact,
-                step: 1.0 / 256.0,
-                exposure: 6.0,
-                transfer: Vec::new(),
-                isosurfaces: Vec::new(),
-                saturation: 0.99,
-                background: [0.0; 3],
-            },
+            shading: Shading::default(),
             tolerance: 0.0,
             world_box: WorldBox::default(),
         }
@@ -96,17 +87,19 @@ impl Scene {
         scene.source()?;
         scene.basis()?;
         scene
-            .shading
+            .rendering()
             .validate()
             .and_then(|()| scene.world_box.validate())
             .map_err(|e| anyhow!("invalid scene: {e}"))?;
-        if !(scene.tolerance >= 0.0 && scene.tolerance.is_finite()) {
-            return Err(anyhow!(
-                "invalid scene: tolerance must be a number >= 0, got {}",
-                scene.tolerance
-            ));
-        }
         Ok(scene)
+    }
+
+    /// How the scene's first frame is rendered.
+    pub fn rendering(&self) -> protocol::Rendering {
+        protocol::Rendering {
+            shading: self.shading.clone(),
+            tolerance: self.tolerance,
+        }
     }
 
     /// The grid, the subspaces the tolerance keeps, and where it is.

@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{exchange, hello, next, receive_frame, refusal, TIMEOUT};
+use common::{exchange, hello, next, receive_frame, refusal, view, TIMEOUT};
 use protocol::frame::MAGIC;
 use protocol::{Camera, ErrorCode, Message, View, PROTOCOL_VERSION};
 use sparsecast_tests::{digest, Image, Job, JobSpec};
@@ -43,6 +43,27 @@ async fn bad_clients_get_clear_errors_while_a_good_client_is_served() {
     let (code, message) = refusal(&exchange(&job.address, &garbage_after_magic));
     assert_eq!(code, ErrorCode::Malformed);
     assert!(message.contains("unknown message kind 200"), "{message}");
+
+    // A rendering no rank could do is refused by name, before any rank
+    // sees it; the job goes on.
+    let mut careless = connect(&job.address, &job.token(), TIMEOUT).await.unwrap();
+    let mut rendering = protocol::Rendering::default();
+    rendering.shading.mode = protocol::rendering::Mode::Volume;
+    let change = protocol::ViewChange {
+        view: view([2.0, 1.0, 2.0], 64),
+        rendering: Some(rendering),
+    };
+    careless.send_change(change).await.unwrap();
+    let message = loop {
+        if let Message::Error(error) = next(&mut careless).await {
+            assert_eq!(error.code, ErrorCode::BadView);
+            break error.message;
+        }
+    };
+    assert!(
+        message.contains("rendering refused: shading.transfer is empty"),
+        "{message}"
+    );
 
     let frame = receive_frame(&mut good, &mut Reception::default(), 0).await;
     assert_eq!((frame.width, frame.height), (256, 256));

@@ -1,12 +1,14 @@
 //! Streamed frames of every render mode, against the real MPI job over real
 //! sockets: the final frame and the previews after the first 1/64 and 1/16
-//! of the order are snapshots, the same for 1, 2, 3 and 5 render ranks; and
-//! the float pixel format carries exactly the offline renderer's floats.
+//! of the order are snapshots, the same for 1, 2, 3 and 5 render ranks; the
+//! float pixel format carries exactly the offline renderer's floats; and a
+//! rendering a viewer sends restarts the frame as the scene with it renders.
 
 mod common;
 
 use common::{next, TIMEOUT};
 use protocol::preview::Fill;
+use protocol::Rendering;
 use sparsecast_tests::{
     bin, digest, headless, mode_scene, read_exr, read_png, Image, Job, JobSpec, Scratch,
 };
@@ -115,9 +117,14 @@ async fn every_mode_streams_its_snapshots_with_one_two_three_and_five_ranks() {
 
 /// The offline renderer's EXR of `mode`'s scene.
 fn offline_exr(scratch: &Scratch, mode: &str) -> Vec<[f32; 4]> {
-    let scene = scratch.path(&format!("offline-{mode}.toml"));
-    std::fs::write(&scene, mode_scene(mode)).unwrap();
-    let exr = scratch.path(&format!("offline-{mode}.exr"));
+    offline_exr_of(scratch, mode, &mode_scene(mode))
+}
+
+/// The offline renderer's EXR of the scene `text`, in files named `name`.
+fn offline_exr_of(scratch: &Scratch, name: &str, text: &str) -> Vec<[f32; 4]> {
+    let scene = scratch.path(&format!("offline-{name}.toml"));
+    std::fs::write(&scene, text).unwrap();
+    let exr = scratch.path(&format!("offline-{name}.exr"));
     let out = std::process::Command::new("timeout")
         .args(["-k", "5", "120"])
         .arg(bin("render-node"))
@@ -164,5 +171,98 @@ fn the_float_pixel_format_carries_the_offline_renderers_floats_exactly() {
         // The display bytes are those of the RGBA8 format's snapshot.
         let display = read_png(&png).unwrap();
         insta::assert_snapshot!(format!("streamed_{mode}_final"), digest(&display));
+    }
+}
+
+/// The rendering of `mode`'s scene file: its shading and tolerance.
+fn mode_rendering(mode: &str) -> Rendering {
+    #[derive(serde::Deserialize)]
+    struct SceneRendering {
+        shading: protocol::rendering::Shading,
+        tolerance: f64,
+    }
+    let scene: SceneRendering = toml::from_str(&mode_scene(mode)).unwrap();
+    Rendering {
+        shading: scene.shading,
+        tolerance: scene.tolerance,
+    }
+}
+
+fn same_bits(a: &[[f32; 4]], b: &[[f32; 4]]) -> bool {
+    a.len() == b.len()
+        && a.iter()
+            .zip(b)
+            .all(|(a, b)| a.map(f32::to_bits) == b.map(f32::to_bits))
+}
+
+#[test]
+fn a_rendering_sent_by_a_viewer_restarts_the_frame_as_the_scene_with_it_renders() {
+    let scratch = Scratch::new();
+    // The job starts on the built-in X-ray scene; viewers ask for others.
+    let mut job = Job::start(&JobSpec {
+        render_ranks: 3,
+        ..Default::default()
+    })
+    .unwrap();
+    let ask = |name: &str, rendering: &Rendering, args: &[&str], output: &std::path::Path| {
+        let file = scratch.path(&format!("{name}.json"));
+        std::fs::write(&file, serde_json::to_vec(rendering).unwrap()).unwrap();
+        let mut all = vec!["--rendering", file.to_str().unwrap()];
+        all.extend_from_slice(args);
+        let result = headless(&job, &all, output).unwrap();
+        let stdout = String::from_utf8_lossy(&result.stdout);
+        assert!(result.status.success(), "{stdout}\n{}", job.stderr());
+    };
+    for mode in ["volume", "iso", "mip"] {
+        let png = scratch.path(&format!("{mode}.png"));
+        ask(mode, &mode_rendering(mode), &[], &png);
+        let streamed = read_png(&png).unwrap();
+        insta::assert_snapshot!(format!("streamed_{mode}_final"), digest(&streamed));
+    }
+    // A tolerance leaves subspaces out on every rank: the floats are the
+    // offline renderer's with that tolerance, not the exact ones.
+    let mut coarse = mode_rendering("xray");
+    coarse.tolerance = 0.05;
+    let exr = scratch.path("coarse.exr");
+    ask("coarse", &coarse, &["--float"], &exr);
+    let streamed = read_exr(&exr).1;
+    let scene = mode_scene("xray").replace("tolerance = 0.0", "tolerance = 0.05");
+    assert!(same_bits(
+        &streamed,
+        &offline_exr_of(&scratch, "coarse", &scene)
+    ));
+    assert!(!same_bits(&streamed, &offline_exr(&scratch, "xray")));
+    assert!(job.stop().unwrap().success(), "{}", job.stderr());
+}
+
+#[test]
+fn a_bad_rendering_file_is_refused_by_the_viewer_with_the_field_named() {
+    let scratch = Scratch::new();
+    let cases = [
+        (
+            r#"{"shading": {"step": 0.0, "exposure": 1.0}, "tolerance": 0}"#,
+            "shading.step",
+        ),
+        (
+            r#"{"shading": {"step": 0.01, "exposure": 1.0}}"#,
+            "missing field `tolerance`",
+        ),
+        ("not json", "invalid rendering file"),
+    ];
+    for (i, (text, named)) in cases.into_iter().enumerate() {
+        let file = scratch.path(&format!("bad{i}.json"));
+        std::fs::write(&file, text).unwrap();
+        let out = std::process::Command::new("timeout")
+            .args(["-k", "5", "30"])
+            .arg(bin("viewer"))
+            .args(["--headless", "--connect", "127.0.0.1:9", "--token", "x"])
+            .arg("--rendering")
+            .arg(&file)
+            .args(["-o", "unused.png"])
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{stderr}");
+        assert!(stderr.contains(named), "{named}: {stderr}");
     }
 }

@@ -29,6 +29,7 @@ fn frame_start(side: u32) -> FrameStart {
             height: side,
             pixel_format: PixelFormat::Rgba8,
         },
+        rendering: Default::default(),
         render_ranks: RANKS,
         selector: Selector::Shuffled,
     }

@@ -5,8 +5,9 @@
 
 use crate::client::{self, Reception, Update};
 use crate::preview_worker::PreviewWorker;
+use crate::settings::SettingsPanel;
 use eframe::egui;
-use protocol::{Message, View};
+use protocol::{Message, Rendering, View, ViewChange};
 use std::sync::mpsc;
 use std::time::Duration;
 
@@ -53,14 +54,15 @@ pub fn run(options: Options) -> anyhow::Result<()> {
 
 pub struct ViewerApp {
     events: mpsc::Receiver<NetEvent>,
-    views: tokio::sync::mpsc::UnboundedSender<View>,
+    views: tokio::sync::mpsc::UnboundedSender<ViewChange>,
     reception: Reception,
     status: String,
     render_ranks: u32,
     texture: Option<egui::TextureHandle>,
     texture_stale: bool,
-    /// The view the user is steering to; sent once per UI frame at most.
-    wanted: Option<View>,
+    /// The view (and, after a settings change, the rendering) the user is
+    /// steering to; sent once per UI frame at most.
+    wanted: Option<ViewChange>,
     wanted_sent: bool,
     exit_when_done: bool,
     screenshot_when_done: Option<std::path::PathBuf>,
@@ -78,6 +80,10 @@ pub struct ViewerApp {
     /// Makes the previews; started with the first UI frame (it needs the
     /// context to wake the UI).
     previews: Option<PreviewWorker>,
+    settings: SettingsPanel,
+    /// Why the last settings change was not sent (it should not happen: the
+    /// panel's widgets keep values valid).
+    settings_error: Option<String>,
 }
 
 impl ViewerApp {
@@ -96,7 +102,7 @@ impl ViewerApp {
     /// network thread's two ends, or a test's.
     pub fn new(
         events: mpsc::Receiver<NetEvent>,
-        views: tokio::sync::mpsc::UnboundedSender<View>,
+        views: tokio::sync::mpsc::UnboundedSender<ViewChange>,
         options: &Options,
     ) -> Self {
         Self {
@@ -118,6 +124,8 @@ impl ViewerApp {
             previews: None,
             address: options.address.clone(),
             dataset: None,
+            settings: SettingsPanel::default(),
+            settings_error: None,
         }
     }
 
@@ -234,6 +242,20 @@ impl ViewerApp {
             }
         });
         egui::Panel::top("tools").show(ui, |ui| self.toolbar(ui));
+        if self.settings.open {
+            // A fixed width: the transfer function's plot must not move
+            // under the pointer when a row below it changes.
+            egui::Panel::right("settings")
+                .resizable(false)
+                .exact_size(320.0)
+                .show(ui, |ui| {
+                    egui::ScrollArea::vertical()
+                        .scroll_bar_visibility(
+                            egui::scroll_area::ScrollBarVisibility::AlwaysVisible,
+                        )
+                        .show(ui, |ui| self.settings_panel(ui))
+                });
+        }
         egui::CentralPanel::default().show(ui, |ui| {
             let Some(texture) = &self.texture else {
                 ui.centered_and_justified(|ui| ui.label("waiting for the first frame"));
@@ -249,8 +271,8 @@ impl ViewerApp {
         self.shortcuts(&ctx);
         self.screenshot_if_done(&ctx);
         if !self.wanted_sent {
-            if let Some(view) = self.wanted {
-                let _ = self.views.send(view);
+            if let Some(change) = &self.wanted {
+                let _ = self.views.send(change.clone());
             }
             self.wanted_sent = true;
         }
@@ -260,15 +282,54 @@ impl ViewerApp {
 impl ViewerApp {
     /// The view to change: the one being steered to, else the one on screen.
     fn steered_view(&self) -> Option<View> {
+        let frame = self.reception.frame.as_ref();
         self.wanted
-            .or_else(|| self.reception.frame.as_ref().map(|f| f.start.view))
+            .as_ref()
+            .map(|w| w.view)
+            .or_else(|| frame.map(|f| f.start.view))
     }
 
+    /// The rendering to change: the one asked for last, else the frame's.
+    fn steered_rendering(&self) -> Option<Rendering> {
+        let frame = self.reception.frame.as_ref();
+        let asked = self.wanted.as_ref().and_then(|w| w.rendering.clone());
+        asked.or_else(|| frame.map(|f| f.start.rendering.clone()))
+    }
+
+    /// A camera change sends no rendering unless this window changed it, so
+    /// that it never undoes another viewer's settings.
     fn set_camera(&mut self, change: impl FnOnce(&protocol::Camera) -> protocol::Camera) {
         if let Some(mut view) = self.steered_view() {
             view.camera = change(&view.camera);
-            self.wanted = Some(view);
+            let rendering = self.wanted.take().and_then(|w| w.rendering);
+            self.wanted = Some(ViewChange { view, rendering });
             self.wanted_sent = false;
+        }
+    }
+
+    /// The settings panel, on the view and rendering being steered to.
+    fn settings_panel(&mut self, ui: &mut egui::Ui) {
+        let (Some(mut view), Some(mut rendering)) = (self.steered_view(), self.steered_rendering())
+        else {
+            ui.label("settings appear with the first frame");
+            return;
+        };
+        let facts = self.dataset.as_ref();
+        if self.settings.show(ui, &mut view, &mut rendering, facts) {
+            match view.validate().and_then(|()| rendering.validate()) {
+                Ok(()) => {
+                    self.wanted = Some(ViewChange {
+                        view,
+                        rendering: Some(rendering),
+                    });
+                    self.wanted_sent = false;
+                    self.settings_error = None;
+                }
+                Err(error) => self.settings_error = Some(format!("not sent: {error}")),
+            }
+        }
+        if let Some(error) = &self.settings_error {
+            ui.colored_label(ui.visuals().error_fg_color, error);
         }
     }
 
@@ -414,6 +475,9 @@ impl ViewerApp {
                 self.texture_stale = true;
             }
             ui.separator();
+            ui.toggle_value(&mut self.settings.open, "Settings")
+                .on_hover_text("mode, transfer function, iso-surfaces, tolerance, image size");
+            ui.separator();
             for extension in ["png", "exr"] {
                 if ui
                     .button(format!("Save {}", extension.to_uppercase()))
@@ -461,7 +525,7 @@ fn network_thread(
     token: String,
     ctx: egui::Context,
     events: mpsc::Sender<NetEvent>,
-    mut views: tokio::sync::mpsc::UnboundedReceiver<View>,
+    mut views: tokio::sync::mpsc::UnboundedReceiver<ViewChange>,
 ) {
     let runtime = tokio::runtime::Builder::new_current_thread()
         .enable_all()
@@ -507,8 +571,8 @@ fn network_thread(
                                 Ok(None) => break "the relay closed the connection".to_string(),
                                 Err(error) => break format!("connection lost: {error}"),
                             },
-                            view = views.recv() => match view {
-                                Some(view) => if let Err(error) = connection.send_view(view).await {
+                            change = views.recv() => match change {
+                                Some(change) => if let Err(error) = connection.send_change(change).await {
                                     break format!("connection lost: {error:#}");
                                 },
                                 None => return,

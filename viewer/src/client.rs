@@ -79,10 +79,17 @@ pub async fn connect(address: &str, token: &str, timeout: Duration) -> Result<Co
 }
 
 impl Connection {
+    /// Asks for `view`, rendered as now.
     pub async fn send_view(&mut self, view: View) -> Result<()> {
-        self.writer
-            .send(&Message::ViewChange(ViewChange { view }))
-            .await?;
+        self.send_change(ViewChange {
+            view,
+            rendering: None,
+        })
+        .await
+    }
+
+    pub async fn send_change(&mut self, change: ViewChange) -> Result<()> {
+        self.writer.send(&Message::ViewChange(change)).await?;
         Ok(())
     }
 }

@@ -4,7 +4,7 @@
 
 use crate::client::{self, Reception, Update};
 use anyhow::Result;
-use protocol::{PixelFormat, ProtocolError, View};
+use protocol::{PixelFormat, ProtocolError, Rendering, View, ViewChange};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
@@ -36,6 +36,9 @@ pub struct Options {
     pub token: String,
     /// Ask the relay for this view first, and wait for a frame of it.
     pub view: Option<View>,
+    /// Ask for this rendering first (with `view`, or the relay's current
+    /// view), and wait for a frame of it.
+    pub rendering: Option<Rendering>,
     /// Ask for the float pixel format (of `view`, or of the relay's current
     /// view): EXR outputs then hold the renderer's floats.
     pub float: bool,
@@ -154,9 +157,19 @@ async fn session(options: &Options, deadline: Instant) -> Result<Captured, Failu
         // Ask for the view only if the relay is not already on it: a view
         // change restarts the frame, and a reconnect must not.
         let wanted = wanted_view(options, frame.start.view);
-        if frame.start.view != wanted {
+        let wanted_rendering = options.rendering.as_ref();
+        if frame.start.view != wanted
+            || wanted_rendering.is_some_and(|r| *r != frame.start.rendering)
+        {
             if !asked {
-                connection.send_view(wanted).await.map_err(Failure::Lost)?;
+                let change = ViewChange {
+                    view: wanted,
+                    rendering: options.rendering.clone(),
+                };
+                connection
+                    .send_change(change)
+                    .await
+                    .map_err(Failure::Lost)?;
                 asked = true;
             }
             continue;

@@ -5,8 +5,9 @@
 //! This crate owns the client side of a connection ([`client`]), the camera
 //! navigation ([`navigation`]), the window's frame status (`status`: progress,
 //! rays/s, time left, a bar per render rank), the preview worker that keeps
-//! reconstruction off the UI thread (`preview_worker`) and the two front
-//! ends ([`app`], [`headless`]). It speaks only `protocol` and never links
+//! reconstruction off the UI thread (`preview_worker`), the render settings
+//! panel (`settings`, with the transfer-function editor `transfer_editor`)
+//! and the two front ends ([`app`], [`headless`]). It speaks only `protocol` and never links
 //! MPI: a workstation has none.
 
 pub mod app;
@@ -15,7 +16,9 @@ pub mod headless;
 pub mod latency;
 pub mod navigation;
 mod preview_worker;
+mod settings;
 mod status;
+mod transfer_editor;
 
 /// Where the token comes from: `--token`, `SPARSECAST_TOKEN`, or a file.
 pub fn resolve_token(

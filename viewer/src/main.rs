@@ -28,6 +28,10 @@ struct Args {
     /// Headless: a JSON view to ask for first.
     #[arg(long)]
     view: Option<PathBuf>,
+    /// Headless: a JSON rendering (shading and tolerance, as
+    /// `protocol::Rendering`) to ask for first.
+    #[arg(long)]
+    rendering: Option<PathBuf>,
     /// Headless: ask for the float pixel format, so that EXR outputs hold
     /// the renderer's floats (colours, or raw X-ray/MIP values) exactly.
     #[arg(long)]
@@ -96,22 +100,21 @@ fn run(args: Args) -> Result<()> {
             args.timeout
         );
     }
-    let view = match &args.view {
-        Some(path) => {
-            let text =
-                std::fs::read(path).with_context(|| format!("reading view {}", path.display()))?;
-            let view: protocol::View = serde_json::from_slice(&text)
-                .with_context(|| format!("invalid view file {}", path.display()))?;
-            view.validate()
-                .map_err(|e| anyhow::anyhow!("invalid view file {}: {e}", path.display()))?;
-            Some(view)
-        }
-        None => None,
-    };
+    let view = args
+        .view
+        .as_deref()
+        .map(|path| read_json("view", path, protocol::View::validate))
+        .transpose()?;
+    let rendering = args
+        .rendering
+        .as_deref()
+        .map(|path| read_json("rendering", path, protocol::Rendering::validate))
+        .transpose()?;
     headless::run(&headless::Options {
         address: args.connect,
         token,
         view,
+        rendering,
         float: args.float,
         until: args.until,
         outputs: args.outputs,
@@ -119,6 +122,20 @@ fn run(args: Args) -> Result<()> {
         max_read_rate: args.max_read_rate,
     })?;
     Ok(())
+}
+
+/// Reads a JSON `what` file and checks it with `validate`; errors name the
+/// file and the field.
+fn read_json<T: serde::de::DeserializeOwned>(
+    what: &str,
+    path: &std::path::Path,
+    validate: impl Fn(&T) -> Result<(), String>,
+) -> Result<T> {
+    let text = std::fs::read(path).with_context(|| format!("reading {what} {}", path.display()))?;
+    let value: T = serde_json::from_slice(&text)
+        .with_context(|| format!("invalid {what} file {}", path.display()))?;
+    validate(&value).map_err(|e| anyhow::anyhow!("invalid {what} file {}: {e}", path.display()))?;
+    Ok(value)
 }
 
 fn positive_rate(text: &str) -> Result<f64, String> {

@@ -1,5 +1,6 @@
 use super::*;
 use crate::order::Selector;
+use crate::Rendering;
 use proptest::prelude::*;
 
 fn camera() -> Camera {
@@ -9,6 +10,28 @@ fn camera() -> Camera {
         up: [0.0, 1.0, 0.0],
         vertical_fov_deg: 40.0,
         orthographic_height: None,
+    }
+}
+
+/// A rendering with every part set: a transfer function and a surface.
+fn volume_rendering() -> Rendering {
+    use crate::rendering::{ControlPoint, IsoSurface, Mode, Shading};
+    Rendering {
+        shading: Shading {
+            mode: Mode::Volume,
+            transfer: vec![ControlPoint {
+                value: 0.25,
+                color: [0.1, 0.2, 0.9],
+                density: 3.0,
+            }],
+            isosurfaces: vec![IsoSurface {
+                value: 0.5,
+                color: [1.0, 0.7, 0.3],
+                opacity: 0.4,
+            }],
+            ..Shading::default()
+        },
+        tolerance: 1e-3,
     }
 }
 
@@ -36,12 +59,17 @@ fn samples() -> Vec<Message> {
                 level: 6,
                 points: 2561,
                 value_range: [-0.5, 1.25],
+                histogram: vec![3, 0, 7],
             }),
         }),
-        Message::ViewChange(ViewChange { view }),
+        Message::ViewChange(ViewChange {
+            view,
+            rendering: None,
+        }),
         Message::FrameStart(FrameStart {
             epoch: 7,
             view,
+            rendering: Rendering::default(),
             render_ranks: 3,
             selector: Selector::Linear,
         }),
@@ -73,6 +101,7 @@ fn samples() -> Vec<Message> {
                 pixel_format: PixelFormat::Rgba8Float,
                 ..view
             },
+            rendering: Some(volume_rendering()),
         }),
         Message::Pixels(PixelBatch {
             epoch: 7,
@@ -271,8 +300,8 @@ proptest! {
             pixel_format: Default::default(),
         };
         let mut bytes = bytes::BytesMut::new();
-        encode_frame(&Message::ViewChange(ViewChange { view }), &mut bytes);
+        encode_frame(&Message::ViewChange(ViewChange { view, rendering: None }), &mut bytes);
         let (decoded, _) = parse_frame(&bytes).unwrap().unwrap();
-        prop_assert_eq!(decoded, Message::ViewChange(ViewChange { view }));
+        prop_assert_eq!(decoded, Message::ViewChange(ViewChange { view, rendering: None }));
     }
 }

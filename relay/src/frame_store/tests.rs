@@ -29,7 +29,7 @@ fn batch(epoch: u64, rank: u32, first_slot: u32, count: u32) -> PixelBatch {
 
 #[test]
 fn stale_batches_are_dropped_and_gaps_refused() {
-    let store = FrameStore::new(3, view(4, 4), 2);
+    let store = FrameStore::new(3, view(4, 4), Rendering::default(), 2);
     assert_eq!(store.accept(0, &batch(2, 0, 0, 2)), Ok(false));
     assert_eq!(store.accept(0, &batch(3, 0, 0, 2)), Ok(true));
     assert!(store
@@ -48,7 +48,7 @@ fn stale_batches_are_dropped_and_gaps_refused() {
 
 #[test]
 fn a_batch_in_another_pixel_format_than_the_frames_is_refused() {
-    let store = FrameStore::new(1, view(4, 4), 1);
+    let store = FrameStore::new(1, view(4, 4), Rendering::default(), 1);
     let mut float = batch(1, 0, 0, 1);
     float.format = protocol::PixelFormat::Rgba8Float;
     float.rgba = vec![0; 20];
@@ -61,7 +61,7 @@ fn a_batch_in_another_pixel_format_than_the_frames_is_refused() {
 
 #[test]
 fn a_slow_client_gets_everything_in_bounded_pieces_and_one_frame_done() {
-    let store = FrameStore::new(1, view(10, 7), 3);
+    let store = FrameStore::new(1, view(10, 7), Rendering::default(), 3);
     let slots = store.lock().slots.clone();
     for rank in 0..3 {
         let rays = slots.rays_of(rank) as u32;
@@ -107,12 +107,12 @@ fn a_slow_client_gets_everything_in_bounded_pieces_and_one_frame_done() {
 
 #[test]
 fn a_new_epoch_restarts_the_client_with_a_frame_start() {
-    let store = FrameStore::new(1, view(4, 4), 1);
+    let store = FrameStore::new(1, view(4, 4), Rendering::default(), 1);
     store.accept(0, &batch(1, 0, 0, 5)).unwrap();
     let mut cursor = ClientCursor::default();
     let mut out = Vec::new();
     cursor.collect(&store.lock(), 1 << 20, &mut out);
-    store.begin(2, view(3, 3));
+    store.begin(2, view(3, 3), Rendering::default());
     out.clear();
     cursor.collect(&store.lock(), 1 << 20, &mut out);
     assert!(matches!(&out[..], [Message::FrameStart(s)] if s.epoch == 2 && s.view.width == 3));
@@ -120,7 +120,7 @@ fn a_new_epoch_restarts_the_client_with_a_frame_start() {
 
 #[test]
 fn the_last_progress_of_a_frame_is_never_rate_limited() {
-    let store = FrameStore::new(1, view(4, 2), 1);
+    let store = FrameStore::new(1, view(4, 2), Rendering::default(), 1);
     let mut cursor = ClientCursor::default();
     let mut out = Vec::new();
     store.accept(0, &batch(1, 0, 0, 3)).unwrap();

@@ -10,20 +10,10 @@
 //! depend on their order, so hits still to come can only lie behind).
 
 use super::composite::Compositor;
-use super::{Method, Samples, Shading, Traced};
+use super::{IsoSurface, Method, Samples, Shading, Traced};
 use crate::camera::Ray;
 use crate::model::Model;
 use sparse_grid::{Crossing, LevelCrossings};
-
-/// One surface: where the field equals `value`, in `color` (RGB in [0, 1])
-/// with `opacity` in (0, 1].
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct IsoSurface {
-    pub value: f64,
-    pub color: [f64; 3],
-    pub opacity: f64,
-}
 
 /// Excursions past an iso-value of at most this times the data's magnitude
 /// ([`Model::magnitude`]) are touches, not surfaces: well above the walk's
@@ -154,24 +144,4 @@ fn lit(surface: &IsoSurface, model: &Model, ray: &Ray, s: f64) -> [f64; 3] {
     surface
         .color
         .map(|c| (c * (AMBIENT + DIFFUSE * facing) + highlight).min(1.0))
-}
-
-/// Why these surfaces cannot be drawn, naming the field.
-pub fn validate(surfaces: &[IsoSurface]) -> Result<(), String> {
-    for (i, surface) in surfaces.iter().enumerate() {
-        if !surface.value.is_finite() {
-            return Err(format!(
-                "shading.isosurfaces[{i}].value must be finite, got {}",
-                surface.value
-            ));
-        }
-        super::check_rgb(&format!("shading.isosurfaces[{i}].color"), surface.color)?;
-        if !(surface.opacity > 0.0 && surface.opacity <= 1.0) {
-            return Err(format!(
-                "shading.isosurfaces[{i}].opacity must be in (0, 1], got {}",
-                surface.opacity
-            ));
-        }
-    }
-    Ok(())
 }

@@ -17,85 +17,13 @@
 
 mod composite;
 mod iso;
-mod transfer;
 mod volume;
 
-pub use iso::IsoSurface;
-pub use transfer::ControlPoint;
+pub use protocol::rendering::{transfer, ControlPoint, IsoSurface, Method, Mode, Shading};
 
 use crate::camera::Ray;
 use crate::model::Model;
 use protocol::PixelFormat;
-
-/// What a pixel shows.
-#[derive(
-    Clone,
-    Copy,
-    Debug,
-    Default,
-    PartialEq,
-    Eq,
-    serde::Serialize,
-    serde::Deserialize,
-    clap::ValueEnum,
-)]
-#[serde(rename_all = "snake_case")]
-pub enum Mode {
-    /// The line integral of the field along the ray inside the cube.
-    #[default]
-    Xray,
-    /// The maximum of the field along the ray inside the cube (0 for a ray
-    /// that misses it).
-    Mip,
-    /// Emission-absorption through `transfer`, front to back.
-    Volume,
-    /// The `isosurfaces`, semi-transparent, lit from the eye.
-    Iso,
-}
-
-/// How the value is computed.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Method {
-    /// From the exact cubic segments (up to rounding).
-    #[default]
-    Exact,
-    /// From pointwise midpoint samples with steps no longer than `step`.
-    Sampled,
-}
-
-#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Shading {
-    #[serde(default)]
-    pub mode: Mode,
-    #[serde(default)]
-    pub method: Method,
-    /// Largest sample spacing in world units: the sampled method's, and the
-    /// volume mode's (both methods) for its emission-absorption sum. The
-    /// ray's interval is split into equal steps no longer than this.
-    pub step: f64,
-    /// `k` in the grey mapping `1 - exp(-k v)` of X-ray and MIP.
-    pub exposure: f64,
-    /// Volume mode: control points, sorted by value (see [`ControlPoint`]).
-    #[serde(default)]
-    pub transfer: Vec<ControlPoint>,
-    /// Iso mode: the surfaces.
-    #[serde(default)]
-    pub isosurfaces: Vec<IsoSurface>,
-    /// Volume and iso modes: a ray stops once its opacity reaches this
-    /// (early ray termination; 1 never stops early). What lies behind can
-    /// change the pixel by at most `1 - saturation`.
-    #[serde(default = "default_saturation")]
-    pub saturation: f64,
-    /// Volume and iso modes: the colour behind the volume, RGB in [0, 1].
-    #[serde(default)]
-    pub background: [f64; 3],
-}
-
-fn default_saturation() -> f64 {
-    0.99
-}
 
 /// What one ray gives.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -111,17 +39,37 @@ pub struct Traced {
     pub cost: u64,
 }
 
-impl Shading {
-    /// What `world_ray` shows. The exact method walks the subspaces `model` keeps,
-    /// so it is within `model.tables.error_bound()` of the full interpolant
-    /// pointwise (times the chord length for an integral); the sampled method
-    /// evaluates the whole grid.
-    pub fn trace(&self, model: &Model, world_ray: &Ray) -> Traced {
+/// Tracing rays with a [`Shading`] (the settings are protocol data; how a
+/// ray is traced with them is this crate's).
+pub trait Trace {
+    /// What `world_ray` shows. The exact method walks the subspaces `model`
+    /// keeps, so it is within `model.tables.error_bound()` of the full
+    /// interpolant pointwise (times the chord length for an integral); the
+    /// sampled method evaluates the whole grid.
+    fn trace(&self, model: &Model, world_ray: &Ray) -> Traced;
+
+    /// The display bytes of a ray.
+    fn shade(&self, model: &Model, ray: &Ray) -> [u8; 4] {
+        to_rgba8(self.trace(model, ray).rgba)
+    }
+
+    /// A ray's pixel appended in `format`: the display bytes, and for the
+    /// float format what the EXR output holds for it.
+    fn shade_into(&self, model: &Model, ray: &Ray, format: PixelFormat, out: &mut Vec<u8>);
+
+    /// The float pixel of a traced ray, as in the EXR output: the composited
+    /// colour (volume, iso), or the raw value in R, G and B with alpha 1
+    /// (X-ray, MIP).
+    fn float_pixel(&self, traced: &Traced) -> [f32; 4];
+}
+
+impl Trace for Shading {
+    fn trace(&self, model: &Model, world_ray: &Ray) -> Traced {
         // From here on the ray is in grid coordinates, its parameter still
         // world distance.
         let ray = &model.world.to_grid(world_ray);
         let Some((enter, leave)) = ray.clip_to_unit_cube() else {
-            return self.nothing();
+            return nothing(self);
         };
         let (value, cost) = match (self.mode, self.method) {
             (Mode::Volume, _) => {
@@ -161,46 +109,12 @@ impl Shading {
         }
     }
 
-    /// A ray that misses the cube: black for X-ray and MIP, the background
-    /// otherwise.
-    fn nothing(&self) -> Traced {
-        let [r, g, b] = match self.mode {
-            Mode::Xray | Mode::Mip => [0.0; 3],
-            Mode::Volume | Mode::Iso => self.background,
-        };
-        Traced {
-            value: 0.0,
-            rgba: [r, g, b, 1.0],
-            cost: 0,
-        }
-    }
-
-    /// Whether the display is a colour composite (float output: colours)
-    /// rather than a grey mapping of a raw value (float output: the value).
-    pub fn is_composite(&self) -> bool {
-        matches!(self.mode, Mode::Volume | Mode::Iso)
-    }
-
-    /// The grey level of an X-ray or MIP value, in [0, 1].
-    pub fn grey(&self, value: f64) -> f64 {
-        1.0 - (-self.exposure * value.max(0.0)).exp()
-    }
-
-    pub fn shade(&self, model: &Model, ray: &Ray) -> [u8; 4] {
-        to_rgba8(self.trace(model, ray).rgba)
-    }
-
-    /// A ray's pixel appended in `format`: the display bytes, and for the
-    /// float format what the EXR output holds for it.
-    pub fn shade_into(&self, model: &Model, ray: &Ray, format: PixelFormat, out: &mut Vec<u8>) {
+    fn shade_into(&self, model: &Model, ray: &Ray, format: PixelFormat, out: &mut Vec<u8>) {
         let traced = self.trace(model, ray);
         format.push(to_rgba8(traced.rgba), self.float_pixel(&traced), out);
     }
 
-    /// The float pixel of a traced ray, as in the EXR output: the composited
-    /// colour (volume, iso), or the raw value in R, G and B with alpha 1
-    /// (X-ray, MIP).
-    pub fn float_pixel(&self, traced: &Traced) -> [f32; 4] {
+    fn float_pixel(&self, traced: &Traced) -> [f32; 4] {
         if self.is_composite() {
             traced.rgba.map(|c| c as f32)
         } else {
@@ -208,48 +122,19 @@ impl Shading {
             [v, v, v, 1.0]
         }
     }
-
-    /// Why these settings cannot render, naming the field.
-    pub fn validate(&self) -> Result<(), String> {
-        if !(self.step > 0.0 && self.step.is_finite()) {
-            return Err(format!(
-                "shading.step must be a positive number, got {}",
-                self.step
-            ));
-        }
-        if !self.exposure.is_finite() {
-            return Err(format!(
-                "shading.exposure must be a finite number, got {}",
-                self.exposure
-            ));
-        }
-        if !(self.saturation > 0.0 && self.saturation <= 1.0) {
-            return Err(format!(
-                "shading.saturation must be in (0, 1], got {}",
-                self.saturation
-            ));
-        }
-        check_rgb("shading.background", self.background)?;
-        transfer::validate(&self.transfer)?;
-        iso::validate(&self.isosurfaces)?;
-        match self.mode {
-            Mode::Volume if self.transfer.is_empty() => Err(
-                "shading.transfer is empty: volume mode needs at least one control point".into(),
-            ),
-            Mode::Iso if self.isosurfaces.is_empty() => {
-                Err("shading.isosurfaces is empty: iso mode needs at least one surface".into())
-            }
-            _ => Ok(()),
-        }
-    }
 }
 
-/// Why `color` (the scene field `field`) is no RGB colour in [0, 1].
-fn check_rgb(field: &str, color: [f64; 3]) -> Result<(), String> {
-    if color.iter().all(|c| (0.0..=1.0).contains(c)) {
-        Ok(())
-    } else {
-        Err(format!("{field} must be RGB in [0, 1], got {color:?}"))
+/// A ray that misses the cube: black for X-ray and MIP, the background
+/// otherwise.
+fn nothing(shading: &Shading) -> Traced {
+    let [r, g, b] = match shading.mode {
+        Mode::Xray | Mode::Mip => [0.0; 3],
+        Mode::Volume | Mode::Iso => shading.background,
+    };
+    Traced {
+        value: 0.0,
+        rgba: [r, g, b, 1.0],
+        cost: 0,
     }
 }
 

@@ -12,6 +12,7 @@ use egui_kittest::kittest::Queryable;
 use egui_kittest::Harness;
 use glam::DVec3;
 use protocol::order::{PixelOrder, Selector, Slots};
+use protocol::rendering::Mode;
 use protocol::{FrameDone, FrameStart, PixelBatch, PixelFormat, Progress};
 
 const ADDRESS: &str = "127.0.0.1:4790";
@@ -19,7 +20,7 @@ const ADDRESS: &str = "127.0.0.1:4790";
 struct Window {
     harness: Harness<'static, ViewerApp>,
     events: mpsc::Sender<NetEvent>,
-    views: tokio::sync::mpsc::UnboundedReceiver<View>,
+    views: tokio::sync::mpsc::UnboundedReceiver<ViewChange>,
 }
 
 use crate::navigation::test_camera as camera;
@@ -33,6 +34,7 @@ fn frame_start() -> FrameStart {
             height: 48,
             pixel_format: PixelFormat::Rgba8,
         },
+        rendering: Rendering::default(),
         render_ranks: 2,
         selector: Selector::Shuffled,
     }
@@ -104,6 +106,15 @@ impl Window {
     }
 
     fn connect_and_start(&self) {
+        self.connect();
+        self.send(NetEvent::Message(Message::FrameStart(frame_start())));
+    }
+
+    /// Connected to a relay whose dataset has values 0 to 1.25, mostly 0.
+    fn connect(&self) {
+        let histogram = (0..protocol::HISTOGRAM_BINS as u64)
+            .map(|bin| 20_000 / (1 + bin * bin))
+            .collect();
         self.send(NetEvent::Connected {
             render_ranks: 2,
             dataset: Some(protocol::DatasetFacts {
@@ -113,15 +124,19 @@ impl Window {
                 level: 6,
                 points: 2561,
                 value_range: [0.0, 1.25],
+                histogram,
             }),
         });
-        self.send(NetEvent::Message(Message::FrameStart(frame_start())));
     }
 
     fn deliver(&self, share: f64) {
-        let start = frame_start();
-        let batches = batches(&start, share);
-        let progress = progress(&start, &batches);
+        self.deliver_of(&frame_start(), share);
+    }
+
+    /// The first `share` of each rank's rays of the frame `start`.
+    fn deliver_of(&self, start: &FrameStart, share: f64) {
+        let batches = batches(start, share);
+        let progress = progress(start, &batches);
         for batch in batches {
             self.send(NetEvent::Message(Message::Pixels(batch)));
         }
@@ -129,10 +144,14 @@ impl Window {
     }
 
     fn complete(&self) {
-        self.deliver(1.0);
+        self.complete_of(&frame_start());
+    }
+
+    fn complete_of(&self, start: &FrameStart) {
+        self.deliver_of(start, 1.0);
         self.send(NetEvent::Message(Message::FrameDone(FrameDone {
-            epoch: 1,
-            pixels: frame_start().view.pixels(),
+            epoch: start.epoch,
+            pixels: start.view.pixels(),
             elapsed_ms: 1234,
         })));
     }
@@ -155,12 +174,32 @@ impl Window {
     }
 
     /// The newest view change the window sent, if any.
-    fn last_view_sent(&mut self) -> Option<View> {
+    fn last_change_sent(&mut self) -> Option<ViewChange> {
         let mut last = None;
-        while let Ok(view) = self.views.try_recv() {
-            last = Some(view);
+        while let Ok(change) = self.views.try_recv() {
+            last = Some(change);
         }
         last
+    }
+
+    fn last_view_sent(&mut self) -> Option<View> {
+        self.last_change_sent().map(|change| change.view)
+    }
+
+    /// A click of `button` at `pos`: move there, press, release.
+    fn click_at(&mut self, pos: egui::Pos2, button: egui::PointerButton) {
+        self.harness.hover_at(pos);
+        self.harness.step();
+        for pressed in [true, false] {
+            self.harness.event(egui::Event::PointerButton {
+                pos,
+                button,
+                pressed,
+                modifiers: egui::Modifiers::NONE,
+            });
+            self.harness.step();
+        }
+        self.harness.remove_cursor();
     }
 
     fn image_centre(&self) -> egui::Pos2 {
@@ -275,6 +314,166 @@ fn a_preset_and_its_shortcut_send_a_view_change_that_restarts_the_frame() {
     window.harness.key_press(egui::Key::R);
     window.settle();
     assert_eq!(window.last_view_sent().unwrap().camera, camera());
+}
+
+/// A complete frame rendered in volume mode with the window's first
+/// transfer function, and the settings panel open on it.
+fn volume_window() -> (Window, FrameStart) {
+    let mut window = window();
+    window.connect();
+    let mut start = frame_start();
+    start.rendering.shading.mode = Mode::Volume;
+    start.rendering.shading.transfer = crate::settings::default_transfer([0.0, 1.25]);
+    window.send(NetEvent::Message(Message::FrameStart(start.clone())));
+    window.complete_of(&start);
+    window.settle();
+    window.harness.get_by_label("Settings").click();
+    window.settle();
+    (window, start)
+}
+
+#[test]
+fn settings_open() {
+    let (mut window, _) = volume_window();
+    window.harness.get_by_label_contains("transfer function");
+    assert!(window
+        .harness
+        .query_all_by_label_contains("tolerance")
+        .next()
+        .is_some());
+    window.harness.snapshot("settings_open");
+    assert_eq!(
+        window.last_change_sent(),
+        None,
+        "opening the panel sends nothing"
+    );
+}
+
+#[test]
+fn a_settings_change_sends_the_rendering_and_its_frame_restarts() {
+    let mut window = window();
+    window.connect_and_start();
+    window.complete();
+    window.settle();
+    window.harness.get_by_label("Settings").click();
+    window.settle();
+    // Iso mode gets a first surface, half-way through the values.
+    window.harness.get_by_label("Iso-surfaces").click();
+    window.settle();
+    let change = window.last_change_sent().expect("a view change");
+    assert_eq!(change.view, frame_start().view);
+    let rendering = change.rendering.expect("the new rendering");
+    assert_eq!(rendering.shading.mode, Mode::Iso);
+    assert_eq!(rendering.shading.isosurfaces.len(), 1);
+    assert_eq!(rendering.shading.isosurfaces[0].value, 0.625);
+    assert!(rendering.validate().is_ok());
+    // The relay restarts the frame with it: the window follows, from 0 %.
+    let restarted = FrameStart {
+        epoch: 2,
+        rendering,
+        ..frame_start()
+    };
+    window.send(NetEvent::Message(Message::FrameStart(restarted.clone())));
+    window.settle();
+    window.harness.get_by_label_contains("0.0% complete");
+    window.harness.get_by_label_contains("epoch 2");
+    window.deliver_of(&restarted, 0.5);
+    window.settle();
+    window.harness.get_by_label_contains("50.0% complete");
+    // An image size preset is a view change with the rendering kept.
+    window.harness.get_by_label("512²").click();
+    window.settle();
+    let change = window.last_change_sent().expect("a view change");
+    assert_eq!((change.view.width, change.view.height), (512, 512));
+    assert_eq!(change.rendering, Some(restarted.rendering));
+}
+
+#[test]
+fn the_transfer_function_editor_moves_adds_and_removes_points() {
+    let (mut window, start) = volume_window();
+    let points = &start.rendering.shading.transfer;
+    let plot = window
+        .harness
+        .state()
+        .settings
+        .transfer
+        .last_plot
+        .expect("the plot");
+    // Drag the second point up by a quarter of the plot's height.
+    let from = plot.screen_at(points[1].value, points[1].density);
+    let to = from - egui::vec2(0.0, plot.rect.height() / 4.0);
+    window.harness.drag_at(from);
+    window.harness.step();
+    for step in 1..=8 {
+        window
+            .harness
+            .hover_at(from + (to - from) * step as f32 / 8.0);
+        window.harness.step();
+    }
+    window.harness.drop_at(to);
+    window.settle();
+    let moved = window
+        .last_change_sent()
+        .unwrap()
+        .rendering
+        .unwrap()
+        .shading
+        .transfer;
+    assert_eq!(
+        window.harness.state().settings.transfer.last_plot,
+        Some(plot)
+    );
+    assert_eq!(moved.len(), 4);
+    let expected = points[1].density + plot.density_max / 4.0;
+    assert!(
+        (moved[1].density - expected).abs() < 0.02 * plot.density_max,
+        "{moved:?}"
+    );
+    assert!((moved[1].value - points[1].value).abs() < 0.01, "{moved:?}");
+    assert_eq!(moved[0], points[0]);
+    // The frame on screen is still the old one until the relay restarts it;
+    // let it restart with the moved points, then click empty space.
+    let restarted = FrameStart {
+        epoch: 2,
+        rendering: protocol::Rendering {
+            shading: protocol::rendering::Shading {
+                transfer: moved.clone(),
+                ..start.rendering.shading.clone()
+            },
+            ..start.rendering.clone()
+        },
+        ..start.clone()
+    };
+    window.send(NetEvent::Message(Message::FrameStart(restarted)));
+    window.settle();
+    let plot = window.harness.state().settings.transfer.last_plot.unwrap();
+    let empty = plot.screen_at(1.2, plot.density_max * 0.9);
+    window.click_at(empty, egui::PointerButton::Primary);
+    window.settle();
+    let added = window
+        .last_change_sent()
+        .unwrap()
+        .rendering
+        .unwrap()
+        .shading
+        .transfer;
+    assert_eq!(added.len(), 5, "{added:?}");
+    assert!((added[4].value - 1.2).abs() < 0.01 && added[3].value < added[4].value);
+    assert!(protocol::rendering::transfer::validate(&added).is_ok());
+    // A right-click on a point removes it (here the first one).
+    // (The panel's content changed below the plot, so it may have moved.)
+    let plot = window.harness.state().settings.transfer.last_plot.unwrap();
+    let first = plot.screen_at(added[0].value, added[0].density);
+    window.click_at(first, egui::PointerButton::Secondary);
+    window.settle();
+    let removed = window
+        .last_change_sent()
+        .unwrap()
+        .rendering
+        .unwrap()
+        .shading
+        .transfer;
+    assert_eq!(removed, added[1..], "{removed:?}");
 }
 
 /// A relay's answer to one hello, written by hand: a length-prefixed frame

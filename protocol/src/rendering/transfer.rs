@@ -14,7 +14,11 @@ pub struct ControlPoint {
 }
 
 /// Colour and density at data value `v`, interpolated linearly.
+/// No points at all is transparent black.
 pub fn at(points: &[ControlPoint], v: f64) -> ([f64; 3], f64) {
+    if points.is_empty() {
+        return ([0.0; 3], 0.0);
+    }
     let next = points.partition_point(|p| p.value <= v);
     if next == 0 {
         return (points[0].color, points[0].density);
@@ -43,6 +47,13 @@ pub fn max_density(points: &[ControlPoint], low: f64, high: f64) -> f64 {
 
 /// Why these control points are no transfer function, naming the field.
 pub fn validate(points: &[ControlPoint]) -> Result<(), String> {
+    if points.len() > super::MAX_CONTROL_POINTS {
+        return Err(format!(
+            "shading.transfer has {} control points, more than the {} allowed",
+            points.len(),
+            super::MAX_CONTROL_POINTS
+        ));
+    }
     for (i, p) in points.iter().enumerate() {
         if !p.value.is_finite() {
             return Err(format!(
@@ -94,6 +105,7 @@ mod tests {
         assert_eq!(at(&tf, 1.5), ([0.75; 3], 5.0));
         assert_eq!(at(&tf, 7.0), ([0.5; 3], 0.0));
         assert_eq!(at(&tf[..1], 3.0), ([0.0; 3], 0.0));
+        assert_eq!(at(&[], 3.0), ([0.0; 3], 0.0));
     }
 
     #[test]

@@ -1,0 +1,253 @@
+//! How a frame is rendered, beyond where it is seen from: the mode and its
+//! parameters ([`Shading`]: transfer function, iso-surfaces, exposure, ...)
+//! and the tolerance, together a [`Rendering`]. These are plain data: the
+//! render ranks trace rays with them (how is render-node's business), the
+//! viewer edits them, and the relay checks them with
+//! [`Rendering::validate`] before any rank sees them, so a bad transfer
+//! function from a viewer is refused by name instead of ending the job.
+
+pub mod transfer;
+
+pub use transfer::ControlPoint;
+
+use serde::{Deserialize, Serialize};
+
+/// What a pixel shows.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Mode {
+    /// The line integral of the field along the ray inside the cube.
+    #[default]
+    Xray,
+    /// The maximum of the field along the ray inside the cube (0 for a ray
+    /// that misses it).
+    Mip,
+    /// Emission-absorption through `transfer`, front to back.
+    Volume,
+    /// The `isosurfaces`, semi-transparent, lit from the eye.
+    Iso,
+}
+
+impl Mode {
+    pub const ALL: [Mode; 4] = [Mode::Xray, Mode::Mip, Mode::Volume, Mode::Iso];
+
+    /// The name in scene files and on command lines.
+    pub fn name(self) -> &'static str {
+        match self {
+            Mode::Xray => "xray",
+            Mode::Mip => "mip",
+            Mode::Volume => "volume",
+            Mode::Iso => "iso",
+        }
+    }
+}
+
+impl std::fmt::Display for Mode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Mode {
+    type Err = String;
+
+    fn from_str(name: &str) -> Result<Self, String> {
+        Mode::ALL
+            .into_iter()
+            .find(|mode| mode.name() == name)
+            .ok_or_else(|| format!("unknown mode {name:?}: the modes are xray, mip, volume, iso"))
+    }
+}
+
+/// How the value is computed.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Method {
+    /// From the exact cubic segments (up to rounding).
+    #[default]
+    Exact,
+    /// From pointwise midpoint samples with steps no longer than `step`.
+    Sampled,
+}
+
+/// One surface: where the field equals `value`, in `color` (RGB in [0, 1])
+/// with `opacity` in (0, 1].
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct IsoSurface {
+    pub value: f64,
+    pub color: [f64; 3],
+    pub opacity: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Shading {
+    #[serde(default)]
+    pub mode: Mode,
+    #[serde(default)]
+    pub method: Method,
+    /// Largest sample spacing in world units: the sampled method's, and the
+    /// volume mode's (both methods) for its emission-absorption sum. The
+    /// ray's interval is split into equal steps no longer than this.
+    pub step: f64,
+    /// `k` in the grey mapping `1 - exp(-k v)` of X-ray and MIP.
+    pub exposure: f64,
+    /// Volume mode: control points, sorted by value (see [`ControlPoint`]).
+    #[serde(default)]
+    pub transfer: Vec<ControlPoint>,
+    /// Iso mode: the surfaces.
+    #[serde(default)]
+    pub isosurfaces: Vec<IsoSurface>,
+    /// Volume and iso modes: a ray stops once its opacity reaches this
+    /// (early ray termination; 1 never stops early). What lies behind can
+    /// change the pixel by at most `1 - saturation`.
+    #[serde(default = "default_saturation")]
+    pub saturation: f64,
+    /// Volume and iso modes: the colour behind the volume, RGB in [0, 1].
+    #[serde(default)]
+    pub background: [f64; 3],
+}
+
+fn default_saturation() -> f64 {
+    0.99
+}
+
+/// The built-in scene's: X-ray, exact, exposure 6.
+impl Default for Shading {
+    fn default() -> Self {
+        Self {
+            mode: Mode::Xray,
+            method: Method::Exact,
+            step: 1.0 / 256.0,
+            exposure: 6.0,
+            transfer: Vec::new(),
+            isosurfaces: Vec::new(),
+            saturation: default_saturation(),
+            background: [0.0; 3],
+        }
+    }
+}
+
+/// Shortest sample spacing accepted, in world units: a ray through the unit
+/// cube then takes at most about 170 000 samples, so one ray cannot hold a
+/// rank (which only looks for a new view between rays) for minutes.
+pub const MIN_STEP: f64 = 1e-5;
+
+/// Most control points in a transfer function.
+pub const MAX_CONTROL_POINTS: usize = 256;
+
+/// Most iso-surfaces: each one is a root search along every segment.
+pub const MAX_ISOSURFACES: usize = 16;
+
+impl Shading {
+    /// Whether the display is a colour composite (float output: colours)
+    /// rather than a grey mapping of a raw value (float output: the value).
+    pub fn is_composite(&self) -> bool {
+        matches!(self.mode, Mode::Volume | Mode::Iso)
+    }
+
+    /// The grey level of an X-ray or MIP value, in [0, 1].
+    pub fn grey(&self, value: f64) -> f64 {
+        1.0 - (-self.exposure * value.max(0.0)).exp()
+    }
+
+    /// Why these settings cannot render, naming the field.
+    pub fn validate(&self) -> Result<(), String> {
+        if !(self.step >= MIN_STEP && self.step.is_finite()) {
+            return Err(format!(
+                "shading.step must be a number >= {MIN_STEP} (world units), got {}",
+                self.step
+            ));
+        }
+        if !self.exposure.is_finite() {
+            return Err(format!(
+                "shading.exposure must be a finite number, got {}",
+                self.exposure
+            ));
+        }
+        if !(self.saturation > 0.0 && self.saturation <= 1.0) {
+            return Err(format!(
+                "shading.saturation must be in (0, 1], got {}",
+                self.saturation
+            ));
+        }
+        check_rgb("shading.background", self.background)?;
+        transfer::validate(&self.transfer)?;
+        validate_isosurfaces(&self.isosurfaces)?;
+        match self.mode {
+            Mode::Volume if self.transfer.is_empty() => Err(
+                "shading.transfer is empty: volume mode needs at least one control point".into(),
+            ),
+            Mode::Iso if self.isosurfaces.is_empty() => {
+                Err("shading.isosurfaces is empty: iso mode needs at least one surface".into())
+            }
+            _ => Ok(()),
+        }
+    }
+}
+
+/// Why these surfaces cannot be drawn, naming the field.
+fn validate_isosurfaces(surfaces: &[IsoSurface]) -> Result<(), String> {
+    if surfaces.len() > MAX_ISOSURFACES {
+        return Err(format!(
+            "shading.isosurfaces has {} surfaces, more than the {MAX_ISOSURFACES} allowed",
+            surfaces.len()
+        ));
+    }
+    for (i, surface) in surfaces.iter().enumerate() {
+        if !surface.value.is_finite() {
+            return Err(format!(
+                "shading.isosurfaces[{i}].value must be finite, got {}",
+                surface.value
+            ));
+        }
+        check_rgb(&format!("shading.isosurfaces[{i}].color"), surface.color)?;
+        if !(surface.opacity > 0.0 && surface.opacity <= 1.0) {
+            return Err(format!(
+                "shading.isosurfaces[{i}].opacity must be in (0, 1], got {}",
+                surface.opacity
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Why `color` (the field `field`) is no RGB colour in [0, 1].
+fn check_rgb(field: &str, color: [f64; 3]) -> Result<(), String> {
+    if color.iter().all(|c| (0.0..=1.0).contains(c)) {
+        Ok(())
+    } else {
+        Err(format!("{field} must be RGB in [0, 1], got {color:?}"))
+    }
+}
+
+/// Everything about a frame that is not its camera, size or pixel format:
+/// a change of it is a new epoch, as a change of the [`crate::View`] is.
+/// The default is the built-in scene's, exact.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Rendering {
+    pub shading: Shading,
+    /// Data units the exact renderer may deviate from the full interpolant
+    /// by, at most, anywhere: subspaces whose surpluses sum to less are left
+    /// out. 0 renders the grid exactly.
+    pub tolerance: f64,
+}
+
+impl Rendering {
+    /// Why this rendering cannot be done, naming the field.
+    pub fn validate(&self) -> Result<(), String> {
+        self.shading.validate()?;
+        if !(self.tolerance >= 0.0 && self.tolerance.is_finite()) {
+            return Err(format!(
+                "tolerance must be a number >= 0, got {}",
+                self.tolerance
+            ));
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests;

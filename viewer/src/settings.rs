@@ -1,0 +1,275 @@
+//! The render settings panel: mode, the transfer function over the data's
+//! histogram, iso-surfaces, tolerance, image size. It edits a copy of the
+//! view and rendering being steered to; the window sends a change as a view
+//! change, which restarts the frame on every rank. Widgets keep every value
+//! in its valid range, and the window checks the result with
+//! `Rendering::validate` before sending, so the relay never has to refuse
+//! what this panel makes.
+
+use crate::transfer_editor::TransferEditor;
+use eframe::egui;
+use protocol::rendering::{ControlPoint, IsoSurface, Method, Mode, MAX_ISOSURFACES, MIN_STEP};
+use protocol::{DatasetFacts, Rendering, View};
+
+/// What the panel remembers between frames.
+#[derive(Debug, Default)]
+pub struct SettingsPanel {
+    pub open: bool,
+    pub(crate) transfer: TransferEditor,
+}
+
+/// The data values the editors span: the dataset's range, widened if it is
+/// a single value (or unknown).
+pub fn value_range(facts: Option<&DatasetFacts>) -> [f64; 2] {
+    let [low, high] = facts.map_or([0.0, 1.0], |f| f.value_range);
+    if high > low {
+        [low, high]
+    } else {
+        [low - 0.5, low + 0.5]
+    }
+}
+
+/// A first transfer function for data in `range`: transparent at the low
+/// end, denser and warmer towards the high end.
+pub fn default_transfer([low, high]: [f64; 2]) -> Vec<ControlPoint> {
+    let at = |t: f64| low + t * (high - low);
+    let point = |t: f64, color: [f64; 3], density: f64| ControlPoint {
+        value: at(t),
+        color,
+        density,
+    };
+    vec![
+        point(0.1, [0.1, 0.2, 0.9], 0.0),
+        point(0.3, [0.2, 0.5, 1.0], 3.0),
+        point(0.6, [0.2, 1.0, 0.4], 12.0),
+        point(0.9, [1.0, 0.8, 0.2], 60.0),
+    ]
+}
+
+/// A first iso-surface: half-way through `range`, half opaque.
+pub fn default_surface([low, high]: [f64; 2]) -> IsoSurface {
+    IsoSurface {
+        value: 0.5 * (low + high),
+        color: [0.9, 0.9, 0.9],
+        opacity: 0.5,
+    }
+}
+
+fn mode_label(mode: Mode) -> &'static str {
+    match mode {
+        Mode::Xray => "X-ray",
+        Mode::Mip => "MIP",
+        Mode::Volume => "Volume",
+        Mode::Iso => "Iso-surfaces",
+    }
+}
+
+fn rgb_button(ui: &mut egui::Ui, color: &mut [f64; 3]) -> bool {
+    let mut rgb = color.map(|c| c as f32);
+    let changed = ui.color_edit_button_rgb(&mut rgb).changed();
+    if changed {
+        *color = rgb.map(|c| (c as f64).clamp(0.0, 1.0));
+    }
+    changed
+}
+
+impl SettingsPanel {
+    /// Shows the settings of `view` and `rendering`; true if the user
+    /// changed any.
+    pub fn show(
+        &mut self,
+        ui: &mut egui::Ui,
+        view: &mut View,
+        rendering: &mut Rendering,
+        facts: Option<&DatasetFacts>,
+    ) -> bool {
+        let range = value_range(facts);
+        let mut changed = self.mode(ui, rendering, range);
+        let shading = &mut rendering.shading;
+        ui.separator();
+        match shading.mode {
+            Mode::Xray | Mode::Mip => {
+                changed |= ui
+                    .add(
+                        egui::Slider::new(&mut shading.exposure, 0.01..=1000.0)
+                            .logarithmic(true)
+                            .text("exposure"),
+                    )
+                    .on_hover_text("k in the grey level 1 - exp(-k v)")
+                    .changed();
+            }
+            Mode::Volume => {
+                ui.label("transfer function (density over value; histogram of the data)");
+                let histogram = facts.map_or(&[][..], |f| &f.histogram[..]);
+                changed |= self
+                    .transfer
+                    .show(ui, &mut shading.transfer, range, histogram);
+            }
+            Mode::Iso => changed |= surfaces(ui, &mut shading.isosurfaces, range),
+        }
+        ui.separator();
+        changed |= quality(ui, rendering, range);
+        ui.separator();
+        changed |= image_size(ui, view);
+        changed
+    }
+
+    /// The mode buttons; a mode that needs a transfer function or surfaces
+    /// gets a first one if it has none.
+    fn mode(&mut self, ui: &mut egui::Ui, rendering: &mut Rendering, range: [f64; 2]) -> bool {
+        let shading = &mut rendering.shading;
+        let before = shading.mode;
+        ui.horizontal_wrapped(|ui| {
+            for mode in Mode::ALL {
+                ui.selectable_value(&mut shading.mode, mode, mode_label(mode));
+            }
+        });
+        if shading.mode == Mode::Volume && shading.transfer.is_empty() {
+            shading.transfer = default_transfer(range);
+            self.transfer.selected = None;
+        }
+        if shading.mode == Mode::Iso && shading.isosurfaces.is_empty() {
+            shading.isosurfaces.push(default_surface(range));
+        }
+        shading.mode != before
+    }
+}
+
+/// The iso-surfaces: value, colour, opacity each; add and remove.
+fn surfaces(ui: &mut egui::Ui, surfaces: &mut Vec<IsoSurface>, range: [f64; 2]) -> bool {
+    let mut changed = false;
+    let mut remove = None;
+    // Iso mode needs a surface: the last one cannot be removed.
+    let removable = surfaces.len() > 1;
+    for (i, surface) in surfaces.iter_mut().enumerate() {
+        ui.horizontal(|ui| {
+            changed |= rgb_button(ui, &mut surface.color);
+            changed |= ui
+                .add(egui::Slider::new(&mut surface.value, range[0]..=range[1]).text("value"))
+                .changed();
+            if ui
+                .add_enabled(removable, egui::Button::new("Remove"))
+                .on_hover_text("remove this surface")
+                .clicked()
+            {
+                remove = Some(i);
+            }
+        });
+        changed |= ui
+            .add(egui::Slider::new(&mut surface.opacity, 0.01..=1.0).text("opacity"))
+            .changed();
+    }
+    if let Some(i) = remove {
+        surfaces.remove(i);
+        changed = true;
+    }
+    let room = surfaces.len() < MAX_ISOSURFACES;
+    if ui
+        .add_enabled(room, egui::Button::new("Add surface"))
+        .clicked()
+    {
+        surfaces.push(default_surface(range));
+        changed = true;
+    }
+    changed
+}
+
+/// Method, sample step, early termination, background, tolerance.
+fn quality(ui: &mut egui::Ui, rendering: &mut Rendering, range: [f64; 2]) -> bool {
+    let shading = &mut rendering.shading;
+    let mut changed = false;
+    ui.horizontal(|ui| {
+        ui.label("method");
+        changed |= ui
+            .selectable_value(&mut shading.method, Method::Exact, "exact")
+            .on_hover_text("closed form on the interpolant's cubic segments")
+            .changed();
+        changed |= ui
+            .selectable_value(&mut shading.method, Method::Sampled, "sampled")
+            .on_hover_text("pointwise samples at most one step apart")
+            .changed();
+    });
+    let stepped = shading.method == Method::Sampled || shading.mode == Mode::Volume;
+    if stepped {
+        changed |= ui
+            .add(
+                egui::Slider::new(&mut shading.step, MIN_STEP..=0.1)
+                    .logarithmic(true)
+                    .text("step (world units)"),
+            )
+            .changed();
+    }
+    if shading.is_composite() {
+        changed |= ui
+            .add(egui::Slider::new(&mut shading.saturation, 0.5..=1.0).text("stop at opacity"))
+            .changed();
+        ui.horizontal(|ui| {
+            ui.label("background");
+            changed |= rgb_button(ui, &mut shading.background);
+        });
+    }
+    let largest = (range[1].abs().max(range[0].abs())).max(1e-12);
+    changed |= ui
+        .add(
+            egui::Slider::new(&mut rendering.tolerance, 0.0..=largest)
+                .logarithmic(true)
+                .smallest_positive(largest * 1e-9)
+                .text("tolerance"),
+        )
+        .on_hover_text(
+            "data units the exact walk may deviate by: subspaces that matter less are left out",
+        )
+        .changed();
+    changed
+}
+
+/// Width and height, and square presets.
+fn image_size(ui: &mut egui::Ui, view: &mut View) -> bool {
+    let mut changed = false;
+    ui.horizontal(|ui| {
+        for (name, side) in [("width", &mut view.width), ("height", &mut view.height)] {
+            let label = ui.label(name);
+            changed |= ui
+                .add(egui::DragValue::new(side).range(1..=View::MAX_SIDE))
+                .labelled_by(label.id)
+                .changed();
+        }
+    });
+    ui.horizontal(|ui| {
+        for side in [256, 512, 1024, 2048] {
+            if ui.button(format!("{side}²")).clicked() {
+                (view.width, view.height) = (side, side);
+                changed = true;
+            }
+        }
+    });
+    changed
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn first_settings_are_valid_for_any_range() {
+        for range in [[0.0, 1.0], [-3e5, 2e-3], [7.0, 7.0 + 1e-9]] {
+            let mut rendering = Rendering::default();
+            rendering.shading.mode = Mode::Volume;
+            rendering.shading.transfer = default_transfer(range);
+            assert!(rendering.validate().is_ok(), "{range:?}");
+            rendering.shading.mode = Mode::Iso;
+            rendering.shading.isosurfaces = vec![default_surface(range)];
+            assert!(rendering.validate().is_ok(), "{range:?}");
+        }
+    }
+
+    #[test]
+    fn a_single_valued_or_unknown_range_is_widened() {
+        assert_eq!(value_range(None), [0.0, 1.0]);
+        let flat = DatasetFacts {
+            value_range: [2.0, 2.0],
+            ..Default::default()
+        };
+        assert_eq!(value_range(Some(&flat)), [1.5, 2.5]);
+    }
+}
