@@ -1,7 +1,8 @@
 //! How `Selector::Best` is resolved: every party picks, for its image size
 //! and rank count, the candidate with the highest mean load balance over a
-//! fixed set of smooth synthetic cost maps, a prior of what scenes look like
-//! (a few soft blobs of work in an empty background), never the scene itself.
+//! fixed set of synthetic cost maps, a prior of what scenes cost (a few
+//! soft blobs of work in an empty background; a cube of data seen from some
+//! direction, each ray's work its chord), never the scene itself.
 //!
 //! The maps use only `+ - * /` on values derived from integer hashes, which
 //! IEEE 754 rounds identically on every machine, so the ranks, the relay and
@@ -12,7 +13,7 @@ use super::{load_balance, rank_work_at, PixelOrder, Selector, Slots};
 use std::collections::HashMap;
 use std::sync::Mutex;
 
-/// Synthetic maps averaged over.
+/// Synthetic maps averaged over: `MAPS / 2` of blobs, `MAPS / 2` of cubes.
 const MAPS: u64 = 16;
 /// Blobs of work per map.
 const BLOBS: u64 = 5;
@@ -71,7 +72,7 @@ fn best_on_prior(order: &PixelOrder, ranks: u32) -> Selector {
                         if map >= MAPS {
                             return sums;
                         }
-                        let cost = smooth_cost_map(order.width, order.height, map);
+                        let cost = prior_cost_map(order.width, order.height, map);
                         let in_order: Vec<f64> = order
                             .as_slice()
                             .iter()
@@ -101,6 +102,14 @@ fn best_on_prior(order: &PixelOrder, ranks: u32) -> Selector {
         }
     }
     Selector::CANDIDATES[best]
+}
+
+/// Map `map` of the prior: even ones are blobs, odd ones cubes.
+fn prior_cost_map(width: u32, height: u32, map: u64) -> Vec<f64> {
+    match map % 2 {
+        0 => smooth_cost_map(width, height, map / 2),
+        _ => cube_cost_map(width, height, map / 2),
+    }
 }
 
 /// A number in `[0, 1)` from a hash: 53 bits, exactly representable.
@@ -148,5 +157,61 @@ pub fn smooth_cost_map(width: u32, height: u32, map: u64) -> Vec<f64> {
         .into_iter()
         .map(|v| if v > 0.05 { 10.0 + 100.0 * v } else { 0.0 })
         .collect();
+    cost
+}
+
+/// Map `map` of the prior's second kind, row-major: what an exact render
+/// of any dataset costs, to first order. The data fill a cube, a ray's
+/// work grows with its chord through it, and rays that miss cost nothing.
+/// An orthographic view along a direction from a hash, the cube's image
+/// 40 % to 90 % of the larger side, its centre up to 15 % off the image's;
+/// cost `10 + 100 chord / diagonal` for rays that hit it. Only `+ - * /`,
+/// `sqrt` (IEEE 754 rounds it exactly too), comparisons and min/max.
+pub fn cube_cost_map(width: u32, height: u32, map: u64) -> Vec<f64> {
+    let u = |k: u64| unit((map << 16) ^ (0xc0be << 32) ^ k);
+    let normalize = |v: [f64; 3]| {
+        let length = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        v.map(|c| c / length)
+    };
+    let cross = |a: [f64; 3], b: [f64; 3]| {
+        [
+            a[1] * b[2] - a[2] * b[1],
+            a[2] * b[0] - a[0] * b[2],
+            a[0] * b[1] - a[1] * b[0],
+        ]
+    };
+    // A direction away from the poles, so that `right` is well defined.
+    let direction = normalize([2.0 * u(1) - 1.0, 1.6 * u(2) - 0.8, 2.0 * u(3) - 1.0 + 1e-3]);
+    let right = normalize(cross(direction, [0.0, 1.0, 0.0]));
+    let up = cross(right, direction);
+    let size = width.max(height) as f64;
+    // World units per pixel: the cube's diagonal spans `extent` pixels.
+    let diagonal = 3f64.sqrt();
+    let per_pixel = diagonal / (size * (0.4 + 0.5 * u(4)));
+    let shift = [(u(5) - 0.5) * 0.3 * size, (u(6) - 0.5) * 0.3 * size];
+    let mut cost = vec![0.0; width as usize * height as usize];
+    for y in 0..height {
+        for x in 0..width {
+            let sx = (x as f64 + 0.5 - 0.5 * width as f64 - shift[0]) * per_pixel;
+            let sy = (0.5 * height as f64 - y as f64 - 0.5 - shift[1]) * per_pixel;
+            // The ray through the image point, from outside the cube.
+            let origin: [f64; 3] =
+                std::array::from_fn(|i| 0.5 + sx * right[i] + sy * up[i] - 2.0 * direction[i]);
+            let (mut enter, mut leave) = (f64::NEG_INFINITY, f64::INFINITY);
+            for i in 0..3 {
+                if direction[i] != 0.0 {
+                    let a = (0.0 - origin[i]) / direction[i];
+                    let b = (1.0 - origin[i]) / direction[i];
+                    enter = enter.max(a.min(b));
+                    leave = leave.min(a.max(b));
+                } else if !(0.0..=1.0).contains(&origin[i]) {
+                    leave = f64::NEG_INFINITY;
+                }
+            }
+            if leave > enter {
+                cost[(y * width + x) as usize] = 10.0 + 100.0 * (leave - enter) / diagonal;
+            }
+        }
+    }
     cost
 }

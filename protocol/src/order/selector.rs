@@ -48,9 +48,9 @@ pub enum Selector {
     /// mod n`. Position `t n + i` is then `t N + TwoAdic_N(t) + r` less a
     /// wrap, so each rank lays its rays out nearly as rank `r` of `N` would.
     Emulated,
-    /// The default: per image size and rank count, whichever of `Shuffled`,
-    /// `Folded` and `Emulated` balances best on average over a fixed set of
-    /// smooth synthetic cost maps (see [`super::prior`]). Cost-blind: it
+    /// The default: per image size and rank count, whichever of
+    /// [`Selector::CANDIDATES`] balances best on average over a fixed set of
+    /// synthetic cost maps (see [`super::prior`]). Cost-blind: it
     /// never sees the scene. [`super::Slots`] resolves it; it never reaches
     /// the wire.
     #[default]
@@ -71,8 +71,12 @@ impl Selector {
     ];
 
     /// The candidates `Best` chooses from.
-    pub const CANDIDATES: [Selector; 3] =
-        [Selector::Shuffled, Selector::Folded, Selector::Emulated];
+    pub const CANDIDATES: [Selector; 4] = [
+        Selector::Shuffled,
+        Selector::Folded,
+        Selector::Emulated,
+        Selector::Tiles,
+    ];
 
     pub fn name(self) -> &'static str {
         match self {

@@ -16,6 +16,27 @@ fn first_four_to_the_k_pixels_are_the_coarse_grid() {
     }
 }
 
+/// Every aligned block of 4^k consecutive positions is a shifted copy of
+/// the 2^k x 2^k coarse grid: one pixel in each tile of side/2^k. So any
+/// 256 consecutive rays of a 1024² frame touch all 256 of its 64 x 64
+/// tiles, which is why the viewer re-uploads its whole texture per update
+/// rather than the tiles that changed (all of them do).
+#[test]
+fn every_aligned_block_of_four_to_the_k_positions_touches_every_tile() {
+    let (side, k) = (1024u32, 4u32);
+    let tiles = 1u32 << k;
+    let tile = side / tiles;
+    let order = PixelOrder::new(side, side);
+    for block in order.as_slice().chunks(1 << (2 * k)) {
+        let mut seen = vec![false; (tiles * tiles) as usize];
+        for &pixel in block {
+            let (x, y) = (pixel % side / tile, pixel / side / tile);
+            seen[(y * tiles + x) as usize] = true;
+        }
+        assert!(seen.iter().all(|&s| s));
+    }
+}
+
 #[test]
 fn the_first_pixel_is_the_top_left_corner() {
     assert_eq!(PixelOrder::new(17, 9).pixel(0), 0);
@@ -271,4 +292,24 @@ fn prior_maps_are_deterministic_and_have_empty_background() {
     let a = super::prior::smooth_cost_map(64, 48, 3);
     assert_eq!(a, super::prior::smooth_cost_map(64, 48, 3));
     assert!(a.contains(&0.0) && a.iter().any(|&c| c > 10.0));
+    // A cube's map: rays that miss cost nothing, the others 10 plus their
+    // chord (at most the cube's diagonal: 110), and it is one connected
+    // silhouette, so its hits are a contiguous run in every row.
+    for map in 0..8 {
+        let cube = super::prior::cube_cost_map(64, 48, map);
+        assert_eq!(cube, super::prior::cube_cost_map(64, 48, map));
+        assert!(cube.contains(&0.0), "map {map}");
+        assert!(cube
+            .iter()
+            .all(|&c| c == 0.0 || (10.0..=110.0 + 1e-9).contains(&c)));
+        let hits = cube.iter().filter(|&&c| c > 0.0).count();
+        assert!(hits > 64 * 48 / 20, "map {map}: {hits} hits");
+        for row in cube.chunks(64) {
+            let first = row.iter().position(|&c| c > 0.0);
+            let last = row.iter().rposition(|&c| c > 0.0);
+            if let (Some(first), Some(last)) = (first, last) {
+                assert!(row[first..=last].iter().all(|&c| c > 0.0), "map {map}");
+            }
+        }
+    }
 }
