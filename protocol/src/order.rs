@@ -96,7 +96,18 @@ impl Slots {
     /// and rank count, see [`prior`]).
     pub fn new(width: u32, height: u32, ranks: u32, selector: Selector) -> Self {
         match selector {
-            Selector::Tiles => Self::with_order(&PixelOrder::new(width, height), ranks, selector),
+            Selector::Tiles => {
+                let mut slots = Self::arithmetic(width as u64 * height as u64, ranks, selector);
+                let build =
+                    || selector::tile_offsets(&PixelOrder::new(width, height), ranks as u64);
+                slots.tile_offsets = Some(selector::cached_tile_offsets(
+                    width,
+                    height,
+                    ranks as u64,
+                    build,
+                ));
+                slots
+            }
             Selector::Best => {
                 let chosen = prior::resolve_best(width, height, ranks, None);
                 Self::new(width, height, ranks, chosen)
@@ -113,7 +124,12 @@ impl Slots {
         };
         let mut slots = Self::arithmetic(order.len() as u64, ranks, selector);
         if selector == Selector::Tiles {
-            slots.tile_offsets = Some(selector::tile_offsets(order, ranks as u64));
+            slots.tile_offsets = Some(selector::cached_tile_offsets(
+                order.width,
+                order.height,
+                ranks as u64,
+                || selector::tile_offsets(order, ranks as u64),
+            ));
         }
         slots
     }

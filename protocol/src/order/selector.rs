@@ -170,6 +170,41 @@ pub(super) fn digit_sum(mut rest: u64, base: u64) -> u64 {
     sum
 }
 
+/// Tile tables kept: since `best` may resolve to `tiles`, every view change
+/// of a party would otherwise rebuild one (O(pixels): 70 ms at 1920 x 1080).
+const TILE_TABLES_KEPT: usize = 8;
+
+type TileTables = Vec<((u32, u32, u64), Arc<[u32]>)>;
+
+static TILE_TABLES: std::sync::Mutex<TileTables> = std::sync::Mutex::new(Vec::new());
+
+/// The tile table of a `width` x `height` image for `ranks`: from the cache
+/// if it was built before, else from `build` ([`tile_offsets`]).
+pub(super) fn cached_tile_offsets(
+    width: u32,
+    height: u32,
+    ranks: u64,
+    build: impl FnOnce() -> Arc<[u32]>,
+) -> Arc<[u32]> {
+    let key = (width, height, ranks);
+    let cached = TILE_TABLES
+        .lock()
+        .unwrap()
+        .iter()
+        .find(|(k, _)| *k == key)
+        .map(|(_, t)| t.clone());
+    if let Some(table) = cached {
+        return table;
+    }
+    let table = build();
+    let mut tables = TILE_TABLES.lock().unwrap();
+    if tables.len() >= TILE_TABLES_KEPT {
+        tables.remove(0);
+    }
+    tables.push((key, table.clone()));
+    table
+}
+
 /// The tile-counting heuristic's offsets, one per slot. Tiles are the
 /// aligned squares of every level from the coarsest down to the one with
 /// about as many tiles as a rank has rays (tiles "a bit larger than n"
