@@ -4,8 +4,12 @@
 //! timed is the UI thread's work per frame (draining messages, assembling,
 //! preview reconstruction, texture update, layout), not the GPU's painting.
 //!
+//! Each case runs twice: with the settings panel closed, and open on a
+//! volume rendering (the transfer-function editor drawn over a histogram).
+//!
 //!   cargo bench -p viewer --bench ui_frame
 
+use egui_kittest::kittest::Queryable;
 use egui_kittest::Harness;
 use protocol::order::{PixelOrder, Selector, Slots};
 use protocol::{Camera, FrameStart, Message, PixelBatch, PixelFormat, Progress, View};
@@ -35,8 +39,32 @@ fn frame_start(side: u32) -> FrameStart {
     }
 }
 
-/// UI frame times for a `side` x `side` frame streaming at `rays_per_second`.
-fn measure(side: u32, rays_per_second: f64) -> Vec<Duration> {
+/// A volume rendering with a four-point transfer function.
+fn volume() -> protocol::Rendering {
+    use protocol::rendering::{ControlPoint, Mode, Shading};
+    let point = |value: f64, density: f64| ControlPoint {
+        value,
+        color: [value, 0.5, 1.0 - value],
+        density,
+    };
+    protocol::Rendering {
+        shading: Shading {
+            mode: Mode::Volume,
+            transfer: vec![
+                point(0.1, 0.0),
+                point(0.3, 3.0),
+                point(0.6, 12.0),
+                point(0.9, 60.0),
+            ],
+            ..Shading::default()
+        },
+        tolerance: 0.0,
+    }
+}
+
+/// UI frame times for a `side` x `side` frame streaming at `rays_per_second`,
+/// with the settings panel open or not.
+fn measure(side: u32, rays_per_second: f64, settings: bool) -> Vec<Duration> {
     let (events, event_rx) = std::sync::mpsc::channel();
     let (view_tx, _views) = tokio::sync::mpsc::unbounded_channel();
     let options = Options {
@@ -49,19 +77,32 @@ fn measure(side: u32, rays_per_second: f64) -> Vec<Duration> {
     let mut harness = Harness::builder()
         .with_size([1280.0, 1024.0])
         .build_ui_state(|ui, app: &mut ViewerApp| app.show(ui), app);
-    let start = frame_start(side);
+    let mut start = frame_start(side);
+    if settings {
+        start.rendering = volume();
+    }
     let order = PixelOrder::new(side, side);
     let slots = Slots::with_order(&order, RANKS, start.selector);
     events
         .send(NetEvent::Connected {
             render_ranks: RANKS,
-            dataset: None,
+            dataset: Some(protocol::DatasetFacts {
+                value_range: [0.0, 1.0],
+                histogram: (0..protocol::HISTOGRAM_BINS as u64)
+                    .map(|bin| 30_000 / (1 + bin))
+                    .collect(),
+                ..Default::default()
+            }),
         })
         .unwrap();
     events
         .send(NetEvent::Message(Message::FrameStart(start.clone())))
         .unwrap();
     harness.step();
+    if settings {
+        harness.get_by_label("Settings").click();
+        harness.step();
+    }
     let per_rank_per_frame = (rays_per_second / 60.0 / RANKS as f64).ceil() as u64;
     let mut sent = vec![0u64; RANKS as usize];
     let mut times = Vec::new();
@@ -103,15 +144,16 @@ fn measure(side: u32, rays_per_second: f64) -> Vec<Duration> {
 }
 
 fn main() {
-    println!("side  rays/s     frames  median ms  p99 ms  max ms");
+    println!("side  rays/s     settings  frames  median ms  p99 ms  max ms");
     for side in [256, 512, 1024] {
-        for rays_per_second in [1e6, 4e6] {
-            let mut times = measure(side, rays_per_second);
+        for (rays_per_second, settings) in [(1e6, false), (4e6, false), (1e6, true), (4e6, true)] {
+            let mut times = measure(side, rays_per_second, settings);
             times.sort();
             let ms = |d: Duration| d.as_secs_f64() * 1e3;
             let p99 = times[(times.len() * 99 / 100).min(times.len() - 1)];
+            let panel = if settings { "open" } else { "closed" };
             println!(
-                "{side:4}  {rays_per_second:9.0}  {:6}  {:9.2}  {:6.2}  {:6.2}",
+                "{side:4}  {rays_per_second:9.0}  {panel:8}  {:6}  {:9.2}  {:6.2}  {:6.2}",
                 times.len(),
                 ms(times[times.len() / 2]),
                 ms(p99),

@@ -533,12 +533,14 @@ fn network_thread(
         .expect("tokio runtime");
     runtime.block_on(async move {
         let send = |event: NetEvent| {
-            // Pixels and progress repaint at most ~30 times a second: on a
+            // Pixels and progress repaint at most 10 times a second: the
+            // image itself changes when a preview is ready (the worker wakes
+            // the UI then), so these repaints only move the status; on a
             // shared machine the window must not eat the render ranks' CPU.
             let soon = matches!(event, NetEvent::Message(Message::Pixels(_) | Message::Progress(_)));
             let open = events.send(event).is_ok();
             match soon {
-                true => ctx.request_repaint_after(Duration::from_millis(33)),
+                true => ctx.request_repaint_after(Duration::from_millis(100)),
                 false => ctx.request_repaint(),
             }
             open

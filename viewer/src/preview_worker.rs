@@ -3,7 +3,11 @@
 //! display frame, so the UI hands a copy of the received pixels to this
 //! worker and shows each finished preview when it comes back; it never
 //! waits for one. At most one job is in flight, so previews follow the
-//! stream at the worker's pace and stale work never piles up.
+//! stream at the worker's pace and stale work never piles up; and after each
+//! job the worker rests [`REST`] times as long as the job took, so that it
+//! uses at most a third of a core (`scripts/bench-viewer-idle.sh`): on a
+//! machine shared with render ranks, the window must not take their CPU.
+//! At 1024 x 1024 that is about 7 previews a second, at 512 x 512 about 30.
 
 use eframe::egui;
 use protocol::preview::{reconstruct, Fill};
@@ -24,6 +28,9 @@ struct Job {
     fill: Fill,
 }
 
+/// The worker's rest after a job, in multiples of the job's time.
+pub const REST: u32 = 2;
+
 pub struct PreviewWorker {
     jobs: mpsc::Sender<Job>,
     done: mpsc::Receiver<Preview>,
@@ -39,6 +46,7 @@ impl PreviewWorker {
             .name("viewer-preview".into())
             .spawn(move || {
                 for job in job_rx {
+                    let started = std::time::Instant::now();
                     let rgba =
                         reconstruct(job.fill, job.width, job.height, &job.rgba, &job.received);
                     let size = [job.width as usize, job.height as usize];
@@ -53,6 +61,7 @@ impl PreviewWorker {
                         return;
                     }
                     ctx.request_repaint();
+                    std::thread::sleep(started.elapsed() * REST);
                 }
             })
             .expect("spawning the preview thread");
