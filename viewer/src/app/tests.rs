@@ -182,6 +182,13 @@ impl Window {
         last
     }
 
+    /// The transfer function of the newest view change, which must carry a
+    /// rendering.
+    fn last_transfer_sent(&mut self) -> Vec<protocol::rendering::ControlPoint> {
+        let change = self.last_change_sent().expect("a view change");
+        change.rendering.expect("a rendering").shading.transfer
+    }
+
     fn last_view_sent(&mut self) -> Option<View> {
         self.last_change_sent().map(|change| change.view)
     }
@@ -412,13 +419,7 @@ fn the_transfer_function_editor_moves_adds_and_removes_points() {
     }
     window.harness.drop_at(to);
     window.settle();
-    let moved = window
-        .last_change_sent()
-        .unwrap()
-        .rendering
-        .unwrap()
-        .shading
-        .transfer;
+    let moved = window.last_transfer_sent();
     assert_eq!(
         window.harness.state().settings.transfer.last_plot,
         Some(plot)
@@ -450,13 +451,7 @@ fn the_transfer_function_editor_moves_adds_and_removes_points() {
     let empty = plot.screen_at(1.2, plot.density_max * 0.9);
     window.click_at(empty, egui::PointerButton::Primary);
     window.settle();
-    let added = window
-        .last_change_sent()
-        .unwrap()
-        .rendering
-        .unwrap()
-        .shading
-        .transfer;
+    let added = window.last_transfer_sent();
     assert_eq!(added.len(), 5, "{added:?}");
     assert!((added[4].value - 1.2).abs() < 0.01 && added[3].value < added[4].value);
     assert!(protocol::rendering::transfer::validate(&added).is_ok());
@@ -466,13 +461,7 @@ fn the_transfer_function_editor_moves_adds_and_removes_points() {
     let first = plot.screen_at(added[0].value, added[0].density);
     window.click_at(first, egui::PointerButton::Secondary);
     window.settle();
-    let removed = window
-        .last_change_sent()
-        .unwrap()
-        .rendering
-        .unwrap()
-        .shading
-        .transfer;
+    let removed = window.last_transfer_sent();
     assert_eq!(removed, added[1..], "{removed:?}");
 }
 
