@@ -19,10 +19,13 @@ pub struct SettingsPanel {
 }
 
 /// The data values the editors span: the dataset's range, widened if it is
-/// a single value (or unknown).
+/// a single value, [0, 1] if it is unknown or not finite (a relay sends
+/// finite values, but the window must not trust that).
 pub fn value_range(facts: Option<&DatasetFacts>) -> [f64; 2] {
     let [low, high] = facts.map_or([0.0, 1.0], |f| f.value_range);
-    if high > low {
+    if !(low.is_finite() && high.is_finite()) {
+        [0.0, 1.0]
+    } else if high > low {
         [low, high]
     } else {
         [low - 0.5, low + 0.5]
@@ -271,5 +274,16 @@ mod tests {
             ..Default::default()
         };
         assert_eq!(value_range(Some(&flat)), [1.5, 2.5]);
+        for bad in [
+            [f64::NAN, 1.0],
+            [0.0, f64::INFINITY],
+            [f64::NEG_INFINITY, 0.0],
+        ] {
+            let facts = DatasetFacts {
+                value_range: bad,
+                ..Default::default()
+            };
+            assert_eq!(value_range(Some(&facts)), [0.0, 1.0], "{bad:?}");
+        }
     }
 }

@@ -105,6 +105,19 @@ pub fn insert_point(points: &mut Vec<ControlPoint>, value: f64, density: f64) ->
     Some(at)
 }
 
+/// Most bars drawn: a relay sends 64 bins, but a longer histogram must not
+/// cost the window a shape per bin and frame.
+pub const MAX_BARS: usize = 256;
+
+/// `histogram` as at most [`MAX_BARS`] bars, adjacent bins summed.
+pub fn bars(histogram: &[u64]) -> Vec<u64> {
+    let per_bar = histogram.len().div_ceil(MAX_BARS).max(1);
+    histogram
+        .chunks(per_bar)
+        .map(|bins| bins.iter().fold(0u64, |sum, &c| sum.saturating_add(c)))
+        .collect()
+}
+
 fn color32(rgb: [f64; 3], alpha: u8) -> Color32 {
     let [r, g, b] = rgb.map(|c| (c.clamp(0.0, 1.0) * 255.0).round() as u8);
     Color32::from_rgba_unmultiplied(r, g, b, alpha)
@@ -203,6 +216,7 @@ impl TransferEditor {
         let painter = ui.painter_at(plot.rect.expand(PICK_RADIUS));
         let rect = plot.rect;
         painter.rect_filled(rect, 2.0, ui.visuals().extreme_bg_color);
+        let histogram = bars(histogram);
         let tallest = histogram.iter().copied().max().unwrap_or(0);
         if tallest > 0 {
             let bar_width = rect.width() / histogram.len() as f32;
@@ -354,6 +368,17 @@ mod tests {
             .map(|i| point(i as f64, 0.0))
             .collect();
         assert_eq!(insert_point(&mut full, 0.5, 1.0), None);
+    }
+
+    #[test]
+    fn a_long_histogram_is_drawn_as_at_most_max_bars_with_every_count() {
+        assert_eq!(bars(&[1, 2, 3]), [1, 2, 3]);
+        let long = vec![1u64; 100_000];
+        let drawn = bars(&long);
+        assert!(drawn.len() <= MAX_BARS);
+        assert_eq!(drawn.iter().sum::<u64>(), 100_000);
+        assert_eq!(bars(&[u64::MAX, u64::MAX]), [u64::MAX, u64::MAX]);
+        assert_eq!(bars(&vec![u64::MAX; 1000]).iter().max(), Some(&u64::MAX));
     }
 
     #[test]
