@@ -72,8 +72,8 @@ struct AccuracyArgs {
     /// Built-in function sampled on the grid (default: the scene's).
     #[arg(long)]
     function: Option<String>,
-    /// Mode (default: the scene's; volume and iso need the scene's
-    /// transfer function or surfaces).
+    /// Mode: xray, mip, volume or iso (default: the scene's; volume and
+    /// iso need the scene's transfer function or surfaces).
     #[arg(long)]
     mode: Option<render_node::shading::Mode>,
     /// Grid level (default 8).
