@@ -149,6 +149,7 @@ impl ViewerApp {
                         }
                         self.status = "rendering".into();
                         self.frame_started = Some(std::time::Instant::now());
+                        self.forget_wanted_if_shown();
                     }
                     Ok(Update::Pixels) => self.texture_stale = true,
                     Ok(Update::Done(done)) => {
@@ -287,6 +288,23 @@ impl ViewerApp {
             .as_ref()
             .map(|w| w.view)
             .or_else(|| frame.map(|f| f.start.view))
+    }
+
+    /// Once the relay's frame is what this window asked for, steer from the
+    /// frame again: a later change by another viewer then shows here (in
+    /// the settings panel too) instead of this window's older request.
+    fn forget_wanted_if_shown(&mut self) {
+        let (Some(wanted), Some(frame)) = (&self.wanted, &self.reception.frame) else {
+            return;
+        };
+        let start = &frame.start;
+        let same_rendering = wanted
+            .rendering
+            .as_ref()
+            .is_none_or(|r| *r == start.rendering);
+        if self.wanted_sent && wanted.view == start.view && same_rendering {
+            self.wanted = None;
+        }
     }
 
     /// The rendering to change: the one asked for last, else the frame's.

@@ -392,7 +392,26 @@ fn a_settings_change_sends_the_rendering_and_its_frame_restarts() {
     window.settle();
     let change = window.last_change_sent().expect("a view change");
     assert_eq!((change.view.width, change.view.height), (512, 512));
-    assert_eq!(change.rendering, Some(restarted.rendering));
+    assert_eq!(change.rendering, Some(restarted.rendering.clone()));
+    // The relay shows it; then another viewer switches to MIP: the panel
+    // follows the frame, not this window's older request.
+    let resized = FrameStart {
+        epoch: 3,
+        view: change.view,
+        ..restarted.clone()
+    };
+    window.send(NetEvent::Message(Message::FrameStart(resized.clone())));
+    window.settle();
+    let mut other = resized.clone();
+    other.epoch = 4;
+    other.rendering.shading.mode = Mode::Mip;
+    window.send(NetEvent::Message(Message::FrameStart(other.clone())));
+    window.settle();
+    assert_eq!(
+        window.harness.state().steered_rendering(),
+        Some(other.rendering)
+    );
+    assert_eq!(window.last_change_sent(), None);
 }
 
 #[test]
