@@ -177,9 +177,12 @@ pub struct DatasetFacts {
     pub histogram: Vec<u64>,
 }
 
-/// The histogram's samples: the cell centres of a 32³ lattice (never on a
-/// grid plane, where sparse-grid points crowd).
-pub const HISTOGRAM_SAMPLES: usize = 32 * 32 * 32;
+/// The histogram's lattice: the cell centres of a 32³ lattice over the unit
+/// cube (never on a grid plane, where sparse-grid points crowd).
+pub const HISTOGRAM_SIDE: usize = 32;
+
+/// The histogram's samples: every cell centre of the lattice.
+pub const HISTOGRAM_SAMPLES: usize = HISTOGRAM_SIDE * HISTOGRAM_SIDE * HISTOGRAM_SIDE;
 
 /// The histogram's bins.
 pub const HISTOGRAM_BINS: usize = 64;

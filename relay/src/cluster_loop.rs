@@ -29,7 +29,6 @@ pub fn run(
     first_epoch: u64,
 ) -> Result<()> {
     let mut epoch = first_epoch;
-    let mut rendering = store.lock().rendering.clone();
     let mut last_report = Instant::now();
     loop {
         let mut busy = false;
@@ -51,12 +50,13 @@ pub fn run(
             }) => {
                 busy = true;
                 epoch += 1;
-                rendering = new_rendering.unwrap_or(rendering);
+                // No rendering: keep the current frame's.
+                let rendering = new_rendering.unwrap_or_else(|| store.lock().rendering.clone());
                 store.begin(epoch, view, rendering.clone());
                 let command = Command::Render {
                     epoch,
                     view,
-                    rendering: rendering.clone(),
+                    rendering,
                 };
                 for rank in 1..job.size {
                     job.send_command(rank, &command);

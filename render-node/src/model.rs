@@ -24,6 +24,7 @@ impl Model {
         let finite = |v: f64| if v.is_finite() { v } else { 0.0 };
         let low = values.iter().cloned().fold(f64::INFINITY, f64::min);
         let high = values.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+        let value_range = [finite(low), finite(high)];
         protocol::DatasetFacts {
             description,
             basis: self.grid.basis().to_string(),
@@ -34,8 +35,8 @@ impl Model {
             .into(),
             level: self.grid.level(),
             points: self.grid.num_points() as u64,
-            value_range: [finite(low), finite(high)],
-            histogram: self.histogram([finite(low), finite(high)]),
+            value_range,
+            histogram: self.histogram(value_range),
         }
     }
 
@@ -44,7 +45,7 @@ impl Model {
     /// [`protocol::HISTOGRAM_BINS`] equal bins over `range`; values beyond
     /// it (or all of them, for an empty range) count in the nearest end bin.
     pub fn histogram(&self, range: [f64; 2]) -> Vec<u64> {
-        let side = (protocol::HISTOGRAM_SAMPLES as f64).cbrt().round() as usize;
+        let side = protocol::HISTOGRAM_SIDE;
         let centre = |k: usize| (k as f64 + 0.5) / side as f64;
         let points: Vec<[f64; 3]> = (0..side * side * side)
             .map(|k| {

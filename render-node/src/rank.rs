@@ -91,10 +91,11 @@ pub fn run(job: &Job, scene: &Scene, options: RankOptions) -> Result<()> {
     let model = scene
         .build_model()
         .context("building the scene's sparse grid")?;
+    let rendering = scene.rendering();
     if job.rank == cluster::RELAY_RANK + 1 {
         job.send_scene_info(&SceneInfo {
             view: scene.view,
-            rendering: scene.rendering(),
+            rendering: rendering.clone(),
             dataset: model.facts(scene.description()),
         });
     }
@@ -106,7 +107,7 @@ pub fn run(job: &Job, scene: &Scene, options: RankOptions) -> Result<()> {
     let mut rank = RenderRank {
         job,
         model,
-        rendering: scene.rendering(),
+        rendering: rendering.clone(),
         options,
         order: PixelOrder::new(0, 0),
         rays_rendered: 0,
@@ -115,7 +116,7 @@ pub fn run(job: &Job, scene: &Scene, options: RankOptions) -> Result<()> {
     let mut next = Command::Render {
         epoch: 0,
         view: scene.view,
-        rendering: scene.rendering(),
+        rendering,
     };
     loop {
         let (epoch, view) = match next {

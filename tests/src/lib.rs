@@ -329,6 +329,30 @@ impl Drop for Scratch {
 
 const BLOBS: &str = include_str!("../../scenes/blobs.toml");
 
+/// `render-node render` (the offline renderer) of the scene `text`, written
+/// as `name.toml` in `scratch`, to `output` there (.png or .exr): its path.
+/// Panics with the renderer's stderr if it fails.
+pub fn render_offline(scratch: &Scratch, name: &str, text: &str, output: &str) -> PathBuf {
+    let scene = scratch.path(&format!("{name}.toml"));
+    std::fs::write(&scene, text).unwrap();
+    let output = scratch.path(output);
+    let out = Command::new("timeout")
+        .args(["-k", "5", "120"])
+        .arg(bin("render-node"))
+        .args(["render", "--scene"])
+        .arg(&scene)
+        .arg("-o")
+        .arg(&output)
+        .output()
+        .expect("running render-node render");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    output
+}
+
 /// The built-in scene's blobs in each mode: X-ray is the built-in scene
 /// itself; volume and iso-surfaces need a transfer function or surfaces,
 /// which their scene files add.

@@ -2,7 +2,7 @@
 //! mode of the built-in scene as a snapshot, the EXR's raw values, and bad
 //! scenes refused with the field named.
 
-use sparsecast_tests::{bin, digest, mode_scene, read_exr, read_png, Scratch};
+use sparsecast_tests::{bin, digest, mode_scene, read_exr, read_png, render_offline, Scratch};
 use std::process::{Command, Output};
 
 const BLOBS: &str = include_str!("../../scenes/blobs.toml");
@@ -19,21 +19,7 @@ fn render(args: &[&str]) -> Output {
 
 /// Renders the built-in scene with `mode` to `name` (.png or .exr).
 fn render_mode(scratch: &Scratch, mode: &str, name: &str) -> std::path::PathBuf {
-    let scene = scratch.path(&format!("{mode}.toml"));
-    std::fs::write(&scene, mode_scene(mode)).unwrap();
-    let output = scratch.path(name);
-    let out = render(&[
-        "--scene",
-        scene.to_str().unwrap(),
-        "-o",
-        output.to_str().unwrap(),
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    output
+    render_offline(scratch, mode, &mode_scene(mode), name)
 }
 
 fn mode_digest(scratch: &Scratch, mode: &str) -> String {

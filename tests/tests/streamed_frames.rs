@@ -10,7 +10,8 @@ use common::{next, TIMEOUT};
 use protocol::preview::Fill;
 use protocol::Rendering;
 use sparsecast_tests::{
-    bin, digest, headless, mode_scene, read_exr, read_png, Image, Job, JobSpec, Scratch,
+    bin, digest, headless, mode_scene, read_exr, read_png, render_offline, Image, Job, JobSpec,
+    Scratch,
 };
 use viewer::client::{connect, Reception, Update};
 
@@ -122,22 +123,14 @@ fn offline_exr(scratch: &Scratch, mode: &str) -> Vec<[f32; 4]> {
 
 /// The offline renderer's EXR of the scene `text`, in files named `name`.
 fn offline_exr_of(scratch: &Scratch, name: &str, text: &str) -> Vec<[f32; 4]> {
-    let scene = scratch.path(&format!("offline-{name}.toml"));
-    std::fs::write(&scene, text).unwrap();
-    let exr = scratch.path(&format!("offline-{name}.exr"));
-    let out = std::process::Command::new("timeout")
-        .args(["-k", "5", "120"])
-        .arg(bin("render-node"))
-        .args(["render", "--scene", scene.to_str().unwrap(), "-o"])
-        .arg(&exr)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    read_exr(&exr).1
+    let name = format!("offline-{name}");
+    read_exr(&render_offline(
+        scratch,
+        &name,
+        text,
+        &format!("{name}.exr"),
+    ))
+    .1
 }
 
 #[test]

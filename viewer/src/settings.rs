@@ -67,7 +67,8 @@ fn mode_label(mode: Mode) -> &'static str {
     }
 }
 
-fn rgb_button(ui: &mut egui::Ui, color: &mut [f64; 3]) -> bool {
+/// A colour button for an RGB colour in [0, 1]; true if it changed.
+pub(crate) fn rgb_button(ui: &mut egui::Ui, color: &mut [f64; 3]) -> bool {
     let mut rgb = color.map(|c| c as f32);
     let changed = ui.color_edit_button_rgb(&mut rgb).changed();
     if changed {

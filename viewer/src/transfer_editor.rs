@@ -118,9 +118,9 @@ pub fn bars(histogram: &[u64]) -> Vec<u64> {
         .collect()
 }
 
-fn color32(rgb: [f64; 3], alpha: u8) -> Color32 {
+fn color32(rgb: [f64; 3]) -> Color32 {
     let [r, g, b] = rgb.map(|c| (c.clamp(0.0, 1.0) * 255.0).round() as u8);
-    Color32::from_rgba_unmultiplied(r, g, b, alpha)
+    Color32::from_rgb(r, g, b)
 }
 
 impl TransferEditor {
@@ -252,7 +252,7 @@ impl TransferEditor {
             painter.circle(
                 plot.screen_at(p.value, p.density),
                 5.0,
-                color32(p.color, 255),
+                color32(p.color),
                 outline,
             );
         }
@@ -268,7 +268,7 @@ impl TransferEditor {
                 Pos2::new(left, ramp.top()),
                 Pos2::new(left + ramp.width() / steps as f32 + 0.5, ramp.bottom()),
             );
-            ui.painter().rect_filled(cell, 0.0, color32(color, 255));
+            ui.painter().rect_filled(cell, 0.0, color32(color));
         }
     }
 
@@ -281,11 +281,7 @@ impl TransferEditor {
         let mut changed = false;
         ui.horizontal_wrapped(|ui| {
             ui.label(format!("point {}", i + 1));
-            let mut rgb = points[i].color.map(|c| c as f32);
-            if ui.color_edit_button_rgb(&mut rgb).changed() {
-                points[i].color = rgb.map(|c| (c as f64).clamp(0.0, 1.0));
-                changed = true;
-            }
+            changed |= crate::settings::rgb_button(ui, &mut points[i].color);
             let (mut value, mut density) = (points[i].value, points[i].density);
             let value_changed = ui
                 .add(

@@ -4,9 +4,9 @@
 //! soft blobs of work in an empty background; a cube of data seen from some
 //! direction, each ray's work its chord), never the scene itself.
 //!
-//! The maps use only `+ - * /` on values derived from integer hashes, which
-//! IEEE 754 rounds identically on every machine, so the ranks, the relay and
-//! any viewer make the same choice without a message.
+//! The maps use only `+ - * /` and `sqrt` on values derived from integer
+//! hashes, which IEEE 754 rounds identically on every machine, so the ranks,
+//! the relay and any viewer make the same choice without a message.
 
 use super::selector::mix;
 use super::{load_balance, rank_work_at, PixelOrder, Selector, Slots};
@@ -185,7 +185,8 @@ pub fn cube_cost_map(width: u32, height: u32, map: u64) -> Vec<f64> {
     let right = normalize(cross(direction, [0.0, 1.0, 0.0]));
     let up = cross(right, direction);
     let size = width.max(height) as f64;
-    // World units per pixel: the cube's diagonal spans `extent` pixels.
+    // World units per pixel: the cube's diagonal spans 40 % to 90 % of the
+    // larger side.
     let diagonal = 3f64.sqrt();
     let per_pixel = diagonal / (size * (0.4 + 0.5 * u(4)));
     let shift = [(u(5) - 0.5) * 0.3 * size, (u(6) - 0.5) * 0.3 * size];
