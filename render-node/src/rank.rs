@@ -80,9 +80,9 @@ struct RenderRank<'a> {
     /// The order depends only on the image size: kept across epochs.
     order: PixelOrder,
     rays_rendered: u64,
-    /// Set by SIGTERM/SIGINT. mpirun forwards a user's Ctrl-C to every rank;
-    /// a rank then stops rendering and waits for the relay to end the job,
-    /// so that every rank leaves through MPI_Finalize.
+    /// Set by SIGTERM/SIGINT (a batch system or a user signalling every
+    /// process of the job): the rank stops rendering and waits for the
+    /// relay to end the job, so that every rank leaves through MPI_Finalize.
     interrupted: Arc<AtomicBool>,
 }
 

@@ -90,7 +90,7 @@ fn mpirun_command(dir: &Path, spec: &JobSpec) -> Command {
             "--oversubscribe",
             "--allow-run-as-root",
         ])
-        // Loopback only, and no leftover shared-memory segments in /dev/shm.
+        // Loopback only.
         .args([
             "--mca",
             "btl_tcp_if_include",
@@ -99,6 +99,12 @@ fn mpirun_command(dir: &Path, spec: &JobSpec) -> Command {
             "oob_tcp_if_include",
             "lo",
         ])
+        // OpenMPI's shared-memory segments go in the job's directory, not
+        // /dev/shm: a killed or aborted job leaves them behind (4 MiB per
+        // process), and the job's directory is removed at the end.
+        .arg("--mca")
+        .arg("btl_vader_backing_directory")
+        .arg(dir)
         .args(["-n", "1"])
         .arg(bin("relay"))
         .arg("--state-dir")
@@ -195,7 +201,12 @@ impl Job {
     /// SIGTERM to the relay; returns the exit status once every rank has
     /// finalized (at most 20 s).
     pub fn stop(&mut self) -> Result<ExitStatus> {
-        self.signal_relay("-TERM");
+        self.stop_with("-TERM")
+    }
+
+    /// [`Job::stop`] with another signal for the relay, e.g. "-INT".
+    pub fn stop_with(&mut self, signal: &str) -> Result<ExitStatus> {
+        self.signal_relay(signal);
         self.wait_for_exit(Duration::from_secs(20))
     }
 }
@@ -214,8 +225,26 @@ impl Drop for Job {
         if let Some(mut child) = self.child.take() {
             kill_group(&mut child);
         }
-        if !std::thread::panicking() {
+        if std::thread::panicking() {
+            // Keep the logs of a failed test, not its shared memory.
+            remove_shared_memory_segments(&self.dir);
+        } else {
             let _ = std::fs::remove_dir_all(&self.dir);
+        }
+    }
+}
+
+fn remove_shared_memory_segments(dir: &Path) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for entry in entries.flatten() {
+        if entry
+            .file_name()
+            .to_string_lossy()
+            .starts_with("vader_segment.")
+        {
+            let _ = std::fs::remove_file(entry.path());
         }
     }
 }

@@ -80,6 +80,37 @@ fn a_rank_that_panics_ends_the_whole_job_within_seconds() {
 }
 
 #[test]
+fn the_relay_listens_on_loopback_and_keeps_its_token_private_by_default() {
+    use std::os::unix::fs::PermissionsExt;
+    let mode =
+        |path: &std::path::Path| std::fs::metadata(path).unwrap().permissions().mode() & 0o777;
+    let mut job = Job::start(&JobSpec::default()).unwrap();
+    assert!(job.address.starts_with("127.0.0.1:"), "{}", job.address);
+    assert_eq!(mode(&job.dir), 0o700, "state directory");
+    for file in ["token", "endpoint", "relay.pid"] {
+        assert_eq!(mode(&job.dir.join(file)), 0o600, "{file}");
+    }
+    let token = job.token();
+    assert_eq!(token.len(), 64, "{token}");
+    assert_eq!(job.stdout().matches(&token).count(), 1, "printed once");
+    assert!(job.stop().unwrap().success(), "{}", job.stderr());
+
+    // Another address only when asked for explicitly.
+    let refused = Job::start(&JobSpec {
+        relay_args: &["--listen", "0.0.0.0:0"],
+        ..Default::default()
+    });
+    let error = format!(
+        "{:#}",
+        refused.err().expect("the relay listened on 0.0.0.0")
+    );
+    assert!(
+        error.contains("--listen 0.0.0.0:0 is not a loopback address; pass --allow-remote"),
+        "{error}"
+    );
+}
+
+#[test]
 fn the_relay_serves_on_a_private_unix_socket_and_removes_it_at_the_end() {
     use std::os::unix::fs::{FileTypeExt, PermissionsExt};
     let scratch = Scratch::new();

@@ -3,46 +3,105 @@
 
 mod common;
 
-use common::{exchange, hello, next, receive_frame, refusal, view, TIMEOUT};
+use common::{
+    exchange, hello, next, read_until_closed, receive_frame, refusal, slow_scene, view, TIMEOUT,
+};
 use protocol::frame::MAGIC;
 use protocol::{Camera, ErrorCode, Message, View, PROTOCOL_VERSION};
-use sparsecast_tests::{digest, Image, Job, JobSpec};
+use sparsecast_tests::{digest, Image, Job, JobSpec, Scratch};
+use std::time::{Duration, Instant};
 use viewer::client::{connect, Reception, Update};
+
+/// MAGIC followed by `rest`.
+fn after_magic(rest: &[u8]) -> Vec<u8> {
+    [&MAGIC[..], rest].concat()
+}
 
 #[tokio::test(flavor = "current_thread")]
 async fn bad_clients_get_clear_errors_while_a_good_client_is_served() {
-    let mut job = Job::start(&JobSpec::default()).unwrap();
+    let mut job = Job::start(&JobSpec {
+        relay_args: &["--handshake-timeout", "2"],
+        ..Default::default()
+    })
+    .unwrap();
     let mut good = connect(&job.address, &job.token(), TIMEOUT).await.unwrap();
+    let token = job.token();
+    let good_hello = hello(PROTOCOL_VERSION, &token);
+    let mut wrong_magic = good_hello.clone();
+    wrong_magic[7] ^= 0x20; // "SPRSCASt"
+    let mut unknown_after_hello = good_hello.clone();
+    unknown_after_hello.extend_from_slice(&[0, 0, 0, 1, 200]);
+    let version_message = format!("version {}", PROTOCOL_VERSION + 98);
+    // (bytes sent, then the write side closed; code; words the message has)
+    let cases: [(&str, Vec<u8>, ErrorCode, &[&str]); 8] = [
+        (
+            "garbage bytes",
+            b"GET / HTTP/1.1\r\nHost: x\r\n\r\n".to_vec(),
+            ErrorCode::BadMagic,
+            &["not a sparsecast peer"],
+        ),
+        (
+            "wrong magic",
+            wrong_magic,
+            ErrorCode::BadMagic,
+            &["magic bytes"],
+        ),
+        (
+            "wrong version",
+            hello(PROTOCOL_VERSION + 98, &token),
+            ErrorCode::VersionMismatch,
+            &[&version_message, "update the relay"],
+        ),
+        (
+            "wrong token",
+            hello(PROTOCOL_VERSION, "not-the-token"),
+            ErrorCode::BadToken,
+            &["wrong token"],
+        ),
+        (
+            "oversize length",
+            after_magic(&[0xff, 0xff, 0xff, 0xff, 1]),
+            ErrorCode::Malformed,
+            &["4294967295 bytes exceeds the limit"],
+        ),
+        (
+            "truncated frame",
+            after_magic(&[0, 0, 0, 100, 1, b'{']),
+            ErrorCode::Malformed,
+            &["closed in the middle of a frame"],
+        ),
+        (
+            "unknown message kind",
+            after_magic(&[0, 0, 0, 3, 200, 1, 2]),
+            ErrorCode::Malformed,
+            &["unknown message kind 200"],
+        ),
+        (
+            "unknown message kind after the handshake",
+            unknown_after_hello,
+            ErrorCode::Malformed,
+            &["unknown message kind 200"],
+        ),
+    ];
+    for (case, bytes, code, words) in cases {
+        let messages = exchange(&job.address, &bytes);
+        let Some(Message::Error(error)) = messages.last() else {
+            panic!("{case}: no error before the close: {messages:?}");
+        };
+        assert_eq!(error.code, code, "{case}: {}", error.message);
+        for word in words {
+            assert!(error.message.contains(word), "{case}: {}", error.message);
+        }
+    }
 
-    let (code, message) = refusal(&exchange(
-        &job.address,
-        b"GET / HTTP/1.1\r\nHost: x\r\n\r\n",
-    ));
-    assert_eq!(code, ErrorCode::BadMagic);
-    assert!(message.contains("not a sparsecast peer"), "{message}");
-
-    let (code, message) = refusal(&exchange(
-        &job.address,
-        &hello(PROTOCOL_VERSION + 98, &job.token()),
-    ));
-    assert_eq!(code, ErrorCode::VersionMismatch);
-    assert!(
-        message.contains(&format!("version {}", PROTOCOL_VERSION + 98)),
-        "{message}"
-    );
-    assert!(message.contains("update the relay"), "{message}");
-
-    let (code, _) = refusal(&exchange(
-        &job.address,
-        &hello(PROTOCOL_VERSION, "not-the-token"),
-    ));
-    assert_eq!(code, ErrorCode::BadToken);
-
-    let mut garbage_after_magic = MAGIC.to_vec();
-    garbage_after_magic.extend_from_slice(&[0, 0, 0, 3, 200, 1, 2]);
-    let (code, message) = refusal(&exchange(&job.address, &garbage_after_magic));
-    assert_eq!(code, ErrorCode::Malformed);
-    assert!(message.contains("unknown message kind 200"), "{message}");
+    // A handshake that never finishes is closed when its time is up.
+    let started = Instant::now();
+    let mut silent = std::net::TcpStream::connect(&job.address).unwrap();
+    std::io::Write::write_all(&mut silent, &MAGIC[..4]).unwrap();
+    let (code, message) = refusal(&read_until_closed(silent));
+    assert_eq!(code, ErrorCode::HandshakeTimeout, "{message}");
+    assert!(message.contains("no valid hello within 2s"), "{message}");
+    assert!(started.elapsed() < Duration::from_secs(10));
 
     // A rendering no rank could do is refused by name, before any rank
     // sees it; the job goes on.
@@ -140,4 +199,44 @@ async fn a_view_change_mid_frame_yields_the_new_view_with_no_old_pixel() {
     );
     insta::assert_snapshot!("view_change_final_frame", digest(&fresh));
     assert!(job.stop().unwrap().success(), "{}", job.stderr());
+}
+
+/// SIGINT or SIGTERM to the relay while the ranks are mid-frame: every rank
+/// leaves through MPI_Finalize (mpirun exits 0 only then) within seconds.
+#[tokio::test(flavor = "current_thread")]
+async fn sigint_or_sigterm_mid_frame_ends_the_job_cleanly() {
+    let scratch = Scratch::new();
+    let scene = slow_scene(&scratch, 10, 192);
+    for signal in ["-INT", "-TERM"] {
+        let mut job = Job::start(&JobSpec {
+            render_ranks: 2,
+            relay_args: &["--scene", &scene],
+            ..Default::default()
+        })
+        .unwrap();
+        let mut client = connect(&job.address, &job.token(), TIMEOUT).await.unwrap();
+        loop {
+            match next(&mut client).await {
+                Message::Progress(p) if p.done > 0 => {
+                    assert!(p.done < p.total, "the frame ended before the signal");
+                    break;
+                }
+                Message::FrameDone(_) => panic!("the frame ended before the signal"),
+                _ => {}
+            }
+        }
+        let started = Instant::now();
+        let status = job.stop_with(signal).unwrap();
+        assert!(status.success(), "{signal}: {status}\n{}", job.stderr());
+        assert!(
+            job.stdout().contains("sparsecast relay: stopped"),
+            "{}",
+            job.stdout()
+        );
+        assert!(
+            started.elapsed() < Duration::from_secs(10),
+            "{signal}: {:?}",
+            started.elapsed()
+        );
+    }
 }

@@ -192,6 +192,70 @@ fn storm_view(k: u32) -> View {
     view([0.5 + 2.4 * angle.cos(), 1.5, 0.5 + 2.4 * angle.sin()], 128)
 }
 
+/// What one client was shown, checked message by message: everything of a
+/// frame belongs to the newest epoch a frame start has told it of.
+#[derive(Default)]
+struct Shown {
+    reception: Reception,
+    newest: u64,
+    /// Epochs of which the client was shown pixels.
+    epochs_with_pixels: std::collections::BTreeSet<u64>,
+}
+
+impl Shown {
+    fn take(&mut self, message: Message) -> viewer::client::Update {
+        match &message {
+            Message::FrameStart(start) => {
+                assert!(start.epoch >= self.newest, "epochs went back");
+                self.newest = start.epoch;
+            }
+            Message::Pixels(batch) => {
+                assert_eq!(batch.epoch, self.newest, "a stale pixel batch");
+                self.epochs_with_pixels.insert(batch.epoch);
+            }
+            Message::Progress(p) => assert_eq!(p.epoch, self.newest, "stale progress"),
+            Message::FrameDone(done) => assert_eq!(done.epoch, self.newest, "a stale frame done"),
+            _ => {}
+        }
+        self.reception.apply(message).unwrap()
+    }
+
+    fn image(&self) -> Image {
+        let frame = self.reception.frame.as_ref().unwrap();
+        Image {
+            width: frame.start.view.width,
+            height: frame.start.view.height,
+            rgba: frame.rgba.clone(),
+        }
+    }
+}
+
+/// Sends `storm`'s views 50 a second while reading and checking every
+/// message, until the frame of `last` is complete after the storm.
+async fn follow(client: &mut viewer::client::Connection, storm: Vec<View>, last: View) -> Shown {
+    let mut storm = storm.into_iter().peekable();
+    let mut tick = tokio::time::interval(Duration::from_millis(20));
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    let mut shown = Shown::default();
+    loop {
+        tokio::select! {
+            _ = tick.tick(), if storm.peek().is_some() => {
+                client.send_view(storm.next().unwrap()).await.unwrap();
+            }
+            message = next(client) => {
+                let update = shown.take(message);
+                let frame = shown.reception.frame.as_ref().unwrap();
+                if matches!(update, viewer::client::Update::Done(_))
+                    && frame.start.view == last
+                    && storm.peek().is_none()
+                {
+                    return shown;
+                }
+            }
+        }
+    }
+}
+
 #[tokio::test(flavor = "current_thread")]
 async fn a_view_change_storm_never_shows_a_stale_pixel_and_ends_on_the_last_view() {
     let _alone = ONE_JOB_AT_A_TIME.lock().await;
@@ -207,57 +271,54 @@ async fn a_view_change_storm_never_shows_a_stale_pixel_and_ends_on_the_last_view
     let mut storm = connect(&job.address, &job.token(), TIMEOUT).await.unwrap();
     let mut watcher = connect(&job.address, &job.token(), TIMEOUT).await.unwrap();
     let rss_before = relay_rss_kib(&job);
-    let storm = tokio::spawn(async move {
-        for k in 0..CHANGES {
-            storm.send_view(storm_view(k)).await.unwrap();
-            tokio::time::sleep(Duration::from_millis(20)).await;
-        }
-        storm
-    });
-    // The watcher reads along until the last view's frame is complete.
+    let peak_rss = std::cell::Cell::new(rss_before);
+    let views: Vec<View> = (0..CHANGES).map(storm_view).collect();
     let last = storm_view(CHANGES - 1);
-    let (mut reception, mut newest, mut peak_rss) = (Reception::default(), 0u64, rss_before);
-    let deadline = Instant::now() + Duration::from_secs(60);
-    for count in 0u64.. {
-        assert!(
-            Instant::now() < deadline,
-            "no settled frame after the storm"
-        );
-        let message = next(&mut watcher).await;
-        match &message {
-            Message::FrameStart(start) => {
-                assert!(start.epoch >= newest, "epochs went back");
-                newest = start.epoch;
-            }
-            Message::Pixels(batch) => assert_eq!(batch.epoch, newest, "a stale pixel batch"),
-            Message::Progress(p) => assert_eq!(p.epoch, newest, "stale progress"),
-            Message::FrameDone(done) => assert_eq!(done.epoch, newest, "a stale frame done"),
-            _ => {}
-        }
-        let update = reception.apply(message).unwrap();
-        if count % 200 == 0 {
-            peak_rss = peak_rss.max(relay_rss_kib(&job));
-        }
-        let frame = reception.frame.as_ref().unwrap();
-        if matches!(update, viewer::client::Update::Done(_)) && frame.start.view == last {
-            break;
-        }
-    }
-    assert!(newest >= CHANGES as u64 - 1, "ended on epoch {newest}");
-    let settled = Image {
-        width: 128,
-        height: 128,
-        rgba: reception.frame.as_ref().unwrap().rgba.clone(),
+    // Both clients read along, each checked, until the last view's frame
+    // is complete; the relay's memory is sampled meanwhile.
+    let clients = async {
+        tokio::join!(
+            follow(&mut storm, views, last),
+            follow(&mut watcher, Vec::new(), last)
+        )
     };
+    let sample_memory = async {
+        loop {
+            peak_rss.set(peak_rss.get().max(relay_rss_kib(&job)));
+            tokio::time::sleep(Duration::from_millis(100)).await;
+        }
+    };
+    let settle = async {
+        tokio::select! {
+            shown = clients => shown,
+            _ = sample_memory => unreachable!(),
+        }
+    };
+    let (stormer, mut watched) = tokio::time::timeout(Duration::from_secs(60), settle)
+        .await
+        .expect("no settled frame after the storm");
+    for shown in [&stormer, &watched] {
+        assert!(
+            shown.newest >= CHANGES as u64 - 1,
+            "ended on epoch {}",
+            shown.newest
+        );
+        // Frames overtaken mid-way were shown too, so the check had work.
+        let epochs = shown.epochs_with_pixels.len();
+        assert!(epochs > 10, "pixels of only {epochs} epochs shown");
+    }
+    let settled = watched.image();
+    assert!(stormer.image() == settled, "the two clients settled apart");
     // It equals a fresh render of the last view.
-    let mut storm = storm.await.unwrap();
     storm.send_view(last).await.unwrap();
-    let fresh = receive_frame(&mut watcher, &mut reception, newest + 1).await;
+    let newest = watched.newest;
+    let fresh = receive_frame(&mut watcher, &mut watched.reception, newest + 1).await;
     assert!(
         settled == fresh,
         "the storm's last frame differs from a fresh one"
     );
     // One frame of 128 x 128 and a few buffers: far below 64 MiB of growth.
+    let peak_rss = peak_rss.get();
     assert!(
         peak_rss < rss_before + 64 * 1024,
         "relay memory grew from {rss_before} KiB to {peak_rss} KiB"

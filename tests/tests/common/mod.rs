@@ -13,13 +13,20 @@ use viewer::client::{Reception, Update};
 
 pub const TIMEOUT: Duration = Duration::from_secs(60);
 
-/// Sends `bytes` raw and returns every message until the relay closes.
+/// Sends `bytes` raw, closes the write side and returns every message
+/// until the relay closes.
 pub fn exchange(address: &str, bytes: &[u8]) -> Vec<Message> {
     let mut stream = TcpStream::connect(address).unwrap();
+    stream.write_all(bytes).unwrap();
+    stream.shutdown(std::net::Shutdown::Write).unwrap();
+    read_until_closed(stream)
+}
+
+/// Every message on `stream` until the relay closes it (at most 20 s).
+pub fn read_until_closed(mut stream: TcpStream) -> Vec<Message> {
     stream
         .set_read_timeout(Some(Duration::from_secs(20)))
         .unwrap();
-    stream.write_all(bytes).unwrap();
     let mut received = Vec::new();
     stream
         .read_to_end(&mut received)
