@@ -10,12 +10,20 @@
 //!
 //! Only the thread that started MPI calls it (`Threading::Funneled`): the
 //! relay keeps its async server on other threads.
+//!
+//! The relay never blocks sending to a render rank ([`CommandSender`]),
+//! and a render rank's last message is a goodbye ([`Job::say_goodbye`]),
+//! which the relay waits for before it finalizes: together they keep the
+//! job from hanging however the ranks' sends and the relay's interleave.
 
 use anyhow::{bail, Context, Result};
 use mpi::point_to_point::MatchedReceiveVec;
 use mpi::traits::*;
 use protocol::{PixelBatch, Rendering, View};
 use serde::{Deserialize, Serialize};
+
+mod commands;
+pub use commands::CommandSender;
 
 /// Rank 0 of the world communicator is the relay.
 pub const RELAY_RANK: i32 = 0;
@@ -24,6 +32,7 @@ mod tag {
     pub const COMMAND: i32 = 1;
     pub const SCENE_INFO: i32 = 2;
     pub const PIXELS: i32 = 3;
+    pub const GOODBYE: i32 = 4;
 }
 
 /// Relay to render ranks. (One per view change: the size of its variants
@@ -56,7 +65,14 @@ pub struct SceneInfo {
 #[derive(Debug)]
 pub enum Report {
     SceneInfo(SceneInfo),
-    Pixels { from: i32, batch: PixelBatch },
+    Pixels {
+        from: i32,
+        batch: PixelBatch,
+    },
+    /// The rank's last message: everything it sent came before this.
+    Goodbye {
+        from: i32,
+    },
 }
 
 /// This process's place in the job. Dropping it finalizes MPI.
@@ -127,13 +143,6 @@ impl Job {
         buffer
     }
 
-    pub fn send_command(&self, to: i32, command: &Command) {
-        let bytes = serde_json::to_vec(command).expect("commands serialize");
-        self.world
-            .process_at_rank(to)
-            .send_with_tag(&bytes[..], tag::COMMAND);
-    }
-
     /// The next command from the relay, if one has arrived. Never blocks.
     pub fn poll_command(&self) -> Result<Option<Command>> {
         let relay = self.world.process_at_rank(RELAY_RANK);
@@ -161,6 +170,16 @@ impl Job {
             .send_with_tag(&body[..], tag::PIXELS);
     }
 
+    /// A render rank's last message before it finalizes MPI: the relay
+    /// drains every rank until it has this, because a rank still blocked
+    /// sending pixels to a relay that has stopped receiving would hang the
+    /// whole job in MPI_Finalize.
+    pub fn say_goodbye(&self) {
+        self.world
+            .process_at_rank(RELAY_RANK)
+            .send_with_tag(&[0u8][..], tag::GOODBYE);
+    }
+
     /// The next report from any render rank, if one has arrived. Never blocks.
     pub fn poll_report(&self) -> Result<Option<Report>> {
         let Some(probed) = self.world.any_process().immediate_matched_probe() else {
@@ -177,6 +196,7 @@ impl Job {
                 protocol::Message::Pixels(batch) => Ok(Some(Report::Pixels { from, batch })),
                 other => bail!("rank {from} sent {other:?} where pixels were expected"),
             },
+            tag::GOODBYE => Ok(Some(Report::Goodbye { from })),
             other => bail!("rank {from} sent a message with unknown tag {other}"),
         }
     }

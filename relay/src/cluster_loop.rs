@@ -6,7 +6,7 @@
 use crate::frame_store::FrameStore;
 use crate::ToCluster;
 use anyhow::{bail, Result};
-use cluster::{Command, Job, Report};
+use cluster::{Command, CommandSender, Job, Report};
 use std::sync::mpsc::{Receiver, TryRecvError};
 use std::time::{Duration, Instant};
 
@@ -21,7 +21,12 @@ const IDLE_SLEEP: Duration = Duration::from_micros(500);
 /// sleeps between them.
 const STREAMING_WINDOW: Duration = Duration::from_micros(200);
 
-/// Runs until a shutdown request, then tells every render rank to stop.
+/// How long the render ranks have to say goodbye once told to stop; a
+/// rank renders one ray between looks at its commands.
+const SHUTDOWN_LIMIT: Duration = Duration::from_secs(20);
+
+/// Runs until a shutdown request (or a render rank leaving on its own),
+/// then stops every render rank.
 pub fn run(
     job: &Job,
     store: &FrameStore,
@@ -30,7 +35,8 @@ pub fn run(
 ) -> Result<()> {
     let mut epoch = first_epoch;
     let mut last_report = Instant::now();
-    loop {
+    let mut commands = CommandSender::new(job);
+    'serving: loop {
         let mut busy = false;
         while let Some(report) = job.poll_report()? {
             busy = true;
@@ -41,8 +47,16 @@ pub fn run(
                     }
                 }
                 Report::SceneInfo(_) => bail!("a second scene info arrived"),
+                // It was signalled and waited in vain for the relay's word:
+                // the job is ending, and frames can no longer complete.
+                Report::Goodbye { from } => {
+                    tracing::warn!("render rank {from} left the job; stopping the others");
+                    commands.rank_left(from);
+                    break 'serving;
+                }
             }
         }
+        commands.progress();
         match requests.try_recv() {
             Ok(ToCluster::ViewChange {
                 view,
@@ -58,9 +72,7 @@ pub fn run(
                     view,
                     rendering,
                 };
-                for rank in 1..job.size {
-                    job.send_command(rank, &command);
-                }
+                commands.send_to_all(&command);
             }
             Ok(ToCluster::Shutdown) | Err(TryRecvError::Disconnected) => break,
             Err(TryRecvError::Empty) => {}
@@ -73,8 +85,30 @@ pub fn run(
             std::thread::sleep(IDLE_SLEEP);
         }
     }
-    for rank in 1..job.size {
-        job.send_command(rank, &Command::Shutdown);
+    shut_down(job, commands)
+}
+
+/// Tells every render rank to stop, and takes in (and drops) whatever they
+/// still send until each has said goodbye: a rank blocked sending pixels
+/// sees the command only once its send is matched, and MPI_Finalize waits
+/// for every rank.
+fn shut_down(job: &Job, mut commands: CommandSender) -> Result<()> {
+    commands.send_to_all(&Command::Shutdown);
+    let deadline = Instant::now() + SHUTDOWN_LIMIT;
+    loop {
+        while let Some(report) = job.poll_report()? {
+            if let Report::Goodbye { from } = report {
+                commands.rank_left(from);
+            }
+        }
+        let delivered = commands.progress();
+        let staying = commands.staying();
+        if delivered && staying.is_empty() {
+            return Ok(());
+        }
+        if Instant::now() > deadline {
+            bail!("render ranks {staying:?} did not stop within {SHUTDOWN_LIMIT:?}");
+        }
+        std::thread::sleep(Duration::from_millis(1));
     }
-    Ok(())
 }

@@ -128,7 +128,10 @@ pub fn run(job: &Job, scene: &Scene, options: RankOptions) -> Result<()> {
                 rank.set_rendering(rendering);
                 (epoch, view)
             }
-            Command::Shutdown => return Ok(()),
+            Command::Shutdown => {
+                job.say_goodbye();
+                return Ok(());
+            }
         };
         next = match rank.render_frame(epoch, &view)? {
             Ended::Interrupted(command) => command,

@@ -240,3 +240,120 @@ async fn sigint_or_sigterm_mid_frame_ends_the_job_cleanly() {
         );
     }
 }
+
+/// A volume rendering with the most control points a viewer may send: as a
+/// command to the ranks it is far above OpenMPI's 4 KiB eager limit.
+fn longest_rendering() -> protocol::Rendering {
+    let mut rendering = protocol::Rendering::default();
+    rendering.shading.mode = protocol::rendering::Mode::Volume;
+    let points = protocol::rendering::MAX_CONTROL_POINTS;
+    rendering.shading.transfer = (0..points)
+        .map(|i| protocol::rendering::ControlPoint {
+            value: i as f64 / points as f64,
+            color: [0.25, 0.5, 0.75],
+            density: 1.0 + i as f64,
+        })
+        .collect();
+    rendering.validate().unwrap();
+    rendering
+}
+
+/// View changes and a stop while every rank is busy sending pixels. A rank
+/// blocked in a send sees a command only once the relay has taken that
+/// batch: so the relay never blocks sending a command (a long one would
+/// wait for the blocked rank, which waits for the relay), and at a stop it
+/// keeps taking batches until every rank has said goodbye. (Before, 5 of 6
+/// such stops hung the job in MPI_Finalize.)
+#[tokio::test(flavor = "current_thread")]
+async fn a_stop_while_the_ranks_flood_the_relay_ends_the_job_cleanly() {
+    let scratch = Scratch::new();
+    let side = 1024;
+    let scene = scratch.path("flood.toml");
+    let text = include_str!("../../scenes/blobs.toml")
+        .replace("width = 256", &format!("width = {side}"))
+        .replace("height = 256", &format!("height = {side}"));
+    std::fs::write(&scene, text).unwrap();
+    for round in 0..3 {
+        let mut job = Job::start(&JobSpec {
+            render_ranks: 2,
+            // Constant pixels as fast as MPI takes them, in 16 KiB batches
+            // (above OpenMPI's 4 KiB eager limit, so a send waits for the
+            // relay's receive).
+            render_args: &["--flood", "--batch-pixels", "4096"],
+            relay_args: &["--scene", scene.to_str().unwrap()],
+        })
+        .unwrap();
+        let mut client = connect(&job.address, &job.token(), TIMEOUT).await.unwrap();
+        // A new frame every 5 ms for half a second keeps the ranks sending.
+        for k in 0..100 {
+            let eye = [2.0 + (k % 2) as f64 * 0.1, 1.5, 2.5];
+            let change = protocol::ViewChange {
+                view: view(eye, side),
+                rendering: (k % 3 == 0).then(longest_rendering),
+            };
+            client.send_change(change).await.unwrap();
+            tokio::time::sleep(Duration::from_millis(5)).await;
+        }
+        // The job still serves: a frame completes after the storm.
+        let mut reception = Reception::default();
+        let frame = receive_frame(&mut client, &mut reception, 100).await;
+        assert_eq!((frame.width, frame.height), (side, side), "round {round}");
+        let status = job.stop().unwrap();
+        assert!(
+            status.success(),
+            "round {round}: {status}\n{}",
+            job.stderr()
+        );
+    }
+}
+
+/// The render ranks of `job`: the relay's siblings under mpirun.
+fn render_rank_pids(job: &Job) -> Vec<String> {
+    let relay = std::fs::read_to_string(job.dir.join("relay.pid")).unwrap();
+    let status = std::fs::read_to_string(format!("/proc/{}/status", relay.trim())).unwrap();
+    let mpirun = status
+        .lines()
+        .find_map(|l| l.strip_prefix("PPid:"))
+        .unwrap()
+        .trim()
+        .to_string();
+    let listed = std::process::Command::new("pgrep")
+        .args(["-P", &mpirun, "-x", "render-node"])
+        .output()
+        .unwrap();
+    String::from_utf8_lossy(&listed.stdout)
+        .lines()
+        .map(str::to_string)
+        .collect()
+}
+
+/// A render rank signalled on its own (the relay is not) stops, waits for
+/// the relay's word, and when none comes leaves the job with a goodbye; the
+/// relay then stops the others, and every rank finalizes.
+#[test]
+fn a_render_rank_signalled_alone_leaves_and_the_job_ends_cleanly() {
+    let mut job = Job::start(&JobSpec {
+        render_ranks: 2,
+        ..Default::default()
+    })
+    .unwrap();
+    let ranks = render_rank_pids(&job);
+    assert_eq!(ranks.len(), 2, "{ranks:?}");
+    let started = Instant::now();
+    let signalled = std::process::Command::new("kill")
+        .args(["-TERM", &ranks[0]])
+        .status()
+        .unwrap();
+    assert!(signalled.success());
+    let status = job.wait_for_exit(Duration::from_secs(30)).unwrap();
+    assert!(status.success(), "{status}\n{}", job.stderr());
+    // The rank's 10 s of grace, then at once.
+    let elapsed = started.elapsed();
+    assert!(elapsed > Duration::from_secs(9), "{elapsed:?}");
+    assert!(elapsed < Duration::from_secs(15), "{elapsed:?}");
+    assert!(
+        job.stderr().contains("left the job; stopping the others"),
+        "{}",
+        job.stderr()
+    );
+}

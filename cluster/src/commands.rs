@@ -1,0 +1,140 @@
+//! The relay's commands to the render ranks, sent without blocking.
+//!
+//! A blocking send larger than MPI's eager limit (4 KiB in OpenMPI's shared
+//! memory transport; a rendering with a long transfer function is larger)
+//! waits until the receiver matches it. A render rank may at that moment be
+//! blocked itself, sending pixels to the relay, and then both would wait
+//! forever. So the relay's MPI thread never blocks on a send: each render
+//! rank has at most one command in flight and one waiting, and a newer
+//! command replaces the waiting one. Only the newest view matters, and
+//! nothing replaces a shutdown: memory stays bounded under a storm of view
+//! changes.
+
+use crate::{tag, Command, Job};
+use mpi::request::{Request, StaticScope};
+use mpi::traits::*;
+
+/// Bytes on their way to a rank. MPI needs them until the send completes,
+/// so they live in a leaked `'static` buffer, freed on drop, after MPI is
+/// done with them.
+struct InFlight {
+    request: Option<Request<'static, [u8], StaticScope>>,
+    bytes: *mut [u8],
+}
+
+impl InFlight {
+    fn start(job: &Job, rank: i32, bytes: Vec<u8>) -> Self {
+        let bytes = Box::into_raw(bytes.into_boxed_slice());
+        // SAFETY: `bytes` stays allocated until `drop`, which first completes
+        // the request; nothing writes to it meanwhile.
+        let shared: &'static [u8] = unsafe { &*bytes };
+        let request = job.world.process_at_rank(rank).immediate_send_with_tag(
+            StaticScope,
+            shared,
+            tag::COMMAND,
+        );
+        Self {
+            request: Some(request),
+            bytes,
+        }
+    }
+
+    /// Whether MPI is done with the bytes. Never blocks.
+    fn is_done(&mut self) -> bool {
+        match self.request.take().map(Request::test) {
+            None | Some(Ok(_)) => true,
+            Some(Err(pending)) => {
+                self.request = Some(pending);
+                false
+            }
+        }
+    }
+}
+
+impl Drop for InFlight {
+    fn drop(&mut self) {
+        if let Some(request) = self.request.take() {
+            request.wait_without_status();
+        }
+        // SAFETY: the request has completed, so MPI no longer reads the
+        // buffer, and `bytes` came from `Box::into_raw`.
+        drop(unsafe { Box::from_raw(self.bytes) });
+    }
+}
+
+/// One render rank's commands.
+#[derive(Default)]
+struct Mailbox {
+    in_flight: Option<InFlight>,
+    waiting: Option<Command>,
+    /// The rank has said goodbye: nothing more goes to it.
+    left: bool,
+}
+
+/// Commands for every render rank, each delivered in order, without the
+/// relay ever waiting for a rank.
+pub struct CommandSender<'j> {
+    job: &'j Job,
+    /// Index `r`: render rank `r + 1`.
+    mailboxes: Vec<Mailbox>,
+}
+
+impl<'j> CommandSender<'j> {
+    pub fn new(job: &'j Job) -> Self {
+        Self {
+            job,
+            mailboxes: (1..job.size).map(|_| Mailbox::default()).collect(),
+        }
+    }
+
+    /// Queues `command` for every render rank, replacing one still waiting
+    /// (but never a shutdown), and starts what can be started.
+    pub fn send_to_all(&mut self, command: &Command) {
+        for mailbox in &mut self.mailboxes {
+            if !mailbox.left && mailbox.waiting != Some(Command::Shutdown) {
+                mailbox.waiting = Some(command.clone());
+            }
+        }
+        self.progress();
+    }
+
+    /// Starts each waiting command whose rank has taken the previous one;
+    /// returns whether every command has been delivered. Never blocks.
+    pub fn progress(&mut self) -> bool {
+        let mut delivered = true;
+        for (index, mailbox) in self.mailboxes.iter_mut().enumerate() {
+            if mailbox.in_flight.as_mut().is_some_and(|f| !f.is_done()) {
+                delivered = false;
+                continue;
+            }
+            mailbox.in_flight = mailbox.waiting.take().map(|command| {
+                let bytes = serde_json::to_vec(&command).expect("commands serialize");
+                InFlight::start(self.job, index as i32 + 1, bytes)
+            });
+            delivered &= mailbox.in_flight.is_none();
+        }
+        delivered
+    }
+
+    /// `rank` has said goodbye (its last message). A send to it still
+    /// pending could never complete, so it is leaked, not waited for.
+    pub fn rank_left(&mut self, rank: i32) {
+        let mailbox = &mut self.mailboxes[rank as usize - 1];
+        mailbox.left = true;
+        mailbox.waiting = None;
+        if let Some(mut in_flight) = mailbox.in_flight.take() {
+            if !in_flight.is_done() {
+                std::mem::forget(in_flight);
+            }
+        }
+    }
+
+    /// The render ranks that have not said goodbye yet.
+    pub fn staying(&self) -> Vec<i32> {
+        (1..)
+            .zip(&self.mailboxes)
+            .filter(|(_, mailbox)| !mailbox.left)
+            .map(|(rank, _)| rank)
+            .collect()
+    }
+}
