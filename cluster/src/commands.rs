@@ -15,8 +15,9 @@ use mpi::request::{Request, StaticScope};
 use mpi::traits::*;
 
 /// Bytes on their way to a rank. MPI needs them until the send completes,
-/// so they live in a leaked `'static` buffer, freed on drop, after MPI is
-/// done with them.
+/// so they live in a leaked `'static` buffer, freed on drop if MPI is done
+/// with them. Dropping never blocks: a send still pending then (its rank
+/// has left, or the job is failing) keeps its buffer for good.
 struct InFlight {
     request: Option<Request<'static, [u8], StaticScope>>,
     bytes: *mut [u8],
@@ -53,8 +54,9 @@ impl InFlight {
 
 impl Drop for InFlight {
     fn drop(&mut self) {
-        if let Some(request) = self.request.take() {
-            request.wait_without_status();
+        if !self.is_done() {
+            std::mem::forget(self.request.take());
+            return;
         }
         // SAFETY: the request has completed, so MPI no longer reads the
         // buffer, and `bytes` came from `Box::into_raw`.
@@ -69,6 +71,16 @@ struct Mailbox {
     waiting: Option<Command>,
     /// The rank has said goodbye: nothing more goes to it.
     left: bool,
+}
+
+impl Mailbox {
+    /// `command` replaces the one waiting: only the newest view matters.
+    /// Nothing replaces a shutdown, and nothing goes to a rank that left.
+    fn queue(&mut self, command: &Command) {
+        if !self.left && self.waiting != Some(Command::Shutdown) {
+            self.waiting = Some(command.clone());
+        }
+    }
 }
 
 /// Commands for every render rank, each delivered in order, without the
@@ -91,9 +103,7 @@ impl<'j> CommandSender<'j> {
     /// (but never a shutdown), and starts what can be started.
     pub fn send_to_all(&mut self, command: &Command) {
         for mailbox in &mut self.mailboxes {
-            if !mailbox.left && mailbox.waiting != Some(Command::Shutdown) {
-                mailbox.waiting = Some(command.clone());
-            }
+            mailbox.queue(command);
         }
         self.progress();
     }
@@ -116,17 +126,13 @@ impl<'j> CommandSender<'j> {
         delivered
     }
 
-    /// `rank` has said goodbye (its last message). A send to it still
-    /// pending could never complete, so it is leaked, not waited for.
+    /// `rank` has said goodbye (its last message): nothing more goes to
+    /// it, and a send to it still pending is given up.
     pub fn rank_left(&mut self, rank: i32) {
         let mailbox = &mut self.mailboxes[rank as usize - 1];
         mailbox.left = true;
         mailbox.waiting = None;
-        if let Some(mut in_flight) = mailbox.in_flight.take() {
-            if !in_flight.is_done() {
-                std::mem::forget(in_flight);
-            }
-        }
+        mailbox.in_flight = None;
     }
 
     /// The render ranks that have not said goodbye yet.
@@ -136,5 +142,46 @@ impl<'j> CommandSender<'j> {
             .filter(|(_, mailbox)| !mailbox.left)
             .map(|(rank, _)| rank)
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn render(epoch: u64) -> Command {
+        Command::Render {
+            epoch,
+            view: protocol::View {
+                camera: protocol::Camera {
+                    eye: [2.0, 1.5, 2.5],
+                    target: [0.5; 3],
+                    up: [0.0, 1.0, 0.0],
+                    vertical_fov_deg: 26.0,
+                    orthographic_height: None,
+                },
+                width: 64,
+                height: 64,
+                pixel_format: Default::default(),
+            },
+            rendering: protocol::Rendering::default(),
+        }
+    }
+
+    #[test]
+    fn the_newest_command_waits_and_a_shutdown_stays() {
+        let mut mailbox = Mailbox::default();
+        mailbox.queue(&render(1));
+        mailbox.queue(&render(2));
+        assert_eq!(mailbox.waiting, Some(render(2)));
+        mailbox.queue(&Command::Shutdown);
+        mailbox.queue(&render(3));
+        assert_eq!(mailbox.waiting, Some(Command::Shutdown));
+        let mut left = Mailbox {
+            left: true,
+            ..Mailbox::default()
+        };
+        left.queue(&render(4));
+        assert_eq!(left.waiting, None);
     }
 }
