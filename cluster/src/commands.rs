@@ -10,59 +10,8 @@
 //! nothing replaces a shutdown: memory stays bounded under a storm of view
 //! changes.
 
+use crate::in_flight::InFlight;
 use crate::{tag, Command, Job};
-use mpi::request::{Request, StaticScope};
-use mpi::traits::*;
-
-/// Bytes on their way to a rank. MPI needs them until the send completes,
-/// so they live in a leaked `'static` buffer, freed on drop if MPI is done
-/// with them. Dropping never blocks: a send still pending then (its rank
-/// has left, or the job is failing) keeps its buffer for good.
-struct InFlight {
-    request: Option<Request<'static, [u8], StaticScope>>,
-    bytes: *mut [u8],
-}
-
-impl InFlight {
-    fn start(job: &Job, rank: i32, bytes: Vec<u8>) -> Self {
-        let bytes = Box::into_raw(bytes.into_boxed_slice());
-        // SAFETY: `bytes` stays allocated until `drop`, which first completes
-        // the request; nothing writes to it meanwhile.
-        let shared: &'static [u8] = unsafe { &*bytes };
-        let request = job.world.process_at_rank(rank).immediate_send_with_tag(
-            StaticScope,
-            shared,
-            tag::COMMAND,
-        );
-        Self {
-            request: Some(request),
-            bytes,
-        }
-    }
-
-    /// Whether MPI is done with the bytes. Never blocks.
-    fn is_done(&mut self) -> bool {
-        match self.request.take().map(Request::test) {
-            None | Some(Ok(_)) => true,
-            Some(Err(pending)) => {
-                self.request = Some(pending);
-                false
-            }
-        }
-    }
-}
-
-impl Drop for InFlight {
-    fn drop(&mut self) {
-        if !self.is_done() {
-            std::mem::forget(self.request.take());
-            return;
-        }
-        // SAFETY: the request has completed, so MPI no longer reads the
-        // buffer, and `bytes` came from `Box::into_raw`.
-        drop(unsafe { Box::from_raw(self.bytes) });
-    }
-}
 
 /// One render rank's commands.
 #[derive(Default)]
@@ -119,7 +68,7 @@ impl<'j> CommandSender<'j> {
             }
             mailbox.in_flight = mailbox.waiting.take().map(|command| {
                 let bytes = serde_json::to_vec(&command).expect("commands serialize");
-                InFlight::start(self.job, index as i32 + 1, bytes)
+                InFlight::start(self.job, index as i32 + 1, tag::COMMAND, bytes)
             });
             delivered &= mailbox.in_flight.is_none();
         }

@@ -15,6 +15,8 @@
 //! and a render rank's last message is a goodbye ([`Job::say_goodbye`]),
 //! which the relay waits for before it finalizes: together they keep the
 //! job from hanging however the ranks' sends and the relay's interleave.
+//! A render rank hands its pixels to MPI without waiting for the relay
+//! ([`PixelSender`]), so that it renders on meanwhile.
 
 use anyhow::{bail, Context, Result};
 use mpi::point_to_point::MatchedReceiveVec;
@@ -23,7 +25,10 @@ use protocol::{PixelBatch, Rendering, View};
 use serde::{Deserialize, Serialize};
 
 mod commands;
+mod in_flight;
+mod pixels;
 pub use commands::CommandSender;
+pub use pixels::PixelSender;
 
 /// Rank 0 of the world communicator is the relay.
 pub const RELAY_RANK: i32 = 0;
@@ -160,14 +165,6 @@ impl Job {
         self.world
             .process_at_rank(RELAY_RANK)
             .send_with_tag(&bytes[..], tag::SCENE_INFO);
-    }
-
-    pub fn send_pixels(&self, batch: &PixelBatch) {
-        let mut body = bytes::BytesMut::with_capacity(batch.rgba.len() + 32);
-        protocol::frame::encode_pixels_body(batch, &mut body);
-        self.world
-            .process_at_rank(RELAY_RANK)
-            .send_with_tag(&body[..], tag::PIXELS);
     }
 
     /// A render rank's last message before it finalizes MPI: the relay

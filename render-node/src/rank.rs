@@ -7,7 +7,7 @@ use crate::model::Model;
 use crate::scene::Scene;
 use crate::shading::Trace;
 use anyhow::{Context, Result};
-use cluster::{Command, Job, SceneInfo};
+use cluster::{Command, Job, PixelSender, SceneInfo};
 use protocol::order::{PixelOrder, Selector, Slots};
 use protocol::{PixelBatch, Rendering, View};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -72,6 +72,7 @@ enum Ended {
 
 struct RenderRank<'a> {
     job: &'a Job,
+    pixels: PixelSender<'a>,
     model: Model,
     /// The current frame's shading and tolerance (the model keeps the
     /// subspaces this tolerance needs).
@@ -106,6 +107,7 @@ pub fn run(job: &Job, scene: &Scene, options: RankOptions) -> Result<()> {
     }
     let mut rank = RenderRank {
         job,
+        pixels: PixelSender::new(job),
         model,
         rendering: rendering.clone(),
         options,
@@ -129,6 +131,7 @@ pub fn run(job: &Job, scene: &Scene, options: RankOptions) -> Result<()> {
                 (epoch, view)
             }
             Command::Shutdown => {
+                rank.pixels.finish();
                 job.say_goodbye();
                 return Ok(());
             }
@@ -210,7 +213,7 @@ impl RenderRank<'_> {
             if batch.count() as usize >= limit.get()
                 || batch_started.elapsed() >= self.options.batch_interval
             {
-                self.job.send_pixels(&batch);
+                self.pixels.send(&batch);
                 batch.first_slot += batch.count();
                 batch.rgba.clear();
                 batch_started = Instant::now();
@@ -218,7 +221,7 @@ impl RenderRank<'_> {
             }
         }
         if batch.count() > 0 {
-            self.job.send_pixels(&batch);
+            self.pixels.send(&batch);
         }
         Ok(Ended::Complete)
     }
@@ -246,7 +249,7 @@ impl RenderRank<'_> {
             for _ in 0..count {
                 batch.rgba.extend_from_slice(&pixel);
             }
-            self.job.send_pixels(&batch);
+            self.pixels.send(&batch);
             batch.first_slot += count as u32;
             limit.grow();
         }
