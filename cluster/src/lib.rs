@@ -12,10 +12,11 @@
 //! relay keeps its async server on other threads.
 //!
 //! The relay never blocks sending to a render rank ([`CommandSender`]),
-//! and a render rank's last message is a goodbye ([`Job::say_goodbye`]),
-//! which the relay waits for before it finalizes: together they keep the
-//! job from hanging however the ranks' sends and the relay's interleave.
-//! A render rank hands its pixels to MPI without waiting for the relay
+//! and a render rank's last message is a goodbye
+//! ([`PixelSender::say_goodbye`], once its last batch is taken), which the
+//! relay waits for before it finalizes: together they keep the job from
+//! hanging however the ranks' sends and the relay's interleave. A render
+//! rank hands its pixels to MPI without waiting for the relay
 //! ([`PixelSender`]), so that it renders on meanwhile.
 
 use anyhow::{bail, Context, Result};
@@ -168,10 +169,10 @@ impl Job {
     }
 
     /// A render rank's last message before it finalizes MPI: the relay
-    /// drains every rank until it has this, because a rank still blocked
-    /// sending pixels to a relay that has stopped receiving would hang the
-    /// whole job in MPI_Finalize.
-    pub fn say_goodbye(&self) {
+    /// drains every rank until it has this, because a rank whose last batch
+    /// a relay no longer takes would hang the whole job in MPI_Finalize.
+    /// Sent through [`PixelSender::say_goodbye`], after that batch.
+    fn say_goodbye(&self) {
         self.world
             .process_at_rank(RELAY_RANK)
             .send_with_tag(&[0u8][..], tag::GOODBYE);

@@ -35,10 +35,15 @@ impl<'j> PixelSender<'j> {
         ));
     }
 
-    /// Waits until the relay has taken the last batch (it always takes
-    /// batches, also while it shuts down): before a goodbye, and before
-    /// MPI_Finalize, no send may be pending.
-    pub fn finish(&mut self) {
+    /// The rank's last message: waits until the relay has taken the last
+    /// batch (it always takes batches, also while it shuts down), then says
+    /// goodbye. No send may be pending at MPI_Finalize.
+    pub fn say_goodbye(mut self) {
+        self.finish();
+        self.job.say_goodbye();
+    }
+
+    fn finish(&mut self) {
         if let Some(in_flight) = self.in_flight.take() {
             in_flight.wait();
         }

@@ -89,9 +89,9 @@ pub fn run(
 }
 
 /// Tells every render rank to stop, and takes in (and drops) whatever they
-/// still send until each has said goodbye: a rank blocked sending pixels
-/// sees the command only once its send is matched, and MPI_Finalize waits
-/// for every rank.
+/// still send until each has said goodbye: a rank waiting for its last
+/// batch to be taken sees the command only after that, and MPI_Finalize
+/// waits for every rank.
 fn shut_down(job: &Job, mut commands: CommandSender) -> Result<()> {
     commands.send_to_all(&Command::Shutdown);
     let deadline = Instant::now() + SHUTDOWN_LIMIT;

@@ -131,8 +131,7 @@ pub fn run(job: &Job, scene: &Scene, options: RankOptions) -> Result<()> {
                 (epoch, view)
             }
             Command::Shutdown => {
-                rank.pixels.finish();
-                job.say_goodbye();
+                rank.pixels.say_goodbye();
                 return Ok(());
             }
         };
