@@ -24,9 +24,11 @@ struct Mailbox {
 
 impl Mailbox {
     /// `command` replaces the one waiting: only the newest view matters.
-    /// Nothing replaces a shutdown, and nothing goes to a rank that left.
+    /// Nothing replaces a shutdown, and a rank that left gets only that:
+    /// it waits for it, so that no send to it is pending at MPI_Finalize.
     fn queue(&mut self, command: &Command) {
-        if !self.left && self.waiting != Some(Command::Shutdown) {
+        let shutdown = *command == Command::Shutdown;
+        if self.waiting != Some(Command::Shutdown) && (shutdown || !self.left) {
             self.waiting = Some(command.clone());
         }
     }
@@ -75,13 +77,16 @@ impl<'j> CommandSender<'j> {
         delivered
     }
 
-    /// `rank` has said goodbye (its last message): nothing more goes to
-    /// it, and a send to it still pending is given up.
+    /// `rank` has said goodbye (its last message): no more views go to it.
+    /// A send to it still in flight stays so (the rank takes every command
+    /// until its shutdown), because MPI forbids a pending request at
+    /// MPI_Finalize.
     pub fn rank_left(&mut self, rank: i32) {
         let mailbox = &mut self.mailboxes[rank as usize - 1];
         mailbox.left = true;
-        mailbox.waiting = None;
-        mailbox.in_flight = None;
+        if mailbox.waiting != Some(Command::Shutdown) {
+            mailbox.waiting = None;
+        }
     }
 
     /// The render ranks that have not said goodbye yet.
@@ -114,6 +119,7 @@ mod tests {
                 pixel_format: Default::default(),
             },
             rendering: protocol::Rendering::default(),
+            selector: protocol::order::Selector::Shuffled,
         }
     }
 
@@ -132,5 +138,8 @@ mod tests {
         };
         left.queue(&render(4));
         assert_eq!(left.waiting, None);
+        // A rank that left still gets its shutdown: it waits for it.
+        left.queue(&Command::Shutdown);
+        assert_eq!(left.waiting, Some(Command::Shutdown));
     }
 }

@@ -22,6 +22,7 @@
 use anyhow::{bail, Context, Result};
 use mpi::point_to_point::MatchedReceiveVec;
 use mpi::traits::*;
+use protocol::order::Selector;
 use protocol::{PixelBatch, Rendering, View};
 use serde::{Deserialize, Serialize};
 
@@ -47,11 +48,14 @@ mod tag {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub enum Command {
     /// Abandon whatever is being rendered; render `view` with `rendering`
-    /// (validated by the relay) as `epoch` from slot 0.
+    /// (validated by the relay) as `epoch` from slot 0, rays assigned by
+    /// `selector` (concrete: the relay resolved the default off its MPI
+    /// thread, so a rank need not).
     Render {
         epoch: u64,
         view: View,
         rendering: Rendering,
+        selector: Selector,
     },
     /// Leave the render loop and finalize MPI.
     Shutdown,
@@ -64,6 +68,9 @@ pub struct SceneInfo {
     pub view: View,
     pub rendering: Rendering,
     pub dataset: protocol::DatasetFacts,
+    /// Where the data lie in the world, `[min, max]`: what the relay's
+    /// frame budget measures a ray's longest chord by.
+    pub world_box: [[f64; 3]; 2],
 }
 
 /// Render ranks to the relay. (The scene info comes once.)
@@ -98,12 +105,19 @@ pub fn start(role: &'static str) -> Result<Job> {
     let world = universe.world();
     let (rank, size) = (world.rank(), world.size());
     let default_hook = std::panic::take_hook();
+    let mpi_thread = std::thread::current().id();
     std::panic::set_hook(Box::new(move |info| {
         default_hook(info);
         eprintln!(
             "sparsecast {role} (MPI rank {rank} of {size}) panicked: aborting the whole MPI job"
         );
-        mpi::topology::SimpleCommunicator::world().abort(70);
+        // MPI runs Funneled: only the thread that started it may call it.
+        // On any other thread the process aborts (panic = "abort") right
+        // after this hook, and mpirun ends the job when a rank dies by a
+        // signal.
+        if std::thread::current().id() == mpi_thread {
+            mpi::topology::SimpleCommunicator::world().abort(70);
+        }
     }));
     Ok(Job {
         _universe: universe,
@@ -176,6 +190,22 @@ impl Job {
         self.world
             .process_at_rank(RELAY_RANK)
             .send_with_tag(&[0u8][..], tag::GOODBYE);
+    }
+
+    /// After a goodbye said without the relay's word (a rank signalled on
+    /// its own): takes, and drops, every command until the relay's
+    /// shutdown, at most for `limit`, so that no send of the relay's to this
+    /// rank is left pending at MPI_Finalize. Returns whether it came.
+    pub fn wait_for_shutdown(&self, limit: std::time::Duration) -> Result<bool> {
+        let deadline = std::time::Instant::now() + limit;
+        while std::time::Instant::now() < deadline {
+            match self.poll_command()? {
+                Some(Command::Shutdown) => return Ok(true),
+                Some(Command::Render { .. }) => {}
+                None => std::thread::sleep(std::time::Duration::from_millis(1)),
+            }
+        }
+        Ok(false)
     }
 
     /// The next report from any render rank, if one has arrived. Never blocks.

@@ -93,8 +93,9 @@ impl<W: AsyncWrite + Unpin> FrameWriter<W> {
     }
 
     /// Queues a message; nothing is sent before [`FrameWriter::flush`].
-    pub fn queue(&mut self, message: &Message) {
-        encode_frame(message, &mut self.buffer);
+    /// A message too large for one frame is refused and nothing is queued.
+    pub fn queue(&mut self, message: &Message) -> Result<(), ProtocolError> {
+        encode_frame(message, &mut self.buffer)
     }
 
     pub fn queued_bytes(&self) -> usize {
@@ -107,8 +108,8 @@ impl<W: AsyncWrite + Unpin> FrameWriter<W> {
         self.stream.flush().await
     }
 
-    pub async fn send(&mut self, message: &Message) -> std::io::Result<()> {
-        self.queue(message);
-        self.flush().await
+    pub async fn send(&mut self, message: &Message) -> Result<(), ProtocolError> {
+        self.queue(message)?;
+        Ok(self.flush().await?)
     }
 }

@@ -88,28 +88,51 @@ pub fn encode_pixels_body(batch: &PixelBatch, out: &mut BytesMut) {
     out.put_slice(&batch.rgba);
 }
 
-/// Appends the whole frame (length prefix and body) of `message`.
-/// Panics if the body exceeds [`MAX_FRAME_LEN`]: callers split pixel batches
-/// at [`MAX_BATCH_PIXELS`], and control messages are far smaller.
-pub fn encode_frame(message: &Message, out: &mut BytesMut) {
+/// Appends the whole frame (length prefix and body) of `message`. A body
+/// over [`MAX_FRAME_LEN`] is taken back out and refused: a message built
+/// from a peer's input must never take its builder down (pixel batches are
+/// split at [`MAX_BATCH_PIXELS`], and control messages are far smaller).
+pub fn encode_frame(message: &Message, out: &mut BytesMut) -> Result<(), ProtocolError> {
     let start = out.len();
     out.put_u32(0);
     encode_body(message, out);
     let len = out.len() - start - 4;
-    assert!(
-        len <= MAX_FRAME_LEN,
-        "encoded a {len}-byte frame, over the limit"
-    );
+    if len > MAX_FRAME_LEN {
+        out.truncate(start);
+        return Err(ProtocolError::TooLarge {
+            len,
+            max: MAX_FRAME_LEN,
+        });
+    }
     out[start..start + 4].copy_from_slice(&(len as u32).to_be_bytes());
+    Ok(())
+}
+
+/// Longest text a refusal quotes from a peer's input, in bytes: the reply
+/// to a hostile frame stays small whatever the frame held.
+pub const MAX_QUOTE_LEN: usize = 160;
+
+/// `text` cut to at most `max` bytes (on a character boundary), marked
+/// with an ellipsis and the length it had when it was cut.
+pub fn truncated(text: &str, max: usize) -> String {
+    if text.len() <= max {
+        return text.to_string();
+    }
+    let mut end = max;
+    while !text.is_char_boundary(end) {
+        end -= 1;
+    }
+    format!("{}... ({} bytes in all)", &text[..end], text.len())
 }
 
 fn parse_json<'a, T: serde::Deserialize<'a>>(
     kind: &'static str,
     payload: &'a [u8],
 ) -> Result<T, ProtocolError> {
+    // serde quotes the offending input in its message: bound what we repeat.
     serde_json::from_slice(payload).map_err(|e| ProtocolError::Malformed {
         kind,
-        reason: e.to_string(),
+        reason: truncated(&e.to_string(), MAX_QUOTE_LEN),
     })
 }
 

@@ -11,6 +11,8 @@
 //!   synthetic cost maps (`order::prior`), the same way by every party.
 //! - [`message`] and [`frame`]: the messages and their length-prefixed byte
 //!   encoding (documented in `PROTOCOL.md` beside this crate).
+//! - [`camera`]: the camera frame a view's rays are built from, and the
+//!   checks that make a view one every rank can render.
 //! - [`rendering`]: how a frame is shaded (mode, transfer function,
 //!   iso-surfaces, tolerance) as data, and the checks that keep a bad
 //!   setting from reaching a render rank.
@@ -23,6 +25,7 @@
 //! `cluster` crate's) or rendering. It must build on a workstation without MPI.
 
 pub mod assemble;
+pub mod camera;
 #[cfg(feature = "tokio")]
 pub mod connection;
 pub mod frame;
@@ -31,6 +34,7 @@ pub mod image_file;
 pub mod message;
 pub mod order;
 pub mod preview;
+pub mod relay_checks;
 pub mod rendering;
 
 pub use frame::{decode_body, encode_body, encode_frame, ProtocolError, MAGIC, MAX_FRAME_LEN};
@@ -38,4 +42,4 @@ pub use message::*;
 pub use rendering::Rendering;
 
 /// Bumped on every incompatible change of the wire format.
-pub const PROTOCOL_VERSION: u32 = 6;
+pub const PROTOCOL_VERSION: u32 = 7;

@@ -89,8 +89,16 @@ impl View {
         self.width as u64 * self.height as u64
     }
 
-    /// Why this view cannot be rendered, if it cannot.
+    /// Why this view cannot be rendered, if it cannot: an empty or
+    /// oversize image, a lens that is not one, or a camera without a sound
+    /// frame ([`crate::camera::CameraFrame`], which the ranks' rays are
+    /// built from).
     pub fn validate(&self) -> Result<(), String> {
+        self.camera_frame().map(|_| ())
+    }
+
+    /// The checks of [`View::validate`] that come before the camera frame.
+    pub(crate) fn validate_image_and_lens(&self) -> Result<(), String> {
         if self.width == 0 || self.height == 0 {
             return Err(format!(
                 "image size {}x{} is empty",
@@ -107,18 +115,6 @@ impl View {
             ));
         }
         let c = &self.camera;
-        let finite = c
-            .eye
-            .iter()
-            .chain(&c.target)
-            .chain(&c.up)
-            .all(|v| v.is_finite());
-        if !finite {
-            return Err("camera has a non-finite coordinate".into());
-        }
-        if c.eye == c.target {
-            return Err("camera eye equals its target: it looks nowhere".into());
-        }
         if let Some(height) = c.orthographic_height {
             if !(height > 0.0 && height.is_finite()) {
                 return Err(format!(
@@ -261,6 +257,9 @@ pub enum ErrorCode {
     BadToken,
     HandshakeTimeout,
     BadView,
+    /// The relay is at its limit of viewers (or of connections still in
+    /// their handshake): try again later.
+    Busy,
     Unexpected,
 }
 
@@ -269,6 +268,20 @@ pub enum ErrorCode {
 pub struct ErrorMessage {
     pub code: ErrorCode,
     pub message: String,
+}
+
+impl ErrorMessage {
+    /// Longest `message` a relay sends, in bytes.
+    pub const MAX_LEN: usize = 1024;
+
+    /// An error whose message is cut to [`ErrorMessage::MAX_LEN`]: a
+    /// refusal that quotes a peer's input stays small whatever it quoted.
+    pub fn new(code: ErrorCode, message: &str) -> Self {
+        Self {
+            code,
+            message: crate::frame::truncated(message, Self::MAX_LEN),
+        }
+    }
 }
 
 #[derive(Clone, Debug, PartialEq)]

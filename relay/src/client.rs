@@ -3,11 +3,12 @@
 //! the shared store at whatever pace the viewer reads.
 
 use crate::frame_store::ClientCursor;
+use crate::handshakes::Ticket;
 use crate::server::Shared;
-use crate::ToCluster;
 use protocol::connection::{FrameReader, FrameWriter};
 use protocol::{ErrorCode, ErrorMessage, Message, ProtocolError, Welcome, PROTOCOL_VERSION};
 use std::sync::Arc;
+use std::time::Duration;
 use tokio::io::{AsyncRead, AsyncWrite};
 
 /// Most pixel bytes queued for one viewer before its socket accepts them:
@@ -27,48 +28,77 @@ impl From<ProtocolError> for Refusal {
     }
 }
 
-pub async fn handle<R, W>(reader: R, writer: W, shared: Arc<Shared>, peer: String)
+/// How long a refusal may take to write: a peer that does not read gets
+/// its connection closed without one.
+const REFUSAL_WRITE_LIMIT: Duration = Duration::from_secs(1);
+
+/// Serves one connection, from its first byte to its close. `ticket` is its
+/// place among the pending handshakes, given up once it has authenticated
+/// (or been evicted by newer connections); only then does it take a
+/// viewer slot.
+pub async fn handle<R, W>(reader: R, writer: W, shared: Arc<Shared>, peer: String, ticket: Ticket)
 where
     R: AsyncRead + Unpin,
     W: AsyncWrite + Unpin,
 {
     let mut reader = FrameReader::new(reader);
     let mut writer = FrameWriter::new(writer);
-    let handshake = tokio::time::timeout(
-        shared.config.handshake_timeout,
-        handshake(&mut reader, &shared),
-    );
-    let outcome = match handshake.await {
-        Err(_) => Err(Refusal(
-            ErrorCode::HandshakeTimeout,
-            format!(
-                "no valid hello within {:?}",
-                shared.config.handshake_timeout
-            ),
-        )),
-        Ok(Err(refusal)) => Err(refusal),
-        Ok(Ok(())) => {
-            tracing::info!(%peer, "viewer connected");
-            let welcome = Message::Welcome(Welcome {
-                protocol_version: PROTOCOL_VERSION,
-                relay_version: env!("CARGO_PKG_VERSION").into(),
-                render_ranks: shared.store.lock().slots.ranks,
-                dataset: Some(shared.config.dataset.clone()),
-            });
-            match writer.send(&welcome).await {
-                Ok(()) => serve(&mut reader, &mut writer, &shared).await,
-                Err(_) => Ok(()),
+    let outcome = match authenticate(&mut reader, &shared, ticket).await {
+        Err(refusal) => Err(refusal),
+        Ok(()) => match shared.viewer_slots.clone().try_acquire_owned() {
+            Err(_) => Err(Refusal(
+                ErrorCode::Busy,
+                format!(
+                    "the relay serves at most {} viewers at once: try again later",
+                    shared.config.max_clients
+                ),
+            )),
+            Ok(_slot) => {
+                tracing::info!(%peer, "viewer connected");
+                let welcome = Message::Welcome(Welcome {
+                    protocol_version: PROTOCOL_VERSION,
+                    relay_version: env!("CARGO_PKG_VERSION").into(),
+                    render_ranks: shared.store.lock().slots.ranks,
+                    dataset: Some(shared.config.dataset.clone()),
+                });
+                match writer.send(&welcome).await {
+                    Ok(()) => serve(&mut reader, &mut writer, &shared).await,
+                    Err(_) => Ok(()),
+                }
             }
-        }
+        },
     };
     if let Err(Refusal(code, message)) = outcome {
-        tracing::warn!(%peer, ?code, "closing connection: {message}");
-        // Best effort: the peer may be gone already.
-        let _ = writer
-            .send(&Message::Error(ErrorMessage { code, message }))
-            .await;
+        // Bounded before it is logged or sent: it may quote the peer.
+        let error = ErrorMessage::new(code, &message);
+        tracing::warn!(%peer, ?code, "closing connection: {}", error.message);
+        // Best effort: the peer may be gone already, or not reading.
+        let refusal = Message::Error(error);
+        let _ = tokio::time::timeout(REFUSAL_WRITE_LIMIT, writer.send(&refusal)).await;
     } else {
         tracing::info!(%peer, "viewer disconnected");
+    }
+}
+
+/// The handshake, within its deadline, unless newer connections evict it.
+async fn authenticate<R: AsyncRead + Unpin>(
+    reader: &mut FrameReader<R>,
+    shared: &Shared,
+    mut ticket: Ticket,
+) -> Result<(), Refusal> {
+    let limit = shared.config.handshake_timeout;
+    tokio::select! {
+        result = tokio::time::timeout(limit, handshake(reader, shared)) => match result {
+            Err(_) => Err(Refusal(
+                ErrorCode::HandshakeTimeout,
+                format!("no valid hello within {limit:?}"),
+            )),
+            Ok(result) => result,
+        },
+        _ = &mut ticket.evicted => Err(Refusal(
+            ErrorCode::Busy,
+            "too many connections are in their handshake and this was the oldest: try again".into(),
+        )),
     }
 }
 
@@ -140,21 +170,30 @@ async fn read_requests<R: AsyncRead + Unpin>(
     while let Some(message) = reader.read_message().await? {
         match message {
             Message::ViewChange(change) => {
-                change.view.validate().map_err(|e| {
-                    Refusal(ErrorCode::BadView, format!("view change refused: {e}"))
-                })?;
-                // Checked here, so that no rank ever sees a rendering it
-                // cannot do (a rank that fails ends the whole job).
+                let refused = |what: &str, why: String| {
+                    Refusal(ErrorCode::BadView, format!("{what} refused: {why}"))
+                };
+                // Checked here, so that no rank ever sees a view or a
+                // rendering it cannot do (a rank that fails ends the whole
+                // job), nor a frame over the relay's budget.
+                let view = change.view;
+                view.validate().map_err(|e| refused("view change", e))?;
+                shared
+                    .config
+                    .budget
+                    .check_size(&view)
+                    .map_err(|e| refused("view change", e))?;
                 if let Some(rendering) = &change.rendering {
-                    rendering.validate().map_err(|e| {
-                        Refusal(ErrorCode::BadView, format!("rendering refused: {e}"))
-                    })?;
+                    rendering.validate().map_err(|e| refused("rendering", e))?;
                 }
-                // The cluster loop only stops taking requests at shutdown.
-                let _ = shared.to_cluster.send(ToCluster::ViewChange {
-                    view: change.view,
-                    rendering: change.rendering,
-                });
+                let slots = shared.resolve_slots(view.width, view.height).await;
+                let budget = shared.config.budget;
+                shared
+                    .requests
+                    .submit(view, change.rendering, slots, |view, rendering| {
+                        budget.check(view, rendering)
+                    })
+                    .map_err(|e| refused("frame", e))?;
             }
             other => {
                 return Err(Refusal(
@@ -175,7 +214,10 @@ async fn stream_frames<W: AsyncWrite + Unpin>(writer: &mut FrameWriter<W>, share
     loop {
         let more = cursor.collect(&shared.store.lock(), WRITE_BUDGET, &mut messages);
         for message in messages.drain(..) {
-            writer.queue(&message);
+            // Our own messages, pixel batches split to fit: never too large.
+            if writer.queue(&message).is_err() {
+                return;
+            }
         }
         if writer.flush().await.is_err() {
             return;

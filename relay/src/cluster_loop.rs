@@ -4,10 +4,9 @@
 //! OpenMPI's blocking calls spin a core that the render ranks need.
 
 use crate::frame_store::FrameStore;
-use crate::ToCluster;
+use crate::requests::{Requests, ToCluster, ViewRequest};
 use anyhow::{bail, Result};
 use cluster::{Command, CommandSender, Job, Report};
-use std::sync::mpsc::{Receiver, TryRecvError};
 use std::time::{Duration, Instant};
 
 /// How long the loop sleeps when there was nothing to do: bounds the added
@@ -27,12 +26,7 @@ const SHUTDOWN_LIMIT: Duration = Duration::from_secs(20);
 
 /// Runs until a shutdown request (or a render rank leaving on its own),
 /// then stops every render rank.
-pub fn run(
-    job: &Job,
-    store: &FrameStore,
-    requests: Receiver<ToCluster>,
-    first_epoch: u64,
-) -> Result<()> {
+pub fn run(job: &Job, store: &FrameStore, requests: &Requests, first_epoch: u64) -> Result<()> {
     let mut epoch = first_epoch;
     let mut last_report = Instant::now();
     let mut commands = CommandSender::new(job);
@@ -57,25 +51,26 @@ pub fn run(
             }
         }
         commands.progress();
-        match requests.try_recv() {
-            Ok(ToCluster::ViewChange {
+        match requests.take() {
+            Some(ToCluster::ViewChange(ViewRequest {
                 view,
-                rendering: new_rendering,
-            }) => {
+                rendering,
+                slots,
+            })) => {
                 busy = true;
                 epoch += 1;
-                // No rendering: keep the current frame's.
-                let rendering = new_rendering.unwrap_or_else(|| store.lock().rendering.clone());
-                store.begin(epoch, view, rendering.clone());
+                let selector = slots.selector;
+                store.begin(epoch, view, rendering.clone(), slots);
                 let command = Command::Render {
                     epoch,
                     view,
                     rendering,
+                    selector,
                 };
                 commands.send_to_all(&command);
             }
-            Ok(ToCluster::Shutdown) | Err(TryRecvError::Disconnected) => break,
-            Err(TryRecvError::Empty) => {}
+            Some(ToCluster::Shutdown) => break,
+            None => {}
         }
         if busy {
             last_report = Instant::now();

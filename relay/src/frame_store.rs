@@ -28,13 +28,15 @@ pub struct FrameState {
 }
 
 impl FrameState {
-    fn new(epoch: u64, view: View, rendering: Rendering, render_ranks: u32) -> Self {
+    /// An empty frame; `slots` is its assignment, already resolved (this
+    /// runs on the MPI thread, which must not stall).
+    fn new(epoch: u64, view: View, rendering: Rendering, slots: Slots) -> Self {
         Self {
             epoch,
             view,
             rendering,
-            slots: Slots::new(view.width, view.height, render_ranks, Selector::default()),
-            rank_rgba: vec![Vec::new(); render_ranks as usize],
+            rank_rgba: vec![Vec::new(); slots.ranks as usize],
+            slots,
             done: 0,
             started: Instant::now(),
             first_batch: None,
@@ -128,9 +130,12 @@ pub struct FrameStore {
 }
 
 impl FrameStore {
+    /// The store of the first frame, whose assignment it resolves (the
+    /// relay does so before it serves anyone).
     pub fn new(epoch: u64, view: View, rendering: Rendering, render_ranks: u32) -> Self {
+        let slots = Slots::new(view.width, view.height, render_ranks, Selector::Best);
         Self {
-            state: Mutex::new(FrameState::new(epoch, view, rendering, render_ranks)),
+            state: Mutex::new(FrameState::new(epoch, view, rendering, slots)),
             changed: watch::Sender::new(0),
         }
     }
@@ -146,14 +151,14 @@ impl FrameStore {
     }
 
     /// Starts a new epoch: every pixel of the old one is forgotten at once.
-    /// The new assignment is computed before taking the lock (resolving the
-    /// default selector for a new image size is O(pixels)), so writers are
-    /// never held up by it.
-    pub fn begin(&self, epoch: u64, view: View, rendering: Rendering) {
-        let ranks = self.lock().slots.ranks;
-        let next = FrameState::new(epoch, view, rendering, ranks);
-        *self.lock() = next;
+    /// `slots` comes resolved (see `Shared::resolve_slots`), so neither the
+    /// MPI thread nor the writers are held up by it.
+    pub fn begin(&self, epoch: u64, view: View, rendering: Rendering, slots: Slots) {
+        let next = FrameState::new(epoch, view, rendering, slots);
+        let old = std::mem::replace(&mut *self.lock(), next);
         self.notify();
+        // The old frame's buffers are freed outside the lock.
+        drop(old);
     }
 
     pub fn accept(&self, rank: u32, batch: &PixelBatch) -> Result<bool, String> {

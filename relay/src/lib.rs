@@ -8,24 +8,18 @@
 //!   never call MPI.
 //!
 //! They share only the [`frame_store::FrameStore`] (the current epoch's pixels,
-//! behind a mutex held for a memcpy at most) and a channel of requests from
-//! clients to the cluster loop. This crate does not own the wire format
-//! (`protocol`) or rendering (`render-node`).
+//! behind a mutex held for a memcpy at most) and [`requests::Requests`], one
+//! coalescing slot for the newest view change (so that no client, however
+//! fast it sends, grows the relay). What a client may ask is bounded in
+//! [`budget`] (frame cost) and [`handshakes`] (connections not yet
+//! authenticated hold no viewer slot). This crate does not own the wire
+//! format (`protocol`) or rendering (`render-node`).
 
 pub mod auth;
+pub mod budget;
 pub mod client;
 pub mod cluster_loop;
 pub mod frame_store;
+pub mod handshakes;
+pub mod requests;
 pub mod server;
-
-/// What a client asks of the MPI side (rarely: its size does not matter).
-#[allow(clippy::large_enum_variant)]
-#[derive(Debug)]
-pub enum ToCluster {
-    /// A new view, with a new rendering or (`None`) the current one.
-    ViewChange {
-        view: protocol::View,
-        rendering: Option<protocol::Rendering>,
-    },
-    Shutdown,
-}

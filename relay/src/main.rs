@@ -3,6 +3,7 @@
 
 use anyhow::{bail, Context, Result};
 use clap::Parser;
+use relay::requests::Requests;
 use relay::{auth, cluster_loop, frame_store::FrameStore, server};
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -33,12 +34,40 @@ struct Args {
     /// Scene file (TOML, see scenes/); default: the built-in scene.
     #[arg(long)]
     scene: Option<PathBuf>,
-    /// Most viewers served at once.
+    /// Most viewers served at once (authenticated connections).
     #[arg(long, default_value_t = 64)]
     max_clients: usize,
+    /// Most connections still in their handshake at once; beyond it the
+    /// oldest is closed. They never hold a viewer's place.
+    #[arg(long, default_value_t = 32)]
+    max_handshakes: usize,
+    /// Most connections in their handshake from one peer address (on
+    /// loopback, every local user is one peer).
+    #[arg(long, default_value_t = 16)]
+    max_handshakes_per_peer: usize,
     /// Seconds a new connection has to authenticate.
     #[arg(long, default_value_t = 5.0)]
     handshake_timeout: f64,
+    /// Largest frame in pixels. The relay holds a frame's pixels (4 bytes
+    /// each, 20 with floats: 64 MiB or 320 MiB at the default 4096²), and
+    /// the first frame of a new size resolves its order, about 35 bytes a
+    /// pixel for some seconds (0.6 GB at 4096²); each render rank keeps
+    /// the order, 4 bytes a pixel.
+    #[arg(long, default_value_t = 4096 * 4096)]
+    max_pixels: u64,
+    /// Most samples one sampled ray may take (its longest chord through
+    /// the data over the shading step); a rendering with a finer step is
+    /// refused by name.
+    #[arg(long, default_value_t = 65536)]
+    max_ray_samples: u64,
+    /// Most samples one frame may take (pixels x samples per ray): about
+    /// 5 minutes of 2 cores at the default.
+    #[arg(long, default_value_t = 5_000_000_000)]
+    max_frame_samples: u64,
+    /// Also print the token on standard output (by default it is only in
+    /// the 0600 token file, out of job logs).
+    #[arg(long)]
+    print_token: bool,
 }
 
 fn default_state_dir() -> PathBuf {
@@ -61,8 +90,28 @@ fn check(args: &Args) -> Result<()> {
             args.handshake_timeout
         );
     }
-    if args.max_clients == 0 {
-        bail!("--max-clients must be at least 1");
+    let at_least_one = [
+        ("--max-clients", args.max_clients as u64),
+        ("--max-handshakes", args.max_handshakes as u64),
+        (
+            "--max-handshakes-per-peer",
+            args.max_handshakes_per_peer as u64,
+        ),
+        ("--max-pixels", args.max_pixels),
+        ("--max-ray-samples", args.max_ray_samples),
+        ("--max-frame-samples", args.max_frame_samples),
+    ];
+    for (flag, value) in at_least_one {
+        if value == 0 {
+            bail!("{flag} must be at least 1");
+        }
+    }
+    let most_pixels = protocol::View::MAX_SIDE as u64 * protocol::View::MAX_SIDE as u64;
+    if args.max_pixels > most_pixels {
+        bail!(
+            "--max-pixels {} is over the protocol's largest image, {most_pixels} pixels",
+            args.max_pixels
+        );
     }
     Ok(())
 }
@@ -105,6 +154,16 @@ fn run(job: &cluster::Job, args: Args) -> Result<()> {
     };
     job.broadcast_bytes(scene);
     let info = job.wait_for_scene_info()?;
+    let budget = relay::budget::FrameBudget {
+        max_pixels: args.max_pixels,
+        max_ray_samples: args.max_ray_samples,
+        max_frame_samples: args.max_frame_samples,
+        world_diagonal: world_diagonal(info.world_box),
+    };
+    // The scene is the job owner's own choice: rendered, but said.
+    if let Err(why) = budget.check(&info.view, &info.rendering) {
+        tracing::warn!("the scene's first frame is over the budget viewers get: {why}");
+    }
     let store = Arc::new(FrameStore::new(
         0,
         info.view,
@@ -155,38 +214,74 @@ fn run(job: &cluster::Job, args: Args) -> Result<()> {
         info.dataset.description
     );
     println!("sparsecast relay: listening on {address}");
-    println!(
-        "sparsecast relay: token {token} (also in {})",
-        token_file.display()
-    );
+    match args.print_token {
+        true => println!(
+            "sparsecast relay: token {token} (also in {})",
+            token_file.display()
+        ),
+        false => println!("sparsecast relay: token in {}", token_file.display()),
+    }
 
-    let (to_cluster, requests) = std::sync::mpsc::channel();
+    let requests = Arc::new(Requests::new(info.rendering.clone()));
     let config = server::ServerConfig {
         dataset: info.dataset.clone(),
         token,
         max_clients: args.max_clients,
+        handshakes: relay::handshakes::HandshakeLimits {
+            total: args.max_handshakes,
+            per_peer: args.max_handshakes_per_peer,
+        },
         handshake_timeout: Duration::from_secs_f64(args.handshake_timeout),
+        budget,
     };
-    let shared = Arc::new(server::Shared::new(config, store.clone(), to_cluster));
+    let shared = Arc::new(server::Shared::new(config, store.clone(), requests.clone()));
     runtime.spawn(async move {
         if let Err(error) = server::serve(listener, shared.clone()).await {
             tracing::error!("server failed: {error}");
-            let _ = shared.to_cluster.send(relay::ToCluster::Shutdown);
+            shared.requests.shutdown();
         }
     });
-    cluster_loop::run(job, &store, requests, 0)?;
+    cluster_loop::run(job, &store, &requests, 0)?;
     runtime.shutdown_timeout(Duration::from_secs(1));
     println!("sparsecast relay: stopped");
     Ok(())
 }
 
+/// The longest chord of any ray through the world box.
+fn world_diagonal([min, max]: [[f64; 3]; 2]) -> f64 {
+    let squares: f64 = (0..3).map(|j| (max[j] - min[j]).powi(2)).sum();
+    squares.sqrt()
+}
+
+/// Makes `dir` (and its parents) if needed, and makes sure it is ours and
+/// private. A directory that exists and belongs to someone else is refused
+/// rather than taken over: its owner could swap `endpoint` or `relay.pid`
+/// under us.
 fn create_private_dir(dir: &std::path::Path) -> Result<()> {
-    use std::os::unix::fs::{DirBuilderExt, PermissionsExt};
+    use std::os::unix::fs::{DirBuilderExt, MetadataExt, PermissionsExt};
     std::fs::DirBuilder::new()
         .recursive(true)
         .mode(0o700)
         .create(dir)
         .with_context(|| format!("creating state directory {}", dir.display()))?;
+    // Not followed: a symbolic link here could point anywhere.
+    let metadata = std::fs::symlink_metadata(dir)
+        .with_context(|| format!("reading state directory {}", dir.display()))?;
+    if !metadata.is_dir() {
+        bail!(
+            "state directory {} is not a directory (a symbolic link?): choose another with --state-dir",
+            dir.display()
+        );
+    }
+    // SAFETY: geteuid has no preconditions and cannot fail.
+    let me = unsafe { libc::geteuid() };
+    if metadata.uid() != me {
+        bail!(
+            "state directory {} belongs to user {}, not to you (user {me}): choose another with --state-dir",
+            dir.display(),
+            metadata.uid()
+        );
+    }
     std::fs::set_permissions(dir, std::fs::Permissions::from_mode(0o700))
         .with_context(|| format!("making {} private", dir.display()))
 }

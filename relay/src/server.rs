@@ -5,12 +5,14 @@
 //! token alone is no reason to expose a shared front end's port to its whole
 //! network.
 
+use crate::budget::FrameBudget;
 use crate::frame_store::FrameStore;
-use crate::ToCluster;
-use protocol::{ErrorCode, ErrorMessage, Message};
+use crate::handshakes::{HandshakeLimits, Handshakes};
+use crate::requests::Requests;
+use protocol::order::{Selector, Slots};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{mpsc, Arc};
+use std::sync::Arc;
 use std::time::Duration;
 use tokio::io::{AsyncRead, AsyncWrite};
 use tokio::net::{TcpListener, UnixListener};
@@ -21,30 +23,39 @@ pub struct ServerConfig {
     /// Told to every viewer in its welcome.
     pub dataset: protocol::DatasetFacts,
     pub token: String,
-    /// Connections beyond this are told so and closed.
+    /// Authenticated connections beyond this are told so and closed.
     pub max_clients: usize,
+    /// Connections not yet authenticated: bounded apart from viewers.
+    pub handshakes: HandshakeLimits,
     /// A connection that has not authenticated by then is closed.
     pub handshake_timeout: Duration,
+    /// What one frame may cost.
+    pub budget: FrameBudget,
 }
 
 /// What every connection task needs.
 pub struct Shared {
     pub config: ServerConfig,
     pub store: Arc<FrameStore>,
-    pub to_cluster: mpsc::Sender<ToCluster>,
+    pub requests: Arc<Requests>,
+    pub handshakes: Arc<Handshakes>,
+    pub viewer_slots: Arc<Semaphore>,
+    /// One assignment resolved at a time: resolving the default selector
+    /// for a new size costs O(pixels) of time and memory, so a client that
+    /// tries many sizes queues behind itself instead of multiplying that.
+    resolver: Semaphore,
     shutting_down: AtomicBool,
 }
 
 impl Shared {
-    pub fn new(
-        config: ServerConfig,
-        store: Arc<FrameStore>,
-        to_cluster: mpsc::Sender<ToCluster>,
-    ) -> Self {
+    pub fn new(config: ServerConfig, store: Arc<FrameStore>, requests: Arc<Requests>) -> Self {
         Self {
+            handshakes: Handshakes::new(config.handshakes),
+            viewer_slots: Arc::new(Semaphore::new(config.max_clients)),
+            resolver: Semaphore::new(1),
             config,
             store,
-            to_cluster,
+            requests,
             shutting_down: AtomicBool::new(false),
         }
     }
@@ -52,6 +63,25 @@ impl Shared {
     pub fn shutting_down(&self) -> bool {
         self.shutting_down.load(Ordering::Relaxed)
     }
+
+    /// The assignment of a `width x height` frame, the default selector
+    /// resolved on a blocking thread: never on the MPI thread, which must
+    /// keep taking batches, and never on an async worker.
+    pub async fn resolve_slots(&self, width: u32, height: u32) -> Slots {
+        let ranks = self.store.lock().slots.ranks;
+        let _one_at_a_time = self.resolver.acquire().await;
+        let resolve = move || Slots::new(width, height, ranks, Selector::Best);
+        tokio::task::spawn_blocking(resolve)
+            .await
+            .expect("resolving the order does not panic (panic = abort)")
+    }
+}
+
+/// The address part of a peer (`IP:PORT` or `unix socket`): what the
+/// per-peer handshake limit counts by.
+fn peer_address(peer: &str) -> &str {
+    peer.rsplit_once(':')
+        .map_or(peer, |(address, _port)| address)
 }
 
 /// Where viewers connect.
@@ -120,9 +150,8 @@ pub async fn serve(listener: Listener, shared: Arc<Shared>) -> std::io::Result<(
     use tokio::signal::unix::{signal, SignalKind};
     let mut interrupt = signal(SignalKind::interrupt())?;
     let mut terminate = signal(SignalKind::terminate())?;
-    let slots = Arc::new(Semaphore::new(shared.config.max_clients));
     loop {
-        let (reader, mut writer, peer) = tokio::select! {
+        let (reader, writer, peer) = tokio::select! {
             accepted = listener.accept() => match accepted {
                 Ok(connection) => connection,
                 // Out of file descriptors and the like: keep serving the others.
@@ -135,29 +164,15 @@ pub async fn serve(listener: Listener, shared: Arc<Shared>) -> std::io::Result<(
             _ = interrupt.recv() => break,
             _ = terminate.recv() => break,
         };
+        // Its place among the pending handshakes is taken here, at accept,
+        // so that a flood evicts its own oldest connections.
+        let ticket = shared.handshakes.enter(peer_address(&peer));
         let shared = shared.clone();
-        let permit = slots.clone().try_acquire_owned();
-        tokio::spawn(async move {
-            let Ok(_permit) = permit else {
-                let mut writer = protocol::connection::FrameWriter::new(&mut writer);
-                let message = format!(
-                    "the relay serves at most {} viewers at once",
-                    shared.config.max_clients
-                );
-                let _ = writer
-                    .send(&Message::Error(ErrorMessage {
-                        code: ErrorCode::Unexpected,
-                        message,
-                    }))
-                    .await;
-                return;
-            };
-            crate::client::handle(reader, writer, shared, peer).await;
-        });
+        tokio::spawn(crate::client::handle(reader, writer, shared, peer, ticket));
     }
     tracing::info!("shutting down");
     shared.shutting_down.store(true, Ordering::Relaxed);
-    let _ = shared.to_cluster.send(ToCluster::Shutdown);
+    shared.requests.shutdown();
     shared.store.close();
     Ok(())
 }

@@ -113,28 +113,16 @@ pub struct CameraRays {
 }
 
 impl CameraRays {
+    /// The rays of `view`, from the camera frame the relay checked
+    /// ([`View::camera_frame`]), so that a view it accepts renders here.
     pub fn new(view: &View) -> Result<Self, String> {
-        view.validate()?;
-        let c = &view.camera;
-        let eye = DVec3::from_array(c.eye);
-        let forward = (DVec3::from_array(c.target) - eye).normalize();
-        let right = forward.cross(DVec3::from_array(c.up));
-        if right.length() < 1e-12 {
-            return Err("camera up vector is parallel to its viewing direction".into());
-        }
-        let right = right.normalize();
-        let up = right.cross(forward);
-        let half_height = match c.orthographic_height {
-            Some(height) => height / 2.0,
-            None => (c.vertical_fov_deg.to_radians() * 0.5).tan(),
-        };
-        let half_width = half_height * view.width as f64 / view.height as f64;
+        let frame = view.camera_frame()?;
         Ok(Self {
-            eye,
-            forward,
-            right: right * half_width,
-            up: up * half_height,
-            orthographic: c.orthographic_height.is_some(),
+            eye: frame.eye,
+            forward: frame.forward,
+            right: frame.right * frame.half_width,
+            up: frame.up * frame.half_height,
+            orthographic: view.camera.orthographic_height.is_some(),
             width: view.width as f64,
             height: view.height as f64,
         })

@@ -85,6 +85,9 @@ struct RenderRank<'a> {
     /// process of the job): the rank stops rendering and waits for the
     /// relay to end the job, so that every rank leaves through MPI_Finalize.
     interrupted: Arc<AtomicBool>,
+    /// Signalled, the rank waited in vain for the relay's shutdown and
+    /// leaves on its own.
+    left_alone: bool,
 }
 
 /// Runs until the relay says shut down.
@@ -98,6 +101,7 @@ pub fn run(job: &Job, scene: &Scene, options: RankOptions) -> Result<()> {
             view: scene.view,
             rendering: rendering.clone(),
             dataset: model.facts(scene.description()),
+            world_box: [scene.world_box.min, scene.world_box.max],
         });
     }
     let interrupted = Arc::new(AtomicBool::new(false));
@@ -114,28 +118,39 @@ pub fn run(job: &Job, scene: &Scene, options: RankOptions) -> Result<()> {
         order: PixelOrder::new(0, 0),
         rays_rendered: 0,
         interrupted,
+        left_alone: false,
     };
+    // Epoch 0's assignment is resolved here; the relay resolves the same
+    // (`best` is reproducible) and sends later epochs' with their command.
     let mut next = Command::Render {
         epoch: 0,
         view: scene.view,
         rendering,
+        selector: Selector::Best,
     };
     loop {
-        let (epoch, view) = match next {
+        let (epoch, view, selector) = match next {
             Command::Render {
                 epoch,
                 view,
                 rendering,
+                selector,
             } => {
                 rank.set_rendering(rendering);
-                (epoch, view)
+                (epoch, view, selector)
             }
             Command::Shutdown => {
+                let left_alone = rank.left_alone;
                 rank.pixels.say_goodbye();
+                if left_alone {
+                    // The relay answers a goodbye with a shutdown; until
+                    // then it may still be sending this rank a view.
+                    job.wait_for_shutdown(SHUTDOWN_GRACE)?;
+                }
                 return Ok(());
             }
         };
-        next = match rank.render_frame(epoch, &view)? {
+        next = match rank.render_frame(epoch, &view, selector)? {
             Ended::Interrupted(command) => command,
             Ended::Complete => rank.wait_for_command()?,
         };
@@ -152,7 +167,7 @@ impl RenderRank<'_> {
         self.rendering = rendering;
     }
 
-    fn wait_for_command(&self) -> Result<Command> {
+    fn wait_for_command(&mut self) -> Result<Command> {
         let mut interrupted_at = None;
         loop {
             if let Some(command) = self.job.poll_command()? {
@@ -161,6 +176,7 @@ impl RenderRank<'_> {
             if self.interrupted.load(Ordering::Relaxed) {
                 let since = *interrupted_at.get_or_insert_with(Instant::now);
                 if since.elapsed() > SHUTDOWN_GRACE {
+                    self.left_alone = true;
                     return Ok(Command::Shutdown);
                 }
             }
@@ -169,7 +185,7 @@ impl RenderRank<'_> {
         }
     }
 
-    fn render_frame(&mut self, epoch: u64, view: &View) -> Result<Ended> {
+    fn render_frame(&mut self, epoch: u64, view: &View, selector: Selector) -> Result<Ended> {
         // The relay validates views before it sends them; a failure here is
         // a bug, reported loudly rather than rendered as garbage.
         let camera = CameraRays::new(view).map_err(anyhow::Error::msg)?;
@@ -177,7 +193,7 @@ impl RenderRank<'_> {
             self.order = PixelOrder::new(view.width, view.height);
         }
         let me = (self.job.rank - 1) as u32;
-        let slots = Slots::with_order(&self.order, self.job.render_ranks(), Selector::default());
+        let slots = Slots::with_order(&self.order, self.job.render_ranks(), selector);
         let mut limit = BatchLimit::new(self.options.batch_pixels, view.pixel_format);
         let mut batch = PixelBatch {
             epoch,

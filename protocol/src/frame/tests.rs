@@ -147,7 +147,7 @@ fn float_batches_carry_twenty_bytes_a_pixel_and_wrong_lengths_are_named() {
 fn every_message_round_trips() {
     for message in samples() {
         let mut buffer = BytesMut::new();
-        encode_frame(&message, &mut buffer);
+        encode_frame(&message, &mut buffer).unwrap();
         let (decoded, used) = parse_frame(&buffer).unwrap().unwrap();
         assert_eq!(decoded, message);
         assert_eq!(used, buffer.len());
@@ -164,14 +164,14 @@ fn a_pixel_costs_four_bytes_plus_a_share_of_the_header() {
         rgba: vec![0; 4 * 256],
     });
     let mut buffer = BytesMut::new();
-    encode_frame(&batch, &mut buffer);
+    encode_frame(&batch, &mut buffer).unwrap();
     assert_eq!(buffer.len(), 4 + 1 + 20 + 1024);
 }
 
 #[test]
 fn partial_frames_wait_for_more_bytes() {
     let mut buffer = BytesMut::new();
-    encode_frame(&samples()[4], &mut buffer);
+    encode_frame(&samples()[4], &mut buffer).unwrap();
     for cut in 0..buffer.len() {
         assert!(
             parse_frame(&buffer[..cut]).unwrap().is_none(),
@@ -256,7 +256,7 @@ fn the_corpus_decodes_as_committed() {
         let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fuzz-corpus");
         for (index, message) in samples().iter().enumerate() {
             let mut buffer = BytesMut::new();
-            encode_frame(message, &mut buffer);
+            encode_frame(message, &mut buffer).unwrap();
             std::fs::write(dir.join(format!("valid-{index:02}.bin")), &buffer).unwrap();
         }
     }
@@ -300,8 +300,53 @@ proptest! {
             pixel_format: Default::default(),
         };
         let mut bytes = bytes::BytesMut::new();
-        encode_frame(&Message::ViewChange(ViewChange { view, rendering: None }), &mut bytes);
+        encode_frame(&Message::ViewChange(ViewChange { view, rendering: None }), &mut bytes).unwrap();
         let (decoded, _) = parse_frame(&bytes).unwrap().unwrap();
         prop_assert_eq!(decoded, Message::ViewChange(ViewChange { view, rendering: None }));
     }
+}
+
+/// The attack of issue 16: a Hello whose `protocol_version` is 270000
+/// quotes. serde's message quotes the input, escaping doubles it, and the
+/// refusal used to be over a frame's limit: the relay's encoder panicked.
+#[test]
+fn a_refusal_of_any_frame_is_small_and_encodes() {
+    let quotes = "\\\"".repeat(270_000);
+    let hostile = format!(r#"{{"protocol_version":"{quotes}","token":"","client":""}}"#);
+    let mut body = vec![1u8];
+    body.extend_from_slice(hostile.as_bytes());
+    let error = decode_body(&body).unwrap_err().to_string();
+    assert!(error.len() < 2 * MAX_QUOTE_LEN, "{} bytes", error.len());
+    let refusal = Message::Error(ErrorMessage::new(ErrorCode::Malformed, &error));
+    encode_frame(&refusal, &mut BytesMut::new()).unwrap();
+    // Whatever the text, the error the relay builds stays bounded.
+    let long = ErrorMessage::new(ErrorCode::BadView, &"é".repeat(1 << 20));
+    assert!(long.message.len() <= ErrorMessage::MAX_LEN + 32);
+    assert!(long.message.ends_with("(2097152 bytes in all)"));
+}
+
+#[test]
+fn an_oversize_message_is_refused_by_the_encoder_and_leaves_the_buffer_as_it_was() {
+    let mut buffer = BytesMut::new();
+    encode_frame(&samples()[4], &mut buffer).unwrap();
+    let before = buffer.clone();
+    let huge = Message::Error(ErrorMessage {
+        code: ErrorCode::Unexpected,
+        message: "x".repeat(MAX_FRAME_LEN),
+    });
+    match encode_frame(&huge, &mut buffer) {
+        Err(ProtocolError::TooLarge { len, max }) => assert!(len > max),
+        other => panic!("{other:?}"),
+    }
+    assert_eq!(buffer, before);
+}
+
+#[test]
+fn truncation_cuts_on_a_character_boundary() {
+    assert_eq!(truncated("short", 10), "short");
+    let cut = truncated("ééééé", 3);
+    assert!(
+        cut.starts_with("é...") && cut.ends_with("(10 bytes in all)"),
+        "{cut}"
+    );
 }

@@ -53,46 +53,10 @@ pub fn resolve_best(width: u32, height: u32, ranks: u32, order: Option<&PixelOrd
 }
 
 fn best_on_prior(order: &PixelOrder, ranks: u32) -> Selector {
-    let candidates: Vec<Slots> = Selector::CANDIDATES
-        .iter()
-        .map(|&candidate| Slots::with_order(order, ranks, candidate))
-        .collect();
-    // Sum of balances per candidate, maps spread over the cores.
-    let next_map = std::sync::atomic::AtomicU64::new(0);
     let threads = std::thread::available_parallelism()
         .map_or(1, |n| n.get())
         .min(MAPS as usize);
-    let sums = std::thread::scope(|scope| {
-        let workers: Vec<_> = (0..threads)
-            .map(|_| {
-                scope.spawn(|| {
-                    let mut sums = vec![0.0; candidates.len()];
-                    loop {
-                        let map = next_map.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                        if map >= MAPS {
-                            return sums;
-                        }
-                        let cost = prior_cost_map(order.width, order.height, map);
-                        let in_order: Vec<f64> = order
-                            .as_slice()
-                            .iter()
-                            .map(|&pixel| cost[pixel as usize])
-                            .collect();
-                        for (sum, slots) in sums.iter_mut().zip(&candidates) {
-                            *sum += load_balance(&rank_work_at(slots, |p| in_order[p as usize]));
-                        }
-                    }
-                })
-            })
-            .collect();
-        let mut total = vec![0.0; candidates.len()];
-        for worker in workers {
-            for (t, s) in total.iter_mut().zip(worker.join().expect("prior worker")) {
-                *t += s;
-            }
-        }
-        total
-    });
+    let sums = balance_sums(order, ranks, threads);
     // Ties (identical assignments, e.g. Folded and Emulated for a power of
     // two) go to the earlier candidate.
     let mut best = 0;
@@ -102,6 +66,58 @@ fn best_on_prior(order: &PixelOrder, ranks: u32) -> Selector {
         }
     }
     Selector::CANDIDATES[best]
+}
+
+/// Per candidate, the sum over the prior's maps of its load balance. The
+/// maps are spread over `threads`, but every balance is added in map order,
+/// so the sums are bit for bit the same whatever the thread count (which
+/// follows each process's CPU affinity): every party must choose alike.
+pub(super) fn balance_sums(order: &PixelOrder, ranks: u32, threads: usize) -> Vec<f64> {
+    let candidates: Vec<Slots> = Selector::CANDIDATES
+        .iter()
+        .map(|&candidate| Slots::with_order(order, ranks, candidate))
+        .collect();
+    let balances_of_map = |map: u64| -> Vec<f64> {
+        let cost = prior_cost_map(order.width, order.height, map);
+        let in_order: Vec<f64> = order
+            .as_slice()
+            .iter()
+            .map(|&pixel| cost[pixel as usize])
+            .collect();
+        candidates
+            .iter()
+            .map(|slots| load_balance(&rank_work_at(slots, |p| in_order[p as usize])))
+            .collect()
+    };
+    let next_map = std::sync::atomic::AtomicU64::new(0);
+    let mut balances: Vec<(u64, Vec<f64>)> = std::thread::scope(|scope| {
+        let workers: Vec<_> = (0..threads.max(1))
+            .map(|_| {
+                scope.spawn(|| {
+                    let mut mine = Vec::new();
+                    loop {
+                        let map = next_map.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                        if map >= MAPS {
+                            return mine;
+                        }
+                        mine.push((map, balances_of_map(map)));
+                    }
+                })
+            })
+            .collect();
+        workers
+            .into_iter()
+            .flat_map(|worker| worker.join().expect("prior worker"))
+            .collect()
+    });
+    balances.sort_by_key(|(map, _)| *map);
+    let mut sums = vec![0.0; candidates.len()];
+    for (_, of_map) in &balances {
+        for (sum, balance) in sums.iter_mut().zip(of_map) {
+            *sum += balance;
+        }
+    }
+    sums
 }
 
 /// Map `map` of the prior: even ones are blobs, odd ones cubes.

@@ -313,3 +313,21 @@ fn prior_maps_are_deterministic_and_have_empty_background() {
         }
     }
 }
+
+/// Every party resolves `best` itself (the ranks for their first frame):
+/// the sums it compares must not depend on how many threads made them.
+#[test]
+fn best_sums_the_prior_bit_for_bit_alike_with_1_2_and_7_threads() {
+    for (width, height, ranks) in [(64, 48, 3), (97, 61, 7), (128, 128, 236)] {
+        let order = PixelOrder::new(width, height);
+        let bits = |threads| -> Vec<u64> {
+            super::prior::balance_sums(&order, ranks, threads)
+                .iter()
+                .map(|sum| sum.to_bits())
+                .collect()
+        };
+        let one = bits(1);
+        assert_eq!(one, bits(2), "{width}x{height}, {ranks} ranks");
+        assert_eq!(one, bits(7), "{width}x{height}, {ranks} ranks");
+    }
+}

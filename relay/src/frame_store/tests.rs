@@ -112,7 +112,8 @@ fn a_new_epoch_restarts_the_client_with_a_frame_start() {
     let mut cursor = ClientCursor::default();
     let mut out = Vec::new();
     cursor.collect(&store.lock(), 1 << 20, &mut out);
-    store.begin(2, view(3, 3), Rendering::default());
+    let slots = protocol::order::Slots::new(3, 3, 1, protocol::order::Selector::Best);
+    store.begin(2, view(3, 3), Rendering::default(), slots);
     out.clear();
     cursor.collect(&store.lock(), 1 << 20, &mut out);
     assert!(matches!(&out[..], [Message::FrameStart(s)] if s.epoch == 2 && s.view.width == 3));

@@ -47,7 +47,7 @@ pub fn hello(version: u32, token: &str) -> Vec<u8> {
         token: token.into(),
         client: "test".into(),
     };
-    encode_frame(&Message::Hello(hello), &mut bytes);
+    encode_frame(&Message::Hello(hello), &mut bytes).expect("a hello fits a frame");
     bytes.to_vec()
 }
 
