@@ -11,14 +11,60 @@ pub mod slurm;
 pub mod ssh;
 
 use anyhow::{bail, Context, Result};
+use std::collections::BTreeMap;
 use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Output, Stdio};
 use std::sync::atomic::{AtomicU32, Ordering};
+use std::sync::{Condvar, Mutex, OnceLock};
 use std::time::{Duration, Instant};
 
 /// Hard limit for one MPI job of a test, enforced by `timeout -k`.
 pub const JOB_LIMIT_SECS: u32 = 120;
+
+/// Whether a test holds the one job slot of this test process.
+static JOB_SLOT_TAKEN: Mutex<bool> = Mutex::new(false);
+static JOB_SLOT_FREED: Condvar = Condvar::new();
+
+/// The right to run a whole job (relay, ranks, viewers) with this test
+/// process's cores to itself, held until dropped; see [`one_job_at_a_time`].
+#[must_use = "the slot is free again as soon as the guard is dropped"]
+pub struct JobSlot(());
+
+/// Waits until no other test of this process holds the job slot, then
+/// holds it until the returned guard is dropped.
+///
+/// Tests that run a job and check wall-clock bounds must not run side by
+/// side on a machine of few cores: they starve each other (the slow-client
+/// test of `relay_stress.rs` took 11 s on CI instead of 0.8 s). Take the
+/// slot first thing in such a test, for as long as the test lives:
+/// `let _alone = sparsecast_tests::one_job_at_a_time();`.
+///
+/// It works the same in `#[test]` and `#[tokio::test]` functions: each test
+/// runs on its own thread (an async one on its own runtime), so waiting
+/// here blocks only that test. The guard is no lock guard (it may be held
+/// across `.await`), and a test that fails while holding it frees it.
+/// Cargo runs test binaries one after another, so one process is the
+/// whole world here.
+pub fn one_job_at_a_time() -> JobSlot {
+    // A test that panicked holding the mutex (it never does: the mutex is
+    // held only to flip the flag) would poison it; the flag is still right.
+    let mut taken = JOB_SLOT_TAKEN.lock().unwrap_or_else(|e| e.into_inner());
+    while *taken {
+        taken = JOB_SLOT_FREED
+            .wait(taken)
+            .unwrap_or_else(|e| e.into_inner());
+    }
+    *taken = true;
+    JobSlot(())
+}
+
+impl Drop for JobSlot {
+    fn drop(&mut self) {
+        *JOB_SLOT_TAKEN.lock().unwrap_or_else(|e| e.into_inner()) = false;
+        JOB_SLOT_FREED.notify_one();
+    }
+}
 
 pub fn bin_dir() -> PathBuf {
     if let Some(dir) = std::env::var_os("SPARSECAST_BIN_DIR") {
@@ -32,6 +78,12 @@ pub fn bin_dir() -> PathBuf {
         .to_path_buf()
 }
 
+/// The path of the workspace's binary `name`, refused (a panic that says
+/// what to rebuild) when it is older than a source it is built from: a test
+/// must never pass or fail on the code of an earlier build.
+///
+/// With `SPARSECAST_BIN_DIR` set the binaries are taken as they are (how
+/// old binaries are tested on purpose), with a line on stderr saying so.
 pub fn bin(name: &str) -> PathBuf {
     let path = bin_dir().join(name);
     assert!(
@@ -39,7 +91,156 @@ pub fn bin(name: &str) -> PathBuf {
         "{} is missing: run `cargo build --release --workspace` first",
         path.display()
     );
+    if let Some(dir) = std::env::var_os("SPARSECAST_BIN_DIR") {
+        static SAID: std::sync::Once = std::sync::Once::new();
+        SAID.call_once(|| {
+            eprintln!(
+                "SPARSECAST_BIN_DIR={}: its binaries are used as they are, not checked \
+                 against the sources",
+                Path::new(&dir).display()
+            )
+        });
+        return path;
+    }
+    // Checked once per binary and test process.
+    static CHECKED: Mutex<BTreeMap<PathBuf, Option<String>>> = Mutex::new(BTreeMap::new());
+    let mut checked = CHECKED.lock().unwrap_or_else(|e| e.into_inner());
+    let refusal = checked
+        .entry(path.clone())
+        .or_insert_with(|| staleness(&path, &sources_of(&path), workspace_root()));
+    if let Some(refusal) = refusal {
+        panic!("{refusal}");
+    }
     path
+}
+
+/// The workspace's root directory (this crate is `tests/` in it).
+fn workspace_root() -> &'static Path {
+    Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
+}
+
+/// The workspace crates whose binaries the tests run.
+const SOURCE_CRATES: &[&str] = &[
+    "sparse-grid",
+    "protocol",
+    "cluster",
+    "render-node",
+    "relay",
+    "viewer",
+];
+
+/// The source files `binary` is built from: those cargo listed in its
+/// dep-info file beside it (`relay.d` for `relay`: every source file of
+/// the workspace crates it is made of, files they `include_str!` too, and
+/// nothing of the crates it does not depend on, whose changes do not
+/// rebuild it). Without that file: every `*.rs` under the crates' `src`,
+/// their `Cargo.toml`s, the workspace's `Cargo.toml` and `Cargo.lock`,
+/// found once.
+fn sources_of(binary: &Path) -> Vec<PathBuf> {
+    if let Ok(text) = std::fs::read_to_string(binary.with_extension("d")) {
+        let sources = dep_info_sources(&text, binary);
+        if !sources.is_empty() {
+            return sources;
+        }
+    }
+    static WORKSPACE: OnceLock<Vec<PathBuf>> = OnceLock::new();
+    WORKSPACE
+        .get_or_init(|| workspace_sources(workspace_root()))
+        .clone()
+}
+
+/// The prerequisites of `target` in a Makefile-style dep-info file as
+/// cargo writes it (`target: a.rs b\ c.rs`, a backslash before a space in
+/// a name).
+fn dep_info_sources(text: &str, target: &Path) -> Vec<PathBuf> {
+    let target = target.to_string_lossy();
+    for line in text.lines() {
+        let mut words = split_dep_info_words(line).into_iter();
+        let Some(first) = words.next() else {
+            continue;
+        };
+        if first.strip_suffix(':') == Some(target.as_ref()) {
+            return words.map(PathBuf::from).collect();
+        }
+    }
+    Vec::new()
+}
+
+fn split_dep_info_words(line: &str) -> Vec<String> {
+    let mut words = Vec::new();
+    let mut word = String::new();
+    let mut chars = line.chars();
+    while let Some(c) = chars.next() {
+        match c {
+            '\\' => word.extend(chars.next()),
+            ' ' => {
+                if !word.is_empty() {
+                    words.push(std::mem::take(&mut word));
+                }
+            }
+            c => word.push(c),
+        }
+    }
+    if !word.is_empty() {
+        words.push(word);
+    }
+    words
+}
+
+/// Every `*.rs` under `<crate>/src` of [`SOURCE_CRATES`] in `root`, their
+/// `Cargo.toml`s, and `root`'s `Cargo.toml` and `Cargo.lock`.
+fn workspace_sources(root: &Path) -> Vec<PathBuf> {
+    fn rust_files(dir: &Path, found: &mut Vec<PathBuf>) {
+        let Ok(entries) = std::fs::read_dir(dir) else {
+            return;
+        };
+        for entry in entries.flatten() {
+            let path = entry.path();
+            if path.is_dir() {
+                rust_files(&path, found);
+            } else if path.extension().is_some_and(|e| e == "rs") {
+                found.push(path);
+            }
+        }
+    }
+    let mut found = vec![root.join("Cargo.toml"), root.join("Cargo.lock")];
+    for name in SOURCE_CRATES {
+        found.push(root.join(name).join("Cargo.toml"));
+        rust_files(&root.join(name).join("src"), &mut found);
+    }
+    found
+}
+
+/// Why `binary` must not be run: it is missing, or older than the newest
+/// of `sources` that exist (paths shown relative to `root`). None when it
+/// is current.
+fn staleness(binary: &Path, sources: &[PathBuf], root: &Path) -> Option<String> {
+    let shown = |path: &Path| -> String {
+        let root = root.canonicalize().unwrap_or_else(|_| root.to_path_buf());
+        let path = path.canonicalize().unwrap_or_else(|_| path.to_path_buf());
+        path.strip_prefix(&root)
+            .unwrap_or(&path)
+            .display()
+            .to_string()
+    };
+    let modified = |path: &Path| std::fs::metadata(path).and_then(|m| m.modified()).ok();
+    let Some(built) = modified(binary) else {
+        return Some(format!(
+            "{} is missing: run cargo build --release --workspace",
+            shown(binary)
+        ));
+    };
+    let (newest, changed) = sources
+        .iter()
+        .filter_map(|source| Some((source, modified(source)?)))
+        .max_by_key(|(_, changed)| *changed)?;
+    (changed > built).then(|| {
+        format!(
+            "{} is older than {}: run cargo build --release --workspace",
+            shown(binary),
+            shown(newest)
+        )
+    })
 }
 
 /// A fresh private directory for one job's state files.
@@ -409,4 +610,152 @@ pub fn read_exr(path: &std::path::Path) -> (usize, Vec<[f32; 4]>) {
     )
     .unwrap();
     image.layer_data.channel_data.pixels
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::time::SystemTime;
+
+    /// Sets `path`'s modification time to `seconds` after the epoch.
+    fn touch(path: &Path, seconds: u64) {
+        if let Some(dir) = path.parent() {
+            std::fs::create_dir_all(dir).unwrap();
+        }
+        if !path.exists() {
+            std::fs::write(path, "").unwrap();
+        }
+        let at = SystemTime::UNIX_EPOCH + Duration::from_secs(seconds);
+        std::fs::File::options()
+            .write(true)
+            .open(path)
+            .unwrap()
+            .set_modified(at)
+            .unwrap();
+    }
+
+    #[test]
+    fn a_binary_older_than_its_newest_source_is_refused_by_name() {
+        let root = fresh_dir("staleness");
+        let relay = root.join("target/release/relay");
+        let server = root.join("relay/src/server.rs");
+        let main = root.join("relay/src/main.rs");
+        touch(&main, 1_000);
+        touch(&server, 2_000);
+        touch(&relay, 1_500);
+        let sources = [main.clone(), server.clone(), root.join("relay/src/gone.rs")];
+        assert_eq!(
+            staleness(&relay, &sources, &root).as_deref(),
+            Some("target/release/relay is older than relay/src/server.rs: run cargo build --release --workspace")
+        );
+        // Built after every source (a deleted one does not count): current.
+        touch(&relay, 2_000);
+        assert_eq!(staleness(&relay, &sources, &root), None);
+        touch(&relay, 2_001);
+        assert_eq!(staleness(&relay, &sources, &root), None);
+        // A source changed after the build.
+        touch(&main, 2_002);
+        assert_eq!(
+            staleness(&relay, &sources, &root).as_deref(),
+            Some("target/release/relay is older than relay/src/main.rs: run cargo build --release --workspace")
+        );
+        let missing = root.join("target/release/viewer");
+        assert_eq!(
+            staleness(&missing, &sources, &root).as_deref(),
+            Some("target/release/viewer is missing: run cargo build --release --workspace")
+        );
+        std::fs::remove_dir_all(&root).unwrap();
+    }
+
+    #[test]
+    fn the_workspace_sources_are_every_crates_rust_files_and_manifests() {
+        let root = fresh_dir("sources");
+        for file in [
+            "Cargo.toml",
+            "Cargo.lock",
+            "relay/Cargo.toml",
+            "relay/src/main.rs",
+            "relay/src/client/tests.rs",
+            "relay/src/notes.txt",
+            "relay/benches/b.rs",
+            "protocol/src/lib.rs",
+            "tests/src/lib.rs",
+            "target/release/build/x/out/generated.rs",
+        ] {
+            touch(&root.join(file), 1_000);
+        }
+        let mut found: Vec<String> = workspace_sources(&root)
+            .iter()
+            .filter(|path| path.exists())
+            .map(|path| path.strip_prefix(&root).unwrap().display().to_string())
+            .collect();
+        found.sort();
+        assert_eq!(
+            found,
+            [
+                "Cargo.lock",
+                "Cargo.toml",
+                "protocol/src/lib.rs",
+                "relay/Cargo.toml",
+                "relay/src/client/tests.rs",
+                "relay/src/main.rs",
+            ]
+        );
+        // The newest of them decides.
+        touch(&root.join("target/release/relay"), 1_500);
+        let sources = workspace_sources(&root);
+        assert_eq!(
+            staleness(&root.join("target/release/relay"), &sources, &root),
+            None
+        );
+        touch(&root.join("protocol/src/lib.rs"), 1_600);
+        assert_eq!(
+            staleness(&root.join("target/release/relay"), &sources, &root).as_deref(),
+            Some("target/release/relay is older than protocol/src/lib.rs: run cargo build --release --workspace")
+        );
+        std::fs::remove_dir_all(&root).unwrap();
+    }
+
+    #[test]
+    fn dep_info_lists_the_prerequisites_of_its_target() {
+        // Cargo writes one line per target.
+        let text = "/w/target/release/relay: /w/relay/src/main.rs /w/cluster/src/lib.rs \
+                    /w/scenes/my\\ scene.toml\n\n/w/relay/src/main.rs:\n";
+        let sources = dep_info_sources(text, Path::new("/w/target/release/relay"));
+        assert_eq!(
+            sources,
+            [
+                PathBuf::from("/w/relay/src/main.rs"),
+                PathBuf::from("/w/cluster/src/lib.rs"),
+                PathBuf::from("/w/scenes/my scene.toml"),
+            ]
+        );
+        assert!(dep_info_sources(text, Path::new("/w/target/release/viewer")).is_empty());
+    }
+
+    #[test]
+    fn the_job_slot_is_held_by_one_test_at_a_time() {
+        let inside = std::sync::Arc::new(AtomicU32::new(0));
+        let most = std::sync::Arc::new(AtomicU32::new(0));
+        let threads: Vec<_> = (0..4)
+            .map(|_| {
+                let (inside, most) = (inside.clone(), most.clone());
+                std::thread::spawn(move || {
+                    for _ in 0..5 {
+                        let _slot = one_job_at_a_time();
+                        let now = inside.fetch_add(1, Ordering::SeqCst) + 1;
+                        most.fetch_max(now, Ordering::SeqCst);
+                        std::thread::sleep(Duration::from_millis(2));
+                        inside.fetch_sub(1, Ordering::SeqCst);
+                    }
+                })
+            })
+            .collect();
+        for thread in threads {
+            thread.join().unwrap();
+        }
+        assert_eq!(most.load(Ordering::SeqCst), 1);
+        // And it is free again.
+        drop(one_job_at_a_time());
+    }
 }

@@ -1,7 +1,10 @@
 //! The whole pipeline, real parts only: `mpirun` with the relay and render
 //! ranks, TCP on loopback, the viewer binary in headless mode.
+//!
+//! Each test runs whole jobs with time limits, so each takes the harness's
+//! one job slot ([`one_job_at_a_time`]) for its whole run.
 
-use sparsecast_tests::{digest, headless, read_png, Job, JobSpec, Scratch};
+use sparsecast_tests::{digest, headless, one_job_at_a_time, read_png, Job, JobSpec, Scratch};
 use std::time::{Duration, Instant};
 
 /// Runs the headless viewer on `job` until the default scene's frame is
@@ -47,6 +50,7 @@ fn render_default_scene(render_ranks: u32) -> sparsecast_tests::Image {
 
 #[test]
 fn final_frame_is_the_snapshot_and_identical_for_one_two_and_three_render_ranks() {
+    let _alone = one_job_at_a_time();
     let three = render_default_scene(3);
     insta::assert_snapshot!("default_scene_final_frame", digest(&three));
     for ranks in [1, 2] {
@@ -59,6 +63,7 @@ fn final_frame_is_the_snapshot_and_identical_for_one_two_and_three_render_ranks(
 
 #[test]
 fn a_rank_that_panics_ends_the_whole_job_within_seconds() {
+    let _alone = one_job_at_a_time();
     let started = Instant::now();
     let mut job = Job::spawn(&JobSpec {
         render_args: &["--panic-after-rays", "40"],
@@ -81,6 +86,7 @@ fn a_rank_that_panics_ends_the_whole_job_within_seconds() {
 
 #[test]
 fn the_relay_listens_on_loopback_and_keeps_its_token_private_by_default() {
+    let _alone = one_job_at_a_time();
     use std::os::unix::fs::PermissionsExt;
     let mode =
         |path: &std::path::Path| std::fs::metadata(path).unwrap().permissions().mode() & 0o777;
@@ -112,6 +118,7 @@ fn the_relay_listens_on_loopback_and_keeps_its_token_private_by_default() {
 
 #[test]
 fn the_relay_serves_on_a_private_unix_socket_and_removes_it_at_the_end() {
+    let _alone = one_job_at_a_time();
     use std::os::unix::fs::{FileTypeExt, PermissionsExt};
     let scratch = Scratch::new();
     let socket = scratch.path("relay.sock");
@@ -136,6 +143,7 @@ fn the_relay_serves_on_a_private_unix_socket_and_removes_it_at_the_end() {
 
 #[test]
 fn the_viewer_measures_view_change_latency() {
+    let _alone = one_job_at_a_time();
     let mut job = Job::start(&JobSpec::default()).unwrap();
     let out = std::process::Command::new("timeout")
         .args(["-k", "5", "60"])

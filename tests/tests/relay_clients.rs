@@ -1,5 +1,8 @@
 //! The relay against real clients over real sockets: good ones, bad ones
 //! and view changes, with the MPI job behind it.
+//!
+//! Each test runs a whole job and checks timings, so each takes the
+//! harness's one job slot ([`one_job_at_a_time`]) for its whole run.
 
 mod common;
 
@@ -8,7 +11,7 @@ use common::{
 };
 use protocol::frame::MAGIC;
 use protocol::{Camera, ErrorCode, Message, View, PROTOCOL_VERSION};
-use sparsecast_tests::{digest, Image, Job, JobSpec, Scratch};
+use sparsecast_tests::{digest, one_job_at_a_time, Image, Job, JobSpec, Scratch};
 use std::time::{Duration, Instant};
 use viewer::client::{connect, Reception, Update};
 
@@ -19,6 +22,7 @@ fn after_magic(rest: &[u8]) -> Vec<u8> {
 
 #[tokio::test(flavor = "current_thread")]
 async fn bad_clients_get_clear_errors_while_a_good_client_is_served() {
+    let _alone = one_job_at_a_time();
     let mut job = Job::start(&JobSpec {
         relay_args: &["--handshake-timeout", "2"],
         ..Default::default()
@@ -129,24 +133,49 @@ async fn bad_clients_get_clear_errors_while_a_good_client_is_served() {
     assert!(job.stop().unwrap().success(), "{}", job.stderr());
 }
 
+/// The side of the first frame of the mid-frame test: the built-in scene
+/// (level 6, so the new view's pixels are the snapshot's) at this size takes
+/// seconds to render, long enough to be surely interrupted.
+const MID_FRAME_SIDE: u32 = 1024;
+
 #[tokio::test(flavor = "current_thread")]
 async fn a_view_change_mid_frame_yields_the_new_view_with_no_old_pixel() {
-    let mut job = Job::start(&JobSpec::default()).unwrap();
+    let _alone = one_job_at_a_time();
+    let scratch = Scratch::new();
+    let scene = slow_scene(&scratch, 6, MID_FRAME_SIDE);
+    let mut job = Job::start(&JobSpec {
+        relay_args: &["--scene", &scene],
+        ..Default::default()
+    })
+    .unwrap();
     let mut client = connect(&job.address, &job.token(), TIMEOUT).await.unwrap();
     let mut reception = Reception::default();
-    // Let the default frame get under way, but not finish.
-    loop {
-        reception.apply(next(&mut client).await).unwrap();
-        let frame = reception.frame.as_ref().unwrap();
-        if frame.fraction_done() > 0.02 {
-            assert!(
-                !frame.is_complete(),
-                "the first frame finished before the test could interrupt it"
-            );
-            break;
+    // Let the first frame get under way, but not finish: the relay's
+    // progress counts what the ranks have delivered to it, not only what
+    // this client was sent, so it shows that the ranks are still at work.
+    let mut last_old_progress = loop {
+        let message = next(&mut client).await;
+        let seen = match &message {
+            Message::Progress(p) if p.done * 50 > p.total => Some(p.clone()),
+            Message::FrameDone(_) => {
+                panic!("the first frame finished before the test could interrupt it")
+            }
+            _ => None,
+        };
+        reception.apply(message).unwrap();
+        if let Some(progress) = seen {
+            break (progress, Instant::now());
         }
-    }
+    };
     let old_epoch = reception.frame.as_ref().unwrap().epoch();
+    let delivered = |p: &protocol::Progress| p.rank_done.iter().sum::<u64>();
+    let (first, _) = &last_old_progress;
+    assert!(
+        delivered(first) < first.total,
+        "the ranks had delivered {} of {} pixels before the view change: make the scene slower",
+        delivered(first),
+        first.total
+    );
     let new_view = View {
         camera: Camera {
             eye: [0.5, 3.0, 0.6],
@@ -161,16 +190,51 @@ async fn a_view_change_mid_frame_yields_the_new_view_with_no_old_pixel() {
     };
     client.send_view(new_view).await.unwrap();
 
-    // Every message after the new frame start must belong to the new epoch.
+    // Until the new frame starts, the old one's messages may still come,
+    // but never its end; every message after the new frame start must
+    // belong to the new epoch.
     let mut new_epoch = None;
     loop {
         let message = next(&mut client).await;
         match (&message, new_epoch) {
-            (Message::FrameStart(start), _) => {
+            (Message::FrameStart(start), None) => {
                 assert_eq!(start.view, new_view);
                 assert!(start.epoch > old_epoch);
                 new_epoch = Some(start.epoch);
+                // The old frame was still being rendered when the relay
+                // last reported it, and the ranks' own pace says it would
+                // have taken them longer to finish than the switch took.
+                let (progress, seen_at) = &last_old_progress;
+                let missing = progress.total - delivered(progress);
+                assert!(
+                    missing > 0,
+                    "the old frame was complete at the relay before the switch"
+                );
+                let switch = seen_at.elapsed().as_secs_f64();
+                let needed = missing as f64 / progress.rays_per_second;
+                assert!(
+                    needed > 2.0 * switch,
+                    "the ranks could have finished the old frame ({missing} pixels at \
+                     {:.0} rays/s, {needed:.2} s) in the {switch:.2} s the switch took: \
+                     make the scene slower",
+                    progress.rays_per_second
+                );
             }
+            (Message::FrameStart(start), Some(_)) => {
+                panic!(
+                    "a second frame start (epoch {}) for one view change",
+                    start.epoch
+                )
+            }
+            (Message::Progress(p), None) => {
+                assert_eq!(p.epoch, old_epoch);
+                last_old_progress = (p.clone(), Instant::now());
+            }
+            (Message::FrameDone(done), None) => panic!(
+                "the old frame (epoch {}) completed before the new one started: the change \
+                 did not come mid-frame",
+                done.epoch
+            ),
             (Message::Pixels(batch), Some(epoch)) => {
                 assert_eq!(batch.epoch, epoch, "a stale pixel batch")
             }
@@ -205,6 +269,7 @@ async fn a_view_change_mid_frame_yields_the_new_view_with_no_old_pixel() {
 /// leaves through MPI_Finalize (mpirun exits 0 only then) within seconds.
 #[tokio::test(flavor = "current_thread")]
 async fn sigint_or_sigterm_mid_frame_ends_the_job_cleanly() {
+    let _alone = one_job_at_a_time();
     let scratch = Scratch::new();
     let scene = slow_scene(&scratch, 10, 192);
     for signal in ["-INT", "-TERM"] {
@@ -218,7 +283,14 @@ async fn sigint_or_sigterm_mid_frame_ends_the_job_cleanly() {
         loop {
             match next(&mut client).await {
                 Message::Progress(p) if p.done > 0 => {
-                    assert!(p.done < p.total, "the frame ended before the signal");
+                    // What the ranks have delivered to the relay, not only
+                    // what this client was sent: the ranks are at work.
+                    let delivered: u64 = p.rank_done.iter().sum();
+                    assert!(
+                        delivered < p.total,
+                        "the frame ended before the signal ({delivered} of {} pixels)",
+                        p.total
+                    );
                     break;
                 }
                 Message::FrameDone(_) => panic!("the frame ended before the signal"),
@@ -266,6 +338,7 @@ fn longest_rendering() -> protocol::Rendering {
 /// such stops hung the job in MPI_Finalize.)
 #[tokio::test(flavor = "current_thread")]
 async fn a_stop_while_the_ranks_flood_the_relay_ends_the_job_cleanly() {
+    let _alone = one_job_at_a_time();
     let scratch = Scratch::new();
     let side = 1024;
     let scene = scratch.path("flood.toml");
@@ -285,19 +358,32 @@ async fn a_stop_while_the_ranks_flood_the_relay_ends_the_job_cleanly() {
         .unwrap();
         let mut client = connect(&job.address, &job.token(), TIMEOUT).await.unwrap();
         // A new frame every 5 ms for half a second keeps the ranks sending.
+        // (Each view is another: the last one names the frame to wait for.)
+        let storm_view = |k: u32| {
+            view(
+                [2.0 + (k % 2) as f64 * 0.1, 1.5, 2.5 + k as f64 * 1e-3],
+                side,
+            )
+        };
         for k in 0..100 {
-            let eye = [2.0 + (k % 2) as f64 * 0.1, 1.5, 2.5];
             let change = protocol::ViewChange {
-                view: view(eye, side),
+                view: storm_view(k),
                 rendering: (k % 3 == 0).then(longest_rendering),
             };
             client.send_change(change).await.unwrap();
             tokio::time::sleep(Duration::from_millis(5)).await;
         }
-        // The job still serves: a frame completes after the storm.
+        // The job still serves: the last view's frame completes after the
+        // storm. (The relay coalesces view changes, so epochs do not count
+        // the changes.)
         let mut reception = Reception::default();
-        let frame = receive_frame(&mut client, &mut reception, 100).await;
-        assert_eq!((frame.width, frame.height), (side, side), "round {round}");
+        loop {
+            let frame = receive_frame(&mut client, &mut reception, 0).await;
+            if reception.frame.as_ref().unwrap().start.view == storm_view(99) {
+                assert_eq!((frame.width, frame.height), (side, side), "round {round}");
+                break;
+            }
+        }
         let status = job.stop().unwrap();
         assert!(
             status.success(),
@@ -332,6 +418,7 @@ fn render_rank_pids(job: &Job) -> Vec<String> {
 /// relay then stops the others, and every rank finalizes.
 #[test]
 fn a_render_rank_signalled_alone_leaves_and_the_job_ends_cleanly() {
+    let _alone = one_job_at_a_time();
     let mut job = Job::start(&JobSpec {
         render_ranks: 2,
         ..Default::default()

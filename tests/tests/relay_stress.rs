@@ -1,24 +1,22 @@
 //! The relay under pressure, real parts only: a crowd of connections, a
 //! viewer killed and restarted again and again, a storm of view changes.
+//!
+//! Each test runs a whole job (relay, ranks, viewers) on the machine's few
+//! cores and checks timings, so each takes the harness's one job slot
+//! ([`one_job_at_a_time`]): side by side, the slow-client test's fast viewer
+//! took 11 s on CI instead of 0.8 s.
 
 mod common;
 
 use common::{next, receive_frame, slow_scene, view, view_file, TIMEOUT};
 use protocol::{Message, View};
-use sparsecast_tests::{read_png, Image, Job, JobSpec, Scratch};
+use sparsecast_tests::{one_job_at_a_time, read_png, Image, Job, JobSpec, Scratch};
 use std::io::{BufRead, BufReader, Read, Write};
 use std::net::TcpStream;
 use std::os::unix::process::CommandExt;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 use viewer::client::{connect, Reception};
-
-/// Each test here runs a whole job (relay, ranks, viewers) on the machine's
-/// few cores; run side by side they starve each other, and the slow-client
-/// test's fast viewer then took 11 s on CI instead of 0.8 s. One job at a
-/// time keeps each test's timing its own. (An async mutex: the async tests
-/// hold it across their awaits, each on its own runtime.)
-static ONE_JOB_AT_A_TIME: tokio::sync::Mutex<()> = tokio::sync::Mutex::const_new(());
 
 /// The relay's resident memory in KiB, from /proc.
 fn relay_rss_kib(job: &Job) -> u64 {
@@ -30,7 +28,7 @@ fn relay_rss_kib(job: &Job) -> u64 {
 
 #[tokio::test(flavor = "current_thread")]
 async fn two_hundred_connections_at_once_leave_the_good_client_served() {
-    let _alone = ONE_JOB_AT_A_TIME.lock().await;
+    let _alone = one_job_at_a_time();
     let mut job = Job::start(&JobSpec::default()).unwrap();
     let mut good = connect(&job.address, &job.token(), TIMEOUT).await.unwrap();
     // Half never finish the handshake, half send garbage; 64 viewers at most.
@@ -116,7 +114,7 @@ fn spawn_viewer(job: &Job, args: &[&str], output: &std::path::Path) -> std::proc
 /// is measured by scripts/bench-slow-client.sh, BENCHMARKS.md).
 #[test]
 fn a_client_reading_at_100_kb_per_s_gets_the_complete_frame_and_holds_up_no_one() {
-    let _alone = ONE_JOB_AT_A_TIME.blocking_lock();
+    let _alone = one_job_at_a_time();
     let scratch = Scratch::new();
     // 512 x 512 pixels, about 1.07 MB on the wire: about 11 s at 100 KB/s.
     let scene = slow_scene(&scratch, 6, 512);
@@ -144,7 +142,7 @@ fn a_client_reading_at_100_kb_per_s_gets_the_complete_frame_and_holds_up_no_one(
 
 #[test]
 fn a_viewer_killed_mid_frame_and_restarted_twenty_times_ends_with_the_complete_frame() {
-    let _alone = ONE_JOB_AT_A_TIME.blocking_lock();
+    let _alone = one_job_at_a_time();
     let scratch = Scratch::new();
     let scene = slow_scene(&scratch, 10, 128);
     let job = Job::start(&JobSpec {
@@ -258,7 +256,7 @@ async fn follow(client: &mut viewer::client::Connection, storm: Vec<View>, last:
 
 #[tokio::test(flavor = "current_thread")]
 async fn a_view_change_storm_never_shows_a_stale_pixel_and_ends_on_the_last_view() {
-    let _alone = ONE_JOB_AT_A_TIME.lock().await;
+    let _alone = one_job_at_a_time();
     const CHANGES: u32 = 500; // 50 a second for 10 s
     let scratch = Scratch::new();
     let scene = slow_scene(&scratch, 10, 128);

@@ -17,6 +17,11 @@ use protocol::{FrameDone, FrameStart, PixelBatch, PixelFormat, Progress};
 
 const ADDRESS: &str = "127.0.0.1:4790";
 
+/// How long [`Window::settle`] waits for the preview worker and the
+/// texture before it fails the test (a pull-push of a 64 x 48 frame takes
+/// milliseconds; the margin is for a loaded 2-core machine).
+const SETTLE_LIMIT: Duration = Duration::from_secs(10);
+
 struct Window {
     harness: Harness<'static, ViewerApp>,
     events: mpsc::Sender<NetEvent>,
@@ -157,17 +162,27 @@ impl Window {
     }
 
     /// Runs the UI until it settles (events drained, the preview worker
-    /// idle), with no wall-clock time shown.
+    /// idle), with no wall-clock time shown. Fails the test if it has not
+    /// settled within [`SETTLE_LIMIT`]: a snapshot of an unsettled window
+    /// would show whatever state it was caught in.
     fn settle(&mut self) {
         self.harness.run_steps(2);
         self.harness.state_mut().frame_started = None;
-        for _ in 0..400 {
+        let deadline = std::time::Instant::now() + SETTLE_LIMIT;
+        loop {
             self.harness.step();
             let app = self.harness.state();
             let working = app.previews.as_ref().is_some_and(|w| w.is_busy());
             if !working && !app.texture_stale {
                 break;
             }
+            assert!(
+                std::time::Instant::now() < deadline,
+                "the window did not settle within {SETTLE_LIMIT:?}: waited for the preview \
+                 worker to go idle (busy: {working}) and the image texture to be current \
+                 (stale: {})",
+                app.texture_stale
+            );
             std::thread::sleep(Duration::from_millis(5));
         }
         self.harness.run_steps(2);
