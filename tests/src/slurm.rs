@@ -20,7 +20,7 @@ pub struct SlurmCluster {
 impl SlurmCluster {
     pub fn start() -> Result<SlurmCluster> {
         if !crate::ssh::is_root() {
-            bail!("a test Slurm cluster needs root (set SPARSECAST_SKIP_ROOT_TESTS=1 to leave this test out on purpose)");
+            bail!("a test Slurm cluster needs root: run this #[ignore]d test as root, or leave out --include-ignored");
         }
         let dir = crate::fresh_dir("slurm");
         let path = |name: &str| dir.join(name);

@@ -252,7 +252,7 @@ pub struct VirtualHosts {
 impl VirtualHosts {
     pub fn start(names: &[&str]) -> Result<VirtualHosts> {
         if !is_root() {
-            bail!("network-namespace hosts need root (set SPARSECAST_SKIP_ROOT_TESTS=1 to leave this test out on purpose)");
+            bail!("network-namespace hosts need root: run this #[ignore]d test as root, or leave out --include-ignored");
         }
         let pid = std::process::id();
         let subnet = format!("10.213.{}", pid % 250);

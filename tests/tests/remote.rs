@@ -438,10 +438,8 @@ fn default_scene_snapshot() -> String {
 /// one render rank on each of the other two, and this "workstation" reaches
 /// the relay only through the tunnel.
 #[test]
+#[ignore = "needs root (sshd, network namespaces, Slurm): scripts/test.sh runs them as root"]
 fn render_ranks_on_two_other_hosts_stream_through_the_front_end() {
-    if skip_root_tests() {
-        return;
-    }
     let hosts = VirtualHosts::start(&["fe", "h1", "h2"]).unwrap();
     let scratch = Scratch::new();
     let install = install(&scratch, "cluster-install");
@@ -508,25 +506,12 @@ fn render_ranks_on_two_other_hosts_stream_through_the_front_end() {
     assert_nothing_left(&[&install, &hosts.client_config]);
 }
 
-/// Tests that need root (network namespaces, Slurm daemons) run unless
-/// SPARSECAST_SKIP_ROOT_TESTS is set: leaving them out is a choice, never
-/// a silent default.
-fn skip_root_tests() -> bool {
-    let skip = std::env::var_os("SPARSECAST_SKIP_ROOT_TESTS").is_some();
-    if skip {
-        eprintln!("SPARSECAST_SKIP_ROOT_TESTS is set: this test is left out");
-    }
-    skip
-}
-
 /// `--slurm`: the job goes through a real (one-node) Slurm, sbatch from the
 /// template in deploy/ssh; the relay listens on the node's address (here
 /// loopback) and the tunnel forwards to it over TCP.
 #[test]
+#[ignore = "needs root (sshd, network namespaces, Slurm): scripts/test.sh runs them as root"]
 fn through_slurm_the_frame_arrives_and_the_job_is_cancelled_at_the_end() {
-    if skip_root_tests() {
-        return;
-    }
     let slurm = SlurmCluster::start().unwrap();
     let server =
         SshServer::start_with(&format!("SetEnv SLURM_CONF={}\n", slurm.config.display())).unwrap();
