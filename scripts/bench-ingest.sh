@@ -15,7 +15,7 @@ rounds="${1:-3}"
 ensure_packages $MPI_PACKAGES
 mpi_environment
 build_release
-bin="$SPARSECAST_ROOT/target/release"
+bin="$(release_bin)"
 work="$(mktemp -d)"
 trap 'rm -rf "$work"' EXIT
 sed -e 's/width = 256/width = 2048/' -e 's/height = 256/height = 2048/' \

@@ -10,7 +10,7 @@ changes="${1:-200}"
 ensure_packages $MPI_PACKAGES
 mpi_environment
 build_release
-bin="$SPARSECAST_ROOT/target/release"
+bin="$(release_bin)"
 for ranks in 1 2; do
     state="$(mktemp -d)"
     start_job "$ranks" "$state"

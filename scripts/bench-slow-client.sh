@@ -10,7 +10,7 @@ source "$(dirname "$0")/common.sh"
 ensure_packages $MPI_PACKAGES
 mpi_environment
 build_release
-bin="$SPARSECAST_ROOT/target/release"
+bin="$(release_bin)"
 state="$(mktemp -d "${TMPDIR:-/tmp}/sparsecast-bench.XXXXXX")"
 scene="$state/scene.toml"
 sed -e 's/^width = 256/width = 512/' -e 's/^height = 256/height = 512/' -e 's/^level = 6/level = 8/' \

@@ -48,11 +48,18 @@ build_release() {
     (cd "$SPARSECAST_ROOT" && cargo build --release --workspace --all-targets --locked)
 }
 
+# release_bin: where the binaries are: target/release, or SPARSECAST_BIN_DIR
+# (to benchmark another build side by side with this one).
+release_bin() {
+    echo "${SPARSECAST_BIN_DIR:-$SPARSECAST_ROOT/target/release}"
+}
+
 # start_job RANKS STATE_DIR: the MPI job (relay + RANKS render ranks) in the
 # background, bounded to 5 minutes; waits until the relay has written its
 # endpoint. Sets JOB_PID.
 start_job() {
-    local ranks=$1 state=$2 bin="$SPARSECAST_ROOT/target/release"
+    local ranks=$1 state=$2 bin
+    bin="$(release_bin)"
     timeout -k 5 300 mpirun -n 1 "$bin/relay" --state-dir "$state" : -n "$ranks" "$bin/render-node" >"$state/job.log" 2>&1 &
     JOB_PID=$!
     for _ in $(seq 300); do [ -f "$state/endpoint" ] && return 0; sleep 0.1; done

@@ -52,7 +52,9 @@ impl CameraFrame {
         let forward = sight.normalize();
         let up_given = DVec3::from_array(camera.up);
         let right = forward.cross(up_given);
-        if !(right.length() > MIN_UP_SINE * up_given.length()) {
+        // Written so that NaN lengths count as parallel too.
+        let rolls = right.length() > MIN_UP_SINE * up_given.length();
+        if !rolls {
             return Err(
                 "camera up vector is zero or parallel to its viewing direction: the roll is undefined"
                     .into(),

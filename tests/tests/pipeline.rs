@@ -98,7 +98,10 @@ fn the_relay_listens_on_loopback_and_keeps_its_token_private_by_default() {
     }
     let token = job.token();
     assert_eq!(token.len(), 64, "{token}");
-    assert_eq!(job.stdout().matches(&token).count(), 1, "printed once");
+    assert!(
+        !job.stdout().contains(&token),
+        "the token stays out of the log"
+    );
     assert!(job.stop().unwrap().success(), "{}", job.stderr());
 
     // Another address only when asked for explicitly.
