@@ -42,6 +42,8 @@ pub enum FileError {
     },
     #[error("not a sparsecast grid file (the first bytes are {0:02x?}, expected {MAGIC:02x?})")]
     BadMagic(Vec<u8>),
+    #[error("the file is truncated inside its header: it has {actual} bytes, but the header alone takes {needed}")]
+    TruncatedHeader { actual: usize, needed: usize },
     #[error("grid file format version {0} is not supported (this build reads version {VERSION}); update sparsecast")]
     Version(u32),
     #[error("unsupported {field} code {code} (this build knows {known})")]
@@ -248,8 +250,17 @@ struct Header {
 
 /// Checks the header, before anything is allocated for what it announces.
 fn parse_header(header: &[u8]) -> Result<Header, FileError> {
-    if header.len() < HEADER_LEN || header[..8] != MAGIC {
-        return Err(FileError::BadMagic(header[..header.len().min(8)].to_vec()));
+    // What there is of the magic must match it; then a short header is
+    // a truncated file, not a foreign one.
+    let magic = &header[..header.len().min(MAGIC.len())];
+    if magic != &MAGIC[..magic.len()] {
+        return Err(FileError::BadMagic(magic.to_vec()));
+    }
+    if header.len() < HEADER_LEN {
+        return Err(FileError::TruncatedHeader {
+            actual: header.len(),
+            needed: HEADER_LEN,
+        });
     }
     let version = u32::from_le_bytes(header[8..12].try_into().expect("4 bytes"));
     if version != VERSION {
@@ -357,7 +368,8 @@ mod tests {
             decode(&bytes).unwrap_err().to_string()
         };
         assert!(damaged(&|b| b[0] = b'X').contains("not a sparsecast grid file"));
-        assert!(damaged(&|b| b.truncate(5)).contains("not a sparsecast grid file"));
+        assert!(damaged(&|b| b.truncate(5)).contains("truncated inside its header"));
+        assert!(damaged(&|b| b[3] = b'X').contains("not a sparsecast grid file"));
         assert!(damaged(&|b| b[8] = 9).contains("version 9"));
         assert!(damaged(&|b| b[12] = 3).contains("basis code 3"));
         assert!(damaged(&|b| b[13] = 2).contains("storage code 2"));
@@ -379,6 +391,44 @@ mod tests {
             .unwrap_err()
             .to_string()
             .contains("surplus 0 is NaN"));
+    }
+
+    /// A file cut at any byte of its header says so, with both lengths, in
+    /// memory and on disk; once said "the first bytes are [53, 50, ...],
+    /// expected [53, 50, ...]" (the same bytes). Cut inside the magic and
+    /// then damaged there, it is foreign, and the bytes named differ.
+    #[test]
+    fn a_file_cut_inside_its_header_is_called_truncated() {
+        let path = std::env::temp_dir().join(format!("sgrid-cut-{}.sgrid", std::process::id()));
+        for good in [
+            encode(&grid()),
+            encode_adaptive(&AdaptiveGrid::from_regular(&grid())),
+        ] {
+            for cut in 0..HEADER_LEN {
+                let expected = format!(
+                    "the file is truncated inside its header: it has {cut} bytes, but the header alone takes {HEADER_LEN}"
+                );
+                let error = decode_any(&good[..cut]).unwrap_err().to_string();
+                assert_eq!(error, expected, "cut at {cut}");
+                std::fs::write(&path, &good[..cut]).unwrap();
+                let error = load_any(&path).unwrap_err().to_string();
+                assert_eq!(error, expected, "file cut at {cut}");
+                if cut > 0 && cut <= MAGIC.len() {
+                    let mut foreign = good[..cut].to_vec();
+                    foreign[cut - 1] ^= 0x20;
+                    let error = decode_any(&foreign).unwrap_err().to_string();
+                    assert!(error.contains("not a sparsecast grid file"), "{error}");
+                    assert!(
+                        error.contains(&format!("{:02x?}", foreign)),
+                        "cut at {cut}: {error}"
+                    );
+                }
+            }
+            // The whole header but nothing after it: the length check.
+            let error = decode_any(&good[..HEADER_LEN]).unwrap_err().to_string();
+            assert!(error.contains("truncated or padded"), "{error}");
+        }
+        std::fs::remove_file(&path).unwrap();
     }
 
     #[test]

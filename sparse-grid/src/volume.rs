@@ -263,17 +263,37 @@ fn io(path: &Path) -> impl Fn(std::io::Error) -> VolumeError + '_ {
     }
 }
 
-fn check_dims(path: &str, dims: [usize; 3]) -> Result<(), VolumeError> {
-    let voxels = dims.iter().map(|&d| d as u64).product::<u64>();
-    if dims.contains(&0) || voxels > MAX_VOXELS {
-        return Err(VolumeError::Header {
-            path: path.into(),
-            problem: format!(
-                "{dims:?} voxels: each side must be at least 1 and the total at most {MAX_VOXELS}"
-            ),
-        });
+/// The voxel count of `dims`, if each side is at least 1, the product does
+/// not overflow and it is at most [`MAX_VOXELS`] (so that the byte count
+/// of any sample type fits in a `u64` and a `usize`, too).
+fn check_dims(path: &str, dims: [usize; 3]) -> Result<u64, VolumeError> {
+    let problem = |why: String| VolumeError::Header {
+        path: path.into(),
+        problem: format!("sizes {} {} {}: {why}", dims[0], dims[1], dims[2]),
+    };
+    if let Some(axis) = dims.iter().position(|&d| d == 0) {
+        return Err(problem(format!(
+            "the {} size is 0, but each side must be at least 1",
+            ["x", "y", "z"][axis]
+        )));
     }
-    Ok(())
+    let voxels = dims.iter().try_fold(1u64, |product, &d| {
+        product.checked_mul(u64::try_from(d).ok()?)
+    });
+    let voxels = match voxels {
+        Some(voxels) if voxels <= MAX_VOXELS => voxels,
+        Some(voxels) => {
+            return Err(problem(format!(
+                "{voxels} voxels, more than the at most {MAX_VOXELS} accepted"
+            )))
+        }
+        None => {
+            return Err(problem(format!(
+                "their product overflows 64 bits, far more than the at most {MAX_VOXELS} voxels accepted"
+            )))
+        }
+    };
+    Ok(voxels)
 }
 
 fn read_samples(
@@ -284,8 +304,15 @@ fn read_samples(
     kind: SampleType,
     big_endian: bool,
 ) -> Result<Volume, VolumeError> {
-    let count = dims.iter().product::<usize>();
-    let expected = (count * kind.size()) as u64;
+    let count = check_dims(path, dims)?;
+    // At most MAX_VOXELS voxels of at most 8 bytes: no overflow.
+    let expected = count * kind.size() as u64;
+    let Ok(length) = usize::try_from(expected) else {
+        return Err(VolumeError::Header {
+            path: path.into(),
+            problem: format!("{expected} bytes of data do not fit in memory"),
+        });
+    };
     if available != expected {
         return Err(VolumeError::Length {
             path: path.into(),
@@ -295,7 +322,7 @@ fn read_samples(
             actual: available,
         });
     }
-    let mut bytes = vec![0u8; expected as usize];
+    let mut bytes = vec![0u8; length];
     reader
         .read_exact(&mut bytes)
         .map_err(|source| VolumeError::Io {
@@ -379,6 +406,68 @@ mod tests {
         );
         for path in [attached, detached, raw] {
             std::fs::remove_file(path).unwrap();
+        }
+    }
+
+    /// Sizes whose product overflows 64 bits (2^63 + 1 times 8 wraps to 8)
+    /// once passed the voxel limit and indexed past the data; now both
+    /// paths refuse them by their sizes, before reading any data.
+    #[test]
+    fn sizes_whose_product_overflows_are_refused_by_name() {
+        let huge = 9_223_372_036_854_775_809usize;
+        let path = scratch("overflow.nrrd");
+        let header = format!(
+            "NRRD0004\ntype: float\ndimension: 3\nsizes: {huge} 8 1\nencoding: raw\nendian: little\n\n"
+        );
+        // The data a wrapped product of 8 voxels would have wanted.
+        std::fs::write(&path, [header.as_bytes(), &[0u8; 32]].concat()).unwrap();
+        let error = Volume::read_nrrd(&path).unwrap_err().to_string();
+        assert!(error.contains(&format!("sizes {huge} 8 1")), "{error}");
+        assert!(error.contains("overflows"), "{error}");
+        let raw = scratch("overflow.raw");
+        std::fs::write(&raw, [0u8; 32]).unwrap();
+        for dims in [
+            [huge, 8, 1],
+            [8, 1, huge],
+            [1 << 32, 1 << 32, 1],
+            [usize::MAX; 3],
+        ] {
+            let error = Volume::read_raw(&raw, dims, SampleType::F32, false)
+                .unwrap_err()
+                .to_string();
+            let named = format!("sizes {} {} {}", dims[0], dims[1], dims[2]);
+            assert!(error.contains(&named), "{error}");
+            assert!(error.contains("overflows"), "{error}");
+        }
+        // Large without overflow: the count is named against the limit.
+        let error = Volume::read_raw(&raw, [1 << 20, 1 << 20, 1], SampleType::U8, false)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            error.contains("1099511627776 voxels, more than the at most 2147483648"),
+            "{error}"
+        );
+        // Zero sizes, in either path and on any axis.
+        for (axis, dims) in [("x", [0, 2, 2]), ("y", [2, 0, 2]), ("z", [2, 2, 0])] {
+            let error = Volume::read_raw(&raw, dims, SampleType::U8, false)
+                .unwrap_err()
+                .to_string();
+            assert!(error.contains(&format!("the {axis} size is 0")), "{error}");
+            let sizes = format!("{} {} {}", dims[0], dims[1], dims[2]);
+            std::fs::write(&path, header.replace(&format!("{huge} 8 1"), &sizes)).unwrap();
+            let error = Volume::read_nrrd(&path).unwrap_err().to_string();
+            assert!(
+                error.contains(&format!("sizes {sizes}: the {axis} size is 0")),
+                "{error}"
+            );
+        }
+        // The largest accepted count still reads its (checked) length.
+        let error = Volume::read_raw(&raw, [1 << 11, 1 << 10, 1 << 10], SampleType::F64, false)
+            .unwrap_err()
+            .to_string();
+        assert!(error.contains("take 17179869184"), "{error}");
+        for file in [path, raw] {
+            std::fs::remove_file(file).unwrap();
         }
     }
 

@@ -84,6 +84,9 @@ pub struct ViewerApp {
     /// Why the last settings change was not sent (it should not happen: the
     /// panel's widgets keep values valid).
     settings_error: Option<String>,
+    /// The relay sent a bad message: the connection is closed for good,
+    /// the status says why, and nothing more is taken from it.
+    closed: bool,
 }
 
 impl ViewerApp {
@@ -126,11 +129,15 @@ impl ViewerApp {
             dataset: None,
             settings: SettingsPanel::default(),
             settings_error: None,
+            closed: false,
         }
     }
 
     fn drain_events(&mut self, ctx: &egui::Context) {
         while let Ok(event) = self.events.try_recv() {
+            if self.closed {
+                continue;
+            }
             match event {
                 NetEvent::Status(status) => self.status = status,
                 NetEvent::Connected {
@@ -138,6 +145,7 @@ impl ViewerApp {
                     dataset,
                 } => {
                     self.render_ranks = render_ranks;
+                    self.reception.connected(render_ranks);
                     self.dataset = dataset;
                     self.status = "connected".into();
                 }
@@ -166,6 +174,13 @@ impl ViewerApp {
                         }
                     }
                     Ok(Update::Nothing | Update::Progress) => {}
+                    Err(error) if error.is::<client::BadMessage>() => {
+                        self.status = format!("error: {error:#}; disconnected");
+                        // Dropping our end of the view channel ends the
+                        // network thread, which closes the connection.
+                        self.views = tokio::sync::mpsc::unbounded_channel().0;
+                        self.closed = true;
+                    }
                     Err(error) => self.status = format!("error: {error:#}"),
                 },
             }
@@ -566,6 +581,10 @@ fn network_thread(
         let mut backoff = Duration::from_millis(250);
         loop {
             match client::connect(&address, &token, Duration::from_secs(5)).await {
+                Err(error) if error.is::<client::BadMessage>() => {
+                    send(NetEvent::Status(format!("error: {error:#}; disconnected")));
+                    return;
+                }
                 Err(error) => {
                     if !send(NetEvent::Status(format!("{error:#}; retrying in {backoff:?}"))) {
                         return;

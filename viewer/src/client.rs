@@ -4,7 +4,10 @@
 use anyhow::{bail, Context, Result};
 use protocol::assemble::FrameAssembler;
 use protocol::connection::{FrameReader, FrameWriter};
-use protocol::{FrameDone, Hello, Message, Progress, View, ViewChange, Welcome, PROTOCOL_VERSION};
+use protocol::relay_checks;
+use protocol::{
+    FrameDone, Hello, Message, Progress, ProtocolError, View, ViewChange, Welcome, PROTOCOL_VERSION,
+};
 use std::time::Duration;
 use tokio::io::{AsyncRead, AsyncWrite};
 use tokio::net::{TcpStream, UnixStream};
@@ -30,6 +33,24 @@ impl std::fmt::Display for Refused {
 }
 
 impl std::error::Error for Refused {}
+
+/// The relay sent a message that cannot be right (a field out of range, or
+/// inconsistent with the frame): the connection is closed, and, as with a
+/// refusal, retrying cannot help.
+#[derive(Debug)]
+pub struct BadMessage(pub String);
+
+impl std::fmt::Display for BadMessage {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "the relay sent a bad message: {}", self.0)
+    }
+}
+
+impl std::error::Error for BadMessage {}
+
+fn bad(problem: String) -> anyhow::Error {
+    BadMessage(problem).into()
+}
 
 /// Opens `HOST:PORT`, or the Unix socket of `unix:PATH`.
 async fn open(address: &str) -> Result<(Reader, Writer)> {
@@ -62,14 +83,28 @@ pub async fn connect(address: &str, token: &str, timeout: Duration) -> Result<Co
             client: format!("sparsecast-viewer {}", env!("CARGO_PKG_VERSION")),
         };
         writer.send(&Message::Hello(hello)).await?;
-        match reader.read_message().await? {
-            Some(Message::Welcome(welcome)) => Ok(Connection {
-                reader,
-                writer,
-                welcome,
-            }),
+        let answer = match reader.read_message().await {
+            // A cut connection may be worth another try; garbage is not.
+            Err(error @ (ProtocolError::Io(_) | ProtocolError::Truncated)) => {
+                return Err(error.into())
+            }
+            Err(error) => return Err(bad(format!("the answer to the hello: {error}"))),
+            Ok(answer) => answer,
+        };
+        match answer {
+            Some(Message::Welcome(welcome)) => {
+                relay_checks::check_welcome(&welcome).map_err(bad)?;
+                Ok(Connection {
+                    reader,
+                    writer,
+                    welcome,
+                })
+            }
             Some(Message::Error(error)) => Err(Refused(error.message).into()),
-            Some(other) => bail!("the relay answered the hello with {other:?}"),
+            Some(other) => Err(bad(format!(
+                "the answer to the hello is {}, not a welcome",
+                kind_name(&other)
+            ))),
             None => bail!("the relay closed the connection during the handshake"),
         }
     };
@@ -107,60 +142,131 @@ pub enum Update {
 
 /// The frame being received. Pixels of any other epoch than the newest
 /// frame start are dropped by the assembler: a stale pixel is never shown.
+///
+/// Nothing the relay sends is trusted: every message is checked (see
+/// [`protocol::relay_checks`]) before anything is allocated or indexed by
+/// it, and a bad one is an error naming the message and the field (a
+/// [`BadMessage`]), after which the connection must be closed.
 #[derive(Default)]
 pub struct Reception {
     pub frame: Option<FrameAssembler>,
     pub done: Option<FrameDone>,
     /// The newest progress report of the current frame.
     pub progress: Option<Progress>,
+    /// The welcome's rank count, once known: every frame start must agree.
+    render_ranks: Option<u32>,
+    /// The epoch of the newest frame start on this connection (`None`
+    /// before the first): epochs only grow, and every other message of a
+    /// frame follows its start.
+    newest_epoch: Option<u64>,
 }
 
 impl Reception {
+    /// A reception for the connection that `welcome` opened.
+    pub fn new(welcome: &Welcome) -> Self {
+        let mut reception = Self::default();
+        reception.connected(welcome.render_ranks);
+        reception
+    }
+
+    /// A new connection, of a relay with `render_ranks` render ranks (as
+    /// its checked welcome says): the frame shown stays until the
+    /// connection's first frame start replaces it, which may have any epoch
+    /// (the relay may have restarted).
+    pub fn connected(&mut self, render_ranks: u32) {
+        self.render_ranks = Some(render_ranks);
+        self.newest_epoch = None;
+    }
+
+    /// The current frame, if a frame start arrived on this connection;
+    /// `message` names what came without one.
+    fn current(&mut self, message: &str) -> Result<&mut FrameAssembler> {
+        match (self.newest_epoch, self.frame.as_mut()) {
+            (Some(_), Some(frame)) => Ok(frame),
+            _ => Err(bad(format!("{message} arrived before any frame start"))),
+        }
+    }
+
     pub fn apply(&mut self, message: Message) -> Result<Update> {
         Ok(match message {
             Message::FrameStart(start) => {
-                self.frame = Some(FrameAssembler::new(start));
+                relay_checks::check_frame_start(&start).map_err(bad)?;
+                if let Some(ranks) = self.render_ranks {
+                    if start.render_ranks != ranks {
+                        return Err(bad(format!(
+                            "frame start: render_ranks {} but the welcome said {ranks}",
+                            start.render_ranks
+                        )));
+                    }
+                }
+                if let Some(newest) = self.newest_epoch {
+                    if start.epoch <= newest {
+                        return Err(bad(format!(
+                            "frame start: epoch {} after epoch {newest}, but epochs only grow",
+                            start.epoch
+                        )));
+                    }
+                }
+                let epoch = start.epoch;
+                self.frame = Some(FrameAssembler::try_new(start).map_err(bad)?);
+                self.newest_epoch = Some(epoch);
                 self.done = None;
                 self.progress = None;
                 Update::NewFrame
             }
             Message::Pixels(batch) => {
-                let frame = self
-                    .frame
-                    .as_mut()
-                    .context("pixels arrived before any frame start")?;
-                frame.apply(&batch).map_err(anyhow::Error::msg)?;
+                self.current("pixels")?.apply(&batch).map_err(bad)?;
                 Update::Pixels
             }
-            Message::FrameDone(done) => match &self.frame {
-                Some(frame) if frame.epoch() == done.epoch => {
-                    if !frame.is_complete() {
-                        bail!(
-                            "the relay says frame {} is done but {} of {} pixels arrived",
-                            done.epoch,
-                            frame.done,
-                            frame.total()
-                        );
-                    }
-                    self.done = Some(done.clone());
-                    Update::Done(done)
+            Message::FrameDone(done) => {
+                let frame = self.current("frame done")?;
+                if !relay_checks::check_epoch("frame done", done.epoch, frame.epoch())
+                    .map_err(bad)?
+                {
+                    return Ok(Update::Nothing);
                 }
-                _ => Update::Nothing,
-            },
+                relay_checks::check_frame_done(&done, frame.total()).map_err(bad)?;
+                if !frame.is_complete() {
+                    return Err(bad(format!(
+                        "frame done: frame {} is done, the relay says, but {} of {} pixels arrived",
+                        done.epoch,
+                        frame.done,
+                        frame.total()
+                    )));
+                }
+                self.done = Some(done.clone());
+                Update::Done(done)
+            }
             Message::Error(error) => bail!("the relay reports: {}", error.message),
             Message::Progress(progress) => {
-                if self
-                    .frame
-                    .as_ref()
-                    .is_some_and(|f| f.epoch() == progress.epoch)
+                let frame = self.current("progress")?;
+                if !relay_checks::check_epoch("progress", progress.epoch, frame.epoch())
+                    .map_err(bad)?
                 {
-                    self.progress = Some(progress);
-                    Update::Progress
-                } else {
-                    Update::Nothing
+                    return Ok(Update::Nothing);
                 }
+                relay_checks::check_progress(&progress, frame.slots()).map_err(bad)?;
+                self.progress = Some(progress);
+                Update::Progress
             }
-            other => bail!("unexpected message from the relay: {other:?}"),
+            other => return Err(bad(format!("unexpected {}", kind_name(&other)))),
         })
     }
 }
+
+/// A message's name, for errors (never its contents, which may be huge).
+fn kind_name(message: &Message) -> &'static str {
+    match message {
+        Message::Hello(_) => "hello",
+        Message::Welcome(_) => "welcome",
+        Message::ViewChange(_) => "view change",
+        Message::FrameStart(_) => "frame start",
+        Message::Pixels(_) => "pixels",
+        Message::Progress(_) => "progress",
+        Message::FrameDone(_) => "frame done",
+        Message::Error(_) => "error",
+    }
+}
+
+#[cfg(test)]
+pub(crate) mod tests;

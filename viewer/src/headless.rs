@@ -109,15 +109,18 @@ async fn session(options: &Options, deadline: Instant) -> Result<Captured, Failu
     let left = deadline.saturating_duration_since(Instant::now());
     let mut connection = client::connect(&options.address, &options.token, left)
         .await
-        .map_err(|error| match error.downcast_ref::<client::Refused>() {
-            Some(_) => Failure::Fatal(error),
-            None => Failure::Lost(error),
+        .map_err(|error| {
+            let hopeless = error.is::<client::Refused>() || error.is::<client::BadMessage>();
+            match hopeless {
+                true => Failure::Fatal(error),
+                false => Failure::Lost(error),
+            }
         })?;
     println!(
         "connected to {} (relay {}, {} render ranks)",
         options.address, connection.welcome.relay_version, connection.welcome.render_ranks
     );
-    let mut reception = Reception::default();
+    let mut reception = Reception::new(&connection.welcome);
     let mut asked = false;
     let connected = Instant::now();
     let mut next_report = 0.0;
@@ -275,4 +278,75 @@ fn ranks_summary(
         100.0 * low,
         100.0 * high
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::client::tests::{fake_relay, start, welcome};
+    use protocol::Message;
+
+    /// A bad message from the relay ends the headless client at once (no
+    /// retries until the timeout) with an error naming the message and
+    /// the field: what `viewer --headless` prints before it exits 1.
+    #[test]
+    fn a_bad_message_from_the_relay_ends_the_headless_client_by_name() {
+        let huge = protocol::FrameStart {
+            view: View {
+                width: u32::MAX,
+                height: u32::MAX,
+                ..start(1).view
+            },
+            ..start(1)
+        };
+        let crowded = protocol::Progress {
+            epoch: 1,
+            done: 0,
+            total: start(1).view.pixels(),
+            rank_done: vec![0; 400_000],
+            rays_per_second: 0.0,
+        };
+        let cases = [
+            (
+                vec![Message::Welcome(welcome(0))],
+                "welcome: render_ranks is 0",
+            ),
+            (
+                vec![Message::Welcome(welcome(2)), Message::FrameStart(huge)],
+                "frame start: view: image size 4294967295x4294967295",
+            ),
+            (
+                vec![
+                    Message::Welcome(welcome(2)),
+                    Message::FrameStart(start(1)),
+                    Message::Progress(crowded),
+                ],
+                "progress: rank_done has 400000 entries but the frame has 2 render ranks",
+            ),
+        ];
+        for (messages, named) in cases {
+            let options = Options {
+                address: fake_relay(messages),
+                token: "token".into(),
+                view: None,
+                rendering: None,
+                float: false,
+                until: Until::Done,
+                outputs: Vec::new(),
+                timeout: Duration::from_secs(30),
+                max_read_rate: None,
+            };
+            let began = Instant::now();
+            let error = match run(&options) {
+                Ok(_) => panic!("a frame from a bad relay"),
+                Err(error) => format!("{error:#}"),
+            };
+            assert!(error.contains("the relay sent a bad message"), "{error}");
+            assert!(error.contains(named), "{error:?} lacks {named:?}");
+            assert!(
+                began.elapsed() < Duration::from_secs(10),
+                "retried a bad relay: {error}"
+            );
+        }
+    }
 }

@@ -1,0 +1,208 @@
+//! What a relay sends, checked before a client allocates or indexes
+//! anything by it. The relay checks what viewers send it
+//! ([`crate::View::validate`], [`crate::Rendering::validate`]); this is the
+//! other direction: a wrong or hostile relay gets its message refused by
+//! name (the message and the field), never a panic, an out-of-range index
+//! or an allocation of its choosing. [`crate::assemble::FrameAssembler`]
+//! applies the frame start and pixel checks itself; a client applies the
+//! others as each message arrives.
+//!
+//! Every message of a frame follows its frame start on the same
+//! connection (a relay's cursor restarts with one whenever the epoch
+//! changes), so a message of a newer epoch than the current frame's is
+//! refused, while an older one is only stale.
+
+use crate::message::{FrameDone, FrameStart, PixelBatch, PixelFormat, Progress, Welcome};
+use crate::order::{Selector, Slots};
+use crate::PROTOCOL_VERSION;
+
+/// Most render ranks a frame may have: more than any job runs, few enough
+/// that per-rank tables (a progress report, the status strip) stay small.
+pub const MAX_RENDER_RANKS: u32 = 65536;
+
+/// Most bins in a welcome's histogram (a relay sends
+/// [`crate::HISTOGRAM_BINS`]).
+pub const MAX_HISTOGRAM_BINS: usize = 4096;
+
+fn check_ranks(message: &str, ranks: u32) -> Result<(), String> {
+    if ranks == 0 {
+        return Err(format!(
+            "{message}: render_ranks is 0, but a frame needs at least 1 render rank"
+        ));
+    }
+    if ranks > MAX_RENDER_RANKS {
+        return Err(format!(
+            "{message}: render_ranks {ranks} exceeds the limit of {MAX_RENDER_RANKS}"
+        ));
+    }
+    Ok(())
+}
+
+/// Why a welcome cannot be trusted, naming the field.
+pub fn check_welcome(welcome: &Welcome) -> Result<(), String> {
+    if welcome.protocol_version != PROTOCOL_VERSION {
+        return Err(format!(
+            "welcome: protocol_version {} but this client speaks version {PROTOCOL_VERSION}",
+            welcome.protocol_version
+        ));
+    }
+    check_ranks("welcome", welcome.render_ranks)?;
+    if let Some(facts) = &welcome.dataset {
+        let bins = facts.histogram.len();
+        if bins > MAX_HISTOGRAM_BINS {
+            return Err(format!(
+                "welcome: dataset.histogram has {bins} bins, more than the {MAX_HISTOGRAM_BINS} allowed"
+            ));
+        }
+        let [low, high] = facts.value_range;
+        if !(low.is_finite() && high.is_finite() && low <= high) {
+            return Err(format!(
+                "welcome: dataset.value_range [{low}, {high}] is not a finite range from low to high"
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Why a frame start cannot be assembled, naming the field: checked before
+/// anything is allocated for its image.
+pub fn check_frame_start(start: &FrameStart) -> Result<(), String> {
+    start
+        .view
+        .validate()
+        .map_err(|e| format!("frame start: view: {e}"))?;
+    let pixels = start.view.pixels();
+    // The order numbers pixels with u32 (View::validate's limit keeps far
+    // below; this does not rely on it).
+    if pixels > u32::MAX as u64 {
+        return Err(format!(
+            "frame start: view of {}x{} has {pixels} pixels, more than a frame can number",
+            start.view.width, start.view.height
+        ));
+    }
+    check_ranks("frame start", start.render_ranks)?;
+    // A rank's slots are numbered by a batch's u32 first_slot.
+    let per_rank = pixels.div_ceil(start.render_ranks as u64);
+    if per_rank > u32::MAX as u64 {
+        return Err(format!(
+            "frame start: {pixels} pixels over render_ranks {} give a rank {per_rank} rays, more than a batch can number",
+            start.render_ranks
+        ));
+    }
+    start
+        .rendering
+        .validate()
+        .map_err(|e| format!("frame start: rendering: {e}"))?;
+    if start.selector == Selector::Best {
+        return Err(
+            "frame start: selector is `best`, which a relay resolves before it sends a frame start"
+                .into(),
+        );
+    }
+    Ok(())
+}
+
+/// Whether a message of `epoch` belongs to the frame of `frame_epoch`
+/// (`Ok(true)`) or is stale (`Ok(false)`); one of a newer epoch is an error,
+/// since no frame start announced it.
+pub fn check_epoch(message: &str, epoch: u64, frame_epoch: u64) -> Result<bool, String> {
+    if epoch > frame_epoch {
+        return Err(format!(
+            "{message}: epoch {epoch} is ahead of the frame's epoch {frame_epoch}, which no frame start announced"
+        ));
+    }
+    Ok(epoch == frame_epoch)
+}
+
+/// Why a batch of the current epoch does not fit the frame of `format`
+/// whose assignment is `slots`: the wrong format, a byte count that is no
+/// whole number of pixels, a rank out of range, or slots past the rank's
+/// share. Its slots are then all within the rank's share, so each has an
+/// order position.
+pub fn check_batch(batch: &PixelBatch, format: PixelFormat, slots: &Slots) -> Result<(), String> {
+    if batch.format != format {
+        return Err(format!(
+            "pixels: format {:?} but the frame's format is {format:?}",
+            batch.format
+        ));
+    }
+    let size = format.bytes_per_pixel();
+    let bytes = batch.rgba.len();
+    if !bytes.is_multiple_of(size) {
+        return Err(format!(
+            "pixels: {bytes} bytes are not a whole number of {size}-byte pixels"
+        ));
+    }
+    if batch.rank >= slots.ranks {
+        return Err(format!(
+            "pixels: rank {} but the frame has {} render ranks (0 to {})",
+            batch.rank,
+            slots.ranks,
+            slots.ranks - 1
+        ));
+    }
+    let first = batch.first_slot as u64;
+    let count = (bytes / size) as u64;
+    let share = slots.rays_of(batch.rank);
+    match first.checked_add(count) {
+        Some(end) if end <= share => Ok(()),
+        _ => Err(format!(
+            "pixels: rank {} first_slot {first} and count {count} reach past the rank's {share} rays",
+            batch.rank
+        )),
+    }
+}
+
+/// Why a progress report of the current frame (assignment `slots`) is
+/// inconsistent with it, naming the field.
+pub fn check_progress(progress: &Progress, slots: &Slots) -> Result<(), String> {
+    if progress.total != slots.pixels {
+        return Err(format!(
+            "progress: total {} but the frame has {} pixels",
+            progress.total, slots.pixels
+        ));
+    }
+    if progress.done > progress.total {
+        return Err(format!(
+            "progress: done {} exceeds total {}",
+            progress.done, progress.total
+        ));
+    }
+    if progress.rank_done.len() != slots.ranks as usize {
+        return Err(format!(
+            "progress: rank_done has {} entries but the frame has {} render ranks",
+            progress.rank_done.len(),
+            slots.ranks
+        ));
+    }
+    for (rank, &done) in (0u32..).zip(&progress.rank_done) {
+        let share = slots.rays_of(rank);
+        if done > share {
+            return Err(format!(
+                "progress: rank_done[{rank}] is {done}, more than the rank's {share} rays"
+            ));
+        }
+    }
+    if !(progress.rays_per_second >= 0.0 && progress.rays_per_second.is_finite()) {
+        return Err(format!(
+            "progress: rays_per_second {} is not a finite number >= 0",
+            progress.rays_per_second
+        ));
+    }
+    Ok(())
+}
+
+/// Why the end of the current frame of `pixels` pixels is wrong; that all
+/// of them arrived is for the assembler to say.
+pub fn check_frame_done(done: &FrameDone, pixels: u64) -> Result<(), String> {
+    if done.pixels != pixels {
+        return Err(format!(
+            "frame done: pixels {} but the frame has {pixels}",
+            done.pixels
+        ));
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,364 @@
+//! Hostile messages, each refused by the field it gets wrong.
+
+use super::*;
+use crate::message::{Camera, DatasetFacts, View};
+use crate::Rendering;
+
+fn welcome() -> Welcome {
+    Welcome {
+        protocol_version: PROTOCOL_VERSION,
+        relay_version: "test".into(),
+        render_ranks: 3,
+        dataset: Some(DatasetFacts {
+            value_range: [-0.5, 1.25],
+            histogram: vec![1; crate::HISTOGRAM_BINS],
+            ..Default::default()
+        }),
+    }
+}
+
+fn start() -> FrameStart {
+    FrameStart {
+        epoch: 2,
+        view: View {
+            camera: Camera {
+                eye: [2.0, 1.5, 2.5],
+                target: [0.5; 3],
+                up: [0.0, 1.0, 0.0],
+                vertical_fov_deg: 30.0,
+                orthographic_height: None,
+            },
+            width: 9,
+            height: 5,
+            pixel_format: PixelFormat::Rgba8,
+        },
+        rendering: Rendering::default(),
+        render_ranks: 2,
+        selector: Selector::Shuffled,
+    }
+}
+
+fn refused<T>(check: impl Fn(&T) -> Result<(), String>, value: T, needles: &[&str]) {
+    let error = check(&value).expect_err("refused");
+    for needle in needles {
+        assert!(error.contains(needle), "{error:?} lacks {needle:?}");
+    }
+}
+
+#[test]
+fn a_sound_welcome_and_frame_start_pass() {
+    assert_eq!(check_welcome(&welcome()), Ok(()));
+    let mut bare = welcome();
+    bare.dataset = None;
+    assert_eq!(check_welcome(&bare), Ok(()));
+    assert_eq!(check_frame_start(&start()), Ok(()));
+    for selector in Selector::ALL.into_iter().filter(|s| *s != Selector::Best) {
+        assert_eq!(
+            check_frame_start(&FrameStart {
+                selector,
+                ..start()
+            }),
+            Ok(())
+        );
+    }
+    // More ranks than pixels is a frame in which some ranks render nothing.
+    let many = FrameStart {
+        render_ranks: MAX_RENDER_RANKS,
+        ..start()
+    };
+    assert_eq!(check_frame_start(&many), Ok(()));
+}
+
+#[test]
+fn hostile_welcomes_are_refused_by_field() {
+    let with = |edit: &dyn Fn(&mut Welcome)| {
+        let mut w = welcome();
+        edit(&mut w);
+        w
+    };
+    refused(
+        check_welcome,
+        with(&|w| w.protocol_version = 99),
+        &["welcome: protocol_version 99"],
+    );
+    refused(
+        check_welcome,
+        with(&|w| w.render_ranks = 0),
+        &["welcome: render_ranks is 0"],
+    );
+    refused(
+        check_welcome,
+        with(&|w| w.render_ranks = u32::MAX),
+        &["welcome: render_ranks 4294967295 exceeds the limit of 65536"],
+    );
+    let facts = |w: &mut Welcome| w.dataset.as_mut().unwrap().clone();
+    refused(
+        check_welcome,
+        with(&|w| {
+            let mut f = facts(w);
+            f.histogram = vec![0; 1_000_000];
+            w.dataset = Some(f);
+        }),
+        &["welcome: dataset.histogram has 1000000 bins"],
+    );
+    for range in [
+        [f64::NAN, 1.0],
+        [0.0, f64::INFINITY],
+        [f64::NEG_INFINITY, 0.0],
+        [2.0, 1.0],
+    ] {
+        refused(
+            check_welcome,
+            with(&|w| w.dataset.as_mut().unwrap().value_range = range),
+            &["welcome: dataset.value_range"],
+        );
+    }
+}
+
+#[test]
+fn hostile_frame_starts_are_refused_by_field() {
+    let with = |edit: &dyn Fn(&mut FrameStart)| {
+        let mut s = start();
+        edit(&mut s);
+        s
+    };
+    for (width, height) in [
+        (0, 5),
+        (9, 0),
+        (u32::MAX, u32::MAX),
+        (u32::MAX, 1),
+        (1 << 20, 1 << 20),
+    ] {
+        refused(
+            check_frame_start,
+            with(&|s| (s.view.width, s.view.height) = (width, height)),
+            &["frame start: view: image size"],
+        );
+    }
+    refused(
+        check_frame_start,
+        with(&|s| s.view.camera.eye[0] = f64::NAN),
+        &["frame start: view:"],
+    );
+    refused(
+        check_frame_start,
+        with(&|s| s.view.camera.vertical_fov_deg = 400.0),
+        &["frame start: view:"],
+    );
+    refused(
+        check_frame_start,
+        with(&|s| s.render_ranks = 0),
+        &["frame start: render_ranks is 0"],
+    );
+    refused(
+        check_frame_start,
+        with(&|s| s.render_ranks = MAX_RENDER_RANKS + 1),
+        &["frame start: render_ranks 65537 exceeds"],
+    );
+    refused(
+        check_frame_start,
+        with(&|s| s.render_ranks = u32::MAX),
+        &["frame start: render_ranks 4294967295 exceeds"],
+    );
+    refused(
+        check_frame_start,
+        with(&|s| s.selector = Selector::Best),
+        &["frame start: selector is `best`"],
+    );
+    refused(
+        check_frame_start,
+        with(&|s| s.rendering.tolerance = f64::NAN),
+        &["frame start: rendering: tolerance"],
+    );
+    refused(
+        check_frame_start,
+        with(&|s| s.rendering.shading.step = 0.0),
+        &["frame start: rendering: shading.step"],
+    );
+    refused(
+        check_frame_start,
+        with(&|s| s.rendering.shading.mode = crate::rendering::Mode::Volume),
+        &["frame start: rendering: shading.transfer is empty"],
+    );
+}
+
+#[test]
+fn epochs_ahead_of_the_frame_are_refused_and_older_ones_are_stale() {
+    assert_eq!(check_epoch("pixels", 4, 4), Ok(true));
+    assert_eq!(check_epoch("pixels", 3, 4), Ok(false));
+    assert_eq!(check_epoch("progress", 0, u64::MAX), Ok(false));
+    let error = check_epoch("progress", u64::MAX, 4).unwrap_err();
+    assert!(
+        error.starts_with("progress: epoch 18446744073709551615 is ahead of the frame's epoch 4")
+    );
+}
+
+fn slots() -> Slots {
+    Slots::new(9, 5, 2, Selector::Shuffled)
+}
+
+fn batch(rank: u32, first_slot: u32, pixels: usize, format: PixelFormat) -> PixelBatch {
+    PixelBatch {
+        epoch: 2,
+        rank,
+        first_slot,
+        format,
+        rgba: vec![7; pixels * format.bytes_per_pixel()],
+    }
+}
+
+#[test]
+fn hostile_batches_are_refused_by_field() {
+    let slots = slots();
+    let rgba8 = PixelFormat::Rgba8;
+    let check = |b: &PixelBatch| check_batch(b, rgba8, &slots);
+    for rank in 0..2 {
+        let share = slots.rays_of(rank) as u32;
+        assert_eq!(check(&batch(rank, 0, share as usize, rgba8)), Ok(()));
+        assert_eq!(check(&batch(rank, share, 0, rgba8)), Ok(()));
+        assert_eq!(check(&batch(rank, share - 1, 1, rgba8)), Ok(()));
+        refused(
+            check,
+            batch(rank, share - 1, 2, rgba8),
+            &[&format!(
+                "pixels: rank {rank} first_slot {} and count 2 reach past the rank's {share} rays",
+                share - 1
+            )],
+        );
+        refused(check, batch(rank, share + 1, 0, rgba8), &["reach past"]);
+    }
+    refused(
+        check,
+        batch(2, 0, 1, rgba8),
+        &["pixels: rank 2 but the frame has 2 render ranks"],
+    );
+    refused(
+        check,
+        batch(u32::MAX, 0, 1, rgba8),
+        &["pixels: rank 4294967295"],
+    );
+    // first_slot + count past u32: counted in u64, no wrap to a small slot.
+    refused(
+        check,
+        batch(0, u32::MAX, 1, rgba8),
+        &["first_slot 4294967295 and count 1"],
+    );
+    refused(
+        check,
+        batch(0, u32::MAX, 0, rgba8),
+        &["first_slot 4294967295 and count 0"],
+    );
+    refused(
+        check,
+        batch(0, 0, 1, PixelFormat::Rgba8Float),
+        &["pixels: format Rgba8Float but the frame's format is Rgba8"],
+    );
+    let mut ragged = batch(0, 0, 1, rgba8);
+    ragged.rgba.push(0);
+    refused(
+        check,
+        ragged,
+        &["pixels: 5 bytes are not a whole number of 4-byte pixels"],
+    );
+    let float = PixelFormat::Rgba8Float;
+    let mut ragged = batch(0, 0, 1, float);
+    ragged.rgba.truncate(19);
+    refused(
+        |b: &PixelBatch| check_batch(b, float, &slots),
+        ragged,
+        &["19 bytes are not a whole number of 20-byte pixels"],
+    );
+}
+
+fn progress() -> Progress {
+    let slots = slots();
+    Progress {
+        epoch: 2,
+        done: 10,
+        total: 45,
+        rank_done: vec![slots.rays_of(0), 3],
+        rays_per_second: 1e6,
+    }
+}
+
+#[test]
+fn hostile_progress_is_refused_by_field() {
+    let slots = slots();
+    let check = |p: &Progress| check_progress(p, &slots);
+    assert_eq!(check(&progress()), Ok(()));
+    assert_eq!(
+        check(&Progress {
+            rays_per_second: 0.0,
+            done: 45,
+            ..progress()
+        }),
+        Ok(())
+    );
+    let with = |edit: &dyn Fn(&mut Progress)| {
+        let mut p = progress();
+        edit(&mut p);
+        p
+    };
+    let share = slots.rays_of(0);
+    refused(
+        check,
+        with(&|p| p.rank_done[0] = share + 1),
+        &[&format!(
+            "rank_done[0] is {}, more than the rank's {share} rays",
+            share + 1
+        )],
+    );
+    refused(
+        check,
+        with(&|p| p.rank_done = vec![0; 1_000_000]),
+        &["progress: rank_done has 1000000 entries but the frame has 2 render ranks"],
+    );
+    refused(
+        check,
+        with(&|p| p.rank_done = vec![]),
+        &["rank_done has 0 entries"],
+    );
+    refused(
+        check,
+        with(&|p| p.rank_done[1] = u64::MAX),
+        &[&format!(
+            "progress: rank_done[1] is 18446744073709551615, more than the rank's {} rays",
+            slots.rays_of(1)
+        )],
+    );
+    refused(
+        check,
+        with(&|p| p.done = 46),
+        &["progress: done 46 exceeds total 45"],
+    );
+    refused(
+        check,
+        with(&|p| p.total = u64::MAX),
+        &["progress: total 18446744073709551615 but the frame has 45 pixels"],
+    );
+    refused(check, with(&|p| p.total = 0), &["progress: total 0"]);
+    for rate in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, -1.0] {
+        refused(
+            check,
+            with(&|p| p.rays_per_second = rate),
+            &[&format!(
+                "progress: rays_per_second {rate} is not a finite number"
+            )],
+        );
+    }
+}
+
+#[test]
+fn a_frame_done_must_count_the_frames_pixels() {
+    let done = |pixels| FrameDone {
+        epoch: 2,
+        pixels,
+        elapsed_ms: u64::MAX,
+    };
+    assert_eq!(check_frame_done(&done(45), 45), Ok(()));
+    refused(
+        |d: &FrameDone| check_frame_done(d, 45),
+        done(u64::MAX),
+        &["frame done: pixels 18446744073709551615 but the frame has 45"],
+    );
+}
