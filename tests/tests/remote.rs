@@ -577,3 +577,526 @@ fn a_jump_host_and_an_identity_file_are_honoured() {
     assert_eq!(logins, 3, "{}", server.log());
     assert_nothing_left(&[&install, &server.client_config]);
 }
+
+// However the launcher ends, its cleanup must run to the end: the job on the
+// front end stopped and its directory removed, the ssh master closed, the
+// launcher's private directory (control socket, tunnel socket, token)
+// removed. Each test below ends it in one of the ways a user's session
+// does, and a way that the launcher of before left things behind.
+
+/// One cleanup case: its own sshd, whose sessions keep their job
+/// directories in a directory of the test (`XDG_RUNTIME_DIR`, set by
+/// sshd), and a launcher whose private directory goes to another
+/// (`TMPDIR`), so that both can be checked for what is left. Drop ends
+/// whatever a failed case left running.
+struct CleanupCase {
+    server: SshServer,
+    install: PathBuf,
+    scene: String,
+    out: PathBuf,
+    /// The launcher's TMPDIR.
+    workstation_tmp: PathBuf,
+    /// The front end's XDG_RUNTIME_DIR.
+    front_end_runtime: PathBuf,
+    _scratch: Scratch,
+}
+
+/// The launcher's hard limit, and how long its `timeout` grants it after a
+/// signal: more than its cleanup ever needs.
+const CASE_LIMIT: &str = "240";
+const CASE_KILL_AFTER: &str = "60";
+
+impl CleanupCase {
+    fn new() -> CleanupCase {
+        use std::os::unix::fs::PermissionsExt;
+        let scratch = Scratch::new();
+        let workstation_tmp = scratch.path("workstation-tmp");
+        let front_end_runtime = scratch.path("front-end-runtime");
+        for dir in [&workstation_tmp, &front_end_runtime] {
+            std::fs::create_dir_all(dir).unwrap();
+            std::fs::set_permissions(dir, std::fs::Permissions::from_mode(0o700)).unwrap();
+        }
+        let server = SshServer::start_with(&format!(
+            "SetEnv XDG_RUNTIME_DIR={}\n",
+            front_end_runtime.display()
+        ))
+        .unwrap();
+        CleanupCase {
+            server,
+            install: install(&scratch, "frontend-install"),
+            // Seconds of rendering: the job is still running when the
+            // launcher is ended.
+            scene: slow_scene(&scratch, 10, 256),
+            out: scratch.path("never.png"),
+            workstation_tmp,
+            front_end_runtime,
+            _scratch: scratch,
+        }
+    }
+
+    /// `timeout ... sparsecast-remote ARGS`: one render rank, loopback only,
+    /// the headless viewer.
+    fn command_line(&self, timeout_options: &[&str]) -> Vec<String> {
+        let mut line: Vec<String> = ["timeout"]
+            .iter()
+            .chain(timeout_options)
+            .chain(&["-k", CASE_KILL_AFTER, CASE_LIMIT])
+            .map(|word| word.to_string())
+            .collect();
+        line.push(launcher_path().display().to_string());
+        let config = self.server.client_config.display().to_string();
+        let viewer = bin("viewer").display().to_string();
+        let install = self.install.display().to_string();
+        let out = self.out.display().to_string();
+        let args = [
+            "-F",
+            &config,
+            "--connect-timeout",
+            "5",
+            "--viewer",
+            &viewer,
+            "--ranks",
+            "1",
+            "--bin-dir",
+            &install,
+            "--scene",
+            &self.scene,
+        ];
+        line.extend(mpirun_args(&["--mca", "btl_tcp_if_include", "lo"]));
+        line.extend(mpirun_args(&["--mca", "oob_tcp_if_include", "lo"]));
+        line.extend(args.iter().map(|arg| arg.to_string()));
+        for arg in ["frontend", "--", "--headless", "-o", &out] {
+            line.push(arg.to_string());
+        }
+        line
+    }
+
+    /// The same as one line for `sh -c`.
+    fn shell_line(&self, timeout_options: &[&str]) -> String {
+        let words: Vec<String> = self
+            .command_line(timeout_options)
+            .iter()
+            .map(|word| format!("'{}'", word.replace('\'', r"'\''")))
+            .collect();
+        words.join(" ")
+    }
+
+    /// The launcher as a child of the test, in a process group of its own.
+    fn spawn(&self, stdout: Stdio) -> Child {
+        let line = self.command_line(&[]);
+        Command::new(&line[0])
+            .args(&line[1..])
+            .env("TMPDIR", &self.workstation_tmp)
+            .stdin(Stdio::null())
+            .stdout(stdout)
+            .stderr(Stdio::piped())
+            .process_group(0)
+            .spawn()
+            .expect("starting the launcher")
+    }
+
+    /// Entries of `dir` whose names start with `prefix`.
+    fn entries(dir: &Path, prefix: &str) -> Vec<PathBuf> {
+        let mut found: Vec<PathBuf> = std::fs::read_dir(dir)
+            .unwrap()
+            .map(|entry| entry.unwrap().path())
+            .filter(|path| {
+                path.file_name()
+                    .and_then(|name| name.to_str())
+                    .is_some_and(|name| name.starts_with(prefix))
+            })
+            .collect();
+        found.sort();
+        found
+    }
+
+    /// The launcher's private directories.
+    fn private_dirs(&self) -> Vec<PathBuf> {
+        CleanupCase::entries(&self.workstation_tmp, "sparsecast-remote.")
+    }
+
+    /// The job directories on the front end.
+    fn job_dirs(&self) -> Vec<PathBuf> {
+        CleanupCase::entries(&self.front_end_runtime, "sparsecast-job.")
+    }
+
+    /// While the launcher runs, before it is ended: there is something to
+    /// clean up (a running job, its directory, the master and its socket),
+    /// so the checks afterwards mean something. Returns the launcher's
+    /// private directory.
+    fn assert_running(&self, output: &str) -> PathBuf {
+        assert!(
+            !processes_of(&self.install).is_empty(),
+            "no job runs:\n{output}"
+        );
+        assert_eq!(self.job_dirs().len(), 1, "{output}");
+        let private = self.private_dirs();
+        assert_eq!(private.len(), 1, "{output}");
+        assert!(
+            private[0].join("ssh.control").exists(),
+            "no control socket in {}:\n{output}",
+            private[0].display()
+        );
+        assert!(
+            !processes_of(&self.server.client_config).is_empty(),
+            "no ssh master runs:\n{output}"
+        );
+        private[0].clone()
+    }
+
+    /// After the launcher has ended: (1) no ssh process of the launcher,
+    /// the master included (each names the ssh config), and no control
+    /// socket; (2) its private directory (`private`) removed; (3) the job's
+    /// processes ended and its directory on the front end removed.
+    fn assert_cleaned_up(&self, private: &Path, output: &str) {
+        let start = Instant::now();
+        loop {
+            let ssh = processes_of(&self.server.client_config);
+            let job = processes_of(&self.install);
+            if ssh.is_empty() && job.is_empty() {
+                break;
+            }
+            assert!(
+                start.elapsed() < Duration::from_secs(10),
+                "still running 10 s after the launcher ended:\nssh:\n{ssh}\nthe job:\n{job}\n\
+                 the launcher said:\n{output}"
+            );
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        let control = private.join("ssh.control");
+        assert!(
+            !control.exists(),
+            "the ssh control socket {} was left:\n{output}",
+            control.display()
+        );
+        assert_eq!(
+            self.private_dirs(),
+            Vec::<PathBuf>::new(),
+            "the launcher's private directory was left:\n{output}"
+        );
+        assert_eq!(
+            self.job_dirs(),
+            Vec::<PathBuf>::new(),
+            "the job's directory on the front end was left:\n{output}"
+        );
+    }
+}
+
+impl Drop for CleanupCase {
+    fn drop(&mut self) {
+        // What a failed case left: the job (remote-job.sh's stop ends its
+        // session and removes its directory), then any ssh of the launcher.
+        if let Ok(dirs) = std::fs::read_dir(&self.front_end_runtime) {
+            for dir in dirs.flatten() {
+                let _ = Command::new("timeout")
+                    .args(["-k", "5", "30", "bash"])
+                    .arg(launcher_path().with_file_name("remote-job.sh"))
+                    .arg("stop")
+                    .arg(dir.path())
+                    .stdin(Stdio::null())
+                    .status();
+            }
+        }
+        for path in [&self.server.client_config, &self.install] {
+            let out = Command::new("pgrep").arg("-f").arg(path).output().unwrap();
+            for pid in String::from_utf8_lossy(&out.stdout).split_whitespace() {
+                let _ = Command::new("kill").args(["-KILL", pid]).status();
+            }
+        }
+    }
+}
+
+/// Sends each line of `stream` to `lines` (without a trailing `\r`: a
+/// terminal's lines end with `\r\n`).
+fn forward_lines(stream: impl std::io::Read + Send + 'static, lines: mpsc::Sender<String>) {
+    std::thread::spawn(move || {
+        for line in BufReader::new(stream).lines().map_while(Result::ok) {
+            if lines.send(line.trim_end_matches('\r').to_string()).is_err() {
+                break;
+            }
+        }
+    });
+}
+
+/// Collects lines until one contains `marker`; panics after 120 s or at
+/// the end of the output.
+fn read_until(lines: &Receiver<String>, seen: &mut Vec<String>, marker: &str) {
+    let deadline = Instant::now() + Duration::from_secs(120);
+    loop {
+        let left = deadline.saturating_duration_since(Instant::now());
+        match lines.recv_timeout(left) {
+            Ok(line) => {
+                let found = line.contains(marker);
+                seen.push(line);
+                if found {
+                    return;
+                }
+            }
+            Err(_) => panic!("no line with '{marker}':\n{}", seen.join("\n")),
+        }
+    }
+}
+
+/// Collects the rest of the lines, until every writer has closed them.
+fn read_to_end(lines: &Receiver<String>, seen: &mut Vec<String>) {
+    while let Ok(line) = lines.recv_timeout(Duration::from_secs(120)) {
+        seen.push(line);
+    }
+}
+
+/// Waits for `child` to exit, within `limit`.
+fn wait_for(child: &mut Child, limit: Duration, output: &[String]) -> std::process::ExitStatus {
+    let start = Instant::now();
+    loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            return status;
+        }
+        assert!(
+            start.elapsed() < limit,
+            "the launcher did not end within {limit:?}:\n{}",
+            output.join("\n")
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+/// Waits until no process matches `pgrep ARGS` (e.g. `-s SESSION`), within
+/// `limit`.
+fn wait_until_none(args: &[&str], limit: Duration, output: &[String]) {
+    let start = Instant::now();
+    loop {
+        let out = Command::new("pgrep").args(args).output().unwrap();
+        if out.stdout.is_empty() {
+            return;
+        }
+        assert!(
+            start.elapsed() < limit,
+            "pgrep {args:?} still finds {} after {limit:?}:\n{}",
+            String::from_utf8_lossy(&out.stdout),
+            output.join("\n")
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}
+
+/// The pid of the launcher script itself: the child of `timeout` (pid
+/// `parent`) that runs it.
+fn script_pid(parent: u32) -> String {
+    let out = Command::new("pgrep")
+        .args(["-P", &parent.to_string(), "-f", "sparsecast-remote"])
+        .output()
+        .unwrap();
+    String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .next()
+        .expect("the launcher script runs")
+        .to_string()
+}
+
+fn kill(signal: &str, target: &str) {
+    assert!(Command::new("kill")
+        .args([signal, "--", target])
+        .status()
+        .unwrap()
+        .success());
+}
+
+/// Reads the launcher's stdout (and collects its stderr) until a line of
+/// stdout contains `marker`, then closes stdout, as `head` does once it has
+/// its lines; waits for the launcher to end. Returns its exit status, its
+/// private directory and its output.
+fn close_stdout_after(
+    case: &CleanupCase,
+    marker: &str,
+) -> (std::process::ExitStatus, PathBuf, String) {
+    let mut child = case.spawn(Stdio::piped());
+    let (send, stderr_lines) = mpsc::channel();
+    forward_lines(child.stderr.take().unwrap(), send);
+    let mut seen = Vec::new();
+    let mut stdout = BufReader::new(child.stdout.take().unwrap());
+    loop {
+        let mut line = String::new();
+        let read = stdout.read_line(&mut line).unwrap();
+        assert!(
+            read > 0,
+            "stdout ended before '{marker}':\n{}",
+            seen.join("\n")
+        );
+        seen.push(line.trim_end().to_string());
+        if line.contains(marker) {
+            break;
+        }
+    }
+    let private = case.assert_running(&seen.join("\n"));
+    drop(stdout);
+    let closed = Instant::now();
+    let status = wait_for(&mut child, Duration::from_secs(90), &seen);
+    eprintln!(
+        "the launcher ended {:.1} s after its stdout closed",
+        closed.elapsed().as_secs_f64()
+    );
+    read_to_end(&stderr_lines, &mut seen);
+    (status, private, seen.join("\n"))
+}
+
+/// Its stdout closed early, as by `| head -n 4`: once the launcher has
+/// started the job, the reader goes, and the launcher's next line meets
+/// SIGPIPE. Before, that SIGPIPE killed it again in its cleanup, at the
+/// cleanup's first line ("stopping the job"): the job, its directory, the
+/// ssh master and the private directory were all left.
+#[test]
+fn a_stdout_closed_once_the_job_runs_ends_the_launcher_and_everything_is_cleaned_up() {
+    let case = CleanupCase::new();
+    let (status, private, output) = close_stdout_after(&case, "started the MPI job");
+    case.assert_cleaned_up(&private, &output);
+    // Ended by SIGPIPE, through its cleanup: 128 + 13.
+    assert_eq!(status.code(), Some(141), "{status:?}\n{output}");
+}
+
+/// Its stdout closed while the viewer runs (the viewer's lines go to the
+/// same stdout): the viewer ends on its next line, and the launcher's
+/// cleanup must not need that stdout.
+#[test]
+fn a_stdout_closed_while_the_viewer_runs_ends_the_launcher_and_everything_is_cleaned_up() {
+    let case = CleanupCase::new();
+    let (status, private, output) = close_stdout_after(&case, "progress");
+    case.assert_cleaned_up(&private, &output);
+    assert!(!status.success(), "{status:?}\n{output}");
+}
+
+/// SIGHUP as a closed terminal sends it: the launcher runs on a terminal
+/// (`script` makes one), which is hung up once the viewer runs; from then
+/// on every write to it fails. Before, the cleanup's first line failed and
+/// ended the cleanup there: everything was left.
+#[test]
+fn closing_the_terminal_sighup_ends_the_launcher_and_everything_is_cleaned_up() {
+    let case = CleanupCase::new();
+    // The shell prints its pid, then becomes `timeout`, the terminal's
+    // session leader, which runs the launcher.
+    let line = format!("echo session $$; exec {}", case.shell_line(&[]));
+    let mut terminal = Command::new("script")
+        .args(["-q", "-e", "-c", &line, "/dev/null"])
+        .env("SHELL", "/bin/sh")
+        .env("TMPDIR", &case.workstation_tmp)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .process_group(0)
+        .spawn()
+        .expect("starting script(1), from util-linux");
+    let (send, lines) = mpsc::channel();
+    forward_lines(terminal.stdout.take().unwrap(), send.clone());
+    forward_lines(terminal.stderr.take().unwrap(), send);
+    let mut seen = Vec::new();
+    read_until(&lines, &mut seen, "session ");
+    let session = seen
+        .last()
+        .and_then(|line| line.split("session ").nth(1))
+        .map(|pid| pid.trim().to_string())
+        .unwrap();
+    // Whatever happens, the session goes at the end (and `timeout`
+    // bounds it meanwhile).
+    struct Session(String);
+    impl Drop for Session {
+        fn drop(&mut self) {
+            let _ = Command::new("kill")
+                .args(["-KILL", "--", &format!("-{}", self.0)])
+                .stderr(Stdio::null())
+                .status();
+        }
+    }
+    let _session = Session(session.clone());
+    read_until(&lines, &mut seen, "progress");
+    let private = case.assert_running(&seen.join("\n"));
+    // The terminal goes away: its master side closes.
+    terminal.kill().unwrap();
+    terminal.wait().unwrap();
+    let hung_up = Instant::now();
+    wait_until_none(&["-s", &session], Duration::from_secs(90), &seen);
+    eprintln!(
+        "the launcher's session ended {:.1} s after the hangup",
+        hung_up.elapsed().as_secs_f64()
+    );
+    read_to_end(&lines, &mut seen);
+    case.assert_cleaned_up(&private, &seen.join("\n"));
+}
+
+/// SIGINT as Ctrl-C sends it, to the whole foreground process group, here
+/// `sparsecast-remote ... | cat` (as with `| tee log`): `cat` ends with
+/// it, so the launcher's stdout is closed when its cleanup runs. Before,
+/// the cleanup's first line met SIGPIPE and everything was left.
+#[test]
+fn ctrl_c_sigint_on_a_pipeline_ends_the_launcher_and_everything_is_cleaned_up() {
+    let case = CleanupCase::new();
+    // `timeout --foreground` stays in the group, as the launcher would
+    // without it; it passes the SIGINT on, a second one.
+    let line = format!("{} | cat", case.shell_line(&["--foreground"]));
+    let mut pipeline = Command::new("sh")
+        .args(["-c", &line])
+        .env("TMPDIR", &case.workstation_tmp)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .process_group(0)
+        .spawn()
+        .unwrap();
+    let group = pipeline.id().to_string();
+    struct Group(String);
+    impl Drop for Group {
+        fn drop(&mut self) {
+            let _ = Command::new("kill")
+                .args(["-KILL", "--", &format!("-{}", self.0)])
+                .stderr(Stdio::null())
+                .status();
+        }
+    }
+    let _group = Group(group.clone());
+    let (send, lines) = mpsc::channel();
+    forward_lines(pipeline.stdout.take().unwrap(), send.clone());
+    forward_lines(pipeline.stderr.take().unwrap(), send);
+    let mut seen = Vec::new();
+    read_until(&lines, &mut seen, "progress");
+    let private = case.assert_running(&seen.join("\n"));
+    kill("-INT", &format!("-{group}"));
+    let interrupted = Instant::now();
+    // The shell ends with the SIGINT; the rest of its group after it.
+    wait_for(&mut pipeline, Duration::from_secs(90), &seen);
+    wait_until_none(&["-g", &group], Duration::from_secs(90), &seen);
+    eprintln!(
+        "the pipeline ended {:.1} s after Ctrl-C",
+        interrupted.elapsed().as_secs_f64()
+    );
+    read_to_end(&lines, &mut seen);
+    case.assert_cleaned_up(&private, &seen.join("\n"));
+}
+
+/// SIGTERM, and a second SIGTERM while the cleanup runs (a user who
+/// repeats `kill`, a service manager): the cleanup runs once, to its end,
+/// and the launcher exits with 143. Before, the second SIGTERM killed it in
+/// the middle of its cleanup: the ssh master and the private directory
+/// were left.
+#[test]
+fn sigterm_and_a_second_one_during_the_cleanup_end_the_launcher_and_everything_is_cleaned_up() {
+    let case = CleanupCase::new();
+    let mut child = case.spawn(Stdio::piped());
+    let (send, lines) = mpsc::channel();
+    forward_lines(child.stdout.take().unwrap(), send.clone());
+    forward_lines(child.stderr.take().unwrap(), send);
+    let mut seen = Vec::new();
+    read_until(&lines, &mut seen, "progress");
+    let private = case.assert_running(&seen.join("\n"));
+    let script = script_pid(child.id());
+    kill("-TERM", &script);
+    let terminated = Instant::now();
+    read_until(&lines, &mut seen, "stopping the job");
+    kill("-TERM", &script);
+    let status = wait_for(&mut child, Duration::from_secs(90), &seen);
+    eprintln!(
+        "the launcher ended {:.1} s after SIGTERM",
+        terminated.elapsed().as_secs_f64()
+    );
+    read_to_end(&lines, &mut seen);
+    let output = seen.join("\n");
+    case.assert_cleaned_up(&private, &output);
+    assert_eq!(status.code(), Some(143), "{status:?}\n{output}");
+}
