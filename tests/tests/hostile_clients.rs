@@ -599,3 +599,30 @@ async fn fuzzed_sessions_never_end_the_job() {
     assert!(newest_epoch >= 10, "the mutations never got a view through");
     assert_stops_cleanly(&mut job);
 }
+
+/// A viewer turned away because the relay is full (`busy`) says why and
+/// tries again, and gets in once a place is free; it does not give up as
+/// it does on a wrong token.
+#[tokio::test(flavor = "current_thread")]
+async fn a_viewer_refused_as_busy_retries_until_a_place_is_free() {
+    let _alone = one_job_at_a_time();
+    let mut job = start_job(&["--max-clients", "1"]);
+    let holder = connect(&job.address, &job.token(), TIMEOUT).await.unwrap();
+    let scratch = sparsecast_tests::Scratch::new();
+    let output = scratch.path("frame.png");
+    let viewer = sparsecast_tests::headless_command(&job, &["--timeout", "60"], &output, 90)
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_secs(2));
+    drop(holder);
+    let result = viewer.wait_with_output().unwrap();
+    let said = String::from_utf8_lossy(&result.stdout);
+    assert!(result.status.success(), "{said}");
+    assert!(
+        said.contains("at most 1 viewers") && said.contains("retrying"),
+        "{said}"
+    );
+    assert!(sparsecast_tests::read_png(&output).is_ok());
+    assert_stops_cleanly(&mut job);
+}

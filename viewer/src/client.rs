@@ -6,7 +6,8 @@ use protocol::assemble::FrameAssembler;
 use protocol::connection::{FrameReader, FrameWriter};
 use protocol::relay_checks;
 use protocol::{
-    FrameDone, Hello, Message, Progress, ProtocolError, View, ViewChange, Welcome, PROTOCOL_VERSION,
+    ErrorCode, ErrorMessage, FrameDone, Hello, Message, Progress, ProtocolError, View, ViewChange,
+    Welcome, PROTOCOL_VERSION,
 };
 use std::time::Duration;
 use tokio::io::{AsyncRead, AsyncWrite};
@@ -21,14 +22,22 @@ pub struct Connection {
     pub welcome: Welcome,
 }
 
-/// The relay turned the connection down (wrong token, protocol version):
-/// unlike a lost connection, retrying cannot help.
+/// The relay turned the connection down, saying why.
 #[derive(Debug)]
-pub struct Refused(pub String);
+pub struct Refused(pub ErrorMessage);
+
+impl Refused {
+    /// Whether a later try may get through: the relay was full (of viewers,
+    /// or of connections in their handshake) or our hello came too late.
+    /// A wrong token or protocol version stays wrong.
+    pub fn may_pass_later(&self) -> bool {
+        matches!(self.0.code, ErrorCode::Busy | ErrorCode::HandshakeTimeout)
+    }
+}
 
 impl std::fmt::Display for Refused {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "the relay refused the connection: {}", self.0)
+        write!(f, "the relay refused the connection: {}", self.0.message)
     }
 }
 
@@ -100,7 +109,7 @@ pub async fn connect(address: &str, token: &str, timeout: Duration) -> Result<Co
                     welcome,
                 })
             }
-            Some(Message::Error(error)) => Err(Refused(error.message).into()),
+            Some(Message::Error(error)) => Err(Refused(error).into()),
             Some(other) => Err(bad(format!(
                 "the answer to the hello is {}, not a welcome",
                 kind_name(&other)

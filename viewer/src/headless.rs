@@ -97,7 +97,7 @@ async fn receive(options: &Options) -> Result<Captured> {
                         options.timeout
                     )));
                 }
-                println!("connection lost: {error:#}; reconnecting in {backoff:?}");
+                println!("no connection: {error:#}; retrying in {backoff:?}");
                 tokio::time::sleep(backoff).await;
                 backoff = (backoff * 2).min(Duration::from_secs(2));
             }
@@ -110,7 +110,10 @@ async fn session(options: &Options, deadline: Instant) -> Result<Captured, Failu
     let mut connection = client::connect(&options.address, &options.token, left)
         .await
         .map_err(|error| {
-            let hopeless = error.is::<client::Refused>() || error.is::<client::BadMessage>();
+            // A full relay is worth a retry; a wrong token is not.
+            let refused = error.downcast_ref::<client::Refused>();
+            let hopeless =
+                refused.is_some_and(|r| !r.may_pass_later()) || error.is::<client::BadMessage>();
             match hopeless {
                 true => Failure::Fatal(error),
                 false => Failure::Lost(error),
