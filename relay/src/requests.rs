@@ -17,7 +17,9 @@ pub struct ViewRequest {
     pub slots: Slots,
 }
 
-/// What the cluster loop is to do next.
+/// What the cluster loop is to do next (one at a time: its size does not
+/// matter).
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug)]
 pub enum ToCluster {
     ViewChange(ViewRequest),
