@@ -17,6 +17,8 @@
 //!   iso-surfaces, tolerance) as data, and the checks that keep a bad
 //!   setting from reaching a render rank.
 //! - [`connection`] (feature `tokio`): reading and writing frames on a stream.
+//! - [`relay_checks`]: what a viewer checks of every message a relay sends
+//!   before it allocates or indexes by it.
 //! - [`assemble`]: turning pixel batches back into an image, and
 //!   [`preview`]: filling the pixels not yet received; `image_file`
 //!   (feature `files`): writing frames as PNG and OpenEXR.

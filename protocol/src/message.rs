@@ -295,3 +295,20 @@ pub enum Message {
     FrameDone(FrameDone),
     Error(ErrorMessage),
 }
+
+impl Message {
+    /// The message's name, for errors and logs (never its contents, which
+    /// may be huge).
+    pub fn kind_name(&self) -> &'static str {
+        match self {
+            Message::Hello(_) => "hello",
+            Message::Welcome(_) => "welcome",
+            Message::ViewChange(_) => "view change",
+            Message::FrameStart(_) => "frame start",
+            Message::Pixels(_) => "pixels",
+            Message::Progress(_) => "progress",
+            Message::FrameDone(_) => "frame done",
+            Message::Error(_) => "error",
+        }
+    }
+}

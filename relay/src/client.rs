@@ -112,7 +112,7 @@ async fn handshake<R: AsyncRead + Unpin>(
         Some(other) => {
             return Err(Refusal(
                 ErrorCode::Unexpected,
-                format!("expected hello, got {}", kind_name(&other)),
+                format!("expected hello, got {}", other.kind_name()),
             ))
         }
         None => return Err(Refusal(ErrorCode::Malformed, "closed before hello".into())),
@@ -133,19 +133,6 @@ async fn handshake<R: AsyncRead + Unpin>(
         return Err(Refusal(ErrorCode::BadToken, "wrong token".into()));
     }
     Ok(())
-}
-
-fn kind_name(message: &Message) -> &'static str {
-    match message {
-        Message::Hello(_) => "hello",
-        Message::Welcome(_) => "welcome",
-        Message::ViewChange(_) => "view change",
-        Message::FrameStart(_) => "frame start",
-        Message::Pixels(_) => "pixels",
-        Message::Progress(_) => "progress",
-        Message::FrameDone(_) => "frame done",
-        Message::Error(_) => "error",
-    }
 }
 
 async fn serve<R, W>(
@@ -198,7 +185,7 @@ async fn read_requests<R: AsyncRead + Unpin>(
             other => {
                 return Err(Refusal(
                     ErrorCode::Unexpected,
-                    format!("a viewer may not send {}", kind_name(&other)),
+                    format!("a viewer may not send {}", other.kind_name()),
                 ))
             }
         }

@@ -10,7 +10,7 @@
 mod common;
 
 use bytes::BytesMut;
-use common::{exchange, hello, next, read_until_closed, receive_frame, refusal, view, TIMEOUT};
+use common::{hello, last_refusal, next, read_until_closed, receive_frame, view, TIMEOUT};
 use protocol::frame::{encode_frame, MAGIC};
 use protocol::rendering::{ControlPoint, Method, Mode};
 use protocol::{ErrorCode, Message, Rendering, View, ViewChange, PROTOCOL_VERSION};
@@ -125,19 +125,7 @@ async fn assert_still_serves(job: &mut Job, baseline: &Baseline, peak_rss_kib: u
 
 /// Stops the job with SIGTERM: every rank finalizes, mpirun exits 0.
 fn assert_stops_cleanly(job: &mut Job) {
-    let started = Instant::now();
-    let status = job.stop().unwrap();
-    assert!(status.success(), "{status}; stderr:\n{}", job.stderr());
-    assert!(
-        job.stdout().contains("sparsecast relay: stopped"),
-        "{}",
-        job.stdout()
-    );
-    assert!(
-        started.elapsed() < Duration::from_secs(10),
-        "{:?}",
-        started.elapsed()
-    );
+    common::assert_stops_cleanly(job, "-TERM");
 }
 
 /// Issue 16: a Hello whose `protocol_version` is 270000 escaped quotes
@@ -152,7 +140,7 @@ async fn a_hello_whose_quoted_refusal_would_exceed_a_frame_is_refused_small() {
     let hostile = format!(r#"{{"protocol_version":"{quotes}","token":"","client":""}}"#);
     let bytes = [&MAGIC[..], &frame(1, hostile.as_bytes())].concat();
     assert!(bytes.len() > 540_000);
-    let (code, message) = refusal(&exchange(&job.address, &bytes));
+    let (code, message) = last_refusal(&job.address, &bytes);
     assert_eq!(code, ErrorCode::Malformed);
     assert!(
         message.len() <= protocol::ErrorMessage::MAX_LEN,
@@ -180,8 +168,7 @@ async fn an_authenticated_frame_of_a_million_digits_is_refused_small() {
         frame(3, payload.as_bytes()),
     ]
     .concat();
-    let messages = exchange(&job.address, &bytes);
-    let (code, message) = refusal(&messages[messages.len() - 1..]);
+    let (code, message) = last_refusal(&job.address, &bytes);
     assert_eq!(code, ErrorCode::Malformed);
     assert!(
         message.len() <= protocol::ErrorMessage::MAX_LEN,
@@ -284,8 +271,7 @@ async fn views_no_rank_can_render_are_refused_by_name() {
             view_change(bad, None),
         ]
         .concat();
-        let messages = exchange(&job.address, &bytes);
-        let (code, message) = refusal(&messages[messages.len() - 1..]);
+        let (code, message) = last_refusal(&job.address, &bytes);
         assert_eq!(code, ErrorCode::BadView, "{name}: {message}");
         assert!(message.contains(words), "{name}: {message}");
     }
@@ -363,8 +349,7 @@ async fn images_over_the_relay_limit_are_refused_and_a_stop_at_the_largest_is_cl
             view_change(view([2.0, 1.5, 2.5], side), None),
         ]
         .concat();
-        let messages = exchange(&job.address, &bytes);
-        let (code, message) = refusal(&messages[messages.len() - 1..]);
+        let (code, message) = last_refusal(&job.address, &bytes);
         assert_eq!(code, ErrorCode::BadView, "{message}");
         assert!(message.contains("--max-pixels"), "{message}");
     }
@@ -405,11 +390,10 @@ async fn a_frame_over_the_cost_budget_is_refused_by_name() {
     for (side, step, flag) in cases {
         rendering.shading.step = step;
         let change = view_change(view([2.0, 1.5, 2.5], side), Some(rendering.clone()));
-        let messages = exchange(
+        let (code, message) = last_refusal(
             &job.address,
             &[hello(PROTOCOL_VERSION, &job.token()), change].concat(),
         );
-        let (code, message) = refusal(&messages[messages.len() - 1..]);
         assert_eq!(code, ErrorCode::BadView, "{message}");
         assert!(message.contains(flag), "{message}");
     }
@@ -429,7 +413,7 @@ async fn hostile_input_is_not_copied_into_the_log() {
     let hostile = format!(r#"{{"protocol_version":"{filler}","token":"","client":""}}"#);
     let bytes = [&MAGIC[..], &frame(1, hostile.as_bytes())].concat();
     for _ in 0..50 {
-        let (code, _) = refusal(&exchange(&job.address, &bytes));
+        let (code, _) = last_refusal(&job.address, &bytes);
         assert_eq!(code, ErrorCode::Malformed);
     }
     let grown = job.stderr().len() - log_before;
@@ -538,6 +522,23 @@ fn mutated(rng: &mut Rng, mut session: Vec<u8>) -> Vec<u8> {
     session
 }
 
+/// A new connection to `address`. At a thousand sessions a second the
+/// client's ports come round again while the relay still holds their last
+/// connection in TIME_WAIT, and loopback answers such a SYN with a reset:
+/// that is the test's own doing, so it waits a moment and tries again.
+fn connect_again(address: &str, retries: &mut u64) -> TcpStream {
+    for _ in 0..200 {
+        match TcpStream::connect(address) {
+            Ok(stream) => return stream,
+            Err(_) => {
+                *retries += 1;
+                std::thread::sleep(Duration::from_millis(20));
+            }
+        }
+    }
+    panic!("the relay at {address} refused 200 connections in a row");
+}
+
 /// Mutated valid sessions for `SPARSECAST_FUZZ_SECS` (default 30) seconds
 /// from seed `SPARSECAST_FUZZ_SEED` (default 16). The job must stay alive
 /// throughout and serve a correct frame after, with the relay's memory
@@ -561,12 +562,12 @@ async fn fuzzed_sessions_never_end_the_job() {
     let token = job.token();
     let mut rng = Rng(seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) | 1);
     let started = Instant::now();
-    let (mut sessions, mut newest_epoch, mut peak) = (0u64, 0u64, 0u64);
+    let (mut sessions, mut newest_epoch, mut peak, mut reconnects) = (0u64, 0u64, 0u64, 0u64);
     let mut refusals = std::collections::BTreeMap::<String, u64>::new();
     while started.elapsed() < Duration::from_secs(seconds) {
         let valid = valid_session(&mut rng, &token);
         let session = mutated(&mut rng, valid);
-        let mut stream = TcpStream::connect(&job.address).unwrap();
+        let mut stream = connect_again(&job.address, &mut reconnects);
         let _ = stream.write_all(&session);
         let _ = stream.shutdown(std::net::Shutdown::Write);
         for message in read_until_closed(stream) {
@@ -590,7 +591,7 @@ async fn fuzzed_sessions_never_end_the_job() {
     }
     assert_still_serves(&mut job, &baseline, peak).await;
     eprintln!(
-        "fuzz: seed {seed}, {sessions} sessions in {:.1} min, {newest_epoch} frames started, 0 job deaths, relay RSS {} KiB before and {} KiB at most; refusals {refusals:?}",
+        "fuzz: seed {seed}, {sessions} sessions in {:.1} min, {newest_epoch} frames started, 0 job deaths, relay RSS {} KiB before and {} KiB at most, {reconnects} connects retried; refusals {refusals:?}",
         started.elapsed().as_secs_f64() / 60.0,
         baseline.rss_kib,
         peak.max(relay_rss_kib(&job))
@@ -625,4 +626,61 @@ async fn a_viewer_refused_as_busy_retries_until_a_place_is_free() {
     );
     assert!(sparsecast_tests::read_png(&output).is_ok());
     assert_stops_cleanly(&mut job);
+}
+
+/// Command-line values are input too: each bad one is refused by name
+/// (exit 2 for the relay's, before MPI starts), never a panic.
+#[test]
+fn hostile_command_line_values_are_refused_by_name() {
+    let run = |binary: &str, args: &[&str]| {
+        let output = std::process::Command::new("timeout")
+            .args(["-k", "5", "30"])
+            .arg(sparsecast_tests::bin(binary))
+            .args(args)
+            .output()
+            .unwrap();
+        let said = String::from_utf8_lossy(&output.stderr).into_owned();
+        assert!(!output.status.success(), "{binary} {args:?} was accepted");
+        assert!(!said.contains("panicked"), "{binary} {args:?}: {said}");
+        said
+    };
+    let headless = [
+        "--headless",
+        "--connect",
+        "127.0.0.1:1",
+        "--token",
+        "x",
+        "-o",
+        "x.png",
+    ];
+    for timeout in ["1e300", "NaN", "0", "inf"] {
+        let said = run("viewer", &[&headless[..], &["--timeout", timeout]].concat());
+        assert!(said.contains("--timeout must be"), "{timeout}: {said}");
+    }
+    for (flag, value, words) in [
+        ("--max-pixels", "0", "--max-pixels must be at least 1"),
+        (
+            "--max-pixels",
+            "268435457",
+            "over the protocol's largest image",
+        ),
+        (
+            "--max-handshakes",
+            "0",
+            "--max-handshakes must be at least 1",
+        ),
+        (
+            "--max-frame-samples",
+            "0",
+            "--max-frame-samples must be at least 1",
+        ),
+        (
+            "--handshake-timeout",
+            "1e300",
+            "--handshake-timeout must be in",
+        ),
+    ] {
+        let said = run("relay", &[flag, value]);
+        assert!(said.contains(words), "{flag} {value}: {said}");
+    }
 }

@@ -119,6 +119,27 @@ fn the_relay_listens_on_loopback_and_keeps_its_token_private_by_default() {
     );
 }
 
+/// A state directory that exists and belongs to someone else is refused,
+/// not made private and used: its owner could swap `endpoint` or
+/// `relay.pid` under the relay.
+#[test]
+#[ignore = "needs root (to give the directory to another user): scripts/test.sh runs it as root"]
+fn a_state_directory_owned_by_another_user_is_refused() {
+    let _alone = one_job_at_a_time();
+    let mut job = Job::spawn(&JobSpec::default()).unwrap();
+    // The relay looks at its directory only once the ranks have built the
+    // scene, a second after mpirun starts; the directory changes hands now.
+    std::os::unix::fs::chown(&job.dir, Some(65534), Some(65534)).unwrap();
+    let status = job.wait_for_exit(Duration::from_secs(60)).unwrap();
+    assert!(!status.success());
+    let said = job.stderr();
+    assert!(said.contains("belongs to user 65534, not to you"), "{said}");
+    assert!(
+        !job.dir.join("token").exists(),
+        "no token was written there"
+    );
+}
+
 #[test]
 fn the_relay_serves_on_a_private_unix_socket_and_removes_it_at_the_end() {
     let _alone = one_job_at_a_time();

@@ -297,19 +297,7 @@ async fn sigint_or_sigterm_mid_frame_ends_the_job_cleanly() {
                 _ => {}
             }
         }
-        let started = Instant::now();
-        let status = job.stop_with(signal).unwrap();
-        assert!(status.success(), "{signal}: {status}\n{}", job.stderr());
-        assert!(
-            job.stdout().contains("sparsecast relay: stopped"),
-            "{}",
-            job.stdout()
-        );
-        assert!(
-            started.elapsed() < Duration::from_secs(10),
-            "{signal}: {:?}",
-            started.elapsed()
-        );
+        common::assert_stops_cleanly(&mut job, signal);
     }
 }
 

@@ -112,7 +112,7 @@ pub async fn connect(address: &str, token: &str, timeout: Duration) -> Result<Co
             Some(Message::Error(error)) => Err(Refused(error).into()),
             Some(other) => Err(bad(format!(
                 "the answer to the hello is {}, not a welcome",
-                kind_name(&other)
+                other.kind_name()
             ))),
             None => bail!("the relay closed the connection during the handshake"),
         }
@@ -258,22 +258,8 @@ impl Reception {
                 self.progress = Some(progress);
                 Update::Progress
             }
-            other => return Err(bad(format!("unexpected {}", kind_name(&other)))),
+            other => return Err(bad(format!("unexpected {}", other.kind_name()))),
         })
-    }
-}
-
-/// A message's name, for errors (never its contents, which may be huge).
-fn kind_name(message: &Message) -> &'static str {
-    match message {
-        Message::Hello(_) => "hello",
-        Message::Welcome(_) => "welcome",
-        Message::ViewChange(_) => "view change",
-        Message::FrameStart(_) => "frame start",
-        Message::Pixels(_) => "pixels",
-        Message::Progress(_) => "progress",
-        Message::FrameDone(_) => "frame done",
-        Message::Error(_) => "error",
     }
 }
 

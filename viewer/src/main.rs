@@ -94,9 +94,11 @@ fn run(args: Args) -> Result<()> {
     if args.outputs.is_empty() {
         bail!("--headless needs at least one -o OUT.png or -o OUT.exr");
     }
-    if !(args.timeout > 0.0 && args.timeout.is_finite()) {
+    // A week at most: a deadline must stay representable as an Instant.
+    const MAX_TIMEOUT: f64 = 7.0 * 24.0 * 3600.0;
+    if !(args.timeout > 0.0 && args.timeout <= MAX_TIMEOUT) {
         bail!(
-            "--timeout must be a positive number of seconds, got {}",
+            "--timeout must be a positive number of seconds up to {MAX_TIMEOUT} (a week), got {}",
             args.timeout
         );
     }

@@ -51,6 +51,31 @@ pub fn hello(version: u32, token: &str) -> Vec<u8> {
     bytes.to_vec()
 }
 
+/// The relay's last word after `bytes` (sent raw, then the write side
+/// closed): the refusal that closed the connection.
+pub fn last_refusal(address: &str, bytes: &[u8]) -> (ErrorCode, String) {
+    let messages = exchange(address, bytes);
+    refusal(&messages[messages.len().saturating_sub(1)..])
+}
+
+/// SIGTERM or SIGINT (`signal`, as for `kill`) to the relay ends the job
+/// cleanly within 10 s: every rank finalizes and mpirun exits 0.
+pub fn assert_stops_cleanly(job: &mut sparsecast_tests::Job, signal: &str) {
+    let started = std::time::Instant::now();
+    let status = job.stop_with(signal).unwrap();
+    assert!(status.success(), "{signal}: {status}\n{}", job.stderr());
+    assert!(
+        job.stdout().contains("sparsecast relay: stopped"),
+        "{}",
+        job.stdout()
+    );
+    assert!(
+        started.elapsed() < Duration::from_secs(10),
+        "{signal}: {:?}",
+        started.elapsed()
+    );
+}
+
 pub fn refusal(messages: &[Message]) -> (ErrorCode, String) {
     match messages {
         [Message::Error(error)] => (error.code, error.message.clone()),
