@@ -41,6 +41,9 @@ where
     R: AsyncRead + Unpin,
     W: AsyncWrite + Unpin,
 {
+    if shared.config.panic_on_connect {
+        panic!("injected fault: the relay's connection task for {peer} panics, as asked");
+    }
     let mut reader = FrameReader::new(reader);
     let mut writer = FrameWriter::new(writer);
     let outcome = match authenticate(&mut reader, &shared, ticket).await {

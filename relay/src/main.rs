@@ -64,6 +64,10 @@ struct Args {
     /// 5 minutes of 2 cores at the default.
     #[arg(long, default_value_t = 5_000_000_000)]
     max_frame_samples: u64,
+    /// Test hook: panic in the connection task of the first client, off
+    /// the MPI thread (the job must still end at once).
+    #[arg(long, hide = true)]
+    panic_on_connect: bool,
     /// Also print the token on standard output (by default it is only in
     /// the 0600 token file, out of job logs).
     #[arg(long)]
@@ -233,6 +237,7 @@ fn run(job: &cluster::Job, args: Args) -> Result<()> {
         },
         handshake_timeout: Duration::from_secs_f64(args.handshake_timeout),
         budget,
+        panic_on_connect: args.panic_on_connect,
     };
     let shared = Arc::new(server::Shared::new(config, store.clone(), requests.clone()));
     runtime.spawn(async move {

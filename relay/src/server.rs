@@ -31,6 +31,8 @@ pub struct ServerConfig {
     pub handshake_timeout: Duration,
     /// What one frame may cost.
     pub budget: FrameBudget,
+    /// Fault injection for tests: a connection's task panics.
+    pub panic_on_connect: bool,
 }
 
 /// What every connection task needs.

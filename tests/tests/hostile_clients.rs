@@ -527,17 +527,23 @@ fn mutated(rng: &mut Rng, mut session: Vec<u8>) -> Vec<u8> {
 /// connection in TIME_WAIT, and loopback answers such a SYN with a reset:
 /// that is the test's own doing, so it waits a moment and tries again.
 fn connect_again(address: &str, retries: &mut u64) -> TcpStream {
+    let mut last_error = None;
     for _ in 0..200 {
         match TcpStream::connect(address) {
             Ok(stream) => return stream,
-            Err(_) => {
+            Err(error) => {
                 *retries += 1;
+                last_error = Some(error);
                 std::thread::sleep(Duration::from_millis(20));
             }
         }
     }
-    panic!("the relay at {address} refused 200 connections in a row");
+    panic!("200 connections in a row to the relay at {address} failed: {last_error:?}");
 }
+
+/// The fuzzer's pace: TIME_WAIT keeps a loopback port for 60 s, and
+/// Linux has about 28 000 of them.
+const MAX_SESSIONS_PER_SECOND: f64 = 400.0;
 
 /// Mutated valid sessions for `SPARSECAST_FUZZ_SECS` (default 30) seconds
 /// from seed `SPARSECAST_FUZZ_SEED` (default 16). The job must stay alive
@@ -549,6 +555,48 @@ async fn fuzzed_sessions_never_end_the_job() {
     let _alone = one_job_at_a_time();
     let seconds: u64 = std::env::var("SPARSECAST_FUZZ_SECS").map_or(30, |s| s.parse().unwrap());
     let seed: u64 = std::env::var("SPARSECAST_FUZZ_SEED").map_or(16, |s| s.parse().unwrap());
+    let mut rng = Rng(seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) | 1);
+    let started = Instant::now();
+    let mut figures = FuzzFigures::default();
+    // In rounds of one job each: the harness ends any job after
+    // JOB_LIMIT_SECS, and each round ends with a clean stop.
+    while started.elapsed() < Duration::from_secs(seconds) {
+        let left = Duration::from_secs(seconds).saturating_sub(started.elapsed());
+        fuzz_one_job(&mut rng, left.min(ROUND), &mut figures).await;
+        figures.jobs += 1;
+    }
+    let FuzzFigures {
+        jobs,
+        sessions,
+        frames,
+        peak_rss_kib,
+        reconnects,
+        refusals,
+    } = &figures;
+    eprintln!(
+        "fuzz: seed {seed}, {sessions} sessions in {:.1} min over {jobs} jobs, {frames} frames started, 0 job deaths, relay peak RSS {peak_rss_kib} KiB, {reconnects} connects retried; refusals {refusals:?}",
+        started.elapsed().as_secs_f64() / 60.0,
+    );
+    assert!(*sessions >= 50, "only {sessions} sessions");
+    assert!(*frames >= 10, "the mutations never got a view through");
+}
+
+/// Longest fuzzing round on one job.
+const ROUND: Duration = Duration::from_secs(90);
+
+#[derive(Default)]
+struct FuzzFigures {
+    jobs: u64,
+    sessions: u64,
+    /// Frames the sessions' view changes started.
+    frames: u64,
+    peak_rss_kib: u64,
+    reconnects: u64,
+    refusals: std::collections::BTreeMap<String, u64>,
+}
+
+/// One job fuzzed for `length`, then checked and stopped cleanly.
+async fn fuzz_one_job(rng: &mut Rng, length: Duration, figures: &mut FuzzFigures) {
     // Small frames, so that the views the mutations make stay cheap.
     let mut job = start_job(&[
         "--max-pixels",
@@ -560,21 +608,29 @@ async fn fuzzed_sessions_never_end_the_job() {
     ]);
     let baseline = baseline(&job).await;
     let token = job.token();
-    let mut rng = Rng(seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) | 1);
     let started = Instant::now();
-    let (mut sessions, mut newest_epoch, mut peak, mut reconnects) = (0u64, 0u64, 0u64, 0u64);
-    let mut refusals = std::collections::BTreeMap::<String, u64>::new();
-    while started.elapsed() < Duration::from_secs(seconds) {
-        let valid = valid_session(&mut rng, &token);
-        let session = mutated(&mut rng, valid);
-        let mut stream = connect_again(&job.address, &mut reconnects);
+    let (mut sessions, mut newest_epoch, mut peak) = (0u64, 0u64, 0u64);
+    while started.elapsed() < length {
+        // Loopback recycles a client port only after its TIME_WAIT: at more
+        // than a few hundred sessions a second the ports run out, however
+        // well the relay does.
+        if sessions as f64 > MAX_SESSIONS_PER_SECOND * started.elapsed().as_secs_f64() {
+            std::thread::sleep(Duration::from_millis(1));
+            continue;
+        }
+        let valid = valid_session(rng, &token);
+        let session = mutated(rng, valid);
+        let mut stream = connect_again(&job.address, &mut figures.reconnects);
         let _ = stream.write_all(&session);
         let _ = stream.shutdown(std::net::Shutdown::Write);
         for message in read_until_closed(stream) {
             match message {
                 Message::FrameStart(start) => newest_epoch = newest_epoch.max(start.epoch),
                 Message::Error(error) => {
-                    *refusals.entry(format!("{:?}", error.code)).or_default() += 1
+                    *figures
+                        .refusals
+                        .entry(format!("{:?}", error.code))
+                        .or_default() += 1
                 }
                 _ => {}
             }
@@ -584,20 +640,15 @@ async fn fuzzed_sessions_never_end_the_job() {
             peak = peak.max(relay_rss_kib(&job));
             assert!(
                 job.wait_for_exit(Duration::ZERO).is_err(),
-                "session {sessions} (seed {seed}) ended the job; stderr:\n{}",
+                "session {sessions} ended the job; stderr:\n{}",
                 job.stderr()
             );
         }
     }
     assert_still_serves(&mut job, &baseline, peak).await;
-    eprintln!(
-        "fuzz: seed {seed}, {sessions} sessions in {:.1} min, {newest_epoch} frames started, 0 job deaths, relay RSS {} KiB before and {} KiB at most, {reconnects} connects retried; refusals {refusals:?}",
-        started.elapsed().as_secs_f64() / 60.0,
-        baseline.rss_kib,
-        peak.max(relay_rss_kib(&job))
-    );
-    assert!(sessions >= 50, "only {sessions} sessions");
-    assert!(newest_epoch >= 10, "the mutations never got a view through");
+    figures.sessions += sessions;
+    figures.frames += newest_epoch;
+    figures.peak_rss_kib = figures.peak_rss_kib.max(peak.max(relay_rss_kib(&job)));
     assert_stops_cleanly(&mut job);
 }
 
@@ -683,4 +734,25 @@ fn hostile_command_line_values_are_refused_by_name() {
         let said = run("relay", &[flag, value]);
         assert!(said.contains(words), "{flag} {value}: {said}");
     }
+}
+
+/// A panic on one of the relay's async threads (not the MPI thread, which
+/// alone may call MPI) still ends the whole job at once: the process
+/// aborts, and mpirun ends the job when a rank dies by a signal.
+#[test]
+fn a_panic_off_the_relays_mpi_thread_ends_the_job_at_once() {
+    let _alone = one_job_at_a_time();
+    let mut job = start_job(&["--panic-on-connect"]);
+    let started = Instant::now();
+    let _ = TcpStream::connect(&job.address).unwrap();
+    let status = job.wait_for_exit(Duration::from_secs(20)).unwrap();
+    assert!(!status.success(), "{status}");
+    assert!(
+        started.elapsed() < Duration::from_secs(10),
+        "{:?}",
+        started.elapsed()
+    );
+    let said = job.stderr();
+    assert!(said.contains("injected fault"), "{said}");
+    assert!(said.contains("aborting the whole MPI job"), "{said}");
 }

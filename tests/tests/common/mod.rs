@@ -22,15 +22,23 @@ pub fn exchange(address: &str, bytes: &[u8]) -> Vec<Message> {
     read_until_closed(stream)
 }
 
-/// Every message on `stream` until the relay closes it (at most 20 s).
+/// Every message on `stream` until the relay closes it (at most 20 s). A
+/// relay that refuses a client while more of its bytes are unread closes
+/// with a reset (the kernel's answer to unread data): that is a close too.
 pub fn read_until_closed(mut stream: TcpStream) -> Vec<Message> {
     stream
         .set_read_timeout(Some(Duration::from_secs(20)))
         .unwrap();
     let mut received = Vec::new();
-    stream
-        .read_to_end(&mut received)
-        .expect("the relay should close the connection");
+    let mut chunk = [0u8; 64 * 1024];
+    loop {
+        match stream.read(&mut chunk) {
+            Ok(0) => break,
+            Ok(n) => received.extend_from_slice(&chunk[..n]),
+            Err(e) if e.kind() == std::io::ErrorKind::ConnectionReset => break,
+            Err(e) => panic!("the relay should close the connection: {e}"),
+        }
+    }
     let mut messages = Vec::new();
     let mut rest = &received[..];
     while let Ok(Some((message, used))) = parse_frame(rest) {
