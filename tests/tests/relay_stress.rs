@@ -8,6 +8,7 @@
 
 mod common;
 
+use common::after_attack::relay_rss_kib;
 use common::{next, receive_frame, slow_scene, view, view_file, TIMEOUT};
 use protocol::{Message, View};
 use sparsecast_tests::{one_job_at_a_time, read_png, Image, Job, JobSpec, Scratch};
@@ -17,14 +18,6 @@ use std::os::unix::process::CommandExt;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 use viewer::client::{connect, Reception};
-
-/// The relay's resident memory in KiB, from /proc.
-fn relay_rss_kib(job: &Job) -> u64 {
-    let pid = std::fs::read_to_string(job.dir.join("relay.pid")).unwrap();
-    let status = std::fs::read_to_string(format!("/proc/{}/status", pid.trim())).unwrap();
-    let line = status.lines().find(|l| l.starts_with("VmRSS:")).unwrap();
-    line.split_whitespace().nth(1).unwrap().parse().unwrap()
-}
 
 #[tokio::test(flavor = "current_thread")]
 async fn two_hundred_connections_at_once_leave_the_good_client_served() {

@@ -2,6 +2,8 @@
 //! over real sockets.
 #![allow(dead_code)] // each test crate uses its own subset
 
+pub mod after_attack;
+
 use bytes::BytesMut;
 use protocol::frame::{encode_frame, parse_frame, MAGIC};
 use protocol::{Camera, ErrorCode, Hello, Message, View};
