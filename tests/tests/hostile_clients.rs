@@ -223,7 +223,8 @@ async fn a_flood_of_view_changes_leaves_the_relay_small_and_serving() {
         "{sent} view changes in 10 s; relay RSS {} KiB before, {peak} KiB at most",
         baseline.rss_kib
     );
-    let _ = flood.shutdown(std::net::Shutdown::Both);
+    // The relay closes once it has read, and handled, all we sent.
+    let _ = flood.shutdown(std::net::Shutdown::Write);
     let _ = reader.join();
     assert_still_serves(&mut job, &baseline, peak).await;
     assert_stops_cleanly(&mut job);

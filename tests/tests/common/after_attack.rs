@@ -94,17 +94,31 @@ pub async fn assert_still_serves(job: &mut Job, baseline: &Baseline, peak_rss_ki
     );
     let mut good = connect(&job.address, &job.token(), TIMEOUT).await.unwrap();
     let mut reception = Reception::new(&good.welcome);
-    let epoch = current_epoch(&mut good, &mut reception).await;
+    let mut epoch = current_epoch(&mut good, &mut reception).await;
     let first = ViewChange {
         view: baseline.view,
         rendering: Some(baseline.rendering.clone()),
     };
-    good.send_change(first).await.unwrap();
-    let image = receive_frame(&mut good, &mut reception, epoch + 1).await;
+    // An attacker's last requests may still land after ours: ask again
+    // until the frame that completes is ours.
+    for _ in 0..5 {
+        good.send_change(first.clone()).await.unwrap();
+        let image = receive_frame(&mut good, &mut reception, epoch + 1).await;
+        let start = &reception.frame.as_ref().unwrap().start;
+        if start.view == baseline.view && start.rendering == baseline.rendering {
+            assert_eq!(
+                digest(&image),
+                baseline.digest,
+                "the frame after the attack"
+            );
+            break;
+        }
+        epoch = start.epoch;
+    }
     assert_eq!(
-        digest(&image),
-        baseline.digest,
-        "the frame after the attack"
+        reception.frame.as_ref().unwrap().start.view,
+        baseline.view,
+        "another view kept replacing the good client's"
     );
     let peak = peak_rss_kib.max(relay_rss_kib(job));
     assert!(
