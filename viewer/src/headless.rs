@@ -97,7 +97,11 @@ async fn receive(options: &Options) -> Result<Captured> {
                         options.timeout
                     )));
                 }
-                println!("no connection: {error:#}; retrying in {backoff:?}");
+                match error.is::<client::Refused>() {
+                    // A busy relay: the connection never was.
+                    true => println!("{error:#}; retrying in {backoff:?}"),
+                    false => println!("connection lost: {error:#}; reconnecting in {backoff:?}"),
+                }
                 tokio::time::sleep(backoff).await;
                 backoff = (backoff * 2).min(Duration::from_secs(2));
             }
