@@ -10,10 +10,10 @@
 mod common;
 
 use common::after_attack::{
-    assert_still_serves, assert_stops_cleanly, baseline, frame, relay_rss_kib, start_job,
-    view_change,
+    after_hello, assert_refused, assert_still_serves, assert_stops_cleanly, assert_survived,
+    baseline, frame, relay_rss_kib, start_job, view_change,
 };
-use common::{hello, last_refusal, view, TIMEOUT};
+use common::{hello, view, TIMEOUT};
 use protocol::frame::MAGIC;
 use protocol::rendering::{ControlPoint, Method, Mode};
 use protocol::{ErrorCode, Rendering, PROTOCOL_VERSION};
@@ -29,21 +29,14 @@ use viewer::client::connect;
 #[tokio::test(flavor = "current_thread")]
 async fn a_hello_whose_quoted_refusal_would_exceed_a_frame_is_refused_small() {
     let _alone = one_job_at_a_time();
-    let mut job = start_job(&[]);
+    let job = start_job(&[]);
     let baseline = baseline(&job).await;
     let quotes = "\\\"".repeat(270_000);
     let hostile = format!(r#"{{"protocol_version":"{quotes}","token":"","client":""}}"#);
     let bytes = [&MAGIC[..], &frame(1, hostile.as_bytes())].concat();
     assert!(bytes.len() > 540_000);
-    let (code, message) = last_refusal(&job.address, &bytes);
-    assert_eq!(code, ErrorCode::Malformed);
-    assert!(
-        message.len() <= protocol::ErrorMessage::MAX_LEN,
-        "{}",
-        message.len()
-    );
-    assert_still_serves(&mut job, &baseline, 0).await;
-    assert_stops_cleanly(&mut job);
+    assert_refused(&job, &bytes, ErrorCode::Malformed, &[]);
+    assert_survived(job, &baseline, 0).await;
 }
 
 /// Issue 16: after the handshake, a view change whose width is a string of
@@ -51,27 +44,16 @@ async fn a_hello_whose_quoted_refusal_would_exceed_a_frame_is_refused_small() {
 #[tokio::test(flavor = "current_thread")]
 async fn an_authenticated_frame_of_a_million_digits_is_refused_small() {
     let _alone = one_job_at_a_time();
-    let mut job = start_job(&[]);
+    let job = start_job(&[]);
     let baseline = baseline(&job).await;
     let digits = "9".repeat(1_000_000);
     let json = serde_json::to_string(&baseline.view).unwrap();
     let hostile = json.replacen("\"width\":256", &format!("\"width\":\"{digits}\""), 1);
     assert!(hostile.len() > 1_000_000 && hostile.len() < protocol::MAX_FRAME_LEN);
     let payload = format!(r#"{{"view":{hostile}}}"#);
-    let bytes = [
-        hello(PROTOCOL_VERSION, &job.token()),
-        frame(3, payload.as_bytes()),
-    ]
-    .concat();
-    let (code, message) = last_refusal(&job.address, &bytes);
-    assert_eq!(code, ErrorCode::Malformed);
-    assert!(
-        message.len() <= protocol::ErrorMessage::MAX_LEN,
-        "{}",
-        message.len()
-    );
-    assert_still_serves(&mut job, &baseline, 0).await;
-    assert_stops_cleanly(&mut job);
+    let bytes = after_hello(&job, &frame(3, payload.as_bytes()));
+    assert_refused(&job, &bytes, ErrorCode::Malformed, &[]);
+    assert_survived(job, &baseline, 0).await;
 }
 
 /// Issue 16: 64 idle connections, re-opened every 5 s, locked every viewer
@@ -143,7 +125,7 @@ async fn idle_connections_reopened_do_not_lock_viewers_out() {
 #[tokio::test(flavor = "current_thread")]
 async fn views_no_rank_can_render_are_refused_by_name() {
     let _alone = one_job_at_a_time();
-    let mut job = start_job(&[]);
+    let job = start_job(&[]);
     let baseline = baseline(&job).await;
     let eye = [2.0, 1.5, 2.5];
     let along = [0.5 - eye[0], 0.5 - eye[1], 0.5 - eye[2]];
@@ -161,17 +143,15 @@ async fn views_no_rank_can_render_are_refused_by_name() {
     for (name, eye, up, words) in cases {
         let mut bad = view(eye, 64);
         bad.camera.up = up;
-        let bytes = [
-            hello(PROTOCOL_VERSION, &job.token()),
-            view_change(bad, None),
-        ]
-        .concat();
-        let (code, message) = last_refusal(&job.address, &bytes);
-        assert_eq!(code, ErrorCode::BadView, "{name}: {message}");
-        assert!(message.contains(words), "{name}: {message}");
+        let message = assert_refused(
+            &job,
+            &after_hello(&job, &view_change(bad, None)),
+            ErrorCode::BadView,
+            &[words],
+        );
+        eprintln!("{name}: {message}");
     }
-    assert_still_serves(&mut job, &baseline, 0).await;
-    assert_stops_cleanly(&mut job);
+    assert_survived(job, &baseline, 0).await;
 }
 
 /// Issue 16: one client sending view changes as fast as it can grew the
@@ -180,7 +160,7 @@ async fn views_no_rank_can_render_are_refused_by_name() {
 #[tokio::test(flavor = "current_thread")]
 async fn a_flood_of_view_changes_leaves_the_relay_small_and_serving() {
     let _alone = one_job_at_a_time();
-    let mut job = start_job(&[]);
+    let job = start_job(&[]);
     let baseline = baseline(&job).await;
     // A burst of 1000 changes of eight sizes, over and over.
     let burst: Vec<u8> = (0..1000u32)
@@ -226,8 +206,7 @@ async fn a_flood_of_view_changes_leaves_the_relay_small_and_serving() {
     // The relay closes once it has read, and handled, all we sent.
     let _ = flood.shutdown(std::net::Shutdown::Write);
     let _ = reader.join();
-    assert_still_serves(&mut job, &baseline, peak).await;
-    assert_stops_cleanly(&mut job);
+    assert_survived(job, &baseline, peak).await;
 }
 
 /// Issue 16: the largest image the relay allowed (16384²) was not safe to
@@ -240,14 +219,9 @@ async fn images_over_the_relay_limit_are_refused_and_a_stop_at_the_largest_is_cl
     let mut job = start_job(&[]);
     let baseline = baseline(&job).await;
     for side in [8192, 16384] {
-        let bytes = [
-            hello(PROTOCOL_VERSION, &job.token()),
-            view_change(view([2.0, 1.5, 2.5], side), None),
-        ]
-        .concat();
-        let (code, message) = last_refusal(&job.address, &bytes);
-        assert_eq!(code, ErrorCode::BadView, "{message}");
-        assert!(message.contains("--max-pixels"), "{message}");
+        let change = view_change(view([2.0, 1.5, 2.5], side), None);
+        let bytes = after_hello(&job, &change);
+        assert_refused(&job, &bytes, ErrorCode::BadView, &["--max-pixels"]);
     }
     assert_still_serves(&mut job, &baseline, 0).await;
     // 4096² is allowed: its order is being resolved (seconds) when the
@@ -264,7 +238,7 @@ async fn images_over_the_relay_limit_are_refused_and_a_stop_at_the_largest_is_cl
 #[tokio::test(flavor = "current_thread")]
 async fn a_frame_over_the_cost_budget_is_refused_by_name() {
     let _alone = one_job_at_a_time();
-    let mut job = start_job(&[]);
+    let job = start_job(&[]);
     let baseline = baseline(&job).await;
     let mut rendering = Rendering::default();
     rendering.shading.mode = Mode::Volume;
@@ -286,15 +260,14 @@ async fn a_frame_over_the_cost_budget_is_refused_by_name() {
     for (side, step, flag) in cases {
         rendering.shading.step = step;
         let change = view_change(view([2.0, 1.5, 2.5], side), Some(rendering.clone()));
-        let (code, message) = last_refusal(
-            &job.address,
-            &[hello(PROTOCOL_VERSION, &job.token()), change].concat(),
+        assert_refused(
+            &job,
+            &after_hello(&job, &change),
+            ErrorCode::BadView,
+            &[flag],
         );
-        assert_eq!(code, ErrorCode::BadView, "{message}");
-        assert!(message.contains(flag), "{message}");
     }
-    assert_still_serves(&mut job, &baseline, 0).await;
-    assert_stops_cleanly(&mut job);
+    assert_survived(job, &baseline, 0).await;
 }
 
 /// Issue 16: 50 unauthenticated 400 KB Hellos added 19.5 MB to the relay's
@@ -302,23 +275,21 @@ async fn a_frame_over_the_cost_budget_is_refused_by_name() {
 #[tokio::test(flavor = "current_thread")]
 async fn hostile_input_is_not_copied_into_the_log() {
     let _alone = one_job_at_a_time();
-    let mut job = start_job(&[]);
+    let job = start_job(&[]);
     let baseline = baseline(&job).await;
     let log_before = job.stderr().len();
     let filler = "A".repeat(400_000);
     let hostile = format!(r#"{{"protocol_version":"{filler}","token":"","client":""}}"#);
     let bytes = [&MAGIC[..], &frame(1, hostile.as_bytes())].concat();
     for _ in 0..50 {
-        let (code, _) = last_refusal(&job.address, &bytes);
-        assert_eq!(code, ErrorCode::Malformed);
+        assert_refused(&job, &bytes, ErrorCode::Malformed, &[]);
     }
     let grown = job.stderr().len() - log_before;
     assert!(
         grown < 50 * 1024,
         "the log grew by {grown} bytes for 50 refusals"
     );
-    assert_still_serves(&mut job, &baseline, 0).await;
-    assert_stops_cleanly(&mut job);
+    assert_survived(job, &baseline, 0).await;
 }
 
 /// The relay prints where its token is, not the token (job logs are read

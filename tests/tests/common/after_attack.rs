@@ -6,7 +6,7 @@
 use super::{next, receive_frame, TIMEOUT};
 use bytes::BytesMut;
 use protocol::frame::encode_frame;
-use protocol::{Message, Rendering, View, ViewChange};
+use protocol::{ErrorCode, ErrorMessage, Message, Rendering, View, ViewChange, PROTOCOL_VERSION};
 use sparsecast_tests::{digest, Job, JobSpec};
 use std::time::Duration;
 use viewer::client::{connect, Connection, Reception, Update};
@@ -131,4 +131,36 @@ pub async fn assert_still_serves(job: &mut Job, baseline: &Baseline, peak_rss_ki
 /// Stops the job with SIGTERM: every rank finalizes, mpirun exits 0.
 pub fn assert_stops_cleanly(job: &mut Job) {
     super::assert_stops_cleanly(job, "-TERM");
+}
+
+/// The end of every attack test: [`assert_still_serves`], then a clean stop.
+pub async fn assert_survived(mut job: Job, baseline: &Baseline, peak_rss_kib: u64) {
+    assert_still_serves(&mut job, baseline, peak_rss_kib).await;
+    assert_stops_cleanly(&mut job);
+}
+
+/// `frames` after the magic and a hello with `job`'s token.
+pub fn after_hello(job: &Job, frames: &[u8]) -> Vec<u8> {
+    [
+        super::hello(PROTOCOL_VERSION, &job.token()),
+        frames.to_vec(),
+    ]
+    .concat()
+}
+
+/// Sends `bytes` raw and returns the refusal that closed the connection,
+/// checked: of `code`, no longer than [`ErrorMessage::MAX_LEN`], and
+/// naming each of `words`.
+pub fn assert_refused(job: &Job, bytes: &[u8], code: ErrorCode, words: &[&str]) -> String {
+    let (got, message) = super::last_refusal(&job.address, bytes);
+    assert_eq!(got, code, "{message}");
+    assert!(
+        message.len() <= ErrorMessage::MAX_LEN,
+        "{} bytes",
+        message.len()
+    );
+    for word in words {
+        assert!(message.contains(word), "{message} (expected {word:?})");
+    }
+    message
 }
