@@ -782,6 +782,19 @@ impl CleanupCase {
     }
 }
 
+/// A process group (or session: its leader's pid) that a failing case
+/// would leave running: SIGKILLed when the guard drops.
+struct KilledOnDrop(String);
+
+impl Drop for KilledOnDrop {
+    fn drop(&mut self) {
+        let _ = Command::new("kill")
+            .args(["-KILL", "--", &format!("-{}", self.0)])
+            .stderr(Stdio::null())
+            .status();
+    }
+}
+
 impl Drop for CleanupCase {
     fn drop(&mut self) {
         // What a failed case left: the job (remote-job.sh's stop ends its
@@ -996,16 +1009,7 @@ fn closing_the_terminal_sighup_ends_the_launcher_and_everything_is_cleaned_up() 
         .unwrap();
     // Whatever happens, the session goes at the end (and `timeout`
     // bounds it meanwhile).
-    struct Session(String);
-    impl Drop for Session {
-        fn drop(&mut self) {
-            let _ = Command::new("kill")
-                .args(["-KILL", "--", &format!("-{}", self.0)])
-                .stderr(Stdio::null())
-                .status();
-        }
-    }
-    let _session = Session(session.clone());
+    let _session = KilledOnDrop(session.clone());
     read_until(&lines, &mut seen, "progress");
     let private = case.assert_running(&seen.join("\n"));
     // The terminal goes away: its master side closes.
@@ -1041,16 +1045,7 @@ fn ctrl_c_sigint_on_a_pipeline_ends_the_launcher_and_everything_is_cleaned_up() 
         .spawn()
         .unwrap();
     let group = pipeline.id().to_string();
-    struct Group(String);
-    impl Drop for Group {
-        fn drop(&mut self) {
-            let _ = Command::new("kill")
-                .args(["-KILL", "--", &format!("-{}", self.0)])
-                .stderr(Stdio::null())
-                .status();
-        }
-    }
-    let _group = Group(group.clone());
+    let _group = KilledOnDrop(group.clone());
     let (send, lines) = mpsc::channel();
     forward_lines(pipeline.stdout.take().unwrap(), send.clone());
     forward_lines(pipeline.stderr.take().unwrap(), send);
