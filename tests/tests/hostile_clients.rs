@@ -373,6 +373,19 @@ fn hostile_command_line_values_are_refused_by_name() {
             "--max-handshakes must be at least 1",
         ),
         (
+            "--max-handshakes-per-peer",
+            "0",
+            "--max-handshakes-per-peer must be at least 1",
+        ),
+        ("--max-clients", "0", "--max-clients must be at least 1"),
+        (
+            "--max-ray-samples",
+            "0",
+            "--max-ray-samples must be at least 1",
+        ),
+        ("--max-pixels", "-1", "unexpected argument '-1'"),
+        ("--max-pixels", "1e99", "invalid value '1e99'"),
+        (
             "--max-frame-samples",
             "0",
             "--max-frame-samples must be at least 1",
