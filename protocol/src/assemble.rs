@@ -256,6 +256,10 @@ mod tests {
         assert!(
             with(&|s| s.rendering.tolerance = -1.0).contains("frame start: rendering: tolerance")
         );
+        for bad in [-1.0, f64::NAN, f64::INFINITY, 256.0] {
+            assert!(with(&|s| s.rendering.display_tolerance = bad)
+                .contains("frame start: rendering: display_tolerance"));
+        }
         assert!(FrameAssembler::try_new(start(1, 2)).is_ok());
     }
 
@@ -348,6 +352,11 @@ mod tests {
         let selector = proptest::sample::select(Selector::ALL.to_vec());
         let float = any::<bool>();
         let tolerance = prop_oneof![8 => Just(0.0), 1 => Just(f64::NAN), 1 => Just(-1.0)];
+        let display_tolerance = prop_oneof![
+            8 => Just(crate::rendering::DEFAULT_DISPLAY_TOLERANCE),
+            1 => Just(f64::NAN),
+            1 => Just(-1.0),
+        ];
         (
             0u64..5,
             side.clone(),
@@ -356,9 +365,10 @@ mod tests {
             selector,
             float,
             tolerance,
+            display_tolerance,
         )
             .prop_map(
-                |(epoch, width, height, ranks, selector, float, tolerance)| {
+                |(epoch, width, height, ranks, selector, float, tolerance, display_tolerance)| {
                     let mut s = start(epoch, ranks);
                     s.view.width = width;
                     s.view.height = height;
@@ -367,6 +377,7 @@ mod tests {
                         s.view.pixel_format = crate::message::PixelFormat::Rgba8Float;
                     }
                     s.rendering.tolerance = tolerance;
+                    s.rendering.display_tolerance = display_tolerance;
                     s
                 },
             )

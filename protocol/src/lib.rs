@@ -14,7 +14,7 @@
 //! - [`camera`]: the camera frame a view's rays are built from, and the
 //!   checks that make a view one every rank can render.
 //! - [`rendering`]: how a frame is shaded (mode, transfer function,
-//!   iso-surfaces, tolerance) as data, and the checks that keep a bad
+//!   iso-surfaces, tolerances) as data, and the checks that keep a bad
 //!   setting from reaching a render rank.
 //! - [`connection`] (feature `tokio`): reading and writing frames on a stream.
 //! - [`relay_checks`]: what a viewer checks of every message a relay sends
@@ -44,4 +44,4 @@ pub use message::*;
 pub use rendering::Rendering;
 
 /// Bumped on every incompatible change of the wire format.
-pub const PROTOCOL_VERSION: u32 = 7;
+pub const PROTOCOL_VERSION: u32 = 8;

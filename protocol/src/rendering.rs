@@ -1,6 +1,6 @@
 //! How a frame is rendered, beyond where it is seen from: the mode and its
 //! parameters ([`Shading`]: transfer function, iso-surfaces, exposure, ...)
-//! and the tolerance, together a [`Rendering`]. These are plain data: the
+//! and the tolerances, together a [`Rendering`]. These are plain data: the
 //! render ranks trace rays with them (how is render-node's business), the
 //! viewer edits them, and the relay checks them with
 //! [`Rendering::validate`] before any rank sees them, so a bad transfer
@@ -222,10 +222,23 @@ fn check_rgb(field: &str, color: [f64; 3]) -> Result<(), String> {
     }
 }
 
+/// The default [`Rendering::display_tolerance`]: half an 8-bit step, so
+/// every 8-bit pixel is within 1 of the exact render.
+pub const DEFAULT_DISPLAY_TOLERANCE: f64 = 0.5;
+
+/// Largest [`Rendering::display_tolerance`] accepted: the whole range of
+/// an 8-bit channel.
+pub const MAX_DISPLAY_TOLERANCE: f64 = 255.0;
+
+fn default_display_tolerance() -> f64 {
+    DEFAULT_DISPLAY_TOLERANCE
+}
+
 /// Everything about a frame that is not its camera, size or pixel format:
 /// a change of it is a new epoch, as a change of the [`crate::View`] is.
-/// The default is the built-in scene's, exact.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+/// The default is the built-in scene's: the full interpolant (`tolerance`
+/// 0), displayed to within half an 8-bit step.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Rendering {
     pub shading: Shading,
@@ -233,6 +246,23 @@ pub struct Rendering {
     /// by, at most, anywhere: subspaces whose surpluses sum to less are left
     /// out. 0 renders the grid exactly.
     pub tolerance: f64,
+    /// The largest error of a displayed 8-bit channel the renderer may
+    /// make, in 8-bit steps ([`DEFAULT_DISPLAY_TOLERANCE`], 0.5, by
+    /// default: half a step, so every 8-bit pixel is within 1 of the exact
+    /// render); 0 turns it off. The data-units `tolerance` applies as
+    /// well, whichever is stricter.
+    #[serde(default = "default_display_tolerance")]
+    pub display_tolerance: f64,
+}
+
+impl Default for Rendering {
+    fn default() -> Self {
+        Self {
+            shading: Shading::default(),
+            tolerance: 0.0,
+            display_tolerance: DEFAULT_DISPLAY_TOLERANCE,
+        }
+    }
 }
 
 impl Rendering {
@@ -245,7 +275,20 @@ impl Rendering {
                 self.tolerance
             ));
         }
+        if !(self.display_tolerance >= 0.0 && self.display_tolerance <= MAX_DISPLAY_TOLERANCE) {
+            return Err(format!(
+                "display_tolerance must be a number in [0, {MAX_DISPLAY_TOLERANCE}] \
+                 (8-bit steps), got {}",
+                self.display_tolerance
+            ));
+        }
         Ok(())
+    }
+
+    /// Whether both tolerances are 0: the frame is the full interpolant,
+    /// rendered exactly (up to rounding and the method).
+    pub fn is_exact(&self) -> bool {
+        self.tolerance == 0.0 && self.display_tolerance == 0.0
     }
 }
 

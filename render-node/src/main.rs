@@ -61,6 +61,17 @@ struct RenderArgs {
     /// Worker threads (default: every core).
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=1024))]
     threads: Option<u32>,
+    /// The largest error of a displayed 8-bit channel the renderer may
+    /// make, in 8-bit steps, 0 to 255 (default: the scene's, 0.5 unless it
+    /// says otherwise); 0 turns it off. The scene's data-units tolerance
+    /// applies as well, whichever is stricter.
+    #[arg(
+        long,
+        value_name = "STEPS",
+        allow_negative_numbers = true,
+        value_parser = parse_display_tolerance
+    )]
+    display_tolerance: Option<f64>,
 }
 
 #[derive(clap::Args, Debug)]
@@ -147,6 +158,20 @@ struct OrderArgs {
     png: Option<std::path::PathBuf>,
 }
 
+/// A display tolerance in 8-bit steps, checked as a relay checks a
+/// viewer's (`Rendering::validate`): clap names the flag when it is bad.
+fn parse_display_tolerance(text: &str) -> Result<f64, String> {
+    let steps: f64 = text
+        .parse()
+        .map_err(|_| format!("{text:?} is not a number of 8-bit steps"))?;
+    protocol::Rendering {
+        display_tolerance: steps,
+        ..Default::default()
+    }
+    .validate()?;
+    Ok(steps)
+}
+
 fn parse_selector(name: &str) -> Result<Selector, String> {
     Selector::ALL
         .into_iter()
@@ -190,10 +215,15 @@ fn order(args: &OrderArgs) -> Result<()> {
 }
 
 fn render(args: &RenderArgs) -> Result<()> {
-    let scene = load_scene(args.scene.as_deref())?;
+    let mut scene = load_scene(args.scene.as_deref())?;
+    if let Some(steps) = args.display_tolerance {
+        scene.display_tolerance = steps;
+    }
     let threads = args
         .threads
         .map_or_else(render_node::render::default_threads, |t| t as usize);
+    // The model is built from the scene and prepared for its rendering,
+    // both tolerances included (`Scene::build_model`, `Model::prepare`).
     render_node::render::render_to_file(&scene, &args.output, threads)
 }
 

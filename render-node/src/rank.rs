@@ -74,8 +74,8 @@ struct RenderRank<'a> {
     job: &'a Job,
     pixels: PixelSender<'a>,
     model: Model,
-    /// The current frame's shading and tolerance (the model keeps the
-    /// subspaces this tolerance needs).
+    /// The current frame's shading and tolerances (the model keeps the
+    /// subspaces they need: `Model::prepare`).
     rendering: Rendering,
     options: RankOptions,
     /// The order depends only on the image size: kept across epochs.
@@ -158,11 +158,18 @@ pub fn run(job: &Job, scene: &Scene, options: RankOptions) -> Result<()> {
 }
 
 impl RenderRank<'_> {
-    /// Renders with `rendering` from now on; a new tolerance re-selects the
-    /// subspaces the exact walk keeps (the grid itself stays).
+    /// Renders with `rendering` from now on; a new tolerance, in data
+    /// units or on the display, re-selects the subspaces the exact walk
+    /// keeps (the grid itself stays). A display tolerance means a data
+    /// tolerance only through the shading that maps values to the display,
+    /// so a new shading under a display tolerance re-selects them too.
     fn set_rendering(&mut self, rendering: Rendering) {
-        if rendering.tolerance != self.rendering.tolerance {
-            self.model.set_tolerance(rendering.tolerance);
+        let tolerance_changed = rendering.tolerance != self.rendering.tolerance
+            || rendering.display_tolerance != self.rendering.display_tolerance;
+        let display_mapping_changed =
+            rendering.display_tolerance != 0.0 && rendering.shading != self.rendering.shading;
+        if tolerance_changed || display_mapping_changed {
+            self.model.prepare(&rendering);
         }
         self.rendering = rendering;
     }

@@ -1,5 +1,5 @@
 //! What to render: the dataset, the first view, the shading and the
-//! tolerance, read from a TOML file (see `scenes/`). The built-in default
+//! tolerances, read from a TOML file (see `scenes/`). The built-in default
 //! scene needs no file: three Gaussian blobs sampled on a level-6 grid (1023
 //! points, 56 subspaces), X-ray, exact.
 
@@ -39,6 +39,12 @@ pub struct Scene {
     /// out (see `Model`). 0, the default, renders the grid exactly.
     #[serde(default)]
     pub tolerance: f64,
+    /// The largest error of a displayed 8-bit channel the renderer may
+    /// make, in 8-bit steps (0.5, the default: every 8-bit pixel within 1
+    /// of the exact render); 0 turns it off. `tolerance` applies as well,
+    /// whichever is stricter.
+    #[serde(default = "default_display_tolerance")]
+    pub display_tolerance: f64,
     /// Where the dataset's unit cube is in the world the camera sees
     /// (default: the unit cube).
     #[serde(default)]
@@ -66,9 +72,14 @@ impl Default for Scene {
             },
             shading: Shading::default(),
             tolerance: 0.0,
+            display_tolerance: protocol::rendering::DEFAULT_DISPLAY_TOLERANCE,
             world_box: WorldBox::default(),
         }
     }
+}
+
+fn default_display_tolerance() -> f64 {
+    protocol::rendering::DEFAULT_DISPLAY_TOLERANCE
 }
 
 impl Scene {
@@ -99,12 +110,15 @@ impl Scene {
         protocol::Rendering {
             shading: self.shading.clone(),
             tolerance: self.tolerance,
+            display_tolerance: self.display_tolerance,
         }
     }
 
-    /// The grid, the subspaces the tolerance keeps, and where it is.
+    /// The grid, prepared for the scene's rendering (the subspaces its
+    /// tolerances keep), and where it is.
     pub fn build_model(&self) -> Result<Model> {
         let mut model = Model::new(self.build_grid()?, self.tolerance);
+        model.prepare(&self.rendering());
         model.world = self.world_box;
         Ok(model)
     }
@@ -181,6 +195,25 @@ mod tests {
     }
 
     #[test]
+    fn the_display_tolerance_is_half_a_step_unless_the_scene_says_otherwise() {
+        assert_eq!(Scene::default().rendering(), protocol::Rendering::default());
+        let good = include_str!("../../scenes/marschner-lobb.toml");
+        let scene = Scene::from_bytes(good.as_bytes()).unwrap();
+        assert_eq!(scene.rendering().display_tolerance, 0.5);
+        let without = good.replace("display_tolerance = 0.5", "");
+        assert_ne!(without, good);
+        let scene = Scene::from_bytes(without.as_bytes()).unwrap();
+        assert_eq!(
+            scene.display_tolerance,
+            protocol::rendering::DEFAULT_DISPLAY_TOLERANCE
+        );
+        let off = good.replace("display_tolerance = 0.5", "display_tolerance = 0.0");
+        let scene = Scene::from_bytes(off.as_bytes()).unwrap();
+        assert_eq!(scene.rendering().display_tolerance, 0.0);
+        assert_eq!(scene.rendering().tolerance, scene.tolerance);
+    }
+
+    #[test]
     fn the_committed_scenes_parse_and_bad_ones_name_their_field() {
         for entry in std::fs::read_dir(concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes")).unwrap() {
             let path = entry.unwrap().path();
@@ -207,6 +240,22 @@ mod tests {
             (
                 good.replace("tolerance = 0.0", "tolerance = -1.0"),
                 "tolerance",
+            ),
+            (
+                good.replace("display_tolerance = 0.5", "display_tolerance = -1.0"),
+                "display_tolerance",
+            ),
+            (
+                good.replace("display_tolerance = 0.5", "display_tolerance = nan"),
+                "display_tolerance",
+            ),
+            (
+                good.replace("display_tolerance = 0.5", "display_tolerance = 300.0"),
+                "display_tolerance",
+            ),
+            (
+                good.replace("display_tolerance = 0.5", "display_tolerance = \"half\""),
+                "display_tolerance",
             ),
         ];
         let volume = include_str!("../../scenes/blobs-volume.toml");

@@ -47,6 +47,7 @@ fn valid_session(rng: &mut Rng, token: &str) -> Vec<u8> {
             Rendering {
                 shading,
                 tolerance: 0.0,
+                ..Rendering::default()
             }
         })
         .collect();

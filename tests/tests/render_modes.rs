@@ -137,6 +137,27 @@ fn bad_scenes_and_outputs_are_refused_with_the_problem_named() {
     assert!(String::from_utf8_lossy(&wrong.stderr).contains(".png or .exr"));
 }
 
+/// `--display-tolerance` overrides the scene's; a bad value is refused
+/// with the flag named, never a panic.
+#[test]
+fn bad_display_tolerances_are_refused_with_the_flag_named() {
+    let scratch = Scratch::new();
+    let out_png = scratch.path("out.png");
+    for bad in ["-1", "nan", "inf", "256", "half"] {
+        let out = render(&["--display-tolerance", bad, "-o", out_png.to_str().unwrap()]);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{bad}: accepted");
+        assert!(stderr.contains("display-tolerance"), "{bad}: {stderr}");
+        assert!(!stderr.contains("panicked"), "{bad}: {stderr}");
+    }
+    let out = render(&["--display-tolerance", "0", "-o", out_png.to_str().unwrap()]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
 /// `scene` renders to `png` as the built-in scene's X-ray does.
 fn assert_renders_as_blobs(scratch: &Scratch, scene: &std::path::Path, png: &std::path::Path) {
     let out = render(&[

@@ -167,17 +167,23 @@ fn the_float_pixel_format_carries_the_offline_renderers_floats_exactly() {
     }
 }
 
-/// The rendering of `mode`'s scene file: its shading and tolerance.
+/// The rendering of `mode`'s scene file: its shading and tolerances.
 fn mode_rendering(mode: &str) -> Rendering {
     #[derive(serde::Deserialize)]
     struct SceneRendering {
         shading: protocol::rendering::Shading,
         tolerance: f64,
+        #[serde(default = "default_display_tolerance")]
+        display_tolerance: f64,
+    }
+    fn default_display_tolerance() -> f64 {
+        protocol::rendering::DEFAULT_DISPLAY_TOLERANCE
     }
     let scene: SceneRendering = toml::from_str(&mode_scene(mode)).unwrap();
     Rendering {
         shading: scene.shading,
         tolerance: scene.tolerance,
+        display_tolerance: scene.display_tolerance,
     }
 }
 

@@ -59,6 +59,7 @@ fn volume() -> protocol::Rendering {
             ..Shading::default()
         },
         tolerance: 0.0,
+        display_tolerance: protocol::rendering::DEFAULT_DISPLAY_TOLERANCE,
     }
 }
 

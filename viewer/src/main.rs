@@ -28,8 +28,9 @@ struct Args {
     /// Headless: a JSON view to ask for first.
     #[arg(long)]
     view: Option<PathBuf>,
-    /// Headless: a JSON rendering (shading and tolerance, as
-    /// `protocol::Rendering`) to ask for first.
+    /// Headless: a JSON rendering (shading, tolerance and display_tolerance,
+    /// as `protocol::Rendering`; display_tolerance may be left out: 0.5) to
+    /// ask for first.
     #[arg(long)]
     rendering: Option<PathBuf>,
     /// Headless: ask for the float pixel format, so that EXR outputs hold
@@ -146,5 +147,63 @@ fn positive_rate(text: &str) -> Result<f64, String> {
         _ => Err(format!(
             "expected a positive number of bytes per second, got {text:?}"
         )),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `--rendering` files: one written before `display_tolerance` existed
+    /// still reads (half a step), one with it keeps it, a bad one is
+    /// refused naming the field and the file.
+    #[test]
+    fn rendering_files_with_and_without_display_tolerance_read() {
+        let dir = std::env::temp_dir().join(format!("viewer-rendering-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let read = |name: &str, text: &str| {
+            let path = dir.join(name);
+            std::fs::write(&path, text).unwrap();
+            read_json("rendering", &path, protocol::Rendering::validate)
+        };
+        let shading = r#""shading": {"mode": "mip", "step": 0.01, "exposure": 2.0}"#;
+        let old = read("old.json", &format!(r#"{{{shading}, "tolerance": 0.001}}"#)).unwrap();
+        assert_eq!(
+            old.display_tolerance,
+            protocol::rendering::DEFAULT_DISPLAY_TOLERANCE
+        );
+        assert_eq!(old.tolerance, 0.001);
+        let exact = read(
+            "exact.json",
+            &format!(r#"{{{shading}, "tolerance": 0, "display_tolerance": 0}}"#),
+        )
+        .unwrap();
+        assert_eq!(exact.display_tolerance, 0.0);
+        let coarse = read(
+            "coarse.json",
+            &format!(r#"{{{shading}, "tolerance": 0, "display_tolerance": 4}}"#),
+        )
+        .unwrap();
+        assert_eq!(coarse.display_tolerance, 4.0);
+        let bad = read(
+            "bad.json",
+            &format!(r#"{{{shading}, "tolerance": 0, "display_tolerance": -1}}"#),
+        )
+        .unwrap_err();
+        let bad = format!("{bad:#}");
+        assert!(
+            bad.contains("display_tolerance") && bad.contains("bad.json"),
+            "{bad}"
+        );
+        let typo = read(
+            "typo.json",
+            &format!(r#"{{{shading}, "tolerance": 0, "display_tolerence": 1}}"#),
+        )
+        .unwrap_err();
+        assert!(
+            format!("{typo:#}").contains("display_tolerence"),
+            "{typo:#}"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

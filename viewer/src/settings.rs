@@ -1,5 +1,5 @@
 //! The render settings panel: mode, the transfer function over the data's
-//! histogram, iso-surfaces, tolerance, image size. It edits a copy of the
+//! histogram, iso-surfaces, tolerances, image size. It edits a copy of the
 //! view and rendering being steered to; the window sends a change as a view
 //! change, which restarts the frame on every rank. Widgets keep every value
 //! in its valid range, and the window checks the result with
@@ -178,7 +178,7 @@ fn surfaces(ui: &mut egui::Ui, surfaces: &mut Vec<IsoSurface>, range: [f64; 2]) 
     changed
 }
 
-/// Method, sample step, early termination, background, tolerance.
+/// Method, sample step, early termination, background, tolerances.
 fn quality(ui: &mut egui::Ui, rendering: &mut Rendering, range: [f64; 2]) -> bool {
     let shading = &mut rendering.shading;
     let mut changed = false;
@@ -224,7 +224,32 @@ fn quality(ui: &mut egui::Ui, rendering: &mut Rendering, range: [f64; 2]) -> boo
             "data units the exact walk may deviate by: subspaces that matter less are left out",
         )
         .changed();
+    changed |= display_tolerance(ui, &mut rendering.display_tolerance);
     changed
+}
+
+/// Most 8-bit steps the display tolerance slider offers (a frame may carry
+/// more, up to `MAX_DISPLAY_TOLERANCE`, from a scene: the slider shows it
+/// and leaves it alone until dragged).
+pub const DISPLAY_TOLERANCE_SLIDER_MAX: f64 = 8.0;
+
+/// The display tolerance in 8-bit steps; true if it changed. The label
+/// has a line of its own: beside the slider it would not fit the panel.
+fn display_tolerance(ui: &mut egui::Ui, steps: &mut f64) -> bool {
+    let hover = "how far each displayed 8-bit channel may be from the exact render: \
+                 0.5 keeps every pixel within 1 of it; 0 = exact (only the data \
+                 tolerance above applies)";
+    let label = ui
+        .label("display tolerance (8-bit steps)")
+        .on_hover_text(hover);
+    ui.add(
+        egui::Slider::new(steps, 0.0..=DISPLAY_TOLERANCE_SLIDER_MAX)
+            .clamping(egui::SliderClamping::Edits)
+            .step_by(0.05),
+    )
+    .labelled_by(label.id)
+    .on_hover_text(hover)
+    .changed()
 }
 
 /// Width and height, and square presets.

@@ -1,11 +1,11 @@
 //! The window's frame status: the percentage complete, rays/s, elapsed and
-//! estimated remaining time (or the frame time when done), and a strip with
-//! one bar per render rank, its share of the frame done: the load balance,
-//! live.
+//! estimated remaining time (or the frame time when done), the tolerances
+//! the frame was rendered with, and a strip with one bar per render rank,
+//! its share of the frame done: the load balance, live.
 
 use eframe::egui;
 use protocol::assemble::FrameAssembler;
-use protocol::{FrameDone, Progress};
+use protocol::{FrameDone, Progress, Rendering};
 use std::time::Instant;
 
 /// What the status shows of one frame.
@@ -29,7 +29,17 @@ impl FrameStatus<'_> {
             frame.total(),
             frame.epoch()
         )));
-        ui.label(self.timing());
+        // One line, as tall as before: the timing, then the tolerances.
+        ui.label(format!(
+            "{}  ·  {}",
+            self.timing(),
+            tolerances(&frame.start.rendering)
+        ))
+        .on_hover_text(
+            "after the timing, the tolerances this frame was rendered with: on the \
+             display, in 8-bit steps, and in data units (the stricter one holds); \
+             exact: both are 0",
+        );
         if let Some(progress) = self.progress {
             rank_strip(ui, frame, progress);
         }
@@ -50,6 +60,48 @@ impl FrameStatus<'_> {
             progress.rays_per_second / 1e6,
             left / progress.rays_per_second
         )
+    }
+}
+
+/// The tolerances `rendering` lets the renderer use, for the status line:
+/// "±0.5 step" (display, in 8-bit steps), "±0.001 data units", both, or
+/// "exact" when both are 0.
+pub fn tolerances(rendering: &Rendering) -> String {
+    let display = rendering.display_tolerance;
+    let data = rendering.tolerance;
+    let display = (display != 0.0).then(|| {
+        let unit = if display > 1.0 { "steps" } else { "step" };
+        format!("±{} {unit}", short(display))
+    });
+    let data = (data != 0.0).then(|| format!("±{} data units", short(data)));
+    match (display, data) {
+        (None, None) => "exact".into(),
+        (Some(one), None) | (None, Some(one)) => one,
+        (Some(display), Some(data)) => format!("{display}, {data}"),
+    }
+}
+
+/// `x` with about 3 significant digits, no trailing zeros; tiny and huge
+/// magnitudes in exponent form.
+fn short(x: f64) -> String {
+    let magnitude = x.abs();
+    if !(1e-3..1e5).contains(&magnitude) {
+        let text = format!("{x:.2e}");
+        // "1.00e-9" -> "1e-9", "2.50e-4" -> "2.5e-4"
+        return match text.split_once('e') {
+            Some((mantissa, exponent)) if mantissa.contains('.') => format!(
+                "{}e{exponent}",
+                mantissa.trim_end_matches('0').trim_end_matches('.')
+            ),
+            _ => text,
+        };
+    }
+    let decimals = (2 - magnitude.log10().floor() as i32).max(0) as usize;
+    let text = format!("{x:.decimals$}");
+    if text.contains('.') {
+        text.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        text
     }
 }
 
@@ -86,4 +138,33 @@ fn rank_strip(ui: &mut egui::Ui, frame: &FrameAssembler, progress: &Progress) {
             .collect::<Vec<_>>()
             .join(", ")
     ));
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn with(tolerance: f64, display_tolerance: f64) -> String {
+        tolerances(&Rendering {
+            tolerance,
+            display_tolerance,
+            ..Rendering::default()
+        })
+    }
+
+    #[test]
+    fn the_status_names_the_frames_tolerances_or_says_exact() {
+        assert_eq!(tolerances(&Rendering::default()), "±0.5 step");
+        assert_eq!(with(0.0, 0.0), "exact");
+        assert_eq!(with(0.0, 1.0), "±1 step");
+        assert_eq!(with(0.0, 2.5), "±2.5 steps");
+        assert_eq!(with(0.0, 255.0), "±255 steps");
+        assert_eq!(with(1e-3, 0.0), "±0.001 data units");
+        assert_eq!(with(0.0125, 0.25), "±0.25 step, ±0.0125 data units");
+        assert_eq!(with(1e-9, 0.0), "±1e-9 data units");
+        assert_eq!(with(2.5e-4, 0.0), "±2.5e-4 data units");
+        assert_eq!(with(123456.0, 0.0), "±1.23e5 data units");
+        assert_eq!(with(1.0 / 3.0, 0.0), "±0.333 data units");
+        assert_eq!(with(42.0, 0.0), "±42 data units");
+    }
 }

@@ -32,6 +32,7 @@ fn volume_rendering() -> Rendering {
             ..Shading::default()
         },
         tolerance: 1e-3,
+        display_tolerance: 2.0,
     }
 }
 
@@ -303,6 +304,70 @@ proptest! {
         encode_frame(&Message::ViewChange(ViewChange { view, rendering: None }), &mut bytes).unwrap();
         let (decoded, _) = parse_frame(&bytes).unwrap().unwrap();
         prop_assert_eq!(decoded, Message::ViewChange(ViewChange { view, rendering: None }));
+    }
+}
+
+/// A rendering written without `display_tolerance` (as by a version 7
+/// peer, or by hand) decodes with half a step; one with it keeps its value;
+/// a bad one decodes (checks are `Rendering::validate`'s) and is refused
+/// there by name.
+#[test]
+fn a_rendering_without_display_tolerance_decodes_with_the_default() {
+    let view = r#"{"camera":{"eye":[2,1.5,2.5],"target":[0.5,0.5,0.5],"up":[0,1,0],"vertical_fov_deg":40},"width":4,"height":3}"#;
+    let body = |rendering: &str| {
+        let mut body = vec![kind::VIEW_CHANGE];
+        body.extend_from_slice(format!(r#"{{"view":{view},"rendering":{rendering}}}"#).as_bytes());
+        body
+    };
+    let rendering_of = |rendering: &str| match decode_body(&body(rendering)).unwrap() {
+        Message::ViewChange(ViewChange {
+            rendering: Some(rendering),
+            ..
+        }) => rendering,
+        other => panic!("{other:?}"),
+    };
+    let old = rendering_of(r#"{"shading":{"step":0.01,"exposure":2},"tolerance":0}"#);
+    assert_eq!(
+        old.display_tolerance,
+        crate::rendering::DEFAULT_DISPLAY_TOLERANCE
+    );
+    let off = rendering_of(
+        r#"{"shading":{"step":0.01,"exposure":2},"tolerance":0,"display_tolerance":0}"#,
+    );
+    assert_eq!(off.display_tolerance, 0.0);
+    let bad = rendering_of(
+        r#"{"shading":{"step":0.01,"exposure":2},"tolerance":0,"display_tolerance":-3}"#,
+    );
+    assert!(bad.validate().unwrap_err().contains("display_tolerance"));
+    let error = decode_body(&body(
+        r#"{"shading":{"step":0.01,"exposure":2},"tolerance":0,"display_tolerance":"half"}"#,
+    ))
+    .unwrap_err()
+    .to_string();
+    assert!(error.contains("malformed view change"), "{error}");
+}
+
+proptest! {
+    /// A rendering's tolerances come back bit for bit, as views do.
+    #[test]
+    fn tolerances_round_trip_bit_for_bit(
+        tolerance in 0.0f64..1e6,
+        display_tolerance in 0.0f64..=255.0,
+    ) {
+        let rendering = Rendering { tolerance, display_tolerance, ..Rendering::default() };
+        let message = Message::FrameStart(FrameStart {
+            epoch: 1,
+            view: View { camera: camera(), width: 4, height: 3, pixel_format: Default::default() },
+            rendering,
+            render_ranks: 2,
+            selector: Selector::Linear,
+        });
+        let mut bytes = BytesMut::new();
+        encode_frame(&message, &mut bytes).unwrap();
+        let (decoded, _) = parse_frame(&bytes).unwrap().unwrap();
+        let Message::FrameStart(start) = decoded else { panic!("not a frame start") };
+        prop_assert_eq!(start.rendering.tolerance.to_bits(), tolerance.to_bits());
+        prop_assert_eq!(start.rendering.display_tolerance.to_bits(), display_tolerance.to_bits());
     }
 }
 

@@ -172,6 +172,16 @@ fn hostile_frame_starts_are_refused_by_field() {
     );
     refused(
         check_frame_start,
+        with(&|s| s.rendering.display_tolerance = -1.0),
+        &["frame start: rendering: display_tolerance"],
+    );
+    refused(
+        check_frame_start,
+        with(&|s| s.rendering.display_tolerance = f64::NAN),
+        &["frame start: rendering: display_tolerance"],
+    );
+    refused(
+        check_frame_start,
         with(&|s| s.rendering.shading.step = 0.0),
         &["frame start: rendering: shading.step"],
     );

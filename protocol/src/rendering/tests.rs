@@ -28,6 +28,7 @@ fn volume() -> Rendering {
             background: [0.0; 3],
         },
         tolerance: 0.0,
+        display_tolerance: 0.25,
     }
 }
 
@@ -59,12 +60,57 @@ fn a_rendering_survives_json_and_fills_defaults() {
 }
 
 #[test]
+fn the_display_tolerance_is_half_a_step_by_default_in_json_and_in_code() {
+    assert_eq!(DEFAULT_DISPLAY_TOLERANCE, 0.5);
+    assert_eq!(
+        Rendering::default().display_tolerance,
+        DEFAULT_DISPLAY_TOLERANCE
+    );
+    assert_eq!(Rendering::default().tolerance, 0.0);
+    assert_eq!(Rendering::default().shading, Shading::default());
+    assert!(Rendering::default().validate().is_ok());
+    // JSON from before the field (protocol version 7) still parses.
+    let old = r#"{"shading": {"step": 0.01, "exposure": 2.0}, "tolerance": 0.25}"#;
+    let parsed: Rendering = serde_json::from_str(old).unwrap();
+    assert_eq!(parsed.display_tolerance, DEFAULT_DISPLAY_TOLERANCE);
+    assert_eq!(parsed.tolerance, 0.25);
+    // An explicit value, 0 included, is kept.
+    let off =
+        r#"{"shading": {"step": 0.01, "exposure": 2.0}, "tolerance": 0, "display_tolerance": 0}"#;
+    let parsed: Rendering = serde_json::from_str(off).unwrap();
+    assert_eq!(parsed.display_tolerance, 0.0);
+    assert!(parsed.is_exact());
+    assert!(!Rendering::default().is_exact());
+    // The field is written, so it travels.
+    let json = serde_json::to_string(&Rendering::default()).unwrap();
+    assert!(json.contains(r#""display_tolerance":0.5"#), "{json}");
+}
+
+#[test]
+fn display_tolerances_from_0_to_255_steps_are_accepted() {
+    for steps in [0.0, 1e-300, 0.5, 8.0, MAX_DISPLAY_TOLERANCE] {
+        let mut rendering = volume();
+        rendering.display_tolerance = steps;
+        assert!(rendering.validate().is_ok(), "{steps}");
+    }
+}
+
+#[test]
 fn every_bad_field_is_refused_by_name() {
     assert!(volume().validate().is_ok());
     type Breaker = fn(&mut Rendering);
-    let cases: [(Breaker, &str); 14] = [
+    let cases: [(Breaker, &str); 20] = [
         (|r| r.tolerance = -1.0, "tolerance"),
         (|r| r.tolerance = f64::INFINITY, "tolerance"),
+        (|r| r.display_tolerance = -1.0, "display_tolerance"),
+        (|r| r.display_tolerance = -1e-300, "display_tolerance"),
+        (|r| r.display_tolerance = f64::NAN, "display_tolerance"),
+        (|r| r.display_tolerance = f64::INFINITY, "display_tolerance"),
+        (
+            |r| r.display_tolerance = f64::NEG_INFINITY,
+            "display_tolerance",
+        ),
+        (|r| r.display_tolerance = 255.5, "display_tolerance"),
         (|r| r.shading.step = 0.0, "shading.step"),
         (|r| r.shading.step = MIN_STEP / 2.0, "shading.step"),
         (|r| r.shading.step = f64::NAN, "shading.step"),

@@ -371,6 +371,63 @@ fn settings_open() {
     );
 }
 
+/// The status names the frame's tolerances; the settings panel shows the
+/// display tolerance and leaves a value beyond its slider alone until the
+/// user changes it.
+#[test]
+fn the_status_shows_the_frames_tolerances_and_the_panel_keeps_them() {
+    let mut window = window();
+    window.connect_and_start();
+    window.complete();
+    window.settle();
+    window.harness.get_by_label_contains("±0.5 step");
+    // Another viewer asks for an exact frame: the status follows it.
+    let mut exact = frame_start();
+    exact.epoch = 2;
+    exact.rendering.display_tolerance = 0.0;
+    window.send(NetEvent::Message(Message::FrameStart(exact.clone())));
+    window.complete_of(&exact);
+    window.settle();
+    window.harness.get_by_label_contains("·  exact");
+    assert!(window
+        .harness
+        .query_all_by_label_contains("±0.5 step")
+        .next()
+        .is_none());
+    // A scene's 20 steps, beyond the slider's 8: opening the panel sends
+    // nothing and the frame's value stays.
+    let mut coarse = frame_start();
+    coarse.epoch = 3;
+    coarse.rendering.display_tolerance = 20.0;
+    window.send(NetEvent::Message(Message::FrameStart(coarse.clone())));
+    window.complete_of(&coarse);
+    window.settle();
+    window.harness.get_by_label_contains("±20 steps");
+    window.harness.get_by_label("Settings").click();
+    window.settle();
+    // The label, and the slider it names.
+    let named = window
+        .harness
+        .query_all_by_label_contains("display tolerance (8-bit steps)")
+        .count();
+    assert_eq!(named, 2);
+    assert_eq!(window.last_change_sent(), None);
+    // Another setting changed: the change carries the frame's 20 steps,
+    // not the slider's end.
+    window.harness.get_by_label("sampled").click();
+    window.settle();
+    let rendering = window
+        .last_change_sent()
+        .and_then(|change| change.rendering)
+        .expect("a rendering");
+    assert_eq!(
+        rendering.shading.method,
+        protocol::rendering::Method::Sampled
+    );
+    assert_eq!(rendering.display_tolerance, 20.0);
+    assert_eq!(rendering.tolerance, 0.0);
+}
+
 #[test]
 fn a_settings_change_sends_the_rendering_and_its_frame_restarts() {
     let mut window = window();
