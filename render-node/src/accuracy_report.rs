@@ -1,28 +1,48 @@
 //! `render-node accuracy`: speed against error, for any mode. Renders one
-//! view of a scene's sparse grid with a high-accuracy reference, the exact
-//! method, the exact method with each tolerance (and, for volume and
-//! iso-surfaces, without early ray termination), and the sampled method at
-//! several steps, and reports each one's time per frame and error against
-//! the reference: of the raw values for X-ray and MIP, of the colour
-//! channels (in [0, 1]) for volume and iso-surfaces.
+//! view of a scene's sparse grid with a reference, the exact method, the
+//! exact method with each tolerance (and, for volume and iso-surfaces,
+//! without early ray termination), and the sampled method at several steps,
+//! and reports each one's time per frame and error against the reference:
+//! of the raw values for X-ray and MIP, of the colour channels (in [0, 1])
+//! for volume and iso-surfaces. The output's second line names the
+//! reference.
 //!
-//! The reference is the exact method without early termination; for the
-//! volume mode also with a step 8 times finer than the scene's, since its
-//! sample sum is a quadrature of the emission-absorption integral. (The
-//! X-ray reference, the exact integrals, is checked against Gauss-Legendre
-//! quadrature to 1e-10 by the sparse-grid tests.)
+//! The references:
+//!
+//! - **X-ray and MIP**: [`crate::reference`], independent of the exact walk:
+//!   pointwise evaluation of the whole grid only, on the pieces between the
+//!   ray's crossings of the finest level's dyadic planes, where the
+//!   interpolant is a cubic: 3-point Gauss-Legendre per piece (exact for
+//!   cubics) for the integral, the exact maximum of the cubic through four
+//!   values per piece for MIP. So the exact method's error column is its
+//!   real error (rounding, about 1e-15 to 1e-13 of the values), and the
+//!   tolerance rows are measured against the full interpolant. (Until
+//!   2026-12-16 this was the exact method itself, and its error column was 0
+//!   by construction.)
+//! - **Volume**: the exact method without early termination and with a step
+//!   8 times finer than the scene's. Its samples come from the same walk's
+//!   cubics, so its error column measures what the step and early
+//!   termination cost, not the walk; the walk's cubics are checked against
+//!   pointwise evaluation to 1e-12 by the shading tests (exact against
+//!   sampled at the same step).
+//! - **Iso-surfaces**: the exact method without early termination (the same
+//!   roots of the walk's cubics): the exact rows measure early termination
+//!   only, so their 0 is by construction; the sampled rows' errors are real.
 //!
 //! Sampling at fine steps on fine grids takes hours per frame, so every
 //! method can render a regular subset of the pixels (every `stride`-th in x
 //! and y, the same pixels for all); the frame time is then the subset's time
 //! times `stride^2`, and is reported as such.
 
+use crate::camera::CameraRays;
 use crate::model::Model;
+use crate::reference::{trace_reference, Referenced};
 use crate::render::{default_threads, trace_rows};
 use crate::shading::{Method, Mode, Shading};
 use anyhow::Result;
 use protocol::View;
 use sparse_grid::Grid;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 /// One method's result on the chosen pixels.
@@ -74,6 +94,51 @@ pub fn run(
     })
 }
 
+/// The independent reference ([`crate::reference`]) of `mode` (X-ray or
+/// MIP) on the pixels [`run`] traces with the same `stride`, rows handed out
+/// to every core; its cost is pointwise evaluations times subspaces, as the
+/// sampled method's. `None` for the composite modes.
+pub fn reference_run(model: &Model, mode: Mode, view: &View, stride: u32) -> Result<Option<Run>> {
+    if !matches!(mode, Mode::Xray | Mode::Mip) {
+        return Ok(None);
+    }
+    let camera = CameraRays::new(view).map_err(anyhow::Error::msg)?;
+    let rows: Vec<u32> = (0..view.height).step_by(stride as usize).collect();
+    let next_row = AtomicUsize::new(0);
+    let started = Instant::now();
+    let work = || {
+        let mut done = Vec::new();
+        while let Some(&y) = rows.get(next_row.fetch_add(1, Ordering::Relaxed)) {
+            let row: Vec<Referenced> = (0..view.width)
+                .step_by(stride.max(1) as usize)
+                .map(|x| trace_reference(model, mode, &camera.ray(x, y)).expect("X-ray or MIP"))
+                .collect();
+            done.push((y, row));
+        }
+        done
+    };
+    let mut traced: Vec<(u32, Vec<Referenced>)> = std::thread::scope(|scope| {
+        let workers: Vec<_> = (0..default_threads().max(1))
+            .map(|_| scope.spawn(work))
+            .collect();
+        workers
+            .into_iter()
+            .flat_map(|w| w.join().expect("reference worker panicked"))
+            .collect()
+    });
+    let seconds = started.elapsed().as_secs_f64();
+    traced.sort_unstable_by_key(|(y, _)| *y);
+    let pixels: Vec<Referenced> = traced.into_iter().flat_map(|(_, row)| row).collect();
+    let subspaces = model.grid.num_subspaces() as u64;
+    Ok(Some(Run {
+        label: "reference (pointwise quadrature, independent of the walk)".into(),
+        values: pixels.iter().map(|p| p.value).collect(),
+        frame_seconds: seconds * (stride as f64).powi(2),
+        work: pixels.iter().map(|p| p.evaluations * subspaces).sum(),
+        pixels: pixels.len(),
+    }))
+}
+
 /// Max and RMS of `a - b`.
 pub fn errors(a: &[f64], b: &[f64]) -> (f64, f64) {
     let (mut max, mut sum) = (0.0f64, 0.0);
@@ -117,7 +182,27 @@ pub fn report(
         view.height
     );
     let mut model = Model::exact(grid);
-    let reference = run(&model, &reference_shading, view, stride, "reference".into())?;
+    let reference = match reference_run(&model, shading.mode, view, stride)? {
+        Some(reference) => {
+            println!(
+                "reference: pointwise evaluation, 3-point Gauss-Legendre (X-ray) or the exact \
+                 cubic maximum (MIP) per piece between finest-level plane crossings \
+                 (render_node::reference), independent of the exact walk"
+            );
+            reference
+        }
+        None => {
+            println!(
+                "reference: the exact method without early termination{} (the same walk's \
+                 cubics: the exact rows' errors measure the step and early termination only)",
+                match shading.mode {
+                    Mode::Volume => ", step / 8",
+                    _ => "",
+                }
+            );
+            run(&model, &reference_shading, view, stride, "reference".into())?
+        }
+    };
     let base = run(&model, &exact, view, stride, "exact".into())?;
     let mut runs = vec![];
     if shading.is_composite() {

@@ -13,6 +13,7 @@ pub mod model;
 pub mod order_report;
 pub mod preview_report;
 pub mod rank;
+pub mod reference;
 pub mod render;
 pub mod scene;
 pub mod shading;
