@@ -72,6 +72,10 @@ struct RenderArgs {
         value_parser = parse_display_tolerance
     )]
     display_tolerance: Option<f64>,
+    /// Walk every ray over the whole cube's subspace tables instead of the
+    /// local (per brick) ones: the walk before local tables, to compare.
+    #[arg(long)]
+    global_walk: bool,
 }
 
 #[derive(clap::Args, Debug)]
@@ -224,7 +228,7 @@ fn render(args: &RenderArgs) -> Result<()> {
         .map_or_else(render_node::render::default_threads, |t| t as usize);
     // The model is built from the scene and prepared for its rendering,
     // both tolerances included (`Scene::build_model`, `Model::prepare`).
-    render_node::render::render_to_file(&scene, &args.output, threads)
+    render_node::render::render_to_file(&scene, &args.output, threads, args.global_walk)
 }
 
 /// A scene file, or the built-in scene.

@@ -1,15 +1,27 @@
-//! A dataset ready to render: the sparse grid and the subspaces the scene's
-//! tolerance keeps for the exact walk ("model only what a scene needs").
+//! A dataset ready to render: the sparse grid and the subspaces the
+//! rendering's tolerances keep for the exact walk, brick by brick ("model
+//! only what a scene needs", per region).
+
+mod tolerance;
 
 use crate::camera::{Ray, WorldBox};
-use sparse_grid::{Grid, RaySegments, RayTables};
+use sparse_grid::{Grid, LocalTables, LocalWalk, RaySegments, RayTables, Segment};
+
+pub use tolerance::pointwise_tolerance;
 
 pub struct Model {
     /// A regular or an adaptive grid, in any basis.
     pub grid: Grid,
-    /// The subspaces exact rays walk: those whose surpluses can change the
-    /// field by more than the tolerance, all together.
+    /// The subspaces the global walk keeps: those whose surpluses can
+    /// change the field by more than the tolerance anywhere, all together.
     pub tables: RayTables,
+    /// The local tables the exact walk uses (`None`: the global walk over
+    /// `tables`, kept to compare against).
+    pub local: Option<LocalTables>,
+    /// Data units the current walk may be off the full interpolant by.
+    pub tolerance: f64,
+    /// Seconds it took to build the local tables.
+    pub local_build_seconds: f64,
     /// A bound on `|f|` anywhere ([`Grid::magnitude_bound`]): the
     /// scale of tolerances relative to the data.
     pub magnitude: f64,
@@ -74,22 +86,83 @@ impl Model {
         counts
     }
 
-    /// Keeps, from now on, the subspaces that matter above `tolerance`.
+    /// Keeps, from now on, the subspaces that matter above `tolerance`
+    /// (data units, pointwise): per brick with local tables, else over the
+    /// whole cube.
     pub fn set_tolerance(&mut self, tolerance: f64) {
-        self.tables = self.grid.ray_tables(tolerance);
+        if tolerance == self.tolerance {
+            return;
+        }
+        self.tolerance = tolerance;
+        match &mut self.local {
+            Some(local) => local.select(tolerance),
+            None => self.tables = self.grid.ray_tables(tolerance),
+        }
+    }
+
+    /// Selects what the exact walk keeps for `rendering`: the stricter of
+    /// its tolerance in data units and the pointwise tolerance its display
+    /// tolerance allows ([`pointwise_tolerance`]). Cheap when that did not
+    /// change.
+    pub fn prepare(&mut self, rendering: &protocol::Rendering) {
+        self.set_tolerance(pointwise_tolerance(rendering, &self.world));
     }
 
     /// Keeps every subspace that matters above `tolerance` (data units;
-    /// 0 keeps every subspace with a nonzero surplus).
+    /// 0 keeps every subspace with a nonzero surplus), with local tables.
     pub fn new(grid: impl Into<Grid>, tolerance: f64) -> Self {
         let grid = grid.into();
+        let started = std::time::Instant::now();
+        let mut local = grid.local_tables();
+        let local_build_seconds = started.elapsed().as_secs_f64();
+        local.select(tolerance);
         let tables = grid.ray_tables(tolerance);
         let magnitude = grid.magnitude_bound();
         Self {
             grid,
             tables,
+            local: Some(local),
+            tolerance,
+            local_build_seconds,
             magnitude,
             world: WorldBox::default(),
+        }
+    }
+
+    /// From now on walks over the whole cube's tables, as before local
+    /// tables (to compare against them).
+    pub fn use_global_walk(&mut self) {
+        if self.local.take().is_some() {
+            self.tables = self.grid.ray_tables(self.tolerance);
+        }
+    }
+
+    /// Bound on how far the walk is off the full interpolant, anywhere.
+    pub fn error_bound(&self) -> f64 {
+        match &self.local {
+            Some(local) => local.error_bound(),
+            None => self.tables.error_bound(),
+        }
+    }
+
+    /// What the walk keeps, in words: for reports.
+    pub fn describe_walk(&self) -> String {
+        match &self.local {
+            Some(local) => format!(
+                "local walk: {} bricks ({:.2} B/point, built in {:.2} s), {:.0} of {:.0} subspaces kept per brick, {} distinct sets, error bound {:.1e}",
+                local.bricks(),
+                local.bound_bytes() as f64 / self.grid.num_points() as f64,
+                self.local_build_seconds,
+                local.mean_kept(),
+                local.mean_present(),
+                local.distinct_sets(),
+                local.error_bound()
+            ),
+            None => format!(
+                "global walk: {} subspaces kept (error bound {:.1e})",
+                self.tables.kept_subspaces(),
+                self.tables.error_bound()
+            ),
         }
     }
 
@@ -100,14 +173,68 @@ impl Model {
 
     /// The exact segments of `ray` (in grid coordinates) over
     /// `[enter, leave]`, through the kept subspaces.
-    pub fn walk(&self, ray: &Ray, enter: f64, leave: f64) -> RaySegments<'_> {
-        self.grid.ray_segments_with(
-            &self.tables,
-            ray.origin.to_array(),
-            ray.direction.to_array(),
-            enter,
-            leave,
-        )
+    pub fn walk(&self, ray: &Ray, enter: f64, leave: f64) -> Walk<'_> {
+        let (o, d) = (ray.origin.to_array(), ray.direction.to_array());
+        let Some(local) = &self.local else {
+            return Walk::Global(
+                self.grid
+                    .ray_segments_with(&self.tables, o, d, enter, leave),
+            );
+        };
+        match self.grid.uniform_walk(local, o, d, enter, leave) {
+            Some(uniform) => Walk::Global(uniform),
+            None => Walk::Local(self.grid.local_walk(local, o, d, enter, leave)),
+        }
+    }
+
+    /// As [`Model::walk`], skipping the bricks whose value range
+    /// `invisible` rules out (with local tables; see
+    /// [`LocalWalk::skipping`]).
+    pub fn walk_skipping<'g>(
+        &'g self,
+        ray: &Ray,
+        enter: f64,
+        leave: f64,
+        invisible: &'g dyn Fn(f64, f64) -> bool,
+    ) -> Walk<'g> {
+        let (o, d) = (ray.origin.to_array(), ray.direction.to_array());
+        match &self.local {
+            Some(local) => Walk::Local(
+                self.grid
+                    .local_walk(local, o, d, enter, leave)
+                    .skipping(invisible),
+            ),
+            None => self.walk(ray, enter, leave),
+        }
+    }
+}
+
+/// A ray's segments by either walk.
+// One lives on the stack per ray; boxing the larger would allocate per ray.
+#[allow(clippy::large_enum_variant)]
+pub enum Walk<'g> {
+    Local(LocalWalk<'g>),
+    Global(RaySegments<'g>),
+}
+
+impl Walk<'_> {
+    /// Subspace terms computed so far: the walk's deterministic cost.
+    pub fn work(&self) -> u64 {
+        match self {
+            Walk::Local(w) => w.work(),
+            Walk::Global(w) => w.work(),
+        }
+    }
+}
+
+impl Iterator for Walk<'_> {
+    type Item = Segment;
+
+    fn next(&mut self) -> Option<Segment> {
+        match self {
+            Walk::Local(w) => w.next(),
+            Walk::Global(w) => w.next(),
+        }
     }
 }
 

@@ -104,10 +104,19 @@ pub fn trace_rows(
 /// `render-node render`: renders `scene` with a progress bar and writes
 /// `output` by its extension, PNG (the display) or EXR (floats: the raw
 /// values of X-ray and MIP, the composited colours otherwise); prints a
-/// one-line summary.
-pub fn render_to_file(scene: &Scene, output: &Path, threads: usize) -> Result<()> {
+/// one-line summary. `global_walk` walks over the whole cube's tables
+/// instead of the local ones (to compare against them).
+pub fn render_to_file(
+    scene: &Scene,
+    output: &Path,
+    threads: usize,
+    global_walk: bool,
+) -> Result<()> {
     let format = Format::of(output)?;
-    let model = scene.build_model()?;
+    let mut model = scene.build_model()?;
+    if global_walk {
+        model.use_global_walk();
+    }
     let bar = indicatif::ProgressBar::new(scene.view.height as u64).with_style(
         indicatif::ProgressStyle::with_template(
             "{elapsed_precise} [{bar:40}] {pos}/{len} rows, eta {eta}",
@@ -132,15 +141,14 @@ pub fn render_to_file(scene: &Scene, output: &Path, threads: usize) -> Result<()
         .iter()
         .fold((f64::MAX, f64::MIN), |(lo, hi), &v| (lo.min(v), hi.max(v)));
     println!(
-        "{}: {}x{} in {:.2} s on {threads} threads; values {low:.6e}..{high:.6e}; {:?} {:?}, {} subspaces kept (error bound {:.1e}); wrote {}",
+        "{}: {}x{} in {:.2} s on {threads} threads; values {low:.6e}..{high:.6e}; {:?} {:?}, {}; wrote {}",
         scene.description(),
         frame.width,
         frame.height,
         started.elapsed().as_secs_f64(),
         scene.shading.mode,
         scene.shading.method,
-        model.tables.kept_subspaces(),
-        model.tables.error_bound(),
+        model.describe_walk(),
         output.display()
     );
     Ok(())

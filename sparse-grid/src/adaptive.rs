@@ -283,6 +283,14 @@ impl AdaptiveGrid {
             .map_or(0.0, |&p| self.coefficients[p])
     }
 
+    /// Every point with its subspace's number (as
+    /// [`AdaptiveGrid::subspace_bounds`] numbers them) and its coefficient.
+    pub(crate) fn points_by_subspace(&self) -> impl Iterator<Item = (usize, GridPoint, f64)> + '_ {
+        (self.subspaces.iter().enumerate()).flat_map(move |(s, present)| {
+            (present.positions.values()).map(move |&p| (s, self.points[p], self.coefficients[p]))
+        })
+    }
+
     /// The subspaces present (their offset is their number, as
     /// [`AdaptiveGrid::surplus_in`] takes it) and per subspace its largest
     /// `|surplus|` times its basis functions' peak: a bound on its share of

@@ -43,5 +43,7 @@ pub use adaptive::{AdaptiveError, AdaptiveGrid};
 pub use basis::Basis;
 pub use error::GridError;
 pub use grid::Grid;
-pub use ray::{Crossing, LevelCrossings, RaySegments, RayTables, Segment};
+pub use ray::{
+    Crossing, LevelCrossings, LocalOptions, LocalTables, LocalWalk, RaySegments, RayTables, Segment,
+};
 pub use regular::{GridPoint, RegularGrid, Subspace, DIM, MAX_LEVEL};

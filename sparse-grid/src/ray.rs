@@ -30,7 +30,9 @@ use crate::regular::{RegularGrid, Subspace, DIM};
 use crate::AdaptiveGrid;
 
 mod level_set;
+mod local;
 pub use level_set::{Crossing, LevelCrossings};
+pub use local::{LocalOptions, LocalTables, LocalWalk, DEFAULT_MIN_DEPTH};
 
 /// Crossings between two full recomputations of the current cubic.
 pub const REFRESH_CROSSINGS: u32 = 128;
@@ -121,7 +123,7 @@ fn quadratic_roots(a: f64, b: f64, c: f64) -> [f64; 2] {
 /// What a crossing needs of one subspace, inline: its slots, where its
 /// surpluses start, and the shifts of its packed index.
 #[derive(Clone, Copy, Debug)]
-struct Term {
+pub(crate) struct Term {
     offset: usize,
     slot: [u8; DIM],
     /// Bit positions of dimensions 1 and 2 in the packed index.
@@ -154,56 +156,93 @@ impl Term {
 /// offset plus its packed index), or an adaptive grid's subspaces (a term's
 /// offset is its subspace's number; a missing point has surplus 0).
 #[derive(Clone, Copy, Debug)]
-enum Surpluses<'g> {
+pub(crate) enum Surpluses<'g> {
     Compact(&'g [f64]),
     Adaptive(&'g AdaptiveGrid),
 }
 
-/// The subspaces a walk uses, arranged for it: every kept subspace, and per
-/// dimension the kept subspaces ordered by `l_j` from finest to coarsest, so
-/// that "every subspace with `l_j >= L`" is a prefix. With some subspaces
-/// left out ([`RegularGrid::ray_tables`]), a dimension's finest kept level
-/// can drop below the grid's, and the walk then crosses only the planes of
-/// that coarser resolution.
-#[derive(Clone, Debug)]
-pub struct RayTables {
-    all: Vec<Term>,
-    by_level: [Vec<Term>; DIM],
+/// Which subspaces a walk keeps, as positions in a list of [`Term`]s,
+/// arranged for it: every kept subspace, and per dimension the kept
+/// subspaces ordered by `l_j` from finest to coarsest, so that "every
+/// subspace with `l_j >= L`" is a prefix. With some subspaces left out, a
+/// dimension's finest kept level can drop below the grid's, and the walk
+/// then crosses only the planes of that coarser resolution. Positions are
+/// `u16` (a grid has fewer than `(MAX_LEVEL + 2)^3` subspaces), so the
+/// local tables of many bricks stay small.
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct Kept {
+    all: Vec<u16>,
+    by_level: [Vec<u16>; DIM],
     /// `prefix[j][L]`: how many kept subspaces have `l_j >= L`.
-    prefix: [Vec<u32>; DIM],
+    prefix: [Vec<u16>; DIM],
     /// Per dimension, the finest kept level (0 if nothing is kept).
     finest: [u32; DIM],
     /// Whether a kept subspace has a boundary slot (level 0).
     boundary: bool,
+}
+
+impl Kept {
+    /// The terms at `kept` (positions in `terms`, in the order refreshes
+    /// add them up).
+    pub(crate) fn new(terms: &[Term], kept: Vec<u16>) -> Self {
+        let level = |t: u16, j: usize| terms[t as usize].level(j);
+        let finest = std::array::from_fn(|j| kept.iter().map(|&t| level(t, j)).max().unwrap_or(0));
+        let by_level = std::array::from_fn(|j| {
+            let mut order = kept.clone();
+            order.sort_by_key(|&t| std::cmp::Reverse(level(t, j)));
+            order
+        });
+        let prefix = std::array::from_fn(|j| {
+            (0..=finest[j] + 1)
+                .map(|l| kept.iter().filter(|&&t| level(t, j) >= l).count() as u16)
+                .collect()
+        });
+        Self {
+            boundary: kept.iter().any(|&t| (0..DIM).any(|j| level(t, j) == 0)),
+            all: kept,
+            by_level,
+            prefix,
+            finest,
+        }
+    }
+
+    pub(crate) fn len(&self) -> usize {
+        self.all.len()
+    }
+
+    /// Bytes on the heap.
+    pub(crate) fn heap_bytes(&self) -> usize {
+        2 * (self.all.len() * (1 + DIM) + self.prefix.iter().map(Vec::len).sum::<usize>())
+    }
+}
+
+/// The subspaces a walk uses over the whole cube ([`Kept`] of one list of
+/// terms), and the bound that leaving the others out costs.
+#[derive(Clone, Debug)]
+pub struct RayTables {
+    terms: Vec<Term>,
+    kept: Kept,
     /// Bound on `|f - f_kept|` anywhere: the sum over left-out subspaces of
     /// their largest surplus (one basis function per subspace is nonzero at
     /// a point, and it is at most 1).
     bound: f64,
 }
 
+/// One [`Term`] per subspace, in the grid's order.
+pub(crate) fn terms_of(subspaces: &[Subspace]) -> Vec<Term> {
+    subspaces.iter().map(Term::new).collect()
+}
+
 impl RayTables {
     pub(crate) fn new(subspaces: &[Subspace], keep: impl Fn(usize) -> bool, bound: f64) -> Self {
-        let all: Vec<Term> = (0..subspaces.len())
+        let terms = terms_of(subspaces);
+        let kept = (0..subspaces.len())
             .filter(|&s| keep(s))
-            .map(|s| Term::new(&subspaces[s]))
+            .map(|s| s as u16)
             .collect();
-        let finest = std::array::from_fn(|j| all.iter().map(|t| t.level(j)).max().unwrap_or(0));
-        let by_level = std::array::from_fn(|j| {
-            let mut terms = all.clone();
-            terms.sort_by_key(|t| std::cmp::Reverse(t.level(j)));
-            terms
-        });
-        let prefix = std::array::from_fn(|j| {
-            (0..=finest[j] + 1)
-                .map(|l| all.iter().filter(|t| t.level(j) >= l).count() as u32)
-                .collect()
-        });
         Self {
-            boundary: all.iter().any(|t| (0..DIM).any(|j| t.level(j) == 0)),
-            all,
-            by_level,
-            prefix,
-            finest,
+            kept: Kept::new(&terms, kept),
+            terms,
             bound,
         }
     }
@@ -214,12 +253,12 @@ impl RayTables {
     }
 
     pub fn kept_subspaces(&self) -> usize {
-        self.all.len()
+        self.kept.len()
     }
 
     /// Per dimension, the finest level a walk resolves.
     pub fn finest_levels(&self) -> [u32; DIM] {
-        self.finest
+        self.kept.finest
     }
 
     /// Tables that leave out the subspaces with the smallest `bounds`
@@ -276,7 +315,7 @@ impl AdaptiveGrid {
         RaySegments::new(
             self.basis(),
             surpluses,
-            tables,
+            (&tables.terms, &tables.kept),
             origin,
             direction,
             [enter, leave],
@@ -330,7 +369,8 @@ struct Axis {
 pub struct RaySegments<'g> {
     basis: Basis,
     surpluses: Surpluses<'g>,
-    tables: &'g RayTables,
+    terms: &'g [Term],
+    kept: &'g Kept,
     /// The ray re-based at its entry: `x(s') = origin + s' direction`.
     origin: [f64; DIM],
     direction: [f64; DIM],
@@ -381,7 +421,7 @@ impl RegularGrid {
         RaySegments::new(
             self.basis(),
             surpluses,
-            tables,
+            (&tables.terms, &tables.kept),
             origin,
             direction,
             [enter, leave],
@@ -390,10 +430,10 @@ impl RegularGrid {
 }
 
 impl<'g> RaySegments<'g> {
-    fn new(
+    pub(crate) fn new(
         basis: Basis,
         surpluses: Surpluses<'g>,
-        tables: &'g RayTables,
+        (terms, kept): (&'g [Term], &'g Kept),
         origin: [f64; DIM],
         direction: [f64; DIM],
         [enter, leave]: [f64; 2],
@@ -402,11 +442,12 @@ impl<'g> RaySegments<'g> {
         let mut walk = RaySegments {
             basis,
             surpluses,
-            tables,
+            terms,
+            kept,
             origin: based,
             direction,
             per_cell: std::array::from_fn(|j| {
-                1.0 / ((1u64 << tables.finest[j]) as f64 * direction[j])
+                1.0 / ((1u64 << kept.finest[j]) as f64 * direction[j])
             }),
             entry: enter,
             start: 0.0,
@@ -446,7 +487,7 @@ impl RaySegments<'_> {
 
     /// The finest level resolved along `j`.
     fn finest(&self, j: usize) -> u32 {
-        self.tables.finest[j]
+        self.kept.finest[j]
     }
 
     /// The cell the ray starts in along `j` and every slot's factor there,
@@ -492,7 +533,7 @@ impl RaySegments<'_> {
             };
             self.pieces[j][slot as usize] = self.piece(j, slot, cell, 0.0, value);
         }
-        if self.tables.boundary {
+        if self.kept.boundary {
             let x = self.origin[j].clamp(0.0, 1.0);
             self.pieces[j][LEFT as usize] = self.piece(j, LEFT, cell, 0.0, 1.0 - x);
             self.pieces[j][RIGHT as usize] = self.piece(j, RIGHT, cell, 0.0, x);
@@ -559,7 +600,8 @@ impl RaySegments<'_> {
 
     fn refresh_with(&mut self, surplus: impl Fn(&Term, [usize; DIM]) -> f64) {
         let mut cubic = [0.0; 4];
-        for term in &self.tables.all {
+        for &t in &self.kept.all {
+            let term = &self.terms[t as usize];
             let [a, b, c] =
                 std::array::from_fn(|j| self.pieces[j][term.slot[j] as usize].at(self.start));
             let q = quadratic(a, b);
@@ -571,7 +613,7 @@ impl RaySegments<'_> {
         }
         self.cubic = cubic;
         self.since_refresh = 0;
-        self.work += self.tables.all.len() as u64;
+        self.work += self.kept.all.len() as u64;
     }
 
     /// Moves the cubic's origin forward by `delta` (a Taylor shift).
@@ -636,11 +678,12 @@ impl RaySegments<'_> {
             1 => (0, 2),
             _ => (0, 1),
         };
-        let tables = self.tables;
-        let changed = tables.prefix[j][plane_level as usize] as usize;
+        let (terms, kept) = (self.terms, self.kept);
+        let changed = kept.prefix[j][plane_level as usize] as usize;
         self.work += changed as u64;
         let mut added = [0.0; 3];
-        for term in &tables.by_level[j][..changed] {
+        for &t in &kept.by_level[j][..changed] {
+            let term = &terms[t as usize];
             // The factor along j is continuous at the crossing, so the
             // subspace's term changes by (new slope x new surplus - old
             // slope x old surplus) u times the other two factors.

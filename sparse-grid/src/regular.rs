@@ -53,7 +53,7 @@ impl Subspace {
     }
 
     /// Inverse of [`Subspace::local_position`].
-    fn index_at(&self, mut position: usize) -> [u32; DIM] {
+    pub(crate) fn index_at(&self, mut position: usize) -> [u32; DIM] {
         let mut index = [0u32; DIM];
         for (i, &s) in index.iter_mut().zip(&self.slot) {
             let bits = slot_bits(s);

@@ -265,3 +265,71 @@ fn a_bad_rendering_file_is_refused_by_the_viewer_with_the_field_named() {
         assert!(stderr.contains(named), "{named}: {stderr}");
     }
 }
+
+/// The local walk end to end on an adaptive grid that only it can render
+/// in time: `genz_discontinuous` refined to level 20 (31 k points; the
+/// global walk needs ~5 s a ray). A job with two render ranks streams a
+/// complete frame to the headless viewer, and its floats are bit for bit
+/// those of `render-node render` of the same scene.
+#[test]
+fn an_adaptive_grid_refined_to_level_20_streams_the_offline_frame() {
+    let scratch = Scratch::new();
+    let grid = scratch.path("genz-adaptive.sgrid");
+    let built = std::process::Command::new(bin("sgrid"))
+        .args([
+            "build",
+            "--function",
+            "genz_discontinuous",
+            "--basis",
+            "linearBoundary",
+        ])
+        .args(["--adaptive", "--tolerance", "1e-2", "-o"])
+        .arg(&grid)
+        .output()
+        .unwrap();
+    let said = String::from_utf8_lossy(&built.stdout);
+    assert!(
+        said.contains("finest level 20"),
+        "{said}{}",
+        String::from_utf8_lossy(&built.stderr)
+    );
+    let text = mode_scene("xray")
+        .replace(
+            "function = \"blobs\"",
+            &format!("dataset = {:?}", grid.to_str().unwrap()),
+        )
+        .replace("exposure = 6.0", "exposure = 0.05");
+    let text = text
+        .lines()
+        .filter(|l| !l.starts_with("level = "))
+        .collect::<Vec<_>>()
+        .join("\n");
+    assert!(text.contains("dataset"), "{text}");
+    let scene = scratch.path("genz-adaptive.toml");
+    std::fs::write(&scene, &text).unwrap();
+    let mut job = Job::start(&JobSpec {
+        render_ranks: 2,
+        relay_args: &["--scene", scene.to_str().unwrap()],
+        ..Default::default()
+    })
+    .unwrap();
+    let exr = scratch.path("streamed.exr");
+    let png = scratch.path("streamed.png");
+    let result = headless(&job, &["--float", "-o", png.to_str().unwrap()], &exr).unwrap();
+    let stdout = String::from_utf8_lossy(&result.stdout);
+    assert!(result.status.success(), "{stdout}\n{}", job.stderr());
+    assert!(job.stop().unwrap().success(), "{}", job.stderr());
+    let streamed = read_exr(&exr).1;
+    let offline = offline_exr_of(&scratch, "genz-adaptive", &text);
+    assert_eq!(streamed.len(), offline.len());
+    assert!(
+        same_bits(&streamed, &offline),
+        "streamed floats differ from the offline EXR"
+    );
+    // Not a blank frame: the field's jump shows.
+    let values: Vec<f32> = streamed.iter().map(|p| p[0]).collect();
+    let (low, high) = values
+        .iter()
+        .fold((f32::MAX, f32::MIN), |(l, h), &v| (l.min(v), h.max(v)));
+    assert!(high > 10.0 * low.max(1e-3), "{low}..{high}");
+}

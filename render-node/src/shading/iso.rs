@@ -52,7 +52,12 @@ pub fn trace(shading: &Shading, model: &Model, ray: &Ray, enter: f64, leave: f64
                 .map(|surface| LevelCrossings::new(surface.value, touch))
                 .collect();
             let mut crossings: Vec<Crossing> = Vec::new();
-            let mut walk = model.walk(ray, enter, leave);
+            // Empty-space skipping: a brick whose values stay clear of
+            // every iso-value (by more than a touch) holds no hit.
+            let invisible = |low: f64, high: f64| {
+                (surfaces.iter()).all(|s| s.value < low - touch || s.value > high + touch)
+            };
+            let mut walk = model.walk_skipping(ray, enter, leave, &invisible);
             let mut opaque = false;
             for segment in walk.by_ref() {
                 for (surface, finder) in finders.iter_mut().enumerate() {

@@ -43,7 +43,7 @@ pub struct Traced {
 /// ray is traced with them is this crate's).
 pub trait Trace {
     /// What `world_ray` shows. The exact method walks the subspaces `model`
-    /// keeps, so it is within `model.tables.error_bound()` of the full
+    /// keeps, so it is within `model.error_bound()` of the full
     /// interpolant pointwise (times the chord length for an integral); the
     /// sampled method evaluates the whole grid.
     fn trace(&self, model: &Model, world_ray: &Ray) -> Traced;

@@ -36,7 +36,10 @@ pub fn trace(shading: &Shading, model: &Model, ray: &Ray, enter: f64, leave: f64
             taken * model.grid.num_subspaces() as u64
         }
         Method::Exact => {
-            let mut walk = model.walk(ray, enter, leave);
+            // Empty-space skipping: a brick whose values all map to zero
+            // density adds nothing, as a segment of them would not.
+            let invisible = |low, high| transfer::max_density(&shading.transfer, low, high) == 0.0;
+            let mut walk = model.walk_skipping(ray, enter, leave, &invisible);
             let (mut k, mut evaluated) = (0, 0);
             for segment in walk.by_ref() {
                 // This segment's samples; the last segment takes any that

@@ -326,6 +326,15 @@ fn run(args: Args) -> Result<(), String> {
                 }
             }
             println!("  values     {low:.6e} .. {high:.6e} at the grid points");
+            let started = std::time::Instant::now();
+            let local = grid.local_tables();
+            println!(
+                "  local      {} bricks, {:.0} subspaces present per brick; {:.2} bytes per point, built in {:.2} s (the ray walk's local tables)",
+                local.bricks(),
+                local.mean_present(),
+                local.bound_bytes() as f64 / grid.num_points().max(1) as f64,
+                started.elapsed().as_secs_f64()
+            );
             let points = grid.points();
             println!("  surpluses per level |l|_1 (level 0 counted as 1): points, largest |surplus|, RMS surplus");
             let finest = points

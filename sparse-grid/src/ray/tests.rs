@@ -3,10 +3,10 @@ use crate::analytic;
 use crate::{AdaptiveGrid, Basis};
 
 /// A small deterministic generator (SplitMix64) so failures repeat.
-struct Random(u64);
+pub(crate) struct Random(pub(crate) u64);
 
 impl Random {
-    fn next(&mut self) -> f64 {
+    pub(crate) fn next(&mut self) -> f64 {
         self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
         let mut z = self.0;
         z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
@@ -14,13 +14,13 @@ impl Random {
         ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
     }
 
-    fn point(&mut self) -> [f64; 3] {
+    pub(crate) fn point(&mut self) -> [f64; 3] {
         [self.next(), self.next(), self.next()]
     }
 }
 
 /// The parameter interval of `o + s d` inside the unit cube.
-fn clip(o: [f64; 3], d: [f64; 3]) -> Option<(f64, f64)> {
+pub(crate) fn clip(o: [f64; 3], d: [f64; 3]) -> Option<(f64, f64)> {
     let (mut enter, mut leave) = (f64::NEG_INFINITY, f64::INFINITY);
     for j in 0..3 {
         if d[j] == 0.0 {
@@ -78,7 +78,7 @@ fn check_ray(
     segments
 }
 
-fn random_ray(random: &mut Random) -> ([f64; 3], [f64; 3]) {
+pub(crate) fn random_ray(random: &mut Random) -> ([f64; 3], [f64; 3]) {
     let a = random.point().map(|c| 1.4 * c - 0.2);
     let b = random.point().map(|c| 1.4 * c - 0.2);
     (a, std::array::from_fn(|j| b[j] - a[j]))
@@ -232,7 +232,7 @@ fn a_segment_count_matches_the_planes_crossed() {
 
 /// Rays in dyadic planes, through vertices, along grid lines, grazing
 /// faces and edges, and starting inside.
-const HARD_RAYS: [([f64; 3], [f64; 3]); 8] = [
+pub(crate) const HARD_RAYS: [([f64; 3], [f64; 3]); 8] = [
     // In the dyadic plane z = 1/2, and in z = 3/8.
     ([-0.5, 0.2, 0.5], [1.0, 0.3, 0.0]),
     ([-0.5, 0.2, 0.375], [1.0, 0.31, 0.0]),
@@ -453,7 +453,7 @@ fn a_zero_field_keeps_no_subspace_and_walks_as_one_zero_segment() {
 
 /// A smooth field that is far from zero on the whole boundary, so that the
 /// boundary functions of linearBoundary and modlinear carry weight.
-fn tilted(x: [f64; 3]) -> f64 {
+pub(crate) fn tilted(x: [f64; 3]) -> f64 {
     1.0 + 0.5 * x[0] - 0.3 * x[1] * x[2] + 0.2 * (4.0 * x[2]).sin() + 0.5 * analytic::blobs(x)
 }
 

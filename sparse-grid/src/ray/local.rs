@@ -1,0 +1,931 @@
+//! Local subspace tables: the walk of [`super`] made local, so that a ray
+//! costs what the detail it meets costs.
+//!
+//! The cube is cut into bricks by a k-d tree of dyadic boxes (each split
+//! halves a box along one dimension). Per brick, every subspace with a
+//! point whose support meets the brick has a *local bound*: its largest
+//! `|surplus|` times its basis functions' peak there. One subspace's
+//! functions have disjoint supports per dimension, so at any point of the
+//! brick the subspace adds at most that much to the field. A tolerance
+//! leaves out, per brick, the subspaces with the smallest local bounds
+//! whose sum stays within it, so the walk differs from the full interpolant
+//! by at most that sum at every point of the brick ([`LocalTables::error_bound`]).
+//! A subspace with no point there (adaptive grids) or only zero surpluses
+//! costs nothing in that brick, also at tolerance 0, which stays exact.
+//!
+//! Where the tree splits: a box is split along the dimension that lowers a
+//! random ray's expected walk cost the most. For isotropic random lines
+//! through a convex box of volume `V` and surface `S`, the mean extent of
+//! a chord along every axis is `2V/S`, and a line that meets a box meets a
+//! sub-box with probability `S_sub / S` (Cauchy-Crofton); so a subspace of
+//! level `l_j` costs about `2V/S 2^l_j` updates per dimension, plus one
+//! term in the refresh when a ray enters the brick. Boxes are split best
+//! first (largest gain times `S`) until no split gains [`SPLIT_GAIN`] or the
+//! bricks reach their budget. Every tree starts from a uniform grid of
+//! `2^min_depth` bricks per side, because a tolerance (not known when the
+//! tree is built) needs them even where every subspace is present.
+//!
+//! The walk ([`LocalWalk`]) goes from brick to brick along the ray; runs of
+//! bricks that keep the same subspaces are walked as one, so where every
+//! subspace is kept the walk is today's global one, bit for bit. Entering a
+//! brick with other tables starts a fresh [`RaySegments`] there: the cubic
+//! is recomputed from scratch (the same local coordinates and refresh as
+//! the global walk), which costs one term per kept subspace.
+
+use super::{terms_of, Kept, RaySegments, Segment, Surpluses, Term};
+use crate::basis::Basis;
+use crate::{AdaptiveGrid, Grid, GridPoint, RegularGrid, Subspace, DIM, MAX_LEVEL};
+use std::collections::{BinaryHeap, HashMap};
+
+/// Bricks per side of the uniform start: `2^DEFAULT_MIN_DEPTH`.
+pub const DEFAULT_MIN_DEPTH: u32 = 4;
+
+/// A split is made only if it lowers the expected cost of a ray through
+/// the box to this fraction or less.
+pub const SPLIT_GAIN: f64 = 0.85;
+
+/// Cost of a refresh per kept term, in units of a crossing's update.
+const REFRESH_COST: f64 = 1.5;
+/// Cost of crossing one plane, besides its updates.
+const CROSSING_COST: f64 = 2.0;
+
+/// Positions along a dimension in units of `2^-MAX_LEVEL`.
+const UNIT: u32 = MAX_LEVEL;
+
+/// Bounds are stored as `scale 2^(-code / 8)`, rounded up: one byte each.
+const CODE_STEPS_PER_OCTAVE: f64 = 8.0;
+
+/// A k-d tree node: a split of its box along `dim` at `mid` (children at
+/// `next` and `next + 1`), or a leaf (`dim == LEAF`, `next` its number).
+#[derive(Clone, Copy, Debug)]
+struct Node {
+    mid: f64,
+    next: u32,
+    dim: u8,
+}
+
+const LEAF: u8 = u8::MAX;
+
+/// One subspace present in a brick, with its local bound's code.
+#[derive(Clone, Copy, Debug)]
+struct Entry {
+    term: u16,
+    code: u8,
+}
+
+/// The local subspace tables of one grid: the tree, each brick's local
+/// bounds, and what the current tolerance keeps in each brick.
+#[derive(Clone, Debug)]
+pub struct LocalTables {
+    terms: Vec<Term>,
+    nodes: Vec<Node>,
+    /// Per brick `b`, its entries are `entries[starts[b]..starts[b + 1]]`,
+    /// by term.
+    starts: Vec<u32>,
+    entries: Vec<Entry>,
+    /// Per brick, its side along each dimension is `2^-level`.
+    levels: Vec<[u8; DIM]>,
+    /// Per brick, bounds on the interpolant's values there (see
+    /// [`LocalTables::brick_range`]).
+    ranges: Vec<[f64; 2]>,
+    /// Decoding of entry codes: the largest bound of any point.
+    scale: f64,
+    /// Per brick, its kept set (index into `kept`) and the sum of the
+    /// bounds it leaves out, for the current tolerance.
+    brick_kept: Vec<u32>,
+    brick_bound: Vec<f64>,
+    kept: Vec<Kept>,
+    tolerance: f64,
+}
+
+/// A grid's points as the build needs them: per point its term, the box
+/// of its support (units of `2^-MAX_LEVEL`, open) and its bound.
+struct Candidate {
+    low: [u32; DIM],
+    high: [u32; DIM],
+    term: u16,
+    bound: f64,
+}
+
+impl Candidate {
+    fn new(term: u16, point: &GridPoint, bound: f64) -> Self {
+        let mut low = [0; DIM];
+        let mut high = [1 << UNIT; DIM];
+        for j in 0..DIM {
+            let (l, i) = (point.level[j] as u32, point.index[j]);
+            // Level 0 (and modlinear's constant level 1) spans the cube.
+            if l >= 1 {
+                low[j] = (i - 1) << (UNIT - l);
+                high[j] = (i + 1) << (UNIT - l);
+            }
+        }
+        Self {
+            low,
+            high,
+            term,
+            bound,
+        }
+    }
+
+    /// Does the open support meet the closed box `[low, high]`?
+    fn meets(&self, low: &[u32; DIM], high: &[u32; DIM]) -> bool {
+        (0..DIM).all(|j| self.low[j] < high[j] && self.high[j] > low[j])
+    }
+}
+
+/// A brick while the tree is built.
+struct Brick {
+    low: [u32; DIM],
+    high: [u32; DIM],
+    /// `2^-level[j]` is the side along `j`.
+    level: [u32; DIM],
+    candidates: Vec<u32>,
+    node: u32,
+}
+
+/// The best split of a brick, ordered by its gain.
+struct Split {
+    gain: f64,
+    brick: usize,
+    dim: usize,
+}
+
+impl PartialEq for Split {
+    fn eq(&self, other: &Self) -> bool {
+        self.gain == other.gain
+    }
+}
+impl Eq for Split {}
+impl PartialOrd for Split {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+impl Ord for Split {
+    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+        self.gain.total_cmp(&other.gain)
+    }
+}
+
+/// What the build needs to know about a grid besides its candidates.
+struct Builder<'a> {
+    terms: &'a [Term],
+    candidates: Vec<Candidate>,
+    /// Per dimension, the finest level of any point: no brick is split
+    /// finer.
+    finest: [u32; DIM],
+    /// Scratch: per term, the largest bound seen in the current brick.
+    largest: Vec<f64>,
+    touched: Vec<u16>,
+}
+
+impl Builder<'_> {
+    /// The terms present in the brick made of `candidates`, with their
+    /// local bounds, by term.
+    fn present(&mut self, candidates: &[u32]) -> Vec<(u16, f64)> {
+        for &c in candidates {
+            let c = &self.candidates[c as usize];
+            let slot = &mut self.largest[c.term as usize];
+            if *slot == 0.0 {
+                self.touched.push(c.term);
+            }
+            *slot = slot.max(c.bound);
+        }
+        self.touched.sort_unstable();
+        let present = (self.touched.iter())
+            .map(|&t| (t, std::mem::take(&mut self.largest[t as usize])))
+            .collect();
+        self.touched.clear();
+        present
+    }
+
+    /// Expected walk cost of a random ray through a box with these sides
+    /// (levels) and terms present, times the box's surface (so that costs
+    /// of sub-boxes add up as the chance a ray meets them).
+    fn weighted_cost(&mut self, level: [u32; DIM], candidates: &[u32]) -> f64 {
+        let side = level.map(|l| (-(l as f64)).exp2());
+        let surface = 2.0 * (side[0] * side[1] + side[1] * side[2] + side[0] * side[2]);
+        let present: Vec<u16> = self
+            .present(candidates)
+            .into_iter()
+            .map(|(t, _)| t)
+            .collect();
+        let walk = WalkCost::of(self.terms, &present).per_ray(level.map(|l| l as u8));
+        (walk + REFRESH_COST * present.len() as f64) * surface
+    }
+
+    /// The two halves of `brick` along `j`, with their candidates.
+    fn halves(&self, brick: &Brick, j: usize) -> [Brick; 2] {
+        let mid = (brick.low[j] + brick.high[j]) / 2;
+        let mut level = brick.level;
+        level[j] += 1;
+        std::array::from_fn(|half| {
+            let (mut low, mut high) = (brick.low, brick.high);
+            if half == 0 {
+                high[j] = mid;
+            } else {
+                low[j] = mid;
+            }
+            let candidates = (brick.candidates.iter().copied())
+                .filter(|&c| self.candidates[c as usize].meets(&low, &high))
+                .collect();
+            Brick {
+                low,
+                high,
+                level,
+                candidates,
+                node: 0,
+            }
+        })
+    }
+
+    /// The best split of `brick`, if one gains enough.
+    fn best_split(&mut self, index: usize, brick: &Brick) -> Option<Split> {
+        let cost = self.weighted_cost(brick.level, &brick.candidates);
+        let mut best: Option<Split> = None;
+        for j in 0..DIM {
+            if brick.level[j] >= self.finest[j] {
+                continue;
+            }
+            let halves = self.halves(brick, j);
+            let split: f64 = (halves.iter())
+                .map(|h| self.weighted_cost(h.level, &h.candidates))
+                .sum();
+            let gain = cost - split;
+            if split <= SPLIT_GAIN * cost && best.as_ref().is_none_or(|b| gain > b.gain) {
+                best = Some(Split {
+                    gain,
+                    brick: index,
+                    dim: j,
+                });
+            }
+        }
+        best
+    }
+}
+
+/// How the tree is built.
+#[derive(Clone, Copy, Debug)]
+pub struct LocalOptions {
+    /// Bricks per side of the uniform start, as a power of 2.
+    pub min_depth: u32,
+    /// At most this many bricks (the uniform start counts).
+    pub max_bricks: usize,
+}
+
+impl LocalOptions {
+    /// The default for a grid of `points` points: 16^3 bricks to start,
+    /// and at most one brick per 4 points beyond that.
+    pub fn for_points(points: usize) -> Self {
+        Self {
+            min_depth: DEFAULT_MIN_DEPTH,
+            max_bricks: (points / 4).max(1 << (3 * DEFAULT_MIN_DEPTH)),
+        }
+    }
+}
+
+impl LocalTables {
+    fn build(
+        basis: Basis,
+        subspaces: &[Subspace],
+        points: impl Iterator<Item = (usize, GridPoint, f64)>,
+        evaluate: impl Fn([f64; DIM]) -> f64,
+        options: LocalOptions,
+    ) -> Self {
+        let terms = terms_of(subspaces);
+        let peak = |s: &Subspace| s.slot.iter().map(|&s| basis.peak(s)).product::<f64>();
+        let candidates: Vec<Candidate> = points
+            .filter(|(_, _, c)| *c != 0.0)
+            .map(|(s, point, c)| Candidate::new(s as u16, &point, c.abs() * peak(&subspaces[s])))
+            .collect();
+        let finest = std::array::from_fn(|j| {
+            (candidates.iter())
+                .map(|c| (UNIT - (c.high[j] - c.low[j]).trailing_zeros() + 1).min(UNIT))
+                .max()
+                .unwrap_or(0)
+        });
+        let scale = candidates.iter().fold(0.0f64, |m, c| m.max(c.bound));
+        let mut builder = Builder {
+            terms: &terms,
+            largest: vec![0.0; terms.len()],
+            touched: Vec::new(),
+            finest,
+            candidates,
+        };
+        let (nodes, bricks) = grow(&mut builder, options);
+        let mut starts = vec![0u32];
+        let mut entries = Vec::new();
+        let levels = bricks.iter().map(|b| b.level.map(|l| l as u8)).collect();
+        let mut ranges = Vec::with_capacity(bricks.len());
+        let mut corners: HashMap<[u32; DIM], f64> = HashMap::new();
+        for brick in &bricks {
+            // The terms coarser than the brick in every dimension are
+            // multilinear on it, so their sum lies between its values at
+            // the corners, where (for hats and level 0) the finer ones
+            // vanish: the interpolant is within the finer terms' local
+            // bounds of that. modlinear's extrapolated functions do not
+            // vanish on the cube's faces, so its bricks get no range.
+            let mut finer = 0.0;
+            for (term, bound) in builder.present(&brick.candidates) {
+                entries.push(Entry {
+                    term,
+                    code: encode(bound, scale),
+                });
+                let t = &terms[term as usize];
+                if (0..DIM).any(|j| t.level(j) > brick.level[j]) {
+                    finer += bound;
+                }
+            }
+            starts.push(entries.len() as u32);
+            ranges.push(if basis == Basis::ModLinear {
+                [f64::NEG_INFINITY, f64::INFINITY]
+            } else {
+                let mut range = [f64::INFINITY, f64::NEG_INFINITY];
+                for k in 0..8 {
+                    let corner: [u32; DIM] = std::array::from_fn(|j| {
+                        if k >> j & 1 == 0 {
+                            brick.low[j]
+                        } else {
+                            brick.high[j]
+                        }
+                    });
+                    let value = *corners.entry(corner).or_insert_with(|| {
+                        evaluate(corner.map(|c| c as f64 / (1u64 << UNIT) as f64))
+                    });
+                    range = [range[0].min(value), range[1].max(value)];
+                }
+                // Rounding of the corner values and of the sum: a margin of
+                // 1e-12 of the scale.
+                let margin = finer + 1e-12 * scale;
+                [range[0] - margin, range[1] + margin]
+            });
+        }
+        let mut tables = Self {
+            terms,
+            nodes,
+            starts,
+            entries,
+            levels,
+            ranges,
+            scale,
+            brick_kept: Vec::new(),
+            brick_bound: Vec::new(),
+            kept: Vec::new(),
+            tolerance: f64::NAN,
+        };
+        tables.select(0.0);
+        tables
+    }
+
+    /// Keeps, per brick, every subspace except those with the smallest
+    /// local bounds whose sum stays within `tolerance` (data units; 0 keeps
+    /// every subspace that has a nonzero surplus meeting the brick).
+    ///
+    /// A brick that would save less than a refresh costs walks instead
+    /// what any brick keeps (a superset, so within the bound as well): runs
+    /// of such bricks are walked without a refresh, as the global walk.
+    pub fn select(&mut self, tolerance: f64) {
+        let tolerance = tolerance.max(0.0);
+        if tolerance == self.tolerance {
+            return;
+        }
+        let own: Vec<Vec<u16>> = (0..self.bricks())
+            .map(|b| self.own_set(b, tolerance))
+            .collect();
+        let mut anywhere = vec![false; self.terms.len()];
+        for &t in own.iter().flatten() {
+            anywhere[t as usize] = true;
+        }
+        let common: Vec<u16> = (0..self.terms.len() as u16)
+            .filter(|&t| anywhere[t as usize])
+            .collect();
+        let common_cost = WalkCost::of(&self.terms, &common);
+        let mut sets: HashMap<Vec<u16>, u32> = HashMap::new();
+        sets.insert(common.clone(), 0);
+        let mut distinct = vec![common];
+        self.brick_kept.clear();
+        self.brick_bound.clear();
+        for (b, kept) in own.into_iter().enumerate() {
+            let level = self.levels[b];
+            let own_cost =
+                WalkCost::of(&self.terms, &kept).per_ray(level) + REFRESH_COST * kept.len() as f64;
+            let set = if own_cost < common_cost.per_ray(level) {
+                let next = distinct.len() as u32;
+                *sets.entry(kept).or_insert_with_key(|kept| {
+                    distinct.push(kept.clone());
+                    next
+                })
+            } else {
+                0
+            };
+            let kept = &distinct[set as usize];
+            let dropped: f64 = (self.brick_entries(b).iter())
+                .filter(|e| kept.binary_search(&e.term).is_err())
+                .map(|e| decode(e.code, self.scale))
+                .sum();
+            self.brick_kept.push(set);
+            self.brick_bound.push(dropped);
+        }
+        self.kept = (distinct.into_iter())
+            .map(|kept| Kept::new(&self.terms, kept))
+            .collect();
+        self.tolerance = tolerance;
+    }
+
+    fn brick_entries(&self, b: usize) -> &[Entry] {
+        &self.entries[self.starts[b] as usize..self.starts[b + 1] as usize]
+    }
+
+    /// What brick `b` must keep within `tolerance`, by term.
+    fn own_set(&self, b: usize, tolerance: f64) -> Vec<u16> {
+        let mut by_size: Vec<(f64, u16)> = (self.brick_entries(b).iter())
+            .map(|e| (decode(e.code, self.scale), e.term))
+            .collect();
+        by_size.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let mut dropped = 0.0;
+        let mut first_kept = 0;
+        for &(bound, _) in &by_size {
+            if dropped + bound > tolerance {
+                break;
+            }
+            dropped += bound;
+            first_kept += 1;
+        }
+        let mut kept: Vec<u16> = by_size[first_kept..].iter().map(|&(_, t)| t).collect();
+        kept.sort_unstable();
+        kept
+    }
+
+    /// Bound on `|f - f_kept|` anywhere: the largest sum of left-out local
+    /// bounds of any brick.
+    pub fn error_bound(&self) -> f64 {
+        self.brick_bound.iter().copied().fold(0.0, f64::max)
+    }
+
+    /// The brick that holds `x` (on a face between bricks, the upper one)
+    /// and the sum of the local bounds left out there: a bound on
+    /// `|f - f_kept|` at `x`.
+    pub fn bound_at(&self, x: [f64; DIM]) -> f64 {
+        let mut node = self.nodes[0];
+        while node.dim != LEAF {
+            node = self.nodes[(node.next + (x[node.dim as usize] >= node.mid) as u32) as usize];
+        }
+        self.brick_bound[node.next as usize]
+    }
+
+    /// Bounds on the values of the full interpolant in brick `b`: the
+    /// extremes of its corner values (the terms coarser than the brick are
+    /// multilinear there, the finer ones vanish at the corners), widened by
+    /// the finer terms' local bounds. Infinite for modlinear.
+    pub fn brick_range(&self, b: usize) -> [f64; 2] {
+        self.ranges[b]
+    }
+
+    pub fn bricks(&self) -> usize {
+        self.starts.len() - 1
+    }
+
+    /// Subspaces present (with a nonzero surplus) per brick, on average.
+    pub fn mean_present(&self) -> f64 {
+        self.entries.len() as f64 / self.bricks() as f64
+    }
+
+    /// Subspaces the current tolerance keeps per brick, on average.
+    pub fn mean_kept(&self) -> f64 {
+        let total: usize = self
+            .brick_kept
+            .iter()
+            .map(|&k| self.kept[k as usize].len())
+            .sum();
+        total as f64 / self.bricks() as f64
+    }
+
+    /// Distinct kept sets (bricks that keep the same subspaces share one).
+    pub fn distinct_sets(&self) -> usize {
+        self.kept.len()
+    }
+
+    /// Heap bytes of the tree and the local bounds (what stays whatever the
+    /// tolerance).
+    pub fn bound_bytes(&self) -> usize {
+        self.nodes.len() * std::mem::size_of::<Node>()
+            + self.starts.len() * 4
+            + self.ranges.len() * 16
+            + self.entries.len() * std::mem::size_of::<Entry>()
+            + self.terms.len() * std::mem::size_of::<Term>()
+    }
+
+    /// Heap bytes of what the current tolerance keeps.
+    pub fn kept_bytes(&self) -> usize {
+        self.brick_kept.len() * 12 + self.kept.iter().map(Kept::heap_bytes).sum::<usize>()
+    }
+}
+
+/// The walk cost model of a set of terms ([module docs](self)): per
+/// dimension, the sum of `2^l_j` over the terms and `2^n_j` for the finest.
+struct WalkCost {
+    updates: [f64; DIM],
+    planes: [f64; DIM],
+}
+
+impl WalkCost {
+    fn of(terms: &[Term], kept: &[u16]) -> Self {
+        let mut cost = Self {
+            updates: [0.0; DIM],
+            planes: [0.0; DIM],
+        };
+        for &t in kept {
+            for j in 0..DIM {
+                let weight = (terms[t as usize].level(j) as f64).exp2();
+                cost.updates[j] += weight;
+                cost.planes[j] = cost.planes[j].max(weight);
+            }
+        }
+        cost
+    }
+
+    /// Expected updates and crossings of a random ray through a box with
+    /// sides `2^-level`, besides the refresh.
+    fn per_ray(&self, level: [u8; DIM]) -> f64 {
+        let extent = mean_extent(level.map(u32::from));
+        (0..DIM)
+            .map(|j| extent * (self.updates[j] + CROSSING_COST * self.planes[j]))
+            .sum()
+    }
+}
+
+/// `2V/S`: the mean extent along any axis of a random chord of the box.
+fn mean_extent(level: [u32; DIM]) -> f64 {
+    let side = level.map(|l| (-(l as f64)).exp2());
+    let volume = side[0] * side[1] * side[2];
+    let surface = 2.0 * (side[0] * side[1] + side[1] * side[2] + side[0] * side[2]);
+    2.0 * volume / surface
+}
+
+/// Best-first growth of the tree from the uniform start.
+fn grow(builder: &mut Builder, options: LocalOptions) -> (Vec<Node>, Vec<Brick>) {
+    let mut nodes = vec![Node {
+        mid: 0.0,
+        next: 0,
+        dim: LEAF,
+    }];
+    let mut bricks = vec![Brick {
+        low: [0; DIM],
+        high: [1 << UNIT; DIM],
+        level: [0; DIM],
+        candidates: (0..builder.candidates.len() as u32).collect(),
+        node: 0,
+    }];
+    let split =
+        |nodes: &mut Vec<Node>, bricks: &mut Vec<Brick>, b: usize, j: usize, builder: &Builder| {
+            let [left, mut right] = builder.halves(&bricks[b], j);
+            let node = bricks[b].node as usize;
+            nodes[node] = Node {
+                mid: left.high[j] as f64 / (1u64 << UNIT) as f64,
+                next: nodes.len() as u32,
+                dim: j as u8,
+            };
+            let leaf = Node {
+                mid: 0.0,
+                next: 0,
+                dim: LEAF,
+            };
+            right.node = nodes.len() as u32 + 1;
+            let mut left = left;
+            left.node = nodes.len() as u32;
+            nodes.extend([leaf, leaf]);
+            bricks[b] = left;
+            bricks.push(right);
+            bricks.len() - 1
+        };
+    // The uniform start: split every brick along every dimension, in turn.
+    for _ in 0..options.min_depth {
+        for j in 0..DIM {
+            for b in 0..bricks.len() {
+                if bricks[b].level[j] < builder.finest[j].max(1) {
+                    split(&mut nodes, &mut bricks, b, j, builder);
+                }
+            }
+        }
+    }
+    let mut queue: BinaryHeap<Split> = BinaryHeap::new();
+    for (b, brick) in bricks.iter().enumerate() {
+        queue.extend(builder.best_split(b, brick));
+    }
+    while let Some(best) = queue.pop() {
+        if bricks.len() >= options.max_bricks {
+            break;
+        }
+        let right = split(&mut nodes, &mut bricks, best.brick, best.dim, builder);
+        for b in [best.brick, right] {
+            queue.extend(builder.best_split(b, &bricks[b]));
+        }
+    }
+    // Leaves are numbered as bricks.
+    for (b, brick) in bricks.iter().enumerate() {
+        nodes[brick.node as usize].next = b as u32;
+    }
+    (nodes, bricks)
+}
+
+/// The code of `bound`: the smallest `k` with `scale 2^(-k/8) >= bound`
+/// (255 for anything smaller than `scale 2^(-254/8)`, decoded as that).
+fn encode(bound: f64, scale: f64) -> u8 {
+    if !(bound > 0.0 && scale > 0.0) {
+        return 0;
+    }
+    let mut code = ((scale / bound).log2() * CODE_STEPS_PER_OCTAVE)
+        .floor()
+        .clamp(0.0, 254.0) as u8;
+    while code > 0 && decode(code, scale) < bound {
+        code -= 1;
+    }
+    code
+}
+
+fn decode(code: u8, scale: f64) -> f64 {
+    scale * (-(code as f64) / CODE_STEPS_PER_OCTAVE).exp2()
+}
+
+impl RegularGrid {
+    /// The local tables of this grid ([`LocalTables`]), keeping everything.
+    pub fn local_tables(&self, options: LocalOptions) -> LocalTables {
+        let subspaces = self.subspaces();
+        let coefficients = self.coefficients();
+        let points = subspaces.iter().enumerate().flat_map(move |(s, subspace)| {
+            (0..subspace.num_points()).map(move |local| {
+                let point = GridPoint {
+                    level: subspace.level(),
+                    index: subspace.index_at(local),
+                };
+                (s, point, coefficients[subspace.offset + local])
+            })
+        });
+        LocalTables::build(
+            self.basis(),
+            subspaces,
+            points,
+            |x| self.evaluate(x),
+            options,
+        )
+    }
+}
+
+impl AdaptiveGrid {
+    /// As [`RegularGrid::local_tables`].
+    pub fn local_tables(&self, options: LocalOptions) -> LocalTables {
+        let (subspaces, _) = self.subspace_bounds();
+        let evaluate = |x| self.evaluate(x);
+        LocalTables::build(
+            self.basis(),
+            &subspaces,
+            self.points_by_subspace(),
+            evaluate,
+            options,
+        )
+    }
+}
+
+impl Grid {
+    /// The local tables of this grid, keeping everything, built with the
+    /// default options for its size.
+    pub fn local_tables(&self) -> LocalTables {
+        let options = LocalOptions::for_points(self.num_points());
+        match self {
+            Grid::Regular(g) => g.local_tables(options),
+            Grid::Adaptive(g) => g.local_tables(options),
+        }
+    }
+
+    /// Where every brick keeps the same subspaces (a regular grid at
+    /// tolerance 0, say), the local walk is one run: this is it as a plain
+    /// [`RaySegments`], without the brick traversal and its per-segment
+    /// overhead. `None` otherwise.
+    pub fn uniform_walk<'g>(
+        &'g self,
+        tables: &'g LocalTables,
+        origin: [f64; DIM],
+        direction: [f64; DIM],
+        enter: f64,
+        leave: f64,
+    ) -> Option<RaySegments<'g>> {
+        let [kept] = tables.kept.as_slice() else {
+            return None;
+        };
+        let (basis, surpluses) = match self {
+            Grid::Regular(g) => (g.basis(), Surpluses::Compact(g.coefficients())),
+            Grid::Adaptive(g) => (g.basis(), Surpluses::Adaptive(g)),
+        };
+        Some(RaySegments::new(
+            basis,
+            surpluses,
+            (&tables.terms, kept),
+            origin,
+            direction,
+            [enter, leave],
+        ))
+    }
+
+    /// The exact segments along a ray through what `tables` (made by
+    /// [`Grid::local_tables`] of this grid) keeps, brick by brick.
+    pub fn local_walk<'g>(
+        &'g self,
+        tables: &'g LocalTables,
+        origin: [f64; DIM],
+        direction: [f64; DIM],
+        enter: f64,
+        leave: f64,
+    ) -> LocalWalk<'g> {
+        let (basis, surpluses) = match self {
+            Grid::Regular(g) => (g.basis(), Surpluses::Compact(g.coefficients())),
+            Grid::Adaptive(g) => (g.basis(), Surpluses::Adaptive(g)),
+        };
+        LocalWalk::new(basis, surpluses, tables, origin, direction, [enter, leave])
+    }
+}
+
+/// Deepest stack a traversal needs: one pending half per split level.
+const STACK: usize = 3 * (MAX_LEVEL as usize + 1) + 1;
+
+/// The segments of a ray through [`LocalTables`]; see the module docs.
+pub struct LocalWalk<'g> {
+    basis: Basis,
+    surpluses: Surpluses<'g>,
+    tables: &'g LocalTables,
+    /// The ray re-based at its entry, and the entry.
+    origin: [f64; DIM],
+    direction: [f64; DIM],
+    entry: f64,
+    /// Nodes still to visit with their parameter intervals, the next on top.
+    stack: [(u32, f64, f64); STACK],
+    depth: usize,
+    /// The brick after the current run (and its interval), found while
+    /// extending the run.
+    pending: Option<(u32, f64, f64)>,
+    segments: Option<RaySegments<'g>>,
+    /// Bricks whose value range this says nothing can be seen in are not
+    /// walked.
+    skip: Option<&'g dyn Fn(f64, f64) -> bool>,
+    /// Work of the runs walked to the end.
+    work: u64,
+    runs: u32,
+}
+
+impl<'g> LocalWalk<'g> {
+    fn new(
+        basis: Basis,
+        surpluses: Surpluses<'g>,
+        tables: &'g LocalTables,
+        origin: [f64; DIM],
+        direction: [f64; DIM],
+        [enter, leave]: [f64; 2],
+    ) -> Self {
+        let mut walk = Self {
+            basis,
+            surpluses,
+            tables,
+            origin: std::array::from_fn(|j| origin[j] + enter * direction[j]),
+            direction,
+            entry: enter,
+            stack: [(0, 0.0, 0.0); STACK],
+            depth: 0,
+            pending: None,
+            segments: None,
+            skip: None,
+            work: 0,
+            runs: 0,
+        };
+        // Also nothing for NaN bounds.
+        if leave.partial_cmp(&enter) == Some(std::cmp::Ordering::Greater) {
+            walk.stack[0] = (0, 0.0, leave - enter);
+            walk.depth = 1;
+        }
+        walk
+    }
+
+    /// Subspace terms computed so far, as [`RaySegments::work`].
+    pub fn work(&self) -> u64 {
+        self.work + self.segments.as_ref().map_or(0, RaySegments::work)
+    }
+
+    /// Skips, from now on, every brick whose value range `[low, high]`
+    /// ([`LocalTables::brick_range`]) `invisible` says nothing can be seen
+    /// in (empty-space skipping): such a brick is yielded as one constant
+    /// segment at `low`, a value inside the range, without walking it. Only
+    /// for renderers that read nothing but what `invisible` rules out (a
+    /// transfer function's zero density, the absence of an iso-value).
+    pub fn skipping(mut self, invisible: &'g dyn Fn(f64, f64) -> bool) -> Self {
+        self.skip = Some(invisible);
+        self
+    }
+
+    /// Runs of bricks walked so far (each started with a refresh).
+    pub fn runs(&self) -> u32 {
+        self.runs
+    }
+
+    /// The next brick along the ray and its re-based interval.
+    fn next_brick(&mut self) -> Option<(u32, f64, f64)> {
+        let nodes = &self.tables.nodes;
+        while self.depth > 0 {
+            self.depth -= 1;
+            let (n, a, b) = self.stack[self.depth];
+            let node = nodes[n as usize];
+            if node.dim == LEAF {
+                return Some((node.next, a, b));
+            }
+            let j = node.dim as usize;
+            let (o, d) = (self.origin[j], self.direction[j]);
+            let t = (node.mid - o) / d;
+            let side = |s: f64| (o + s * d >= node.mid) as u32;
+            if t > a && t < b {
+                // Near half first: pushed last.
+                let (first, second) = if d > 0.0 { (0, 1) } else { (1, 0) };
+                self.stack[self.depth] = (node.next + second, t, b);
+                self.stack[self.depth + 1] = (node.next + first, a, t);
+                self.depth += 2;
+            } else {
+                self.stack[self.depth] = (node.next + side(0.5 * (a + b)), a, b);
+                self.depth += 1;
+            }
+        }
+        None
+    }
+
+    fn invisible(&self, brick: u32) -> bool {
+        self.skip.is_some_and(|skip| {
+            let [low, high] = self.tables.ranges[brick as usize];
+            skip(low, high)
+        })
+    }
+
+    /// The next run: consecutive bricks that keep the same subspaces, or
+    /// one brick to skip.
+    fn next_run(&mut self) -> Option<Run> {
+        let (brick, a, mut b) = self.pending.take().or_else(|| self.next_brick())?;
+        if self.invisible(brick) {
+            let low = self.tables.ranges[brick as usize][0].max(-f64::MAX);
+            return Some(Run::Skip { low, a, b });
+        }
+        let set = self.tables.brick_kept[brick as usize];
+        while let Some((next, c, d)) = self.next_brick() {
+            if self.tables.brick_kept[next as usize] != set || self.invisible(next) {
+                self.pending = Some((next, c, d));
+                break;
+            }
+            b = d;
+        }
+        Some(Run::Walk { set, a, b })
+    }
+}
+
+/// What the walk does next: walk bricks with one kept set over `[a, b]`,
+/// or skip one brick whose values are at least `low`.
+enum Run {
+    Walk { set: u32, a: f64, b: f64 },
+    Skip { low: f64, a: f64, b: f64 },
+}
+
+impl Iterator for LocalWalk<'_> {
+    type Item = Segment;
+
+    fn next(&mut self) -> Option<Segment> {
+        loop {
+            if let Some(segments) = &mut self.segments {
+                if let Some(mut segment) = segments.next() {
+                    segment.start += self.entry;
+                    return Some(segment);
+                }
+                self.work += segments.work();
+                self.segments = None;
+            }
+            let (set, a, b) = match self.next_run()? {
+                Run::Walk { set, a, b } => (set, a, b),
+                Run::Skip { low, a, b } if b > a => {
+                    return Some(Segment {
+                        start: self.entry + a,
+                        length: b - a,
+                        cubic: [low, 0.0, 0.0, 0.0],
+                    })
+                }
+                Run::Skip { .. } => continue,
+            };
+            if b <= a {
+                continue;
+            }
+            self.runs += 1;
+            let tables = self.tables;
+            self.segments = Some(RaySegments::new(
+                self.basis,
+                self.surpluses,
+                (&tables.terms, &tables.kept[set as usize]),
+                self.origin,
+                self.direction,
+                [a, b],
+            ));
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests;
