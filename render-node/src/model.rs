@@ -149,9 +149,16 @@ impl Model {
     pub fn describe_walk(&self) -> String {
         match &self.local {
             Some(local) => format!(
-                "local walk: {} bricks ({:.2} B/point, built in {:.2} s), {:.0} of {:.0} subspaces kept per brick, {} distinct sets, error bound {:.1e}",
+                "local walk: {} bricks ({:.2} B/point{}, built in {:.2} s), {:.0} of {:.0} subspaces kept per brick, {} distinct sets, error bound {:.1e}",
                 local.bricks(),
                 local.bound_bytes() as f64 / self.grid.num_points() as f64,
+                match local.dense_bytes() {
+                    0 => String::new(),
+                    bytes => format!(
+                        " and {:.1} B/point of dense surplus copies",
+                        bytes as f64 / self.grid.num_points() as f64
+                    ),
+                },
                 self.local_build_seconds,
                 local.mean_kept(),
                 local.mean_present(),

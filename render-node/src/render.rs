@@ -141,13 +141,14 @@ pub fn render_to_file(
         .iter()
         .fold((f64::MAX, f64::MIN), |(lo, hi), &v| (lo.min(v), hi.max(v)));
     println!(
-        "{}: {}x{} in {:.2} s on {threads} threads; values {low:.6e}..{high:.6e}; {:?} {:?}, {}; wrote {}",
+        "{}: {}x{} in {:.2} s on {threads} threads; values {low:.6e}..{high:.6e}; {:?} {:?}, {:.0} terms per ray, {}; wrote {}",
         scene.description(),
         frame.width,
         frame.height,
         started.elapsed().as_secs_f64(),
         scene.shading.mode,
         scene.shading.method,
+        frame.cost.iter().sum::<u64>() as f64 / frame.cost.len().max(1) as f64,
         model.describe_walk(),
         output.display()
     );

@@ -283,6 +283,41 @@ impl AdaptiveGrid {
             .map_or(0.0, |&p| self.coefficients[p])
     }
 
+    /// Per subspace present, where its surpluses start in one dense array
+    /// indexed by packed position (0 where the grid has no point), for the
+    /// fullest subspaces down to `min_fill` full, as long as the copies hold
+    /// at most `max_per_point` values per grid point; `usize::MAX` for the
+    /// others, which keep the hash look-up. Trades memory for look-ups: a
+    /// dense read is an index, a hashed one costs ~4x a compact update.
+    pub(crate) fn dense_surpluses(
+        &self,
+        min_fill: f64,
+        max_per_point: usize,
+    ) -> crate::ray::DenseSurpluses {
+        let size = |p: &Present| 1usize << p.slot.iter().map(|&s| slot_bits(s)).sum::<u32>();
+        let fill = |p: &Present| p.positions.len() as f64 / size(p) as f64;
+        let mut fullest: Vec<usize> = (0..self.subspaces.len())
+            .filter(|&s| fill(&self.subspaces[s]) >= min_fill)
+            .collect();
+        fullest.sort_by(|&a, &b| fill(&self.subspaces[b]).total_cmp(&fill(&self.subspaces[a])));
+        let budget = max_per_point.saturating_mul(self.points.len());
+        let mut offsets = vec![usize::MAX; self.subspaces.len()];
+        let mut values = Vec::new();
+        for s in fullest {
+            let present = &self.subspaces[s];
+            if values.len() + size(present) > budget {
+                continue;
+            }
+            let start = values.len();
+            values.resize(start + size(present), 0.0);
+            for (&local, &p) in &present.positions {
+                values[start + local] = self.coefficients[p];
+            }
+            offsets[s] = start;
+        }
+        crate::ray::DenseSurpluses { values, offsets }
+    }
+
     /// Every point with its subspace's number (as
     /// [`AdaptiveGrid::subspace_bounds`] numbers them) and its coefficient.
     pub(crate) fn points_by_subspace(&self) -> impl Iterator<Item = (usize, GridPoint, f64)> + '_ {

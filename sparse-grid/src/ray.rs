@@ -159,6 +159,27 @@ impl Term {
 pub(crate) enum Surpluses<'g> {
     Compact(&'g [f64]),
     Adaptive(&'g AdaptiveGrid),
+    /// An adaptive grid whose fuller subspaces also have dense copies.
+    Dense(&'g DenseSurpluses, &'g AdaptiveGrid),
+}
+
+/// Dense copies of an adaptive grid's fuller subspaces
+/// ([`AdaptiveGrid::dense_surpluses`]).
+#[derive(Clone, Debug, Default)]
+pub(crate) struct DenseSurpluses {
+    pub(crate) values: Vec<f64>,
+    /// Per subspace present, the start of its copy, `usize::MAX` if none.
+    pub(crate) offsets: Vec<usize>,
+}
+
+impl DenseSurpluses {
+    #[inline]
+    fn get(&self, grid: &AdaptiveGrid, subspace: usize, local: usize) -> f64 {
+        match self.offsets[subspace] {
+            usize::MAX => grid.surplus_in(subspace, local),
+            start => self.values[start + local],
+        }
+    }
 }
 
 /// Which subspaces a walk keeps, as positions in a list of [`Term`]s,
@@ -595,6 +616,7 @@ impl RaySegments<'_> {
         match self.surpluses {
             Surpluses::Compact(c) => self.refresh_with(|t, i| c[t.offset + t.local(i)]),
             Surpluses::Adaptive(g) => self.refresh_with(|t, i| g.surplus_in(t.offset, t.local(i))),
+            Surpluses::Dense(d, g) => self.refresh_with(|t, i| d.get(g, t.offset, t.local(i))),
         }
     }
 
@@ -660,6 +682,9 @@ impl RaySegments<'_> {
             }
             Surpluses::Adaptive(g) => {
                 self.add_changes(j, s, plane_level, |t, i| g.surplus_in(t.offset, t.local(i)))
+            }
+            Surpluses::Dense(d, g) => {
+                self.add_changes(j, s, plane_level, |t, i| d.get(g, t.offset, t.local(i)))
             }
         }
     }

@@ -32,7 +32,7 @@
 //! is recomputed from scratch (the same local coordinates and refresh as
 //! the global walk), which costs one term per kept subspace.
 
-use super::{terms_of, Kept, RaySegments, Segment, Surpluses, Term};
+use super::{terms_of, DenseSurpluses, Kept, RaySegments, Segment, Surpluses, Term};
 use crate::basis::Basis;
 use crate::{AdaptiveGrid, Grid, GridPoint, RegularGrid, Subspace, DIM, MAX_LEVEL};
 use std::collections::{BinaryHeap, HashMap};
@@ -48,6 +48,14 @@ pub const SPLIT_GAIN: f64 = 0.85;
 const REFRESH_COST: f64 = 1.5;
 /// Cost of crossing one plane, besides its updates.
 const CROSSING_COST: f64 = 2.0;
+
+/// An adaptive grid's subspaces at least this full get dense copies of
+/// their surpluses, fullest first, up to [`DENSE_PER_POINT`] values per
+/// grid point (measured on the MNI152 adaptive grid: 1 % and 16 make its
+/// X-ray 3.4x faster than hashing everything, for 100 B a point).
+pub const DENSE_FILL: f64 = 0.01;
+/// At most this many dense surplus values per grid point.
+pub const DENSE_PER_POINT: usize = 16;
 
 /// Positions along a dimension in units of `2^-MAX_LEVEL`.
 const UNIT: u32 = MAX_LEVEL;
@@ -96,6 +104,8 @@ pub struct LocalTables {
     brick_bound: Vec<f64>,
     kept: Vec<Kept>,
     tolerance: f64,
+    /// Of an adaptive grid: dense copies of its fuller subspaces.
+    dense: DenseSurpluses,
 }
 
 /// A grid's points as the build needs them: per point its term, the box
@@ -372,6 +382,7 @@ impl LocalTables {
             brick_bound: Vec::new(),
             kept: Vec::new(),
             tolerance: f64::NAN,
+            dense: DenseSurpluses::default(),
         };
         tables.select(0.0);
         tables
@@ -513,6 +524,24 @@ impl LocalTables {
             + self.ranges.len() * 16
             + self.entries.len() * std::mem::size_of::<Entry>()
             + self.terms.len() * std::mem::size_of::<Term>()
+    }
+
+    /// The basis of `grid` (whose tables these are) and where a walk reads
+    /// its surpluses: for an adaptive grid, the dense copies where there
+    /// are any.
+    fn storage<'g>(&'g self, grid: &'g Grid) -> (Basis, Surpluses<'g>) {
+        match grid {
+            Grid::Regular(g) => (g.basis(), Surpluses::Compact(g.coefficients())),
+            Grid::Adaptive(g) if self.dense.values.is_empty() => {
+                (g.basis(), Surpluses::Adaptive(g))
+            }
+            Grid::Adaptive(g) => (g.basis(), Surpluses::Dense(&self.dense, g)),
+        }
+    }
+
+    /// Heap bytes of the dense surplus copies (adaptive grids).
+    pub fn dense_bytes(&self) -> usize {
+        self.dense.values.len() * 8 + self.dense.offsets.len() * 8
     }
 
     /// Heap bytes of what the current tolerance keeps.
@@ -676,13 +705,10 @@ impl AdaptiveGrid {
     pub fn local_tables(&self, options: LocalOptions) -> LocalTables {
         let (subspaces, _) = self.subspace_bounds();
         let evaluate = |x| self.evaluate(x);
-        LocalTables::build(
-            self.basis(),
-            &subspaces,
-            self.points_by_subspace(),
-            evaluate,
-            options,
-        )
+        let points = self.points_by_subspace();
+        let mut tables = LocalTables::build(self.basis(), &subspaces, points, evaluate, options);
+        tables.dense = self.dense_surpluses(DENSE_FILL, DENSE_PER_POINT);
+        tables
     }
 }
 
@@ -712,10 +738,7 @@ impl Grid {
         let [kept] = tables.kept.as_slice() else {
             return None;
         };
-        let (basis, surpluses) = match self {
-            Grid::Regular(g) => (g.basis(), Surpluses::Compact(g.coefficients())),
-            Grid::Adaptive(g) => (g.basis(), Surpluses::Adaptive(g)),
-        };
+        let (basis, surpluses) = tables.storage(self);
         Some(RaySegments::new(
             basis,
             surpluses,
@@ -736,10 +759,7 @@ impl Grid {
         enter: f64,
         leave: f64,
     ) -> LocalWalk<'g> {
-        let (basis, surpluses) = match self {
-            Grid::Regular(g) => (g.basis(), Surpluses::Compact(g.coefficients())),
-            Grid::Adaptive(g) => (g.basis(), Surpluses::Adaptive(g)),
-        };
+        let (basis, surpluses) = tables.storage(self);
         LocalWalk::new(basis, surpluses, tables, origin, direction, [enter, leave])
     }
 }

@@ -297,7 +297,7 @@ fn a_tolerance_stays_within_the_local_bound_of_every_brick() {
 /// Where an adaptive grid has no point, its fine subspaces cost nothing:
 /// `genz_discontinuous` refined to level 20 (31 k points) walks no more
 /// terms per ray than 3x the regular level-10 grid (115 k points), on the
-/// same rays, and its segments agree with pointwise evaluation. (The global
+/// same 500 rays (deterministic: 2.96x), and its segments agree with pointwise evaluation. (The global
 /// walk would cross every level-20 plane: about 2 10^8 terms per ray.)
 #[test]
 fn an_adaptive_grid_pays_for_its_fine_levels_only_near_them() {
@@ -312,9 +312,10 @@ fn an_adaptive_grid_pays_for_its_fine_levels_only_near_them() {
         .unwrap()
         .into();
     let [a_local, r_local] = [&adaptive, &regular].map(|g| g.local_tables());
+    const RAYS: usize = 500;
     let mut random = Random(3);
     let mut work = [0u64; 2];
-    for _ in 0..500 {
+    for _ in 0..RAYS {
         let (o, d) = random_ray(&mut random);
         let Some((enter, leave)) = clip(o, d) else {
             continue;
@@ -340,8 +341,8 @@ fn an_adaptive_grid_pays_for_its_fine_levels_only_near_them() {
          regular level 10 {:.0} (ratio {:.2})",
         adaptive.num_points(),
         a_local.bricks(),
-        work[0] as f64 / 500.0,
-        work[1] as f64 / 500.0,
+        work[0] as f64 / RAYS as f64,
+        work[1] as f64 / RAYS as f64,
         work[0] as f64 / work[1] as f64
     );
     assert!(work[0] <= 3 * work[1], "{work:?}");
