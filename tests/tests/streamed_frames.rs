@@ -298,13 +298,18 @@ fn an_adaptive_grid_refined_to_level_20_streams_the_offline_frame() {
             "function = \"blobs\"",
             &format!("dataset = {:?}", grid.to_str().unwrap()),
         )
-        .replace("exposure = 6.0", "exposure = 0.05");
+        .replace("exposure = 6.0", "exposure = 0.05")
+        .replace("width = 256", "width = 64")
+        .replace("height = 256", "height = 64");
     let text = text
         .lines()
         .filter(|l| !l.starts_with("level = "))
         .collect::<Vec<_>>()
         .join("\n");
-    assert!(text.contains("dataset"), "{text}");
+    assert!(
+        text.contains("dataset") && text.contains("width = 64"),
+        "{text}"
+    );
     let scene = scratch.path("genz-adaptive.toml");
     std::fs::write(&scene, &text).unwrap();
     let mut job = Job::start(&JobSpec {
