@@ -243,14 +243,15 @@ fn default_display_tolerance() -> f64 {
 pub struct Rendering {
     pub shading: Shading,
     /// Data units the exact renderer may deviate from the full interpolant
-    /// by, at most, anywhere: subspaces whose surpluses sum to less are left
-    /// out. 0 renders the grid exactly.
+    /// by, at most, anywhere: per brick, the subspaces whose local bounds
+    /// sum to less are left out. 0 sets no such tolerance.
     pub tolerance: f64,
     /// The largest error of a displayed 8-bit channel the renderer may
     /// make, in 8-bit steps ([`DEFAULT_DISPLAY_TOLERANCE`], 0.5, by
     /// default: half a step, so every 8-bit pixel is within 1 of the exact
-    /// render); 0 turns it off. The data-units `tolerance` applies as
-    /// well, whichever is stricter.
+    /// render); 0 sets none. Where both tolerances are set the stricter
+    /// holds; with both 0 the grid is rendered exactly. Iso-surfaces take
+    /// no display tolerance (a hit moves by the error over the slope).
     #[serde(default = "default_display_tolerance")]
     pub display_tolerance: f64,
 }

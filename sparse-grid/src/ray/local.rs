@@ -392,9 +392,9 @@ impl LocalTables {
     /// local bounds whose sum stays within `tolerance` (data units; 0 keeps
     /// every subspace that has a nonzero surplus meeting the brick).
     ///
-    /// A brick that would save less than a refresh costs walks instead
-    /// what any brick keeps (a superset, so within the bound as well): runs
-    /// of such bricks are walked without a refresh, as the global walk.
+    /// A brick that would save less than a refresh costs walks instead what
+    /// the whole cube must keep (the global walk's selection, valid in every
+    /// brick): runs of such bricks are walked without a refresh.
     pub fn select(&mut self, tolerance: f64) {
         let tolerance = tolerance.max(0.0);
         if tolerance == self.tolerance {
@@ -403,13 +403,7 @@ impl LocalTables {
         let own: Vec<Vec<u16>> = (0..self.bricks())
             .map(|b| self.own_set(b, tolerance))
             .collect();
-        let mut anywhere = vec![false; self.terms.len()];
-        for &t in own.iter().flatten() {
-            anywhere[t as usize] = true;
-        }
-        let common: Vec<u16> = (0..self.terms.len() as u16)
-            .filter(|&t| anywhere[t as usize])
-            .collect();
+        let common = self.global_set(tolerance);
         let common_cost = WalkCost::of(&self.terms, &common);
         let mut sets: HashMap<Vec<u16>, u32> = HashMap::new();
         sets.insert(common.clone(), 0);
@@ -441,6 +435,34 @@ impl LocalTables {
             .map(|kept| Kept::new(&self.terms, kept))
             .collect();
         self.tolerance = tolerance;
+    }
+
+    /// What the whole cube must keep within `tolerance`, by term: every
+    /// term present somewhere, less those with the smallest largest local
+    /// bounds whose sum stays within it (valid in every brick, since a
+    /// brick's local bound is at most the largest).
+    fn global_set(&self, tolerance: f64) -> Vec<u16> {
+        let mut largest = vec![0.0f64; self.terms.len()];
+        for e in &self.entries {
+            let bound = &mut largest[e.term as usize];
+            *bound = bound.max(decode(e.code, self.scale));
+        }
+        let mut by_size: Vec<u16> = (0..self.terms.len() as u16)
+            .filter(|&t| largest[t as usize] > 0.0)
+            .collect();
+        by_size.sort_by(|&a, &b| largest[a as usize].total_cmp(&largest[b as usize]));
+        let mut dropped = 0.0;
+        let mut first_kept = 0;
+        for &t in &by_size {
+            if dropped + largest[t as usize] > tolerance {
+                break;
+            }
+            dropped += largest[t as usize];
+            first_kept += 1;
+        }
+        let mut kept = by_size.split_off(first_kept);
+        kept.sort_unstable();
+        kept
     }
 
     fn brick_entries(&self, b: usize) -> &[Entry] {

@@ -130,7 +130,10 @@ pub fn slow_scene(scratch: &Scratch, level: u32, side: u32) -> String {
     let scene = include_str!("../../../scenes/blobs.toml")
         .replace("level = 6", &format!("level = {level}"))
         .replace("width = 256", &format!("width = {side}"))
-        .replace("height = 256", &format!("height = {side}"));
+        .replace("height = 256", &format!("height = {side}"))
+        // Exact: the frame is slow and its snapshot is the full interpolant's.
+        .replace("display_tolerance = 0.5", "display_tolerance = 0.0");
+    assert!(scene.contains("display_tolerance = 0.0"));
     let path = scratch.path("slow.toml");
     std::fs::write(&path, scene).unwrap();
     path.to_str().unwrap().to_string()
