@@ -220,12 +220,17 @@ fn a_rendering_sent_by_a_viewer_restarts_the_frame_as_the_scene_with_it_renders(
     }
     // A tolerance leaves subspaces out on every rank: the floats are the
     // offline renderer's with that tolerance, not the exact ones.
+    // (The display tolerance off: with both set, the stricter holds.)
     let mut coarse = mode_rendering("xray");
     coarse.tolerance = 0.05;
+    coarse.display_tolerance = 0.0;
     let exr = scratch.path("coarse.exr");
     ask("coarse", &coarse, &["--float"], &exr);
     let streamed = read_exr(&exr).1;
-    let scene = mode_scene("xray").replace("tolerance = 0.0", "tolerance = 0.05");
+    let scene = mode_scene("xray")
+        .replace("display_tolerance = 0.5", "display_tolerance = 0.0")
+        .replace("\ntolerance = 0.0", "\ntolerance = 0.05");
+    assert!(scene.contains("\ntolerance = 0.05") && scene.contains("display_tolerance = 0.0"));
     assert!(same_bits(
         &streamed,
         &offline_exr_of(&scratch, "coarse", &scene)
