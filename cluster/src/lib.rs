@@ -73,6 +73,45 @@ pub struct SceneInfo {
     pub world_box: [[f64; 3]; 2],
 }
 
+/// The scene file, as the relay read it, for every render rank: the text,
+/// and where it came from, so that a relative dataset path is resolved
+/// against the scene file's folder and errors name the file. (Sharing the
+/// path, not the text, would make every rank read the file itself.)
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct SceneSource {
+    /// The scene file, absolute; `None` for the built-in scene.
+    pub path: Option<std::path::PathBuf>,
+    /// Its bytes (empty for the built-in scene).
+    pub text: Vec<u8>,
+}
+
+impl SceneSource {
+    /// Reads `path` (made absolute against the working directory).
+    pub fn read(path: &std::path::Path) -> Result<Self> {
+        let text =
+            std::fs::read(path).with_context(|| format!("reading scene {}", path.display()))?;
+        let path = std::path::absolute(path)
+            .with_context(|| format!("resolving scene path {}", path.display()))?;
+        Ok(Self {
+            path: Some(path),
+            text,
+        })
+    }
+
+    /// The folder a relative dataset path is relative to.
+    pub fn folder(&self) -> Option<&std::path::Path> {
+        self.path.as_deref().and_then(std::path::Path::parent)
+    }
+
+    /// What errors call the scene.
+    pub fn name(&self) -> String {
+        match &self.path {
+            Some(path) => path.display().to_string(),
+            None => "the built-in scene".into(),
+        }
+    }
+}
+
 /// Render ranks to the relay. (The scene info comes once.)
 #[allow(clippy::large_enum_variant)]
 #[derive(Debug)]
@@ -147,7 +186,7 @@ impl Job {
     }
 
     /// Rank 0 sends `bytes` to everyone; every rank returns them.
-    pub fn broadcast_bytes(&self, bytes: Vec<u8>) -> Vec<u8> {
+    fn broadcast_bytes(&self, bytes: Vec<u8>) -> Vec<u8> {
         let root = self.world.process_at_rank(RELAY_RANK);
         let mut len = bytes.len() as u64;
         root.broadcast_into(&mut len);
@@ -161,6 +200,16 @@ impl Job {
             root.broadcast_into(&mut buffer[..]);
         }
         buffer
+    }
+
+    /// Rank 0 sends the scene to everyone; every rank returns it.
+    pub fn broadcast_scene(&self, scene: &SceneSource) -> Result<SceneSource> {
+        let bytes = match self.rank == RELAY_RANK {
+            true => serde_json::to_vec(scene).expect("a scene source serializes"),
+            false => Vec::new(),
+        };
+        let bytes = self.broadcast_bytes(bytes);
+        serde_json::from_slice(&bytes).context("malformed scene from the relay")
     }
 
     /// The next command from the relay, if one has arrived. Never blocks.

@@ -151,12 +151,10 @@ fn run(job: &cluster::Job, args: Args) -> Result<()> {
         bail!("no render ranks: start them with the relay, as in `mpirun -n 1 relay : -n 3 render-node`");
     }
     let scene = match &args.scene {
-        Some(path) => {
-            std::fs::read(path).with_context(|| format!("reading scene {}", path.display()))?
-        }
-        None => Vec::new(),
+        Some(path) => cluster::SceneSource::read(path)?,
+        None => cluster::SceneSource::default(),
     };
-    job.broadcast_bytes(scene);
+    job.broadcast_scene(&scene)?;
     let info = job.wait_for_scene_info()?;
     let budget = relay::budget::FrameBudget {
         max_pixels: args.max_pixels,

@@ -47,6 +47,13 @@ enum Tool {
     Accuracy(AccuracyArgs),
     /// Render a scene on this machine, on every core, to a PNG or EXR file.
     Render(RenderArgs),
+    /// Check a scene before a job starts: parse it, read its dataset and
+    /// complete what it leaves out, as every render rank will; print what
+    /// it renders, or the error (once, with the file name).
+    Check {
+        /// Scene file (TOML).
+        scene: std::path::PathBuf,
+    },
 }
 
 #[derive(clap::Args, Debug)]
@@ -231,15 +238,35 @@ fn render(args: &RenderArgs) -> Result<()> {
     render_node::render::render_to_file(&scene, &args.output, threads, args.global_walk)
 }
 
-/// A scene file, or the built-in scene.
+/// A scene file (a relative dataset path relative to its folder), or the
+/// built-in scene; read as the relay and the render ranks read it.
 fn load_scene(path: Option<&std::path::Path>) -> Result<Scene> {
-    match path {
-        Some(path) => Scene::from_bytes(
-            &std::fs::read(path).with_context(|| format!("reading {}", path.display()))?,
-        )
-        .with_context(|| format!("in {}", path.display())),
-        None => Ok(Scene::default()),
-    }
+    let source = match path {
+        Some(path) => cluster::SceneSource::read(path)?,
+        None => cluster::SceneSource::default(),
+    };
+    Scene::from_bytes_in(&source.text, source.folder())
+        .with_context(|| format!("in {}", source.name()))
+}
+
+fn check(path: &std::path::Path) -> Result<()> {
+    let scene = load_scene(Some(path))?;
+    let (view, shading) = (&scene.view, &scene.shading);
+    println!(
+        "{}: {}; {}x{} {} ({}), world box {:?} to {:?}",
+        path.display(),
+        scene.description(),
+        view.width,
+        view.height,
+        shading.mode,
+        match shading.method {
+            protocol::rendering::Method::Exact => "exact",
+            protocol::rendering::Method::Sampled => "sampled",
+        },
+        scene.world_box.min,
+        scene.world_box.max
+    );
+    Ok(())
 }
 
 fn balance(args: &BalanceArgs) -> Result<()> {
@@ -304,6 +331,7 @@ fn main() -> Result<()> {
             );
         }
         Some(Tool::Render(r)) => return render(r),
+        Some(Tool::Check { scene }) => return check(scene),
         Some(Tool::Preview(preview_args)) => {
             let mut scene = load_scene(preview_args.scene.as_deref())?;
             if let Some(size) = preview_args.size {
@@ -321,14 +349,21 @@ fn main() -> Result<()> {
             job.size
         );
     }
-    let scene_bytes = job.broadcast_bytes(Vec::new());
+    let source = job.broadcast_scene(&cluster::SceneSource::default())?;
     let options = rank::RankOptions {
         batch_pixels: args.batch_pixels as usize,
         batch_interval: Duration::from_millis(args.batch_ms),
         panic_after_rays: args.panic_after_rays,
         flood: args.flood,
     };
-    let result = Scene::from_bytes(&scene_bytes).and_then(|scene| rank::run(&job, &scene, options));
+    let scene = Scene::from_bytes_in(&source.text, source.folder())
+        .with_context(|| format!("in {}", source.name()));
+    if scene.is_err() && job.rank != cluster::RELAY_RANK + 1 {
+        // Every rank finds the same fault: the first render rank reports
+        // it and ends the job; the others only if it somehow does not.
+        std::thread::sleep(Duration::from_secs(10));
+    }
+    let result = scene.and_then(|scene| rank::run(&job, &scene, options));
     cluster::abort_on_error(result, "render-node");
     Ok(())
 }

@@ -32,11 +32,7 @@ pub struct Model {
 impl Model {
     /// What a viewer is told about this dataset.
     pub fn facts(&self, description: String) -> protocol::DatasetFacts {
-        let values = self.grid.nodal_values();
-        let finite = |v: f64| if v.is_finite() { v } else { 0.0 };
-        let low = values.iter().cloned().fold(f64::INFINITY, f64::min);
-        let high = values.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-        let value_range = [finite(low), finite(high)];
+        let value_range = nodal_range(&self.grid);
         protocol::DatasetFacts {
             description,
             basis: self.grid.basis().to_string(),
@@ -48,42 +44,8 @@ impl Model {
             level: self.grid.level(),
             points: self.grid.num_points() as u64,
             value_range,
-            histogram: self.histogram(value_range),
+            histogram: histogram(&lattice_values(&self.grid), value_range),
         }
-    }
-
-    /// Counts of the interpolant's values at the cell centres of a uniform
-    /// lattice ([`protocol::HISTOGRAM_SAMPLES`]), in
-    /// [`protocol::HISTOGRAM_BINS`] equal bins over `range`; values beyond
-    /// it (or all of them, for an empty range) count in the nearest end bin.
-    pub fn histogram(&self, range: [f64; 2]) -> Vec<u64> {
-        let side = protocol::HISTOGRAM_SIDE;
-        let centre = |k: usize| (k as f64 + 0.5) / side as f64;
-        let points: Vec<[f64; 3]> = (0..side * side * side)
-            .map(|k| {
-                [
-                    centre(k % side),
-                    centre(k / side % side),
-                    centre(k / side / side),
-                ]
-            })
-            .collect();
-        let bins = protocol::HISTOGRAM_BINS;
-        let mut counts = vec![0; bins];
-        let width = range[1] - range[0];
-        for value in self
-            .grid
-            .evaluate_batch(&points, crate::render::default_threads())
-        {
-            let bin = if width > 0.0 {
-                ((value - range[0]) / width * bins as f64).floor()
-            } else {
-                0.0
-            };
-            // NaN and values below the range go to bin 0.
-            counts[(bin.max(0.0) as usize).min(bins - 1)] += 1;
-        }
-        counts
     }
 
     /// Keeps, from now on, the subspaces that matter above `tolerance`
@@ -245,6 +207,57 @@ impl Iterator for Walk<'_> {
     }
 }
 
+/// Smallest and largest value at the grid points (0 where not finite).
+fn nodal_range(grid: &Grid) -> [f64; 2] {
+    let values = grid.nodal_values();
+    let finite = |v: f64| if v.is_finite() { v } else { 0.0 };
+    let low = values.iter().cloned().fold(f64::INFINITY, f64::min);
+    let high = values.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    [finite(low), finite(high)]
+}
+
+/// The interpolant at the cell centres of a uniform lattice
+/// ([`protocol::HISTOGRAM_SAMPLES`]; never on a grid plane, where
+/// sparse-grid points crowd).
+pub fn lattice_values(grid: &Grid) -> Vec<f64> {
+    let side = protocol::HISTOGRAM_SIDE;
+    let centre = |k: usize| (k as f64 + 0.5) / side as f64;
+    let points: Vec<[f64; 3]> = (0..side * side * side)
+        .map(|k| {
+            [
+                centre(k % side),
+                centre(k / side % side),
+                centre(k / side / side),
+            ]
+        })
+        .collect();
+    grid.evaluate_batch(&points, crate::render::default_threads())
+}
+
+/// Counts of `values` in [`protocol::HISTOGRAM_BINS`] equal bins over
+/// `range`; values beyond it (or all of them, for an empty range) count in
+/// the nearest end bin.
+pub fn histogram(values: &[f64], range: [f64; 2]) -> Vec<u64> {
+    let bins = protocol::HISTOGRAM_BINS;
+    let mut counts = vec![0; bins];
+    let width = range[1] - range[0];
+    for &value in values {
+        let bin = if width > 0.0 {
+            ((value - range[0]) / width * bins as f64).floor()
+        } else {
+            0.0
+        };
+        // NaN and values below the range go to bin 0.
+        counts[(bin.max(0.0) as usize).min(bins - 1)] += 1;
+    }
+    counts
+}
+
+/// What a scene's defaults are derived from ([`crate::scene::defaults`]).
+pub fn data_facts(grid: &Grid, world: WorldBox) -> crate::scene::defaults::DataFacts {
+    crate::scene::defaults::DataFacts::new(world, nodal_range(grid), lattice_values(grid))
+}
+
 #[cfg(test)]
 mod tests {
     #[test]
@@ -258,15 +271,16 @@ mod tests {
         // The blobs are mostly empty space: the lowest bin holds the most.
         let most = facts.histogram.iter().max().unwrap();
         assert_eq!(facts.histogram[0], *most);
+        let values = super::lattice_values(&model.grid);
         // An empty range puts everything in bin 0; values far outside a
         // range go to the end bins.
         assert_eq!(
-            model.histogram([0.0, 0.0])[0] as usize,
+            super::histogram(&values, [0.0, 0.0])[0] as usize,
             protocol::HISTOGRAM_SAMPLES
         );
-        let below = model.histogram([10.0, 11.0]);
+        let below = super::histogram(&values, [10.0, 11.0]);
         assert_eq!(below[0] as usize, protocol::HISTOGRAM_SAMPLES);
-        let above = model.histogram([-11.0, -10.0]);
+        let above = super::histogram(&values, [-11.0, -10.0]);
         assert_eq!(
             above[protocol::HISTOGRAM_BINS - 1] as usize,
             protocol::HISTOGRAM_SAMPLES

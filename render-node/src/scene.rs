@@ -1,80 +1,86 @@
 //! What to render: the dataset, the first view, the shading and the
-//! tolerances, read from a TOML file (see `scenes/`). The built-in default
-//! scene needs no file: three Gaussian blobs sampled on a level-6 grid (1023
-//! points, 56 subspaces), X-ray, exact.
+//! tolerances, read from a TOML file (see `scenes/`). Besides the data,
+//! every field may be left out: it is then derived from the data
+//! ([`defaults`]), so a scene written by hand needs only `dataset`. The
+//! built-in default scene needs no file: three Gaussian blobs sampled on a
+//! level-6 grid (1023 points, 56 subspaces), X-ray, exact.
+
+pub mod defaults;
+mod file;
 
 use crate::camera::WorldBox;
 use crate::model::Model;
 use crate::shading::Shading;
 use anyhow::{anyhow, Context, Result};
+use file::SceneFile;
 use protocol::{Camera, View};
-use serde::{Deserialize, Serialize};
 use sparse_grid::{Basis, Grid, RegularGrid};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct Scene {
     /// Name of a built-in analytic function (`sparse_grid::analytic`),
     /// sampled on the regular grid of `level`; or else `dataset`.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub function: Option<String>,
     /// Level of the regular sparse grid the function is sampled on.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub level: Option<u32>,
     /// The basis the function is sampled in: `linear` (the default; zero
     /// on the boundary), `linearBoundary` or `modlinear` (SG++'s names).
     /// A grid file carries its own.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub basis: Option<String>,
-    /// A grid file (`.sgrid`, made by `sgrid build`) instead of `function`
-    /// and `level`. A relative path is relative to the working directory of
-    /// the program that reads the scene (each render rank, or `render-node
-    /// render`).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub dataset: Option<std::path::PathBuf>,
+    /// A grid file (`.sgrid`, made by `sgrid`). A relative path in a scene
+    /// file is relative to the scene file's folder; without a file (the
+    /// built-in scene, tests), to the working directory.
+    pub dataset: Option<PathBuf>,
     pub view: View,
     pub shading: Shading,
     /// Data units the exact renderer may deviate from the full interpolant
     /// by, at most, anywhere: subspaces whose surpluses sum to less are left
     /// out (see `Model`). 0, the default, renders the grid exactly.
-    #[serde(default)]
     pub tolerance: f64,
     /// The largest error of a displayed 8-bit channel the renderer may
     /// make, in 8-bit steps (0.5, the default: every 8-bit pixel within 1
     /// of the exact render); 0 turns it off. `tolerance` applies as well,
     /// whichever is stricter.
-    #[serde(default = "default_display_tolerance")]
     pub display_tolerance: f64,
     /// Where the dataset's unit cube is in the world the camera sees
-    /// (default: the unit cube).
-    #[serde(default)]
+    /// (default: the box the grid file records, else the unit cube).
     pub world_box: WorldBox,
+    /// The grid, when completing the scene already loaded it.
+    loaded: LoadedGrid,
 }
+
+/// A grid kept so that it is read once, with the source it was read from
+/// (a scene whose source is changed afterwards reads the new one); not part
+/// of what a scene is.
+#[derive(Clone, Default)]
+struct LoadedGrid(Option<(SourceKey, Arc<Grid>)>);
+
+type SourceKey = (Option<String>, Option<u32>, Option<String>, Option<PathBuf>);
+
+impl PartialEq for LoadedGrid {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
+}
+
+impl std::fmt::Debug for LoadedGrid {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(if self.0.is_some() {
+            "loaded"
+        } else {
+            "not loaded"
+        })
+    }
+}
+
+/// The built-in scene: `scenes/blobs.toml`, completed from its data.
+const BUILT_IN_SCENE: &str = include_str!("../../scenes/blobs.toml");
 
 impl Default for Scene {
     fn default() -> Self {
-        Self {
-            function: Some("blobs".into()),
-            level: Some(6),
-            basis: None,
-            dataset: None,
-            view: View {
-                camera: Camera {
-                    eye: [2.1, 1.5, 2.6],
-                    target: [0.5, 0.5, 0.5],
-                    up: [0.0, 1.0, 0.0],
-                    vertical_fov_deg: 26.0,
-                    orthographic_height: None,
-                },
-                width: 256,
-                height: 256,
-                pixel_format: Default::default(),
-            },
-            shading: Shading::default(),
-            tolerance: 0.0,
-            display_tolerance: protocol::rendering::DEFAULT_DISPLAY_TOLERANCE,
-            world_box: WorldBox::default(),
-        }
+        Self::from_bytes(BUILT_IN_SCENE.as_bytes()).expect("the built-in scene is valid")
     }
 }
 
@@ -83,26 +89,129 @@ fn default_display_tolerance() -> f64 {
 }
 
 impl Scene {
-    /// Parses a scene (TOML, as in `scenes/`); empty input is the built-in
-    /// default scene. Errors name the field (and the line) at fault.
+    /// Parses a scene (TOML, as in `scenes/`), relative paths against the
+    /// working directory; empty input is the built-in default scene.
     pub fn from_bytes(bytes: &[u8]) -> Result<Self> {
+        Self::from_bytes_in(bytes, None)
+    }
+
+    /// Parses a scene whose relative `dataset` path is relative to
+    /// `folder` (the scene file's), and completes what it leaves out from
+    /// its data. Errors name the field (and the line) at fault.
+    pub fn from_bytes_in(bytes: &[u8], folder: Option<&Path>) -> Result<Self> {
         if bytes.is_empty() {
-            return Ok(Self::default());
+            return Self::from_bytes(BUILT_IN_SCENE.as_bytes());
         }
         let text = std::str::from_utf8(bytes).context("invalid scene file: not UTF-8 text")?;
-        let scene: Scene = toml::from_str(text).context("invalid scene file")?;
+        let mut file: SceneFile = toml::from_str(text).context("invalid scene file")?;
+        if let (Some(folder), Some(path)) = (folder, &file.dataset) {
+            file.dataset = Some(folder.join(path));
+        }
+        let scene = Self::complete(file)?;
         scene
             .view
             .validate()
             .map_err(|e| anyhow!("invalid scene view: {e}"))?;
-        scene.source()?;
-        scene.basis()?;
         scene
             .rendering()
             .validate()
             .and_then(|()| scene.world_box.validate())
             .map_err(|e| anyhow!("invalid scene: {e}"))?;
         Ok(scene)
+    }
+
+    /// A scene with every field the file leaves out taken from the data,
+    /// which is loaded (once, and kept) only if something is left out.
+    fn complete(file: SceneFile) -> Result<Self> {
+        // The data alone, to check and load them; the rest is filled below.
+        let source = Self {
+            function: file.function.clone(),
+            level: file.level,
+            basis: file.basis.clone(),
+            dataset: file.dataset.clone(),
+            view: View {
+                camera: Camera {
+                    eye: [0.0, 0.0, 1.0],
+                    target: [0.0; 3],
+                    up: [0.0, 1.0, 0.0],
+                    vertical_fov_deg: 26.0,
+                    orthographic_height: None,
+                },
+                width: 1,
+                height: 1,
+                pixel_format: Default::default(),
+            },
+            shading: Shading::default(),
+            tolerance: 0.0,
+            display_tolerance: default_display_tolerance(),
+            world_box: WorldBox::default(),
+            loaded: LoadedGrid::default(),
+        };
+        source.source()?;
+        source.basis()?;
+        if let Some(world) = file.world_box {
+            world
+                .validate()
+                .map_err(|e| anyhow!("invalid scene: {e}"))?;
+        }
+        let needs_data = file.needs_data() || (file.world_box.is_none() && file.dataset.is_some());
+        let (loaded, facts) = match needs_data {
+            false => (LoadedGrid::default(), None),
+            true => {
+                let (grid, recorded_world) = source.load_grid()?;
+                let world = file.world_box.or(recorded_world).unwrap_or_default();
+                let facts = crate::model::data_facts(&grid, world);
+                (
+                    LoadedGrid(Some((source.source_key(), Arc::new(grid)))),
+                    Some(facts),
+                )
+            }
+        };
+        let world_box = file
+            .world_box
+            .or(facts.as_ref().map(|f| f.world))
+            .unwrap_or_default();
+        let facts = || {
+            facts
+                .as_ref()
+                .expect("the data were loaded for what is left out")
+        };
+        let (view, shading) = (file.view, file.shading);
+        let (width, height) = (view.width.unwrap_or(256), view.height.unwrap_or(256));
+        let camera = match view.camera {
+            Some(camera) => camera,
+            None => framing_camera(&world_box, file.dataset.is_some(), width, height)?,
+        };
+        let mode = shading.mode.unwrap_or_default();
+        Ok(Self {
+            view: View {
+                camera,
+                width,
+                height,
+                pixel_format: view.pixel_format,
+            },
+            shading: Shading {
+                mode,
+                method: shading.method.unwrap_or_default(),
+                step: shading.step.unwrap_or_else(|| defaults::step(&world_box)),
+                exposure: shading
+                    .exposure
+                    .unwrap_or_else(|| defaults::exposure(mode, facts())),
+                transfer: shading
+                    .transfer
+                    .unwrap_or_else(|| defaults::transfer(facts())),
+                isosurfaces: shading
+                    .isosurfaces
+                    .unwrap_or_else(|| defaults::isosurfaces(facts())),
+                saturation: shading.saturation.unwrap_or(Shading::default().saturation),
+                background: shading.background.unwrap_or_default(),
+            },
+            tolerance: file.tolerance,
+            display_tolerance: file.display_tolerance,
+            world_box,
+            loaded,
+            ..source
+        })
     }
 
     /// How the scene's first frame is rendered.
@@ -151,9 +260,28 @@ impl Scene {
         }
     }
 
+    /// The scene's grid: the one completing it loaded, or a fresh one.
     pub fn build_grid(&self) -> Result<Grid> {
+        match &self.loaded.0 {
+            Some((key, grid)) if *key == self.source_key() => Ok(Grid::clone(grid)),
+            _ => Ok(self.load_grid()?.0),
+        }
+    }
+
+    fn source_key(&self) -> SourceKey {
+        (
+            self.function.clone(),
+            self.level,
+            self.basis.clone(),
+            self.dataset.clone(),
+        )
+    }
+
+    /// Reads the dataset (and the world box its file records) or samples
+    /// the function.
+    fn load_grid(&self) -> Result<(Grid, Option<WorldBox>)> {
         match self.source()? {
-            Source::File(path) => sparse_grid::file::load_any(path)
+            Source::File(path) => load_dataset(path)
                 .with_context(|| format!("reading the scene's dataset {}", path.display())),
             Source::Function(function, level) => {
                 let f = sparse_grid::analytic::by_name(function).ok_or_else(|| {
@@ -162,7 +290,8 @@ impl Scene {
                         sparse_grid::analytic::NAMES
                     )
                 })?;
-                Ok(RegularGrid::sample(self.basis()?, level, f, |_, _| {})?.into())
+                let grid = RegularGrid::sample(self.basis()?, level, f, |_, _| {})?;
+                Ok((grid.into(), None))
             }
         }
     }
@@ -179,6 +308,30 @@ impl Scene {
     }
 }
 
+/// The camera of a scene without one: the built-in scene's direction (y
+/// up) for a built-in function, z up (the usual convention of volumes and
+/// simulations) for a grid file.
+fn framing_camera(world: &WorldBox, from_file: bool, width: u32, height: u32) -> Result<Camera> {
+    if !(1..=View::MAX_SIDE).contains(&width) || !(1..=View::MAX_SIDE).contains(&height) {
+        return Err(anyhow!(
+            "invalid scene view: width and height must be 1 to {}, got {width} x {height}",
+            View::MAX_SIDE
+        ));
+    }
+    let (direction, up) = match from_file {
+        false => ([1.6, 1.0, 2.1], [0.0, 1.0, 0.0]),
+        true => ([1.6, 2.1, 1.0], [0.0, 0.0, 1.0]),
+    };
+    Ok(defaults::framing_camera(
+        world, direction, up, width, height,
+    ))
+}
+
+/// A grid file and the world box it records.
+fn load_dataset(path: &Path) -> Result<(Grid, Option<WorldBox>)> {
+    Ok((sparse_grid::file::load_any(path)?, None))
+}
+
 enum Source<'a> {
     File(&'a std::path::Path),
     Function(&'a str, u32),
@@ -189,14 +342,24 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_built_in_scene_is_scenes_blobs_toml() {
-        let file = include_bytes!("../../scenes/blobs.toml");
-        assert_eq!(Scene::from_bytes(file).unwrap(), Scene::default());
+    fn the_built_in_scene_is_scenes_blobs_toml_completed_from_its_data() {
+        let scene = Scene::default();
+        assert_eq!(Scene::from_bytes(b"").unwrap(), scene);
+        assert_eq!(scene.function.as_deref(), Some("blobs"));
+        assert_eq!(scene.level, Some(6));
+        let rendering = scene.rendering();
+        let built_in = protocol::Rendering::default();
+        assert_eq!(rendering.shading.mode, built_in.shading.mode);
+        assert_eq!(rendering.shading.exposure, built_in.shading.exposure);
+        assert_eq!(rendering.display_tolerance, built_in.display_tolerance);
+        // What blobs.toml leaves out comes from the data, ready for a
+        // viewer that switches to volume or iso mode.
+        assert_eq!(rendering.shading.transfer.len(), 4);
+        assert_eq!(rendering.shading.isosurfaces.len(), 1);
     }
 
     #[test]
     fn the_display_tolerance_is_half_a_step_unless_the_scene_says_otherwise() {
-        assert_eq!(Scene::default().rendering(), protocol::Rendering::default());
         let good = include_str!("../../scenes/marschner-lobb.toml");
         let scene = Scene::from_bytes(good.as_bytes()).unwrap();
         assert_eq!(scene.rendering().display_tolerance, 0.5);
@@ -211,6 +374,81 @@ mod tests {
         let scene = Scene::from_bytes(off.as_bytes()).unwrap();
         assert_eq!(scene.rendering().display_tolerance, 0.0);
         assert_eq!(scene.rendering().tolerance, scene.tolerance);
+    }
+
+    /// A grid file of `f` in a fresh folder, and the folder.
+    fn grid_file(name: &str) -> (std::path::PathBuf, std::path::PathBuf) {
+        let folder =
+            std::env::temp_dir().join(format!("sparsecast-scene-{name}-{}", std::process::id()));
+        std::fs::create_dir_all(&folder).unwrap();
+        let grid = RegularGrid::sample(
+            Basis::LinearBoundary,
+            5,
+            |x| 100.0 + 200.0 * x[0] * x[1] * x[2],
+            |_, _| {},
+        )
+        .unwrap();
+        let path = folder.join("data.sgrid");
+        sparse_grid::file::save(&grid, &path).unwrap();
+        (folder, path)
+    }
+
+    #[test]
+    fn a_scene_needs_only_its_dataset_relative_to_the_scene_file() {
+        let (folder, _) = grid_file("only-dataset");
+        let scene = Scene::from_bytes_in(b"dataset = \"data.sgrid\"\n", Some(&folder)).unwrap();
+        assert_eq!(
+            scene.dataset.as_deref(),
+            Some(folder.join("data.sgrid").as_path())
+        );
+        assert_eq!(scene.world_box, WorldBox::default());
+        assert_eq!(scene.view.camera.target, [0.5; 3]);
+        assert_eq!(scene.view.camera.up, [0.0, 0.0, 1.0]);
+        let shading = &scene.shading;
+        assert_eq!(shading.mode, protocol::rendering::Mode::Xray);
+        let (low, high) = (shading.transfer[0].value, shading.transfer[3].value);
+        assert!(
+            (100.0..110.0).contains(&low) && (200.0..=300.0).contains(&high),
+            "{low} {high}"
+        );
+        let iso = shading.isosurfaces[0].value;
+        assert!(iso > low && iso < high, "{iso}");
+        // The grid read to complete the scene is the one it renders.
+        assert_eq!(
+            scene.build_grid().unwrap().num_points(),
+            sparse_grid::file::load(&folder.join("data.sgrid"))
+                .unwrap()
+                .num_points()
+        );
+        // Against the working directory, the same name is not found, and
+        // the error names the file.
+        let error = format!(
+            "{:#}",
+            Scene::from_bytes(b"dataset = \"data.sgrid\"\n").unwrap_err()
+        );
+        assert!(error.contains("data.sgrid"), "{error}");
+        // An absolute path stays as it is.
+        let absolute = format!("dataset = {:?}\n", folder.join("data.sgrid"));
+        let elsewhere = std::env::temp_dir();
+        assert!(Scene::from_bytes_in(absolute.as_bytes(), Some(&elsewhere)).is_ok());
+        std::fs::remove_dir_all(&folder).unwrap();
+    }
+
+    #[test]
+    fn what_a_scene_gives_is_kept_and_a_changed_source_is_read_again() {
+        let (folder, _) = grid_file("kept");
+        let text = "dataset = \"data.sgrid\"\n[view]\nwidth = 64\n[shading]\nmode = \"mip\"\nexposure = 2.5\n[world_box]\nmin = [0.0, 0.0, 0.0]\nmax = [2.0, 1.0, 1.0]\n";
+        let scene = Scene::from_bytes_in(text.as_bytes(), Some(&folder)).unwrap();
+        assert_eq!((scene.view.width, scene.view.height), (64, 256));
+        assert_eq!(scene.shading.exposure, 2.5);
+        assert_eq!(scene.view.camera.target, [1.0, 0.5, 0.5]);
+        assert_eq!(scene.world_box.max, [2.0, 1.0, 1.0]);
+        let mut changed = scene.clone();
+        changed.dataset = None;
+        changed.function = Some("blobs".into());
+        changed.level = Some(3);
+        assert_eq!(changed.build_grid().unwrap().level(), 3);
+        std::fs::remove_dir_all(&folder).unwrap();
     }
 
     #[test]
@@ -263,11 +501,11 @@ mod tests {
         let first_point = volume.find("[[shading.transfer]]").unwrap();
         let more_cases = [
             (
-                good.replace("mode = \"xray\"", "mode = \"volume\""),
+                good.replace("mode = \"xray\"", "mode = \"volume\"\ntransfer = []"),
                 "shading.transfer is empty",
             ),
             (
-                volume[..first_point].to_string(),
+                format!("{}transfer = []\n", &volume[..first_point]),
                 "shading.transfer is empty",
             ),
             (
@@ -283,7 +521,10 @@ mod tests {
                 "shading.isosurfaces[0].opacity",
             ),
             (
-                iso[..iso.find("[[shading.isosurfaces]]").unwrap()].to_string(),
+                format!(
+                    "{}isosurfaces = []\n",
+                    &iso[..iso.find("[[shading.isosurfaces]]").unwrap()]
+                ),
                 "shading.isosurfaces is empty",
             ),
             (

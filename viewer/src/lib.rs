@@ -8,12 +8,15 @@
 //! reconstruction off the UI thread (`preview_worker`), the render settings
 //! panel (`settings`, with the transfer-function editor `transfer_editor`)
 //! and the two front ends ([`app`], [`headless`]). It speaks only `protocol` and never links
-//! MPI: a workstation has none.
+//! MPI: a workstation has none. With `--open` it starts a job on this
+//! machine by running the other programs ([`local_job`]), still without
+//! linking MPI.
 
 pub mod app;
 pub mod client;
 pub mod headless;
 pub mod latency;
+pub mod local_job;
 pub mod navigation;
 mod preview_worker;
 mod settings;

@@ -14,8 +14,28 @@ use viewer::headless::{self, Until};
 struct Args {
     /// Relay address: host:port (usually a loopback port or an ssh tunnel),
     /// or unix:PATH for the relay's Unix socket.
-    #[arg(long)]
-    connect: String,
+    #[arg(long, required_unless_present = "open", conflicts_with = "open")]
+    connect: Option<String>,
+    /// Instead of --connect: start the job on this machine for DATA and
+    /// connect to it; closing the window ends the job. DATA is a grid file
+    /// (.sgrid), an SG++ pair (grid file and coefficient file), a
+    /// Tasmanian grid file, an NRRD volume, or a raw volume (with --dims
+    /// and --type). No scene file: the view and shading come from the data.
+    #[arg(long, num_args = 1..=2, value_name = "DATA")]
+    open: Vec<PathBuf>,
+    /// With --open: render ranks to start.
+    #[arg(long, default_value_t = 2, requires = "open", value_parser = clap::value_parser!(u32).range(1..=256))]
+    ranks: u32,
+    /// With --open, a raw volume: its size, e.g. 256,256,128.
+    #[arg(long, requires = "open")]
+    dims: Option<String>,
+    /// With --open, a raw volume: its sample type (u8, i8, u16, i16, u32,
+    /// i32, f32, f64).
+    #[arg(long = "type", requires = "open", value_name = "TYPE")]
+    sample_type: Option<String>,
+    /// With --open, a raw volume: big-endian samples (default little).
+    #[arg(long, requires = "open")]
+    big_endian: bool,
     /// The relay's token (or set SPARSECAST_TOKEN, or use --token-file).
     #[arg(long)]
     token: Option<String>,
@@ -70,11 +90,27 @@ fn main() {
     }
 }
 
-fn run(args: Args) -> Result<()> {
+fn run(mut args: Args) -> Result<()> {
+    check_outputs(&args)?;
+    // Kept until the window closes or the frame is written: dropping it
+    // ends the job.
+    let _job = match args.open.is_empty() {
+        true => None,
+        false => {
+            let job = viewer::local_job::LocalJob::start(&open_options(&args))?;
+            args.connect = Some(job.address.clone());
+            args.token = Some(job.token.clone());
+            Some(job)
+        }
+    };
+    let connect = args
+        .connect
+        .clone()
+        .expect("clap requires --connect or --open");
     let token = viewer::resolve_token(args.token, args.token_file.as_deref())?;
     if let Some(rounds) = args.latency {
         let latencies =
-            viewer::latency::measure(&args.connect, &token, rounds, Duration::from_secs(30))?;
+            viewer::latency::measure(&connect, &token, rounds, Duration::from_secs(30))?;
         let (median, p99, max) = viewer::latency::summary(&latencies);
         println!(
             "view change to first pixel over {rounds} changes: median {:.2} ms, p99 {:.2} ms, max {:.2} ms",
@@ -86,7 +122,7 @@ fn run(args: Args) -> Result<()> {
     }
     if !args.headless {
         return viewer::app::run(viewer::app::Options {
-            address: args.connect,
+            address: connect.clone(),
             token,
             exit_when_done: args.exit_when_done,
             screenshot_when_done: args.screenshot_when_done,
@@ -114,7 +150,7 @@ fn run(args: Args) -> Result<()> {
         .map(|path| read_json("rendering", path, protocol::Rendering::validate))
         .transpose()?;
     headless::run(&headless::Options {
-        address: args.connect,
+        address: connect.clone(),
         token,
         view,
         rendering,
@@ -125,6 +161,46 @@ fn run(args: Args) -> Result<()> {
         max_read_rate: args.max_read_rate,
     })?;
     Ok(())
+}
+
+/// Refuses output files the viewer cannot write before anything starts
+/// (rather than after the frame has rendered).
+fn check_outputs(args: &Args) -> Result<()> {
+    if !args.outputs.is_empty() && !args.headless {
+        bail!("-o writes the frame headless: add --headless (a window saves with --screenshot-when-done)");
+    }
+    for path in &args.outputs {
+        let extension = path
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(str::to_ascii_lowercase);
+        if !matches!(extension.as_deref(), Some("png" | "exr")) {
+            bail!(
+                "-o {}: the viewer writes .png or .exr files",
+                path.display()
+            );
+        }
+    }
+    Ok(())
+}
+
+/// What `--open` passes on to the local job.
+fn open_options(args: &Args) -> viewer::local_job::OpenOptions {
+    let mut prepare_args = Vec::new();
+    if let Some(dims) = &args.dims {
+        prepare_args.extend(["--dims".to_string(), dims.clone()]);
+    }
+    if let Some(sample_type) = &args.sample_type {
+        prepare_args.extend(["--type".to_string(), sample_type.clone()]);
+    }
+    if args.big_endian {
+        prepare_args.push("--big-endian".into());
+    }
+    viewer::local_job::OpenOptions {
+        data: args.open.clone(),
+        prepare_args,
+        ranks: args.ranks,
+    }
 }
 
 /// Reads a JSON `what` file and checks it with `validate`; errors name the

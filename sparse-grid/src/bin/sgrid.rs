@@ -1,6 +1,9 @@
 //! `sgrid`: build, inspect and evaluate sparsecast grid files (`.sgrid`,
 //! see `sparse_grid::file`).
 
+#[path = "sgrid/prepare.rs"]
+mod prepare;
+
 use clap::{Parser, Subcommand};
 use sparse_grid::volume::{SampleType, Volume};
 use sparse_grid::{analytic, file, sgpp, AdaptiveGrid, Basis, Grid, RegularGrid};
@@ -79,6 +82,10 @@ enum Command {
         #[arg(short, long)]
         output: PathBuf,
     },
+    /// Any data sgrid reads as a grid file, converted once and cached by
+    /// content (what `viewer --open` and `sparsecast-remote --data` run);
+    /// prints the grid file's path.
+    Prepare(prepare::PrepareArgs),
     /// Write a grid file as SG++ text files (grid and coefficients).
     ExportSgpp {
         file: PathBuf,
@@ -137,6 +144,7 @@ fn main() {
 
 fn run(args: Args) -> Result<(), String> {
     match args.command {
+        Command::Prepare(prepare_args) => prepare::run(prepare_args)?,
         Command::Build {
             function,
             volume,

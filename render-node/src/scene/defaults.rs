@@ -1,0 +1,189 @@
+//! What a scene leaves out, taken from its data (ParaView's "Apply"): a
+//! camera that frames the world box, X-ray and MIP exposures from the
+//! values and the box, a transfer function over the 2nd to 98th
+//! percentiles, an iso-surface at the median. Every rank derives the same
+//! scene from the same data (the rules are deterministic), so no rank has to
+//! tell the others.
+
+use crate::camera::WorldBox;
+use glam::DVec3;
+use protocol::rendering::{ControlPoint, IsoSurface, Mode};
+use protocol::Camera;
+
+/// What the defaults are derived from.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DataFacts {
+    pub world: WorldBox,
+    /// Smallest and largest value at the grid points: the range a viewer
+    /// plots the transfer function over, so every default control point
+    /// lies inside it.
+    pub value_range: [f64; 2],
+    /// The interpolant at the cell centres of a uniform lattice, sorted
+    /// (non-finite values left out).
+    pub sorted_samples: Vec<f64>,
+}
+
+impl DataFacts {
+    pub fn new(world: WorldBox, value_range: [f64; 2], mut samples: Vec<f64>) -> Self {
+        samples.retain(|v| v.is_finite());
+        samples.sort_by(f64::total_cmp);
+        Self {
+            world,
+            value_range,
+            sorted_samples: samples,
+        }
+    }
+
+    /// The `p`-th percentile of the samples (nearest rank), clamped into
+    /// the value range; the range's middle without samples.
+    pub fn percentile(&self, p: f64) -> f64 {
+        let [low, high] = self.value_range;
+        if self.sorted_samples.is_empty() {
+            return 0.5 * (low + high);
+        }
+        let last = self.sorted_samples.len() - 1;
+        let rank = ((p / 100.0) * last as f64).round() as usize;
+        self.sorted_samples[rank.min(last)].clamp(low, high)
+    }
+
+    /// The values the transfer function spans: the 2nd to 98th
+    /// percentiles, widened inside the value range when the data are
+    /// (nearly) constant there, so that the control points are distinct.
+    pub fn transfer_span(&self) -> [f64; 2] {
+        let [low, high] = self.value_range;
+        let (p2, p98) = (self.percentile(2.0), self.percentile(98.0));
+        let tiny = 1e-9 * low.abs().max(high.abs()).max(f64::MIN_POSITIVE);
+        if p98 - p2 > tiny {
+            return [p2, p98];
+        }
+        if high - low > tiny {
+            return [low, high];
+        }
+        // A constant field: any span around it shows it.
+        let half = 0.5 * low.abs().max(1.0);
+        [low - half, low + half]
+    }
+
+    /// The mean chord of a random line through the box (Cauchy: 4V/S).
+    fn mean_chord(&self) -> f64 {
+        let s = DVec3::from_array(self.world.max) - DVec3::from_array(self.world.min);
+        let volume = s.x * s.y * s.z;
+        let surface = 2.0 * (s.x * s.y + s.y * s.z + s.z * s.x);
+        4.0 * volume / surface
+    }
+}
+
+/// Grey `1 - exp(-k v)` reaches this at a typical value: bright enough to
+/// see structure, far from saturated.
+const TYPICAL_GREY: f64 = 0.75;
+
+/// `k` for the grey mapping of `mode`: MIP puts the 98th percentile at
+/// [`TYPICAL_GREY`], X-ray the 98th percentile over a mean chord (a ray
+/// through bright matter all the way), so that bright rays stay short of
+/// white. Falls back to the built-in scene's 6 when the data give no scale.
+pub fn exposure(mode: Mode, facts: &DataFacts) -> f64 {
+    let bright = facts.percentile(98.0);
+    let typical = match mode {
+        Mode::Mip => bright,
+        _ => bright * facts.mean_chord(),
+    };
+    let k = -(1.0 - TYPICAL_GREY).ln() / typical;
+    if k.is_finite() && k > 0.0 {
+        k
+    } else {
+        6.0
+    }
+}
+
+/// Four control points over [`DataFacts::transfer_span`], dark blue and
+/// clear at the low end to pale yellow at the high end; the density
+/// rises linearly so that a ray through the box at the top value becomes
+/// about 95 % opaque over a mean chord (3 optical depths).
+pub fn transfer(facts: &DataFacts) -> Vec<ControlPoint> {
+    let [low, high] = facts.transfer_span();
+    let density = 3.0 / facts.mean_chord();
+    let colors = [
+        [0.05, 0.1, 0.4],
+        [0.2, 0.5, 0.9],
+        [0.95, 0.55, 0.2],
+        [1.0, 0.95, 0.75],
+    ];
+    colors
+        .iter()
+        .enumerate()
+        .map(|(i, &color)| {
+            let t = i as f64 / 3.0;
+            ControlPoint {
+                value: if i == 3 { high } else { low + t * (high - low) },
+                color,
+                density: t * density,
+            }
+        })
+        .collect()
+}
+
+/// One opaque surface at the median.
+pub fn isosurfaces(facts: &DataFacts) -> Vec<IsoSurface> {
+    vec![IsoSurface {
+        value: facts.percentile(50.0),
+        color: [0.9, 0.85, 0.7],
+        opacity: 1.0,
+    }]
+}
+
+/// The sample spacing: 1/256 of the box's shortest side (the built-in
+/// scene's 1/256 on the unit cube).
+pub fn step(world: &WorldBox) -> f64 {
+    let s = DVec3::from_array(world.max) - DVec3::from_array(world.min);
+    (s.min_element() / 256.0).max(protocol::rendering::MIN_STEP)
+}
+
+/// The vertical field of view of framed cameras, degrees.
+const FRAMING_FOV_DEG: f64 = 26.0;
+
+/// A camera looking at the box's centre from `direction` (world, towards
+/// the eye) with `up`, at the nearest distance from which all eight corners
+/// are inside a `width` x `height` image, plus a 5 % margin.
+pub fn framing_camera(
+    world: &WorldBox,
+    direction: [f64; 3],
+    up: [f64; 3],
+    width: u32,
+    height: u32,
+) -> Camera {
+    let (min, max) = (DVec3::from_array(world.min), DVec3::from_array(world.max));
+    let centre = 0.5 * (min + max);
+    let probe = Camera {
+        eye: (centre + DVec3::from_array(direction)).to_array(),
+        target: centre.to_array(),
+        up,
+        vertical_fov_deg: FRAMING_FOV_DEG,
+        orthographic_height: None,
+    };
+    let frame = protocol::camera::CameraFrame::new(&probe, width, height)
+        .expect("the framing direction is not along up");
+    // A corner c (from the centre) is inside the image at eye distance d
+    // when |c·right| <= half_width (d - c·back) and the same for up,
+    // where back = -forward points to the eye.
+    let back = -frame.forward;
+    let distance = (0..8)
+        .map(|k| {
+            let corner = DVec3::new(
+                if k & 1 == 0 { min.x } else { max.x },
+                if k & 2 == 0 { min.y } else { max.y },
+                if k & 4 == 0 { min.z } else { max.z },
+            ) - centre;
+            let depth = corner.dot(back);
+            let across = corner.dot(frame.right).abs() / frame.half_width;
+            let above = corner.dot(frame.up).abs() / frame.half_height;
+            depth + across.max(above)
+        })
+        .fold(0.0, f64::max);
+    Camera {
+        eye: (centre + back * 1.05 * distance).to_array(),
+        ..probe
+    }
+}
+
+#[cfg(test)]
+mod tests;
