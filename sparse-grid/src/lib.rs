@@ -37,6 +37,7 @@ mod grid;
 pub mod ray;
 mod regular;
 pub mod sgpp;
+pub mod tasmanian;
 pub mod volume;
 
 pub use adaptive::{AdaptiveError, AdaptiveGrid};

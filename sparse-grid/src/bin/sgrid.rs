@@ -79,6 +79,15 @@ enum Command {
         #[arg(short, long)]
         output: PathBuf,
     },
+    /// Convert a Tasmanian grid file (TasmanianSparseGrid::write, ASCII or
+    /// binary) of a local polynomial grid of order 1, rule localp-zero or
+    /// localp-boundary, 3D, 1 output, to a grid file on the unit cube;
+    /// prints the rule, depth, points and the domain (Tasmanian's box).
+    ImportTasmanian {
+        file: PathBuf,
+        #[arg(short, long)]
+        output: PathBuf,
+    },
     /// Write a grid file as SG++ text files (grid and coefficients).
     ExportSgpp {
         file: PathBuf,
@@ -264,6 +273,43 @@ fn run(args: Args) -> Result<(), String> {
                 "SG++ {} grid, {kind}, {} points; wrote {}",
                 imported.basis(),
                 imported.num_points(),
+                output.display()
+            );
+        }
+        Command::ImportTasmanian { file: path, output } => {
+            let bytes = std::fs::read(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+            let imported = sparse_grid::tasmanian::import(&bytes)
+                .map_err(|e| format!("{}: {e}", path.display()))?;
+            let grid = &imported.grid;
+            file::save_any(grid, &output).map_err(|e| format!("{}: {e}", output.display()))?;
+            let kind = match grid {
+                Grid::Regular(g) => format!("regular {} level {}", g.basis(), g.level()),
+                Grid::Adaptive(g) => {
+                    format!("adaptive {}, finest level {}", g.basis(), g.finest_level())
+                }
+            };
+            let domain: Vec<String> = (imported.domain.iter())
+                .map(|[a, b]| format!("[{a}, {b}]"))
+                .collect();
+            println!(
+                "Tasmanian {} file: local polynomial grid, rule {} (order 1), depth {}, {} points{}; domain {}",
+                if imported.binary { "binary" } else { "ASCII" },
+                imported.rule.name(),
+                imported.depth,
+                imported.points,
+                match imported.needed {
+                    0 => String::new(),
+                    n => format!(" ({n} needed points of a pending refinement left out)"),
+                },
+                domain.join(" x "),
+            );
+            println!(
+                "imported as {kind}: {} points{}; wrote {}",
+                grid.num_points(),
+                match imported.zero_ancestors {
+                    0 => String::new(),
+                    n => format!(" ({n} missing hierarchical ancestors added with surplus 0)"),
+                },
                 output.display()
             );
         }
