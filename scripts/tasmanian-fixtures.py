@@ -16,7 +16,8 @@ function (sparse_grid::analytic's definitions, on the domain mapped to the
 unit cube), some with a domain transform; two grids refined by
 setSurplusRefinement (classic) so the point sets are not regular, one
 pruned by removePointsByHierarchicalCoefficient (points lose ancestors),
-and one with a refinement pending (needed points). Then:
+and one with a refinement pending (needed points); twin-tasmanian-*: the
+first three grids in the other format. Then:
 tasmanian-points.csv: per grid, random points of its domain and hard ones
 (grid points, face centres, corners, edges, dyadic planes, the next float
 after the centre, 1 - 2^-20), with the value Tasmanian's evaluate gives
@@ -141,6 +142,12 @@ with open(os.path.join(HERE, "tasmanian-points.csv"), "w") as csv, open(
             csv.write("%s,%r,%r,%r,%r\n" % (name, float(x[0]), float(x[1]), float(x[2]), float(v[0])))
         table.write("%s,%s,%d,%d\n" % (name, back.getRule(), back.getNumLoaded(), back.getNumNeeded()))
         print(name, back.getRule(), back.getNumLoaded(), "loaded", back.getNumNeeded(), "needed", os.path.getsize(path), "bytes")
+
+
+# The same grids in the other format: the two must import alike.
+for name, grid, domain in GRIDS[:3]:
+    twin = name[:-4] + (".txt" if name.endswith(".bin") else ".bin")
+    grid.write(os.path.join(HERE, "twin-" + twin), bUseBinaryFormat=twin.endswith(".bin"))
 
 
 def write(name, grid):

@@ -11,15 +11,16 @@
 //! Layout. ASCII: `TASMANIAN SG <version>`, `WARNING: do not edit this
 //! manually`, the grid type (`localpolynomial`); binary: `TSG5` and the type
 //! byte `p`. Then, as whitespace-separated text (`%.17e` for doubles) or
-//! native little-endian `int32`/`f64`: dimensions, outputs, order, top
+//! `int32`/`f64` in the writer's byte order (read as little-endian):
+//! dimensions, outputs, order, top
 //! level; the rule (its name, or its code: `localp` 37, `localp-zero` 38,
 //! `semi-localp` 39, `localp-boundary` 42); flagged blocks (text `1`/`0`,
 //! binary `y`/`n`): the loaded points as a multi-index set (`d`, `n`, then
 //! `d * n` 1D indices, point-major); in ASCII the surpluses (`n * outputs`)
 //! then the needed points, in binary the other way round; the parents
 //! (`d * n` per parent slot); the tree (`roots` count, roots, `n + 1`
-//! offsets, their last many children); the values (`outputs`, `n`, flag,
-//! `n * outputs`). Then the domain (`custom` and `a_j b_j` per axis, or
+//! offsets, then as many children as the last offset says); the nodal
+//! values (`outputs`, `n`, flag, `n * outputs`). Then the domain (`custom` and `a_j b_j` per axis, or
 //! `canonical`; binary `y`, `a[d]`, `b[d]` or `n`), the conformal map
 //! (`asinconformal`/`nonconformal`, `a`/`n`), level limits, the
 //! construction state (`constructing`/`static`, `c`/`s`) and the end
@@ -32,10 +33,13 @@
 //! the ends `x = -1, 1` with the functions `(1 - x) / 2`, `(1 + x) / 2`
 //! (SG++'s level 0, indices 0 and 1), 2 is the centre (level 1, index 1), and
 //! `p >= 3` is level `L = floor(log2(p - 1)) + 1`, index `2p - 1 - 2^L`.
-//! Both hierarchies are SG++'s, and Tasmanian evaluates the sum of
-//! surplus times basis function over its points, so the surpluses in the
-//! file are the coefficients (the file's nodal values are not used: after
-//! `removePointsByHierarchicalCoefficient` they no longer match).
+//! The basis functions are SG++'s, and Tasmanian evaluates the sum of
+//! surplus times basis function over its loaded points (`walkTree`), so the
+//! file's surpluses are sparsecast's coefficients as they stand, with no
+//! hierarchization; the file's nodal values are skipped (after
+//! `removePointsByHierarchicalCoefficient` they no longer match the
+//! surpluses). Needed points of a pending refinement are not imported
+//! (Tasmanian does not evaluate them either).
 //! Tasmanian's classic refinement and point removal can leave a point
 //! without one of its hierarchical ancestors; this import adds each missing
 //! ancestor with surplus 0 (the interpolant is unchanged) and counts them.
@@ -72,7 +76,8 @@ pub struct TasmanianImport {
 }
 
 impl TasmanianImport {
-    /// The unit-cube coordinate of a point `x` of the domain.
+    /// The unit-cube coordinate `(x - lower) / (upper - lower)` of a point
+    /// `x` of the domain.
     pub fn to_unit(&self, x: [f64; DIM]) -> [f64; DIM] {
         std::array::from_fn(|j| {
             let [a, b] = self.domain[j];
@@ -80,9 +85,17 @@ impl TasmanianImport {
         })
     }
 
-    /// The interpolant at a point of the domain (0 outside it).
+    /// The interpolant at a point of the domain, as Tasmanian's `evaluate`
+    /// gives it there; 0 outside (where Tasmanian extrapolates its
+    /// boundary functions). A coordinate that rounding put within 1e-12
+    /// outside the unit cube counts as on its face.
     pub fn evaluate(&self, x: [f64; DIM]) -> f64 {
-        self.grid.evaluate(self.to_unit(x))
+        let u = self.to_unit(x).map(|u| match u {
+            _ if (-1e-12..0.0).contains(&u) => 0.0,
+            _ if u > 1.0 && u <= 1.0 + 1e-12 => 1.0,
+            _ => u,
+        });
+        self.grid.evaluate(u)
     }
 }
 

@@ -23,6 +23,12 @@ const GRIDS: [(&str, &[u8]); 9] = [
     fixture!("tasmanian-pruned-zero.bin"),
     fixture!("tasmanian-pending.txt"),
 ];
+/// The first three grids in the other format.
+const TWINS: [(&str, &[u8]); 3] = [
+    fixture!("twin-tasmanian-zero-d3.bin"),
+    fixture!("twin-tasmanian-zero-d4.txt"),
+    fixture!("twin-tasmanian-boundary-d3.txt"),
+];
 const POINTS: &str = include_str!("../../tests/fixtures/tasmanian-points.csv");
 const TABLE: &str = include_str!("../../tests/fixtures/tasmanian-grids.csv");
 
@@ -317,9 +323,9 @@ proptest! {
         let _ = import(&bytes);
     }
 
-    /// Any int of a binary grid's header and blocks replaced by another
-    /// (a lying count): an error or a grid, never a panic or a huge
-    /// allocation; a count larger than the file is an error.
+    /// Any 4 bytes of a binary grid replaced by an int (a lying count, a
+    /// wrong index, a broken flag): an error or a grid, never a panic or a
+    /// huge allocation.
     #[test]
     fn edited_binary_ints_never_panic(
         grid in prop::sample::select(vec![1usize, 2, 5, 7]),
@@ -327,7 +333,7 @@ proptest! {
         value in prop_oneof![any::<i32>(), 0..1000i32, Just(i32::MAX), Just(-1)],
     ) {
         let mut bytes = GRIDS[grid].1.to_vec();
-        let k = 5 + 4 * (((at * (bytes.len() - 9) as f64) as usize) / 4);
+        let k = (at * (bytes.len() - 4) as f64) as usize;
         bytes[k..k + 4].copy_from_slice(&value.to_le_bytes());
         let _ = import(&bytes);
     }
@@ -375,5 +381,23 @@ fn imported_grids_survive_the_grid_file() {
         };
         let back = crate::file::decode_any(&encoded).unwrap();
         assert_eq!(back.points(), imported.grid.points(), "{name}");
+    }
+}
+
+/// A grid written as ASCII (`%.17e`) and as binary imports bit for bit
+/// alike.
+#[test]
+fn ascii_and_binary_files_of_a_grid_import_alike() {
+    for ((name, bytes), (twin, twin_bytes)) in GRIDS.iter().zip(TWINS) {
+        let (a, b) = (import(bytes).unwrap(), import(twin_bytes).unwrap());
+        assert_ne!(a.binary, b.binary);
+        assert_eq!((a.rule, a.depth, a.points), (b.rule, b.depth, b.points));
+        assert_eq!(a.domain, b.domain, "{name} {twin}");
+        let bits = |i: &TasmanianImport| {
+            (i.grid.points().into_iter())
+                .map(|(p, c)| (p, c.to_bits()))
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(bits(&a), bits(&b), "{name} {twin}");
     }
 }
