@@ -300,12 +300,14 @@ fn pruned_points_get_their_ancestors_with_zero_surplus() {
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(256))]
 
-    /// Every truncation of every grid is an error, never a panic.
+    /// Every truncation of every grid is an error, never a panic (but an
+    /// ASCII file may lose its final line break).
     #[test]
     fn truncated_files_are_errors(grid in 0..GRIDS.len(), cut in 0.0..1.0f64) {
         let bytes = GRIDS[grid].1;
         let len = (cut * bytes.len() as f64) as usize;
-        prop_assert!(import(&bytes[..len]).is_err());
+        let lost_only_whitespace = bytes[len..].iter().all(u8::is_ascii_whitespace);
+        prop_assert_eq!(import(&bytes[..len]).is_err(), !lost_only_whitespace);
     }
 
     /// Flipped bits anywhere: an error or a grid, never a panic (a flipped
