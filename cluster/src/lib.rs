@@ -83,6 +83,10 @@ pub struct SceneSource {
     pub path: Option<std::path::PathBuf>,
     /// Its bytes (empty for the built-in scene).
     pub text: Vec<u8>,
+    /// A grid file to render instead of the scene's data, keeping its view
+    /// and shading (`relay --dataset`: data shipped by sparsecast-remote).
+    #[serde(default)]
+    pub dataset: Option<std::path::PathBuf>,
 }
 
 impl SceneSource {
@@ -95,6 +99,7 @@ impl SceneSource {
         Ok(Self {
             path: Some(path),
             text,
+            dataset: None,
         })
     }
 
@@ -105,9 +110,10 @@ impl SceneSource {
 
     /// What errors call the scene.
     pub fn name(&self) -> String {
-        match &self.path {
-            Some(path) => path.display().to_string(),
-            None => "the built-in scene".into(),
+        match (&self.path, &self.dataset) {
+            (Some(path), _) => path.display().to_string(),
+            (None, Some(dataset)) => format!("the scene made for {}", dataset.display()),
+            (None, None) => "the built-in scene".into(),
         }
     }
 }

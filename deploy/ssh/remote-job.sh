@@ -3,6 +3,8 @@
 # no copy of it and always runs the launcher's own version.
 #
 #   prepare SLURM                 make a private job directory, print its path
+#                                 (the launcher may put scene.toml there, and
+#                                 `dataset`: the path of a grid file to render)
 #   start DIR RANKS BIN HOSTFILE SECONDS [MPIRUN ARGS...]
 #                                 start the MPI job in its own session
 #   submit DIR RANKS BIN TEMPLATE SECONDS ADDRESS
@@ -73,6 +75,7 @@ start)
     mpi_environment
     scene=()
     [ -f "$dir/scene.toml" ] && scene=(--scene "$dir/scene.toml")
+    [ -f "$dir/dataset" ] && scene+=(--dataset "$(cat "$dir/dataset")")
     # The relay, rank 0, must stay here on the front end, where the tunnel
     # ends. OpenMPI fills hosts in hostfile order, one slot at a time, so a
     # hostfile that starts with this host and one slot puts rank 0 here and
@@ -96,10 +99,11 @@ submit)
     binaries "$bin"
     mpi_environment # sbatch passes the environment on to the job
     minutes=$(((seconds + 59) / 60))
-    scene=""
+    scene="" dataset=""
     [ -f "$dir/scene.toml" ] && scene="$dir/scene.toml"
+    [ -f "$dir/dataset" ] && dataset="$(cat "$dir/dataset")"
     sed -e "s|@RANKS@|$((ranks + 1))|g" -e "s|@MINUTES@|$minutes|g" -e "s|@DIR@|$dir|g" \
-        -e "s|@RELAY@|$RELAY|g" -e "s|@RENDER_NODE@|$RENDER_NODE|g" -e "s|@SCENE@|$scene|g" -e "s|@ADDRESS@|$address|g" \
+        -e "s|@RELAY@|$RELAY|g" -e "s|@RENDER_NODE@|$RENDER_NODE|g" -e "s|@SCENE@|$scene|g" -e "s|@DATASET@|$dataset|g" -e "s|@ADDRESS@|$address|g" \
         "$template" >"$dir/job.sbatch"
     sbatch --parsable --output="$dir/job.log" "$dir/job.sbatch" | cut -d';' -f1 >"$dir/slurm.job"
     ;;

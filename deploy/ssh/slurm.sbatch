@@ -16,5 +16,6 @@ address="@ADDRESS@"
 [ -n "$address" ] || address="$(hostname -I | awk '{print $1}')"
 scene=()
 [ -n "@SCENE@" ] && scene=(--scene "@SCENE@")
+[ -n "@DATASET@" ] && scene+=(--dataset "@DATASET@")
 exec mpirun -n 1 "@RELAY@" --state-dir "@DIR@" --listen "$address:0" --allow-remote "${scene[@]}" \
     : -n $((SLURM_NTASKS - 1)) "@RENDER_NODE@"

@@ -34,6 +34,11 @@ struct Args {
     /// Scene file (TOML, see scenes/); default: the built-in scene.
     #[arg(long)]
     scene: Option<PathBuf>,
+    /// A grid file to render instead of the scene's data, with the scene's
+    /// view and shading (or, without --scene, everything taken from the
+    /// data). A relative path is relative to the working directory.
+    #[arg(long)]
+    dataset: Option<PathBuf>,
     /// Most viewers served at once (authenticated connections).
     #[arg(long, default_value_t = 64)]
     max_clients: usize,
@@ -150,10 +155,16 @@ fn run(job: &cluster::Job, args: Args) -> Result<()> {
     if job.size < 2 {
         bail!("no render ranks: start them with the relay, as in `mpirun -n 1 relay : -n 3 render-node`");
     }
-    let scene = match &args.scene {
+    let mut scene = match &args.scene {
         Some(path) => cluster::SceneSource::read(path)?,
         None => cluster::SceneSource::default(),
     };
+    if let Some(dataset) = &args.dataset {
+        scene.dataset = Some(
+            std::path::absolute(dataset)
+                .with_context(|| format!("resolving --dataset {}", dataset.display()))?,
+        );
+    }
     job.broadcast_scene(&scene)?;
     let info = job.wait_for_scene_info()?;
     let budget = relay::budget::FrameBudget {

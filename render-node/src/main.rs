@@ -51,8 +51,13 @@ enum Tool {
     /// complete what it leaves out, as every render rank will; print what
     /// it renders, or the error (once, with the file name).
     Check {
-        /// Scene file (TOML).
-        scene: std::path::PathBuf,
+        /// Scene file (TOML); none: everything from --dataset.
+        #[arg(required_unless_present = "dataset")]
+        scene: Option<std::path::PathBuf>,
+        /// A grid file to render instead of the scene's data (as `relay
+        /// --dataset`).
+        #[arg(long)]
+        dataset: Option<std::path::PathBuf>,
     },
 }
 
@@ -249,12 +254,26 @@ fn load_scene(path: Option<&std::path::Path>) -> Result<Scene> {
         .with_context(|| format!("in {}", source.name()))
 }
 
-fn check(path: &std::path::Path) -> Result<()> {
-    let scene = load_scene(Some(path))?;
+/// The scene a render rank makes of what the relay sent.
+fn scene_of(source: &cluster::SceneSource) -> Result<Scene> {
+    Scene::with_dataset(&source.text, source.folder(), source.dataset.as_deref())
+        .with_context(|| format!("in {}", source.name()))
+}
+
+/// Prints what the scene renders, and last `dataset PATH` (the grid file
+/// it reads, absolute) or `dataset none` (a built-in function), for
+/// launchers that ship the data.
+fn check(path: Option<&std::path::Path>, dataset: Option<&std::path::Path>) -> Result<()> {
+    let mut source = match path {
+        Some(path) => cluster::SceneSource::read(path)?,
+        None => cluster::SceneSource::default(),
+    };
+    source.dataset = dataset.map(std::path::absolute).transpose()?;
+    let scene = scene_of(&source)?;
     let (view, shading) = (&scene.view, &scene.shading);
     println!(
         "{}: {}; {}x{} {} ({}), world box {:?} to {:?}",
-        path.display(),
+        source.name(),
         scene.description(),
         view.width,
         view.height,
@@ -266,6 +285,10 @@ fn check(path: &std::path::Path) -> Result<()> {
         scene.world_box.min,
         scene.world_box.max
     );
+    match &scene.dataset {
+        Some(file) => println!("dataset {}", std::path::absolute(file)?.display()),
+        None => println!("dataset none"),
+    }
     Ok(())
 }
 
@@ -331,7 +354,7 @@ fn main() -> Result<()> {
             );
         }
         Some(Tool::Render(r)) => return render(r),
-        Some(Tool::Check { scene }) => return check(scene),
+        Some(Tool::Check { scene, dataset }) => return check(scene.as_deref(), dataset.as_deref()),
         Some(Tool::Preview(preview_args)) => {
             let mut scene = load_scene(preview_args.scene.as_deref())?;
             if let Some(size) = preview_args.size {
@@ -356,8 +379,7 @@ fn main() -> Result<()> {
         panic_after_rays: args.panic_after_rays,
         flood: args.flood,
     };
-    let scene = Scene::from_bytes_in(&source.text, source.folder())
-        .with_context(|| format!("in {}", source.name()));
+    let scene = scene_of(&source);
     if scene.is_err() && job.rank != cluster::RELAY_RANK + 1 {
         // Every rank finds the same fault: the first render rank reports
         // it and ends the job; the others only if it somehow does not.

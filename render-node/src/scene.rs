@@ -99,13 +99,30 @@ impl Scene {
     /// `folder` (the scene file's), and completes what it leaves out from
     /// its data. Errors name the field (and the line) at fault.
     pub fn from_bytes_in(bytes: &[u8], folder: Option<&Path>) -> Result<Self> {
-        if bytes.is_empty() {
-            return Self::from_bytes(BUILT_IN_SCENE.as_bytes());
-        }
+        Self::with_dataset(bytes, folder, None)
+    }
+
+    /// [`Scene::from_bytes_in`], with `dataset` (if given) rendered instead
+    /// of the scene's data: the scene's view and shading, or what the data
+    /// give where it leaves them out. Without a scene (empty `bytes`),
+    /// everything comes from the data.
+    pub fn with_dataset(
+        bytes: &[u8],
+        folder: Option<&Path>,
+        dataset: Option<&Path>,
+    ) -> Result<Self> {
+        let bytes = match (bytes.is_empty(), dataset) {
+            (true, None) => BUILT_IN_SCENE.as_bytes(),
+            _ => bytes,
+        };
         let text = std::str::from_utf8(bytes).context("invalid scene file: not UTF-8 text")?;
         let mut file: SceneFile = toml::from_str(text).context("invalid scene file")?;
         if let (Some(folder), Some(path)) = (folder, &file.dataset) {
             file.dataset = Some(folder.join(path));
+        }
+        if let Some(dataset) = dataset {
+            (file.function, file.level, file.basis) = (None, None, None);
+            file.dataset = Some(dataset.to_path_buf());
         }
         let scene = Self::complete(file)?;
         scene

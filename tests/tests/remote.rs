@@ -1095,3 +1095,98 @@ fn sigterm_and_a_second_one_during_the_cleanup_end_the_launcher_and_everything_i
     case.assert_cleaned_up(&private, &output);
     assert_eq!(status.code(), Some(143), "{status:?}\n{output}");
 }
+
+/// `--data`: the data go to the front end once, named by content; the frame
+/// is the one `render-node render` makes of the same data here. `--scene`
+/// ships the grid file its scene names (relative to the scene file).
+#[test]
+fn data_is_copied_to_the_front_end_once_and_a_scene_brings_its_dataset() {
+    let server = SshServer::start().unwrap();
+    let scratch = Scratch::new();
+    let install = install(&scratch, "frontend-install");
+    let grid = scratch.path("gauss.sgrid");
+    let built = Command::new(bin("sgrid"))
+        .args(["build", "--function", "genz_gaussian", "--level", "6", "-o"])
+        .arg(&grid)
+        .output()
+        .unwrap();
+    assert!(built.status.success(), "{built:?}");
+    let data_dir = scratch.path("frontend-data");
+    let run = |extra: &[&str], out: &Path| {
+        let mut args = vec![
+            "--ranks",
+            "2",
+            "--bin-dir",
+            install.to_str().unwrap(),
+            "--data-dir",
+            data_dir.to_str().unwrap(),
+        ];
+        args.extend(extra);
+        let mut launcher = Launcher::start(
+            &server,
+            "frontend",
+            &args,
+            &["--headless", "-o", out.to_str().unwrap()],
+        );
+        let succeeded = launcher.wait(Duration::from_secs(90));
+        let output = launcher.output();
+        assert!(succeeded, "{output}");
+        assert_cleaned_up(&launcher, &[&install, &server.client_config]);
+        output
+    };
+    let first = scratch.path("first.png");
+    let output = run(&["--data", grid.to_str().unwrap()], &first);
+    assert!(output.contains("copying the dataset"), "{output}");
+    let second = scratch.path("second.png");
+    let output = run(&["--data", grid.to_str().unwrap()], &second);
+    assert!(output.contains("nothing to copy"), "{output}");
+    assert!(!output.contains("copying the dataset"), "{output}");
+    let shipped: Vec<_> = std::fs::read_dir(&data_dir).unwrap().collect();
+    assert_eq!(shipped.len(), 1, "{shipped:?}");
+
+    let offline = sparsecast_tests::render_offline(
+        &scratch,
+        "offline",
+        &format!("dataset = {:?}\n", grid.to_str().unwrap()),
+        "offline.png",
+    );
+    let offline = read_png(&offline).unwrap();
+    assert_eq!(read_png(&first).unwrap(), offline);
+    assert_eq!(read_png(&second).unwrap(), offline);
+
+    // A scene in its own folder naming its grid file relatively: the file
+    // is shipped, the scene's own settings kept.
+    let folder = scratch.path("project");
+    std::fs::create_dir_all(&folder).unwrap();
+    let built = Command::new(bin("sgrid"))
+        .args(["build", "--function", "blobs", "--level", "5", "-o"])
+        .arg(folder.join("blobs.sgrid"))
+        .output()
+        .unwrap();
+    assert!(built.status.success(), "{built:?}");
+    let scene = folder.join("scene.toml");
+    std::fs::write(
+        &scene,
+        "dataset = \"blobs.sgrid\"\n[view]\nwidth = 96\nheight = 64\n",
+    )
+    .unwrap();
+    let third = scratch.path("third.png");
+    let output = run(&["--scene", scene.to_str().unwrap()], &third);
+    assert!(output.contains("copying the dataset"), "{output}");
+    let third = read_png(&third).unwrap();
+    assert_eq!((third.width, third.height), (96, 64));
+    assert_eq!(std::fs::read_dir(&data_dir).unwrap().count(), 2);
+
+    // A scene that cannot render is refused here, before any ssh.
+    std::fs::write(&scene, "dataset = \"missing.sgrid\"\n").unwrap();
+    let mut launcher = Launcher::start(
+        &server,
+        "frontend",
+        &["--scene", scene.to_str().unwrap()],
+        &["--headless", "-o", "/dev/null.png"],
+    );
+    assert!(!launcher.wait(Duration::from_secs(30)));
+    let output = launcher.output();
+    assert!(output.contains("missing.sgrid"), "{output}");
+    assert!(!output.contains("connecting to"), "{output}");
+}

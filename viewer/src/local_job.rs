@@ -2,9 +2,9 @@
 //! dataset, with no scene file to write. The viewer does not link MPI; it
 //! runs the same programs a user would, found beside its own executable:
 //! `sgrid prepare` turns DATA (any kind sgrid reads) into a grid file,
-//! `render-node check` validates the scene made for it (errors are printed
-//! once, here, before any rank starts), then `mpirun` starts the relay and
-//! the render ranks. Dropping the [`LocalJob`] ends the job the way the
+//! `render-node check --dataset` makes the scene from it as the ranks will
+//! (errors are printed once, here, before any rank starts), then `mpirun`
+//! starts the relay (`--dataset`: no scene file) and the render ranks. Dropping the [`LocalJob`] ends the job the way the
 //! relay ends it (SIGTERM to the relay: every rank finalizes) and removes
 //! its files.
 
@@ -71,8 +71,8 @@ impl LocalJob {
             .arg(bin.join("relay"))
             .arg("--state-dir")
             .arg(state)
-            .arg("--scene")
-            .arg(&scene)
+            .arg("--dataset")
+            .arg(&dataset)
             .args([":", "-n", &options.ranks.to_string()])
             .arg(bin.join("render-node"))
             // A workstation may have fewer cores than ranks; as root (a
