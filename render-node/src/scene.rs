@@ -47,15 +47,16 @@ pub struct Scene {
     /// Where the dataset's unit cube is in the world the camera sees
     /// (default: the box the grid file records, else the unit cube).
     pub world_box: WorldBox,
-    /// The grid, when completing the scene already loaded it.
-    loaded: LoadedGrid,
+    /// The grid, when completing the scene already loaded it (public only
+    /// so that `..Scene::default()` works elsewhere; it has no API).
+    pub loaded: LoadedGrid,
 }
 
 /// A grid kept so that it is read once, with the source it was read from
 /// (a scene whose source is changed afterwards reads the new one); not part
 /// of what a scene is.
 #[derive(Clone, Default)]
-struct LoadedGrid(Option<(SourceKey, Arc<Grid>)>);
+pub struct LoadedGrid(Option<(SourceKey, Arc<Grid>)>);
 
 type SourceKey = (Option<String>, Option<u32>, Option<String>, Option<PathBuf>);
 
