@@ -11,19 +11,25 @@ use std::time::{Duration, Instant};
 /// Runs `script` under `xvfb-run` with `$VIEWER` set to the viewer command
 /// line for `job`, bounded by `timeout -k`.
 fn under_xvfb(job: &Job, viewer_flags: &str, script: &str) -> Output {
-    let runtime_dir = job.dir.join("xdg");
-    std::fs::create_dir_all(&runtime_dir).unwrap();
-    std::fs::set_permissions(
-        &runtime_dir,
-        std::os::unix::fs::PermissionsExt::from_mode(0o700),
-    )
-    .unwrap();
     let viewer = format!(
         "{} --connect {} --token-file {} {viewer_flags}",
         bin("viewer").display(),
         job.address,
         job.token_file.display()
     );
+    xvfb_in(&job.dir, &viewer, script)
+}
+
+/// Runs `script` under `xvfb-run` with `$VIEWER` set to `viewer`, with
+/// its runtime folder in `dir`, bounded by `timeout -k`.
+fn xvfb_in(dir: &std::path::Path, viewer: &str, script: &str) -> Output {
+    let runtime_dir = dir.join("xdg");
+    std::fs::create_dir_all(&runtime_dir).unwrap();
+    std::fs::set_permissions(
+        &runtime_dir,
+        std::os::unix::fs::PermissionsExt::from_mode(0o700),
+    )
+    .unwrap();
     Command::new("timeout")
         .args([
             "-k",
@@ -67,6 +73,96 @@ fn the_viewer_window_shows_the_default_scene_to_completion() {
     assert!(job.stop().unwrap().success(), "{}", job.stderr());
 }
 
+/// The numbers of the screenshot line: image origin and size in points,
+/// and pixels per point.
+fn screenshot_geometry(stdout: &str, shot: &std::path::Path) -> [f64; 5] {
+    // "screenshot PATH: image at X Y size W H points, P pixels per point"
+    let numbers: Vec<f64> = stdout
+        .lines()
+        .find_map(|line| line.strip_prefix(&format!("screenshot {}: image at ", shot.display())))
+        .unwrap_or_else(|| panic!("no screenshot line: {stdout}"))
+        .split([' ', ','])
+        .filter_map(|word| word.parse().ok())
+        .collect();
+    numbers[..]
+        .try_into()
+        .unwrap_or_else(|_| panic!("unexpected screenshot line: {stdout}"))
+}
+
+/// A volume of values 100 to 300 opened with no scene (`viewer --open`):
+/// the first frame is neither empty nor a solid box, and every control
+/// point of the transfer function made from the data is inside the range
+/// the editor plots.
+#[test]
+fn a_volume_opened_with_no_scene_shows_its_data_and_a_reachable_transfer_function() {
+    let _alone = sparsecast_tests::one_job_at_a_time();
+    let scratch = sparsecast_tests::Scratch::new();
+    let nrrd = scratch.path("ramp.nrrd");
+    let dims = [20usize, 16, 12];
+    let mut bytes = format!(
+        "NRRD0004\ntype: uint16\ndimension: 3\nsizes: {} {} {}\nspacing: 1 1.5 2\nendian: little\nencoding: raw\n\n",
+        dims[0], dims[1], dims[2]
+    )
+    .into_bytes();
+    for k in 0..dims[2] {
+        for j in 0..dims[1] {
+            for i in 0..dims[0] {
+                let t = (i + j + k) as f64 / (dims.iter().sum::<usize>() - 3) as f64;
+                bytes.extend(((100.0 + 200.0 * t).round() as u16).to_le_bytes());
+            }
+        }
+    }
+    std::fs::write(&nrrd, bytes).unwrap();
+    let shot = scratch.path("shot.png");
+    let viewer = format!(
+        "{} --open {} --screenshot-when-done {}",
+        bin("viewer").display(),
+        nrrd.display(),
+        shot.display()
+    );
+    std::fs::create_dir_all(scratch.path("cache")).unwrap();
+    let script = format!("XDG_CACHE_HOME={} $VIEWER", scratch.path("cache").display());
+    let output = xvfb_in(&scratch.path(""), &viewer, &script);
+    let stdout = String::from_utf8_lossy(&output.stdout).into_owned();
+    assert!(
+        output.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let [x, y, width, height, pixels_per_point] = screenshot_geometry(&stdout, &shot);
+    let screen = sparsecast_tests::read_png(&shot).unwrap();
+    let (mut sum, mut count) = (0.0, 0.0);
+    for py in (y * pixels_per_point) as u32..((y + height) * pixels_per_point) as u32 {
+        for px in (x * pixels_per_point) as u32..((x + width) * pixels_per_point) as u32 {
+            let i = ((py * screen.width + px) * 4) as usize;
+            let rgb = &screen.rgba[i..i + 3];
+            sum += (rgb[0] as f64 + rgb[1] as f64 + rgb[2] as f64) / (3.0 * 255.0);
+            count += 1.0;
+        }
+    }
+    let mean_grey = sum / count;
+    println!("mean grey of the first frame: {mean_grey:.3}");
+    assert!((0.05..0.95).contains(&mean_grey), "mean grey {mean_grey}");
+    // "transfer function: control points at [v, ...], plotted over [lo, hi]"
+    let line = stdout
+        .lines()
+        .find_map(|l| l.strip_prefix("transfer function: control points at "))
+        .unwrap_or_else(|| panic!("no transfer function line: {stdout}"));
+    let numbers: Vec<f64> = line
+        .split(|c: char| c == '[' || c == ']' || c == ',' || c.is_whitespace())
+        .filter_map(|w| w.parse().ok())
+        .collect();
+    let (points, range) = numbers.split_at(numbers.len() - 2);
+    assert!(points.len() >= 2, "{line}");
+    for value in points {
+        assert!(
+            (range[0]..=range[1]).contains(value),
+            "control point {value} outside the plotted {range:?}"
+        );
+    }
+    assert!(range[0] >= 99.0 && range[1] <= 301.0, "{range:?}");
+}
+
 /// The window's own screenshot of the completed frame (`viewer
 /// --screenshot-when-done`, eframe reading back what it drew) against the
 /// frame the headless viewer receives from the same job: every frame pixel,
@@ -77,17 +173,7 @@ fn the_window_shows_exactly_the_streamed_frame() {
     let shot = job.dir.join("shot.png");
     let stdout =
         window_until_it_closes(&job, &format!("--screenshot-when-done {}", shot.display()));
-    // "screenshot PATH: image at X Y size W H points, P pixels per point"
-    let numbers: Vec<f64> = stdout
-        .lines()
-        .find_map(|line| line.strip_prefix(&format!("screenshot {}: image at ", shot.display())))
-        .unwrap_or_else(|| panic!("no screenshot line: {stdout}"))
-        .split([' ', ','])
-        .filter_map(|word| word.parse().ok())
-        .collect();
-    let [x, y, width, height, pixels_per_point] = numbers[..] else {
-        panic!("unexpected screenshot line: {stdout}");
-    };
+    let [x, y, width, height, pixels_per_point] = screenshot_geometry(&stdout, &shot);
     let streamed_png = job.dir.join("streamed.png");
     let headless = sparsecast_tests::headless(&job, &[], &streamed_png).unwrap();
     assert!(

@@ -457,13 +457,22 @@ impl ViewerApp {
             return;
         };
         let pixels_per_point = ctx.pixels_per_point();
+        // What the transfer-function editor plots, for tests that check a
+        // first look at data: the control points and the plotted range.
+        let values: Vec<f64> = self
+            .steered_rendering()
+            .map(|r| r.shading.transfer.iter().map(|p| p.value).collect())
+            .unwrap_or_default();
+        let range = crate::settings::value_range(self.dataset.as_ref());
+        let transfer_line =
+            format!("transfer function: control points at {values:?}, plotted over {range:?}");
         let closer = ctx.clone();
         ctx.request_screenshot(move |image| {
             let [width, height] = image.size;
             let rgba: Vec<u8> = image.pixels.iter().flat_map(|c| c.to_array()).collect();
             match protocol::image_file::write_png(&path, width as u32, height as u32, &rgba) {
                 Ok(()) => println!(
-                    "screenshot {}: image at {} {} size {} {} points, {pixels_per_point} pixels per point",
+                    "screenshot {}: image at {} {} size {} {} points, {pixels_per_point} pixels per point\n{transfer_line}",
                     path.display(),
                     rect.min.x,
                     rect.min.y,
