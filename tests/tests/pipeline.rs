@@ -189,3 +189,38 @@ fn the_viewer_measures_view_change_latency() {
     );
     assert!(job.stop().unwrap().success(), "{}", job.stderr());
 }
+
+/// A scene that cannot render ends the job quickly, and its error is
+/// printed once (by the first render rank), naming the scene file and the
+/// line, not once per rank.
+#[test]
+fn a_bad_scene_is_reported_once_with_its_file_and_line() {
+    let _alone = one_job_at_a_time();
+    let scratch = Scratch::new();
+    let scene = scratch.path("broken.toml");
+    std::fs::write(
+        &scene,
+        "function = \"blobs\"\nlevel = 4\n[view]\nwidth = \"wide\"\n",
+    )
+    .unwrap();
+    let started = Instant::now();
+    let mut job = Job::spawn(&JobSpec {
+        render_ranks: 3,
+        relay_args: &["--scene", scene.to_str().unwrap()],
+        ..Default::default()
+    })
+    .unwrap();
+    let status = job
+        .wait_for_exit(Duration::from_secs(30))
+        .expect("the job hung on a bad scene");
+    assert!(!status.success());
+    let stderr = job.stderr();
+    assert_eq!(stderr.matches("invalid scene file").count(), 1, "{stderr}");
+    assert!(stderr.contains("broken.toml"), "{stderr}");
+    assert!(stderr.contains("line 4"), "{stderr}");
+    assert!(
+        started.elapsed() < Duration::from_secs(20),
+        "{:?}",
+        started.elapsed()
+    );
+}
