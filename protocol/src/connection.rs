@@ -41,6 +41,12 @@ impl<R: AsyncRead + Unpin> FrameReader<R> {
         Ok(read)
     }
 
+    /// What was read but not yet taken as a message: after an error, the
+    /// bytes that could not be one (to tell what the peer is instead).
+    pub fn unparsed(&self) -> &[u8] {
+        &self.buffer
+    }
+
     /// Reads and checks the client's opening magic.
     pub async fn read_magic(&mut self) -> Result<(), ProtocolError> {
         while self.buffer.len() < MAGIC.len() {

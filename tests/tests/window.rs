@@ -300,3 +300,23 @@ async fn observer_is_idle(
         }
     }
 }
+
+/// A wrong token: the window says what to do and does not retry (the relay
+/// sees one refused hello in five seconds, where retries would make about
+/// ten).
+#[test]
+fn the_window_does_not_retry_a_wrong_token() {
+    let job = Job::start(&JobSpec::default()).unwrap();
+    let output = under_xvfb(
+        &job,
+        "--token not-the-token",
+        "$VIEWER & viewer=$!; sleep 5; kill $viewer; wait $viewer; true",
+    );
+    assert!(output.status.success(), "{output:?}");
+    let log = job.stdout() + &job.stderr();
+    assert_eq!(
+        log.matches("closing connection: wrong token").count(),
+        1,
+        "{log}"
+    );
+}

@@ -594,14 +594,21 @@ fn network_thread(
                     send(NetEvent::Status(format!("error: {error:#}; disconnected")));
                     return;
                 }
-                Err(error) => {
+                Err(error) => match error.downcast_ref::<client::Refused>() {
+                    // A wrong token stays wrong: say what to do, stop.
+                    Some(refused) if !refused.may_pass_later() => {
+                        send(NetEvent::Status(format!("{refused}: {}", refused.advice())));
+                        return;
+                    }
+                    _ => {
                     if !send(NetEvent::Status(format!("{error:#}; retrying in {backoff:?}"))) {
                         return;
                     }
                     tokio::time::sleep(backoff).await;
                     backoff = (backoff * 2).min(Duration::from_secs(5));
                     continue;
-                }
+                    }
+                },
                 Ok(mut connection) => {
                     backoff = Duration::from_millis(250);
                     let welcome = &connection.welcome;

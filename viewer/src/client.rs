@@ -35,6 +35,17 @@ impl Refused {
     }
 }
 
+impl Refused {
+    /// What the user can do about a refusal no retry gets past.
+    pub fn advice(&self) -> &'static str {
+        match self.0.code {
+            ErrorCode::BadToken => "check the token: the relay writes it to the `token` file of its state directory (pass it with --token-file); not retrying",
+            ErrorCode::VersionMismatch => "update the viewer or the relay so that both are the same release; not retrying",
+            _ => "not retrying",
+        }
+    }
+}
+
 impl std::fmt::Display for Refused {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(f, "the relay refused the connection: {}", self.0.message)
@@ -92,7 +103,15 @@ pub async fn connect(address: &str, token: &str, timeout: Duration) -> Result<Co
             client: format!("sparsecast-viewer {}", env!("CARGO_PKG_VERSION")),
         };
         writer.send(&Message::Hello(hello)).await?;
-        let answer = match reader.read_message().await {
+        let answer = reader.read_message().await;
+        // Another kind of server (an sshd behind a wrong port, a web server)
+        // answers with its own greeting, or closes on ours.
+        if let Some(other) = foreign_server(reader.unparsed()) {
+            return Err(bad(format!(
+                "{address} is {other}, not a sparsecast relay: connect to the relay's address (its `endpoint` file), or to a port forwarded to it"
+            )));
+        }
+        let answer = match answer {
             // A cut connection may be worth another try; garbage is not.
             Err(error @ (ProtocolError::Io(_) | ProtocolError::Truncated)) => {
                 return Err(error.into())
@@ -117,9 +136,32 @@ pub async fn connect(address: &str, token: &str, timeout: Duration) -> Result<Co
             None => bail!("the relay closed the connection during the handshake"),
         }
     };
-    tokio::time::timeout(timeout, attempt)
-        .await
-        .with_context(|| format!("no answer from the relay at {address} within {timeout:?}"))?
+    tokio::time::timeout(timeout, attempt).await.with_context(|| {
+        format!("no answer from {address} within {timeout:?}: a sparsecast relay answers at once; is this the relay's address, or another kind of server waiting for its own protocol?")
+    })?
+}
+
+/// What the first bytes of an answer say the server is, if it is a kind
+/// we know and not a relay (whose frames start with a little-endian
+/// length, never with text like these).
+pub fn foreign_server(answer: &[u8]) -> Option<String> {
+    let line = answer.split(|&b| b == b'\n').next().unwrap_or_default();
+    let line = String::from_utf8_lossy(&line[..line.len().min(80)]);
+    let line = line.trim_end();
+    if answer.starts_with(b"SSH-") {
+        Some(format!("an SSH server (it says {line:?})"))
+    } else if answer.starts_with(b"HTTP/") {
+        Some(format!("an HTTP server (it says {line:?})"))
+    } else if answer.starts_with(b"<") {
+        Some("a web server (it sent HTML)".into())
+    } else if answer.starts_with(b"220 ")
+        || answer.starts_with(b"+OK")
+        || answer.starts_with(b"* OK")
+    {
+        Some(format!("a mail server (it says {line:?})"))
+    } else {
+        None
+    }
 }
 
 impl Connection {

@@ -116,11 +116,12 @@ async fn session(options: &Options, deadline: Instant) -> Result<Captured, Failu
         .map_err(|error| {
             // A full relay is worth a retry; a wrong token is not.
             let refused = error.downcast_ref::<client::Refused>();
-            let hopeless =
-                refused.is_some_and(|r| !r.may_pass_later()) || error.is::<client::BadMessage>();
-            match hopeless {
-                true => Failure::Fatal(error),
-                false => Failure::Lost(error),
+            match refused {
+                Some(r) if !r.may_pass_later() => {
+                    Failure::Fatal(anyhow::anyhow!("{r}: {}", r.advice()))
+                }
+                _ if error.is::<client::BadMessage>() => Failure::Fatal(error),
+                _ => Failure::Lost(error),
             }
         })?;
     println!(
