@@ -10,6 +10,15 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Duration;
 
+/// `println!` that never fails: a closed standard output (`relay | head`)
+/// must not end the job. (SIGPIPE stays ignored: the relay writes sockets.)
+macro_rules! say {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($arg)*);
+    }};
+}
+
 #[derive(Parser, Debug)]
 #[command(
     version,
@@ -221,18 +230,18 @@ fn run(job: &cluster::Job, args: Args) -> Result<()> {
         &format!("{}\n", std::process::id()),
     )?;
     auth::write_private_file(&state_dir.join("endpoint"), &format!("{address}\n"))?;
-    println!(
+    say!(
         "sparsecast relay: {} render ranks, scene: {}",
         job.render_ranks(),
         info.dataset.description
     );
-    println!("sparsecast relay: listening on {address}");
+    say!("sparsecast relay: listening on {address}");
     match args.print_token {
-        true => println!(
+        true => say!(
             "sparsecast relay: token {token} (also in {})",
             token_file.display()
         ),
-        false => println!("sparsecast relay: token in {}", token_file.display()),
+        false => say!("sparsecast relay: token in {}", token_file.display()),
     }
 
     let requests = Arc::new(Requests::new(info.rendering.clone()));
@@ -257,7 +266,7 @@ fn run(job: &cluster::Job, args: Args) -> Result<()> {
     });
     cluster_loop::run(job, &store, &requests, 0)?;
     runtime.shutdown_timeout(Duration::from_secs(1));
-    println!("sparsecast relay: stopped");
+    say!("sparsecast relay: stopped");
     Ok(())
 }
 

@@ -263,6 +263,18 @@ fn scene_of(source: &cluster::SceneSource) -> Result<Scene> {
 /// Prints what the scene renders, and last `dataset PATH` (the grid file
 /// it reads, absolute) or `dataset none` (a built-in function), for
 /// launchers that ship the data.
+/// The tools print tables and lines for `| head` and the like: restored to
+/// the default, SIGPIPE ends such a tool quietly once its reader is gone
+/// (Rust ignores it, and `println!` then panics). Not for a render rank,
+/// which must end through MPI.
+fn quiet_on_closed_pipe() {
+    // SAFETY: setting a signal's disposition to its default is sound at
+    // any time; no handler runs.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
 fn check(path: Option<&std::path::Path>, dataset: Option<&std::path::Path>) -> Result<()> {
     let mut source = match path {
         Some(path) => cluster::SceneSource::read(path)?,
@@ -322,6 +334,9 @@ fn balance(args: &BalanceArgs) -> Result<()> {
 
 fn main() -> Result<()> {
     let args = Args::parse();
+    if args.command.is_some() {
+        quiet_on_closed_pipe();
+    }
     match &args.command {
         Some(Tool::Order(order_args)) => return order(order_args),
         Some(Tool::Balance(balance_args)) => return balance(balance_args),

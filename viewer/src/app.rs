@@ -164,9 +164,11 @@ impl ViewerApp {
                         self.texture_stale = true;
                         self.status = format!("frame complete in {} ms", done.elapsed_ms);
                         if self.exit_when_done || self.screenshot_when_done.is_some() {
-                            println!(
+                            crate::say!(
                                 "frame complete: {} pixels in {} ms (epoch {})",
-                                done.pixels, done.elapsed_ms, done.epoch
+                                done.pixels,
+                                done.elapsed_ms,
+                                done.epoch
                             );
                         }
                         if self.exit_when_done && self.screenshot_when_done.is_none() {
@@ -471,7 +473,7 @@ impl ViewerApp {
             let [width, height] = image.size;
             let rgba: Vec<u8> = image.pixels.iter().flat_map(|c| c.to_array()).collect();
             match protocol::image_file::write_png(&path, width as u32, height as u32, &rgba) {
-                Ok(()) => println!(
+                Ok(()) => crate::say!(
                     "screenshot {}: image at {} {} size {} {} points, {pixels_per_point} pixels per point\n{transfer_line}",
                     path.display(),
                     rect.min.x,

@@ -99,8 +99,8 @@ async fn receive(options: &Options) -> Result<Captured> {
                 }
                 match error.is::<client::Refused>() {
                     // A busy relay: the connection never was.
-                    true => println!("{error:#}; retrying in {backoff:?}"),
-                    false => println!("connection lost: {error:#}; reconnecting in {backoff:?}"),
+                    true => crate::say!("{error:#}; retrying in {backoff:?}"),
+                    false => crate::say!("connection lost: {error:#}; reconnecting in {backoff:?}"),
                 }
                 tokio::time::sleep(backoff).await;
                 backoff = (backoff * 2).min(Duration::from_secs(2));
@@ -124,9 +124,11 @@ async fn session(options: &Options, deadline: Instant) -> Result<Captured, Failu
                 _ => Failure::Lost(error),
             }
         })?;
-    println!(
+    crate::say!(
         "connected to {} (relay {}, {} render ranks)",
-        options.address, connection.welcome.relay_version, connection.welcome.render_ranks
+        options.address,
+        connection.welcome.relay_version,
+        connection.welcome.render_ranks
     );
     let mut reception = Reception::new(&connection.welcome);
     let mut asked = false;
@@ -194,7 +196,7 @@ async fn session(options: &Options, deadline: Instant) -> Result<Captured, Failu
         // pixels they count, so the rank figures are current.
         let reportable = matches!(update, Update::Progress | Update::NewFrame);
         if reportable && percent >= next_report {
-            println!(
+            crate::say!(
                 "progress {percent:5.1}% ({}/{} pixels, epoch {}){}",
                 frame.done,
                 frame.total(),
@@ -213,7 +215,7 @@ async fn session(options: &Options, deadline: Instant) -> Result<Captured, Failu
         if reached {
             if let Update::Done(done) = &update {
                 let bytes = connection.reader.bytes_consumed() - frame_bytes_start;
-                println!(
+                crate::say!(
                     "frame complete: {} pixels in {} ms (epoch {}); {bytes} bytes received for it, {:.3} bytes/pixel",
                     done.pixels,
                     done.elapsed_ms,
@@ -224,7 +226,7 @@ async fn session(options: &Options, deadline: Instant) -> Result<Captured, Failu
             let view = frame.start.view;
             for path in &options.outputs {
                 write_output(path, frame).map_err(|error| Failure::Fatal(error.into()))?;
-                println!("wrote {}", path.display());
+                crate::say!("wrote {}", path.display());
             }
             return Ok(Captured {
                 view,

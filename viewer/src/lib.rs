@@ -12,6 +12,18 @@
 //! machine by running the other programs ([`local_job`]), still without
 //! linking MPI.
 
+/// `println!` that never fails: a closed standard output (`viewer ... |
+/// head`) must not end the viewer, which may hold a job to stop
+/// (`--open`) or a frame to write. (Restoring SIGPIPE instead would let a
+/// closed socket kill it.)
+#[macro_export]
+macro_rules! say {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($arg)*);
+    }};
+}
+
 pub mod app;
 pub mod client;
 pub mod headless;

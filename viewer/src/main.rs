@@ -112,7 +112,7 @@ fn run(mut args: Args) -> Result<()> {
         let latencies =
             viewer::latency::measure(&connect, &token, rounds, Duration::from_secs(30))?;
         let (median, p99, max) = viewer::latency::summary(&latencies);
-        println!(
+        viewer::say!(
             "view change to first pixel over {rounds} changes: median {:.2} ms, p99 {:.2} ms, max {:.2} ms",
             median.as_secs_f64() * 1e3,
             p99.as_secs_f64() * 1e3,

@@ -1,0 +1,75 @@
+//! Every program piped into a reader that stops early (`| head -1`) ends
+//! quietly: no panic message. The tools end at once; the viewer, which may
+//! hold a job to stop and a frame to write, carries on to its end.
+
+use sparsecast_tests::{bin, Scratch};
+use std::process::Command;
+
+/// `PROGRAM ARGS | head -1` in bash: the pipeline's statuses and stderr.
+fn into_head(program: &str, args: &str) -> (String, String) {
+    let line = format!(
+        "{} {args} | head -1 >/dev/null; echo \"${{PIPESTATUS[@]}}\"",
+        bin(program).display()
+    );
+    let output = Command::new("timeout")
+        .args(["-k", "5", "120", "bash", "-c", &line])
+        .output()
+        .unwrap();
+    (
+        String::from_utf8_lossy(&output.stdout).trim().to_string(),
+        String::from_utf8_lossy(&output.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn render_node_tools_end_quietly_on_a_closed_pipe() {
+    let (status, stderr) = into_head(
+        "render-node",
+        "order --width 512 --height 512 --ranks 4 --dump /dev/stdout",
+    );
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    // Killed by SIGPIPE (141) or done before head closed (0): never 101 or 134.
+    assert!(status == "141 0" || status == "0 0", "{status}: {stderr}");
+}
+
+#[test]
+fn the_viewer_writes_its_frame_and_stops_its_job_on_a_closed_pipe() {
+    let _alone = sparsecast_tests::one_job_at_a_time();
+    let scratch = Scratch::new();
+    let grid = scratch.path("g.sgrid");
+    let built = Command::new(bin("sgrid"))
+        .args(["build", "--function", "blobs", "--level", "5", "-o"])
+        .arg(&grid)
+        .output()
+        .unwrap();
+    assert!(built.status.success());
+    let png = scratch.path("frame.png");
+    let args = format!("--open {} --headless -o {}", grid.display(), png.display());
+    let line = format!(
+        "XDG_CACHE_HOME={} {} {args} | head -1 >/dev/null; echo \"${{PIPESTATUS[@]}}\"",
+        scratch.path("cache").display(),
+        bin("viewer").display()
+    );
+    let output = Command::new("timeout")
+        .args(["-k", "5", "120", "bash", "-c", &line])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(
+        String::from_utf8_lossy(&output.stdout).trim(),
+        "0 0",
+        "{stderr}"
+    );
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert!(png.exists());
+    let left = Command::new("pgrep")
+        .arg("-f")
+        .arg(grid.to_str().unwrap())
+        .output()
+        .unwrap();
+    assert!(
+        left.stdout.is_empty(),
+        "left running: {}",
+        String::from_utf8_lossy(&left.stdout)
+    );
+}
