@@ -2,18 +2,25 @@
 # The main job on this machine: builds sparsecast, starts the MPI job (relay
 # rank + render ranks) on the built-in default scene, and opens the viewer.
 # Without a display it renders headless to out/default.png and out/default.exr.
+# Given DATA (a grid file, an SG++ grid and its coefficients, a Tasmanian grid
+# file, an NRRD volume, or a raw volume with --dims and --type), it shows that
+# instead, with no scene file (`viewer --open`; headless: out/data.png).
 #
-#   bash scripts/demo.sh [--headless] [--ranks N]
+#   bash scripts/demo.sh [--headless] [--ranks N] [DATA [COEFFICIENTS]] [--dims X,Y,Z --type T [--big-endian]]
 set -euo pipefail
 source "$(dirname "$0")/common.sh"
 
 ranks=3
 headless=0
+data=() raw=()
 while [ $# -gt 0 ]; do
     case "$1" in
         --headless) headless=1 ;;
         --ranks) ranks="${2:?--ranks needs a number}"; shift ;;
-        *) echo "usage: bash scripts/demo.sh [--headless] [--ranks N]" >&2; exit 2 ;;
+        --dims | --type) raw+=("$1" "${2:?$1 needs a value}"); shift ;;
+        --big-endian) raw+=("$1") ;;
+        -*) echo "usage: bash scripts/demo.sh [--headless] [--ranks N] [DATA [COEFFICIENTS]] [--dims X,Y,Z --type T [--big-endian]]" >&2; exit 2 ;;
+        *) [ -f "$1" ] || { echo "sparsecast: no such file '$1'" >&2; exit 2; }; data+=("$1") ;;
     esac
     shift
 done
@@ -31,6 +38,15 @@ mpi_environment
 build_release
 
 bin="$SPARSECAST_ROOT/target/release"
+if [ ${#data[@]} -gt 0 ]; then
+    # The viewer starts the job on the data itself and ends it when it closes.
+    open=(--open "${data[@]}" "${raw[@]}" --ranks "$ranks")
+    if [ $headless -eq 1 ]; then
+        mkdir -p out
+        exec "$bin/viewer" "${open[@]}" --headless -o out/data.png
+    fi
+    exec "$bin/viewer" "${open[@]}"
+fi
 state="$(mktemp -d "${TMPDIR:-/tmp}/sparsecast-demo.XXXXXX")"
 cleanup() {
     # Ask the relay to end the job (every rank finalizes), then make sure.
