@@ -199,3 +199,44 @@ fn a_raw_volume_opens_with_its_dims_and_type() {
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(stderr.contains("--dims and --type"), "{stderr}");
 }
+
+/// An output the viewer cannot write is refused before anything starts,
+/// not after the frame has rendered.
+#[test]
+fn an_unwritable_output_is_refused_before_the_job_starts() {
+    let scratch = Scratch::new();
+    let grid = scratch.path("g.sgrid");
+    sgrid(&[
+        "build",
+        "--function",
+        "blobs",
+        "--level",
+        "4",
+        "-o",
+        grid.to_str().unwrap(),
+    ]);
+    let started = std::time::Instant::now();
+    let output = Command::new("timeout")
+        .args(["-k", "5", "60"])
+        .arg(bin("viewer"))
+        .arg("--open")
+        .arg(&grid)
+        .args(["--headless", "-o"])
+        .arg(scratch.path("frame.jpg"))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(!output.status.success());
+    assert!(
+        stderr.contains("frame.jpg: the viewer writes .png or .exr files"),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("sgrid prepare"), "{stderr}");
+    assert!(started.elapsed() < std::time::Duration::from_secs(5));
+    // The window refuses -o (it saves with --screenshot-when-done).
+    let output = Command::new(bin("viewer"))
+        .args(["--connect", "127.0.0.1:9", "--token", "t", "-o", "x.png"])
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&output.stderr).contains("add --headless"));
+}
