@@ -44,6 +44,10 @@ pub struct Refinement {
     /// further (its children would pass [`MAX_LEVEL`] or `max_points`), or
     /// 0 if every point reached the tolerance.
     pub unresolved: f64,
+    /// The largest `|surplus| x peak` over the tolerance of a point that
+    /// [`RefineOptions::finest`] kept from refining along some dimension
+    /// (and not counted in `unresolved`), or 0.
+    pub floored: f64,
 }
 
 impl AdaptiveGrid {
@@ -159,27 +163,8 @@ impl AdaptiveGrid {
         present.positions.insert(local, position);
     }
 
-    /// Adds `point` and every missing ancestor (1D parents, recursively),
-    /// with coefficients from `f`, if that is at most `room` points; returns
-    /// whether it did.
-    fn insert_closed(
-        &mut self,
-        point: GridPoint,
-        f: &impl Fn([f64; DIM]) -> f64,
-        room: usize,
-    ) -> bool {
-        let mut missing = Vec::new();
-        self.missing_closure(point, &mut missing);
-        if missing.len() > room {
-            return false;
-        }
-        for p in missing {
-            self.push(p, f(p.coordinates()));
-        }
-        true
-    }
-
     /// `point` and its missing ancestors, parents before children.
+    #[cfg(test)]
     fn missing_closure(&self, point: GridPoint, missing: &mut Vec<GridPoint>) {
         if self.position.contains_key(&point) || missing.contains(&point) {
             return;
@@ -361,10 +346,11 @@ impl AdaptiveGrid {
     /// Surplus-based adaptive construction: starting from the regular grid
     /// of `basis` and `start_level` sampled from `f`, every point whose
     /// `|surplus|` times its basis function's peak exceeds `tolerance` gets
-    /// its children in every dimension (with their missing ancestors), and
-    /// the grid is re-hierarchized, until no point exceeds the tolerance or
-    /// refining would pass [`MAX_LEVEL`] or `max_points`. Refuses NaN and
-    /// infinite samples, naming the point.
+    /// its children in every dimension (with their missing ancestors),
+    /// until no point exceeds the tolerance or refining would pass
+    /// [`MAX_LEVEL`] or `max_points`. Refuses NaN and infinite samples,
+    /// naming the point. [`AdaptiveGrid::refine`] with
+    /// [`RefineOptions::new`].
     pub fn refine_to_tolerance(
         basis: Basis,
         start_level: u32,
@@ -376,7 +362,8 @@ impl AdaptiveGrid {
     }
 
     /// As [`AdaptiveGrid::refine_to_tolerance`], calling `progress(round,
-    /// points)` before each round's hierarchization (for a progress bar).
+    /// points)` at the start of each round and every 65 536 points (for a
+    /// progress bar).
     pub fn refine_with_progress(
         basis: Basis,
         start_level: u32,
@@ -385,51 +372,11 @@ impl AdaptiveGrid {
         max_points: usize,
         mut progress: impl FnMut(u32, usize),
     ) -> Result<(Self, Refinement), AdaptiveError> {
-        if !(tolerance > 0.0 && tolerance.is_finite()) {
-            return Err(AdaptiveError::Tolerance(tolerance));
-        }
-        let start = RegularGrid::empty(basis, start_level)?;
-        let mut nodal = Self::new(basis);
-        for position in 0..start.num_points() {
-            let point = start.point_at(position);
-            nodal.push(point, f(point.coordinates()));
-        }
-        let (mut rounds, mut capped) = (0, false);
-        loop {
-            progress(rounds, nodal.num_points());
-            nodal.check_finite()?;
-            let mut grid = nodal.clone();
-            grid.hierarchize();
-            let over: Vec<GridPoint> = (0..grid.num_points())
-                .filter(|&p| grid.coefficients[p].abs() * grid.peak(&grid.points[p]) > tolerance)
-                .map(|p| grid.points[p])
-                .collect();
-            let mut wanted: Vec<GridPoint> = over
-                .iter()
-                .flat_map(|&p| (0..DIM).flat_map(move |j| children(p, j)))
-                .filter(|c| !grid.position.contains_key(c))
-                .collect();
-            wanted.sort_by_key(|c| (c.level, c.index));
-            wanted.dedup();
-            if wanted.is_empty() || capped {
-                // What is left over the tolerance and cannot be refined:
-                // everything when capped, else points at the finest level.
-                let unresolved = over
-                    .iter()
-                    .filter(|p| capped || (0..DIM).any(|j| children(**p, j).next().is_none()))
-                    .map(|p| grid.coefficients[grid.position[p]].abs() * grid.peak(p))
-                    .fold(0.0, f64::max);
-                return Ok((grid, Refinement { rounds, unresolved }));
-            }
-            for child in wanted {
-                let room = max_points.saturating_sub(nodal.num_points());
-                if !nodal.insert_closed(child, &f, room) {
-                    capped = true;
-                    break;
-                }
-            }
-            rounds += 1;
-        }
+        let options = RefineOptions {
+            max_points,
+            ..RefineOptions::new(basis, start_level, tolerance)
+        };
+        Self::refine(options, f, |p| progress(p.round, p.points))
     }
 
     /// Removes, repeatedly, every leaf whose `|surplus|` times its peak is
@@ -472,6 +419,7 @@ impl AdaptiveGrid {
             .product()
     }
 
+    #[cfg(test)]
     fn check_finite(&self) -> Result<(), AdaptiveError> {
         match self.coefficients.iter().position(|c| !c.is_finite()) {
             None => Ok(()),
@@ -553,11 +501,20 @@ pub enum AdaptiveError {
         point: GridPoint,
         value: f64,
     },
+    #[error("the surplus of point {point:?} at {x:?} is {value}, not a finite number: the samples are too large to hierarchize in f64")]
+    Overflow {
+        point: GridPoint,
+        x: [f64; DIM],
+        value: f64,
+    },
     #[error("the tolerance must be a positive number, got {0}")]
     Tolerance(f64),
     #[error(transparent)]
     Grid(#[from] GridError),
 }
+
+mod refine;
+pub use refine::{voxel_levels, Progress, RefineOptions};
 
 #[cfg(test)]
 mod tests;

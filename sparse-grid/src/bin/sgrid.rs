@@ -2,8 +2,9 @@
 //! see `sparse_grid::file`).
 
 use clap::{Parser, Subcommand};
+use sparse_grid::adaptive::{voxel_levels, Progress, RefineOptions};
 use sparse_grid::volume::{SampleType, Volume};
-use sparse_grid::{analytic, file, sgpp, AdaptiveGrid, Basis, Grid, RegularGrid};
+use sparse_grid::{analytic, file, sgpp, AdaptiveGrid, Basis, Grid, RegularGrid, MAX_LEVEL};
 use std::io::{BufRead, Write};
 use std::path::PathBuf;
 use std::time::Instant;
@@ -50,16 +51,26 @@ enum Command {
         #[arg(long, value_parser = clap::value_parser!(u32).range(1..=20), group = "size")]
         level: Option<u32>,
         /// Instead of --level: the coarsest level whose finest subspaces'
-        /// surpluses are all at most this (data units), up to --max-level.
-        #[arg(long, group = "size")]
+        /// surpluses are all at most this (data units), up to --max-level;
+        /// a positive number.
+        #[arg(long, group = "size", allow_negative_numbers = true)]
         tolerance: Option<f64>,
         #[arg(long, default_value_t = 14, value_parser = clap::value_parser!(u32).range(1..=20))]
         max_level: u32,
         /// With --tolerance: build an adaptive grid instead, refining from
         /// the regular grid of --min-level every point whose surplus
-        /// exceeds the tolerance (down to level 20).
+        /// exceeds the tolerance (down to level 20; for a volume, by
+        /// default, down to its voxel spacing).
         #[arg(long, requires = "tolerance")]
         adaptive: bool,
+        /// With --adaptive and a volume: refine below the voxel spacing, down
+        /// to level 20. By default no dimension is refined past the level L
+        /// with 2^L >= its voxel count (spacing 2^-L at most one voxel and
+        /// more than half of one: level 8 for 129 to 256 voxels); finer
+        /// levels chase the kinks of trilinear resampling between voxel
+        /// centres rather than the data.
+        #[arg(long, requires = "adaptive")]
+        below_voxels: bool,
         /// With --adaptive: stop refining at this many points.
         #[arg(long, default_value_t = 10_000_000)]
         max_points: usize,
@@ -150,10 +161,20 @@ fn run(args: Args) -> Result<(), String> {
             max_level,
             min_level,
             adaptive,
+            below_voxels,
             max_points,
             output,
         } => {
             let started = Instant::now();
+            if let Some(tolerance) = tolerance {
+                if !(tolerance > 0.0 && tolerance.is_finite()) {
+                    return Err(format!(
+                        "--tolerance must be a positive number, got {tolerance}"
+                    ));
+                }
+            }
+            // The voxel counts, for a volume.
+            let mut voxels = None;
             let (field, source): (Box<Field>, String) = match (function, volume, raw) {
                 (Some(function), None, None) => (Box::new(builtin(&function)?), function),
                 (None, volume, raw) => {
@@ -182,6 +203,7 @@ fn run(args: Args) -> Result<(), String> {
                     };
                     let volume = volume.map_err(|e| e.to_string())?;
                     let source = format!("{} ({:?} voxels)", path.display(), volume.dims);
+                    voxels = Some(volume.dims);
                     (Box::new(move |x| volume.sample(x)), source)
                 }
                 _ => return Err("give one of --function, --volume or --raw".into()),
@@ -191,26 +213,28 @@ fn run(args: Args) -> Result<(), String> {
                     Grid::Regular(sample(basis, level, &field).map_err(|e| e.to_string())?)
                 }
                 (None, Some(tolerance)) if adaptive => {
-                    // A spinner on stderr (hidden when it is not a
-                    // terminal): rounds and points so far.
-                    let bar = indicatif::ProgressBar::new_spinner();
-                    let (grid, refinement) = AdaptiveGrid::refine_with_progress(
-                        basis,
-                        min_level,
-                        &field,
-                        tolerance,
+                    let finest = match voxels {
+                        Some(dims) if !below_voxels => voxel_levels(dims),
+                        _ => [MAX_LEVEL; 3],
+                    };
+                    let options = RefineOptions {
                         max_points,
-                        |round, points| {
-                            bar.set_message(format!("refinement round {round}: {points} points"));
-                            bar.tick();
-                        },
-                    )
-                    .map_err(|e| e.to_string())?;
-                    bar.finish_and_clear();
+                        finest,
+                        ..RefineOptions::new(basis, min_level, tolerance)
+                    };
+                    let (grid, refinement) =
+                        AdaptiveGrid::refine(options, &field, refinement_bar())
+                            .map_err(|e| e.to_string())?;
                     if refinement.unresolved > 0.0 {
                         eprintln!(
                             "sgrid: surpluses up to {:.3e} are left at level 20 or at --max-points {max_points}",
                             refinement.unresolved
+                        );
+                    }
+                    if refinement.floored > 0.0 {
+                        eprintln!(
+                            "sgrid: refined down to the voxel spacing, levels {finest:?}, where surpluses up to {:.3e} are left (--below-voxels refines further)",
+                            refinement.floored
                         );
                     }
                     Grid::Adaptive(grid)
@@ -468,6 +492,32 @@ fn run(args: Args) -> Result<(), String> {
         }
     }
     Ok(())
+}
+
+/// A progress callback for [`AdaptiveGrid::refine`]: a spinner on stderr
+/// with the round, the level sum it refines, the finest level and the
+/// points so far, cleared when dropped (with the callback, at the end of the
+/// build). Hidden when stderr is not a terminal (indicatif's default), so
+/// logs get no output.
+fn refinement_bar() -> impl FnMut(Progress) {
+    struct Clear(indicatif::ProgressBar);
+    impl Drop for Clear {
+        fn drop(&mut self) {
+            self.0.finish_and_clear();
+        }
+    }
+    let bar = indicatif::ProgressBar::new_spinner().with_style(
+        indicatif::ProgressStyle::with_template("{spinner} [{elapsed}] {msg}")
+            .expect("a valid template"),
+    );
+    bar.enable_steady_tick(std::time::Duration::from_millis(200));
+    let bar = Clear(bar);
+    move |p: Progress| {
+        bar.0.set_message(format!(
+            "adaptive refinement, round {}: refining level sum {} (finest level {}), {} points",
+            p.round, p.level_sum, p.finest_level, p.points
+        ));
+    }
 }
 
 fn load(path: &std::path::Path) -> Result<Grid, String> {
