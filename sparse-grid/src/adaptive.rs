@@ -348,9 +348,9 @@ impl AdaptiveGrid {
     /// `|surplus|` times its basis function's peak exceeds `tolerance` gets
     /// its children in every dimension (with their missing ancestors),
     /// until no point exceeds the tolerance or refining would pass
-    /// [`MAX_LEVEL`] or `max_points`. Refuses NaN and infinite samples,
-    /// naming the point. [`AdaptiveGrid::refine`] with
-    /// [`RefineOptions::new`].
+    /// [`MAX_LEVEL`] or `max_points`. Refuses NaN and infinite samples and
+    /// surpluses that overflow, naming the point. [`AdaptiveGrid::refine`]
+    /// with [`RefineOptions::new`].
     pub fn refine_to_tolerance(
         basis: Basis,
         start_level: u32,

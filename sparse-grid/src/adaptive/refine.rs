@@ -303,15 +303,15 @@ impl AdaptiveGrid {
             }
             wanted.clear();
             for (point, &surplus) in points.iter().zip(&b.surpluses[fresh.clone()]) {
-                let weight = weight(basis, point, surplus);
-                if weight <= tolerance {
+                let over = weight(basis, point, surplus);
+                if over <= tolerance {
                     continue;
                 }
-                over_any = over_any.max(weight);
+                over_any = over_any.max(over);
                 if (0..DIM).any(|j| children(*point, j).next().is_none()) {
-                    over_at_max = over_at_max.max(weight);
+                    over_at_max = over_at_max.max(over);
                 } else if (0..DIM).any(|j| floored(point, j, &finest)) {
-                    over_at_floor = over_at_floor.max(weight);
+                    over_at_floor = over_at_floor.max(over);
                 }
                 for j in (0..DIM).filter(|&j| !floored(point, j, &finest)) {
                     wanted.extend(children(*point, j).filter(|c| b.position_of(c).is_none()));

@@ -514,7 +514,7 @@ fn refinement_bar() -> impl FnMut(Progress) {
     let bar = Clear(bar);
     move |p: Progress| {
         bar.0.set_message(format!(
-            "adaptive refinement, round {}: refining level sum {} (finest level {}), {} points",
+            "adaptive build, round {}: level sum {}, finest level {}, {} points",
             p.round, p.level_sum, p.finest_level, p.points
         ));
     }
