@@ -523,7 +523,9 @@ impl LocalTables {
         self.entries.len() as f64 / self.bricks() as f64
     }
 
-    /// Subspaces the current tolerance keeps per brick, on average.
+    /// Subspaces walked per brick under the current tolerance, on average:
+    /// its own kept set, or the global selection (which may hold subspaces
+    /// with no point meeting the brick).
     pub fn mean_kept(&self) -> f64 {
         let total: usize = self
             .brick_kept
