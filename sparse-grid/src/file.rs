@@ -1,27 +1,39 @@
 //! sparsecast's native grid file (`.sgrid`): versioned, checksummed, read
 //! without trusting a byte of it.
 //!
-//! Layout, little-endian:
+//! Layout of format version 2 ([`VERSION`]), little-endian:
 //!
 //! | bytes | field |
 //! | --- | --- |
 //! | 8 | magic `SPCGRID\x1a` (the `\x1a` catches text-mode mangling) |
-//! | 4 | format version, u32 ([`VERSION`]) |
+//! | 4 | format version, u32 |
 //! | 1 | basis: 0 = `linear`, 1 = `linearBoundary`, 2 = `modlinear` ([`Basis`]) |
-//! | 1 | storage: 0 = regular grid in the compact layout, 1 = adaptive (a point list) |
+//! | 1 | storage: 0 = regular grid in the compact layout, 1 = adaptive (a point set) |
 //! | 1 | dimension: 3 |
 //! | 1 | level (regular), finest level (adaptive) |
 //! | 8 | points, u64: for a regular grid, its count for that basis and level |
-//! | 15 x points | adaptive only: per point 3 levels (u8) and 3 indices (u32) |
-//! | 8 x points | hierarchical surpluses, f64, in the compact layout's order or the point list's |
+//! | 1 | flags: bit 0 = a world box follows; the other bits are 0 |
+//! | 48 | if flagged, the world box ([`WorldBounds`]): `min` then `max`, f64 x 3 each |
+//! | ... | adaptive only: the point set, grouped by subspace and Rice coded (a few bits a point, see `point_set.rs`) |
+//! | 8 x points | hierarchical surpluses, f64, in the compact layout's order or the point set's |
 //! | 4 | CRC-32 (IEEE) of everything before it |
+//!
+//! Version 1 (still read, no longer written) has no flags and no world
+//! box, and stores an adaptive point as 3 levels (u8) and 3 indices (u32):
+//! 23 bytes a point with its surplus, against about 9 in version 2.
 //!
 //! An adaptive file's points must be valid in the basis, distinct and
 //! closed under hierarchical parents ([`AdaptiveGrid::from_points`]).
 //!
 //! Reading checks the header before allocating anything, and the file's
-//! length against the header before reading the surpluses, so a corrupt or
-//! hostile file costs at most the memory its (bounded) level implies.
+//! length against what the header implies (exactly, or for a version-2
+//! point set at least 8 bytes a point) before reading on, so a corrupt or
+//! hostile file costs at most memory in proportion to its length.
+
+mod point_set;
+mod sniff;
+
+pub use point_set::PointSetError;
 
 use crate::regular::{GridPoint, RegularGrid, DIM, MAX_LEVEL};
 use crate::{AdaptiveError, AdaptiveGrid, Basis, Grid};
@@ -29,8 +41,57 @@ use std::io::{Read, Write};
 use std::path::Path;
 
 pub const MAGIC: [u8; 8] = *b"SPCGRID\x1a";
-pub const VERSION: u32 = 1;
-const HEADER_LEN: usize = 24;
+/// The version written; versions 1 and 2 are read.
+pub const VERSION: u32 = 2;
+/// Version 1's header: magic to point count.
+const HEADER_LEN_V1: usize = 24;
+/// Version 2's fixed header: version 1's and the flags byte.
+const HEADER_LEN: usize = HEADER_LEN_V1 + 1;
+const WORLD_LEN: usize = 48;
+/// Flags bit 0: a world box follows the header.
+const HAS_WORLD: u8 = 1;
+
+/// Where the grid's unit cube lies in the world (the data's physical
+/// units, e.g. millimetres for a scanned volume): an axis-aligned box, the
+/// cube's corner `(0, 0, 0)` at `min` and `(1, 1, 1)` at `max`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WorldBounds {
+    pub min: [f64; 3],
+    pub max: [f64; 3],
+}
+
+impl WorldBounds {
+    /// Every coordinate finite and `max > min` per axis, or what is not.
+    pub fn check(&self) -> Result<(), FileError> {
+        for j in 0..DIM {
+            let axis = ["x", "y", "z"][j];
+            let (low, high) = (self.min[j], self.max[j]);
+            if !low.is_finite() || !high.is_finite() {
+                return Err(FileError::World(format!(
+                    "has a coordinate that is not a finite number on the {axis} axis (min {low}, max {high})"
+                )));
+            }
+            if high <= low {
+                return Err(FileError::World(format!(
+                    "is empty on the {axis} axis: max {high} is not above min {low}"
+                )));
+            }
+        }
+        Ok(())
+    }
+
+    /// The box's extent per axis.
+    pub fn size(&self) -> [f64; 3] {
+        std::array::from_fn(|j| self.max[j] - self.min[j])
+    }
+}
+
+/// A grid and, optionally, where its unit cube lies in the world.
+#[derive(Clone, Debug)]
+pub struct Dataset {
+    pub grid: Grid,
+    pub world: Option<WorldBounds>,
+}
 
 /// Why a grid file could not be read or written, naming the problem.
 #[derive(Debug, thiserror::Error)]
@@ -42,9 +103,15 @@ pub enum FileError {
     },
     #[error("not a sparsecast grid file (the first bytes are {0:02x?}, expected {MAGIC:02x?})")]
     BadMagic(Vec<u8>),
+    /// Bad magic, and the bytes look like another format.
+    #[error("not a sparsecast grid file: {looks_like}; {advice}")]
+    Foreign {
+        looks_like: &'static str,
+        advice: &'static str,
+    },
     #[error("the file is truncated inside its header: it has {actual} bytes, but the header alone takes {needed}")]
     TruncatedHeader { actual: usize, needed: usize },
-    #[error("grid file format version {0} is not supported (this build reads version {VERSION}); update sparsecast")]
+    #[error("grid file format version {0} is not supported (this build reads versions 1 and {VERSION}); update sparsecast")]
     Version(u32),
     #[error("unsupported {field} code {code} (this build knows {known})")]
     Unsupported {
@@ -65,11 +132,21 @@ pub enum FileError {
     )]
     Length { expected: u64, actual: u64 },
     #[error(
+        "the file is {actual} bytes long, but its header implies at least {minimum}: truncated"
+    )]
+    TooShort { minimum: u64, actual: u64 },
+    #[error("the file has {extra} bytes after its surpluses: padded or corrupt")]
+    Padded { extra: u64 },
+    #[error(
         "checksum mismatch (stored {stored:08x}, computed {computed:08x}): the file is corrupt"
     )]
     Checksum { stored: u32, computed: u32 },
     #[error("surplus {position} is {value}, not a finite number")]
     NonFinite { position: usize, value: f64 },
+    #[error("the world box {0}")]
+    World(String),
+    #[error("the adaptive grid's point set: {0}")]
+    PointSet(#[from] PointSetError),
     #[error("the adaptive grid's points: {0}")]
     Points(#[from] AdaptiveError),
     #[error("the header says finest level {claimed}, but the points reach level {actual}")]
@@ -85,66 +162,77 @@ fn io(path: &Path) -> impl Fn(std::io::Error) -> FileError + '_ {
     }
 }
 
-/// Bytes per point after the header: surplus, and the point itself in an
-/// adaptive file.
-const fn bytes_per_point(adaptive: bool) -> u64 {
-    if adaptive {
-        8 + 15
-    } else {
-        8
-    }
-}
-
-/// The file's bytes for a regular grid.
+/// The file's bytes for a regular grid (no world box).
 pub fn encode(grid: &RegularGrid) -> Vec<u8> {
-    let level = grid.level() as u8;
-    with_header_and_checksum(grid.basis(), 0, level, grid.coefficients(), |_| {})
+    encode_grid(&Grid::Regular(grid.clone()), None)
 }
 
-/// The file's bytes for an adaptive grid.
+/// The file's bytes for an adaptive grid (no world box).
 pub fn encode_adaptive(grid: &AdaptiveGrid) -> Vec<u8> {
-    let level = grid.finest_level() as u8;
-    with_header_and_checksum(grid.basis(), 1, level, grid.coefficients(), |bytes| {
-        for point in grid.points() {
-            bytes.extend_from_slice(&point.level);
-            for i in point.index {
-                bytes.extend_from_slice(&i.to_le_bytes());
-            }
-        }
-    })
+    encode_grid(&Grid::Adaptive(grid.clone()), None)
 }
 
-fn with_header_and_checksum(
-    basis: Basis,
-    storage: u8,
-    level: u8,
-    coefficients: &[f64],
-    points: impl FnOnce(&mut Vec<u8>),
-) -> Vec<u8> {
-    let n = coefficients.len();
-    let mut bytes = Vec::with_capacity(HEADER_LEN + 23 * n + 4);
+/// The file's bytes for a dataset. An invalid world box is a caller's bug
+/// here (use [`save_dataset`] to have it refused): it is written as given
+/// and refused when read.
+pub fn encode_dataset(dataset: &Dataset) -> Vec<u8> {
+    encode_grid(&dataset.grid, dataset.world.as_ref())
+}
+
+fn encode_grid(grid: &Grid, world: Option<&WorldBounds>) -> Vec<u8> {
+    let n = grid.num_points();
+    let mut bytes = Vec::with_capacity(HEADER_LEN + WORLD_LEN + 10 * n + 4);
     bytes.extend_from_slice(&MAGIC);
     bytes.extend_from_slice(&VERSION.to_le_bytes());
-    bytes.extend_from_slice(&[basis.code(), storage, DIM as u8, level]);
+    let (storage, level) = match grid {
+        Grid::Regular(g) => (0, g.level()),
+        Grid::Adaptive(g) => (1, g.finest_level()),
+    };
+    bytes.extend_from_slice(&[grid.basis().code(), storage, DIM as u8, level as u8]);
     bytes.extend_from_slice(&(n as u64).to_le_bytes());
-    points(&mut bytes);
-    for c in coefficients {
-        bytes.extend_from_slice(&c.to_le_bytes());
+    match world {
+        Some(world) => {
+            bytes.push(HAS_WORLD);
+            for c in world.min.iter().chain(&world.max) {
+                bytes.extend_from_slice(&c.to_le_bytes());
+            }
+        }
+        None => bytes.push(0),
+    }
+    match grid {
+        Grid::Regular(g) => push_surpluses(&mut bytes, g.coefficients().iter()),
+        Grid::Adaptive(g) => {
+            let (points, order) = point_set::encode(g.points());
+            bytes.extend_from_slice(&points);
+            push_surpluses(&mut bytes, order.iter().map(|&k| &g.coefficients()[k]));
+        }
     }
     let checksum = crc32fast::hash(&bytes);
     bytes.extend_from_slice(&checksum.to_le_bytes());
     bytes
 }
 
+fn push_surpluses<'a>(bytes: &mut Vec<u8>, surpluses: impl Iterator<Item = &'a f64>) {
+    for c in surpluses {
+        bytes.extend_from_slice(&c.to_le_bytes());
+    }
+}
+
 pub fn save(grid: &RegularGrid, path: &Path) -> Result<(), FileError> {
     write(&encode(grid), path)
 }
 
+/// Writes a grid without a world box (a wrapper of [`save_dataset`]).
 pub fn save_any(grid: &Grid, path: &Path) -> Result<(), FileError> {
-    match grid {
-        Grid::Regular(g) => write(&encode(g), path),
-        Grid::Adaptive(g) => write(&encode_adaptive(g), path),
+    write(&encode_grid(grid, None), path)
+}
+
+/// Writes a dataset, refusing an invalid world box by name.
+pub fn save_dataset(dataset: &Dataset, path: &Path) -> Result<(), FileError> {
+    if let Some(world) = &dataset.world {
+        world.check()?;
     }
+    write(&encode_dataset(dataset), path)
 }
 
 fn write(bytes: &[u8], path: &Path) -> Result<(), FileError> {
@@ -159,21 +247,29 @@ pub fn load(path: &Path) -> Result<RegularGrid, FileError> {
     regular(load_any(path)?)
 }
 
-/// Reads a grid file of either storage.
+/// Reads a grid file of either storage (a wrapper of [`load_dataset`]).
 pub fn load_any(path: &Path) -> Result<Grid, FileError> {
+    Ok(load_dataset(path)?.grid)
+}
+
+/// Reads a grid file of either version and storage, with its world box if
+/// it has one. The header is checked against the file's length before the
+/// rest is read, so a lying header costs no more than the file's size.
+pub fn load_dataset(path: &Path) -> Result<Dataset, FileError> {
     let mut file = std::fs::File::open(path).map_err(io(path))?;
     let actual = file.metadata().map_err(io(path))?.len();
-    let mut header = [0u8; HEADER_LEN];
-    let read = read_up_to(&mut file, &mut header).map_err(io(path))?;
-    let expected = parse_header(&header[..read])?.file_length;
-    if actual != expected {
-        return Err(FileError::Length { expected, actual });
-    }
-    let mut bytes = header.to_vec();
-    bytes.resize(expected as usize, 0);
-    file.read_exact(&mut bytes[HEADER_LEN..])
-        .map_err(io(path))?;
-    decode_any(&bytes)
+    let mut head = [0u8; sniff::SNIFF_LEN];
+    let read = read_up_to(&mut file, &mut head).map_err(io(path))?;
+    let header = parse_header(&head[..read])?;
+    header.check_length(actual)?;
+    let length = usize::try_from(actual).map_err(|_| FileError::TooShort {
+        minimum: header.minimum_length,
+        actual,
+    })?;
+    let mut bytes = head[..read].to_vec();
+    bytes.resize(length, 0);
+    file.read_exact(&mut bytes[read..]).map_err(io(path))?;
+    decode_dataset(&bytes)
 }
 
 /// Parses a regular grid file's bytes (as [`load`] does, without a file).
@@ -193,34 +289,89 @@ fn regular(grid: Grid) -> Result<RegularGrid, FileError> {
 
 /// Parses a grid file's bytes of either storage.
 pub fn decode_any(bytes: &[u8]) -> Result<Grid, FileError> {
-    let header = parse_header(&bytes[..bytes.len().min(HEADER_LEN)])?;
-    if bytes.len() as u64 != header.file_length {
-        return Err(FileError::Length {
-            expected: header.file_length,
-            actual: bytes.len() as u64,
-        });
-    }
+    Ok(decode_dataset(bytes)?.grid)
+}
+
+/// Parses a grid file's bytes of either version and storage.
+pub fn decode_dataset(bytes: &[u8]) -> Result<Dataset, FileError> {
+    let header = parse_header(&bytes[..bytes.len().min(sniff::SNIFF_LEN)])?;
+    header.check_length(bytes.len() as u64)?;
     let (body, tail) = bytes.split_at(bytes.len() - 4);
     let stored = u32::from_le_bytes(tail.try_into().expect("4 bytes"));
     let computed = crc32fast::hash(body);
     if stored != computed {
         return Err(FileError::Checksum { stored, computed });
     }
+    let mut rest = &body[header.len..];
+    let world = if header.world {
+        let (box_bytes, after) = rest.split_at(WORLD_LEN);
+        rest = after;
+        let c: Vec<f64> = box_bytes
+            .chunks_exact(8)
+            .map(|b| f64::from_le_bytes(b.try_into().expect("8 bytes")))
+            .collect();
+        let world = WorldBounds {
+            min: [c[0], c[1], c[2]],
+            max: [c[3], c[4], c[5]],
+        };
+        world.check()?;
+        Some(world)
+    } else {
+        None
+    };
     let n = header.points;
-    let points_len = if header.adaptive { 15 * n } else { 0 };
-    let (point_bytes, surplus_bytes) = body[HEADER_LEN..].split_at(points_len);
-    let surpluses: Vec<f64> = surplus_bytes
+    let points = match (header.adaptive, header.version) {
+        (false, _) => None,
+        (true, 1) => {
+            let (point_bytes, after) = rest.split_at(15 * n);
+            rest = after;
+            Some(version_1_points(point_bytes))
+        }
+        (true, _) => {
+            let (points, after) = point_set::decode(header.basis, n as u64, rest)?;
+            rest = after;
+            Some(points)
+        }
+    };
+    if rest.len() as u64 != 8 * n as u64 {
+        // Only a version-2 point set can leave the surpluses short or long.
+        return match (rest.len() as u64).checked_sub(8 * n as u64) {
+            Some(extra) => Err(FileError::Padded { extra }),
+            None => Err(FileError::TooShort {
+                minimum: (bytes.len() - rest.len()) as u64 + 8 * n as u64,
+                actual: bytes.len() as u64,
+            }),
+        };
+    }
+    let surpluses: Vec<f64> = rest
         .chunks_exact(8)
         .map(|b| f64::from_le_bytes(b.try_into().expect("8 bytes")))
         .collect();
     if let Some((position, &value)) = surpluses.iter().enumerate().find(|(_, v)| !v.is_finite()) {
         return Err(FileError::NonFinite { position, value });
     }
-    if !header.adaptive {
-        let grid = RegularGrid::from_surpluses(header.basis, header.level, surpluses);
-        return Ok(Grid::Regular(grid.expect("header and length checked")));
-    }
-    let points: Vec<GridPoint> = point_bytes
+    let grid = match points {
+        None => {
+            let grid = RegularGrid::from_surpluses(header.basis, header.level, surpluses);
+            Grid::Regular(grid.expect("header and length checked"))
+        }
+        Some(points) => {
+            let grid = AdaptiveGrid::from_points(header.basis, &points, &surpluses)?;
+            if grid.finest_level() != header.level {
+                return Err(FileError::FinestLevel {
+                    claimed: header.level,
+                    actual: grid.finest_level(),
+                });
+            }
+            Grid::Adaptive(grid)
+        }
+    };
+    Ok(Dataset { grid, world })
+}
+
+/// Version 1's points: 3 levels (u8) and 3 indices (u32 LE) each.
+fn version_1_points(bytes: &[u8]) -> Vec<GridPoint> {
+    bytes
         .chunks_exact(15)
         .map(|b| GridPoint {
             level: [b[0], b[1], b[2]],
@@ -228,50 +379,73 @@ pub fn decode_any(bytes: &[u8]) -> Result<Grid, FileError> {
                 u32::from_le_bytes(b[3 + 4 * j..7 + 4 * j].try_into().expect("4 bytes"))
             }),
         })
-        .collect();
-    let grid = AdaptiveGrid::from_points(header.basis, &points, &surpluses)?;
-    if grid.finest_level() != header.level {
-        return Err(FileError::FinestLevel {
-            claimed: header.level,
-            actual: grid.finest_level(),
-        });
-    }
-    Ok(Grid::Adaptive(grid))
+        .collect()
 }
 
 /// What a checked header announces.
 struct Header {
+    version: u32,
     basis: Basis,
     adaptive: bool,
     level: u32,
     points: usize,
-    file_length: u64,
+    /// The fixed header's length (24 or 25 bytes).
+    len: usize,
+    world: bool,
+    /// The file's length if the header fixes it, else `None`.
+    exact_length: Option<u64>,
+    /// The shortest file the header allows.
+    minimum_length: u64,
+}
+
+impl Header {
+    fn check_length(&self, actual: u64) -> Result<(), FileError> {
+        match self.exact_length {
+            Some(expected) if actual != expected => Err(FileError::Length { expected, actual }),
+            None if actual < self.minimum_length => Err(FileError::TooShort {
+                minimum: self.minimum_length,
+                actual,
+            }),
+            _ => Ok(()),
+        }
+    }
 }
 
 /// Checks the header, before anything is allocated for what it announces.
-fn parse_header(header: &[u8]) -> Result<Header, FileError> {
+/// `head` is the file's first bytes (at most [`sniff::SNIFF_LEN`]).
+fn parse_header(head: &[u8]) -> Result<Header, FileError> {
     // What there is of the magic must match it; then a short header is
     // a truncated file, not a foreign one.
-    let magic = &header[..header.len().min(MAGIC.len())];
+    let magic = &head[..head.len().min(MAGIC.len())];
     if magic != &MAGIC[..magic.len()] {
-        return Err(FileError::BadMagic(magic.to_vec()));
-    }
-    if header.len() < HEADER_LEN {
-        return Err(FileError::TruncatedHeader {
-            actual: header.len(),
-            needed: HEADER_LEN,
+        return Err(match sniff::foreign(head) {
+            Some((looks_like, advice)) => FileError::Foreign { looks_like, advice },
+            None => FileError::BadMagic(magic.to_vec()),
         });
     }
-    let version = u32::from_le_bytes(header[8..12].try_into().expect("4 bytes"));
-    if version != VERSION {
-        return Err(FileError::Version(version));
+    // Until the version is known, the current version's header is needed.
+    let version = match head.get(8..12) {
+        Some(v) => u32::from_le_bytes(v.try_into().expect("4 bytes")),
+        None => VERSION,
+    };
+    let len = match version {
+        1 => HEADER_LEN_V1,
+        2 => HEADER_LEN,
+        _ if head.len() >= 12 => return Err(FileError::Version(version)),
+        _ => HEADER_LEN,
+    };
+    if head.len() < len {
+        return Err(FileError::TruncatedHeader {
+            actual: head.len(),
+            needed: len,
+        });
     }
-    let basis = Basis::from_code(header[12]).ok_or(FileError::Unsupported {
+    let basis = Basis::from_code(head[12]).ok_or(FileError::Unsupported {
         field: "basis",
-        code: header[12],
+        code: head[12],
         known: "0 = linear, 1 = linearBoundary, 2 = modlinear",
     })?;
-    let adaptive = match header[13] {
+    let adaptive = match head[13] {
         0 => false,
         1 => true,
         code => {
@@ -282,15 +456,15 @@ fn parse_header(header: &[u8]) -> Result<Header, FileError> {
             })
         }
     };
-    if header[14] as usize != DIM {
+    if head[14] as usize != DIM {
         return Err(FileError::Unsupported {
             field: "dimension",
-            code: header[14],
+            code: head[14],
             known: "3",
         });
     }
-    let level = header[15] as u32;
-    let claimed = u64::from_le_bytes(header[16..24].try_into().expect("8 bytes"));
+    let level = head[15] as u32;
+    let claimed = u64::from_le_bytes(head[16..24].try_into().expect("8 bytes"));
     if adaptive {
         if level > MAX_LEVEL {
             return Err(FileError::Level(level));
@@ -306,17 +480,42 @@ fn parse_header(header: &[u8]) -> Result<Header, FileError> {
             });
         }
     }
+    let world = match version {
+        1 => false,
+        _ => match head[24] {
+            0 => false,
+            HAS_WORLD => true,
+            code => {
+                return Err(FileError::Unsupported {
+                    field: "flags",
+                    code,
+                    known: "0 = no world box, 1 = a world box follows",
+                })
+            }
+        },
+    };
+    let fixed = len as u64 + if world { WORLD_LEN as u64 } else { 0 } + 4;
     // A count no file can hold fails the length check, never an allocation.
-    let file_length = claimed
-        .checked_mul(bytes_per_point(adaptive))
-        .and_then(|body| body.checked_add(HEADER_LEN as u64 + 4))
-        .unwrap_or(u64::MAX);
+    let per_point: u64 = match (adaptive, version) {
+        (false, _) => 8,
+        (true, 1) => 8 + 15,
+        // Surplus only: the point set's length is not fixed by the header.
+        (true, _) => 8,
+    };
+    let body = claimed.saturating_mul(per_point);
+    let set_overhead = if adaptive && version >= 2 { 4 + 8 } else { 0 };
+    let minimum_length = body.saturating_add(fixed + set_overhead);
+    let exact = !(adaptive && version >= 2);
     Ok(Header {
+        version,
         basis,
         adaptive,
         level,
         points: claimed.min(usize::MAX as u64) as usize,
-        file_length,
+        len,
+        world,
+        exact_length: exact.then_some(minimum_length),
+        minimum_length,
     })
 }
 
@@ -334,183 +533,4 @@ fn read_up_to(reader: &mut impl Read, buffer: &mut [u8]) -> std::io::Result<usiz
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::analytic;
-
-    fn grid() -> RegularGrid {
-        RegularGrid::from_function(5, analytic::genz_discontinuous).unwrap()
-    }
-
-    #[test]
-    fn a_grid_survives_a_file_bit_for_bit() {
-        let grid = grid();
-        let path = std::env::temp_dir().join(format!("sgrid-test-{}.sgrid", std::process::id()));
-        save(&grid, &path).unwrap();
-        let loaded = load(&path).unwrap();
-        std::fs::remove_file(&path).unwrap();
-        assert_eq!(loaded.level(), grid.level());
-        let bits = |g: &RegularGrid| {
-            g.coefficients()
-                .iter()
-                .map(|c| c.to_bits())
-                .collect::<Vec<_>>()
-        };
-        assert_eq!(bits(&loaded), bits(&grid));
-    }
-
-    #[test]
-    fn every_kind_of_damage_is_named() {
-        let good = encode(&grid());
-        let damaged = |edit: &dyn Fn(&mut Vec<u8>)| {
-            let mut bytes = good.clone();
-            edit(&mut bytes);
-            decode(&bytes).unwrap_err().to_string()
-        };
-        assert!(damaged(&|b| b[0] = b'X').contains("not a sparsecast grid file"));
-        assert!(damaged(&|b| b.truncate(5)).contains("truncated inside its header"));
-        assert!(damaged(&|b| b[3] = b'X').contains("not a sparsecast grid file"));
-        assert!(damaged(&|b| b[8] = 9).contains("version 9"));
-        assert!(damaged(&|b| b[12] = 3).contains("basis code 3"));
-        assert!(damaged(&|b| b[13] = 2).contains("storage code 2"));
-        // A regular file's bytes read as adaptive: the length check fails.
-        assert!(damaged(&|b| b[13] = 1).contains("truncated or padded"));
-        assert!(damaged(&|b| b[14] = 2).contains("dimension"));
-        assert!(damaged(&|b| b[15] = 60).contains("level 60"));
-        assert!(damaged(&|b| b[15] = 6).contains("level-6 regular grid has"));
-        assert!(damaged(&|b| b.truncate(b.len() - 9)).contains("truncated"));
-        assert!(damaged(&|b| b.push(0)).contains("truncated or padded"));
-        assert!(damaged(&|b| b[40] ^= 1).contains("checksum"));
-        // A NaN with a valid checksum: a writer's bug, still refused.
-        let mut nan = good.clone();
-        nan[HEADER_LEN..HEADER_LEN + 8].copy_from_slice(&f64::NAN.to_le_bytes());
-        let body = nan.len() - 4;
-        let checksum = crc32fast::hash(&nan[..body]);
-        nan[body..].copy_from_slice(&checksum.to_le_bytes());
-        assert!(decode(&nan)
-            .unwrap_err()
-            .to_string()
-            .contains("surplus 0 is NaN"));
-    }
-
-    /// A file cut at any byte of its header says so, with both lengths, in
-    /// memory and on disk; once said "the first bytes are [53, 50, ...],
-    /// expected [53, 50, ...]" (the same bytes). Cut inside the magic and
-    /// then damaged there, it is foreign, and the bytes named differ.
-    #[test]
-    fn a_file_cut_inside_its_header_is_called_truncated() {
-        let path = std::env::temp_dir().join(format!("sgrid-cut-{}.sgrid", std::process::id()));
-        for good in [
-            encode(&grid()),
-            encode_adaptive(&AdaptiveGrid::from_regular(&grid())),
-        ] {
-            for cut in 0..HEADER_LEN {
-                let expected = format!(
-                    "the file is truncated inside its header: it has {cut} bytes, but the header alone takes {HEADER_LEN}"
-                );
-                let error = decode_any(&good[..cut]).unwrap_err().to_string();
-                assert_eq!(error, expected, "cut at {cut}");
-                std::fs::write(&path, &good[..cut]).unwrap();
-                let error = load_any(&path).unwrap_err().to_string();
-                assert_eq!(error, expected, "file cut at {cut}");
-                if cut > 0 && cut <= MAGIC.len() {
-                    let mut foreign = good[..cut].to_vec();
-                    foreign[cut - 1] ^= 0x20;
-                    let error = decode_any(&foreign).unwrap_err().to_string();
-                    assert!(error.contains("not a sparsecast grid file"), "{error}");
-                    assert!(
-                        error.contains(&format!("{:02x?}", foreign)),
-                        "cut at {cut}: {error}"
-                    );
-                }
-            }
-            // The whole header but nothing after it: the length check.
-            let error = decode_any(&good[..HEADER_LEN]).unwrap_err().to_string();
-            assert!(error.contains("truncated or padded"), "{error}");
-        }
-        std::fs::remove_file(&path).unwrap();
-    }
-
-    #[test]
-    fn a_huge_claimed_grid_is_refused_before_any_allocation() {
-        // Level 20 claimed in a 40-byte file: the length check fails first.
-        let mut bytes = encode(&RegularGrid::from_function(1, |_| 1.0).unwrap());
-        bytes[15] = 20;
-        let points = RegularGrid::points_at_level(Basis::Linear, 20).unwrap() as u64;
-        bytes[16..24].copy_from_slice(&points.to_le_bytes());
-        let path = std::env::temp_dir().join(format!("sgrid-huge-{}.sgrid", std::process::id()));
-        std::fs::write(&path, &bytes).unwrap();
-        let error = load(&path).unwrap_err().to_string();
-        std::fs::remove_file(&path).unwrap();
-        assert!(error.contains("truncated"), "{error}");
-        let missing = load(Path::new("/nonexistent/grid.sgrid"))
-            .unwrap_err()
-            .to_string();
-        assert!(missing.contains("/nonexistent/grid.sgrid"), "{missing}");
-    }
-
-    /// With its checksum fixed, so that the checks behind it are reached.
-    fn resealed(mut bytes: Vec<u8>) -> Vec<u8> {
-        let n = bytes.len() - 4;
-        let checksum = crc32fast::hash(&bytes[..n]);
-        bytes[n..].copy_from_slice(&checksum.to_le_bytes());
-        bytes
-    }
-
-    #[test]
-    fn an_adaptive_grid_survives_a_file_and_its_damage_is_named() {
-        let (grid, _) = AdaptiveGrid::refine_to_tolerance(
-            Basis::ModLinear,
-            2,
-            analytic::genz_continuous,
-            1e-2,
-            10_000,
-        )
-        .unwrap();
-        let bytes = encode_adaptive(&grid);
-        let Grid::Adaptive(back) = decode_any(&bytes).unwrap() else {
-            panic!("not adaptive");
-        };
-        assert_eq!(back.points(), grid.points());
-        let bits = |g: &AdaptiveGrid| {
-            g.coefficients()
-                .iter()
-                .map(|c| c.to_bits())
-                .collect::<Vec<_>>()
-        };
-        assert_eq!(bits(&back), bits(&grid));
-        assert_eq!(back.basis(), Basis::ModLinear);
-        // Regular-only readers refuse it by name.
-        assert!(decode(&bytes)
-            .unwrap_err()
-            .to_string()
-            .contains("adaptive grid"));
-        let damaged = |edit: &dyn Fn(&mut Vec<u8>)| {
-            let mut copy = bytes.clone();
-            edit(&mut copy);
-            decode_any(&resealed(copy)).unwrap_err().to_string()
-        };
-        // The second point's level in dimension 0 made 9: no parent.
-        let point = HEADER_LEN + 15;
-        assert!(
-            damaged(&|b| b[point] = 9).contains("has no parent"),
-            "{}",
-            damaged(&|b| b[point] = 9)
-        );
-        assert!(damaged(
-            &|b| b[point..point + 15].copy_from_slice(&bytes[HEADER_LEN..HEADER_LEN + 15])
-        )
-        .contains("appears twice"));
-        assert!(damaged(&|b| b[15] = 3).contains("finest level 3"));
-        assert!(
-            damaged(&|b| b[16..24].copy_from_slice(&u64::MAX.to_le_bytes()))
-                .contains("truncated or padded")
-        );
-        let mut flipped = bytes.clone();
-        flipped[HEADER_LEN + 40] ^= 1;
-        assert!(decode_any(&flipped)
-            .unwrap_err()
-            .to_string()
-            .contains("checksum"));
-    }
-}
+mod tests;

@@ -1,0 +1,98 @@
+//! What a file that is not a grid file looks like, so that the error can
+//! say how to convert it instead of only "bad magic": the formats a user
+//! is likely to hand `sgrid` by mistake (a volume, SG++ or Tasmanian text,
+//! a compressed file).
+
+/// The SG++ grid type names `Grid::serialize` writes on its first line
+/// (SG++ 3.x `Grid.cpp`); any of them means an SG++ grid, even of a basis
+/// this build cannot import (the import then names the basis).
+const SGPP_TYPES: &[&str] = &[
+    "linear",
+    "linearStretched",
+    "linearL0Boundary",
+    "linearBoundary",
+    "linearStretchedBoundary",
+    "linearTruncatedBoundary",
+    "linearClenshawCurtis",
+    "linearClenshawCurtisBoundary",
+    "linearPeriodic",
+    "modlinear",
+    "modlinearClenshawCurtis",
+    "poly",
+    "polyBoundary",
+    "polyClenshawCurtis",
+    "polyClenshawCurtisBoundary",
+    "modpoly",
+    "modpolyClenshawCurtis",
+    "modWavelet",
+    "modBspline",
+    "modBsplineClenshawCurtis",
+    "bspline",
+    "bsplineBoundary",
+    "bsplineClenshawCurtis",
+    "nakBspline",
+    "nakBsplineBoundary",
+    "wavelet",
+    "waveletBoundary",
+    "prewavelet",
+    "fundamentalSpline",
+    "modFundamentalSpline",
+    "squareRoot",
+    "periodic",
+];
+
+/// How many leading bytes [`foreign`] looks at.
+pub(super) const SNIFF_LEN: usize = 256;
+
+/// What the file whose first bytes are `head` looks like, and what to do
+/// with it; `None` if it looks like nothing known.
+pub(super) fn foreign(head: &[u8]) -> Option<(&'static str, &'static str)> {
+    if head.starts_with(b"NRRD000") {
+        return Some((
+            "this is a NRRD volume",
+            "convert it with `sgrid build --volume FILE --level L -o OUT.sgrid` (or --tolerance T [--adaptive] instead of --level)",
+        ));
+    }
+    if head.starts_with(&[0x1f, 0x8b]) {
+        return Some((
+            "this file is gzip-compressed (it starts with 1f 8b)",
+            "decompress it first (`gunzip -k FILE`); a NIfTI volume (.nii.gz) needs converting to NRRD, then `sgrid build --volume`",
+        ));
+    }
+    if head.starts_with(b"TSG5") || head.starts_with(b"TASMANIAN SG") {
+        return Some((
+            "this is a Tasmanian sparse grid",
+            "convert it with `sgrid import-tasmanian`",
+        ));
+    }
+    let text = std::str::from_utf8(head).unwrap_or_else(|e| {
+        std::str::from_utf8(&head[..e.valid_up_to()]).expect("the valid prefix")
+    });
+    let mut lines = text.lines().map(str::trim);
+    let first = lines.next().unwrap_or("");
+    if SGPP_TYPES.contains(&first) || (is_identifier(first) && is_sgpp_version_line(lines.next())) {
+        return Some((
+            "this is an SG++ grid (Grid::serialize text)",
+            "convert it with its coefficients: `sgrid import-sgpp GRID ALPHA -o OUT.sgrid`",
+        ));
+    }
+    if first.starts_with('[') {
+        return Some((
+            "this looks like SG++ coefficients (DataVector text)",
+            "convert them with their grid: `sgrid import-sgpp GRID ALPHA -o OUT.sgrid`",
+        ));
+    }
+    None
+}
+
+fn is_identifier(word: &str) -> bool {
+    word.starts_with(|c: char| c.is_ascii_lowercase())
+        && word.chars().all(|c| c.is_ascii_alphanumeric())
+}
+
+/// `version dim points`, three integers (SG++'s second line).
+fn is_sgpp_version_line(line: Option<&str>) -> bool {
+    let Some(line) = line else { return false };
+    let words: Vec<&str> = line.split_whitespace().collect();
+    words.len() == 3 && words.iter().all(|w| w.parse::<u64>().is_ok())
+}
