@@ -1,20 +1,28 @@
-//! Uniform volumes, to be resampled onto a sparse grid: NRRD files (raw
-//! encoding, attached or detached data) and headerless raw files whose
-//! dimensions and sample type the user gives.
+//! Uniform volumes, to be resampled onto a sparse grid: NRRD files (raw or
+//! gzip encoding, attached or detached data, with their spacing and origin:
+//! [`nrrd`]) and headerless raw files whose dimensions and sample type the
+//! user gives.
 //!
 //! Voxel `(i, j, k)` of an `n_x x n_y x n_z` volume sits at the centre of
 //! its cell, `x = (i + 1/2) / n_x` (NRRD's `cell` centering); between
 //! centres the volume is trilinear, beyond the outermost centres constant.
-//! The sparse grid's interior basis is zero on the cube's faces, so what
-//! the volume holds there is lost; a volume that does not vanish at its
-//! faces is best given a margin.
+//! The unit cube thus spans the voxels' cells, first to last; in the world
+//! it is [`Volume::world_bounds`]. The `linear` basis is zero on the cube's
+//! faces, so what the volume holds there is lost; `sgrid build --volume`
+//! therefore defaults to `linearBoundary`.
 //!
 //! Nothing is trusted: the header is read within [`MAX_HEADER`] bytes, the
 //! voxel count is bounded by [`MAX_VOXELS`], and the data's length must
-//! match before any of it is read.
+//! match before any of it is read (gzip data must inflate to exactly that
+//! length, and is never inflated past it).
+
+mod compare;
+pub mod nrrd;
+
+pub use compare::VoxelErrors;
 
 use std::io::Read;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// Most bytes of NRRD header read before the data must begin.
 pub const MAX_HEADER: usize = 64 * 1024;
@@ -39,6 +47,8 @@ pub enum VolumeError {
         expected: u64,
         actual: u64,
     },
+    #[error("{path}: the gzip-encoded data {problem}")]
+    Gzip { path: String, problem: String },
     #[error("{path}: voxel {index} is {value}, not a finite number")]
     NonFinite {
         path: String,
@@ -116,14 +126,54 @@ impl std::fmt::Display for SampleType {
     }
 }
 
-/// A uniform volume, x fastest, as f64.
+/// A uniform volume, x fastest, as f64, with its voxel spacing and where
+/// its first voxel's centre lies (NRRD's `spacings` or the lengths of its
+/// `space directions`, and its `space origin`).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Volume {
     pub dims: [usize; 3],
     pub values: Vec<f64>,
+    /// The distance between neighbouring voxel centres per axis (world
+    /// units, e.g. mm); 1 when the file does not say.
+    pub spacing: [f64; 3],
+    /// The world position of voxel `(0, 0, 0)`'s centre, if the file gives
+    /// one (`space origin`).
+    pub origin: Option<[f64; 3]>,
 }
 
 impl Volume {
+    /// A volume of unit spacing and no origin.
+    pub fn new(dims: [usize; 3], values: Vec<f64>) -> Self {
+        Volume {
+            dims,
+            values,
+            spacing: [1.0; 3],
+            origin: None,
+        }
+    }
+
+    /// Where the unit cube the volume is resampled on lies in the world.
+    /// The cube spans the voxels' *cells* ([`Volume::sample`]: voxel `i`'s
+    /// centre at `(i + 1/2) / n`), so the box is `spacing x dims` wide and
+    /// starts half a voxel before the first centre: at `origin - spacing /
+    /// 2`, or at 0 without an origin. With general `space directions` the
+    /// box lies along the volume's own axes (their rotation is dropped).
+    pub fn world_bounds(&self) -> crate::file::WorldBounds {
+        let min: [f64; 3] = std::array::from_fn(|j| match self.origin {
+            Some(origin) => origin[j] - 0.5 * self.spacing[j],
+            None => 0.0,
+        });
+        crate::file::WorldBounds {
+            min,
+            max: std::array::from_fn(|j| min[j] + self.spacing[j] * self.dims[j] as f64),
+        }
+    }
+
+    /// The centre of voxel `(i, j, k)` in the unit cube, as [`Volume::sample`]
+    /// places it.
+    pub fn voxel_centre(&self, voxel: [usize; 3]) -> [f64; 3] {
+        std::array::from_fn(|j| (voxel[j] as f64 + 0.5) / self.dims[j] as f64)
+    }
     /// The volume's trilinear interpolant at `x` in the unit cube.
     pub fn sample(&self, x: [f64; 3]) -> f64 {
         let mut base = [0usize; 3];
@@ -165,94 +215,6 @@ impl Volume {
         let mut file = std::fs::File::open(path).map_err(io(path))?;
         let actual = file.metadata().map_err(io(path))?.len();
         read_samples(&name, &mut file, actual, dims, kind, big_endian)
-    }
-
-    /// An NRRD file (magic `NRRD000N`), raw encoding, 3D, data attached
-    /// after the blank line or in a detached `data file`.
-    pub fn read_nrrd(path: &Path) -> Result<Volume, VolumeError> {
-        let name = path.display().to_string();
-        let header_error = |problem: String| VolumeError::Header {
-            path: name.clone(),
-            problem,
-        };
-        let mut file = std::fs::File::open(path).map_err(io(path))?;
-        let total = file.metadata().map_err(io(path))?.len();
-        let mut head = vec![0u8; MAX_HEADER.min(total as usize)];
-        file.read_exact(&mut head).map_err(io(path))?;
-        if !head.starts_with(b"NRRD000") {
-            return Err(header_error("not an NRRD file (no NRRD000x magic)".into()));
-        }
-        let end = head
-            .windows(2)
-            .position(|w| w == b"\n\n")
-            .ok_or_else(|| header_error(format!("no end of header within {MAX_HEADER} bytes")))?;
-        let text = std::str::from_utf8(&head[..end])
-            .map_err(|_| header_error("the header is not text".into()))?;
-        let mut fields = std::collections::HashMap::new();
-        for line in text.lines().skip(1) {
-            if line.starts_with('#') || line.trim().is_empty() {
-                continue;
-            }
-            if let Some((key, value)) = line.split_once(": ") {
-                fields.insert(key.trim().to_lowercase(), value.trim().to_string());
-            } else if !line.contains(":=") {
-                return Err(header_error(format!("malformed header line {line:?}")));
-            }
-        }
-        let field = |key: &str| {
-            fields
-                .get(key)
-                .ok_or_else(|| header_error(format!("no `{key}` field")))
-        };
-        let kind = SampleType::parse(field("type")?)
-            .ok_or_else(|| header_error(format!("unsupported type {:?}", fields["type"])))?;
-        if field("dimension")? != "3" {
-            return Err(header_error(format!(
-                "dimension {} is not 3",
-                fields["dimension"]
-            )));
-        }
-        let sizes: Vec<usize> = field("sizes")?
-            .split_whitespace()
-            .map(|s| {
-                s.parse()
-                    .map_err(|_| header_error(format!("bad size {s:?}")))
-            })
-            .collect::<Result<_, _>>()?;
-        let dims: [usize; 3] = sizes
-            .try_into()
-            .map_err(|_| header_error("sizes must list 3 numbers".into()))?;
-        check_dims(&name, dims)?;
-        let encoding = field("encoding")?;
-        if encoding != "raw" {
-            return Err(header_error(format!(
-                "encoding {encoding:?} is not supported: convert to raw first (e.g. `unu save -e raw`)"
-            )));
-        }
-        let big_endian = match fields.get("endian").map(String::as_str) {
-            None if kind.size() == 1 => false,
-            Some("little") => false,
-            Some("big") => true,
-            other => {
-                return Err(header_error(format!(
-                    "endian {other:?} is not little or big"
-                )))
-            }
-        };
-        let detached = fields.get("data file").or_else(|| fields.get("datafile"));
-        match detached {
-            Some(data) => {
-                let data_path: PathBuf = path.parent().unwrap_or(Path::new(".")).join(data);
-                Volume::read_raw(&data_path, dims, kind, big_endian)
-            }
-            None => {
-                use std::io::Seek;
-                let start = (end + 2) as u64;
-                file.seek(std::io::SeekFrom::Start(start))
-                    .map_err(io(path))?;
-                read_samples(&name, &mut file, total - start, dims, kind, big_endian)
-            }
-        }
     }
 }
 
@@ -296,6 +258,17 @@ fn check_dims(path: &str, dims: [usize; 3]) -> Result<u64, VolumeError> {
     Ok(voxels)
 }
 
+/// The data's byte count for `dims` voxels of `kind`, checked.
+fn data_length(path: &str, dims: [usize; 3], kind: SampleType) -> Result<usize, VolumeError> {
+    let count = check_dims(path, dims)?;
+    // At most MAX_VOXELS voxels of at most 8 bytes: no overflow.
+    let expected = count * kind.size() as u64;
+    usize::try_from(expected).map_err(|_| VolumeError::Header {
+        path: path.into(),
+        problem: format!("{expected} bytes of data do not fit in memory"),
+    })
+}
+
 fn read_samples(
     path: &str,
     reader: &mut impl Read,
@@ -304,21 +277,13 @@ fn read_samples(
     kind: SampleType,
     big_endian: bool,
 ) -> Result<Volume, VolumeError> {
-    let count = check_dims(path, dims)?;
-    // At most MAX_VOXELS voxels of at most 8 bytes: no overflow.
-    let expected = count * kind.size() as u64;
-    let Ok(length) = usize::try_from(expected) else {
-        return Err(VolumeError::Header {
-            path: path.into(),
-            problem: format!("{expected} bytes of data do not fit in memory"),
-        });
-    };
-    if available != expected {
+    let length = data_length(path, dims, kind)?;
+    if available != length as u64 {
         return Err(VolumeError::Length {
             path: path.into(),
             dims,
             kind,
-            expected,
+            expected: length as u64,
             actual: available,
         });
     }
@@ -329,6 +294,17 @@ fn read_samples(
             path: path.into(),
             source,
         })?;
+    from_bytes(path, &bytes, dims, kind, big_endian)
+}
+
+/// The voxels in `bytes` (exactly `dims` of `kind`), refusing non-finite ones.
+fn from_bytes(
+    path: &str,
+    bytes: &[u8],
+    dims: [usize; 3],
+    kind: SampleType,
+    big_endian: bool,
+) -> Result<Volume, VolumeError> {
     let values: Vec<f64> = bytes
         .chunks_exact(kind.size())
         .map(|sample| kind.decode(sample, big_endian))
@@ -340,12 +316,13 @@ fn read_samples(
             value,
         });
     }
-    Ok(Volume { dims, values })
+    Ok(Volume::new(dims, values))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::path::PathBuf;
 
     fn scratch(name: &str) -> PathBuf {
         std::env::temp_dir().join(format!("sgrid-volume-{}-{name}", std::process::id()))
@@ -354,10 +331,7 @@ mod tests {
     #[test]
     fn trilinear_between_cell_centres_constant_beyond() {
         // 2 x 1 x 1: centres at x = 1/4 (value 0) and 3/4 (value 8).
-        let volume = Volume {
-            dims: [2, 1, 1],
-            values: vec![0.0, 8.0],
-        };
+        let volume = Volume::new([2, 1, 1], vec![0.0, 8.0]);
         assert_eq!(volume.sample([0.25, 0.5, 0.5]), 0.0);
         assert_eq!(volume.sample([0.5, 0.1, 0.9]), 4.0);
         assert_eq!(volume.sample([0.75, 0.5, 0.5]), 8.0);
@@ -371,10 +345,7 @@ mod tests {
                 (i + 2 * j + 3 * k) as f64
             })
             .collect();
-        let volume = Volume {
-            dims: [n; 3],
-            values,
-        };
+        let volume = Volume::new([n; 3], values);
         let x = [0.37, 0.52, 0.61];
         let expected: f64 = (0..3)
             .map(|j| (j + 1) as f64 * (x[j] * n as f64 - 0.5))
@@ -394,10 +365,7 @@ mod tests {
         let detached = scratch("detached.nhdr");
         let data_name = raw.file_name().unwrap().to_str().unwrap();
         std::fs::write(&detached, format!("{header}data file: {data_name}\n\n")).unwrap();
-        let expected = Volume {
-            dims: [2, 3, 4],
-            values: voxels.iter().map(|&v| v as f64).collect(),
-        };
+        let expected = Volume::new([2, 3, 4], voxels.iter().map(|&v| v as f64).collect());
         assert_eq!(Volume::read_nrrd(&attached).unwrap(), expected);
         assert_eq!(Volume::read_nrrd(&detached).unwrap(), expected);
         assert_eq!(
@@ -484,7 +452,7 @@ mod tests {
         assert!(error(b"P6\n").contains("not an NRRD file"));
         assert!(error(good.replace("float", "quaternion").as_bytes()).contains("unsupported type"));
         assert!(error(good.replace("dimension: 3", "dimension: 2").as_bytes()).contains("not 3"));
-        assert!(error(good.replace("raw", "gzip").as_bytes()).contains("unu save -e raw"));
+        assert!(error(good.replace("raw", "ascii").as_bytes()).contains("unu save -e gzip"));
         assert!(error(good.replace("2 2 2", "0 2 2").as_bytes()).contains("at least 1"));
         assert!(error(good.replace("2 2 2", "99999 99999 99999").as_bytes()).contains("at most"));
         assert!(error(&[good.as_bytes(), &data[..31]].concat()).contains("31 bytes"));
