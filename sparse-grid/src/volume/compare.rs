@@ -61,3 +61,86 @@ impl Volume {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{Basis, RegularGrid};
+
+    /// A 4 x 2 x 4 volume of a trilinear field of the voxel-centre
+    /// coordinates. Its centres are dyadic (levels 3, 2, 3) and
+    /// [`Volume::sample`] is the field, clamped per axis beyond the outer
+    /// centres: a sum of tensor products of 1D piecewise-linear functions
+    /// with kinks at levels 3, 2, 3. A `linearBoundary` regular grid holding
+    /// subspace (3, 2, 3), `|l|_1 = 8`, i.e. level 6 and up, reproduces it
+    /// exactly everywhere, not only at the voxel centres (which are then
+    /// grid points).
+    fn trilinear() -> Volume {
+        let dims = [4, 2, 4];
+        let mut volume = Volume::new(dims, vec![0.0; 32]);
+        for k in 0..4 {
+            for j in 0..2 {
+                for i in 0..4 {
+                    let [x, y, z] = volume.voxel_centre([i, j, k]);
+                    volume.values[i + 4 * (j + 2 * k)] =
+                        10.0 + 3.0 * x - 7.0 * y + 2.0 * z + 5.0 * x * y - 4.0 * y * z
+                            + 8.0 * x * y * z;
+                }
+            }
+        }
+        volume
+    }
+
+    fn build(volume: &Volume, basis: Basis, level: u32) -> Grid {
+        let grid = RegularGrid::sample(basis, level, |x| volume.sample(x), |_, _| {}).unwrap();
+        Grid::Regular(grid)
+    }
+
+    /// Tolerance: exact up to rounding, 1e-12 of the value range.
+    #[test]
+    fn a_trilinear_volume_is_reproduced_exactly_at_every_voxel() {
+        let volume = trilinear();
+        for level in [6, 7] {
+            let errors = volume.errors_of(&build(&volume, Basis::LinearBoundary, level), 2);
+            assert_eq!(errors.voxels, 32);
+            assert!(
+                errors.max <= 1e-12 * errors.range,
+                "level {level}: {errors:?}"
+            );
+            assert!(errors.psnr().unwrap() > 240.0, "{errors:?}");
+            let grid = build(&volume, Basis::LinearBoundary, level);
+            for n in 0..1000 {
+                let x = [
+                    n as f64 / 999.0,
+                    (n * 7 % 1000) as f64 / 999.0,
+                    (n * 13 % 1000) as f64 / 999.0,
+                ];
+                let e = (grid.evaluate(x) - volume.sample(x)).abs();
+                assert!(e <= 1e-12 * errors.range, "level {level} at {x:?}: {e}");
+            }
+        }
+        // One level short of subspace (3, 2, 3): no longer exact.
+        let coarse = volume.errors_of(&build(&volume, Basis::LinearBoundary, 5), 1);
+        assert!(coarse.max > 1e-6, "{coarse:?}");
+    }
+
+    /// Known errors: the zero grid against voxels 0 and 4 (2 x 1 x 1):
+    /// max 4, RMS sqrt((0 + 16) / 2) = 2 sqrt 2, range 4, PSNR
+    /// 20 log10(4 / 2 sqrt 2) = 10 log10 2 = 3.0103 dB.
+    #[test]
+    fn known_errors_and_psnr() {
+        let volume = Volume::new([2, 1, 1], vec![0.0, 4.0]);
+        let zero = Grid::Regular(RegularGrid::from_function(1, |_| 0.0).unwrap());
+        let errors = volume.errors_of(&zero, 1);
+        assert_eq!(errors.voxels, 2);
+        assert_eq!(errors.max, 4.0);
+        assert!((errors.rms - 8f64.sqrt()).abs() < 1e-15);
+        assert_eq!(errors.range, 4.0);
+        assert!((errors.psnr().unwrap() - 10.0 * 2f64.log10()).abs() < 1e-12);
+        // Exact: infinite PSNR; constant voxels: none.
+        let exact = VoxelErrors { rms: 0.0, ..errors };
+        assert_eq!(exact.psnr(), Some(f64::INFINITY));
+        let flat = Volume::new([2, 1, 1], vec![3.0, 3.0]).errors_of(&zero, 1);
+        assert_eq!((flat.max, flat.range, flat.psnr()), (3.0, 0.0, None));
+    }
+}
