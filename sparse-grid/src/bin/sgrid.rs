@@ -27,7 +27,8 @@ enum Command {
         /// One of the built-in functions.
         #[arg(long, group = "source")]
         function: Option<String>,
-        /// An NRRD volume (raw encoding), resampled trilinearly.
+        /// An NRRD volume (raw or gzip encoding), resampled trilinearly; the
+        /// file records its world box (from the NRRD spacing and origin).
         #[arg(long, group = "source")]
         volume: Option<PathBuf>,
         /// A headerless raw volume (x fastest); needs --dims and --type.
@@ -43,9 +44,11 @@ enum Command {
         #[arg(long)]
         big_endian: bool,
         /// The basis: linear (zero on the boundary), linearBoundary or
-        /// modlinear (SG++'s names and functions).
-        #[arg(long, default_value = "linear")]
-        basis: Basis,
+        /// modlinear (SG++'s names and functions). Default: linearBoundary
+        /// for --volume and --raw (a volume is rarely zero on its faces),
+        /// linear for --function.
+        #[arg(long)]
+        basis: Option<Basis>,
         /// The regular grid's level.
         #[arg(long, value_parser = clap::value_parser!(u32).range(1..=20), group = "size")]
         level: Option<u32>,
@@ -85,8 +88,17 @@ enum Command {
         grid: PathBuf,
         alpha: PathBuf,
     },
-    /// Basis, storage, level, points, subspaces and value bounds of a file.
+    /// Basis, storage, level, points, subspaces, world box and value bounds
+    /// of a file.
     Info { file: PathBuf },
+    /// Rewrite a grid file in the current format version (keeping its
+    /// world box): e.g. version 1 adaptive files shrink from 23 to about 9
+    /// bytes a point.
+    Upgrade {
+        file: PathBuf,
+        #[arg(short, long)]
+        output: PathBuf,
+    },
     /// The interpolant at points: `x,y,z` per line of a CSV file (or `-`
     /// for standard input; `#` starts a comment), one value per line on
     /// standard output with 17 significant digits.
@@ -113,11 +125,17 @@ enum Command {
         basis: Basis,
     },
     /// Max and RMS error of the grid against a built-in function at random
-    /// points of the unit cube.
+    /// points of the unit cube, or (--volume) max and RMS error and PSNR
+    /// against an NRRD volume's voxels at every voxel centre.
+    #[command(group = clap::ArgGroup::new("reference").required(true))]
     Error {
         file: PathBuf,
-        #[arg(long)]
-        function: String,
+        #[arg(long, group = "reference")]
+        function: Option<String>,
+        /// The NRRD volume the grid was built from (`sgrid build --volume`).
+        #[arg(long, group = "reference")]
+        volume: Option<PathBuf>,
+        /// With --function: how many random points.
         #[arg(long, default_value_t = 100_000, value_parser = clap::value_parser!(u64).range(1..=100_000_000))]
         samples: u64,
         #[arg(long, default_value_t = 1)]
@@ -129,6 +147,7 @@ enum Command {
 type Field = dyn Fn([f64; 3]) -> f64;
 
 fn main() {
+    restore_default_sigpipe();
     if let Err(error) = run(Args::parse()) {
         eprintln!("sgrid: {error}");
         std::process::exit(1);
@@ -154,6 +173,13 @@ fn run(args: Args) -> Result<(), String> {
             output,
         } => {
             let started = Instant::now();
+            // A volume is rarely zero on its faces: it gets boundary points.
+            let basis = basis.unwrap_or(if function.is_some() {
+                Basis::Linear
+            } else {
+                Basis::LinearBoundary
+            });
+            let mut world = None;
             let (field, source): (Box<Field>, String) = match (function, volume, raw) {
                 (Some(function), None, None) => (Box::new(builtin(&function)?), function),
                 (None, volume, raw) => {
@@ -181,6 +207,7 @@ fn run(args: Args) -> Result<(), String> {
                         _ => return Err("give one of --function, --volume or --raw".into()),
                     };
                     let volume = volume.map_err(|e| e.to_string())?;
+                    world = Some(volume.world_bounds());
                     let source = format!("{} ({:?} voxels)", path.display(), volume.dims);
                     (Box::new(move |x| volume.sample(x)), source)
                 }
@@ -223,7 +250,10 @@ fn run(args: Args) -> Result<(), String> {
                 )?),
                 (None, None) => unreachable!("clap requires --level or --tolerance"),
             };
-            file::save_any(&grid, &output).map_err(|e| format!("{}: {e}", output.display()))?;
+            let dataset = file::Dataset { grid, world };
+            file::save_dataset(&dataset, &output)
+                .map_err(|e| format!("{}: {e}", output.display()))?;
+            let grid = dataset.grid;
             let kind = match &grid {
                 Grid::Regular(g) => format!("level-{} regular", g.level()),
                 Grid::Adaptive(g) => format!("adaptive (finest level {})", g.finest_level()),
@@ -282,7 +312,9 @@ fn run(args: Args) -> Result<(), String> {
             println!("wrote {} and {}", grid.display(), alpha.display());
         }
         Command::Info { file: path } => {
-            let grid = load(&path)?;
+            let file::Dataset { grid, world } =
+                file::load_dataset(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+            let version = format_version(&path);
             let nodal = grid.nodal_values();
             let (low, high) = nodal
                 .iter()
@@ -297,10 +329,7 @@ fn run(args: Args) -> Result<(), String> {
             let bytes = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
             match &grid {
                 Grid::Regular(g) => {
-                    println!(
-                        "  storage    regular, compact layout (format version {})",
-                        file::VERSION
-                    );
+                    println!("  storage    regular, compact layout (format version {version})");
                     println!("  level      {}", g.level());
                     println!("  points     {}", g.num_points());
                     println!("  subspaces  {}", g.subspaces().len());
@@ -315,10 +344,7 @@ fn run(args: Args) -> Result<(), String> {
                     );
                 }
                 Grid::Adaptive(g) => {
-                    println!(
-                        "  storage    adaptive, a point list (format version {})",
-                        file::VERSION
-                    );
+                    println!("  storage    adaptive, a point set (format version {version})");
                     println!("  level      {} (finest)", g.finest_level());
                     println!("  points     {}", g.num_points());
                     println!("  subspaces  {} present", g.num_subspaces());
@@ -326,6 +352,14 @@ fn run(args: Args) -> Result<(), String> {
                 }
             }
             println!("  values     {low:.6e} .. {high:.6e} at the grid points");
+            match world {
+                Some(w) => println!(
+                    "  world box  [{}, {}] x [{}, {}] x [{}, {}] (the unit cube's place in the data's units; size {} x {} x {})",
+                    w.min[0], w.max[0], w.min[1], w.max[1], w.min[2], w.max[2],
+                    w.size()[0], w.size()[1], w.size()[2]
+                ),
+                None => println!("  world box  none (the unit cube)"),
+            }
             let started = std::time::Instant::now();
             let local = grid.local_tables();
             println!(
@@ -444,12 +478,54 @@ fn run(args: Args) -> Result<(), String> {
                 grid.num_points()
             );
         }
+        Command::Upgrade { file: path, output } => {
+            let dataset =
+                file::load_dataset(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+            file::save_dataset(&dataset, &output)
+                .map_err(|e| format!("{}: {e}", output.display()))?;
+            let size = |p: &PathBuf| std::fs::metadata(p).map(|m| m.len()).unwrap_or(0);
+            let points = dataset.grid.num_points().max(1) as f64;
+            println!(
+                "{} ({:.2} bytes a point) -> {} in format version {} ({:.2} bytes a point)",
+                path.display(),
+                size(&path) as f64 / points,
+                output.display(),
+                file::VERSION,
+                size(&output) as f64 / points
+            );
+        }
+        Command::Error {
+            file: path,
+            function: None,
+            volume: Some(volume_path),
+            ..
+        } => {
+            let grid = load(&path)?;
+            let volume = Volume::read_nrrd(&volume_path).map_err(|e| e.to_string())?;
+            let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+            let errors = volume.errors_of(&grid, threads);
+            let psnr = match errors.psnr() {
+                Some(psnr) => format!("{psnr:.2} dB"),
+                None => "undefined (the voxels are constant)".into(),
+            };
+            println!(
+                "{} against {}: max error {:.6e}, RMS error {:.6e}, PSNR {psnr} (value range {:.6e}) at {} voxel centres",
+                path.display(),
+                volume_path.display(),
+                errors.max,
+                errors.rms,
+                errors.range,
+                errors.voxels
+            );
+        }
         Command::Error {
             file: path,
             function,
             samples,
             seed,
+            ..
         } => {
+            let function = function.expect("clap requires --function or --volume");
             let grid = load(&path)?;
             let f = builtin(&function)?;
             let mut random = seed;
@@ -470,8 +546,36 @@ fn run(args: Args) -> Result<(), String> {
     Ok(())
 }
 
+/// Makes a write to a closed pipe end the process quietly, as it does for
+/// `cat` or `ls`: `sgrid info F | head -1` then stops when `head` exits.
+/// Rust starts programs with SIGPIPE ignored, so such writes fail with
+/// EPIPE and `println!` panics ("failed printing to stdout"). Restoring
+/// the default disposition once, here, covers every subcommand and every
+/// print, present and future; the alternative (every print through
+/// `writeln!` with BrokenPipe mapped to exit 0) has to be kept up in each
+/// subcommand. The status is then "killed by SIGPIPE", which shells treat
+/// as the normal end of a pipeline.
+fn restore_default_sigpipe() {
+    #[cfg(unix)]
+    // SAFETY: called first thing in main, before any thread exists;
+    // SIG_DFL is a valid disposition for SIGPIPE.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
 fn load(path: &std::path::Path) -> Result<Grid, String> {
     file::load_any(path).map_err(|e| format!("{}: {e}", path.display()))
+}
+
+/// The format version a grid file's header names (already read and checked
+/// by the loader; `?` if it cannot be read again).
+fn format_version(path: &std::path::Path) -> String {
+    let mut head = [0u8; 12];
+    match std::fs::File::open(path).and_then(|mut f| std::io::Read::read_exact(&mut f, &mut head)) {
+        Ok(()) => u32::from_le_bytes([head[8], head[9], head[10], head[11]]).to_string(),
+        Err(_) => "?".into(),
+    }
 }
 
 fn builtin(name: &str) -> Result<analytic::Field, String> {
