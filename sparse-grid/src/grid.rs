@@ -63,7 +63,25 @@ impl Grid {
     pub fn evaluate_batch(&self, points: &[[f64; DIM]], threads: usize) -> Vec<f64> {
         match self {
             Grid::Regular(g) => g.evaluate_batch(points, threads),
-            Grid::Adaptive(g) => points.iter().map(|&x| g.evaluate(x)).collect(),
+            // One contiguous share of the points per thread (an adaptive
+            // grid has no batched evaluation of its own).
+            Grid::Adaptive(g) => {
+                let share = points.len().div_ceil(threads.max(1)).max(1);
+                std::thread::scope(|scope| {
+                    let shares: Vec<_> = points
+                        .chunks(share)
+                        .map(|part| {
+                            scope.spawn(move || part.iter().map(|&x| g.evaluate(x)).collect())
+                        })
+                        .collect();
+                    shares
+                        .into_iter()
+                        .flat_map(|share| -> Vec<f64> {
+                            share.join().expect("evaluation does not panic")
+                        })
+                        .collect()
+                })
+            }
         }
     }
 

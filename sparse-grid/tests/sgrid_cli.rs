@@ -170,3 +170,53 @@ fn a_gzip_volume_is_built_with_its_world_box_and_its_errors_measured() {
         std::fs::remove_file(path).unwrap();
     }
 }
+
+/// `sgrid upgrade` rewrites a version-1 file (here made from a version-2
+/// one: no flags byte, version 1, checksum redone) in version 2, same
+/// grid; the world box of a version-2 file is kept.
+#[test]
+fn upgrade_rewrites_a_version_1_file_in_version_2() {
+    let grid = RegularGrid::from_function(3, |x| x[0] * x[1] + x[2]).unwrap();
+    let v2 = file::encode(&grid);
+    let mut v1 = v2[..24].to_vec();
+    v1[8..12].copy_from_slice(&1u32.to_le_bytes());
+    v1.extend_from_slice(&v2[25..v2.len() - 4]);
+    let checksum = crc32fast::hash(&v1);
+    v1.extend_from_slice(&checksum.to_le_bytes());
+    let (old, new) = (scratch("old.sgrid"), scratch("new.sgrid"));
+    std::fs::write(&old, &v1).unwrap();
+    let output = sgrid()
+        .args([
+            "upgrade",
+            old.to_str().unwrap(),
+            "-o",
+            new.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(output.status.success(), "{output:?}");
+    assert!(String::from_utf8_lossy(&output.stdout).contains("in format version 2"));
+    assert_eq!(std::fs::read(&new).unwrap(), v2);
+    let boxed = file::Dataset {
+        grid: grid.into(),
+        world: Some(file::WorldBounds {
+            min: [0.0, -1.0, 2.0],
+            max: [1.0, 1.0, 3.0],
+        }),
+    };
+    file::save_dataset(&boxed, &old).unwrap();
+    let output = sgrid()
+        .args([
+            "upgrade",
+            old.to_str().unwrap(),
+            "-o",
+            new.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    assert!(output.status.success(), "{output:?}");
+    assert_eq!(file::load_dataset(&new).unwrap().world, boxed.world);
+    for path in [old, new] {
+        std::fs::remove_file(path).unwrap();
+    }
+}

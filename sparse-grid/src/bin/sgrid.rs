@@ -136,9 +136,9 @@ enum Command {
         #[arg(long, group = "reference")]
         volume: Option<PathBuf>,
         /// With --function: how many random points.
-        #[arg(long, default_value_t = 100_000, value_parser = clap::value_parser!(u64).range(1..=100_000_000))]
+        #[arg(long, default_value_t = 100_000, value_parser = clap::value_parser!(u64).range(1..=100_000_000), conflicts_with = "volume")]
         samples: u64,
-        #[arg(long, default_value_t = 1)]
+        #[arg(long, default_value_t = 1, conflicts_with = "volume")]
         seed: u64,
     },
 }

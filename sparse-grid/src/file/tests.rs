@@ -286,6 +286,9 @@ fn an_adaptive_grid_survives_a_file_and_its_damage_is_named() {
             "at {x:?}"
         );
     }
+    // No points at all: an empty table and stream.
+    let empty = encode_adaptive(&AdaptiveGrid::new(Basis::Linear));
+    assert_eq!(decode_any(&empty).unwrap().num_points(), 0);
     let per_point = bytes.len() as f64 / grid.num_points() as f64;
     assert!(per_point <= 12.0, "{per_point} bytes a point");
     // Regular-only readers refuse it by name.

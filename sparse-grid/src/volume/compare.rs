@@ -119,6 +119,19 @@ mod tests {
                 assert!(e <= 1e-12 * errors.range, "level {level} at {x:?}: {e}");
             }
         }
+        // The same grid as an adaptive one, evaluated on 3 threads: the
+        // same errors, bit for bit, as one thread and as the regular grid.
+        let regular = build(&volume, Basis::LinearBoundary, 5);
+        let Grid::Regular(g) = &regular else {
+            unreachable!()
+        };
+        let adaptive = Grid::Adaptive(crate::AdaptiveGrid::from_regular(g));
+        let (one, three) = (
+            volume.errors_of(&adaptive, 1),
+            volume.errors_of(&adaptive, 3),
+        );
+        assert_eq!(one, three);
+        assert_eq!(one, volume.errors_of(&regular, 2));
         // One level short of subspace (3, 2, 3): no longer exact.
         let coarse = volume.errors_of(&build(&volume, Basis::LinearBoundary, 5), 1);
         assert!(coarse.max > 1e-6, "{coarse:?}");
