@@ -20,7 +20,9 @@
 //!
 //! Version 1 (still read, no longer written) has no flags and no world
 //! box, and stores an adaptive point as 3 levels (u8) and 3 indices (u32):
-//! 23 bytes a point with its surplus, against about 9 in version 2.
+//! 23 bytes a point with its surplus. Version 2 takes 8.58 on the
+//! MNI152 adaptive grid (2.0 M points) and 10.67 on a 31 k-point one
+//! (`tests/real_grid_files.rs`): 8 for the surplus, the rest the point.
 //!
 //! An adaptive file's points must be valid in the basis, distinct and
 //! closed under hierarchical parents ([`AdaptiveGrid::from_points`]).

@@ -92,7 +92,7 @@ enum Command {
     /// of a file.
     Info { file: PathBuf },
     /// Rewrite a grid file in the current format version (keeping its
-    /// world box): e.g. version 1 adaptive files shrink from 23 to about 9
+    /// world box): e.g. version 1 adaptive files shrink from 23 to 9 to 11
     /// bytes a point.
     Upgrade {
         file: PathBuf,
