@@ -1,7 +1,7 @@
 //! Uniform volumes, to be resampled onto a sparse grid: NRRD files (raw or
-//! gzip encoding, attached or detached data, with their spacing and origin:
-//! [`nrrd`]) and headerless raw files whose dimensions and sample type the
-//! user gives.
+//! gzip encoding, attached or detached data, with their spacing and
+//! origin: `volume/nrrd.rs`) and headerless raw files whose dimensions and
+//! sample type the user gives.
 //!
 //! Voxel `(i, j, k)` of an `n_x x n_y x n_z` volume sits at the centre of
 //! its cell, `x = (i + 1/2) / n_x` (NRRD's `cell` centering); between
@@ -17,7 +17,7 @@
 //! length, and is never inflated past it).
 
 mod compare;
-pub mod nrrd;
+mod nrrd;
 
 pub use compare::VoxelErrors;
 

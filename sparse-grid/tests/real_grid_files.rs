@@ -8,9 +8,9 @@ use std::path::Path;
 use std::time::Instant;
 
 /// Converting a version-1 file to version 2 keeps every point with its
-/// surplus bit for bit and evaluation bit for bit, in at most 12 bytes a
-/// point.
-fn check(path: &str) {
+/// surplus bit for bit and evaluation bit for bit (and, with `rays`, the
+/// ray walks' segments), in at most 12 bytes a point.
+fn check(path: &str, rays: bool) {
     let path = Path::new(path);
     if !path.exists() {
         eprintln!("{} is not here: skipped", path.display());
@@ -53,6 +53,23 @@ fn check(path: &str) {
         });
         assert_eq!(v2.evaluate(x).to_bits(), v1.evaluate(x).to_bits());
     }
+    if rays {
+        // The renderer's global walk: the same segments.
+        let started = Instant::now();
+        let (a, b) = (&dataset.grid, &back.grid);
+        let (ta, tb) = (a.ray_tables(0.0), b.ray_tables(0.0));
+        for r in 0..3 {
+            let t = r as f64 / 3.0;
+            let origin = [-0.5, 0.1 + 0.8 * t, 0.3 + 0.4 * (1.0 - t)];
+            let direction = [1.0, 0.2 * (t - 0.5), 0.1];
+            let walk = |g: &Grid, tables| {
+                g.ray_segments_with(tables, origin, direction, 0.5, 1.5)
+                    .collect::<Vec<_>>()
+            };
+            assert_eq!(walk(a, &ta), walk(b, &tb), "ray {r}");
+        }
+        eprintln!("3 rays alike in {:.2} s", started.elapsed().as_secs_f64());
+    }
     let old = std::fs::metadata(path).unwrap().len();
     let n = v1.num_points() as f64;
     eprintln!(
@@ -68,8 +85,8 @@ fn check(path: &str) {
 }
 
 #[test]
-#[ignore = "needs /work/data; about 30 s"]
+#[ignore = "needs /work/data; 1 to 3 minutes"]
 fn real_adaptive_grids_convert_to_version_2_identically_in_12_bytes_a_point() {
-    check("/work/data/gd-adaptive-1e-2.sgrid");
-    check("/work/data/mni-adaptive-20.sgrid");
+    check("/work/data/gd-adaptive-1e-2.sgrid", true);
+    check("/work/data/mni-adaptive-20.sgrid", false);
 }
