@@ -345,9 +345,15 @@ fn framing_camera(world: &WorldBox, from_file: bool, width: u32, height: u32) ->
     ))
 }
 
-/// A grid file and the world box it records.
+/// A grid file and the world box it records (a volume's physical extent,
+/// a Tasmanian grid's domain).
 fn load_dataset(path: &Path) -> Result<(Grid, Option<WorldBox>)> {
-    Ok((sparse_grid::file::load_any(path)?, None))
+    let dataset = sparse_grid::file::load_dataset(path)?;
+    let world = dataset.world.map(|w| WorldBox {
+        min: w.min,
+        max: w.max,
+    });
+    Ok((dataset.grid, world))
 }
 
 enum Source<'a> {

@@ -131,6 +131,12 @@ pub fn run(args: PrepareArgs) -> Result<(), String> {
             };
             convert.extend(["import-sgpp".into(), path_arg(data), path_arg(alpha)]);
         }
+        (Kind::Unknown, false) if bytes.starts_with(&[0x1f, 0x8b]) => {
+            return Err(format!(
+                "{}: a gzip-compressed file: decompress it first (gunzip -k), or for a volume write a NRRD with `encoding: gzip`",
+                data.display()
+            ))
+        }
         (Kind::Unknown, false) => {
             return Err(format!(
                 "{}: not a kind of file sgrid reads (it starts with {:02x?}): give a grid file (.sgrid), an NRRD volume, a Tasmanian grid file, an SG++ grid file and its coefficients, or a raw volume with --dims and --type",
