@@ -26,9 +26,9 @@ the scaled values are written as floats (doubles for 64-bit data).
 
 What sparse-grid/src/volume.rs reads, and so all that is written: magic
 NRRD0004, type, dimension 3, sizes, encoding raw, endian, data attached
-after the blank line. `spacings` (NIfTI's pixdim, mm) and `centerings:
-cell` are written as information; the reader ignores them and maps the
-volume onto the unit cube, cell centred. Axes as in the file: for MNI
+after the blank line, and `spacings` (NIfTI's pixdim, mm), from which the
+reader takes the volume's box (spacing x size: the grid's unit cube is
+mapped onto the voxels' cells, cell centred; `centerings: cell` says so). Axes as in the file: for MNI
 space x runs left to right, y posterior to anterior, z inferior to
 superior.
 """

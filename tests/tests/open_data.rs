@@ -240,3 +240,59 @@ fn an_unwritable_output_is_refused_before_the_job_starts() {
         .unwrap();
     assert!(String::from_utf8_lossy(&output.stderr).contains("add --headless"));
 }
+
+/// The world box `render-node check --dataset` makes of a prepared file.
+fn checked_world_box(scratch: &Scratch, data: &[&Path]) -> String {
+    let mut args: Vec<String> = vec!["prepare".into()];
+    args.extend(data.iter().map(|p| p.display().to_string()));
+    args.extend([
+        "--cache".into(),
+        scratch.path("cache").display().to_string(),
+    ]);
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let prepared = sgrid(&args);
+    let grid = prepared.lines().last().unwrap().trim().to_string();
+    let output = Command::new(bin("render-node"))
+        .args(["check", "--dataset", &grid])
+        .output()
+        .unwrap();
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let text = String::from_utf8_lossy(&output.stdout).into_owned();
+    text.split("world box ")
+        .nth(1)
+        .unwrap()
+        .lines()
+        .next()
+        .unwrap()
+        .to_string()
+}
+
+#[test]
+fn a_gzip_nrrd_with_anisotropic_spacing_opens_in_its_shape() {
+    let scratch = Scratch::new();
+    let nrrd = scratch.path("ball-gz.nrrd");
+    write_nrrd(&nrrd, [24, 20, 12], [1.0, 1.0, 2.5], true);
+    let (output, image) = open(&scratch, &[&nrrd], &[]);
+    assert_shows_the_data(&output, image);
+    // Cells of 1 x 1 x 2.5: a box of 24 x 20 x 30 world units.
+    assert_eq!(
+        checked_world_box(&scratch, &[&nrrd]),
+        "[0.0, 0.0, 0.0] to [24.0, 20.0, 30.0]"
+    );
+}
+
+#[test]
+fn tasmanian_ascii_and_binary_files_open_on_their_domain() {
+    let scratch = Scratch::new();
+    for name in ["tasmanian-boundary-d2.txt", "tasmanian-zero-d4.bin"] {
+        let (output, image) = open(&scratch, &[&fixture(name)], &[]);
+        assert_shows_the_data(&output, image);
+    }
+    // The shifted domain of boundary-d2 is the world box.
+    let world = checked_world_box(&scratch, &[&fixture("tasmanian-boundary-d2.txt")]);
+    assert_ne!(world, "[0.0, 0.0, 0.0] to [1.0, 1.0, 1.0]", "{world}");
+}
