@@ -413,7 +413,7 @@ fn small_volume(dims: [usize; 3]) -> Volume {
             }
         }
     }
-    Volume { dims, values }
+    Volume::new(dims, values)
 }
 
 /// Every basis, start levels 1 and 3, smooth, kinked and discontinuous
@@ -622,10 +622,7 @@ fn a_sharp_step_is_refined_only_near_the_step() {
     let values = (0..n * n * n)
         .map(|v| if v % n < 15 { 0.0 } else { 100.0 })
         .collect();
-    let volume = Volume {
-        dims: [n; 3],
-        values,
-    };
+    let volume = Volume::new([n; 3], values);
     // Between the centres of voxels 14 and 15.
     let step = 15.0 / n as f64;
     let options = RefineOptions {
@@ -682,10 +679,7 @@ fn a_sharp_step_is_refined_only_near_the_step() {
 /// hierarchization is refused, naming the point.
 #[test]
 fn degenerate_volumes() {
-    let constant = Volume {
-        dims: [5, 5, 5],
-        values: vec![7.0; 125],
-    };
+    let constant = Volume::new([5, 5, 5], vec![7.0; 125]);
     for (basis, start) in [(Basis::LinearBoundary, 3), (Basis::ModLinear, 3)] {
         let options = RefineOptions {
             finest: voxel_levels(constant.dims),
@@ -713,10 +707,7 @@ fn degenerate_volumes() {
     assert_eq!(grid.finest_level(), 3);
     assert!(refinement.floored > 1.0, "{refinement:?}");
 
-    let tiny = Volume {
-        dims: [2, 2, 2],
-        values: (0..8).map(|v| v as f64).collect(),
-    };
+    let tiny = Volume::new([2, 2, 2], (0..8).map(|v| v as f64).collect());
     assert_eq!(voxel_levels(tiny.dims), [1, 1, 1]);
     let options = RefineOptions {
         finest: voxel_levels(tiny.dims),
@@ -728,10 +719,7 @@ fn degenerate_volumes() {
 
     let mut values = vec![0.0; 9 * 9 * 9];
     values[4 + 9 * (4 + 9 * 4)] = 1e300;
-    let huge = Volume {
-        dims: [9, 9, 9],
-        values,
-    };
+    let huge = Volume::new([9, 9, 9], values);
     let options = RefineOptions {
         finest: voxel_levels(huge.dims),
         ..RefineOptions::new(Basis::LinearBoundary, 2, 1.0)
@@ -747,10 +735,7 @@ fn degenerate_volumes() {
 
     let mut values = vec![0.0; 27];
     values[13] = f64::MAX;
-    let overflowing = Volume {
-        dims: [3, 3, 3],
-        values,
-    };
+    let overflowing = Volume::new([3, 3, 3], values);
     let options = RefineOptions::new(Basis::LinearBoundary, 2, 1.0);
     let error = AdaptiveGrid::refine(options, |x| overflowing.sample(x), |_| {}).unwrap_err();
     assert!(error.to_string().contains("not a finite number"), "{error}");
