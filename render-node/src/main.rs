@@ -51,8 +51,8 @@ enum Tool {
     /// complete what it leaves out, as every render rank will; print what
     /// it renders, or the error (once, with the file name).
     Check {
-        /// Scene file (TOML); none: everything from --dataset.
-        #[arg(required_unless_present = "dataset")]
+        /// Scene file (TOML); none: the built-in scene, or with --dataset
+        /// everything from the data.
         scene: Option<std::path::PathBuf>,
         /// A grid file to render instead of the scene's data (as `relay
         /// --dataset`).

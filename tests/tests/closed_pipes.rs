@@ -1,6 +1,6 @@
 //! Every program piped into a reader that stops early (`| head -1`) ends
-//! quietly: no panic message. The tools end at once; the viewer, which may
-//! hold a job to stop and a frame to write, carries on to its end.
+//! quietly: no panic message, SIGPIPE's status (141) or 0 if done first.
+//! The viewer, which may hold a job, stops it first.
 
 use sparsecast_tests::{bin, Scratch};
 use std::process::Command;
@@ -33,12 +33,12 @@ fn render_node_tools_end_quietly_on_a_closed_pipe() {
 }
 
 #[test]
-fn the_viewer_writes_its_frame_and_stops_its_job_on_a_closed_pipe() {
+fn the_viewer_ends_quietly_and_stops_its_job_on_a_closed_pipe() {
     let _alone = sparsecast_tests::one_job_at_a_time();
     let scratch = Scratch::new();
     let grid = scratch.path("g.sgrid");
     let built = Command::new(bin("sgrid"))
-        .args(["build", "--function", "blobs", "--level", "5", "-o"])
+        .args(["build", "--function", "blobs", "--level", "11", "-o"])
         .arg(&grid)
         .output()
         .unwrap();
@@ -55,13 +55,12 @@ fn the_viewer_writes_its_frame_and_stops_its_job_on_a_closed_pipe() {
         .output()
         .unwrap();
     let stderr = String::from_utf8_lossy(&output.stderr);
-    assert_eq!(
-        String::from_utf8_lossy(&output.stdout).trim(),
-        "0 0",
-        "{stderr}"
-    );
+    // 141: it saw the closed pipe and stopped; 0: the frame was written
+    // before the pipe closed (a fast frame can beat `head`).
+    let status = String::from_utf8_lossy(&output.stdout).trim().to_string();
+    assert!(status == "141 0" || status == "0 0", "{status}: {stderr}");
     assert!(!stderr.contains("panicked"), "{stderr}");
-    assert!(png.exists());
+    assert!(status == "141 0" || png.exists());
     let left = Command::new("pgrep")
         .arg("-f")
         .arg(grid.to_str().unwrap())

@@ -163,6 +163,9 @@ async fn session(options: &Options, deadline: Instant) -> Result<Captured, Failu
             let due = Duration::from_secs_f64(connection.reader.bytes_read() as f64 / rate);
             tokio::time::sleep(due.saturating_sub(connected.elapsed())).await;
         }
+        if crate::stdout_closed() {
+            return Err(Failure::Fatal(crate::StdoutClosed.into()));
+        }
         let update = reception.apply(message).map_err(Failure::Fatal)?;
         let Some(frame) = &reception.frame else {
             continue;

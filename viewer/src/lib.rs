@@ -12,17 +12,41 @@
 //! machine by running the other programs ([`local_job`]), still without
 //! linking MPI.
 
-/// `println!` that never fails: a closed standard output (`viewer ... |
-/// head`) must not end the viewer, which may hold a job to stop
-/// (`--open`) or a frame to write. (Restoring SIGPIPE instead would let a
-/// closed socket kill it.)
+/// `println!` that never panics. A closed standard output (`viewer ... |
+/// head`) is noted ([`stdout_closed`]): the headless viewer then ends
+/// quietly, through its normal exit, so that a job it started (`--open`)
+/// is stopped. (Restoring SIGPIPE's default instead would kill it on the
+/// spot, leaving the job, and would let a closed socket kill it too.)
 #[macro_export]
 macro_rules! say {
     ($($arg:tt)*) => {{
         use std::io::Write as _;
-        let _ = writeln!(std::io::stdout(), $($arg)*);
+        if writeln!(std::io::stdout(), $($arg)*).is_err() {
+            $crate::STDOUT_CLOSED.store(true, std::sync::atomic::Ordering::Relaxed);
+        }
     }};
 }
+
+/// Set once a line could not be written to standard output.
+pub static STDOUT_CLOSED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Whether standard output has gone (its reader closed it).
+pub fn stdout_closed() -> bool {
+    STDOUT_CLOSED.load(std::sync::atomic::Ordering::Relaxed)
+}
+
+/// The error a headless run ends with once nobody reads its output: the
+/// program exits quietly with SIGPIPE's status, 141, as `cat` would.
+#[derive(Debug)]
+pub struct StdoutClosed;
+
+impl std::fmt::Display for StdoutClosed {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("standard output was closed")
+    }
+}
+
+impl std::error::Error for StdoutClosed {}
 
 pub mod app;
 pub mod client;

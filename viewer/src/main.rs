@@ -85,6 +85,9 @@ struct Args {
 
 fn main() {
     if let Err(error) = run(Args::parse()) {
+        if error.is::<viewer::StdoutClosed>() {
+            std::process::exit(141);
+        }
         eprintln!("viewer: {error:#}");
         std::process::exit(1);
     }

@@ -382,7 +382,15 @@ fn imported_grids_survive_the_grid_file() {
             Grid::Adaptive(g) => crate::file::encode_adaptive(g),
         };
         let back = crate::file::decode_any(&encoded).unwrap();
-        assert_eq!(back.points(), imported.grid.points(), "{name}");
+        // The file keeps the points, grouped by subspace: compare as sets.
+        let sorted = |grid: &Grid| {
+            let mut points: Vec<_> = (grid.points().into_iter())
+                .map(|(p, c)| (p.level, p.index, c.to_bits()))
+                .collect();
+            points.sort();
+            points
+        };
+        assert_eq!(sorted(&back), sorted(&imported.grid), "{name}");
     }
 }
 

@@ -587,8 +587,8 @@ fn the_network_thread_names_each_problem_and_connects_when_the_relay_is_back() {
         let (mut refused, _) = listener.accept().unwrap();
         drop(stalled);
         let refusal = protocol::ErrorMessage {
-            code: protocol::ErrorCode::BadToken,
-            message: "wrong token".into(),
+            code: protocol::ErrorCode::Busy,
+            message: "the relay serves its limit of viewers".into(),
         };
         answer_hello(&mut refused, 8, serde_json::to_value(refusal).unwrap());
         let (mut welcomed, _) = listener.accept().unwrap();
@@ -622,9 +622,9 @@ fn the_network_thread_names_each_problem_and_connects_when_the_relay_is_back() {
         }
     }
     let said = |needle: &str| statuses.iter().any(|s| s.contains(needle));
-    assert!(said("no answer from the relay"), "{statuses:?}");
+    assert!(said("no answer from"), "{statuses:?}");
     assert!(
-        said("the relay refused the connection: wrong token"),
+        said("the relay refused the connection: the relay serves its limit"),
         "{statuses:?}"
     );
     assert!(said("retrying in"), "{statuses:?}");

@@ -1,0 +1,153 @@
+//! Mutated SG++ files and raw volumes (the formats whose readers have no
+//! property tests of their own beside them): every result is a grid or an
+//! error that names the problem, never a panic, and nothing is allocated
+//! beyond what the input's length allows. (The grid file, NRRD and
+//! Tasmanian readers have theirs in `file/tests.rs`, `volume/nrrd/tests.rs`
+//! and `tasmanian/tests.rs`.)
+
+use proptest::prelude::*;
+use sparse_grid::sgpp;
+use sparse_grid::volume::{SampleType, Volume};
+
+const GRIDS: [(&str, &str); 3] = [
+    (
+        include_str!("fixtures/linear-l4.grid"),
+        include_str!("fixtures/linear-l4.alpha"),
+    ),
+    (
+        include_str!("fixtures/adaptive-linearBoundary.grid"),
+        include_str!("fixtures/adaptive-linearBoundary.alpha"),
+    ),
+    (
+        include_str!("fixtures/adaptive-modlinear.grid"),
+        include_str!("fixtures/adaptive-modlinear.alpha"),
+    ),
+];
+
+/// `text` with bytes replaced, and cut short.
+fn mutate(
+    text: &str,
+    edits: &[(prop::sample::Index, u8)],
+    cut: Option<prop::sample::Index>,
+) -> String {
+    let mut bytes = text.as_bytes().to_vec();
+    for (at, byte) in edits {
+        let i = at.index(bytes.len());
+        bytes[i] = *byte;
+    }
+    if let Some(cut) = cut {
+        bytes.truncate(cut.index(bytes.len() + 1));
+    }
+    String::from_utf8_lossy(&bytes).into_owned()
+}
+
+/// A numeric token of `text` replaced by `number` (a lying count, level,
+/// index or flag).
+fn edit_token(text: &str, at: prop::sample::Index, number: &str) -> String {
+    let tokens: Vec<&str> = text.split_whitespace().collect();
+    let k = at.index(tokens.len());
+    let mut out: Vec<String> = tokens.iter().map(|t| t.to_string()).collect();
+    out[k] = number.to_string();
+    out.join(" ")
+}
+
+fn import_both(grid: &str, alpha: &str) {
+    for result in [
+        sgpp::import(grid, alpha).map(|_| ()),
+        sgpp::import_adaptive(grid, alpha).map(|_| ()),
+    ] {
+        if let Err(error) = result {
+            assert!(!error.to_string().is_empty());
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(256))]
+
+    #[test]
+    fn mutated_sgpp_files_are_grids_or_named_errors(
+        which in 0..GRIDS.len(),
+        edits in proptest::collection::vec((any::<prop::sample::Index>(), any::<u8>()), 0..6),
+        cut in proptest::option::of(any::<prop::sample::Index>()),
+        in_alpha in any::<bool>(),
+    ) {
+        let (grid, alpha) = GRIDS[which];
+        match in_alpha {
+            false => import_both(&mutate(grid, &edits, cut), alpha),
+            true => import_both(grid, &mutate(alpha, &edits, cut)),
+        }
+    }
+
+    #[test]
+    fn lying_sgpp_numbers_are_named(
+        which in 0..GRIDS.len(),
+        at in any::<prop::sample::Index>(),
+        number in prop::sample::select(vec![
+            "0", "1", "2", "3", "30", "31", "255", "4294967295", "4294967296",
+            "18446744073709551615", "99999999999999999999", "-1", "nan", "inf", "1e308",
+        ]),
+    ) {
+        let (grid, alpha) = GRIDS[which];
+        import_both(&edit_token(grid, at, number), alpha);
+    }
+
+    #[test]
+    fn raw_volumes_of_the_wrong_size_or_absurd_dims_are_named(
+        length in 0usize..600,
+        dims in prop::array::uniform3(prop::sample::select(vec![0usize, 1, 2, 5, 8, 1 << 20, usize::MAX])),
+        kind in prop::sample::select(vec!["u8", "i16", "f32", "f64"]),
+    ) {
+        let path = std::env::temp_dir().join(format!("sparsecast-hostile-raw-{}-{length}", std::process::id()));
+        std::fs::write(&path, vec![7u8; length]).unwrap();
+        let sample = SampleType::parse(kind).unwrap();
+        match Volume::read_raw(&path, dims, sample, false) {
+            Ok(volume) => prop_assert_eq!(volume.values.len() * sample.size(), length),
+            Err(error) => prop_assert!(!error.to_string().is_empty()),
+        }
+        let _ = std::fs::remove_file(&path);
+    }
+}
+
+/// A small raw-encoded NRRD with spacings.
+fn raw_nrrd() -> Vec<u8> {
+    let mut bytes = b"NRRD0004\ntype: uint16\ndimension: 3\nsizes: 3 4 2\nspacings: 1 1.5 2\nendian: little\nencoding: raw\n\n".to_vec();
+    bytes.extend((0u16..24).flat_map(|v| (100 + 7 * v).to_le_bytes()));
+    bytes
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(256))]
+
+    #[test]
+    fn mutated_raw_nrrd_files_are_volumes_or_named_errors(
+        edits in proptest::collection::vec((any::<prop::sample::Index>(), any::<u8>()), 0..6),
+        cut in proptest::option::of(any::<prop::sample::Index>()),
+        field in prop::sample::select(vec!["sizes: 3 4 2", "spacings: 1 1.5 2", "type: uint16", "dimension: 3"]),
+        lie in prop::sample::select(vec![
+            "sizes: 4294967296 4294967296 2", "sizes: 0 4 2", "sizes: 3 4", "spacings: nan 1 1",
+            "spacings: -1 1 1", "spacings: 0 1 1", "type: float128", "dimension: 4", "",
+        ]),
+    ) {
+        let text = String::from_utf8_lossy(&raw_nrrd()).replace(field, lie);
+        let mut bytes = if lie.is_empty() { raw_nrrd() } else { text.into_bytes() };
+        for (at, byte) in &edits {
+            let i = at.index(bytes.len());
+            bytes[i] = *byte;
+        }
+        if let Some(cut) = cut {
+            bytes.truncate(cut.index(bytes.len() + 1));
+        }
+        let path = std::env::temp_dir().join(format!(
+            "sparsecast-hostile-nrrd-{}-{:x}.nrrd",
+            std::process::id(),
+            bytes.iter().fold(0u64, |h, &b| h.wrapping_mul(31).wrapping_add(b as u64))
+        ));
+        std::fs::write(&path, &bytes).unwrap();
+        match Volume::read_nrrd(&path) {
+            Ok(volume) => prop_assert_eq!(volume.values.len(), volume.dims.iter().product::<usize>()),
+            Err(error) => prop_assert!(!error.to_string().is_empty()),
+        }
+        let _ = std::fs::remove_file(&path);
+    }
+}
