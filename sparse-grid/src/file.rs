@@ -35,6 +35,8 @@
 mod point_set;
 mod sniff;
 
+pub use sniff::{kind_of, FileKind, SNIFF_LEN};
+
 pub use point_set::PointSetError;
 
 use crate::regular::{GridPoint, RegularGrid, DIM, MAX_LEVEL};

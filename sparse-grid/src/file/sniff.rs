@@ -41,29 +41,38 @@ const SGPP_TYPES: &[&str] = &[
     "periodic",
 ];
 
-/// How many leading bytes [`foreign`] looks at.
-pub(super) const SNIFF_LEN: usize = 256;
+/// How many leading bytes [`kind_of`] looks at.
+pub const SNIFF_LEN: usize = 256;
 
-/// What the file whose first bytes are `head` looks like, and what to do
-/// with it; `None` if it looks like nothing known.
-pub(super) fn foreign(head: &[u8]) -> Option<(&'static str, &'static str)> {
+/// What a file is, told from its first bytes (not its name).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FileKind {
+    /// A sparsecast grid file (its magic, or the start of it).
+    Grid,
+    Nrrd,
+    Gzip,
+    Tasmanian,
+    /// SG++'s `Grid::serialize` text.
+    SgppGrid,
+    /// SG++'s `DataVector` text (coefficients).
+    SgppCoefficients,
+    Unknown,
+}
+
+/// The kind of the file whose first bytes (up to [`SNIFF_LEN`]) are `head`.
+pub fn kind_of(head: &[u8]) -> FileKind {
+    let magic = &head[..head.len().min(super::MAGIC.len())];
+    if !magic.is_empty() && magic == &super::MAGIC[..magic.len()] {
+        return FileKind::Grid;
+    }
     if head.starts_with(b"NRRD000") {
-        return Some((
-            "this is a NRRD volume",
-            "convert it with `sgrid build --volume FILE --level L -o OUT.sgrid` (or --tolerance T [--adaptive] instead of --level)",
-        ));
+        return FileKind::Nrrd;
     }
     if head.starts_with(&[0x1f, 0x8b]) {
-        return Some((
-            "this file is gzip-compressed (it starts with 1f 8b)",
-            "decompress it first (`gunzip -k FILE`); a NIfTI volume (.nii.gz) needs converting to NRRD, then `sgrid build --volume`",
-        ));
+        return FileKind::Gzip;
     }
     if head.starts_with(b"TSG5") || head.starts_with(b"TASMANIAN SG") {
-        return Some((
-            "this is a Tasmanian sparse grid",
-            "convert it with `sgrid import-tasmanian`",
-        ));
+        return FileKind::Tasmanian;
     }
     let text = std::str::from_utf8(head).unwrap_or_else(|e| {
         std::str::from_utf8(&head[..e.valid_up_to()]).expect("the valid prefix")
@@ -71,18 +80,40 @@ pub(super) fn foreign(head: &[u8]) -> Option<(&'static str, &'static str)> {
     let mut lines = text.lines().map(str::trim);
     let first = lines.next().unwrap_or("");
     if SGPP_TYPES.contains(&first) || (is_identifier(first) && is_sgpp_version_line(lines.next())) {
-        return Some((
-            "this is an SG++ grid (Grid::serialize text)",
-            "convert it with its coefficients: `sgrid import-sgpp GRID ALPHA -o OUT.sgrid`",
-        ));
+        return FileKind::SgppGrid;
     }
     if first.starts_with('[') {
-        return Some((
+        return FileKind::SgppCoefficients;
+    }
+    FileKind::Unknown
+}
+
+/// What the file whose first bytes are `head` looks like, and what to do
+/// with it; `None` if it looks like nothing known (or is a grid file).
+pub(super) fn foreign(head: &[u8]) -> Option<(&'static str, &'static str)> {
+    match kind_of(head) {
+        FileKind::Nrrd => Some((
+            "this is a NRRD volume",
+            "convert it with `sgrid build --volume FILE --level L -o OUT.sgrid` (or --tolerance T [--adaptive] instead of --level)",
+        )),
+        FileKind::Gzip => Some((
+            "this file is gzip-compressed (it starts with 1f 8b)",
+            "decompress it first (`gunzip -k FILE`); a NIfTI volume (.nii.gz) needs converting to NRRD, then `sgrid build --volume`",
+        )),
+        FileKind::Tasmanian => Some((
+            "this is a Tasmanian sparse grid",
+            "convert it with `sgrid import-tasmanian`",
+        )),
+        FileKind::SgppGrid => Some((
+            "this is an SG++ grid (Grid::serialize text)",
+            "convert it with its coefficients: `sgrid import-sgpp GRID ALPHA -o OUT.sgrid`",
+        )),
+        FileKind::SgppCoefficients => Some((
             "this looks like SG++ coefficients (DataVector text)",
             "convert them with their grid: `sgrid import-sgpp GRID ALPHA -o OUT.sgrid`",
-        ));
+        )),
+        FileKind::Grid | FileKind::Unknown => None,
     }
-    None
 }
 
 fn is_identifier(word: &str) -> bool {
@@ -95,4 +126,23 @@ fn is_sgpp_version_line(line: Option<&str>) -> bool {
     let Some(line) = line else { return false };
     let words: Vec<&str> = line.split_whitespace().collect();
     words.len() == 3 && words.iter().all(|w| w.parse::<u64>().is_ok())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn kinds_are_told_from_the_first_bytes() {
+        assert_eq!(kind_of(b"SPCGRID\x1a\x01\x00"), FileKind::Grid);
+        assert_eq!(kind_of(b"NRRD0004\ntype: float\n"), FileKind::Nrrd);
+        assert_eq!(kind_of(b"TSG5p\x03\x00"), FileKind::Tasmanian);
+        assert_eq!(kind_of(b"TASMANIAN SG 8.2\n"), FileKind::Tasmanian);
+        assert_eq!(kind_of(b"linearBoundary\n3 1\n"), FileKind::SgppGrid);
+        assert_eq!(kind_of(b"polyBoundary\n9 3 424\n"), FileKind::SgppGrid);
+        assert_eq!(kind_of(b"[0.5, 1.25]"), FileKind::SgppCoefficients);
+        assert_eq!(kind_of(b"\x1f\x8b\x08"), FileKind::Gzip);
+        assert_eq!(kind_of(b"hello world\n3\n"), FileKind::Unknown);
+        assert_eq!(kind_of(b""), FileKind::Unknown);
+    }
 }

@@ -5,6 +5,7 @@
 //! conversion's settings), so opening the same data again costs nothing.
 //! Prints the grid file's path as the last line of standard output.
 
+use sparse_grid::file::{kind_of, FileKind as Kind, SNIFF_LEN};
 use sparse_grid::volume::{SampleType, Volume};
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -39,48 +40,11 @@ pub struct PrepareArgs {
 /// voxels' value range (the MNI152 T1 template's 20 of 248).
 const VOLUME_TOLERANCE: f64 = 0.08;
 
-/// What a file is, from its first bytes.
-#[derive(Debug, PartialEq)]
-enum Kind {
-    Grid,
-    Nrrd,
-    Tasmanian,
-    SgppGrid,
-    Unknown,
-}
-
-fn kind_of(head: &[u8]) -> Kind {
-    if head.starts_with(&sparse_grid::file::MAGIC) {
-        Kind::Grid
-    } else if head.starts_with(b"NRRD000") {
-        Kind::Nrrd
-    } else if head.starts_with(b"TSG5") || head.starts_with(b"TASMANIAN SG") {
-        Kind::Tasmanian
-    } else if looks_like_sgpp(head) {
-        Kind::SgppGrid
-    } else {
-        Kind::Unknown
-    }
-}
-
-/// SG++'s `Grid::serialize`: a type name alone on the first line (any of
-/// SG++'s, so that an unsupported one is refused by name on import), then
-/// numbers.
-fn looks_like_sgpp(head: &[u8]) -> bool {
-    let mut lines = head.split(|&b| b == b'\n');
-    let name = lines.next().unwrap_or_default();
-    let next = lines.next().unwrap_or_default();
-    !name.is_empty()
-        && name.iter().all(u8::is_ascii_alphanumeric)
-        && name[0].is_ascii_alphabetic()
-        && next.first().is_some_and(u8::is_ascii_digit)
-}
-
 pub fn run(args: PrepareArgs) -> Result<(), String> {
     let data = &args.data[0];
     let bytes = std::fs::read(data).map_err(|e| format!("{}: {e}", data.display()))?;
     let raw = args.dims.is_some() || args.sample_type.is_some();
-    let kind = kind_of(&bytes[..bytes.len().min(64)]);
+    let kind = kind_of(&bytes[..bytes.len().min(SNIFF_LEN)]);
     let expects_pair = kind == Kind::SgppGrid;
     if args.data.len() == 2 && !expects_pair {
         return Err(format!(
@@ -131,7 +95,13 @@ pub fn run(args: PrepareArgs) -> Result<(), String> {
             };
             convert.extend(["import-sgpp".into(), path_arg(data), path_arg(alpha)]);
         }
-        (Kind::Unknown, false) if bytes.starts_with(&[0x1f, 0x8b]) => {
+        (Kind::SgppCoefficients, false) => {
+            return Err(format!(
+                "{}: SG++ coefficients (DataVector text): give the grid file first, then these: sgrid prepare GRID COEFFICIENTS",
+                data.display()
+            ))
+        }
+        (Kind::Gzip, false) => {
             return Err(format!(
                 "{}: a gzip-compressed file: decompress it first (gunzip -k), or for a volume write a NRRD with `encoding: gzip`",
                 data.display()
@@ -267,19 +237,6 @@ fn convert_into(convert: &[String], target: &Path) -> Result<(), String> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn kinds_are_told_from_the_first_bytes() {
-        assert_eq!(kind_of(b"SPCGRID\x1a\x01\x00"), Kind::Grid);
-        assert_eq!(kind_of(b"NRRD0004\ntype: float\n"), Kind::Nrrd);
-        assert_eq!(kind_of(b"TSG5p\x03\x00"), Kind::Tasmanian);
-        assert_eq!(kind_of(b"TASMANIAN SG 8.2\n"), Kind::Tasmanian);
-        assert_eq!(kind_of(b"linearBoundary\n3 1\n"), Kind::SgppGrid);
-        assert_eq!(kind_of(b"polyBoundary\n9 3 424\n"), Kind::SgppGrid);
-        assert_eq!(kind_of(b"hello world\n3\n"), Kind::Unknown);
-        assert_eq!(kind_of(b"\x1f\x8b\x08"), Kind::Unknown);
-        assert_eq!(kind_of(b""), Kind::Unknown);
-    }
 
     #[test]
     fn dims_need_three_sizes() {
