@@ -20,6 +20,8 @@ use protocol::{ErrorCode, Rendering, PROTOCOL_VERSION};
 use sparsecast_tests::one_job_at_a_time;
 use std::io::{Read, Write};
 use std::net::TcpStream;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 use viewer::client::connect;
 
@@ -65,14 +67,17 @@ async fn idle_connections_reopened_do_not_lock_viewers_out() {
     let mut job = start_job(&["--handshake-timeout", "5"]);
     let baseline = baseline(&job).await;
     let address = job.address.clone();
-    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
-    // As in the issue: 64 idle connections, those closed re-opened every 5 s.
+    let stop = Arc::new(AtomicBool::new(false));
+    let opened = Arc::new(AtomicUsize::new(0));
+    // As in the issue: 64 idle connections, each one the relay closes
+    // re-opened (it closes them after the 5 s handshake timeout, so they
+    // come back every 5 s). Looking every 100 ms keeps the flood from
+    // missing a closing by a hair and waiting another round.
     let flood = {
-        let stop = stop.clone();
+        let (stop, opened) = (stop.clone(), opened.clone());
         std::thread::spawn(move || {
             let mut idle: Vec<TcpStream> = Vec::new();
-            let mut opened = 0;
-            while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+            while !stop.load(Ordering::Relaxed) {
                 idle.retain(|stream| {
                     stream.set_nonblocking(true).unwrap();
                     let read = (&*stream).read(&mut [0u8; 1]);
@@ -83,22 +88,23 @@ async fn idle_connections_reopened_do_not_lock_viewers_out() {
                         Ok(stream) => idle.push(stream),
                         Err(_) => break,
                     }
-                    opened += 1;
+                    opened.fetch_add(1, Ordering::Relaxed);
                 }
-                for _ in 0..50 {
-                    if stop.load(std::sync::atomic::Ordering::Relaxed) {
-                        break;
-                    }
-                    std::thread::sleep(Duration::from_millis(100));
-                }
+                std::thread::sleep(Duration::from_millis(100));
             }
-            opened
         })
     };
     std::thread::sleep(Duration::from_secs(1));
-    // Viewers come and go while the flood holds its connections, across
-    // two of its re-openings.
-    for _ in 0..12 {
+    // Viewers come and go while the flood holds its connections, until it
+    // has re-opened all of them at least once (a loaded machine may take
+    // longer than 12 viewers' time for that).
+    let mut viewers = 0;
+    while viewers < 12 || opened.load(Ordering::Relaxed) < 128 {
+        assert!(
+            viewers < 40,
+            "the flood re-opened only {} connections in 40 viewers' time",
+            opened.load(Ordering::Relaxed)
+        );
         std::thread::sleep(Duration::from_millis(700));
         let started = Instant::now();
         let good = connect(&job.address, &job.token(), TIMEOUT).await;
@@ -108,14 +114,11 @@ async fn idle_connections_reopened_do_not_lock_viewers_out() {
             "{:?}",
             started.elapsed()
         );
+        viewers += 1;
     }
     assert_still_serves(&mut job, &baseline, 0).await;
-    stop.store(true, std::sync::atomic::Ordering::Relaxed);
-    let opened = flood.join().unwrap();
-    assert!(
-        opened >= 128,
-        "the flood re-opened its connections: {opened}"
-    );
+    stop.store(true, Ordering::Relaxed);
+    flood.join().unwrap();
     assert_stops_cleanly(&mut job);
 }
 
