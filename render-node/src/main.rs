@@ -4,6 +4,7 @@
 use anyhow::{bail, Context, Result};
 use clap::Parser;
 use protocol::order::{PixelOrder, Selector};
+use protocol::View;
 use render_node::balance_report;
 use render_node::order_report::{self, Assignment};
 use render_node::{rank, scene::Scene};
@@ -88,6 +89,15 @@ struct RenderArgs {
     /// local (per brick) ones: the walk before local tables, to compare.
     #[arg(long)]
     global_walk: bool,
+    /// Image width instead of the scene's; given alone, the height follows
+    /// the scene's aspect (so a view saved in the viewer renders at 4096
+    /// pixels wide with `--width 4096`). The vertical field of view stays.
+    #[arg(long, value_parser = parse_side)]
+    width: Option<u32>,
+    /// Image height instead of the scene's; given alone, the width follows
+    /// the scene's aspect.
+    #[arg(long, value_parser = parse_side)]
+    height: Option<u32>,
 }
 
 #[derive(clap::Args, Debug)]
@@ -188,6 +198,38 @@ fn parse_display_tolerance(text: &str) -> Result<f64, String> {
     Ok(steps)
 }
 
+/// An image side, within the protocol's limit for a view.
+fn parse_side(text: &str) -> Result<u32, String> {
+    match text.parse::<u32>() {
+        Ok(side) if (1..=View::MAX_SIDE).contains(&side) => Ok(side),
+        _ => Err(format!(
+            "{text:?} is not an image side: a whole number of pixels from 1 to {}",
+            View::MAX_SIDE
+        )),
+    }
+}
+
+/// The scene's image size with `width`/`height` put in; one alone keeps
+/// the aspect (rounded, at least 1 pixel, within the protocol's limit).
+fn resized(view: &View, width: Option<u32>, height: Option<u32>) -> Result<(u32, u32)> {
+    let aspect = view.width as f64 / view.height as f64;
+    let size = match (width, height) {
+        (None, None) => (view.width, view.height),
+        (Some(w), Some(h)) => (w, h),
+        (Some(w), None) => (w, (w as f64 / aspect).round().max(1.0) as u32),
+        (None, Some(h)) => ((h as f64 * aspect).round().max(1.0) as u32, h),
+    };
+    if size.0 > View::MAX_SIDE || size.1 > View::MAX_SIDE {
+        bail!(
+            "{}x{} keeps the scene's aspect but exceeds the largest side, {}: give both --width and --height",
+            size.0,
+            size.1,
+            View::MAX_SIDE
+        );
+    }
+    Ok(size)
+}
+
 fn parse_selector(name: &str) -> Result<Selector, String> {
     Selector::ALL
         .into_iter()
@@ -235,6 +277,7 @@ fn render(args: &RenderArgs) -> Result<()> {
     if let Some(steps) = args.display_tolerance {
         scene.display_tolerance = steps;
     }
+    (scene.view.width, scene.view.height) = resized(&scene.view, args.width, args.height)?;
     let threads = args
         .threads
         .map_or_else(render_node::render::default_threads, |t| t as usize);
@@ -403,4 +446,47 @@ fn main() -> Result<()> {
     let result = scene.and_then(|scene| rank::run(&job, &scene, options));
     cluster::abort_on_error(result, "render-node");
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn view(width: u32, height: u32) -> View {
+        View {
+            width,
+            height,
+            ..Scene::default().view
+        }
+    }
+
+    #[test]
+    fn one_side_given_keeps_the_scenes_aspect() {
+        assert_eq!(
+            resized(&view(800, 600), Some(4096), None).unwrap(),
+            (4096, 3072)
+        );
+        assert_eq!(
+            resized(&view(800, 600), None, Some(300)).unwrap(),
+            (400, 300)
+        );
+        assert_eq!(resized(&view(800, 600), Some(7), Some(9)).unwrap(), (7, 9));
+        assert_eq!(resized(&view(800, 600), None, None).unwrap(), (800, 600));
+        // A very flat image still keeps a row.
+        assert_eq!(resized(&view(16384, 1), Some(2), None).unwrap(), (2, 1));
+    }
+
+    #[test]
+    fn sides_beyond_the_protocols_limit_are_refused_by_name() {
+        let tall = resized(&view(100, 1000), Some(4096), None).unwrap_err();
+        assert!(
+            tall.to_string().contains("exceeds the largest side"),
+            "{tall}"
+        );
+        for bad in ["0", "-1", "16385", "1e3", "", "nan"] {
+            let error = parse_side(bad).unwrap_err();
+            assert!(error.contains("not an image side"), "{bad}: {error}");
+        }
+        assert_eq!(parse_side("16384"), Ok(16384));
+    }
 }
