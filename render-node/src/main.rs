@@ -92,11 +92,11 @@ struct RenderArgs {
     /// Image width instead of the scene's; given alone, the height follows
     /// the scene's aspect (so a view saved in the viewer renders at 4096
     /// pixels wide with `--width 4096`). The vertical field of view stays.
-    #[arg(long, value_parser = parse_side)]
+    #[arg(long, allow_negative_numbers = true, value_parser = parse_side)]
     width: Option<u32>,
     /// Image height instead of the scene's; given alone, the width follows
     /// the scene's aspect.
-    #[arg(long, value_parser = parse_side)]
+    #[arg(long, allow_negative_numbers = true, value_parser = parse_side)]
     height: Option<u32>,
 }
 

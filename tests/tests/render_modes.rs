@@ -158,6 +158,39 @@ fn bad_display_tolerances_are_refused_with_the_flag_named() {
     );
 }
 
+/// `--width`/`--height` replace the scene's size; one alone keeps its
+/// aspect (the built-in scene is 256 x 256); bad sides are refused with the
+/// flag named.
+#[test]
+fn image_size_flags_replace_the_scenes_and_refuse_bad_sides_by_name() {
+    let scratch = Scratch::new();
+    let out_png = scratch.path("out.png");
+    let out = out_png.to_str().unwrap();
+    for (flags, size) in [
+        (&["--width", "40"][..], (40, 40)),
+        (&["--height", "24", "--width", "48"][..], (48, 24)),
+    ] {
+        let run = render(&[flags, &["-o", out]].concat());
+        assert!(
+            run.status.success(),
+            "{flags:?}: {}",
+            String::from_utf8_lossy(&run.stderr)
+        );
+        let image = read_png(&out_png).unwrap();
+        assert_eq!((image.width, image.height), size, "{flags:?}");
+    }
+    for bad in ["0", "-3", "16385", "wide", "1.5"] {
+        let run = render(&["--width", bad, "-o", out]);
+        let stderr = String::from_utf8_lossy(&run.stderr);
+        assert!(!run.status.success(), "{bad}: accepted");
+        assert!(
+            stderr.contains("--width") && stderr.contains("image side"),
+            "{bad}: {stderr}"
+        );
+        assert!(!stderr.contains("panicked"), "{bad}: {stderr}");
+    }
+}
+
 /// `scene` renders to `png` as the built-in scene's X-ray does.
 fn assert_renders_as_blobs(scratch: &Scratch, scene: &std::path::Path, png: &std::path::Path) {
     let out = render(&[
