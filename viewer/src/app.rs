@@ -32,11 +32,26 @@ pub enum NetEvent {
     Message(Message),
 }
 
+/// The window's first size, in points: it fits a 1280 x 800 screen with
+/// room for a title bar and a desktop's panel, and leaves the image the
+/// largest part (about 1100 x 600 beside the closed settings).
+pub const DEFAULT_WINDOW: [f32; 2] = [1200.0, 720.0];
+
+/// The smallest window: the settings panel at its minimum width beside an
+/// image area still worth looking at (`app/tests.rs` checks that every
+/// settings widget fits at this size).
+pub const MIN_WINDOW: [f32; 2] = [720.0, 480.0];
+
+/// The settings panel's narrowest width, in points: every widget of every
+/// mode tab fits in it (tested); the user may drag it wider.
+pub const SETTINGS_MIN_WIDTH: f32 = 340.0;
+
 pub fn run(options: Options) -> anyhow::Result<()> {
     let native = eframe::NativeOptions {
         viewport: egui::ViewportBuilder::default()
             .with_title("sparsecast")
-            .with_inner_size([720.0, 640.0]),
+            .with_inner_size(DEFAULT_WINDOW)
+            .with_min_inner_size(MIN_WINDOW),
         ..Default::default()
     };
     eframe::run_native(
@@ -66,8 +81,15 @@ pub struct ViewerApp {
     wanted_sent: bool,
     exit_when_done: bool,
     screenshot_when_done: Option<std::path::PathBuf>,
-    /// Where the image was drawn last, in points.
+    /// Where the image was drawn last, in points (see [`Self::image_rect`]).
     image_rect: Option<egui::Rect>,
+    /// The central panel's room for the image, in points.
+    image_area: Option<egui::Rect>,
+    /// Where the settings panel was drawn last, in points (for tests).
+    settings_rect: Option<egui::Rect>,
+    /// The rendered image size follows the window (see `viewport`).
+    follow: Follow,
+    help: crate::help::Help,
     /// When the current frame's start arrived (for elapsed and remaining).
     frame_started: Option<std::time::Instant>,
     /// The first view seen: what Reset returns to.
@@ -121,6 +143,10 @@ impl ViewerApp {
             exit_when_done: options.exit_when_done,
             screenshot_when_done: options.screenshot_when_done.clone(),
             image_rect: None,
+            image_area: None,
+            settings_rect: None,
+            follow: Follow::default(),
+            help: crate::help::Help::default(),
             frame_started: None,
             home: None,
             received_only: false,
@@ -202,14 +228,10 @@ impl ViewerApp {
                 let size = preview.image.size;
                 match &mut self.texture {
                     Some(texture) if texture.size() == size => {
-                        texture.set(preview.image, egui::TextureOptions::NEAREST)
+                        texture.set(preview.image, IMAGE_FILTER)
                     }
                     _ => {
-                        self.texture = Some(ctx.load_texture(
-                            "frame",
-                            preview.image,
-                            egui::TextureOptions::NEAREST,
-                        ))
+                        self.texture = Some(ctx.load_texture("frame", preview.image, IMAGE_FILTER))
                     }
                 }
             }
@@ -260,32 +282,28 @@ impl ViewerApp {
             }
         });
         egui::Panel::top("tools").show(ui, |ui| self.toolbar(ui));
+        self.settings_rect = None;
         if self.settings.open {
-            // A fixed width: the transfer function's plot must not move
-            // under the pointer when a row below it changes.
-            egui::Panel::right("settings")
-                .resizable(false)
-                .exact_size(320.0)
+            // Resizable by the user only: its width does not follow the
+            // rows, so the transfer function's plot does not move under
+            // the pointer when a row below it changes. Every widget fits
+            // at the minimum width; a panel wider than the window scrolls.
+            let panel = egui::Panel::right("settings")
+                .resizable(true)
+                .min_size(SETTINGS_MIN_WIDTH)
+                .default_size(SETTINGS_MIN_WIDTH)
                 .show(ui, |ui| {
-                    egui::ScrollArea::vertical()
+                    egui::ScrollArea::both()
                         .scroll_bar_visibility(
-                            egui::scroll_area::ScrollBarVisibility::AlwaysVisible,
+                            egui::scroll_area::ScrollBarVisibility::VisibleWhenNeeded,
                         )
                         .show(ui, |ui| self.settings_panel(ui))
                 });
+            self.settings_rect = Some(panel.response.rect);
         }
-        egui::CentralPanel::default().show(ui, |ui| {
-            let Some(texture) = &self.texture else {
-                ui.centered_and_justified(|ui| ui.label("waiting for the first frame"));
-                return;
-            };
-            let image = egui::Image::new(texture)
-                .fit_to_exact_size(ui.available_size())
-                .maintain_aspect_ratio(true);
-            let response = ui.add(image.sense(egui::Sense::click_and_drag()));
-            self.image_rect = Some(response.rect);
-            self.steer(ui, &response);
-        });
+        let central = egui::CentralPanel::default().show(ui, |ui| self.show_image(ui));
+        self.help.keys(&ctx);
+        self.help.show(&ctx, central.response.rect);
         self.shortcuts(&ctx);
         self.screenshot_if_done(&ctx);
         if !self.wanted_sent {
@@ -295,6 +313,113 @@ impl ViewerApp {
             self.wanted_sent = true;
         }
     }
+}
+
+/// How the frame's texture is sampled: linear both ways, so a magnified
+/// frame is smooth rather than blocks of texels (at texel centres it is
+/// still the streamed pixel) and a shrunken one averages its neighbours.
+const IMAGE_FILTER: egui::TextureOptions = egui::TextureOptions::LINEAR;
+
+/// Whether the rendered image size follows the window, and the window's
+/// size waiting to settle.
+struct Follow {
+    on: bool,
+    /// The window's size in physical pixels, debounced.
+    window: crate::viewport::Debounce<[u32; 2]>,
+    /// Send the image area's size with the next UI frame (following was
+    /// just switched on).
+    now: bool,
+}
+
+impl Default for Follow {
+    fn default() -> Self {
+        Self {
+            on: true,
+            window: Default::default(),
+            now: false,
+        }
+    }
+}
+
+impl ViewerApp {
+    /// Where the image was drawn last, in points: the frame scaled to fit
+    /// the central panel, centred. Overlays (legend, box outline, axes)
+    /// draw over it.
+    pub fn image_rect(&self) -> Option<egui::Rect> {
+        self.image_rect
+    }
+
+    /// The central panel: the frame scaled to fit and centred (up or down,
+    /// keeping its aspect), steered by the mouse.
+    fn show_image(&mut self, ui: &mut egui::Ui) {
+        let area = ui.available_rect_before_wrap();
+        self.image_area = Some(area);
+        self.follow_the_window(ui.ctx(), area);
+        let Some(texture) = &self.texture else {
+            ui.centered_and_justified(|ui| ui.label("waiting for the first frame"));
+            return;
+        };
+        let rect = fit_centred(texture.size_vec2(), area, ui.ctx().pixels_per_point());
+        let image = egui::Image::new(texture);
+        let response = ui.allocate_rect(rect, egui::Sense::click_and_drag());
+        image.paint_at(ui, rect);
+        self.image_rect = Some(rect);
+        self.steer(ui, &response);
+    }
+
+    /// Follow mode: once the window has kept a new size for
+    /// `viewport::SETTLE`, ask for an image the size of `area` in physical
+    /// pixels (a view change, which restarts the frame).
+    fn follow_the_window(&mut self, ctx: &egui::Context, area: egui::Rect) {
+        use crate::viewport::image_size;
+        if !self.follow.on || self.steered_view().is_none() {
+            return;
+        }
+        let ppp = ctx.pixels_per_point();
+        let window = ctx.content_rect().size() * ppp;
+        let window = [window.x.round() as u32, window.y.round() as u32];
+        let now = ctx.input(|i| i.time);
+        let resized = self.follow.window.observe(window, now).is_some();
+        if let Some(wait) = self.follow.window.remaining(now) {
+            ctx.request_repaint_after(Duration::from_secs_f64(wait));
+        }
+        if !(resized || std::mem::take(&mut self.follow.now)) {
+            return;
+        }
+        let fitted = image_size(area.size().into(), ppp);
+        if fitted.clamped {
+            self.status = format!(
+                "image size clamped to {} x {} (the relay renders at most {} pixels)",
+                fitted.width,
+                fitted.height,
+                crate::viewport::MAX_PIXELS
+            );
+        }
+        let same = self
+            .steered_view()
+            .is_some_and(|v| (v.width, v.height) == (fitted.width, fitted.height));
+        if !same {
+            self.set_view(|v| View {
+                width: fitted.width,
+                height: fitted.height,
+                ..*v
+            });
+        }
+    }
+}
+
+/// Where a texture of `size` (texels) goes in `area`: scaled to fit,
+/// keeping its aspect, centred; its corners on whole physical pixels, so
+/// the image's edges are sharp and a test can tell which screen pixel
+/// shows which texel.
+fn fit_centred(size: egui::Vec2, area: egui::Rect, pixels_per_point: f32) -> egui::Rect {
+    let scale = (area.width() / size.x).min(area.height() / size.y);
+    let fitted = egui::Rect::from_center_size(area.center(), size * scale);
+    let snap = |v: f32| (v * pixels_per_point).round() / pixels_per_point;
+    egui::Rect::from_min_max(
+        egui::pos2(snap(fitted.min.x), snap(fitted.min.y)),
+        egui::pos2(snap(fitted.max.x), snap(fitted.max.y)),
+    )
 }
 
 impl ViewerApp {
@@ -334,8 +459,17 @@ impl ViewerApp {
     /// A camera change sends no rendering unless this window changed it, so
     /// that it never undoes another viewer's settings.
     fn set_camera(&mut self, change: impl FnOnce(&protocol::Camera) -> protocol::Camera) {
-        if let Some(mut view) = self.steered_view() {
-            view.camera = change(&view.camera);
+        self.set_view(|v| View {
+            camera: change(&v.camera),
+            ..*v
+        });
+    }
+
+    /// A view change (camera or size) that keeps the rendering asked for,
+    /// if any (see [`Self::set_camera`]).
+    fn set_view(&mut self, change: impl FnOnce(&View) -> View) {
+        if let Some(view) = self.steered_view() {
+            let view = change(&view);
             let rendering = self.wanted.take().and_then(|w| w.rendering);
             self.wanted = Some(ViewChange { view, rendering });
             self.wanted_sent = false;
@@ -350,7 +484,20 @@ impl ViewerApp {
             return;
         };
         let facts = self.dataset.as_ref();
-        if self.settings.show(ui, &mut view, &mut rendering, facts) {
+        let size = (view.width, view.height);
+        let changed = self.settings.show(ui, &mut view, &mut rendering, facts);
+        if (view.width, view.height) != size {
+            // An explicit size: the window no longer decides it.
+            self.follow.on = false;
+        }
+        if ui
+            .checkbox(&mut self.follow.on, "image size follows the window")
+            .on_hover_text("after a resize, render at the image area's size in pixels")
+            .changed()
+        {
+            self.follow.now = self.follow.on;
+        }
+        if changed {
             match view.validate().and_then(|()| rendering.validate()) {
                 Ok(()) => {
                     self.wanted = Some(ViewChange {
@@ -496,7 +643,9 @@ impl ViewerApp {
 
     fn toolbar(&mut self, ui: &mut egui::Ui) {
         use crate::navigation::{look_along, Axis};
-        ui.horizontal(|ui| {
+        // Wrapped: at the narrowest window a longer toolbar takes a second
+        // row instead of running off the right edge.
+        ui.horizontal_wrapped(|ui| {
             if ui
                 .button("Reset")
                 .on_hover_text("R: the first view")
@@ -521,6 +670,8 @@ impl ViewerApp {
             ui.separator();
             ui.toggle_value(&mut self.settings.open, "Settings")
                 .on_hover_text("mode, transfer function, iso-surfaces, tolerance, image size");
+            ui.toggle_value(&mut self.help.open, "Help")
+                .on_hover_text("F1, ? or h: the mouse and keys");
             ui.separator();
             for extension in ["png", "exr"] {
                 if ui
@@ -548,7 +699,10 @@ impl ViewerApp {
     }
 }
 
-/// `blobs (linear basis, regular, level 6, 2561 points, values 0 to 1.25)`.
+/// `grid file x.sgrid (linear basis, regular, level 6, 2561 points,
+/// values 0 to 1.25)`; what the description says already (a built-in
+/// function's: "blobs on a regular level-6 sparse grid (linear basis)") is
+/// not said twice.
 fn dataset_line(facts: &protocol::DatasetFacts) -> String {
     let number = |v: f64| match v.abs() {
         0.0 => "0".to_string(),
@@ -556,10 +710,16 @@ fn dataset_line(facts: &protocol::DatasetFacts) -> String {
         _ => format!("{v:.3e}"),
     };
     let [low, high] = facts.value_range.map(number);
-    format!(
-        "{} ({} basis, {}, level {}, {} points, values {low} to {high})",
-        facts.description, facts.basis, facts.storage, facts.level, facts.points
-    )
+    let description = &facts.description;
+    let mut parts = Vec::new();
+    if !description.contains(&format!("{} basis", facts.basis)) {
+        parts.push(format!("{} basis", facts.basis));
+    }
+    if !description.contains(&format!("{} level-{}", facts.storage, facts.level)) {
+        parts.push(format!("{}, level {}", facts.storage, facts.level));
+    }
+    parts.push(format!("{} points, values {low} to {high}", facts.points));
+    format!("{description} ({})", parts.join(", "))
 }
 
 /// Connects, forwards messages to the UI, sends view changes; reconnects

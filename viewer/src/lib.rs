@@ -51,6 +51,7 @@ impl std::error::Error for StdoutClosed {}
 pub mod app;
 pub mod client;
 pub mod headless;
+mod help;
 pub mod latency;
 pub mod local_job;
 pub mod navigation;
@@ -58,6 +59,7 @@ mod preview_worker;
 mod settings;
 mod status;
 mod transfer_editor;
+pub mod viewport;
 
 /// Where the token comes from: `--token`, `SPARSECAST_TOKEN`, or a file.
 pub fn resolve_token(

@@ -56,8 +56,8 @@ impl FrameStatus<'_> {
         let left =
             (progress.total - progress.rank_done.iter().sum::<u64>().min(progress.total)) as f64;
         format!(
-            "{:.2} M rays/s, elapsed {elapsed:.1} s, about {:.1} s left",
-            progress.rays_per_second / 1e6,
+            "{} rays/s, elapsed {elapsed:.1} s, about {:.1} s left",
+            rate(progress.rays_per_second),
             left / progress.rays_per_second
         )
     }
@@ -105,14 +105,52 @@ fn short(x: f64) -> String {
     }
 }
 
-/// One bar per render rank, filled to the share of its rays delivered.
+/// A rate with 3 significant digits and a k or M prefix: "18.4 k",
+/// "1.25 M", "999" (below a thousand, whole numbers: fractions of a ray
+/// per second say nothing).
+pub fn rate(per_second: f64) -> String {
+    if !per_second.is_finite() || per_second < 0.0 {
+        return "?".into();
+    }
+    if per_second < 999.5 {
+        return format!("{per_second:.0}");
+    }
+    // The prefix after rounding to 3 digits: 999 960 is "1.00 M", not
+    // "1000 k".
+    let (scaled, prefix) = if per_second < 999.5e3 {
+        (per_second / 1e3, "k")
+    } else if per_second < 999.5e6 {
+        (per_second / 1e6, "M")
+    } else {
+        (per_second / 1e9, "G")
+    };
+    let decimals = match scaled {
+        s if s < 9.995 => 2,
+        s if s < 99.95 => 1,
+        _ => 0,
+    };
+    format!("{scaled:.decimals$} {prefix}")
+}
+
+/// Height of the per-rank strip, in points: room for a rank number.
+const STRIP_HEIGHT: f32 = 16.0;
+
+/// One bar per render rank, filled to the share of its rays delivered,
+/// each labelled with its MPI rank (render ranks are 1 to N; the relay is
+/// 0) where the bar is wide enough; hovering a bar names its rank, its rays
+/// so far and its share of the frame's rays.
 fn rank_strip(ui: &mut egui::Ui, frame: &FrameAssembler, progress: &Progress) {
     let ranks = progress.rank_done.len().max(1);
-    let (rect, response) =
-        ui.allocate_exact_size(egui::vec2(ui.available_width(), 14.0), egui::Sense::hover());
+    let (rect, response) = ui.allocate_exact_size(
+        egui::vec2(ui.available_width(), STRIP_HEIGHT),
+        egui::Sense::hover(),
+    );
     let painter = ui.painter_at(rect);
     let width = rect.width() / ranks as f32;
     let visuals = ui.visuals();
+    let font = egui::FontId::proportional(11.0);
+    // Wide enough for the widest rank number, with a margin.
+    let labelled = width >= 8.0 * format!("{ranks}").len() as f32 + 4.0;
     for (r, &done) in progress.rank_done.iter().enumerate() {
         let share = frame.slots().rays_of(r as u32).max(1) as f32;
         let filled = (done as f32 / share).clamp(0.0, 1.0);
@@ -127,17 +165,34 @@ fn rank_strip(ui: &mut egui::Ui, frame: &FrameAssembler, progress: &Progress) {
             slot.right_bottom(),
         );
         painter.rect_filled(bar.shrink(0.5), 0.0, visuals.selection.bg_fill);
+        if labelled {
+            painter.text(
+                slot.center(),
+                egui::Align2::CENTER_CENTER,
+                format!("{}", r + 1),
+                font.clone(),
+                visuals.strong_text_color(),
+            );
+        }
     }
-    response.on_hover_text(format!(
-        "rays delivered per render rank, of its share: {}",
-        progress
-            .rank_done
-            .iter()
-            .enumerate()
-            .map(|(r, d)| format!("{}: {d}/{}", r + 1, frame.slots().rays_of(r as u32)))
-            .collect::<Vec<_>>()
-            .join(", ")
-    ));
+    let hovered = response
+        .hover_pos()
+        .map(|pos| (((pos.x - rect.left()) / width) as usize).min(ranks - 1));
+    if let Some(r) = hovered.filter(|&r| r < progress.rank_done.len()) {
+        response.on_hover_text(rank_line(frame, progress, r));
+    }
+}
+
+/// "rank 2: 1200 of 16384 rays (25.0% of the frame's rays)".
+fn rank_line(frame: &FrameAssembler, progress: &Progress, r: usize) -> String {
+    let share = frame.slots().rays_of(r as u32);
+    let total = frame.total().max(1);
+    format!(
+        "rank {}: {} of {share} rays ({:.1}% of the frame's rays)",
+        r + 1,
+        progress.rank_done[r],
+        100.0 * share as f64 / total as f64
+    )
 }
 
 #[cfg(test)]
@@ -166,5 +221,30 @@ mod tests {
         assert_eq!(with(123456.0, 0.0), "±1.23e5 data units");
         assert_eq!(with(1.0 / 3.0, 0.0), "±0.333 data units");
         assert_eq!(with(42.0, 0.0), "±42 data units");
+    }
+
+    #[test]
+    fn rates_have_three_significant_digits_and_a_prefix() {
+        let cases = [
+            (0.0, "0"),
+            (7.4, "7"),
+            (999.0, "999"),
+            (999.6, "1.00 k"),
+            (1234.0, "1.23 k"),
+            (18_400.0, "18.4 k"),
+            (20_000.0, "20.0 k"),
+            (123_456.0, "123 k"),
+            (999_400.0, "999 k"),
+            (999_960.0, "1.00 M"),
+            (1.25e6, "1.25 M"),
+            (42.35e6, "42.4 M"),
+            (3.2e9, "3.20 G"),
+        ];
+        for (per_second, text) in cases {
+            assert_eq!(rate(per_second), text, "{per_second}");
+        }
+        for bad in [f64::NAN, f64::INFINITY, -1.0] {
+            assert_eq!(rate(bad), "?", "{bad}");
+        }
     }
 }

@@ -86,6 +86,16 @@ fn progress(start: &FrameStart, batches: &[PixelBatch]) -> Progress {
 }
 
 fn window() -> Window {
+    window_of_size([720.0, 560.0])
+}
+
+/// A window of `size` points, not yet connected.
+fn window_of_size(size: [f32; 2]) -> Window {
+    window_at(size, 1.0)
+}
+
+/// A window of `size` points at `pixels_per_point`, not yet connected.
+fn window_at(size: [f32; 2], pixels_per_point: f32) -> Window {
     let (events, event_rx) = mpsc::channel();
     let (view_tx, views) = tokio::sync::mpsc::unbounded_channel();
     let options = Options {
@@ -96,7 +106,8 @@ fn window() -> Window {
     };
     let app = ViewerApp::new(event_rx, view_tx, &options);
     let harness = Harness::builder()
-        .with_size([720.0, 560.0])
+        .with_size(size)
+        .with_pixels_per_point(pixels_per_point)
         .build_ui_state(|ui, app: &mut ViewerApp| app.show(ui), app);
     Window {
         harness,
@@ -628,4 +639,307 @@ fn the_network_thread_names_each_problem_and_connects_when_the_relay_is_back() {
         "{statuses:?}"
     );
     assert!(said("retrying in"), "{statuses:?}");
+}
+
+// ---- The layout: the image fills its area and follows the window, the
+// settings panel fits, the help overlay (issue 19). ----
+
+use egui_kittest::kittest::{by, NodeT};
+
+/// A frame of `width` x `height` with the test pattern's start.
+fn sized_start(width: u32, height: u32) -> FrameStart {
+    let mut start = frame_start();
+    (start.view.width, start.view.height) = (width, height);
+    start
+}
+
+/// A window of `size` showing the complete frame `start`.
+fn window_showing(size: [f32; 2], start: &FrameStart) -> Window {
+    showing(window_of_size(size), start)
+}
+
+/// `window` once it shows the complete frame `start`.
+fn showing(mut window: Window, start: &FrameStart) -> Window {
+    window.connect();
+    window.send(NetEvent::Message(Message::FrameStart(start.clone())));
+    window.complete_of(start);
+    window.settle();
+    window
+}
+
+/// Largest distance, in points, between where the image is and where it
+/// should be: corners are snapped to whole pixels (half a pixel each way)
+/// and the aspect is kept, so one point covers both.
+const PLACEMENT_TOLERANCE: f32 = 1.0;
+
+/// The image is centred in its area and touches two opposite sides.
+fn assert_fills(app: &ViewerApp, frame: [u32; 2]) {
+    let (image, area) = (app.image_rect.unwrap(), app.image_area.unwrap());
+    let centre_offset = (image.center() - area.center()).length();
+    assert!(
+        centre_offset <= PLACEMENT_TOLERANCE,
+        "{image:?} in {area:?}"
+    );
+    let aspect = |w: f32, h: f32| w / h;
+    let wanted = aspect(frame[0] as f32, frame[1] as f32);
+    let scale = (area.width() / frame[0] as f32).min(area.height() / frame[1] as f32);
+    for (got, want) in [
+        (image.width(), frame[0] as f32 * scale),
+        (image.height(), frame[1] as f32 * scale),
+    ] {
+        assert!(
+            (got - want).abs() <= PLACEMENT_TOLERANCE,
+            "{image:?} in {area:?}"
+        );
+    }
+    assert!(
+        (aspect(image.width(), image.height()) - wanted).abs() < 0.01,
+        "aspect {image:?}"
+    );
+}
+
+#[test]
+fn the_image_fills_the_window_centred_at_two_sizes() {
+    // One test, several harnesses: their snapshot results are kept together.
+    let mut snapshots = egui_kittest::SnapshotResults::new();
+    for (size, name) in [
+        ([800.0, 600.0], "image_fills_800x600"),
+        ([1280.0, 800.0], "image_fills_1280x800"),
+    ] {
+        let mut window = window_showing(size, &sized_start(256, 256));
+        assert_fills(window.harness.state(), [256, 256]);
+        window.harness.snapshot(name);
+        assert_eq!(
+            window.last_change_sent(),
+            None,
+            "{name}: no resize, no change"
+        );
+        snapshots.extend_harness(&mut window.harness);
+    }
+    // A wide frame fills the width instead.
+    let window = window_showing([800.0, 600.0], &sized_start(400, 100));
+    assert_fills(window.harness.state(), [400, 100]);
+}
+
+/// The window resized: nothing is sent while the size may still change
+/// (each UI frame of the harness is 0.25 s), then one view change with
+/// the image area's size in physical pixels.
+#[test]
+fn a_resized_window_restarts_the_frame_at_its_size_once_the_size_settles() {
+    let mut window = window_showing([800.0, 600.0], &sized_start(256, 256));
+    window.harness.set_size(egui::vec2(1280.0, 800.0));
+    window.harness.step();
+    assert_eq!(
+        window.last_change_sent(),
+        None,
+        "sent before the resize settled"
+    );
+    window.harness.step();
+    assert_eq!(
+        window.last_change_sent(),
+        None,
+        "sent 0.25 s after the resize"
+    );
+    window.harness.run_steps(2);
+    let sent = window.last_view_sent().expect("a view change after 0.5 s");
+    let area = window.harness.state().image_area.unwrap();
+    assert_eq!(
+        (sent.width, sent.height),
+        (area.width().round() as u32, area.height().round() as u32)
+    );
+    assert_eq!(sent.camera, camera(), "a resize keeps the camera");
+    window.harness.run_steps(4);
+    assert_eq!(window.last_change_sent(), None, "one change per resize");
+}
+
+/// Choosing a size in the settings turns following off: a later resize
+/// sends nothing; switching it on again asks for the area's size at once.
+#[test]
+fn an_explicit_size_stops_following_the_window() {
+    let mut window = window_showing([800.0, 600.0], &sized_start(256, 256));
+    window.harness.get_by_label("Settings").click();
+    window.settle();
+    window.harness.get_by_label("512²").click();
+    window.settle();
+    let sent = window.last_view_sent().expect("the chosen size");
+    assert_eq!((sent.width, sent.height), (512, 512));
+    assert!(!window.harness.state().follow.on);
+    window.harness.set_size(egui::vec2(1000.0, 700.0));
+    window.harness.run_steps(6);
+    assert_eq!(window.last_change_sent(), None, "following is off");
+    window
+        .harness
+        .get_by_label("image size follows the window")
+        .click();
+    window.harness.run_steps(2);
+    let sent = window.last_view_sent().expect("the area's size");
+    let area = window.harness.state().image_area.unwrap();
+    assert_eq!(
+        (sent.width, sent.height),
+        (area.width().round() as u32, area.height().round() as u32)
+    );
+}
+
+/// A window on a 2x display asks for twice its points.
+#[test]
+fn the_followed_size_is_in_physical_pixels() {
+    let mut window = showing(window_at([800.0, 600.0], 2.0), &sized_start(256, 256));
+    window.harness.set_size(egui::vec2(640.0, 400.0));
+    window.harness.run_steps(4);
+    let sent = window.last_view_sent().expect("a view change");
+    let area = window.harness.state().image_area.unwrap();
+    assert_eq!(
+        (sent.width, sent.height),
+        (
+            (area.width() * 2.0).round() as u32,
+            (area.height() * 2.0).round() as u32
+        )
+    );
+}
+
+/// Every accessible widget that overlaps the settings panel lies, left to
+/// right, inside it (up and down the panel scrolls). Widgets are the
+/// accesskit nodes egui makes (labels, buttons, sliders, ...); a node that
+/// contains the whole panel is the window or a container, not a widget.
+fn assert_settings_fit(window: &Window, tab: &str) {
+    let panel = window.harness.state().settings_rect.expect("the panel");
+    let mut checked = 0;
+    for node in window.harness.query_all(by()) {
+        let Some(bounds) = node.accesskit_node().bounding_box() else {
+            continue;
+        };
+        let rect = node.rect();
+        let overlap = rect.intersect(panel);
+        let overlaps = overlap.width() > 0.5 && overlap.height() > 0.5;
+        let contains_panel = rect.expand(0.5).contains_rect(panel);
+        // The panel's own edge, which resizes it, straddles its border.
+        let edge = node.accesskit_node().label().as_deref() == Some("Resize panel");
+        if !overlaps || contains_panel || edge || bounds.width() == 0.0 {
+            continue;
+        }
+        checked += 1;
+        // Half a point for rounding to pixels.
+        assert!(
+            rect.left() >= panel.left() - 0.5 && rect.right() <= panel.right() + 0.5,
+            "{tab}: {:?} at {rect:?} sticks out of the settings panel at {panel:?}",
+            node.accesskit_node()
+                .label()
+                .or(node.accesskit_node().value())
+        );
+    }
+    assert!(
+        checked > 10,
+        "{tab}: only {checked} widgets found in the panel"
+    );
+}
+
+/// The settings panel at its narrowest (the smallest window, the panel
+/// at its minimum width) on every mode tab: nothing is cut off.
+#[test]
+fn every_settings_widget_fits_the_narrowest_panel_on_every_tab() {
+    use protocol::rendering::IsoSurface;
+    let surface = |value| IsoSurface {
+        value,
+        color: [0.9, 0.5, 0.2],
+        opacity: 0.5,
+    };
+    let mut snapshots = egui_kittest::SnapshotResults::new();
+    for mode in Mode::ALL {
+        let mut start = sized_start(256, 256);
+        let shading = &mut start.rendering.shading;
+        shading.mode = mode;
+        shading.transfer = crate::settings::default_transfer([0.0, 1.25]);
+        // Two surfaces: both "Remove" buttons are live.
+        shading.isosurfaces = vec![surface(0.4), surface(0.9)];
+        let mut window = window_showing(MIN_WINDOW, &start);
+        window.harness.get_by_label("Settings").click();
+        window.settle();
+        let panel = window.harness.state().settings_rect.unwrap();
+        assert!(
+            (panel.width() - SETTINGS_MIN_WIDTH).abs() <= 1.0,
+            "{mode:?}: the panel opens at {} points",
+            panel.width()
+        );
+        assert_settings_fit(&window, &format!("{mode:?}"));
+        window
+            .harness
+            .snapshot(format!("settings_narrowest_{mode:?}").to_lowercase());
+        snapshots.extend_harness(&mut window.harness);
+    }
+}
+
+#[test]
+fn f1_question_mark_and_h_toggle_the_help_and_esc_closes_it() {
+    let mut window = window_showing([800.0, 600.0], &sized_start(256, 256));
+    let shown = |window: &Window| {
+        window
+            .harness
+            .query_by_label_contains("orbit about the focal point")
+            .is_some()
+    };
+    assert!(!shown(&window));
+    window.harness.key_press(egui::Key::F1);
+    window.settle();
+    assert!(shown(&window), "F1 opens the help");
+    window.harness.snapshot("help_overlay");
+    window.harness.key_press(egui::Key::Escape);
+    window.settle();
+    assert!(!shown(&window), "Esc closes it");
+    for key in [egui::Key::Questionmark, egui::Key::H] {
+        window.harness.key_press(key);
+        window.settle();
+        assert!(shown(&window), "{key:?} opens it");
+        window.harness.key_press(key);
+        window.settle();
+        assert!(!shown(&window), "{key:?} closes it");
+    }
+    assert_eq!(window.last_change_sent(), None, "help keys steer nothing");
+}
+
+#[test]
+fn the_dataset_line_says_the_basis_once() {
+    let facts = |description: &str| protocol::DatasetFacts {
+        description: description.into(),
+        basis: "linear".into(),
+        storage: "regular".into(),
+        level: 6,
+        points: 2561,
+        value_range: [0.0, 1.25],
+        histogram: vec![],
+    };
+    assert_eq!(
+        dataset_line(&facts(
+            "blobs on a regular level-6 sparse grid (linear basis)"
+        )),
+        "blobs on a regular level-6 sparse grid (linear basis) (2561 points, values 0 to 1.2500)"
+    );
+    assert_eq!(
+        dataset_line(&facts("grid file /data/x.sgrid")),
+        "grid file /data/x.sgrid (linear basis, regular, level 6, 2561 points, values 0 to 1.2500)"
+    );
+}
+
+/// The per-rank strip names each rank, and hovering a bar names its rays
+/// and its share of the frame's.
+#[test]
+fn the_rank_strip_labels_its_bars_and_hovering_one_names_its_share() {
+    let mut window = window_of_size([800.0, 600.0]);
+    let start = sized_start(256, 256);
+    window.connect();
+    window.send(NetEvent::Message(Message::FrameStart(start.clone())));
+    window.deliver_of(&start, 0.5);
+    window.settle();
+    let timing = window.harness.get_by_label_contains("1.25 M rays/s").rect();
+    window.harness.snapshot("rank_strip");
+    // The strip is the row below the timing; rank 2 is its right half.
+    let spacing = window.harness.ctx.global_style().spacing.item_spacing.y;
+    let strip_middle = timing.bottom() + spacing + 8.0;
+    window
+        .harness
+        .hover_at(egui::pos2(0.75 * 800.0, strip_middle));
+    window.harness.run_steps(4);
+    // Half of each rank's 32768 rays of a 256² frame over 2 ranks.
+    window
+        .harness
+        .get_by_label("rank 2: 16384 of 32768 rays (50.0% of the frame's rays)");
 }
