@@ -146,7 +146,7 @@ fn measure(side: u32, rays_per_second: f64, settings: bool) -> Vec<Duration> {
 
 fn main() {
     println!("side  rays/s     settings  frames  median ms  p99 ms  max ms");
-    for side in [256, 512, 1024] {
+    for side in [256, 512, 1024, 2048] {
         for (rays_per_second, settings) in [(1e6, false), (4e6, false), (1e6, true), (4e6, true)] {
             let mut times = measure(side, rays_per_second, settings);
             times.sort();
