@@ -11,17 +11,23 @@ use std::time::{Duration, Instant};
 /// Runs `script` under `xvfb-run` with `$VIEWER` set to the viewer command
 /// line for `job`, bounded by `timeout -k`.
 fn under_xvfb(job: &Job, viewer_flags: &str, script: &str) -> Output {
-    let viewer = format!(
+    xvfb_in(&job.dir, &viewer_command(job, viewer_flags), script)
+}
+
+/// The viewer's command line for a window on `job`.
+fn viewer_command(job: &Job, viewer_flags: &str) -> String {
+    format!(
         "{} --connect {} --token-file {} {viewer_flags}",
         bin("viewer").display(),
         job.address,
         job.token_file.display()
-    );
-    xvfb_in(&job.dir, &viewer, script)
+    )
 }
 
 /// Runs `script` under `xvfb-run` with `$VIEWER` set to `viewer`, with
-/// its runtime folder in `dir`, bounded by `timeout -k`.
+/// its runtime folder in `dir`, bounded by `timeout -k`. The screen is
+/// the 1280 x 800 the window's default size is made for; there is no
+/// window manager, so the window sits at the screen's top-left corner.
 fn xvfb_in(dir: &std::path::Path, viewer: &str, script: &str) -> Output {
     let runtime_dir = dir.join("xdg");
     std::fs::create_dir_all(&runtime_dir).unwrap();
@@ -38,7 +44,7 @@ fn xvfb_in(dir: &std::path::Path, viewer: &str, script: &str) -> Output {
             "xvfb-run",
             "-a",
             "-s",
-            "-screen 0 760x700x24",
+            "-screen 0 1280x800x24",
             "bash",
             "-c",
             script,
@@ -165,15 +171,16 @@ fn a_volume_opened_with_no_scene_shows_its_data_and_a_reachable_transfer_functio
 
 /// The window's own screenshot of the completed frame (`viewer
 /// --screenshot-when-done`, eframe reading back what it drew) against the
-/// frame the headless viewer receives from the same job: every frame pixel,
-/// sampled at its centre on screen, is the streamed pixel.
+/// frame the headless viewer receives from the same job: the window
+/// magnifies the 256² frame to fit, with linear filtering, so every screen
+/// pixel of the image is the streamed frame sampled bilinearly there.
 #[test]
-fn the_window_shows_exactly_the_streamed_frame() {
+fn the_window_shows_the_streamed_frame_scaled_with_linear_filtering() {
     let mut job = Job::start(&JobSpec::default()).unwrap();
     let shot = job.dir.join("shot.png");
     let stdout =
         window_until_it_closes(&job, &format!("--screenshot-when-done {}", shot.display()));
-    let [x, y, width, height, pixels_per_point] = screenshot_geometry(&stdout, &shot);
+    let geometry = screenshot_geometry(&stdout, &shot);
     let streamed_png = job.dir.join("streamed.png");
     let headless = sparsecast_tests::headless(&job, &[], &streamed_png).unwrap();
     assert!(
@@ -184,29 +191,87 @@ fn the_window_shows_exactly_the_streamed_frame() {
     assert!(job.stop().unwrap().success(), "{}", job.stderr());
     let screen = sparsecast_tests::read_png(&shot).unwrap();
     let frame = sparsecast_tests::read_png(&streamed_png).unwrap();
+    let [_, _, width, _, pixels_per_point] = geometry;
+    let scale = width * pixels_per_point / frame.width as f64;
+    assert!(scale > 1.5, "the 256² frame is magnified to fit: {scale}");
+    let worst = worst_difference(&screen, geometry, &frame);
+    println!(
+        "worst difference {worst} against the bilinear frame at {scale:.3}x; geometry {geometry:?}"
+    );
+    assert!(
+        worst <= LINEAR_FILTER_TOLERANCE,
+        "a pixel on screen differs by {worst} from the streamed frame sampled bilinearly"
+    );
+}
+
+/// How far, in 8-bit steps, a linearly filtered screen pixel may be from
+/// [`bilinear`]'s: the GPU's filter weights have 8 fractional bits
+/// (llvmpipe, like most GPUs), so a weight is off by up to 1/512, which at
+/// an edge between black and white is 0.5 step, plus one step of rounding
+/// in each of the two sRGB conversions (decoding the texel, encoding the
+/// blend).
+const LINEAR_FILTER_TOLERANCE: u8 = 3;
+
+/// The largest channel difference between the screen's image area
+/// (`geometry` as the screenshot line gives it) and `frame` sampled
+/// bilinearly at each screen pixel's centre.
+fn worst_difference(
+    screen: &sparsecast_tests::Image,
+    [x, y, width, height, pixels_per_point]: [f64; 5],
+    frame: &sparsecast_tests::Image,
+) -> u8 {
+    let (left, top) = (x * pixels_per_point, y * pixels_per_point);
+    let (columns, rows) = (width * pixels_per_point, height * pixels_per_point);
     let mut worst = 0u8;
-    for v in 0..frame.height {
-        for u in 0..frame.width {
-            let sx = (x + (u as f64 + 0.5) * width / frame.width as f64) * pixels_per_point;
-            let sy = (y + (v as f64 + 0.5) * height / frame.height as f64) * pixels_per_point;
-            fn at(image: &sparsecast_tests::Image, px: u32, py: u32) -> &[u8] {
-                let i = ((py * image.width + px) * 4) as usize;
-                &image.rgba[i..i + 3]
-            }
-            let on_screen = at(&screen, sx as u32, sy as u32);
-            let streamed = at(&frame, u, v);
-            for (a, b) in on_screen.iter().zip(streamed) {
-                worst = worst.max(a.abs_diff(*b));
+    for py in top.round() as u32..(top + rows).round() as u32 {
+        for px in left.round() as u32..(left + columns).round() as u32 {
+            // The pixel's centre in texel units (texel u spans [u, u + 1]).
+            let u = (px as f64 + 0.5 - left) / columns * frame.width as f64;
+            let v = (py as f64 + 0.5 - top) / rows * frame.height as f64;
+            let expected = bilinear(frame, u, v);
+            let i = ((py * screen.width + px) * 4) as usize;
+            for (a, b) in screen.rgba[i..i + 3].iter().zip(expected) {
+                worst = worst.max(a.abs_diff(b));
             }
         }
     }
-    println!("worst difference {worst}; image at {x} {y} size {width} {height}, {pixels_per_point} px/pt; screenshot {}x{}", screen.width, screen.height);
-    // The texture is sampled nearest, at texel centres: the same 8-bit
-    // values, up to one step of rounding in the sRGB round trip.
-    assert!(
-        worst <= 1,
-        "a pixel on screen differs by {worst} from the streamed one"
-    );
+    worst
+}
+
+/// `image` sampled at `(u, v)` (texel units) as a GPU's linear filter
+/// samples an sRGB texture: the four nearest texel centres, clamped at the
+/// edges, blended in linear light (the GPU decodes sRGB before it filters)
+/// and encoded back to sRGB.
+fn bilinear(image: &sparsecast_tests::Image, u: f64, v: f64) -> [u8; 3] {
+    let decode = |c: u8| {
+        let c = c as f64 / 255.0;
+        if c <= 0.04045 {
+            c / 12.92
+        } else {
+            ((c + 0.055) / 1.055).powf(2.4)
+        }
+    };
+    let encode = |l: f64| {
+        let c = if l <= 0.0031308 {
+            l * 12.92
+        } else {
+            1.055 * l.powf(1.0 / 2.4) - 0.055
+        };
+        (c * 255.0).round().clamp(0.0, 255.0) as u8
+    };
+    let (fu, fv) = (u - 0.5, v - 0.5);
+    let (u0, v0) = (fu.floor(), fv.floor());
+    let (tu, tv) = (fu - u0, fv - v0);
+    let texel = |a: f64, b: f64, channel: usize| {
+        let a = a.clamp(0.0, image.width as f64 - 1.0) as u32;
+        let b = b.clamp(0.0, image.height as f64 - 1.0) as u32;
+        decode(image.rgba[((b * image.width + a) * 4) as usize + channel])
+    };
+    std::array::from_fn(|c| {
+        let top = texel(u0, v0, c) * (1.0 - tu) + texel(u0 + 1.0, v0, c) * tu;
+        let bottom = texel(u0, v0 + 1.0, c) * (1.0 - tu) + texel(u0 + 1.0, v0 + 1.0, c) * tu;
+        encode(top * (1.0 - tv) + bottom * tv)
+    })
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -220,12 +285,13 @@ async fn dragging_in_the_window_orbits_the_camera_and_restarts_the_frame() {
             break start;
         }
     };
-    // Press in the image (the window's top-left is the screen's), drag 60
-    // points to the right in steps, release; pauses let the window see the
-    // pointer at rest before and after the press, as a person's hand would.
+    // Press in the image (the window's top-left is the screen's; the
+    // image is centred below the status and tools), drag 60 points to the
+    // right in steps, release; pauses let the window see the pointer at
+    // rest before and after the press, as a person's hand would.
     let drag =
-        "$VIEWER & sleep 3; xdotool mousemove 300 300; sleep 0.3; xdotool mousedown 1; sleep 0.3; \
-                for x in 310 320 330 340 350 360; do xdotool mousemove $x 300; sleep 0.1; done; \
+        "$VIEWER & sleep 3; xdotool mousemove 600 430; sleep 0.3; xdotool mousedown 1; sleep 0.3; \
+                for x in 610 620 630 640 650 660; do xdotool mousemove $x 430; sleep 0.1; done; \
                 sleep 0.3; xdotool mouseup 1; sleep 1; kill %1; wait";
     // Blocking is fine here: the observer is not read meanwhile, and the
     // relay holds what it has not sent (the test reads it afterwards).
@@ -319,4 +385,157 @@ fn the_window_does_not_retry_a_wrong_token() {
         1,
         "{log}"
     );
+}
+
+/// The window resized from 800 x 600 to 1280 x 800 (xdotool, as a window
+/// manager would): each size, once it settles, restarts the frame at the
+/// image area's size (the observer sees the view changes), and the window
+/// shows the new complete frame 1:1, the frame a headless viewer fetches.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_resized_window_restarts_the_frame_at_its_new_size_and_shows_it() {
+    let mut job = Job::start(&JobSpec::default()).unwrap();
+    let mut observer = viewer::client::connect(&job.address, &job.token(), Duration::from_secs(30))
+        .await
+        .unwrap();
+    let shots = job.dir.join("shots");
+    std::fs::create_dir_all(&shots).unwrap();
+    let (go, stop) = (job.dir.join("go"), job.dir.join("stop"));
+    let script = format!(
+        "$VIEWER & viewer=$!; \
+         window=$(xdotool search --sync --name '^sparsecast$' | head -1); \
+         xdotool windowsize $window 800 600; \
+         until [ -e {go} ]; do sleep 0.1; done; xdotool windowsize $window 1280 800; \
+         until [ -e {stop} ]; do sleep 0.1; done; kill $viewer; wait $viewer; true",
+        go = go.display(),
+        stop = stop.display()
+    );
+    let viewer = viewer_command(
+        &job,
+        &format!("--screenshot-every-frame {}", shots.display()),
+    );
+    let dir = job.dir.clone();
+    let window = std::thread::spawn(move || xvfb_in(&dir, &viewer, &script));
+
+    let deadline = Instant::now() + Duration::from_secs(90);
+    let mut next_start = async |what: &str| loop {
+        let left = deadline.saturating_duration_since(Instant::now());
+        match tokio::time::timeout(left, observer.reader.read_message()).await {
+            Ok(Ok(Some(Message::FrameStart(start)))) => return start,
+            Ok(Ok(Some(_))) => {}
+            other => panic!("no frame start {what} within 90 s: {other:?}"),
+        }
+    };
+    let first = next_start("at all").await;
+    let small = loop {
+        let start = next_start("for the 800 x 600 window").await;
+        if start.view.width <= 800 && start.view.width != first.view.width {
+            break start;
+        }
+    };
+    std::fs::write(&go, "").unwrap();
+    let large = loop {
+        let start = next_start("for the 1280 x 800 window").await;
+        if start.view.width > 800 {
+            break start;
+        }
+    };
+    // The image area is the window less the panels' margins, the status
+    // and the tools above it.
+    println!(
+        "first {}x{}, at 800x600 {}x{}, at 1280x800 {}x{}",
+        first.view.width,
+        first.view.height,
+        small.view.width,
+        small.view.height,
+        large.view.width,
+        large.view.height
+    );
+    for (start, [w, h]) in [(&small, [800, 600]), (&large, [1280, 800])] {
+        let view = start.view;
+        assert!(
+            (w - 40..=w).contains(&view.width) && (h - 300..h).contains(&view.height),
+            "{}x{} for a {w}x{h} window",
+            view.width,
+            view.height
+        );
+        assert_eq!(view.camera, first.view.camera, "a resize keeps the camera");
+    }
+    let shot = shots.join(format!("epoch-{}.png", large.epoch));
+    while !shot.exists() {
+        assert!(
+            Instant::now() < deadline,
+            "no screenshot of epoch {} within 90 s",
+            large.epoch
+        );
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+    // The screenshot line is printed once the file is written.
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    std::fs::write(&stop, "").unwrap();
+    let window = window.join().unwrap();
+    let stdout = String::from_utf8_lossy(&window.stdout).into_owned();
+    assert!(
+        window.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&window.stderr)
+    );
+    let streamed_png = job.dir.join("streamed.png");
+    let headless = sparsecast_tests::headless(&job, &[], &streamed_png).unwrap();
+    assert!(headless.status.success(), "{headless:?}");
+    assert!(job.stop().unwrap().success(), "{}", job.stderr());
+    let frame = sparsecast_tests::read_png(&streamed_png).unwrap();
+    assert_eq!(
+        (frame.width, frame.height),
+        (large.view.width, large.view.height),
+        "the headless viewer fetched the resized frame"
+    );
+    let geometry = screenshot_geometry(&stdout, &shot);
+    let [_, _, width, height, pixels_per_point] = geometry;
+    assert_eq!(
+        (
+            (width * pixels_per_point).round(),
+            (height * pixels_per_point).round()
+        ),
+        (frame.width as f64, frame.height as f64),
+        "the frame is drawn 1:1"
+    );
+    // 1:1, each screen pixel is its texel (the linear filter samples at
+    // texel centres): the same 8-bit values up to one step of rounding in
+    // the sRGB round trip.
+    let screen = sparsecast_tests::read_png(&shot).unwrap();
+    let worst = worst_difference(&screen, geometry, &frame);
+    println!("worst difference {worst}; geometry {geometry:?}");
+    assert!(
+        worst <= 1,
+        "a pixel on screen differs by {worst} from the streamed one"
+    );
+}
+
+/// `--screenshot-every-frame` with a folder that is not one (missing, or
+/// a file): a clear error naming it, before any window or connection.
+#[test]
+fn the_window_refuses_a_screenshot_folder_that_is_not_one() {
+    let scratch = sparsecast_tests::Scratch::new();
+    let file = scratch.path("a-file");
+    std::fs::write(&file, "").unwrap();
+    for folder in [scratch.path("missing"), file] {
+        let output = Command::new("timeout")
+            .args(["-k", "5", "20"])
+            .arg(bin("viewer"))
+            .args(["--connect", "127.0.0.1:9", "--token", "t"])
+            .arg("--screenshot-every-frame")
+            .arg(&folder)
+            .env_remove("DISPLAY")
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(1), "{stderr}");
+        assert!(
+            stderr.contains(&format!(
+                "--screenshot-every-frame {}: not a folder",
+                folder.display()
+            )),
+            "{stderr}"
+        );
+    }
 }

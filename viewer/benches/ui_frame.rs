@@ -73,6 +73,7 @@ fn measure(side: u32, rays_per_second: f64, settings: bool) -> Vec<Duration> {
         token: String::new(),
         exit_when_done: false,
         screenshot_when_done: None,
+        screenshot_every_frame: None,
     };
     let app = ViewerApp::new(event_rx, view_tx, &options);
     let mut harness = Harness::builder()

@@ -19,6 +19,10 @@ pub struct Options {
     /// Once a frame is complete and on screen: save a screenshot of the
     /// window here, print where the image is in it, and close.
     pub screenshot_when_done: Option<std::path::PathBuf>,
+    /// Once each frame is complete and on screen: save a screenshot of the
+    /// window as `epoch-N.png` in this folder, print where the image is in
+    /// it, and go on (for tests that steer the window meanwhile).
+    pub screenshot_every_frame: Option<std::path::PathBuf>,
 }
 
 /// What the network thread tells the UI (public so that tests and the UI
@@ -81,6 +85,9 @@ pub struct ViewerApp {
     wanted_sent: bool,
     exit_when_done: bool,
     screenshot_when_done: Option<std::path::PathBuf>,
+    screenshot_every_frame: Option<std::path::PathBuf>,
+    /// The epoch of the last screenshot `screenshot_every_frame` took.
+    last_screenshot_epoch: Option<u64>,
     /// Where the image was drawn last, in points (see [`Self::image_rect`]).
     image_rect: Option<egui::Rect>,
     /// The central panel's room for the image, in points.
@@ -142,6 +149,8 @@ impl ViewerApp {
             wanted_sent: true,
             exit_when_done: options.exit_when_done,
             screenshot_when_done: options.screenshot_when_done.clone(),
+            screenshot_every_frame: options.screenshot_every_frame.clone(),
+            last_screenshot_epoch: None,
             image_rect: None,
             image_area: None,
             settings_rect: None,
@@ -408,18 +417,21 @@ impl ViewerApp {
     }
 }
 
-/// Where a texture of `size` (texels) goes in `area`: scaled to fit,
-/// keeping its aspect, centred; its corners on whole physical pixels, so
-/// the image's edges are sharp and a test can tell which screen pixel
-/// shows which texel.
+/// Where a texture of `size` (texels) goes in `area` (points): scaled to
+/// fit, keeping its aspect, centred; its corners on whole physical pixels,
+/// so the image's edges are sharp and a test can tell which screen pixel
+/// shows which texel. A frame within a pixel of fitting (the size the
+/// window asked for, after rounding) is shown 1:1, not resampled.
 fn fit_centred(size: egui::Vec2, area: egui::Rect, pixels_per_point: f32) -> egui::Rect {
-    let scale = (area.width() / size.x).min(area.height() / size.y);
-    let fitted = egui::Rect::from_center_size(area.center(), size * scale);
-    let snap = |v: f32| (v * pixels_per_point).round() / pixels_per_point;
-    egui::Rect::from_min_max(
-        egui::pos2(snap(fitted.min.x), snap(fitted.min.y)),
-        egui::pos2(snap(fitted.max.x), snap(fitted.max.y)),
-    )
+    let room = area.size() * pixels_per_point;
+    let mut scale = (room.x / size.x).min(room.y / size.y);
+    if ((1.0 - scale) * size.x).abs() <= 1.0 && ((1.0 - scale) * size.y).abs() <= 1.0 {
+        scale = 1.0;
+    }
+    let pixels = (size * scale).round();
+    let centre = area.center() * pixels_per_point;
+    let min = (centre - pixels / 2.0).round();
+    egui::Rect::from_min_size(min, pixels) / pixels_per_point
 }
 
 impl ViewerApp {
@@ -589,20 +601,26 @@ impl ViewerApp {
         }
     }
 
-    /// `--screenshot-when-done`: once the complete frame's preview is the
-    /// texture on screen, ask for a screenshot; its callback writes it,
-    /// says where the image is, and closes the window.
+    /// `--screenshot-when-done` and `--screenshot-every-frame`: once the
+    /// complete frame's preview is the texture on screen, ask for a
+    /// screenshot; its callback writes it, says where the image is, and
+    /// (the first only) closes the window.
     fn screenshot_if_done(&mut self, ctx: &egui::Context) {
-        let complete = self
-            .reception
-            .frame
-            .as_ref()
-            .is_some_and(|f| f.is_complete());
+        let complete = self.reception.frame.as_ref().filter(|f| f.is_complete());
         let shown = !self.texture_stale && self.previews.as_ref().is_some_and(|w| !w.is_busy());
-        let (Some(rect), true, true) = (self.image_rect, complete, shown) else {
+        let (Some(rect), Some(frame), true) = (self.image_rect, complete, shown) else {
             return;
         };
-        let Some(path) = self.screenshot_when_done.take() else {
+        let epoch = frame.epoch();
+        let (path, close) = if let Some(path) = self.screenshot_when_done.take() {
+            (path, true)
+        } else if let Some(folder) = &self.screenshot_every_frame {
+            if self.last_screenshot_epoch == Some(epoch) {
+                return;
+            }
+            self.last_screenshot_epoch = Some(epoch);
+            (folder.join(format!("epoch-{epoch}.png")), false)
+        } else {
             return;
         };
         let pixels_per_point = ctx.pixels_per_point();
@@ -630,7 +648,9 @@ impl ViewerApp {
                 ),
                 Err(error) => eprintln!("viewer: {error}"),
             }
-            closer.send_viewport_cmd(egui::ViewportCommand::Close);
+            if close {
+                closer.send_viewport_cmd(egui::ViewportCommand::Close);
+            }
         });
         ctx.request_repaint();
     }

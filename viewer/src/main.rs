@@ -81,6 +81,11 @@ struct Args {
     /// window to this PNG, print where the image is in it, and close.
     #[arg(long)]
     screenshot_when_done: Option<PathBuf>,
+    /// Window: once each frame is complete and shown, save a screenshot of
+    /// the window as DIR/epoch-N.png, print where the image is in it, and
+    /// go on.
+    #[arg(long, value_name = "DIR")]
+    screenshot_every_frame: Option<PathBuf>,
 }
 
 fn main() {
@@ -129,6 +134,7 @@ fn run(mut args: Args) -> Result<()> {
             token,
             exit_when_done: args.exit_when_done,
             screenshot_when_done: args.screenshot_when_done,
+            screenshot_every_frame: args.screenshot_every_frame,
         });
     }
     if args.outputs.is_empty() {
@@ -171,6 +177,14 @@ fn run(mut args: Args) -> Result<()> {
 fn check_outputs(args: &Args) -> Result<()> {
     if !args.outputs.is_empty() && !args.headless {
         bail!("-o writes the frame headless: add --headless (a window saves with --screenshot-when-done)");
+    }
+    if let Some(folder) = &args.screenshot_every_frame {
+        if !folder.is_dir() {
+            bail!(
+                "--screenshot-every-frame {}: not a folder (the window writes epoch-N.png files into one)",
+                folder.display()
+            );
+        }
     }
     for path in &args.outputs {
         let extension = path

@@ -103,6 +103,7 @@ fn window_at(size: [f32; 2], pixels_per_point: f32) -> Window {
         token: "unused".into(),
         exit_when_done: false,
         screenshot_when_done: None,
+        screenshot_every_frame: None,
     };
     let app = ViewerApp::new(event_rx, view_tx, &options);
     let harness = Harness::builder()
