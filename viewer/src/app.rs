@@ -276,6 +276,9 @@ impl ViewerApp {
                 if self.render_ranks > 0 {
                     ui.label(format!("{} render ranks", self.render_ranks));
                 }
+                if let Some(clamped) = &self.follow.clamped {
+                    ui.colored_label(ui.visuals().warn_fg_color, clamped);
+                }
             });
             if let Some(facts) = &self.dataset {
                 ui.label(dataset_line(facts));
@@ -326,7 +329,9 @@ impl ViewerApp {
 
 /// How the frame's texture is sampled: linear both ways, so a magnified
 /// frame is smooth rather than blocks of texels (at texel centres it is
-/// still the streamed pixel) and a shrunken one averages its neighbours.
+/// still the streamed pixel); a shrunken one blends the four nearest
+/// texels (there are no mipmaps: one much larger than its area aliases, as
+/// with nearest sampling).
 const IMAGE_FILTER: egui::TextureOptions = egui::TextureOptions::LINEAR;
 
 /// Whether the rendered image size follows the window, and the window's
@@ -338,6 +343,8 @@ struct Follow {
     /// Send the image area's size with the next UI frame (following was
     /// just switched on).
     now: bool,
+    /// Why the size asked for is smaller than the area, if it is.
+    clamped: Option<String>,
 }
 
 impl Default for Follow {
@@ -346,6 +353,7 @@ impl Default for Follow {
             on: true,
             window: Default::default(),
             now: false,
+            clamped: None,
         }
     }
 }
@@ -396,14 +404,12 @@ impl ViewerApp {
             return;
         }
         let fitted = image_size(area.size().into(), ppp);
-        if fitted.clamped {
-            self.status = format!(
-                "image size clamped to {} x {} (the relay renders at most {} pixels)",
-                fitted.width,
-                fitted.height,
-                crate::viewport::MAX_PIXELS
-            );
-        }
+        self.follow.clamped = fitted.clamped.then(|| {
+            format!(
+                "image size clamped to {} x {}: the relay renders at most 4096² pixels",
+                fitted.width, fitted.height
+            )
+        });
         let same = self
             .steered_view()
             .is_some_and(|v| (v.width, v.height) == (fitted.width, fitted.height));

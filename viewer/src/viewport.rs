@@ -9,7 +9,7 @@
 /// throws away the frame's rays so far.
 pub const SETTLE: f64 = 0.3;
 
-/// The most pixels a frame may have: the relay's default `--max-pixels`
+/// The most pixels a frame may have, 4096²: the relay's default `--max-pixels`
 /// (`relay::budget`; the relay does not tell its viewers the value, so a
 /// relay started with less refuses a larger frame by name, which the
 /// status line shows).

@@ -944,3 +944,31 @@ fn the_rank_strip_labels_its_bars_and_hovering_one_names_its_share() {
         .harness
         .get_by_label("rank 2: 16384 of 32768 rays (50.0% of the frame's rays)");
 }
+
+/// An area of more pixels than the relay renders (about 5500² on a 4x
+/// display)
+/// asks for the most it renders, same aspect, and says so.
+#[test]
+fn a_followed_size_beyond_the_relays_limit_is_clamped_and_the_status_says_so() {
+    let mut window = showing(window_at([800.0, 600.0], 4.0), &sized_start(256, 256));
+    window.harness.set_size(egui::vec2(1400.0, 1400.0));
+    window.harness.run_steps(4);
+    let sent = window.last_view_sent().expect("a view change");
+    let pixels = sent.width as u64 * sent.height as u64;
+    assert!(
+        pixels <= crate::viewport::MAX_PIXELS,
+        "{} x {}",
+        sent.width,
+        sent.height
+    );
+    assert!(
+        pixels > crate::viewport::MAX_PIXELS * 99 / 100,
+        "{} x {}",
+        sent.width,
+        sent.height
+    );
+    window.harness.get_by_label_contains(&format!(
+        "image size clamped to {} x {}: the relay renders at most 4096² pixels",
+        sent.width, sent.height
+    ));
+}
