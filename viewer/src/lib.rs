@@ -6,8 +6,9 @@
 //! navigation ([`navigation`]), the window's frame status (`status`: progress,
 //! rays/s, time left, a bar per render rank), the preview worker that keeps
 //! reconstruction off the UI thread (`preview_worker`), the render settings
-//! panel (`settings`, with the transfer-function editor `transfer_editor`)
-//! and the two front ends ([`app`], [`headless`]). It speaks only `protocol` and never links
+//! panel (`settings`, with the transfer-function editor `transfer_editor`),
+//! the image size that follows the window ([`viewport`]), the help overlay
+//! (`help`) and the two front ends ([`app`], [`headless`]). It speaks only `protocol` and never links
 //! MPI: a workstation has none. With `--open` it starts a job on this
 //! machine by running the other programs ([`local_job`]), still without
 //! linking MPI.
