@@ -299,7 +299,8 @@ impl ViewerApp {
             // Resizable by the user only: its width does not follow the
             // rows, so the transfer function's plot does not move under
             // the pointer when a row below it changes. Every widget fits
-            // at the minimum width; a panel wider than the window scrolls.
+            // at the minimum width (tested); content taller or wider than
+            // the panel scrolls instead of being cut off.
             let panel = egui::Panel::right("settings")
                 .resizable(true)
                 .min_size(SETTINGS_MIN_WIDTH)
