@@ -798,19 +798,22 @@ fn the_followed_size_is_in_physical_pixels() {
     );
 }
 
-/// Every accessible widget that overlaps the settings panel lies, left to
-/// right, inside it (up and down the panel scrolls). Widgets are the
-/// accesskit nodes egui makes (labels, buttons, sliders, ...); a node that
-/// contains the whole panel is the window or a container, not a widget.
+/// Every accessible widget in the settings panel's column (the panel and
+/// below it, where its content scrolls to) lies, left to right, inside the
+/// panel. Widgets are the accesskit nodes egui makes (labels, buttons,
+/// sliders, ...); a node that contains the whole panel is the window or a
+/// container, not a widget.
 fn assert_settings_fit(window: &Window, tab: &str) {
     let panel = window.harness.state().settings_rect.expect("the panel");
+    let column = egui::Rect::from_min_max(panel.min, egui::pos2(panel.max.x, f32::INFINITY));
     let mut checked = 0;
+    let mut lowest = panel.top();
     for node in window.harness.query_all(by()) {
         let Some(bounds) = node.accesskit_node().bounding_box() else {
             continue;
         };
         let rect = node.rect();
-        let overlap = rect.intersect(panel);
+        let overlap = rect.intersect(column);
         let overlaps = overlap.width() > 0.5 && overlap.height() > 0.5;
         let contains_panel = rect.expand(0.5).contains_rect(panel);
         // The panel's own edge, which resizes it, straddles its border.
@@ -819,6 +822,7 @@ fn assert_settings_fit(window: &Window, tab: &str) {
             continue;
         }
         checked += 1;
+        lowest = lowest.max(rect.bottom());
         // Half a point for rounding to pixels.
         assert!(
             rect.left() >= panel.left() - 0.5 && rect.right() <= panel.right() + 0.5,
@@ -831,6 +835,16 @@ fn assert_settings_fit(window: &Window, tab: &str) {
     assert!(
         checked > 10,
         "{tab}: only {checked} widgets found in the panel"
+    );
+    // The last row is checked too, also where it is scrolled out of a
+    // 480-point window (volume, iso).
+    let last_row = window
+        .harness
+        .get_by_label("image size follows the window")
+        .rect();
+    assert!(
+        last_row.bottom() <= lowest,
+        "{tab}: the panel's last row at {last_row:?} was not checked (lowest {lowest})"
     );
 }
 
