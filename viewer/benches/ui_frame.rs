@@ -73,6 +73,7 @@ fn measure(side: u32, rays_per_second: f64, settings: bool) -> Vec<Duration> {
         token: String::new(),
         exit_when_done: false,
         screenshot_when_done: None,
+        screenshot_every_frame: None,
     };
     let app = ViewerApp::new(event_rx, view_tx, &options);
     let mut harness = Harness::builder()
@@ -146,7 +147,7 @@ fn measure(side: u32, rays_per_second: f64, settings: bool) -> Vec<Duration> {
 
 fn main() {
     println!("side  rays/s     settings  frames  median ms  p99 ms  max ms");
-    for side in [256, 512, 1024] {
+    for side in [256, 512, 1024, 2048] {
         for (rays_per_second, settings) in [(1e6, false), (4e6, false), (1e6, true), (4e6, true)] {
             let mut times = measure(side, rays_per_second, settings);
             times.sort();
