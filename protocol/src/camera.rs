@@ -3,6 +3,8 @@
 //! builds it too before it forwards a view, so that a view the relay accepts
 //! is one every rank can render: a rank that failed on it would end the job.
 
+pub mod projection;
+
 use crate::message::{Camera, View};
 use glam::DVec3;
 

@@ -16,6 +16,8 @@
 //! - [`rendering`]: how a frame is shaded (mode, transfer function,
 //!   iso-surfaces, tolerances) as data, and the checks that keep a bad
 //!   setting from reaching a render rank.
+//! - [`scene_file`]: the scene file's format (TOML in practice), which
+//!   the renderer and the relay read and the viewer writes and reads.
 //! - [`connection`] (feature `tokio`): reading and writing frames on a stream.
 //! - [`relay_checks`]: what a viewer checks of every message a relay sends
 //!   before it allocates or indexes by it.
@@ -38,10 +40,11 @@ pub mod order;
 pub mod preview;
 pub mod relay_checks;
 pub mod rendering;
+pub mod scene_file;
 
 pub use frame::{decode_body, encode_body, encode_frame, ProtocolError, MAGIC, MAX_FRAME_LEN};
 pub use message::*;
 pub use rendering::Rendering;
 
 /// Bumped on every incompatible change of the wire format.
-pub const PROTOCOL_VERSION: u32 = 8;
+pub const PROTOCOL_VERSION: u32 = 9;

@@ -171,6 +171,14 @@ pub struct DatasetFacts {
     /// bins). What the viewer draws its transfer function over.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub histogram: Vec<u64>,
+    /// Where the data's unit cube lies in the world (what the viewer draws
+    /// the box outline of).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub world_box: Option<crate::scene_file::WorldBox>,
+    /// The data as the render ranks resolved them (a grid file's path made
+    /// absolute): what a saved view names so that it renders the same.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub source: Option<crate::scene_file::DataSource>,
 }
 
 /// The histogram's lattice: the cell centres of a 32³ lattice over the unit

@@ -14,6 +14,7 @@
 
 use crate::message::{FrameDone, FrameStart, PixelBatch, PixelFormat, Progress, Welcome};
 use crate::order::{Selector, Slots};
+use crate::scene_file::DataSource;
 use crate::PROTOCOL_VERSION;
 
 /// Most render ranks a frame may have: more than any job runs, few enough
@@ -60,8 +61,58 @@ pub fn check_welcome(welcome: &Welcome) -> Result<(), String> {
                 "welcome: dataset.value_range [{low}, {high}] is not a finite range from low to high"
             ));
         }
+        if let Some(world) = &facts.world_box {
+            world.validate().map_err(|e| format!("welcome: dataset.{e}"))?;
+        }
+        if let Some(source) = &facts.source {
+            check_source(source)?;
+        }
     }
     Ok(())
+}
+
+/// Longest function or basis name in a welcome's data source, in bytes.
+pub const MAX_NAME_LEN: usize = 64;
+
+/// Longest grid file path in a welcome's data source, in bytes.
+pub const MAX_PATH_LEN: usize = 4096;
+
+/// A data source is one a scene file can name: a function and its level
+/// (and maybe a basis), or an absolute grid file path alone; names and the
+/// path bounded, since a viewer writes them into files and its status.
+fn check_source(source: &DataSource) -> Result<(), String> {
+    let names = [("function", &source.function), ("basis", &source.basis)];
+    for (field, name) in names {
+        if let Some(name) = name {
+            if name.len() > MAX_NAME_LEN || name.chars().any(char::is_control) {
+                return Err(format!(
+                    "welcome: dataset.source.{field} is longer than {MAX_NAME_LEN} bytes or holds control characters"
+                ));
+            }
+        }
+    }
+    match (&source.function, source.level, &source.dataset) {
+        (Some(_), Some(_), None) => Ok(()),
+        (None, None, Some(path)) if source.basis.is_none() => {
+            let bytes = path.as_os_str().len();
+            if bytes > MAX_PATH_LEN {
+                return Err(format!(
+                    "welcome: dataset.source.dataset is {bytes} bytes long, more than {MAX_PATH_LEN}"
+                ));
+            }
+            if !path.is_absolute() {
+                return Err(format!(
+                    "welcome: dataset.source.dataset {:?} is not an absolute path",
+                    crate::frame::truncated(&path.to_string_lossy(), 160)
+                ));
+            }
+            Ok(())
+        }
+        _ => Err(
+            "welcome: dataset.source names neither a function with its level nor a grid file alone"
+                .into(),
+        ),
+    }
 }
 
 /// Why a frame start cannot be assembled, naming the field: checked before

@@ -42,32 +42,23 @@ impl Ray {
 }
 
 /// The axis-aligned box in world coordinates that the dataset's unit cube
-/// maps to (default: the unit cube itself). World lengths are what X-ray
-/// integrals, sample steps and densities are measured in.
-#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct WorldBox {
-    pub min: [f64; 3],
-    pub max: [f64; 3],
-}
+/// maps to: protocol's, since scene files and the viewer name it too.
+pub use protocol::scene_file::WorldBox;
 
-impl Default for WorldBox {
-    fn default() -> Self {
-        Self {
-            min: [0.0; 3],
-            max: [1.0; 3],
-        }
-    }
-}
-
-impl WorldBox {
-    fn size(&self) -> DVec3 {
-        DVec3::from_array(self.max) - DVec3::from_array(self.min)
-    }
-
+/// How rays and gradients move between the world and the grid's unit cube
+/// that a [`WorldBox`] places in it.
+pub trait GridCoordinates {
     /// A world ray in the grid's unit-cube coordinates, with the same
     /// parameter (world distance): `x_grid(s) = (x_world(s) - min) / size`.
-    pub fn to_grid(&self, ray: &Ray) -> Ray {
+    fn to_grid(&self, ray: &Ray) -> Ray;
+    /// A gradient in grid coordinates as a world gradient (chain rule).
+    fn gradient_to_world(&self, gradient: [f64; 3]) -> DVec3;
+    /// A grid-coordinate direction back in world coordinates.
+    fn direction_to_world(&self, direction: DVec3) -> DVec3;
+}
+
+impl GridCoordinates for WorldBox {
+    fn to_grid(&self, ray: &Ray) -> Ray {
         let size = self.size();
         Ray {
             origin: (ray.origin - DVec3::from_array(self.min)) / size,
@@ -75,26 +66,12 @@ impl WorldBox {
         }
     }
 
-    /// A gradient in grid coordinates as a world gradient (chain rule).
-    pub fn gradient_to_world(&self, gradient: [f64; 3]) -> DVec3 {
+    fn gradient_to_world(&self, gradient: [f64; 3]) -> DVec3 {
         DVec3::from_array(gradient) / self.size()
     }
 
-    /// A grid-coordinate direction back in world coordinates.
-    pub fn direction_to_world(&self, direction: DVec3) -> DVec3 {
+    fn direction_to_world(&self, direction: DVec3) -> DVec3 {
         direction * self.size()
-    }
-
-    pub fn validate(&self) -> Result<(), String> {
-        let ordered = (0..3).all(|j| self.min[j] < self.max[j]);
-        let finite = self.min.iter().chain(&self.max).all(|c| c.is_finite());
-        if !(ordered && finite) {
-            return Err(format!(
-                "world_box must have finite min < max in every axis, got min {:?}, max {:?}",
-                self.min, self.max
-            ));
-        }
-        Ok(())
     }
 }
 
@@ -128,9 +105,16 @@ impl CameraRays {
         })
     }
 
+    /// The ray through the centre of pixel `(x, y)`.
     pub fn ray(&self, x: u32, y: u32) -> Ray {
-        let u = 2.0 * (x as f64 + 0.5) / self.width - 1.0;
-        let v = 1.0 - 2.0 * (y as f64 + 0.5) / self.height;
+        self.ray_at(x as f64 + 0.5, y as f64 + 0.5)
+    }
+
+    /// The ray through image position `(px, py)`, in pixels from the
+    /// top-left corner (`protocol::camera::projection` inverts this).
+    pub fn ray_at(&self, px: f64, py: f64) -> Ray {
+        let u = 2.0 * px / self.width - 1.0;
+        let v = 1.0 - 2.0 * py / self.height;
         let across = u * self.right + v * self.up;
         if self.orthographic {
             Ray {
@@ -261,5 +245,56 @@ mod tests {
         assert!(CameraRays::new(&up_parallel)
             .unwrap_err()
             .contains("parallel"));
+    }
+
+    /// The viewer draws the box outline with protocol's projection: a
+    /// corner projected to an image position lies on this renderer's ray
+    /// through that position, to 1e-9 of the box's diagonal, for pinhole
+    /// and orthographic cameras all around (and inside) a stretched box.
+    #[test]
+    fn a_projected_world_point_lies_on_the_ray_through_its_image_position() {
+        use protocol::camera::projection::Projection;
+        let world = WorldBox {
+            min: [-2.0, 0.5, 10.0],
+            max: [3.0, 1.5, 12.5],
+        };
+        let diagonal = world.size().length();
+        let centre = (DVec3::from_array(world.min) + DVec3::from_array(world.max)) / 2.0;
+        let mut worst = 0.0f64;
+        let mut checked = 0;
+        for k in 0..200 {
+            // Directions spread over the sphere (a golden-angle spiral),
+            // distances from inside the box to far outside it.
+            let z = 1.0 - 2.0 * (k as f64 + 0.5) / 200.0;
+            let angle = k as f64 * 2.399963229728653;
+            let r = (1.0 - z * z).sqrt();
+            let direction = DVec3::new(r * angle.cos(), z, r * angle.sin());
+            let distance = [0.3, 2.0, 9.0, 40.0][k % 4] * diagonal;
+            let mut view = view((centre + distance * direction).to_array());
+            view.camera.target = (centre + DVec3::new(0.1, -0.05, 0.2)).to_array();
+            (view.width, view.height) = (317, 129);
+            if k % 3 == 0 {
+                view.camera.orthographic_height = Some(1.7 * diagonal);
+            }
+            if view.validate().is_err() {
+                continue; // up parallel to the view: refused anyway
+            }
+            let rays = CameraRays::new(&view).unwrap();
+            let projection = Projection::new(&view).unwrap();
+            for corner in world.corners() {
+                let Some(image) = projection.project(corner) else {
+                    continue; // behind the eye: no ray reaches it
+                };
+                let ray = rays.ray_at(image.x, image.y);
+                let offset = corner - ray.origin;
+                let off_ray = (offset - offset.dot(ray.direction) * ray.direction).length();
+                assert!(offset.dot(ray.direction) >= 0.0, "the corner is behind the ray");
+                worst = worst.max(off_ray / diagonal);
+                checked += 1;
+            }
+        }
+        println!("worst {worst:e} box diagonals over {checked} corners");
+        assert!(checked > 1000, "{checked}");
+        assert!(worst < 1e-9, "a corner is {worst} box diagonals off its ray");
     }
 }

@@ -73,6 +73,13 @@ struct RenderArgs {
     /// Worker threads (default: every core).
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=1024))]
     threads: Option<u32>,
+    /// Override the scene's image width (a saved view at poster size; the
+    /// vertical field of view stays, so the width shows more or less).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=protocol::View::MAX_SIDE as i64))]
+    width: Option<u32>,
+    /// Override the scene's image height.
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=protocol::View::MAX_SIDE as i64))]
+    height: Option<u32>,
     /// The largest error of a displayed 8-bit channel the renderer may
     /// make, in 8-bit steps, 0 to 255 (default: the scene's, 0.5 unless it
     /// says otherwise); 0 turns it off. The scene's data-units tolerance
@@ -235,6 +242,8 @@ fn render(args: &RenderArgs) -> Result<()> {
     if let Some(steps) = args.display_tolerance {
         scene.display_tolerance = steps;
     }
+    scene.view.width = args.width.unwrap_or(scene.view.width);
+    scene.view.height = args.height.unwrap_or(scene.view.height);
     let threads = args
         .threads
         .map_or_else(render_node::render::default_threads, |t| t as usize);

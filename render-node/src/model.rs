@@ -45,6 +45,9 @@ impl Model {
             points: self.grid.num_points() as u64,
             value_range,
             histogram: histogram(&lattice_values(&self.grid), value_range),
+            // Known to the scene, not the grid (see `rank::run`).
+            world_box: None,
+            source: None,
         }
     }
 

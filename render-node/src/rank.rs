@@ -100,7 +100,11 @@ pub fn run(job: &Job, scene: &Scene, options: RankOptions) -> Result<()> {
         job.send_scene_info(&SceneInfo {
             view: scene.view,
             rendering: rendering.clone(),
-            dataset: model.facts(scene.description()),
+            dataset: protocol::DatasetFacts {
+                world_box: Some(scene.world_box),
+                source: Some(scene.data_source()),
+                ..model.facts(scene.description())
+            },
             world_box: [scene.world_box.min, scene.world_box.max],
         });
     }

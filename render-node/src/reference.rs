@@ -22,7 +22,7 @@
 //! of the finest cell, and is meant for measuring errors
 //! (`render-node accuracy`), not for rendering.
 
-use crate::camera::Ray;
+use crate::camera::{GridCoordinates, Ray};
 use crate::model::Model;
 use crate::shading::Mode;
 use sparse_grid::Grid;

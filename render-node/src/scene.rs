@@ -85,10 +85,6 @@ impl Default for Scene {
     }
 }
 
-fn default_display_tolerance() -> f64 {
-    protocol::rendering::DEFAULT_DISPLAY_TOLERANCE
-}
-
 impl Scene {
     /// Parses a scene (TOML, as in `scenes/`), relative paths against the
     /// working directory; empty input is the built-in default scene.
@@ -161,7 +157,7 @@ impl Scene {
             },
             shading: Shading::default(),
             tolerance: 0.0,
-            display_tolerance: default_display_tolerance(),
+            display_tolerance: protocol::rendering::DEFAULT_DISPLAY_TOLERANCE,
             world_box: WorldBox::default(),
             loaded: LoadedGrid::default(),
         };
@@ -311,6 +307,21 @@ impl Scene {
                 let grid = RegularGrid::sample(self.basis()?, level, f, |_, _| {})?;
                 Ok((grid.into(), None))
             }
+        }
+    }
+
+    /// Where the data come from, as a scene file names them, with a grid
+    /// file's path made absolute (against the working directory): what a
+    /// viewer's saved view names, so that it renders the same data.
+    pub fn data_source(&self) -> protocol::scene_file::DataSource {
+        protocol::scene_file::DataSource {
+            function: self.function.clone(),
+            level: self.level,
+            basis: self.basis.clone(),
+            dataset: self
+                .dataset
+                .as_deref()
+                .map(|path| std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf())),
         }
     }
 

@@ -61,6 +61,16 @@ fn samples() -> Vec<Message> {
                 points: 2561,
                 value_range: [-0.5, 1.25],
                 histogram: vec![3, 0, 7],
+                world_box: Some(crate::scene_file::WorldBox {
+                    min: [-1.0, 0.0, 0.0],
+                    max: [1.0, 2.0, 0.5],
+                }),
+                source: Some(crate::scene_file::DataSource {
+                    function: Some("blobs".into()),
+                    level: Some(6),
+                    basis: Some("linear".into()),
+                    dataset: None,
+                }),
             }),
         }),
         Message::ViewChange(ViewChange {

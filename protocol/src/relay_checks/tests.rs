@@ -2,6 +2,7 @@
 
 use super::*;
 use crate::message::{Camera, DatasetFacts, View};
+use crate::scene_file::{DataSource, WorldBox};
 use crate::Rendering;
 
 fn welcome() -> Welcome {
@@ -371,4 +372,76 @@ fn a_frame_done_must_count_the_frames_pixels() {
         done(u64::MAX),
         &["frame done: pixels 18446744073709551615 but the frame has 45"],
     );
+}
+
+/// A welcome whose dataset carries a world box and a data source.
+fn welcome_with(world_box: Option<WorldBox>, source: Option<DataSource>) -> Welcome {
+    let mut welcome = welcome();
+    let facts = welcome.dataset.as_mut().unwrap();
+    (facts.world_box, facts.source) = (world_box, source);
+    welcome
+}
+
+fn function(name: &str, level: Option<u32>) -> DataSource {
+    DataSource {
+        function: Some(name.into()),
+        level,
+        basis: Some("linearBoundary".into()),
+        dataset: None,
+    }
+}
+
+fn file(path: &str) -> DataSource {
+    DataSource {
+        dataset: Some(path.into()),
+        ..Default::default()
+    }
+}
+
+#[test]
+fn a_welcome_world_box_and_data_source_are_checked_by_field() {
+    let unit = Some(WorldBox::default());
+    for sound in [
+        welcome_with(unit, Some(function("blobs", Some(6)))),
+        welcome_with(unit, Some(file("/data/head.sgrid"))),
+        welcome_with(None, None),
+    ] {
+        assert_eq!(check_welcome(&sound), Ok(()));
+    }
+    let flat = WorldBox {
+        min: [0.0; 3],
+        max: [1.0, 0.0, 1.0],
+    };
+    let infinite = WorldBox {
+        min: [0.0; 3],
+        max: [f64::INFINITY, 1.0, 1.0],
+    };
+    for world in [flat, infinite] {
+        refused(
+            check_welcome,
+            welcome_with(Some(world), None),
+            &["welcome: dataset.world_box", "finite min < max"],
+        );
+    }
+    let long_path = format!("/{}", "a".repeat(MAX_PATH_LEN));
+    let control = DataSource {
+        function: Some("blobs\n".into()),
+        ..function("blobs", Some(6))
+    };
+    let both = DataSource {
+        dataset: Some("/data/head.sgrid".into()),
+        ..function("blobs", Some(6))
+    };
+    let cases = [
+        (function("blobs", None), "neither a function with its level"),
+        (DataSource::default(), "neither"),
+        (both, "neither"),
+        (function(&"f".repeat(100), Some(3)), "source.function is longer"),
+        (control, "source.function is longer than 64 bytes or holds control"),
+        (file("relative/head.sgrid"), "not an absolute path"),
+        (file(&long_path), "source.dataset is 4097 bytes long"),
+    ];
+    for (source, needle) in cases {
+        refused(check_welcome, welcome_with(unit, Some(source)), &[needle]);
+    }
 }

@@ -11,7 +11,7 @@
 
 use super::composite::Compositor;
 use super::{IsoSurface, Method, Samples, Shading, Traced};
-use crate::camera::Ray;
+use crate::camera::{GridCoordinates, Ray};
 use crate::model::Model;
 use sparse_grid::{Crossing, LevelCrossings};
 

@@ -21,7 +21,7 @@ mod volume;
 
 pub use protocol::rendering::{transfer, ControlPoint, IsoSurface, Method, Mode, Shading};
 
-use crate::camera::Ray;
+use crate::camera::{GridCoordinates, Ray};
 use crate::model::Model;
 use protocol::PixelFormat;
 
