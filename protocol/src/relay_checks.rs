@@ -62,7 +62,9 @@ pub fn check_welcome(welcome: &Welcome) -> Result<(), String> {
             ));
         }
         if let Some(world) = &facts.world_box {
-            world.validate().map_err(|e| format!("welcome: dataset.{e}"))?;
+            world
+                .validate()
+                .map_err(|e| format!("welcome: dataset.{e}"))?;
         }
         if let Some(source) = &facts.source {
             check_source(source)?;

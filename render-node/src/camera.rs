@@ -288,13 +288,19 @@ mod tests {
                 let ray = rays.ray_at(image.x, image.y);
                 let offset = corner - ray.origin;
                 let off_ray = (offset - offset.dot(ray.direction) * ray.direction).length();
-                assert!(offset.dot(ray.direction) >= 0.0, "the corner is behind the ray");
+                assert!(
+                    offset.dot(ray.direction) >= 0.0,
+                    "the corner is behind the ray"
+                );
                 worst = worst.max(off_ray / diagonal);
                 checked += 1;
             }
         }
         println!("worst {worst:e} box diagonals over {checked} corners");
         assert!(checked > 1000, "{checked}");
-        assert!(worst < 1e-9, "a corner is {worst} box diagonals off its ray");
+        assert!(
+            worst < 1e-9,
+            "a corner is {worst} box diagonals off its ray"
+        );
     }
 }

@@ -87,6 +87,11 @@ pub struct ViewerApp {
     /// The relay sent a bad message: the connection is closed for good,
     /// the status says why, and nothing more is taken from it.
     closed: bool,
+    /// Draw the world box's outline and the axes over the image.
+    context_overlay: bool,
+    /// The scene file "Save view" writes and "Open view" reads (empty: a
+    /// new name in the current directory).
+    view_path: String,
 }
 
 impl ViewerApp {
@@ -130,6 +135,8 @@ impl ViewerApp {
             settings: SettingsPanel::default(),
             settings_error: None,
             closed: false,
+            context_overlay: true,
+            view_path: String::new(),
         }
     }
 
@@ -284,6 +291,7 @@ impl ViewerApp {
                 .maintain_aspect_ratio(true);
             let response = ui.add(image.sense(egui::Sense::click_and_drag()));
             self.image_rect = Some(response.rect);
+            self.paint_context(ui, response.rect);
             self.steer(ui, &response);
         });
         self.shortcuts(&ctx);
@@ -405,6 +413,7 @@ impl ViewerApp {
     fn shortcuts(&mut self, ctx: &egui::Context) {
         use crate::navigation::{look_along, zoom, Axis};
         use egui::Key;
+        self.view_shortcuts(ctx);
         if ctx.egui_wants_keyboard_input() {
             return;
         }
@@ -531,20 +540,7 @@ impl ViewerApp {
                 }
             }
         });
-    }
-
-    /// Writes the frame on screen (received pixels, no fill) to the current
-    /// directory; the EXR holds the float pixels when the frame has them.
-    fn save(&self, extension: &str) -> String {
-        let Some(frame) = &self.reception.frame else {
-            return "nothing to save yet".into();
-        };
-        let path =
-            std::path::PathBuf::from(format!("sparsecast-epoch{}.{extension}", frame.epoch()));
-        match crate::headless::write_output(&path, frame) {
-            Ok(()) => format!("saved {}", path.display()),
-            Err(error) => format!("could not save: {error}"),
-        }
+        ui.horizontal(|ui| self.view_tools(ui));
     }
 }
 
@@ -647,3 +643,4 @@ fn network_thread(
 
 #[cfg(test)]
 mod tests;
+mod view_tools;

@@ -6,7 +6,9 @@
 //! navigation ([`navigation`]), the window's frame status (`status`: progress,
 //! rays/s, time left, a bar per render rank), the preview worker that keeps
 //! reconstruction off the UI thread (`preview_worker`), the render settings
-//! panel (`settings`, with the transfer-function editor `transfer_editor`)
+//! panel (`settings`, with the transfer-function editor `transfer_editor`),
+//! the box outline and axes drawn over a frame ([`overlay`]), saved and
+//! opened views as scene files and the names of saved files ([`view_file`]),
 //! and the two front ends ([`app`], [`headless`]). It speaks only `protocol` and never links
 //! MPI: a workstation has none. With `--open` it starts a job on this
 //! machine by running the other programs ([`local_job`]), still without
@@ -54,10 +56,12 @@ pub mod headless;
 pub mod latency;
 pub mod local_job;
 pub mod navigation;
+pub mod overlay;
 mod preview_worker;
 mod settings;
 mod status;
 mod transfer_editor;
+pub mod view_file;
 
 /// Where the token comes from: `--token`, `SPARSECAST_TOKEN`, or a file.
 pub fn resolve_token(

@@ -436,8 +436,14 @@ fn a_welcome_world_box_and_data_source_are_checked_by_field() {
         (function("blobs", None), "neither a function with its level"),
         (DataSource::default(), "neither"),
         (both, "neither"),
-        (function(&"f".repeat(100), Some(3)), "source.function is longer"),
-        (control, "source.function is longer than 64 bytes or holds control"),
+        (
+            function(&"f".repeat(100), Some(3)),
+            "source.function is longer",
+        ),
+        (
+            control,
+            "source.function is longer than 64 bytes or holds control",
+        ),
         (file("relative/head.sgrid"), "not an absolute path"),
         (file(&long_path), "source.dataset is 4097 bytes long"),
     ];

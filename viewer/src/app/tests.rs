@@ -130,6 +130,7 @@ impl Window {
                 points: 2561,
                 value_range: [0.0, 1.25],
                 histogram,
+                ..Default::default()
             }),
         });
     }
@@ -628,4 +629,114 @@ fn the_network_thread_names_each_problem_and_connects_when_the_relay_is_back() {
         "{statuses:?}"
     );
     assert!(said("retrying in"), "{statuses:?}");
+}
+
+// Context overlay and saved views (`app/view_tools.rs`).
+
+/// A complete frame of an oblique view of a stretched world box, with the
+/// data source a relay names.
+fn context_window() -> (Window, FrameStart) {
+    let mut window = window();
+    let mut start = frame_start();
+    start.view.camera.eye = [2.6, 1.9, 2.4];
+    start.view.camera.target = [0.25, 0.5, 0.25];
+    window.send(NetEvent::Connected {
+        render_ranks: 2,
+        dataset: Some(protocol::DatasetFacts {
+            description: "test pattern".into(),
+            basis: "linear".into(),
+            storage: "regular".into(),
+            level: 6,
+            points: 2561,
+            value_range: [0.0, 1.25],
+            world_box: Some(protocol::scene_file::WorldBox {
+                min: [-0.25, 0.0, 0.0],
+                max: [0.75, 1.0, 0.5],
+            }),
+            source: Some(protocol::scene_file::DataSource {
+                function: Some("blobs".into()),
+                level: Some(6),
+                ..Default::default()
+            }),
+            ..Default::default()
+        }),
+    });
+    window.send(NetEvent::Message(Message::FrameStart(start.clone())));
+    window.complete_of(&start);
+    window.settle();
+    (window, start)
+}
+
+#[test]
+fn context_overlay() {
+    let (mut window, _) = context_window();
+    window.harness.snapshot("context_overlay");
+    // Toggled off, only the image is left; the texture is the same.
+    let texture = window.harness.state().texture.as_ref().map(|t| t.id());
+    window.harness.get_by_label("box & axes").click();
+    window.settle();
+    assert!(!window.harness.state().context_overlay);
+    assert_eq!(
+        window.harness.state().texture.as_ref().map(|t| t.id()),
+        texture
+    );
+}
+
+/// Ctrl+S writes the frame on screen as a scene file; Ctrl+O of that file
+/// asks for that view, and of a hostile file says what is wrong.
+#[test]
+fn ctrl_s_saves_the_view_and_ctrl_o_opens_it_or_names_the_problem() {
+    let (mut window, start) = context_window();
+    let dir = std::env::temp_dir().join(format!("sparsecast-app-view-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("saved.toml");
+    window.harness.state_mut().view_path = path.display().to_string();
+    window
+        .harness
+        .key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::S);
+    window.settle();
+    let status = window.harness.state().status.clone();
+    assert_eq!(status, format!("saved view {}", path.display()));
+    let file = crate::view_file::read(&path).unwrap();
+    assert_eq!(file.view.camera, Some(start.view.camera));
+    assert_eq!(file.function.as_deref(), Some("blobs"));
+    assert_eq!(file.world_box.unwrap().min, [-0.25, 0.0, 0.0]);
+    // Steer away, then open the saved view: it is asked for again.
+    window.harness.key_press(egui::Key::X);
+    window.settle();
+    assert_ne!(window.last_view_sent().unwrap(), start.view);
+    window
+        .harness
+        .key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::O);
+    window.settle();
+    let change = window.last_change_sent().expect("the opened view");
+    assert_eq!(change.view, start.view);
+    assert_eq!(change.rendering.as_ref(), Some(&start.rendering));
+    assert_eq!(
+        window.harness.state().status,
+        format!("opened view {}", path.display())
+    );
+    // Another dataset: the view is applied, the status says the data stay.
+    let text = std::fs::read_to_string(&path).unwrap();
+    std::fs::write(&path, text.replace("\"blobs\"", "\"marschner_lobb\"")).unwrap();
+    window
+        .harness
+        .key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::O);
+    window.settle();
+    let status = window.harness.state().status.clone();
+    assert!(status.contains("the data were not changed"), "{status}");
+    assert_eq!(window.last_view_sent(), Some(start.view));
+    // A hostile file: the status names it and the problem; nothing is sent.
+    std::fs::write(&path, "[shading]\nexposure = nan\n").unwrap();
+    window
+        .harness
+        .key_press_modifiers(egui::Modifiers::COMMAND, egui::Key::O);
+    window.settle();
+    let status = window.harness.state().status.clone();
+    assert!(
+        status.starts_with("could not open the view") && status.contains("exposure"),
+        "{status}"
+    );
+    assert_eq!(window.last_change_sent(), None);
+    std::fs::remove_dir_all(&dir).unwrap();
 }

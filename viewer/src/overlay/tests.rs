@@ -1,0 +1,154 @@
+//! The outline's geometry: corners where the renderer's rays put them
+//! (render-node's `camera` tests check the projection against its rays to
+//! 1e-9 of the box), edges behind the eye cut, and no degenerate camera
+//! panics or draws outside the image.
+
+use super::*;
+use protocol::Camera;
+
+fn view(eye: [f64; 3], target: [f64; 3]) -> View {
+    View {
+        camera: Camera {
+            eye,
+            target,
+            up: [0.0, 1.0, 0.0],
+            vertical_fov_deg: 30.0,
+            orthographic_height: None,
+        },
+        width: 160,
+        height: 100,
+        pixel_format: Default::default(),
+    }
+}
+
+fn inside_image(segments: &[[DVec2; 2]], view: &View) {
+    // Clipped to the image, up to rounding of 1e-9 pixels.
+    let (w, h) = (view.width as f64, view.height as f64);
+    for p in segments.iter().flatten() {
+        assert!(p.is_finite(), "{p}");
+        assert!(
+            (-1e-9..=w + 1e-9).contains(&p.x) && (-1e-9..=h + 1e-9).contains(&p.y),
+            "{p} outside {w}x{h}"
+        );
+    }
+}
+
+#[test]
+fn a_box_seen_whole_draws_its_twelve_edges_through_its_projected_corners() {
+    let v = view([3.5, 2.5, 4.5], [0.5; 3]);
+    let world = WorldBox::default();
+    let segments = box_segments(&v, &world);
+    assert_eq!(segments.len(), 12);
+    inside_image(&segments, &v);
+    // Every endpoint is a corner's projection (to 1e-9 pixels).
+    let projection = Projection::new(&v).unwrap();
+    let corners: Vec<DVec2> = world
+        .corners()
+        .iter()
+        .map(|&c| projection.project(c).unwrap())
+        .collect();
+    for p in segments.iter().flatten() {
+        let nearest = corners
+            .iter()
+            .map(|c| c.distance(*p))
+            .fold(f64::MAX, f64::min);
+        assert!(nearest < 1e-9, "{p} is {nearest} px from every corner");
+    }
+    // The camera looks at the centre: it projects to the image's centre.
+    let centre = projection.project(DVec3::splat(0.5)).unwrap();
+    assert!(centre.distance(DVec2::new(80.0, 50.0)) < 1e-9, "{centre}");
+}
+
+#[test]
+fn an_edge_through_the_eye_plane_is_cut_there_and_never_drawn_wrapped() {
+    // In camera coordinates: one end 2 ahead, the other 2 behind.
+    let (ahead, behind) = (DVec3::new(1.0, 0.0, 2.0), DVec3::new(-1.0, 0.5, -2.0));
+    let (a, b) = clip_to_front(ahead, behind, 1e-3).unwrap();
+    assert_eq!(a, ahead);
+    assert_eq!(b.z, 1e-3);
+    // On the segment: halfway plus the near plane's share.
+    let t = (2.0 - 1e-3) / 4.0;
+    assert!((b - ahead.lerp(behind, t)).length() < 1e-15, "{b}");
+    assert_eq!(clip_to_front(behind, ahead, 1e-3).unwrap().1, ahead);
+    assert_eq!(clip_to_front(behind, behind * 2.0, 1e-3), None);
+
+    // A box wholly behind the eye draws nothing (projected naively, its
+    // corners would land mirrored in the image).
+    let away = view([0.5, 0.5, 3.0], [0.5, 0.5, 5.0]);
+    assert!(box_segments(&away, &WorldBox::default()).is_empty());
+    // The eye between the box's z faces, looking along -z from just
+    // outside the x range: the four z edges cross the eye plane. Each drawn
+    // piece starts at a corner in front and runs towards the eye's plane,
+    // i.e. away from the image centre, never across it.
+    let beside = view([-0.05, 0.5, 0.5], [-0.05, 0.5, -1.0]);
+    let segments = box_segments(&beside, &WorldBox::default());
+    inside_image(&segments, &beside);
+    let projection = Projection::new(&beside).unwrap();
+    for [start, end] in &segments {
+        // The box (x > -1) is to the camera's right: every drawn point is
+        // right of the image centre; a wrapped edge would cross to the left.
+        for p in [start, end] {
+            assert!(p.x >= 80.0 - 1e-9, "{p} drawn on the wrong side (wrapped)");
+        }
+    }
+    // Corners in front of the eye (z < 0.5) are drawn, the others not.
+    let front: Vec<DVec2> = WorldBox::default()
+        .corners()
+        .iter()
+        .filter(|c| c.z < 0.5)
+        .filter_map(|&c| projection.project(c))
+        .collect();
+    assert_eq!(front.len(), 4);
+    assert!(!segments.is_empty());
+}
+
+#[test]
+fn degenerate_cameras_draw_within_the_image_or_nothing() {
+    let world = WorldBox {
+        min: [-1.0, 0.0, 0.0],
+        max: [1.0, 2.0, 0.5],
+    };
+    let mut views = vec![
+        // Eye inside the box.
+        view([0.0, 1.0, 0.25], [0.3, 1.2, 0.0]),
+        // Eye on a face, and on an edge, and on a corner.
+        view([0.0, 1.0, 0.5], [0.0, 1.0, 0.0]),
+        view([1.0, 2.0, 0.25], [0.0, 1.0, 0.25]),
+        view([1.0, 2.0, 0.5], [0.0, 0.0, 0.0]),
+        // Far away and a hair from the box.
+        view([1e11, 1e11, 1e11], [0.0; 3]),
+        view([0.0, 1.0, 0.5 + 1e-300], [0.0, 1.0, 0.0]),
+    ];
+    // Orthographic versions of each, eye plane through the box.
+    let ortho: Vec<View> = views
+        .iter()
+        .map(|v| {
+            let mut v = *v;
+            v.camera.orthographic_height = Some(3.0);
+            v
+        })
+        .collect();
+    views.extend(ortho);
+    for v in &views {
+        let segments = box_segments(v, &world);
+        inside_image(&segments, v);
+        assert_eq!(triad(v).len(), 3);
+    }
+    // A camera the relay would refuse draws nothing rather than panic.
+    let nowhere = view([0.5; 3], [0.5; 3]);
+    assert!(box_segments(&nowhere, &world).is_empty());
+    assert!(triad(&nowhere).is_empty());
+}
+
+#[test]
+fn the_triad_points_along_the_world_axes_as_the_camera_sees_them() {
+    // Looking along -z with y up: X to the right, Y up (screen y down),
+    // Z towards the viewer, drawn last (nearest).
+    let front = view([0.5, 0.5, 3.0], [0.5, 0.5, 0.0]);
+    let axes = triad(&front);
+    let by_label = |l: &str| axes.iter().find(|a| a.0 == l).unwrap().1;
+    assert!((by_label("X") - DVec2::new(1.0, 0.0)).length() < 1e-12);
+    assert!((by_label("Y") - DVec2::new(0.0, -1.0)).length() < 1e-12);
+    assert!(by_label("Z").length() < 1e-12);
+    assert_eq!(axes.last().unwrap().0, "Z");
+}
