@@ -171,8 +171,12 @@ fn a_volume_opened_with_no_scene_shows_its_data_and_a_reachable_transfer_functio
 fn the_window_shows_exactly_the_streamed_frame() {
     let mut job = Job::start(&JobSpec::default()).unwrap();
     let shot = job.dir.join("shot.png");
-    let stdout =
-        window_until_it_closes(&job, &format!("--screenshot-when-done {}", shot.display()));
+    // The box outline and axes would cover some pixels: hidden here.
+    let flags = format!(
+        "--hide-box-and-axes --screenshot-when-done {}",
+        shot.display()
+    );
+    let stdout = window_until_it_closes(&job, &flags);
     let [x, y, width, height, pixels_per_point] = screenshot_geometry(&stdout, &shot);
     let streamed_png = job.dir.join("streamed.png");
     let headless = sparsecast_tests::headless(&job, &[], &streamed_png).unwrap();
@@ -318,5 +322,93 @@ fn the_window_does_not_retry_a_wrong_token() {
         log.matches("closing connection: wrong token").count(),
         1,
         "{log}"
+    );
+}
+
+/// "Save view" in the real window (Ctrl+S, pressed with xdotool) of a job
+/// on a volume scene, then `render-node render --scene` of the saved file
+/// on this machine: its PNG is the frame the job streamed (the headless
+/// viewer's), pixel for pixel at the same size. The saved file names the
+/// data as the ranks resolved them and every field of the view and the
+/// rendering, so nothing is derived again.
+#[test]
+fn a_view_saved_in_the_window_renders_offline_to_the_frame_it_showed() {
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/../scenes/blobs-volume.toml");
+    let mut job = Job::start(&JobSpec {
+        relay_args: &["--scene", scene],
+        ..JobSpec::default()
+    })
+    .unwrap();
+    // The streamed frame, complete; the window then gets it at once.
+    let streamed_png = job.dir.join("streamed.png");
+    let headless = sparsecast_tests::headless(&job, &[], &streamed_png).unwrap();
+    assert!(
+        headless.status.success(),
+        "{}",
+        String::from_utf8_lossy(&headless.stdout)
+    );
+    // Pointer into the window (keys go to the window under it without a
+    // window manager), Ctrl+S, then close.
+    let script = format!(
+        "cd {} && $VIEWER & sleep 4; xdotool mousemove 300 400; sleep 0.3; \
+         xdotool search --name sparsecast windowfocus; sleep 0.3; \
+         xdotool key ctrl+s; sleep 1.5; kill %1; wait",
+        job.dir.display()
+    );
+    let window = under_xvfb(&job, "", &script);
+    let stdout = String::from_utf8_lossy(&window.stdout).into_owned();
+    let saved = stdout
+        .lines()
+        .find_map(|line| line.strip_prefix("saved view "))
+        .unwrap_or_else(|| {
+            panic!(
+                "the window saved no view: {stdout}\n{}",
+                String::from_utf8_lossy(&window.stderr)
+            )
+        });
+    let saved = job.dir.join(saved);
+    let name = saved.file_name().unwrap().to_string_lossy().into_owned();
+    assert!(
+        name.starts_with("sparsecast-blobs-") && name.ends_with(".toml"),
+        "{name}"
+    );
+    let text = std::fs::read_to_string(&saved).unwrap();
+    assert!(
+        text.contains("function = \"blobs\"") && text.contains("mode = \"volume\""),
+        "{text}"
+    );
+    assert!(job.stop().unwrap().success(), "{}", job.stderr());
+
+    let rendered_png = job.dir.join("rendered.png");
+    let render = Command::new("timeout")
+        .args(["-k", "5", "120"])
+        .arg(bin("render-node"))
+        .args(["render", "--threads", "2", "--scene"])
+        .arg(&saved)
+        .arg("--output")
+        .arg(&rendered_png)
+        .output()
+        .unwrap();
+    assert!(
+        render.status.success(),
+        "render-node render --scene {}: {}",
+        saved.display(),
+        String::from_utf8_lossy(&render.stderr)
+    );
+    let rendered = sparsecast_tests::read_png(&rendered_png).unwrap();
+    let streamed = sparsecast_tests::read_png(&streamed_png).unwrap();
+    assert_eq!(
+        (rendered.width, rendered.height),
+        (streamed.width, streamed.height)
+    );
+    let differing = rendered
+        .rgba
+        .chunks(4)
+        .zip(streamed.rgba.chunks(4))
+        .filter(|(a, b)| a != b)
+        .count();
+    assert_eq!(
+        differing, 0,
+        "{differing} pixels of the offline render differ from the streamed frame"
     );
 }

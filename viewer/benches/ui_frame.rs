@@ -73,6 +73,7 @@ fn measure(side: u32, rays_per_second: f64, settings: bool) -> Vec<Duration> {
         token: String::new(),
         exit_when_done: false,
         screenshot_when_done: None,
+        box_and_axes: true,
     };
     let app = ViewerApp::new(event_rx, view_tx, &options);
     let mut harness = Harness::builder()

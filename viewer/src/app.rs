@@ -19,6 +19,8 @@ pub struct Options {
     /// Once a frame is complete and on screen: save a screenshot of the
     /// window here, print where the image is in it, and close.
     pub screenshot_when_done: Option<std::path::PathBuf>,
+    /// Draw the world box's outline and the axes over the image at first.
+    pub box_and_axes: bool,
 }
 
 /// What the network thread tells the UI (public so that tests and the UI
@@ -135,7 +137,7 @@ impl ViewerApp {
             settings: SettingsPanel::default(),
             settings_error: None,
             closed: false,
-            context_overlay: true,
+            context_overlay: options.box_and_axes,
             view_path: String::new(),
         }
     }

@@ -81,6 +81,10 @@ struct Args {
     /// window to this PNG, print where the image is in it, and close.
     #[arg(long)]
     screenshot_when_done: Option<PathBuf>,
+    /// Window: start with the world box's outline and the axes hidden
+    /// (the toolbar's "box & axes" shows them).
+    #[arg(long)]
+    hide_box_and_axes: bool,
 }
 
 fn main() {
@@ -129,6 +133,7 @@ fn run(mut args: Args) -> Result<()> {
             token,
             exit_when_done: args.exit_when_done,
             screenshot_when_done: args.screenshot_when_done,
+            box_and_axes: !args.hide_box_and_axes,
         });
     }
     if args.outputs.is_empty() {

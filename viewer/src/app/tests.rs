@@ -93,6 +93,7 @@ fn window() -> Window {
         token: "unused".into(),
         exit_when_done: false,
         screenshot_when_done: None,
+        box_and_axes: true,
     };
     let app = ViewerApp::new(event_rx, view_tx, &options);
     let harness = Harness::builder()
