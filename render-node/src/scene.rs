@@ -393,6 +393,29 @@ mod tests {
         assert_eq!(rendering.shading.isosurfaces.len(), 1);
     }
 
+    /// What the viewer's "Save view" writes (protocol's format, every field
+    /// given) reads back as the very scene, data, view and rendering alike.
+    #[test]
+    fn a_scene_written_from_a_frame_reads_back_as_that_scene() {
+        for text in [
+            include_str!("../../scenes/blobs-volume.toml"),
+            include_str!("../../scenes/blobs-iso.toml"),
+        ] {
+            let scene = Scene::from_bytes(text.as_bytes()).unwrap();
+            let file = SceneFile::of_frame(
+                &scene.data_source(),
+                Some(scene.world_box),
+                &scene.view,
+                &scene.rendering(),
+            );
+            assert!(!file.needs_data());
+            let written = toml::to_string(&file).unwrap();
+            let read = Scene::from_bytes(written.as_bytes()).unwrap();
+            assert_eq!(read, scene, "{written}");
+            assert_eq!(read.rendering(), scene.rendering());
+        }
+    }
+
     #[test]
     fn the_display_tolerance_is_half_a_step_unless_the_scene_says_otherwise() {
         let good = include_str!("../../scenes/marschner-lobb.toml");

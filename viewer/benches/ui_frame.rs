@@ -93,6 +93,8 @@ fn measure(side: u32, rays_per_second: f64, settings: bool) -> Vec<Duration> {
                 histogram: (0..protocol::HISTOGRAM_BINS as u64)
                     .map(|bin| 30_000 / (1 + bin))
                     .collect(),
+                // The box outline and axes are drawn over the image.
+                world_box: Some(protocol::scene_file::WorldBox::default()),
                 ..Default::default()
             }),
         })
