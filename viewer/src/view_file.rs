@@ -9,7 +9,7 @@
 //! TOML, unknown fields, values a rank cannot render) is an error that
 //! names the problem, never a panic.
 
-use protocol::scene_file::{DataSource, SceneFile, WorldBox};
+use protocol::scene_file::{DataSource, SceneFile, ShadingFile, WorldBox};
 use protocol::{Rendering, View, ViewChange};
 use std::io::Read;
 use std::path::{Path, PathBuf};
@@ -199,7 +199,18 @@ pub fn apply(
     new_view.height = file.view.height.unwrap_or(view.height);
     new_view.pixel_format = file.view.pixel_format;
     new_view.validate().map_err(|e| format!("view: {e}"))?;
-    let s = &file.shading;
+    // Named field by field, so that a field added to the file's shading
+    // fails to compile here until opening a view applies it.
+    let ShadingFile {
+        mode,
+        method,
+        step,
+        exposure,
+        saturation,
+        background,
+        transfer,
+        isosurfaces,
+    } = file.shading.clone();
     let old = &rendering.shading;
     let mut new_rendering = Rendering {
         tolerance: file.tolerance,
@@ -207,17 +218,14 @@ pub fn apply(
         ..rendering.clone()
     };
     let shading = &mut new_rendering.shading;
-    shading.mode = s.mode.unwrap_or(old.mode);
-    shading.method = s.method.unwrap_or(old.method);
-    shading.step = s.step.unwrap_or(old.step);
-    shading.exposure = s.exposure.unwrap_or(old.exposure);
-    shading.saturation = s.saturation.unwrap_or(old.saturation);
-    shading.background = s.background.unwrap_or(old.background);
-    shading.transfer = s.transfer.clone().unwrap_or_else(|| old.transfer.clone());
-    shading.isosurfaces = s
-        .isosurfaces
-        .clone()
-        .unwrap_or_else(|| old.isosurfaces.clone());
+    shading.mode = mode.unwrap_or(old.mode);
+    shading.method = method.unwrap_or(old.method);
+    shading.step = step.unwrap_or(old.step);
+    shading.exposure = exposure.unwrap_or(old.exposure);
+    shading.saturation = saturation.unwrap_or(old.saturation);
+    shading.background = background.unwrap_or(old.background);
+    shading.transfer = transfer.unwrap_or_else(|| old.transfer.clone());
+    shading.isosurfaces = isosurfaces.unwrap_or_else(|| old.isosurfaces.clone());
     new_rendering.validate()?;
     if let Some(world) = &file.world_box {
         world.validate()?;
