@@ -85,10 +85,6 @@ impl Default for Scene {
     }
 }
 
-fn default_display_tolerance() -> f64 {
-    protocol::rendering::DEFAULT_DISPLAY_TOLERANCE
-}
-
 impl Scene {
     /// Parses a scene (TOML, as in `scenes/`), relative paths against the
     /// working directory; empty input is the built-in default scene.
@@ -161,7 +157,7 @@ impl Scene {
             },
             shading: Shading::default(),
             tolerance: 0.0,
-            display_tolerance: default_display_tolerance(),
+            display_tolerance: protocol::rendering::DEFAULT_DISPLAY_TOLERANCE,
             world_box: WorldBox::default(),
             loaded: LoadedGrid::default(),
         };
@@ -314,6 +310,21 @@ impl Scene {
         }
     }
 
+    /// Where the data come from, as a scene file names them, with a grid
+    /// file's path made absolute (against the working directory): what a
+    /// viewer's saved view names, so that it renders the same data.
+    pub fn data_source(&self) -> protocol::scene_file::DataSource {
+        protocol::scene_file::DataSource {
+            function: self.function.clone(),
+            level: self.level,
+            basis: self.basis.clone(),
+            dataset: self
+                .dataset
+                .as_deref()
+                .map(|path| std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf())),
+        }
+    }
+
     pub fn description(&self) -> String {
         match self.source() {
             Ok(Source::File(path)) => format!("grid file {}", path.display()),
@@ -380,6 +391,29 @@ mod tests {
         // viewer that switches to volume or iso mode.
         assert_eq!(rendering.shading.transfer.len(), 4);
         assert_eq!(rendering.shading.isosurfaces.len(), 1);
+    }
+
+    /// What the viewer's "Save view" writes (protocol's format, every field
+    /// given) reads back as the very scene, data, view and rendering alike.
+    #[test]
+    fn a_scene_written_from_a_frame_reads_back_as_that_scene() {
+        for text in [
+            include_str!("../../scenes/blobs-volume.toml"),
+            include_str!("../../scenes/blobs-iso.toml"),
+        ] {
+            let scene = Scene::from_bytes(text.as_bytes()).unwrap();
+            let file = SceneFile::of_frame(
+                &scene.data_source(),
+                Some(scene.world_box),
+                &scene.view,
+                &scene.rendering(),
+            );
+            assert!(!file.needs_data());
+            let written = toml::to_string(&file).unwrap();
+            let read = Scene::from_bytes(written.as_bytes()).unwrap();
+            assert_eq!(read, scene, "{written}");
+            assert_eq!(read.rendering(), scene.rendering());
+        }
     }
 
     #[test]

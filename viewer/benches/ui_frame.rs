@@ -74,6 +74,7 @@ fn measure(side: u32, rays_per_second: f64, settings: bool) -> Vec<Duration> {
         exit_when_done: false,
         screenshot_when_done: None,
         screenshot_every_frame: None,
+        box_and_axes: true,
     };
     let app = ViewerApp::new(event_rx, view_tx, &options);
     let mut harness = Harness::builder()
@@ -93,6 +94,8 @@ fn measure(side: u32, rays_per_second: f64, settings: bool) -> Vec<Duration> {
                 histogram: (0..protocol::HISTOGRAM_BINS as u64)
                     .map(|bin| 30_000 / (1 + bin))
                     .collect(),
+                // The box outline and axes are drawn over the image.
+                world_box: Some(protocol::scene_file::WorldBox::default()),
                 ..Default::default()
             }),
         })

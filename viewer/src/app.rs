@@ -23,6 +23,8 @@ pub struct Options {
     /// window as `epoch-N.png` in this folder, print where the image is in
     /// it, and go on (for tests that steer the window meanwhile).
     pub screenshot_every_frame: Option<std::path::PathBuf>,
+    /// Draw the world box's outline and the axes over the image at first.
+    pub box_and_axes: bool,
 }
 
 /// What the network thread tells the UI (public so that tests and the UI
@@ -116,6 +118,11 @@ pub struct ViewerApp {
     /// The relay sent a bad message: the connection is closed for good,
     /// the status says why, and nothing more is taken from it.
     closed: bool,
+    /// Draw the world box's outline and the axes over the image.
+    context_overlay: bool,
+    /// The scene file "Save view" writes and "Open view" reads (empty: a
+    /// new name in the current directory).
+    view_path: String,
 }
 
 impl ViewerApp {
@@ -165,6 +172,8 @@ impl ViewerApp {
             settings: SettingsPanel::default(),
             settings_error: None,
             closed: false,
+            context_overlay: options.box_and_axes,
+            view_path: String::new(),
         }
     }
 
@@ -382,6 +391,7 @@ impl ViewerApp {
         let response = ui.allocate_rect(rect, egui::Sense::click_and_drag());
         image.paint_at(ui, rect);
         self.image_rect = Some(rect);
+        self.paint_context(ui, rect);
         self.steer(ui, &response);
     }
 
@@ -571,6 +581,7 @@ impl ViewerApp {
     fn shortcuts(&mut self, ctx: &egui::Context) {
         use crate::navigation::{look_along, zoom, Axis};
         use egui::Key;
+        self.view_shortcuts(ctx);
         if ctx.egui_wants_keyboard_input() {
             return;
         }
@@ -709,20 +720,7 @@ impl ViewerApp {
                 }
             }
         });
-    }
-
-    /// Writes the frame on screen (received pixels, no fill) to the current
-    /// directory; the EXR holds the float pixels when the frame has them.
-    fn save(&self, extension: &str) -> String {
-        let Some(frame) = &self.reception.frame else {
-            return "nothing to save yet".into();
-        };
-        let path =
-            std::path::PathBuf::from(format!("sparsecast-epoch{}.{extension}", frame.epoch()));
-        match crate::headless::write_output(&path, frame) {
-            Ok(()) => format!("saved {}", path.display()),
-            Err(error) => format!("could not save: {error}"),
-        }
+        ui.horizontal(|ui| self.view_tools(ui));
     }
 }
 
@@ -834,3 +832,4 @@ fn network_thread(
 
 #[cfg(test)]
 mod tests;
+mod view_tools;

@@ -86,6 +86,10 @@ struct Args {
     /// go on.
     #[arg(long, value_name = "DIR")]
     screenshot_every_frame: Option<PathBuf>,
+    /// Window: start with the world box's outline and the axes hidden
+    /// (the toolbar's "box & axes" shows them).
+    #[arg(long)]
+    hide_box_and_axes: bool,
 }
 
 fn main() {
@@ -135,6 +139,7 @@ fn run(mut args: Args) -> Result<()> {
             exit_when_done: args.exit_when_done,
             screenshot_when_done: args.screenshot_when_done,
             screenshot_every_frame: args.screenshot_every_frame,
+            box_and_axes: !args.hide_box_and_axes,
         });
     }
     if args.outputs.is_empty() {
