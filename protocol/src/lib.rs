@@ -44,4 +44,4 @@ pub use message::*;
 pub use rendering::Rendering;
 
 /// Bumped on every incompatible change of the wire format.
-pub const PROTOCOL_VERSION: u32 = 8;
+pub const PROTOCOL_VERSION: u32 = 9;

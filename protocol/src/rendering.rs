@@ -1,13 +1,16 @@
 //! How a frame is rendered, beyond where it is seen from: the mode and its
-//! parameters ([`Shading`]: transfer function, iso-surfaces, exposure, ...)
+//! parameters ([`Shading`]: transfer function, iso-surfaces, exposure,
+//! colour map, ...)
 //! and the tolerances, together a [`Rendering`]. These are plain data: the
 //! render ranks trace rays with them (how is render-node's business), the
 //! viewer edits them, and the relay checks them with
 //! [`Rendering::validate`] before any rank sees them, so a bad transfer
 //! function from a viewer is refused by name instead of ending the job.
 
+pub mod colormap;
 pub mod transfer;
 
+pub use colormap::Colormap;
 pub use transfer::ControlPoint;
 
 use serde::{Deserialize, Serialize};
@@ -93,6 +96,10 @@ pub struct Shading {
     pub step: f64,
     /// `k` in the grey mapping `1 - exp(-k v)` of X-ray and MIP.
     pub exposure: f64,
+    /// X-ray and MIP: the colour of a grey level (grey when absent, so
+    /// older scene files and peers keep their pictures).
+    #[serde(default)]
+    pub colormap: Colormap,
     /// Volume mode: control points, sorted by value (see [`ControlPoint`]).
     #[serde(default)]
     pub transfer: Vec<ControlPoint>,
@@ -121,6 +128,7 @@ impl Default for Shading {
             method: Method::Exact,
             step: 1.0 / 256.0,
             exposure: 6.0,
+            colormap: Colormap::Grey,
             transfer: Vec::new(),
             isosurfaces: Vec::new(),
             saturation: default_saturation(),
@@ -150,6 +158,12 @@ impl Shading {
     /// The grey level of an X-ray or MIP value, in [0, 1].
     pub fn grey(&self, value: f64) -> f64 {
         1.0 - (-self.exposure * value.max(0.0)).exp()
+    }
+
+    /// The displayed colour of an X-ray or MIP value: the colour map of its
+    /// grey level (the render ranks' pixels and the viewer's legend both).
+    pub fn display_color(&self, value: f64) -> [f64; 3] {
+        self.colormap.at(self.grey(value))
     }
 
     /// Why these settings cannot render, naming the field.

@@ -7,6 +7,7 @@ fn volume() -> Rendering {
             method: Method::Exact,
             step: 1.0 / 256.0,
             exposure: 1.0,
+            colormap: Colormap::Viridis,
             transfer: vec![
                 ControlPoint {
                     value: 0.0,
@@ -155,4 +156,30 @@ fn every_bad_field_is_refused_by_name() {
     let mut fine = volume();
     fine.shading.step = MIN_STEP;
     assert!(fine.validate().is_ok());
+}
+
+/// A rendering without `colormap` (a version 8 peer, an old scene) is grey;
+/// a named one comes through; an unknown name is refused naming the known
+/// ones.
+#[test]
+fn the_colormap_is_grey_when_absent_and_an_unknown_one_is_refused_by_name() {
+    let of = |colormap: &str| {
+        let json = format!(
+            r#"{{"shading": {{"step": 0.01, "exposure": 2.0{colormap}}}, "tolerance": 0.0}}"#
+        );
+        serde_json::from_str::<Rendering>(&json).map_err(|e| e.to_string())
+    };
+    assert_eq!(of("").unwrap().shading.colormap, Colormap::Grey);
+    let viridis = of(r#", "colormap": "viridis""#).unwrap();
+    assert_eq!(viridis.shading.colormap, Colormap::Viridis);
+    assert!(viridis.validate().is_ok());
+    let error = of(r#", "colormap": "rainbow""#).unwrap_err();
+    assert!(
+        error.contains("unknown colormap \"rainbow\": the colour maps are grey, viridis, inferno, cool_to_warm"),
+        "{error}"
+    );
+    // The displayed colour is the map's colour of the grey level.
+    let shading = viridis.shading;
+    let g = shading.grey(0.3);
+    assert_eq!(shading.display_color(0.3), Colormap::Viridis.at(g));
 }
