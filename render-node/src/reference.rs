@@ -231,10 +231,8 @@ mod tests {
             method: Method::Exact,
             step: 1.0 / 256.0,
             exposure: 1.0,
-            transfer: Vec::new(),
-            isosurfaces: Vec::new(),
             saturation: 1.0,
-            background: [0.0; 3],
+            ..Shading::default()
         }
     }
 

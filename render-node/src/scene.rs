@@ -215,6 +215,7 @@ impl Scene {
                 exposure: shading
                     .exposure
                     .unwrap_or_else(|| defaults::exposure(mode, facts())),
+                colormap: shading.colormap.unwrap_or_default(),
                 transfer: shading
                     .transfer
                     .unwrap_or_else(|| defaults::transfer(facts())),

@@ -7,6 +7,9 @@
 //!   the grey's slope is at most `k` and the integral moves by at most `t`
 //!   per unit of world length. The chord is at most the world box's diagonal.
 //! - MIP, the same grey of the maximum: `k t`.
+//! - Both then show the colour map's colour of the grey, whose channels
+//!   move by at most the map's steepest slope `S` times the grey's change
+//!   (1 for grey): `S k t chord` and `S k t`.
 //! - Volume, colour `sum c_i a_i T_i + T_n background`: per sample, the
 //!   colour moves by at most `L_c t` and the opacity `a = 1 - exp(-rho h)`
 //!   by at most `h L_rho t` (`L` the transfer function's steepest slopes);
@@ -45,8 +48,8 @@ fn display_to_pointwise(rendering: &Rendering, world: &WorldBox) -> f64 {
     let shading = &rendering.shading;
     let chord = world_diagonal(world);
     let factor = match shading.mode {
-        Mode::Xray => shading.exposure * chord,
-        Mode::Mip => shading.exposure,
+        Mode::Xray => shading.colormap.steepest_slope() * shading.exposure * chord,
+        Mode::Mip => shading.colormap.steepest_slope() * shading.exposure,
         Mode::Volume => {
             let (color, density) = steepest_slopes(&shading.transfer);
             color + 2.0 * density * chord

@@ -3,7 +3,7 @@
 //! ([`super::defaults`]). The completed [`super::Scene`] is what renders.
 
 use crate::camera::WorldBox;
-use protocol::rendering::{ControlPoint, IsoSurface, Method, Mode};
+use protocol::rendering::{Colormap, ControlPoint, IsoSurface, Method, Mode};
 use protocol::{Camera, PixelFormat};
 use serde::Deserialize;
 use std::path::PathBuf;
@@ -44,6 +44,7 @@ pub struct ShadingFile {
     pub method: Option<Method>,
     pub step: Option<f64>,
     pub exposure: Option<f64>,
+    pub colormap: Option<Colormap>,
     pub transfer: Option<Vec<ControlPoint>>,
     pub isosurfaces: Option<Vec<IsoSurface>>,
     pub saturation: Option<f64>,

@@ -12,7 +12,8 @@
 //! midpoints spaced at most `step` apart.
 //!
 //! Display: X-ray and MIP map a value `v` to grey `1 - exp(-k max(v, 0))`
-//! (float output keeps `v`); volume and iso-surfaces composite colour front
+//! and show the colour map's colour of that grey level (float output keeps
+//! `v`); volume and iso-surfaces composite colour front
 //! to back over `background` (float output keeps the composited colour).
 
 mod composite;
@@ -101,10 +102,10 @@ impl Trace for Shading {
                 (value, samples.count * model.grid.num_subspaces() as u64)
             }
         };
-        let g = self.grey(value);
+        let [r, g, b] = self.display_color(value);
         Traced {
             value,
-            rgba: [g, g, g, 1.0],
+            rgba: [r, g, b, 1.0],
             cost,
         }
     }
@@ -124,11 +125,11 @@ impl Trace for Shading {
     }
 }
 
-/// A ray that misses the cube: black for X-ray and MIP, the background
-/// otherwise.
+/// A ray that misses the cube: the colour map's low end (black for grey)
+/// for X-ray and MIP, the background otherwise.
 fn nothing(shading: &Shading) -> Traced {
     let [r, g, b] = match shading.mode {
-        Mode::Xray | Mode::Mip => [0.0; 3],
+        Mode::Xray | Mode::Mip => shading.colormap.at(0.0),
         Mode::Volume | Mode::Iso => shading.background,
     };
     Traced {

@@ -8,10 +8,8 @@ fn xray(method: Method, step: f64) -> Shading {
         method,
         step,
         exposure: 1.0,
-        transfer: Vec::new(),
-        isosurfaces: Vec::new(),
         saturation: 0.99,
-        background: [0.0; 3],
+        ..Shading::default()
     }
 }
 
@@ -368,5 +366,48 @@ fn adaptive_grids_and_other_bases_render_in_every_mode() {
         let exact = xray(Method::Exact, 1.0).trace(&model, &ray).value;
         let sampled = xray(Method::Sampled, 2e-5).trace(&model, &ray).value;
         assert!((exact - sampled).abs() < 1e-6, "{exact} against {sampled}");
+    }
+}
+
+/// X-ray and MIP pixels are the colour map of the grey level, the float
+/// pixel stays the raw value, and a ray that misses shows the map's low
+/// end (grey's black). Exact: the same f64 operations as
+/// `Shading::display_color`.
+#[test]
+fn xray_and_mip_pixels_are_the_colour_map_of_the_grey_level() {
+    use protocol::rendering::Colormap;
+    let grid = Model::exact(RegularGrid::from_function(5, sparse_grid::analytic::blobs).unwrap());
+    let through = Ray {
+        origin: DVec3::new(2.1, 1.5, 2.6),
+        direction: (DVec3::splat(0.45) - DVec3::new(2.1, 1.5, 2.6)).normalize(),
+    };
+    let misses = Ray {
+        origin: DVec3::new(2.0, 2.0, 2.0),
+        direction: DVec3::X,
+    };
+    for mode in [Mode::Xray, Mode::Mip] {
+        let grey = Shading {
+            mode,
+            ..xray(Method::Exact, 1.0)
+        };
+        for colormap in Colormap::ALL {
+            let shading = Shading {
+                colormap,
+                ..grey.clone()
+            };
+            let traced = shading.trace(&grid, &through);
+            let gray = grey.trace(&grid, &through);
+            assert_eq!(traced.value, gray.value, "{mode} {colormap}");
+            assert!(traced.value > 0.0);
+            let [r, g, b] = colormap.at(grey.grey(traced.value));
+            assert_eq!(traced.rgba, [r, g, b, 1.0], "{mode} {colormap}");
+            let v = traced.value as f32;
+            assert_eq!(shading.float_pixel(&traced), [v, v, v, 1.0]);
+            let [r, g, b] = colormap.at(0.0);
+            assert_eq!(shading.trace(&grid, &misses).rgba, [r, g, b, 1.0]);
+        }
+        // Grey is what it always was: the grey level in every channel.
+        let g = grey.grey(grey.trace(&grid, &through).value);
+        assert_eq!(grey.trace(&grid, &through).rgba, [g, g, g, 1.0]);
     }
 }
