@@ -81,6 +81,7 @@ pub struct ViewerApp {
     /// context to wake the UI).
     previews: Option<PreviewWorker>,
     settings: SettingsPanel,
+    legend: crate::legend::Legend,
     /// Why the last settings change was not sent (it should not happen: the
     /// panel's widgets keep values valid).
     settings_error: Option<String>,
@@ -128,6 +129,7 @@ impl ViewerApp {
             address: options.address.clone(),
             dataset: None,
             settings: SettingsPanel::default(),
+            legend: Default::default(),
             settings_error: None,
             closed: false,
         }
@@ -284,6 +286,11 @@ impl ViewerApp {
                 .maintain_aspect_ratio(true);
             let response = ui.add(image.sense(egui::Sense::click_and_drag()));
             self.image_rect = Some(response.rect);
+            if let Some(frame) = &self.reception.frame {
+                let range = crate::settings::value_range(self.dataset.as_ref());
+                let shading = &frame.start.rendering.shading;
+                self.legend.paint(ui, response.rect, shading, range);
+            }
             self.steer(ui, &response);
         });
         self.shortcuts(&ctx);
@@ -518,6 +525,7 @@ impl ViewerApp {
             {
                 self.texture_stale = true;
             }
+            self.legend.toggle(ui);
             ui.separator();
             ui.toggle_value(&mut self.settings.open, "Settings")
                 .on_hover_text("mode, transfer function, iso-surfaces, tolerance, image size");

@@ -6,7 +6,8 @@
 //! navigation ([`navigation`]), the window's frame status (`status`: progress,
 //! rays/s, time left, a bar per render rank), the preview worker that keeps
 //! reconstruction off the UI thread (`preview_worker`), the render settings
-//! panel (`settings`, with the transfer-function editor `transfer_editor`)
+//! panel (`settings`, with the transfer-function editor `transfer_editor`),
+//! the colour legend over the image (`legend`)
 //! and the two front ends ([`app`], [`headless`]). It speaks only `protocol` and never links
 //! MPI: a workstation has none. With `--open` it starts a job on this
 //! machine by running the other programs ([`local_job`]), still without
@@ -52,6 +53,7 @@ pub mod app;
 pub mod client;
 pub mod headless;
 pub mod latency;
+mod legend;
 pub mod local_job;
 pub mod navigation;
 mod preview_worker;

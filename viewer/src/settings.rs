@@ -1,5 +1,6 @@
-//! The render settings panel: mode, the transfer function over the data's
-//! histogram, iso-surfaces, tolerances, image size. It edits a copy of the
+//! The render settings panel: mode, the colour map and exposure of X-ray
+//! and MIP, the transfer function over the data's histogram (with presets
+//! and "fit to data"), iso-surfaces, tolerances, image size. It edits a copy of the
 //! view and rendering being steered to; the window sends a change as a view
 //! change, which restarts the frame on every rank. Widgets keep every value
 //! in its valid range, and the window checks the result with
@@ -8,7 +9,10 @@
 
 use crate::transfer_editor::TransferEditor;
 use eframe::egui;
-use protocol::rendering::{ControlPoint, IsoSurface, Method, Mode, MAX_ISOSURFACES, MIN_STEP};
+use protocol::rendering::transfer::{self, Preset};
+use protocol::rendering::{
+    Colormap, ControlPoint, IsoSurface, Method, Mode, MAX_ISOSURFACES, MIN_STEP,
+};
 use protocol::{DatasetFacts, Rendering, View};
 
 /// What the panel remembers between frames.
@@ -20,17 +24,15 @@ pub struct SettingsPanel {
 
 /// The data values the editors span: the dataset's range, widened if it is
 /// a single value, [0, 1] if it is unknown or not finite (a relay sends
-/// finite values, but the window must not trust that).
+/// finite values, but the window must not trust that): see
+/// [`transfer::usable_range`].
 pub fn value_range(facts: Option<&DatasetFacts>) -> [f64; 2] {
-    let [low, high] = facts.map_or([0.0, 1.0], |f| f.value_range);
-    if !(low.is_finite() && high.is_finite()) {
-        [0.0, 1.0]
-    } else if high > low {
-        [low, high]
-    } else {
-        [low - 0.5, low + 0.5]
-    }
+    facts.map_or([0.0, 1.0], |f| transfer::usable_range(f.value_range))
 }
+
+/// The density a preset peaks at when the function it replaces is clear
+/// everywhere (per world unit: about 3 optical depths across a unit box).
+const PRESET_PEAK_DENSITY: f64 = 20.0;
 
 /// A first transfer function for data in `range`: transparent at the low
 /// end, denser and warmer towards the high end.
@@ -93,6 +95,7 @@ impl SettingsPanel {
         ui.separator();
         match shading.mode {
             Mode::Xray | Mode::Mip => {
+                changed |= colormap(ui, &mut shading.colormap);
                 changed |= ui
                     .add(
                         egui::Slider::new(&mut shading.exposure, 0.01..=1000.0)
@@ -104,6 +107,7 @@ impl SettingsPanel {
             }
             Mode::Volume => {
                 ui.label("transfer function (density over value; histogram of the data)");
+                changed |= self.presets(ui, &mut shading.transfer, range);
                 let histogram = facts.map_or(&[][..], |f| &f.histogram[..]);
                 changed |= self
                     .transfer
@@ -137,6 +141,65 @@ impl SettingsPanel {
         }
         shading.mode != before
     }
+
+    /// A preset menu and "fit to data"; true if either replaced `points`.
+    fn presets(
+        &mut self,
+        ui: &mut egui::Ui,
+        points: &mut Vec<ControlPoint>,
+        range: [f64; 2],
+    ) -> bool {
+        let mut changed = false;
+        ui.horizontal(|ui| {
+            egui::ComboBox::from_label("preset")
+                .selected_text("choose")
+                .show_ui(ui, |ui| {
+                    for preset in Preset::ALL {
+                        if ui.selectable_label(false, preset.name()).clicked() {
+                            let peak = points.iter().map(|p| p.density).fold(0.0, f64::max);
+                            let peak = if peak > 0.0 {
+                                peak
+                            } else {
+                                PRESET_PEAK_DENSITY
+                            };
+                            *points = preset.build(range, peak);
+                            changed = true;
+                        }
+                    }
+                })
+                .response
+                .on_hover_text("replace the transfer function by a preset over the data's values");
+            let fit = ui
+                .add_enabled(!points.is_empty(), egui::Button::new("Fit to data"))
+                .on_hover_text(
+                    "move the first point to the lowest data value, the last to the highest",
+                );
+            if fit.clicked() {
+                let fitted = transfer::fit(points, range);
+                changed |= fitted != *points;
+                *points = fitted;
+            }
+        });
+        if changed {
+            self.transfer.selected = None;
+        }
+        changed
+    }
+}
+
+/// The colour map menu of X-ray and MIP; true if it changed.
+fn colormap(ui: &mut egui::Ui, colormap: &mut Colormap) -> bool {
+    let before = *colormap;
+    egui::ComboBox::from_label("colour map")
+        .selected_text(colormap.name())
+        .show_ui(ui, |ui| {
+            for map in Colormap::ALL {
+                ui.selectable_value(colormap, map, map.name());
+            }
+        })
+        .response
+        .on_hover_text("the colour of a grey level 1 - exp(-k v)");
+    *colormap != before
 }
 
 /// The iso-surfaces: value, colour, opacity each; add and remove.
@@ -299,7 +362,7 @@ mod tests {
             value_range: [2.0, 2.0],
             ..Default::default()
         };
-        assert_eq!(value_range(Some(&flat)), [1.5, 2.5]);
+        assert_eq!(value_range(Some(&flat)), [1.0, 3.0]);
         for bad in [
             [f64::NAN, 1.0],
             [0.0, f64::INFINITY],

@@ -3,7 +3,10 @@
 //! (log counts, so that a thin feature is not lost next to empty space),
 //! with the colour ramp beneath. Drag a point to move it, click empty space
 //! to add one, right-click a point to remove it; the selected point's
-//! colour and numbers are edited below the plot.
+//! colour and numbers are edited below the plot. A point whose value lies
+//! outside the plotted range (the data's) is drawn at the edge it is beyond,
+//! ringed, with an arrow pointing out, rather than lost: it can still be picked,
+//! and dragged in.
 //!
 //! Every edit keeps the function valid (values strictly increasing,
 //! densities finite and >= 0, colours in [0, 1]), so the window can send it
@@ -25,14 +28,34 @@ pub struct Plot {
     pub density_max: f64,
 }
 
+/// Which edge of the plot a value outside its range is beyond.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Beyond {
+    Low,
+    High,
+}
+
 impl Plot {
+    /// Where (value, density) is drawn: clamped to the plot, so a point
+    /// beyond the range sits on its edge (see [`Plot::beyond`]).
     pub fn screen_at(&self, value: f64, density: f64) -> Pos2 {
-        let along = (value - self.range[0]) / (self.range[1] - self.range[0]);
-        let up = density / self.density_max;
+        let along = ((value - self.range[0]) / (self.range[1] - self.range[0])).clamp(0.0, 1.0);
+        let up = (density / self.density_max).clamp(0.0, 1.0);
         Pos2::new(
             self.rect.left() + (along as f32) * self.rect.width(),
             self.rect.bottom() - (up as f32) * self.rect.height(),
         )
+    }
+
+    /// Whether `value` is outside the plotted range, and on which side.
+    pub fn beyond(&self, value: f64) -> Option<Beyond> {
+        if value < self.range[0] {
+            Some(Beyond::Low)
+        } else if value > self.range[1] {
+            Some(Beyond::High)
+        } else {
+            None
+        }
     }
 
     /// The (value, density) under `pos`, clamped to the plot.
@@ -121,6 +144,32 @@ pub fn bars(histogram: &[u64]) -> Vec<u64> {
 fn color32(rgb: [f64; 3]) -> Color32 {
     let [r, g, b] = rgb.map(|c| (c.clamp(0.0, 1.0) * 255.0).round() as u8);
     Color32::from_rgb(r, g, b)
+}
+
+/// The colour of what lies outside the plotted range.
+const BEYOND_COLOR: Color32 = Color32::from_rgb(255, 150, 40);
+
+/// A ring round a point drawn at the edge and an arrow beside it pointing
+/// out of the plot: the point's value is further that way.
+fn beyond_marker(painter: &egui::Painter, at: Pos2, side: Beyond) {
+    let out = match side {
+        Beyond::Low => -1.0,
+        Beyond::High => 1.0,
+    };
+    // Inside the plot (outside it would be clipped), pointing at the edge.
+    let tip = Pos2::new(at.x - out * 8.5, at.y);
+    let base = at.x - out * 16.0;
+    let arrow = vec![
+        tip,
+        Pos2::new(base, at.y - 4.5),
+        Pos2::new(base, at.y + 4.5),
+    ];
+    painter.add(egui::Shape::convex_polygon(
+        arrow,
+        BEYOND_COLOR,
+        Stroke::NONE,
+    ));
+    painter.circle_stroke(at, 7.0, Stroke::new(1.5, BEYOND_COLOR));
 }
 
 impl TransferEditor {
@@ -249,12 +298,11 @@ impl TransferEditor {
                 true => Stroke::new(2.5, Color32::YELLOW),
                 false => Stroke::new(1.0, Color32::WHITE),
             };
-            painter.circle(
-                plot.screen_at(p.value, p.density),
-                5.0,
-                color32(p.color),
-                outline,
-            );
+            let at = plot.screen_at(p.value, p.density);
+            painter.circle(at, 5.0, color32(p.color), outline);
+            if let Some(side) = plot.beyond(p.value) {
+                beyond_marker(&painter, at, side);
+            }
         }
         // The colour ramp, along the bottom edge.
         let (ramp, _) = ui.allocate_exact_size(egui::vec2(rect.width(), 10.0), Sense::hover());
@@ -272,7 +320,8 @@ impl TransferEditor {
         }
     }
 
-    /// The selected point's colour, value and density.
+    /// The selected point's colour, value and density (a point outside the
+    /// plotted range says so).
     fn selected_point(&mut self, ui: &mut egui::Ui, points: &mut [ControlPoint]) -> bool {
         let Some(i) = self.selected else {
             ui.label("click to add a point, drag to move, right-click to remove");
@@ -281,6 +330,13 @@ impl TransferEditor {
         let mut changed = false;
         ui.horizontal_wrapped(|ui| {
             ui.label(format!("point {}", i + 1));
+            if self
+                .last_plot
+                .and_then(|plot| plot.beyond(points[i].value))
+                .is_some()
+            {
+                ui.colored_label(BEYOND_COLOR, "outside the data's range");
+            }
             changed |= crate::settings::rgb_button(ui, &mut points[i].color);
             let (mut value, mut density) = (points[i].value, points[i].density);
             let value_changed = ui
@@ -388,5 +444,21 @@ mod tests {
         ] {
             assert!((nice_ceiling(x) - ceiling).abs() < 1e-12, "{x}");
         }
+    }
+
+    #[test]
+    fn points_beyond_the_range_are_drawn_at_its_edge_and_known_to_be_beyond() {
+        let plot = Plot {
+            rect: Rect::from_min_max(Pos2::new(10.0, 20.0), Pos2::new(110.0, 70.0)),
+            range: [0.0, 1.0],
+            density_max: 10.0,
+        };
+        assert_eq!(plot.screen_at(-5.0, 5.0), Pos2::new(10.0, 45.0));
+        assert_eq!(plot.screen_at(1e300, 5.0), Pos2::new(110.0, 45.0));
+        assert_eq!(plot.screen_at(0.5, 1e9), Pos2::new(60.0, 20.0));
+        assert_eq!(plot.beyond(-5.0), Some(Beyond::Low));
+        assert_eq!(plot.beyond(1.5), Some(Beyond::High));
+        assert_eq!(plot.beyond(0.0), None);
+        assert_eq!(plot.beyond(1.0), None);
     }
 }

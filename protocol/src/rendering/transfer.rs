@@ -121,8 +121,8 @@ impl Preset {
     }
 
     /// The preset over the data values `range`, its densest point at
-    /// `peak_density` (per world unit; 1 if that is not a finite number
-    /// > 0). Valid for any range: a reversed, single-valued or non-finite
+    /// `peak_density` (per world unit; 1 unless that is a finite number
+    /// above 0). Valid for any range: a reversed, single-valued or non-finite
     /// one is made usable first ([`usable_range`]).
     pub fn build(self, range: [f64; 2], peak_density: f64) -> Vec<ControlPoint> {
         let range = usable_range(range);

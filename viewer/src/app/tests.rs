@@ -48,6 +48,20 @@ fn frame_start() -> FrameStart {
 /// Every rank's first `share` of its rays of a test pattern (a colour
 /// ramp with a dark disc), as the relay would send them.
 fn batches(start: &FrameStart, share: f64) -> Vec<PixelBatch> {
+    batches_of(start, share, |x, y| {
+        let (dx, dy) = (x as f64 - 32.0, y as f64 - 24.0);
+        let disc = if dx * dx + dy * dy < 100.0 { 0.3 } else { 1.0 };
+        let shade = |v: f64| (v * disc) as u8;
+        [shade(x as f64 * 4.0), shade(y as f64 * 5.0), 160, 255]
+    })
+}
+
+/// Every rank's first `share` of its rays, pixel (x, y) being `pixel(x, y)`.
+fn batches_of(
+    start: &FrameStart,
+    share: f64,
+    pixel: impl Fn(u32, u32) -> [u8; 4],
+) -> Vec<PixelBatch> {
     let view = start.view;
     let order = PixelOrder::new(view.width, view.height);
     let slots = Slots::with_order(&order, start.render_ranks, start.selector);
@@ -56,12 +70,8 @@ fn batches(start: &FrameStart, share: f64) -> Vec<PixelBatch> {
             let rays = (slots.rays_of(rank) as f64 * share) as u64;
             let mut rgba = Vec::new();
             for slot in 0..rays {
-                let pixel = order.pixel(slots.position(rank, slot).unwrap());
-                let (x, y) = (pixel % view.width, pixel / view.width);
-                let (dx, dy) = (x as f64 - 32.0, y as f64 - 24.0);
-                let disc = if dx * dx + dy * dy < 100.0 { 0.3 } else { 1.0 };
-                let shade = |v: f64| (v * disc) as u8;
-                rgba.extend_from_slice(&[shade(x as f64 * 4.0), shade(y as f64 * 5.0), 160, 255]);
+                let position = order.pixel(slots.position(rank, slot).unwrap());
+                rgba.extend_from_slice(&pixel(position % view.width, position / view.width));
             }
             PixelBatch {
                 epoch: start.epoch,
@@ -628,4 +638,234 @@ fn the_network_thread_names_each_problem_and_connects_when_the_relay_is_back() {
         "{statuses:?}"
     );
     assert!(said("retrying in"), "{statuses:?}");
+}
+
+// Colour maps and the legend. The frames are made as a render rank would
+// make them: each pixel the frame's colour of a value field (a bright blob
+// on a faint ramp), so the image and the legend beside it must agree.
+
+/// A frame of `rendering` whose pixel (x, y) shows the value
+/// `1.6 exp(-r²/200) + 0.2 x/64` (`r` from the image's centre) in X-ray or
+/// MIP through the rendering's colour map.
+fn colour_frame(window: &Window, rendering: Rendering) -> FrameStart {
+    let start = FrameStart {
+        epoch: 1,
+        rendering,
+        ..frame_start()
+    };
+    let shading = start.rendering.shading.clone();
+    window.send(NetEvent::Message(Message::FrameStart(start.clone())));
+    let batches = batches_of(&start, 1.0, |x, y| {
+        let (dx, dy) = (x as f64 - 32.0, y as f64 - 24.0);
+        let value = 1.6 * (-(dx * dx + dy * dy) / 200.0).exp() + 0.2 * x as f64 / 64.0;
+        let [r, g, b] = shading.display_color(value);
+        [r, g, b, 1.0].map(|c| (c * 255.0).round() as u8)
+    });
+    let progress = progress(&start, &batches);
+    for batch in batches {
+        window.send(NetEvent::Message(Message::Pixels(batch)));
+    }
+    window.send(NetEvent::Message(Message::Progress(progress)));
+    window.send(NetEvent::Message(Message::FrameDone(FrameDone {
+        epoch: start.epoch,
+        pixels: start.view.pixels(),
+        elapsed_ms: 1234,
+    })));
+    start
+}
+
+fn rendering_of(mode: Mode, colormap: protocol::rendering::Colormap) -> Rendering {
+    let mut rendering = Rendering::default();
+    rendering.shading.mode = mode;
+    rendering.shading.colormap = colormap;
+    rendering.shading.exposure = 2.0;
+    rendering
+}
+
+/// What the legend drew in the last UI frame.
+fn legend_drawn(window: &Window) -> Option<crate::legend::Scale> {
+    window.harness.state().legend.last_drawn.clone()
+}
+
+/// The window showing an X-ray through `colormap`, its legend snapshotted.
+fn xray_legend_snapshot(colormap: protocol::rendering::Colormap) {
+    let mut window = window();
+    window.connect();
+    let start = colour_frame(&window, rendering_of(Mode::Xray, colormap));
+    window.settle();
+    let drawn = legend_drawn(&window).expect("the legend is on by default");
+    assert_eq!(
+        drawn,
+        crate::legend::scale(&start.rendering.shading, [0.0, 1.25])
+    );
+    assert_eq!(drawn.title, "line integral");
+    window
+        .harness
+        .snapshot(format!("legend_xray_{}", colormap.name()));
+}
+
+#[test]
+fn xray_in_grey_with_its_legend() {
+    xray_legend_snapshot(protocol::rendering::Colormap::Grey);
+}
+
+#[test]
+fn xray_in_viridis_with_its_legend() {
+    xray_legend_snapshot(protocol::rendering::Colormap::Viridis);
+}
+
+#[test]
+fn xray_in_inferno_with_its_legend() {
+    xray_legend_snapshot(protocol::rendering::Colormap::Inferno);
+}
+
+#[test]
+fn xray_in_cool_to_warm_with_its_legend() {
+    xray_legend_snapshot(protocol::rendering::Colormap::CoolToWarm);
+}
+
+#[test]
+fn mip_with_its_legend() {
+    let mut window = window();
+    window.connect();
+    colour_frame(
+        &window,
+        rendering_of(Mode::Mip, protocol::rendering::Colormap::Inferno),
+    );
+    window.settle();
+    assert_eq!(legend_drawn(&window).unwrap().title, "maximum");
+    window.harness.snapshot("legend_mip_inferno");
+}
+
+/// Volume rendering from the viridis preset, with the settings panel open:
+/// the legend shows the transfer function's colours and opacity; one point
+/// lies beyond the data's range (values 0 to 1.25) and is drawn at the
+/// plot's right edge, marked.
+#[test]
+fn volume_with_its_legend_and_a_point_beyond_the_range() {
+    use protocol::rendering::transfer::Preset;
+    use protocol::rendering::Colormap;
+    let mut window = window();
+    window.connect();
+    let mut start = frame_start();
+    start.rendering.shading.mode = Mode::Volume;
+    let mut transfer = Preset::Ramp(Colormap::Viridis).build([0.0, 1.25], 20.0);
+    transfer.last_mut().unwrap().value = 2.0;
+    start.rendering.shading.transfer = transfer;
+    window.send(NetEvent::Message(Message::FrameStart(start.clone())));
+    window.complete_of(&start);
+    window.settle();
+    window.harness.get_by_label("Settings").click();
+    window.settle();
+    let drawn = legend_drawn(&window).unwrap();
+    assert!(drawn.translucent && drawn.title.starts_with("value"));
+    let plot = window.harness.state().settings.transfer.last_plot.unwrap();
+    assert_eq!(plot.beyond(2.0), Some(crate::transfer_editor::Beyond::High));
+    window.harness.snapshot("legend_volume_settings_open");
+}
+
+#[test]
+fn iso_surfaces_with_their_legend() {
+    use protocol::rendering::IsoSurface;
+    let mut window = window();
+    window.connect();
+    let mut start = frame_start();
+    start.rendering.shading.mode = Mode::Iso;
+    start.rendering.shading.isosurfaces = vec![
+        IsoSurface {
+            value: 0.3,
+            color: [0.3, 0.5, 1.0],
+            opacity: 0.3,
+        },
+        IsoSurface {
+            value: 0.9,
+            color: [1.0, 0.7, 0.3],
+            opacity: 1.0,
+        },
+    ];
+    window.send(NetEvent::Message(Message::FrameStart(start.clone())));
+    window.complete_of(&start);
+    window.settle();
+    let ticks: Vec<f64> = legend_drawn(&window)
+        .unwrap()
+        .ticks
+        .iter()
+        .map(|t| t.value)
+        .collect();
+    assert_eq!(ticks, [0.3, 0.9]);
+    window.harness.snapshot("legend_iso");
+}
+
+/// A colour map picked in the panel is sent at once, but the legend keeps
+/// describing the frame on screen until the relay's frame of the new map
+/// starts; the toolbar toggle hides it.
+#[test]
+fn the_legend_follows_the_frame_shown_not_the_setting_just_picked() {
+    use protocol::rendering::Colormap;
+    let mut window = window();
+    window.connect();
+    let start = colour_frame(&window, rendering_of(Mode::Xray, Colormap::Grey));
+    window.settle();
+    window.harness.get_by_label("Settings").click();
+    window.settle();
+    window.harness.get_by_label("colour map").click();
+    window.settle();
+    window.harness.get_by_label("viridis").click();
+    window.settle();
+    let sent = window.last_change_sent().expect("a view change");
+    let asked = sent.rendering.expect("with the rendering").shading;
+    assert_eq!(asked.colormap, Colormap::Viridis);
+    let grey_legend = crate::legend::scale(&start.rendering.shading, [0.0, 1.25]);
+    assert_eq!(legend_drawn(&window), Some(grey_legend));
+    // The relay restarts the frame with the new map: now the legend is it.
+    let restarted = FrameStart {
+        epoch: 2,
+        rendering: Rendering {
+            shading: asked.clone(),
+            ..start.rendering.clone()
+        },
+        ..start.clone()
+    };
+    window.send(NetEvent::Message(Message::FrameStart(restarted)));
+    window.settle();
+    let viridis_legend = crate::legend::scale(&asked, [0.0, 1.25]);
+    assert_eq!(legend_drawn(&window), Some(viridis_legend));
+    window.harness.get_by_label("legend").click();
+    window.settle();
+    assert_eq!(legend_drawn(&window), None);
+}
+
+/// A preset replaces the transfer function with one over the data's
+/// values; "Fit to data" moves a function spanning other values onto them.
+#[test]
+fn a_preset_and_fit_to_data_send_transfer_functions_over_the_data() {
+    let mut window = window();
+    window.connect();
+    let mut start = frame_start();
+    start.rendering.shading.mode = Mode::Volume;
+    start.rendering.shading.transfer = crate::settings::default_transfer([-4.0, 9.0]);
+    window.send(NetEvent::Message(Message::FrameStart(start.clone())));
+    window.complete_of(&start);
+    window.settle();
+    window.harness.get_by_label("Settings").click();
+    window.settle();
+    window.harness.get_by_label("Fit to data").click();
+    window.settle();
+    let fitted = window.last_transfer_sent();
+    let ends = (fitted[0].value, fitted.last().unwrap().value);
+    assert_eq!(ends, (0.0, 1.25), "{fitted:?}");
+    window.harness.get_by_label("preset").click();
+    window.settle();
+    window.harness.get_by_label("upper values").click();
+    window.settle();
+    let upper = window.last_transfer_sent();
+    let peak = start
+        .rendering
+        .shading
+        .transfer
+        .iter()
+        .map(|p| p.density)
+        .fold(0.0, f64::max);
+    let expected = protocol::rendering::transfer::Preset::Upper.build([0.0, 1.25], peak);
+    assert_eq!(upper, expected);
 }

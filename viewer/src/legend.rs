@@ -1,0 +1,332 @@
+//! The colour legend: a colour bar with its value scale, drawn by the
+//! window over the image's top-right corner with egui's painter (never into
+//! the texture or a saved image). It describes the frame on screen, from
+//! the frame's own rendering, not a setting just changed and not yet
+//! rendered:
+//! - X-ray and MIP: the colour map along the grey level `g`, ticks at nice
+//!   values `v` of the line integral (X-ray) or the maximum (MIP), each
+//!   placed at `g = 1 - exp(-k v)`, so they crowd towards the top, where
+//!   `v = -ln(1 - g) / k` grows without bound;
+//! - volume: the transfer function's colours along the data value, their
+//!   opacity (in proportion to the density) over a chequerboard;
+//! - iso-surfaces: each surface's colour at its value along the data range.
+//!
+//! [`scale`] works out what to draw (tested); [`Legend::paint`] draws it.
+
+use crate::transfer_editor::nice_ceiling;
+use eframe::egui::{self, Align2, Color32, FontId, Pos2, Rect, Stroke};
+use protocol::rendering::{transfer, Mode, Shading};
+
+/// Whether the legend is shown (the toolbar's toggle; on by default).
+#[derive(Debug)]
+pub struct Legend {
+    pub shown: bool,
+    /// What was drawn last, None if nothing (tests read it).
+    pub(crate) last_drawn: Option<Scale>,
+}
+
+impl Default for Legend {
+    fn default() -> Self {
+        Self {
+            shown: true,
+            last_drawn: None,
+        }
+    }
+}
+
+/// A labelled value on the bar: `at` is where, 0 at the bottom, 1 at the
+/// top.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Tick {
+    pub value: f64,
+    pub at: f64,
+}
+
+/// A coloured band across the bar (an iso-surface), at `at`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Band {
+    pub at: f64,
+    pub color: Color32,
+}
+
+/// What the legend shows for one rendering.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Scale {
+    pub title: String,
+    /// The bar's colours from bottom to top, equally spaced (alpha is the
+    /// opacity where the mode has one).
+    pub colors: Vec<Color32>,
+    pub ticks: Vec<Tick>,
+    pub bands: Vec<Band>,
+    /// Whether the colours are see-through (drawn over a chequerboard).
+    pub translucent: bool,
+}
+
+/// Colours sampled along the bar: enough that neighbours differ by at most
+/// about one 8-bit step for the 256-entry maps at the bar's usual height.
+const BAR_SAMPLES: usize = 96;
+
+/// Closest two X-ray/MIP ticks may be, as a share of the bar: a label's
+/// height at the bar's usual height.
+const MIN_TICK_GAP: f64 = 0.12;
+
+/// Highest grey level a tick is put at: above it the values run off to
+/// infinity and labels would pile up.
+const TOP_TICK_GREY: f64 = 0.985;
+
+/// The value whose grey level is `g` under exposure `k`: the inverse of
+/// `Shading::grey`, `-ln(1 - g) / k` (`ln_1p`, so that small levels keep
+/// their digits).
+pub fn value_at_grey(exposure: f64, g: f64) -> f64 {
+    -(-g).ln_1p() / exposure
+}
+
+/// Ticks of the X-ray/MIP bar under `shading`'s exposure: 0 at the bottom,
+/// then 1, 2 and 5 times powers of ten at their grey levels, at least
+/// [`MIN_TICK_GAP`] apart. An exposure that is not a number > 0 maps every
+/// value to grey 0: only the 0 tick.
+pub fn grey_ticks(shading: &Shading) -> Vec<Tick> {
+    let k = shading.exposure;
+    let mut ticks = vec![Tick {
+        value: 0.0,
+        at: 0.0,
+    }];
+    if !(k > 0.0 && k.is_finite()) {
+        return ticks;
+    }
+    let first = value_at_grey(k, MIN_TICK_GAP).log10().floor() as i32 - 1;
+    let last = value_at_grey(k, TOP_TICK_GREY).log10().ceil() as i32;
+    for power in first..=last {
+        for mantissa in [1.0, 2.0, 5.0] {
+            let value = mantissa * 10f64.powi(power);
+            let at = shading.grey(value);
+            let room = at - ticks.last().map_or(0.0, |t| t.at) >= MIN_TICK_GAP;
+            if room && at <= TOP_TICK_GREY && value.is_finite() {
+                ticks.push(Tick { value, at });
+            }
+        }
+    }
+    ticks
+}
+
+/// Where `value` sits along `[low, high]`, 0 to 1 (halves, so that a range
+/// of nearly all finite numbers does not overflow).
+fn along([low, high]: [f64; 2], value: f64) -> f64 {
+    let span = high / 2.0 - low / 2.0;
+    ((value / 2.0 - low / 2.0) / span).clamp(0.0, 1.0)
+}
+
+/// Evenly spaced round values inside `range` (about four).
+pub fn linear_ticks(range: [f64; 2]) -> Vec<Tick> {
+    let [low, high] = range;
+    let step = nice_ceiling((high / 4.0 - low / 4.0).max(f64::MIN_POSITIVE));
+    let first = (low / step).ceil();
+    let count = ((high / step).floor() - first + 1.0).clamp(0.0, 12.0) as usize;
+    (0..count)
+        .map(|i| (first + i as f64) * step)
+        .filter(|v| v.is_finite())
+        .map(|value| Tick {
+            value,
+            at: along(range, value),
+        })
+        .collect()
+}
+
+fn color32([r, g, b]: [f64; 3], alpha: f64) -> Color32 {
+    let byte = |c: f64| (c.clamp(0.0, 1.0) * 255.0).round() as u8;
+    Color32::from_rgba_unmultiplied(byte(r), byte(g), byte(b), byte(alpha))
+}
+
+/// The legend of `shading` over the data values `data_range` (the
+/// viewer's usable range of the dataset: finite, low < high).
+pub fn scale(shading: &Shading, data_range: [f64; 2]) -> Scale {
+    let sample = |i: usize| i as f64 / (BAR_SAMPLES - 1) as f64;
+    let value_at = |t: f64| data_range[0] * (1.0 - t) + data_range[1] * t;
+    match shading.mode {
+        Mode::Xray | Mode::Mip => Scale {
+            title: match shading.mode {
+                Mode::Xray => "line integral",
+                _ => "maximum",
+            }
+            .to_string(),
+            colors: (0..BAR_SAMPLES)
+                .map(|i| color32(shading.colormap.at(sample(i)), 1.0))
+                .collect(),
+            ticks: grey_ticks(shading),
+            bands: Vec::new(),
+            translucent: false,
+        },
+        Mode::Volume => {
+            let points = &shading.transfer;
+            let peak = transfer::max_density(points, data_range[0], data_range[1]);
+            let colors = (0..BAR_SAMPLES)
+                .map(|i| {
+                    let (color, density) = transfer::at(points, value_at(sample(i)));
+                    let opacity = if peak > 0.0 { density / peak } else { 0.0 };
+                    color32(color, opacity)
+                })
+                .collect();
+            Scale {
+                title: "value (opacity: density)".into(),
+                colors,
+                ticks: linear_ticks(data_range),
+                bands: Vec::new(),
+                translucent: true,
+            }
+        }
+        Mode::Iso => Scale {
+            title: "iso-surface values".into(),
+            colors: vec![color32(shading.background, 1.0); 2],
+            ticks: shading
+                .isosurfaces
+                .iter()
+                .map(|s| Tick {
+                    value: s.value,
+                    at: along(data_range, s.value),
+                })
+                .collect(),
+            bands: shading
+                .isosurfaces
+                .iter()
+                .map(|s| Band {
+                    at: along(data_range, s.value),
+                    color: color32(s.color, 1.0),
+                })
+                .collect(),
+            translucent: false,
+        },
+    }
+}
+
+/// A tick's label: plain digits for ordinary magnitudes, else scientific,
+/// with no more digits than the value needs (up to four significant).
+pub fn label(value: f64) -> String {
+    let magnitude = value.abs();
+    if magnitude == 0.0 {
+        return "0".into();
+    }
+    let text = if (1e-3..1e5).contains(&magnitude) {
+        let decimals = (3 - magnitude.log10().floor() as i32).max(0) as usize;
+        format!("{value:.decimals$}")
+    } else {
+        format!("{value:.3e}")
+    };
+    trim_zeros(&text)
+}
+
+/// "0.2500" to "0.25", "1.000e-6" to "1e-6", "200" stays.
+fn trim_zeros(text: &str) -> String {
+    let (digits, exponent) = match text.find('e') {
+        Some(e) => text.split_at(e),
+        None => (text, ""),
+    };
+    let digits = match digits.contains('.') {
+        true => digits.trim_end_matches('0').trim_end_matches('.'),
+        false => digits,
+    };
+    format!("{digits}{exponent}")
+}
+
+/// The bar's size in points, at most: the bar shrinks in a small image.
+const BAR_WIDTH: f32 = 14.0;
+const BAR_HEIGHT: f32 = 170.0;
+const PADDING: f32 = 8.0;
+
+impl Legend {
+    /// The toolbar's toggle.
+    pub fn toggle(&mut self, ui: &mut egui::Ui) {
+        ui.checkbox(&mut self.shown, "legend")
+            .on_hover_text("the colour legend over the image: what a colour means");
+    }
+
+    /// Draws the legend of `shading` over the image at `image` (clipped to
+    /// it), if shown.
+    pub fn paint(&mut self, ui: &egui::Ui, image: Rect, shading: &Shading, data_range: [f64; 2]) {
+        self.last_drawn = None;
+        if !self.shown {
+            return;
+        }
+        let scale = scale(shading, data_range);
+        self.last_drawn = Some(scale.clone());
+        let painter = ui.painter_at(image);
+        let font = FontId::proportional(12.0);
+        let text_color = Color32::from_gray(235);
+        let title = painter.layout_no_wrap(scale.title.clone(), font.clone(), text_color);
+        let labels: Vec<_> = scale
+            .ticks
+            .iter()
+            .map(|t| painter.layout_no_wrap(label(t.value), font.clone(), text_color))
+            .collect();
+        let label_width = labels.iter().map(|g| g.size().x).fold(0.0, f32::max);
+        let bar_height = (image.height() * 0.45).clamp(40.0, BAR_HEIGHT);
+        let width = title.size().x.max(BAR_WIDTH + 6.0 + label_width) + 2.0 * PADDING;
+        let height = title.size().y + 6.0 + bar_height + 2.0 * PADDING;
+        let outer = Rect::from_min_size(
+            Pos2::new(image.right() - width - PADDING, image.top() + PADDING),
+            egui::vec2(width, height),
+        );
+        painter.rect_filled(outer, 4.0, Color32::from_black_alpha(170));
+        let title_at = outer.min + egui::vec2(PADDING, PADDING);
+        painter.galley(title_at, title, text_color);
+        let bar = Rect::from_min_size(
+            Pos2::new(
+                outer.left() + PADDING,
+                outer.bottom() - PADDING - bar_height,
+            ),
+            egui::vec2(BAR_WIDTH, bar_height),
+        );
+        if scale.translucent {
+            chequerboard(&painter, bar);
+        }
+        let cells = scale.colors.len().max(1);
+        let cell_height = bar.height() / cells as f32;
+        for (i, &color) in scale.colors.iter().enumerate() {
+            let bottom = bar.bottom() - i as f32 * cell_height;
+            let cell = Rect::from_min_max(
+                Pos2::new(bar.left(), bottom - cell_height - 0.5),
+                Pos2::new(bar.right(), bottom),
+            );
+            painter.rect_filled(cell, 0.0, color);
+        }
+        let y_of = |at: f64| bar.bottom() - at as f32 * bar.height();
+        for band in &scale.bands {
+            let y = y_of(band.at);
+            let line = [Pos2::new(bar.left(), y), Pos2::new(bar.right(), y)];
+            painter.line_segment(line, Stroke::new(4.0, band.color));
+        }
+        painter.rect_stroke(
+            bar,
+            0.0,
+            Stroke::new(1.0, Color32::from_gray(200)),
+            egui::StrokeKind::Outside,
+        );
+        for (tick, galley) in scale.ticks.iter().zip(labels) {
+            let y = y_of(tick.at);
+            let mark = [Pos2::new(bar.right(), y), Pos2::new(bar.right() + 4.0, y)];
+            painter.line_segment(mark, Stroke::new(1.0, text_color));
+            let at = Pos2::new(bar.right() + 6.0, y);
+            let rect = Align2::LEFT_CENTER.anchor_size(at, galley.size());
+            painter.galley(rect.min, galley, text_color);
+        }
+    }
+}
+
+/// Grey squares behind a translucent bar, so that its opacity shows.
+fn chequerboard(painter: &egui::Painter, bar: Rect) {
+    let side = bar.width() / 2.0;
+    let rows = (bar.height() / side).ceil() as usize;
+    for row in 0..rows {
+        for column in 0..2 {
+            let min = Pos2::new(
+                bar.left() + column as f32 * side,
+                bar.top() + row as f32 * side,
+            );
+            let cell = Rect::from_min_size(min, egui::vec2(side, side)).intersect(bar);
+            let grey = if (row + column) % 2 == 0 { 90 } else { 40 };
+            painter.rect_filled(cell, 0.0, Color32::from_gray(grey));
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests;
