@@ -115,7 +115,11 @@ fn a_viridis_scene_renders_viridis_of_the_grey_level() {
     assert_eq!(corner, [68, 1, 84, 255], "viridis at 0");
     let brightest = values.iter().copied().fold(0f32, f32::max) as f64;
     assert!(shading.grey(brightest) > 0.6, "{brightest}");
-    eprintln!("{exact} of {} pixels exact; {}", values.len(), png_path.display());
+    eprintln!(
+        "{exact} of {} pixels exact; {}",
+        values.len(),
+        png_path.display()
+    );
 }
 
 #[test]
@@ -145,5 +149,40 @@ fn a_scene_with_an_unknown_colormap_is_refused_listing_the_known_ones() {
         }
         assert!(!stderr.contains("panicked"), "{stderr}");
         assert!(!dir.join("never.png").exists());
+    }
+}
+
+/// The display tolerance's promise holds through a colour map: its steepest
+/// slope is counted (`model::tolerance`), so with half an 8-bit step every
+/// channel of every pixel stays within 1 of the exact render (both
+/// tolerances 0), in X-ray and MIP, for every map. Blobs at level 8, 48².
+#[test]
+fn half_a_step_keeps_every_colour_mapped_pixel_within_1_of_the_exact_render() {
+    use render_node::render::render_frame;
+    use render_node::scene::Scene;
+    let threads = render_node::render::default_threads();
+    for mode in ["xray", "mip"] {
+        for colormap in Colormap::ALL {
+            let text = format!(
+                "function = \"blobs\"\nlevel = 8\n[view]\nwidth = 48\nheight = 48\n\
+                 [shading]\nmode = \"{mode}\"\nexposure = 6.0\ncolormap = \"{colormap}\"\n"
+            );
+            let mut scene = Scene::from_bytes(text.as_bytes()).unwrap();
+            assert_eq!(scene.shading.colormap, colormap);
+            scene.display_tolerance = 0.0;
+            let mut model = scene.build_model().unwrap();
+            let exact = render_frame(&model, &scene.shading, &scene.view, threads).unwrap();
+            scene.display_tolerance = 0.5;
+            model.prepare(&scene.rendering());
+            let within = render_frame(&model, &scene.shading, &scene.view, threads).unwrap();
+            let off = exact
+                .rgba
+                .iter()
+                .zip(&within.rgba)
+                .map(|(a, b)| a.abs_diff(*b))
+                .max()
+                .unwrap();
+            assert!(off <= 1, "{mode} {colormap}: a channel off by {off}");
+        }
     }
 }

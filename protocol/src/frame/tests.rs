@@ -415,3 +415,45 @@ fn truncation_cuts_on_a_character_boundary() {
         "{cut}"
     );
 }
+
+/// A view change naming an unknown colour map (a hostile or newer client)
+/// is refused at decoding, naming the map and listing the known ones; one
+/// without a colour map (a version 8 client's) decodes as grey.
+#[test]
+fn a_view_change_with_an_unknown_colormap_is_refused_by_name() {
+    let view = r#"{"camera":{"eye":[2,1.5,2.5],"target":[0.5,0.5,0.5],"up":[0,1,0],"vertical_fov_deg":40},"width":4,"height":3}"#;
+    let body = |shading: &str| {
+        let mut body = vec![kind::VIEW_CHANGE];
+        let change =
+            format!(r#"{{"view":{view},"rendering":{{"shading":{shading},"tolerance":0}}}}"#);
+        body.extend_from_slice(change.as_bytes());
+        body
+    };
+    let error = decode_body(&body(r#"{"step":0.01,"exposure":2,"colormap":"jet"}"#))
+        .unwrap_err()
+        .to_string();
+    assert!(error.contains("malformed view change"), "{error}");
+    assert!(
+        error.contains(
+            "unknown colormap \"jet\": the colour maps are grey, viridis, inferno, cool_to_warm"
+        ),
+        "{error}"
+    );
+    let huge = format!(
+        r#"{{"step":0.01,"exposure":2,"colormap":"{}"}}"#,
+        "x".repeat(1 << 16)
+    );
+    let error = decode_body(&body(&huge)).unwrap_err().to_string();
+    assert!(
+        error.len() < 1024,
+        "a bounded refusal: {} bytes",
+        error.len()
+    );
+    match decode_body(&body(r#"{"step":0.01,"exposure":2}"#)).unwrap() {
+        Message::ViewChange(ViewChange {
+            rendering: Some(rendering),
+            ..
+        }) => assert_eq!(rendering.shading.colormap, crate::rendering::Colormap::Grey),
+        other => panic!("{other:?}"),
+    }
+}
