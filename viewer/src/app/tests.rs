@@ -653,15 +653,22 @@ fn colour_frame(window: &Window, rendering: Rendering) -> FrameStart {
         rendering,
         ..frame_start()
     };
+    colour_frame_of(window, &start);
+    start
+}
+
+/// The frame `start` (X-ray or MIP), started and delivered as
+/// [`colour_frame`] makes it.
+fn colour_frame_of(window: &Window, start: &FrameStart) {
     let shading = start.rendering.shading.clone();
     window.send(NetEvent::Message(Message::FrameStart(start.clone())));
-    let batches = batches_of(&start, 1.0, |x, y| {
+    let batches = batches_of(start, 1.0, |x, y| {
         let (dx, dy) = (x as f64 - 32.0, y as f64 - 24.0);
         let value = 1.6 * (-(dx * dx + dy * dy) / 200.0).exp() + 0.2 * x as f64 / 64.0;
         let [r, g, b] = shading.display_color(value);
         [r, g, b, 1.0].map(|c| (c * 255.0).round() as u8)
     });
-    let progress = progress(&start, &batches);
+    let progress = progress(start, &batches);
     for batch in batches {
         window.send(NetEvent::Message(Message::Pixels(batch)));
     }
@@ -671,7 +678,6 @@ fn colour_frame(window: &Window, rendering: Rendering) -> FrameStart {
         pixels: start.view.pixels(),
         elapsed_ms: 1234,
     })));
-    start
 }
 
 fn rendering_of(mode: Mode, colormap: protocol::rendering::Colormap) -> Rendering {
@@ -826,10 +832,11 @@ fn the_legend_follows_the_frame_shown_not_the_setting_just_picked() {
         },
         ..start.clone()
     };
-    window.send(NetEvent::Message(Message::FrameStart(restarted)));
+    colour_frame_of(&window, &restarted);
     window.settle();
     let viridis_legend = crate::legend::scale(&asked, [0.0, 1.25]);
     assert_eq!(legend_drawn(&window), Some(viridis_legend));
+    window.harness.snapshot("settings_xray_viridis");
     window.harness.get_by_label("legend").click();
     window.settle();
     assert_eq!(legend_drawn(&window), None);
