@@ -201,6 +201,9 @@ impl ViewerApp {
             // A preview of an older epoch is stale: never shown.
             let epoch = self.reception.frame.as_ref().map(|f| f.epoch());
             if Some(preview.epoch) == epoch {
+                if let Some(frame) = &self.reception.frame {
+                    self.legend.frame_shown(&frame.start.rendering.shading);
+                }
                 let size = preview.image.size;
                 match &mut self.texture {
                     Some(texture) if texture.size() == size => {
@@ -286,11 +289,8 @@ impl ViewerApp {
                 .maintain_aspect_ratio(true);
             let response = ui.add(image.sense(egui::Sense::click_and_drag()));
             self.image_rect = Some(response.rect);
-            if let Some(frame) = &self.reception.frame {
-                let range = crate::settings::value_range(self.dataset.as_ref());
-                let shading = &frame.start.rendering.shading;
-                self.legend.paint(ui, response.rect, shading, range);
-            }
+            let range = crate::settings::value_range(self.dataset.as_ref());
+            self.legend.paint(ui, response.rect, range);
             self.steer(ui, &response);
         });
         self.shortcuts(&ctx);

@@ -1,8 +1,9 @@
 //! The colour legend: a colour bar with its value scale, drawn by the
 //! window over the image's top-right corner with egui's painter (never into
 //! the texture or a saved image). It describes the frame on screen, from
-//! the frame's own rendering, not a setting just changed and not yet
-//! rendered:
+//! the rendering of the frame whose pixels the texture holds (the window
+//! tells it with [`Legend::frame_shown`]), not a setting just changed and
+//! not yet rendered, nor a frame started whose first picture is not up:
 //! - X-ray and MIP: the colour map along the grey level `g`, ticks at nice
 //!   values `v` of the line integral (X-ray) or the maximum (MIP), each
 //!   placed at `g = 1 - exp(-k v)`, so they crowd towards the top, where
@@ -21,6 +22,8 @@ use protocol::rendering::{transfer, Mode, Shading};
 #[derive(Debug)]
 pub struct Legend {
     pub shown: bool,
+    /// The shading of the frame whose picture is on screen.
+    on_screen: Option<Shading>,
     /// What was drawn last, None if nothing (tests read it).
     pub(crate) last_drawn: Option<Scale>,
 }
@@ -29,6 +32,7 @@ impl Default for Legend {
     fn default() -> Self {
         Self {
             shown: true,
+            on_screen: None,
             last_drawn: None,
         }
     }
@@ -113,7 +117,13 @@ pub fn grey_ticks(shading: &Shading) -> Vec<Tick> {
 /// of nearly all finite numbers does not overflow).
 fn along([low, high]: [f64; 2], value: f64) -> f64 {
     let span = high / 2.0 - low / 2.0;
-    ((value / 2.0 - low / 2.0) / span).clamp(0.0, 1.0)
+    let t = (value / 2.0 - low / 2.0) / span;
+    // A range too narrow to halve (two adjacent subnormals) puts all at 0.
+    if t.is_nan() {
+        0.0
+    } else {
+        t.clamp(0.0, 1.0)
+    }
 }
 
 /// Evenly spaced round values inside `range` (about four).
@@ -239,13 +249,20 @@ impl Legend {
             .on_hover_text("the colour legend over the image: what a colour means");
     }
 
-    /// Draws the legend of `shading` over the image at `image` (clipped to
-    /// it), if shown.
-    pub fn paint(&mut self, ui: &egui::Ui, image: Rect, shading: &Shading, data_range: [f64; 2]) {
-        self.last_drawn = None;
-        if !self.shown {
-            return;
+    /// A picture of the frame rendered with `shading` is now the texture.
+    pub fn frame_shown(&mut self, shading: &Shading) {
+        if self.on_screen.as_ref() != Some(shading) {
+            self.on_screen = Some(shading.clone());
         }
+    }
+
+    /// Draws the legend of the frame on screen over the image at `image`
+    /// (clipped to it), if shown; `data_range` is the dataset's values.
+    pub fn paint(&mut self, ui: &egui::Ui, image: Rect, data_range: [f64; 2]) {
+        self.last_drawn = None;
+        let (true, Some(shading)) = (self.shown, &self.on_screen) else {
+            return;
+        };
         let scale = scale(shading, data_range);
         self.last_drawn = Some(scale.clone());
         let painter = ui.painter_at(image);

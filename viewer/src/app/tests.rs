@@ -822,8 +822,10 @@ fn the_legend_follows_the_frame_shown_not_the_setting_just_picked() {
     let asked = sent.rendering.expect("with the rendering").shading;
     assert_eq!(asked.colormap, Colormap::Viridis);
     let grey_legend = crate::legend::scale(&start.rendering.shading, [0.0, 1.25]);
-    assert_eq!(legend_drawn(&window), Some(grey_legend));
-    // The relay restarts the frame with the new map: now the legend is it.
+    assert_eq!(legend_drawn(&window), Some(grey_legend.clone()));
+    // The relay restarts the frame with the new map. In the UI frame that
+    // takes the start the old picture is still on screen (the new one's
+    // first preview is only asked for then): so is the old legend.
     let restarted = FrameStart {
         epoch: 2,
         rendering: Rendering {
@@ -833,6 +835,9 @@ fn the_legend_follows_the_frame_shown_not_the_setting_just_picked() {
         ..start.clone()
     };
     colour_frame_of(&window, &restarted);
+    window.harness.step();
+    assert_eq!(legend_drawn(&window), Some(grey_legend));
+    // Once its picture is up, the legend is the new frame's.
     window.settle();
     let viridis_legend = crate::legend::scale(&asked, [0.0, 1.25]);
     assert_eq!(legend_drawn(&window), Some(viridis_legend));
