@@ -89,6 +89,21 @@ fn screenshot_geometry(stdout: &str, shot: &std::path::Path) -> [f64; 5] {
         .unwrap_or_else(|_| panic!("unexpected screenshot line: {stdout}"))
 }
 
+/// Where the colour legend covers the image, in points (x, y, width,
+/// height), from the viewer's "legend at X Y size W H points" line.
+fn legend_geometry(stdout: &str) -> [f64; 4] {
+    let numbers: Vec<f64> = stdout
+        .lines()
+        .find_map(|line| line.strip_prefix("legend at "))
+        .unwrap_or_else(|| panic!("no legend line (the legend is on by default): {stdout}"))
+        .split(' ')
+        .filter_map(|word| word.parse().ok())
+        .collect();
+    numbers[..]
+        .try_into()
+        .unwrap_or_else(|_| panic!("unexpected legend line: {stdout}"))
+}
+
 /// A volume of values 100 to 300 opened with no scene (`viewer --open`):
 /// the first frame is neither empty nor a solid box, and every control
 /// point of the transfer function made from the data is inside the range
@@ -184,7 +199,14 @@ fn the_window_shows_exactly_the_streamed_frame() {
     assert!(job.stop().unwrap().success(), "{}", job.stderr());
     let screen = sparsecast_tests::read_png(&shot).unwrap();
     let frame = sparsecast_tests::read_png(&streamed_png).unwrap();
-    let mut worst = 0u8;
+    // The colour legend is drawn over the image's corner by the window:
+    // those pixels are the legend's, and must differ somewhere.
+    let [lx, ly, lw, lh] = legend_geometry(&stdout);
+    let under_legend = |sx: f64, sy: f64| {
+        let (px, py) = (sx / pixels_per_point, sy / pixels_per_point);
+        (lx..=lx + lw).contains(&px) && (ly..=ly + lh).contains(&py)
+    };
+    let (mut worst, mut legend_differs) = (0u8, false);
     for v in 0..frame.height {
         for u in 0..frame.width {
             let sx = (x + (u as f64 + 0.5) * width / frame.width as f64) * pixels_per_point;
@@ -195,11 +217,23 @@ fn the_window_shows_exactly_the_streamed_frame() {
             }
             let on_screen = at(&screen, sx as u32, sy as u32);
             let streamed = at(&frame, u, v);
-            for (a, b) in on_screen.iter().zip(streamed) {
-                worst = worst.max(a.abs_diff(*b));
+            let off = on_screen
+                .iter()
+                .zip(streamed)
+                .map(|(a, b)| a.abs_diff(*b))
+                .max()
+                .unwrap();
+            if under_legend(sx, sy) {
+                legend_differs |= off > 1;
+            } else {
+                worst = worst.max(off);
             }
         }
     }
+    assert!(
+        legend_differs,
+        "the legend at {lx} {ly} size {lw} {lh} is not drawn"
+    );
     println!("worst difference {worst}; image at {x} {y} size {width} {height}, {pixels_per_point} px/pt; screenshot {}x{}", screen.width, screen.height);
     // The texture is sampled nearest, at texel centres: the same 8-bit
     // values, up to one step of rounding in the sRGB round trip.

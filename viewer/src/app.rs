@@ -475,13 +475,14 @@ impl ViewerApp {
         let range = crate::settings::value_range(self.dataset.as_ref());
         let transfer_line =
             format!("transfer function: control points at {values:?}, plotted over {range:?}");
+        let legend_line = self.legend.screenshot_line();
         let closer = ctx.clone();
         ctx.request_screenshot(move |image| {
             let [width, height] = image.size;
             let rgba: Vec<u8> = image.pixels.iter().flat_map(|c| c.to_array()).collect();
             match protocol::image_file::write_png(&path, width as u32, height as u32, &rgba) {
                 Ok(()) => crate::say!(
-                    "screenshot {}: image at {} {} size {} {} points, {pixels_per_point} pixels per point\n{transfer_line}",
+                    "screenshot {}: image at {} {} size {} {} points, {pixels_per_point} pixels per point\n{transfer_line}\n{legend_line}",
                     path.display(),
                     rect.min.x,
                     rect.min.y,

@@ -26,6 +26,8 @@ pub struct Legend {
     on_screen: Option<Shading>,
     /// What was drawn last, None if nothing (tests read it).
     pub(crate) last_drawn: Option<Scale>,
+    /// Where it was drawn, in points.
+    last_rect: Option<Rect>,
 }
 
 impl Default for Legend {
@@ -34,6 +36,7 @@ impl Default for Legend {
             shown: true,
             on_screen: None,
             last_drawn: None,
+            last_rect: None,
         }
     }
 }
@@ -249,6 +252,22 @@ impl Legend {
             .on_hover_text("the colour legend over the image: what a colour means");
     }
 
+    /// For `--screenshot-when-done`: where the legend covers the image
+    /// ("legend at X Y size W H points", or "legend: none"), so that a test
+    /// comparing the image with the streamed frame can leave it out.
+    pub fn screenshot_line(&self) -> String {
+        match self.last_rect {
+            Some(r) => format!(
+                "legend at {} {} size {} {} points",
+                r.min.x,
+                r.min.y,
+                r.width(),
+                r.height()
+            ),
+            None => "legend: none".into(),
+        }
+    }
+
     /// A picture of the frame rendered with `shading` is now the texture.
     pub fn frame_shown(&mut self, shading: &Shading) {
         if self.on_screen.as_ref() != Some(shading) {
@@ -260,6 +279,7 @@ impl Legend {
     /// (clipped to it), if shown; `data_range` is the dataset's values.
     pub fn paint(&mut self, ui: &egui::Ui, image: Rect, data_range: [f64; 2]) {
         self.last_drawn = None;
+        self.last_rect = None;
         let (true, Some(shading)) = (self.shown, &self.on_screen) else {
             return;
         };
@@ -283,6 +303,7 @@ impl Legend {
             egui::vec2(width, height),
         );
         painter.rect_filled(outer, 4.0, Color32::from_black_alpha(170));
+        self.last_rect = Some(outer.intersect(image));
         let title_at = outer.min + egui::vec2(PADDING, PADDING);
         painter.galley(title_at, title, text_color);
         let bar = Rect::from_min_size(
