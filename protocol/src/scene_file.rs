@@ -7,7 +7,7 @@
 //! it shares with the wire ([`WorldBox`], [`DataSource`]); parsing TOML is
 //! the reader's business (protocol does not depend on a TOML crate).
 
-use crate::rendering::{ControlPoint, IsoSurface, Method, Mode, Shading};
+use crate::rendering::{Colormap, ControlPoint, IsoSurface, Method, Mode, Shading};
 use crate::{Camera, PixelFormat, Rendering, View};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
@@ -66,6 +66,9 @@ pub struct ShadingFile {
     pub step: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub exposure: Option<f64>,
+    /// X-ray and MIP: the colour map of the grey level (grey if absent).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub colormap: Option<Colormap>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub saturation: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -86,6 +89,7 @@ impl From<&Shading> for ShadingFile {
             method,
             step,
             exposure,
+            colormap,
             transfer,
             isosurfaces,
             saturation,
@@ -96,6 +100,7 @@ impl From<&Shading> for ShadingFile {
             method: Some(method),
             step: Some(step),
             exposure: Some(exposure),
+            colormap: Some(colormap),
             transfer: Some(transfer),
             isosurfaces: Some(isosurfaces),
             saturation: Some(saturation),

@@ -95,6 +95,24 @@ fn screenshot_geometry(stdout: &str, shot: &std::path::Path) -> [f64; 5] {
         .unwrap_or_else(|_| panic!("unexpected screenshot line: {stdout}"))
 }
 
+/// Where the colour legend covers the image in screenshot `shot`, in
+/// points (x, y, width, height), from the viewer's "legend at X Y size W H
+/// points" line that follows that screenshot's line.
+fn legend_geometry(stdout: &str, shot: &std::path::Path) -> [f64; 4] {
+    let shot_line = format!("screenshot {}: ", shot.display());
+    let numbers: Vec<f64> = stdout
+        .lines()
+        .skip_while(|line| !line.starts_with(&shot_line))
+        .find_map(|line| line.strip_prefix("legend at "))
+        .unwrap_or_else(|| panic!("no legend line (the legend is on by default): {stdout}"))
+        .split(' ')
+        .filter_map(|word| word.parse().ok())
+        .collect();
+    numbers[..]
+        .try_into()
+        .unwrap_or_else(|_| panic!("unexpected legend line: {stdout}"))
+}
+
 /// A volume of values 100 to 300 opened with no scene (`viewer --open`):
 /// the first frame is neither empty nor a solid box, and every control
 /// point of the transfer function made from the data is inside the range
@@ -198,7 +216,11 @@ fn the_window_shows_the_streamed_frame_scaled_with_linear_filtering() {
     let [_, _, width, _, pixels_per_point] = geometry;
     let scale = width * pixels_per_point / frame.width as f64;
     assert!(scale > 1.5, "the 256² frame is magnified to fit: {scale}");
-    let worst = worst_difference(&screen, geometry, &frame);
+    // The colour legend is drawn over the image's corner by the window:
+    // those pixels are the legend's, and must differ somewhere.
+    let legend = legend_geometry(&stdout, &shot);
+    let (worst, legend_drawn) = worst_difference(&screen, geometry, &frame, legend);
+    assert!(legend_drawn, "the legend at {legend:?} is not drawn");
     println!(
         "worst difference {worst} against the bilinear frame at {scale:.3}x; geometry {geometry:?}"
     );
@@ -218,15 +240,23 @@ const LINEAR_FILTER_TOLERANCE: u8 = 3;
 
 /// The largest channel difference between the screen's image area
 /// (`geometry` as the screenshot line gives it) and `frame` sampled
-/// bilinearly at each screen pixel's centre.
+/// bilinearly at each screen pixel's centre, leaving out the pixels under
+/// the colour legend (`legend`: x, y, width, height in points); and
+/// whether some pixel there differs by more than a step (the legend is
+/// drawn).
 fn worst_difference(
     screen: &sparsecast_tests::Image,
     [x, y, width, height, pixels_per_point]: [f64; 5],
     frame: &sparsecast_tests::Image,
-) -> u8 {
+    [lx, ly, lw, lh]: [f64; 4],
+) -> (u8, bool) {
     let (left, top) = (x * pixels_per_point, y * pixels_per_point);
     let (columns, rows) = (width * pixels_per_point, height * pixels_per_point);
-    let mut worst = 0u8;
+    let under_legend = |px: u32, py: u32| {
+        let (sx, sy) = (px as f64 / pixels_per_point, py as f64 / pixels_per_point);
+        (lx..=lx + lw).contains(&sx) && (ly..=ly + lh).contains(&sy)
+    };
+    let (mut worst, mut legend_drawn) = (0u8, false);
     for py in top.round() as u32..(top + rows).round() as u32 {
         for px in left.round() as u32..(left + columns).round() as u32 {
             // The pixel's centre in texel units (texel u spans [u, u + 1]).
@@ -234,12 +264,18 @@ fn worst_difference(
             let v = (py as f64 + 0.5 - top) / rows * frame.height as f64;
             let expected = bilinear(frame, u, v);
             let i = ((py * screen.width + px) * 4) as usize;
-            for (a, b) in screen.rgba[i..i + 3].iter().zip(expected) {
-                worst = worst.max(a.abs_diff(b));
+            let off = (screen.rgba[i..i + 3].iter().zip(expected))
+                .map(|(a, b)| a.abs_diff(b))
+                .max()
+                .unwrap();
+            if under_legend(px, py) {
+                legend_drawn |= off > 1;
+            } else {
+                worst = worst.max(off);
             }
         }
     }
-    worst
+    (worst, legend_drawn)
 }
 
 /// `image` sampled at `(u, v)` (texel units) as a GPU's linear filter
@@ -508,8 +544,9 @@ async fn a_resized_window_restarts_the_frame_at_its_new_size_and_shows_it() {
     // texel centres): the same 8-bit values up to one step of rounding in
     // the sRGB round trip.
     let screen = sparsecast_tests::read_png(&shot).unwrap();
-    let worst = worst_difference(&screen, geometry, &frame);
-    println!("worst difference {worst}; geometry {geometry:?}");
+    let legend = legend_geometry(&stdout, &shot);
+    let (worst, _) = worst_difference(&screen, geometry, &frame, legend);
+    println!("worst difference {worst}; geometry {geometry:?}, legend {legend:?}");
     assert!(
         worst <= 1,
         "a pixel on screen differs by {worst} from the streamed one"

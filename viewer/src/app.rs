@@ -112,6 +112,7 @@ pub struct ViewerApp {
     /// context to wake the UI).
     previews: Option<PreviewWorker>,
     settings: SettingsPanel,
+    legend: crate::legend::Legend,
     /// Why the last settings change was not sent (it should not happen: the
     /// panel's widgets keep values valid).
     settings_error: Option<String>,
@@ -170,6 +171,7 @@ impl ViewerApp {
             address: options.address.clone(),
             dataset: None,
             settings: SettingsPanel::default(),
+            legend: Default::default(),
             settings_error: None,
             closed: false,
             context_overlay: options.box_and_axes,
@@ -243,6 +245,9 @@ impl ViewerApp {
             // A preview of an older epoch is stale: never shown.
             let epoch = self.reception.frame.as_ref().map(|f| f.epoch());
             if Some(preview.epoch) == epoch {
+                if let Some(frame) = &self.reception.frame {
+                    self.legend.frame_shown(&frame.start.rendering.shading);
+                }
                 let size = preview.image.size;
                 match &mut self.texture {
                     Some(texture) if texture.size() == size => {
@@ -392,6 +397,8 @@ impl ViewerApp {
         image.paint_at(ui, rect);
         self.image_rect = Some(rect);
         self.paint_context(ui, rect);
+        let range = crate::settings::value_range(self.dataset.as_ref());
+        self.legend.paint(ui, rect, range);
         self.steer(ui, &response);
     }
 
@@ -651,13 +658,14 @@ impl ViewerApp {
         let range = crate::settings::value_range(self.dataset.as_ref());
         let transfer_line =
             format!("transfer function: control points at {values:?}, plotted over {range:?}");
+        let legend_line = self.legend.screenshot_line();
         let closer = ctx.clone();
         ctx.request_screenshot(move |image| {
             let [width, height] = image.size;
             let rgba: Vec<u8> = image.pixels.iter().flat_map(|c| c.to_array()).collect();
             match protocol::image_file::write_png(&path, width as u32, height as u32, &rgba) {
                 Ok(()) => crate::say!(
-                    "screenshot {}: image at {} {} size {} {} points, {pixels_per_point} pixels per point\n{transfer_line}",
+                    "screenshot {}: image at {} {} size {} {} points, {pixels_per_point} pixels per point\n{transfer_line}\n{legend_line}",
                     path.display(),
                     rect.min.x,
                     rect.min.y,
@@ -705,6 +713,7 @@ impl ViewerApp {
             {
                 self.texture_stale = true;
             }
+            self.legend.toggle(ui);
             ui.separator();
             ui.toggle_value(&mut self.settings.open, "Settings")
                 .on_hover_text("mode, transfer function, iso-surfaces, tolerance, image size");

@@ -8,10 +8,10 @@
 //! reconstruction off the UI thread (`preview_worker`), the render settings
 //! panel (`settings`, with the transfer-function editor `transfer_editor`),
 //! the image size that follows the window ([`viewport`]), the help overlay
-//! (`help`), the box outline and axes drawn over a frame ([`overlay`]),
-//! saved and opened views as scene files and the names of saved files
-//! ([`view_file`]), and the two front ends ([`app`], [`headless`]). It
-//! speaks only `protocol` and never links
+//! (`help`), the colour legend over the image (`legend`), the box outline
+//! and axes drawn over a frame ([`overlay`]), saved and opened views as
+//! scene files and the names of saved files ([`view_file`]), and the two
+//! front ends ([`app`], [`headless`]). It speaks only `protocol` and never links
 //! MPI: a workstation has none. With `--open` it starts a job on this
 //! machine by running the other programs ([`local_job`]), still without
 //! linking MPI.
@@ -57,6 +57,7 @@ pub mod client;
 pub mod headless;
 mod help;
 pub mod latency;
+mod legend;
 pub mod local_job;
 pub mod navigation;
 pub mod overlay;

@@ -206,6 +206,7 @@ pub fn apply(
         method,
         step,
         exposure,
+        colormap,
         saturation,
         background,
         transfer,
@@ -222,6 +223,7 @@ pub fn apply(
     shading.method = method.unwrap_or(old.method);
     shading.step = step.unwrap_or(old.step);
     shading.exposure = exposure.unwrap_or(old.exposure);
+    shading.colormap = colormap.unwrap_or(old.colormap);
     shading.saturation = saturation.unwrap_or(old.saturation);
     shading.background = background.unwrap_or(old.background);
     shading.transfer = transfer.unwrap_or_else(|| old.transfer.clone());
