@@ -1108,6 +1108,8 @@ fn ctrl_s_saves_the_view_and_ctrl_o_opens_it_or_names_the_problem() {
     );
     assert_eq!(window.last_change_sent(), None);
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
 // Colour maps and the legend. The frames are made as a render rank would
 // make them: each pixel the frame's colour of a value field (a bright blob
 // on a faint ramp), so the image and the legend beside it must agree.
