@@ -81,16 +81,73 @@ struct Entry {
     code: u8,
 }
 
+/// Which subspaces each brick has and their local bounds, in a byte per
+/// entry: bricks share their list of present terms (in a regular grid
+/// almost every brick has every subspace, so a handful of lists serve them
+/// all) and keep one bound code per listed term. 4 bytes an entry before
+/// (term and code, padded); a level-12 grid with 16³ bricks has 5 entries
+/// per point.
+#[derive(Clone, Debug, Default)]
+struct BrickEntries {
+    /// Per brick, its list of present terms in `lists`.
+    list: Vec<u32>,
+    /// The distinct lists of present terms, by term, and where each starts
+    /// in `terms` (one more start than lists).
+    list_starts: Vec<u32>,
+    terms: Vec<u16>,
+    /// Per brick `b`, the codes of its list's terms are
+    /// `codes[code_starts[b]..code_starts[b + 1]]`.
+    code_starts: Vec<u32>,
+    codes: Vec<u8>,
+}
+
+impl BrickEntries {
+    /// Appends a brick with these entries, sorted by term.
+    fn push(&mut self, entries: &[Entry], lists: &mut HashMap<Vec<u16>, u32>) {
+        if self.code_starts.is_empty() {
+            self.code_starts.push(0);
+            self.list_starts.push(0);
+        }
+        let terms: Vec<u16> = entries.iter().map(|e| e.term).collect();
+        let list = *lists.entry(terms).or_insert_with_key(|terms| {
+            self.terms.extend_from_slice(terms);
+            self.list_starts.push(self.terms.len() as u32);
+            self.list_starts.len() as u32 - 2
+        });
+        self.list.push(list);
+        self.codes.extend(entries.iter().map(|e| e.code));
+        self.code_starts.push(self.codes.len() as u32);
+    }
+
+    fn of(&self, b: usize) -> impl Iterator<Item = Entry> + '_ {
+        let list = self.list[b] as usize;
+        let terms =
+            &self.terms[self.list_starts[list] as usize..self.list_starts[list + 1] as usize];
+        let codes = &self.codes[self.code_starts[b] as usize..self.code_starts[b + 1] as usize];
+        (terms.iter().zip(codes)).map(|(&term, &code)| Entry { term, code })
+    }
+
+    fn len(&self) -> usize {
+        self.codes.len()
+    }
+
+    fn heap_bytes(&self) -> usize {
+        self.list.len() * 4
+            + self.list_starts.len() * 4
+            + self.terms.len() * 2
+            + self.code_starts.len() * 4
+            + self.codes.len()
+    }
+}
+
 /// The local subspace tables of one grid: the tree, each brick's local
 /// bounds, and what the current tolerance keeps in each brick.
 #[derive(Clone, Debug)]
 pub struct LocalTables {
     terms: Vec<Term>,
     nodes: Vec<Node>,
-    /// Per brick `b`, its entries are `entries[starts[b]..starts[b + 1]]`,
-    /// by term.
-    starts: Vec<u32>,
-    entries: Vec<Entry>,
+    /// Per brick, the subspaces present there with their local bounds.
+    entries: BrickEntries,
     /// Per brick, its side along each dimension is `2^-level`.
     levels: Vec<[u8; DIM]>,
     /// Per brick, bounds on the interpolant's values there (see
@@ -323,8 +380,9 @@ impl LocalTables {
             candidates,
         };
         let (nodes, bricks) = grow(&mut builder, options);
-        let mut starts = vec![0u32];
-        let mut entries = Vec::new();
+        let mut entries = BrickEntries::default();
+        let mut lists = HashMap::new();
+        let mut brick_entries = Vec::new();
         let levels = bricks.iter().map(|b| b.level.map(|l| l as u8)).collect();
         let mut ranges = Vec::with_capacity(bricks.len());
         let mut corners: HashMap<[u32; DIM], f64> = HashMap::new();
@@ -336,8 +394,9 @@ impl LocalTables {
             // bounds of that. modlinear's extrapolated functions do not
             // vanish on the cube's faces, so its bricks get no range.
             let mut finer = 0.0;
+            brick_entries.clear();
             for (term, bound) in builder.present(&brick.candidates) {
-                entries.push(Entry {
+                brick_entries.push(Entry {
                     term,
                     code: encode(bound, scale),
                 });
@@ -346,7 +405,7 @@ impl LocalTables {
                     finer += bound;
                 }
             }
-            starts.push(entries.len() as u32);
+            entries.push(&brick_entries, &mut lists);
             ranges.push(if basis == Basis::ModLinear {
                 [f64::NEG_INFINITY, f64::INFINITY]
             } else {
@@ -373,7 +432,6 @@ impl LocalTables {
         let mut tables = Self {
             terms,
             nodes,
-            starts,
             entries,
             levels,
             ranges,
@@ -424,7 +482,7 @@ impl LocalTables {
                 0
             };
             let kept = &distinct[set as usize];
-            let dropped: f64 = (self.brick_entries(b).iter())
+            let dropped: f64 = (self.entries.of(b))
                 .filter(|e| kept.binary_search(&e.term).is_err())
                 .map(|e| decode(e.code, self.scale))
                 .sum();
@@ -443,7 +501,7 @@ impl LocalTables {
     /// brick's local bound is at most the largest).
     fn global_set(&self, tolerance: f64) -> Vec<u16> {
         let mut largest = vec![0.0f64; self.terms.len()];
-        for e in &self.entries {
+        for e in (0..self.bricks()).flat_map(|b| self.entries.of(b)) {
             let bound = &mut largest[e.term as usize];
             *bound = bound.max(decode(e.code, self.scale));
         }
@@ -465,13 +523,9 @@ impl LocalTables {
         kept
     }
 
-    fn brick_entries(&self, b: usize) -> &[Entry] {
-        &self.entries[self.starts[b] as usize..self.starts[b + 1] as usize]
-    }
-
     /// What brick `b` must keep within `tolerance`, by term.
     fn own_set(&self, b: usize, tolerance: f64) -> Vec<u16> {
-        let mut by_size: Vec<(f64, u16)> = (self.brick_entries(b).iter())
+        let mut by_size: Vec<(f64, u16)> = (self.entries.of(b))
             .map(|e| (decode(e.code, self.scale), e.term))
             .collect();
         by_size.sort_by(|a, b| a.0.total_cmp(&b.0));
@@ -515,7 +569,7 @@ impl LocalTables {
     }
 
     pub fn bricks(&self) -> usize {
-        self.starts.len() - 1
+        self.levels.len()
     }
 
     /// Subspaces present (with a nonzero surplus) per brick, on average.
@@ -544,9 +598,9 @@ impl LocalTables {
     /// tolerance).
     pub fn bound_bytes(&self) -> usize {
         self.nodes.len() * std::mem::size_of::<Node>()
-            + self.starts.len() * 4
+            + self.entries.heap_bytes()
+            + self.levels.len() * DIM
             + self.ranges.len() * 16
-            + self.entries.len() * std::mem::size_of::<Entry>()
             + self.terms.len() * std::mem::size_of::<Term>()
     }
 
