@@ -302,8 +302,14 @@ async fn the_token_stays_out_of_the_job_log() {
     let _alone = one_job_at_a_time();
     let mut job = start_job(&[]);
     let token = job.token();
-    assert!(!job.stdout().contains(&token) && !job.stderr().contains(&token));
+    // The relay writes its endpoint file before it has printed everything
+    // it prints at start: wait for the line that names the token's file.
+    let deadline = Instant::now() + Duration::from_secs(20);
+    while !job.stdout().contains("token in ") && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(50));
+    }
     assert!(job.stdout().contains("token in "), "{}", job.stdout());
+    assert!(!job.stdout().contains(&token) && !job.stderr().contains(&token));
     assert_stops_cleanly(&mut job);
 }
 
