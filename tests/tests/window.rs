@@ -452,7 +452,10 @@ async fn a_resized_window_restarts_the_frame_at_its_new_size_and_shows_it() {
     let viewer = viewer_command(
         &job,
         // The box outline and axes would cover pixels compared below.
-        &format!("--hide-box-and-axes --screenshot-every-frame {}", shots.display()),
+        &format!(
+            "--hide-box-and-axes --screenshot-every-frame {}",
+            shots.display()
+        ),
     );
     let dir = job.dir.clone();
     let window = std::thread::spawn(move || xvfb_in(&dir, &viewer, &script));

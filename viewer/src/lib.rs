@@ -65,8 +65,8 @@ mod preview_worker;
 mod settings;
 mod status;
 mod transfer_editor;
-pub mod viewport;
 pub mod view_file;
+pub mod viewport;
 
 /// Where the token comes from: `--token`, `SPARSECAST_TOKEN`, or a file.
 pub fn resolve_token(
