@@ -21,8 +21,8 @@ shot() {
     sed -e "${3:-}" "$SPARSECAST_ROOT/scenes/$2" >"$work/$1.toml"
     "$bin/render-node" render --scene "$work/$1.toml" --width "$size" --height "$size" -o "$out/$1.png" | tail -1
 }
-shot xray marschner-lobb.toml
-shot mip marschner-lobb.toml 's/^mode = "xray".*/mode = "mip"/; s/^exposure = .*/exposure = 3.0/'
+shot xray blobs.toml 's/^level = 6/level = 8/; s/^exposure = .*/&\ncolormap = "viridis"/'
+shot mip blobs.toml 's/^level = 6/level = 8/; s/^mode = "xray".*/mode = "mip"/; s/^exposure = .*/exposure = 2.0\ncolormap = "inferno"/'
 shot volume marschner-lobb-volume.toml
 shot iso marschner-lobb-iso.toml
 shot blobs-iso blobs-iso.toml
