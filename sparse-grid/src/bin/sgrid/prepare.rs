@@ -141,7 +141,7 @@ fn adaptive_args(volume: &Volume, tolerance: Option<f64>) -> Result<Vec<String>,
             let range = high - low;
             // A constant volume: any positive tolerance keeps the coarsest grid.
             if range > 0.0 {
-                VOLUME_TOLERANCE * range
+                three_digits(VOLUME_TOLERANCE * range)
             } else {
                 1.0
             }
@@ -157,8 +157,26 @@ fn adaptive_args(volume: &Volume, tolerance: Option<f64>) -> Result<Vec<String>,
         "linearBoundary".into(),
         "--adaptive".into(),
         "--tolerance".into(),
-        format!("{tolerance:e}"),
+        // Rust prints the shortest text that reads back as the same f64;
+        // with an exponent only where plain digits would run long.
+        if (1e-4..1e9).contains(&tolerance) {
+            format!("{tolerance}")
+        } else {
+            format!("{tolerance:e}")
+        },
     ])
+}
+
+/// `x` rounded to 3 significant digits, so that the command printed (and
+/// the cache key) shows 20.4 rather than 20.400000000000002.
+fn three_digits(x: f64) -> f64 {
+    let scale = 10f64.powi(2 - x.abs().log10().floor() as i32);
+    let rounded = (x * scale).round() / scale;
+    if rounded.is_finite() && rounded > 0.0 {
+        rounded
+    } else {
+        x
+    }
 }
 
 fn parse_dims(text: &str) -> Result<[usize; 3], String> {
@@ -247,5 +265,25 @@ mod tests {
                 "{bad}"
             );
         }
+    }
+
+    #[test]
+    fn default_tolerances_print_in_three_digits_and_keep_their_size() {
+        assert_eq!(three_digits(0.08 * 255.0), 20.4);
+        assert_eq!(format!("{}", three_digits(0.08 * 255.0)), "20.4");
+        for x in [
+            1e-300,
+            3.14159e-7,
+            0.999_95,
+            1.0,
+            123_456.0,
+            1e300,
+            f64::MAX,
+        ] {
+            let r = three_digits(x);
+            assert!((r / x - 1.0).abs() <= 5e-3, "{x} -> {r}");
+        }
+        let tiny = f64::MIN_POSITIVE / 4.0;
+        assert!(three_digits(tiny) > 0.0);
     }
 }
