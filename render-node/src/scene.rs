@@ -533,7 +533,7 @@ mod tests {
                 good.replace("eye = [2.1, 1.5, 2.6]", "eye = [0.5, 0.5, 0.5]"),
                 "view",
             ),
-            (good.replace("level = 7", "levle = 7"), "levle"),
+            (good.replace("level = 10", "levle = 10"), "levle"),
             (
                 good.replace("tolerance = 0.0", "tolerance = -1.0"),
                 "tolerance",
@@ -601,9 +601,10 @@ mod tests {
                 good.replace("function = \"marschner_lobb\"", ""),
                 "no dataset",
             ),
-            (good.replace("level = 7", ""), "function needs a level"),
+            (good.replace("level = 10", ""), "function needs a level"),
             (
-                good.replace("level = 7", "dataset = \"x.sgrid\""),
+                good.replace("level = 10", "dataset = \"x.sgrid\"")
+                    .replace("basis = \"linearBoundary\"", ""),
                 "replaces function and level",
             ),
             (
@@ -611,16 +612,20 @@ mod tests {
                 "world_box",
             ),
             (
-                good.replace("level = 7", "level = 7\nbasis = \"poly\""),
+                good.replace("basis = \"linearBoundary\"", "basis = \"poly\""),
                 "basis: unknown basis \"poly\"",
             ),
             (
                 good.replace("function = \"marschner_lobb\"", "dataset = \"x.sgrid\"")
-                    .replace("level = 7", "basis = \"modlinear\""),
+                    .replace("level = 10", "")
+                    .replace("basis = \"linearBoundary\"", "basis = \"modlinear\""),
                 "a grid file carries its basis",
             ),
         ];
         for (text, field) in cases.into_iter().chain(more_cases) {
+            // Each case must change the file (a scene edited later would
+            // otherwise turn a case into the good file).
+            assert_ne!(text, good, "{field}: the case no longer edits the scene");
             let error = format!("{:#}", Scene::from_bytes(text.as_bytes()).unwrap_err());
             assert!(error.contains(field), "{field}: {error}");
         }
