@@ -14,13 +14,16 @@ const MOUSE: [(&str, &str); 5] = [
     ("wheel", "zoom"),
 ];
 
-/// The keys (`ViewerApp::shortcuts` and this overlay's own).
-const KEYS: [(&str, &str); 7] = [
+/// The keys (`ViewerApp::shortcuts`, `view_shortcuts` and this overlay's
+/// own).
+const KEYS: [(&str, &str); 9] = [
     ("R", "reset to the first view"),
     ("X, Y, Z", "look along +x, +y, +z"),
     ("shift + X, Y, Z", "look along -x, -y, -z"),
     ("+ or =", "zoom in"),
     ("-", "zoom out"),
+    ("ctrl + S", "save the view as a scene file"),
+    ("ctrl + O", "open a view from a scene file"),
     ("F1, ?, h", "show or hide this help"),
     ("Esc", "close this help"),
 ];
