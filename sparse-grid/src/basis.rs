@@ -190,6 +190,19 @@ impl Basis {
         }
     }
 
+    /// The integral over `[0, 1]` of the function of `slot` with packed
+    /// index `k`: `2^-l` for a hat, 1/2 for each level-0 function, 1 for
+    /// modlinear's constant and `2^(1-l)` for its extrapolating ones.
+    pub(crate) fn integral(self, slot: u8, k: usize) -> f64 {
+        let l = slot_level(slot);
+        match l {
+            0 => 0.5,
+            1 if self == Basis::ModLinear => 1.0,
+            _ if self.extrapolates(slot, k) => 2.0 / (1u64 << l) as f64,
+            _ => 1.0 / (1u64 << l) as f64,
+        }
+    }
+
     /// `d/dx` of the function of `slot` with packed index `k` on the half
     /// of its support left (`rising`) or right of its grid point.
     pub(crate) fn slope(self, slot: u8, k: usize, rising: bool) -> f64 {
