@@ -44,7 +44,7 @@ pub mod scene_file;
 
 pub use frame::{decode_body, encode_body, encode_frame, ProtocolError, MAGIC, MAX_FRAME_LEN};
 pub use message::*;
-pub use rendering::Rendering;
+pub use rendering::{Reduction, Rendering};
 
 /// Bumped on every incompatible change of the wire format.
-pub const PROTOCOL_VERSION: u32 = 9;
+pub const PROTOCOL_VERSION: u32 = 10;

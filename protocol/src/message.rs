@@ -152,7 +152,7 @@ pub struct Welcome {
 }
 
 /// The facts a viewer shows about the dataset.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct DatasetFacts {
     /// The scene's one-line description (function or file).
     pub description: String,
@@ -179,6 +179,37 @@ pub struct DatasetFacts {
     /// absolute): what a saved view names so that it renders the same.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub source: Option<crate::scene_file::DataSource>,
+    /// The data's axes: 3, or up to [`crate::rendering::reduction::MAX_AXES`]
+    /// for a grid that a [`crate::Reduction`] turns into the volume (the
+    /// other facts are of the volume the scene's reduction gives).
+    #[serde(default = "three", skip_serializing_if = "is_three")]
+    pub dimensions: u32,
+}
+
+fn three() -> u32 {
+    3
+}
+
+impl Default for DatasetFacts {
+    /// Nothing known, of three axes.
+    fn default() -> Self {
+        Self {
+            description: String::new(),
+            basis: String::new(),
+            storage: String::new(),
+            level: 0,
+            points: 0,
+            value_range: [0.0; 2],
+            histogram: Vec::new(),
+            world_box: None,
+            source: None,
+            dimensions: 3,
+        }
+    }
+}
+
+fn is_three(dimensions: &u32) -> bool {
+    *dimensions == 3
 }
 
 /// The histogram's lattice: the cell centres of a 32³ lattice over the unit

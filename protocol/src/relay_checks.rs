@@ -14,6 +14,7 @@
 
 use crate::message::{FrameDone, FrameStart, PixelBatch, PixelFormat, Progress, Welcome};
 use crate::order::{Selector, Slots};
+use crate::rendering::reduction::MAX_AXES;
 use crate::scene_file::DataSource;
 use crate::PROTOCOL_VERSION;
 
@@ -69,8 +70,17 @@ pub fn check_welcome(welcome: &Welcome) -> Result<(), String> {
         if let Some(source) = &facts.source {
             check_source(source)?;
         }
+        check_dimensions("welcome: dataset.dimensions", facts.dimensions)?;
     }
     Ok(())
+}
+
+/// A dataset has 3 to [`MAX_AXES`] axes.
+fn check_dimensions(field: &str, dimensions: u32) -> Result<(), String> {
+    match (3..=MAX_AXES as u32).contains(&dimensions) {
+        true => Ok(()),
+        false => Err(format!("{field} is {dimensions}, not 3 to {MAX_AXES}")),
+    }
 }
 
 /// Longest function or basis name in a welcome's data source, in bytes.
@@ -93,9 +103,12 @@ fn check_source(source: &DataSource) -> Result<(), String> {
             }
         }
     }
+    if let Some(dimensions) = source.dimensions {
+        check_dimensions("welcome: dataset.source.dimensions", dimensions)?;
+    }
     match (&source.function, source.level, &source.dataset) {
         (Some(_), Some(_), None) => Ok(()),
-        (None, None, Some(path)) if source.basis.is_none() => {
+        (None, None, Some(path)) if source.basis.is_none() && source.dimensions.is_none() => {
             let bytes = path.as_os_str().len();
             if bytes > MAX_PATH_LEN {
                 return Err(format!(
@@ -142,9 +155,17 @@ pub fn check_frame_start(start: &FrameStart) -> Result<(), String> {
             start.render_ranks
         ));
     }
+    // The welcome gave the dimension; a reduction must at least be one of
+    // its own length, within the bound.
+    let axes = start
+        .rendering
+        .reduction
+        .as_ref()
+        .map_or(3, |r| r.axes.len());
+    check_dimensions("frame start: rendering.reduction's axes", axes as u32)?;
     start
         .rendering
-        .validate()
+        .validate_for(axes)
         .map_err(|e| format!("frame start: rendering: {e}"))?;
     if start.selector == Selector::Best {
         return Err(

@@ -8,9 +8,11 @@
 //! function from a viewer is refused by name instead of ending the job.
 
 pub mod colormap;
+pub mod reduction;
 pub mod transfer;
 
 pub use colormap::Colormap;
+pub use reduction::{AxisName, AxisUse, Reduction};
 pub use transfer::ControlPoint;
 
 use serde::{Deserialize, Serialize};
@@ -268,6 +270,11 @@ pub struct Rendering {
     /// no display tolerance (a hit moves by the error over the slope).
     #[serde(default = "default_display_tolerance")]
     pub display_tolerance: f64,
+    /// Of data with more than three axes, the 3D volume shown
+    /// ([`Reduction`]); absent: the first three axes, every other fixed at
+    /// 0.5. Data of three axes may take one to reorder them.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reduction: Option<Reduction>,
 }
 
 impl Default for Rendering {
@@ -276,6 +283,7 @@ impl Default for Rendering {
             shading: Shading::default(),
             tolerance: 0.0,
             display_tolerance: DEFAULT_DISPLAY_TOLERANCE,
+            reduction: None,
         }
     }
 }
@@ -298,6 +306,16 @@ impl Rendering {
             ));
         }
         Ok(())
+    }
+
+    /// [`Rendering::validate`], and its reduction fits data of
+    /// `dimensions` axes.
+    pub fn validate_for(&self, dimensions: usize) -> Result<(), String> {
+        self.validate()?;
+        match &self.reduction {
+            Some(reduction) => reduction.validate(dimensions),
+            None => Ok(()),
+        }
     }
 
     /// Whether both tolerances are 0: the frame is the full interpolant,

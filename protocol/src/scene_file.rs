@@ -7,7 +7,7 @@
 //! it shares with the wire ([`WorldBox`], [`DataSource`]); parsing TOML is
 //! the reader's business (protocol does not depend on a TOML crate).
 
-use crate::rendering::{Colormap, ControlPoint, IsoSurface, Method, Mode, Shading};
+use crate::rendering::{Colormap, ControlPoint, IsoSurface, Method, Mode, Reduction, Shading};
 use crate::{Camera, PixelFormat, Rendering, View};
 use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
@@ -24,6 +24,13 @@ pub struct SceneFile {
     pub basis: Option<String>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub dataset: Option<PathBuf>,
+    /// The axes of a built-in function of more than three (`moving_gaussian`,
+    /// the Genz family): 3 when left out.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dimensions: Option<u32>,
+    /// The 3D volume of data of more than three axes ([`Reduction`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reduction: Option<Reduction>,
     #[serde(default)]
     pub tolerance: f64,
     #[serde(default = "default_display_tolerance")]
@@ -124,6 +131,8 @@ impl SceneFile {
             level: data.level,
             basis: data.basis.clone(),
             dataset: data.dataset.clone(),
+            dimensions: data.dimensions,
+            reduction: rendering.reduction.clone(),
             tolerance: rendering.tolerance,
             display_tolerance: rendering.display_tolerance,
             view: ViewFile {
@@ -154,6 +163,7 @@ impl SceneFile {
             level: self.level,
             basis: self.basis.clone(),
             dataset: self.dataset.clone(),
+            dimensions: self.dimensions,
         }
     }
 }
@@ -172,6 +182,8 @@ pub struct DataSource {
     pub basis: Option<String>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub dataset: Option<PathBuf>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dimensions: Option<u32>,
 }
 
 impl DataSource {

@@ -174,7 +174,8 @@ async fn read_requests<R: AsyncRead + Unpin>(
                     .check_size(&view)
                     .map_err(|e| refused("view change", e))?;
                 if let Some(rendering) = &change.rendering {
-                    rendering.validate().map_err(|e| refused("rendering", e))?;
+                    let dimensions = shared.config.dataset.dimensions as usize;
+                    (rendering.validate_for(dimensions)).map_err(|e| refused("rendering", e))?;
                 }
                 let slots = shared.resolve_slots(view.width, view.height).await;
                 let budget = shared.config.budget;

@@ -184,6 +184,7 @@ fn mode_rendering(mode: &str) -> Rendering {
         shading: scene.shading,
         tolerance: scene.tolerance,
         display_tolerance: scene.display_tolerance,
+        reduction: None,
     }
 }
 

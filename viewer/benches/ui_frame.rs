@@ -58,8 +58,7 @@ fn volume() -> protocol::Rendering {
             ],
             ..Shading::default()
         },
-        tolerance: 0.0,
-        display_tolerance: protocol::rendering::DEFAULT_DISPLAY_TOLERANCE,
+        ..protocol::Rendering::default()
     }
 }
 

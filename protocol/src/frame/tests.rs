@@ -33,6 +33,7 @@ fn volume_rendering() -> Rendering {
         },
         tolerance: 1e-3,
         display_tolerance: 2.0,
+        reduction: Some(serde_json::from_str(r#"["z", 0.25, "x", "marginal", "y"]"#).unwrap()),
     }
 }
 
@@ -70,7 +71,9 @@ fn samples() -> Vec<Message> {
                     level: Some(6),
                     basis: Some("linear".into()),
                     dataset: None,
+                    dimensions: None,
                 }),
+                dimensions: 5,
             }),
         }),
         Message::ViewChange(ViewChange {

@@ -141,6 +141,28 @@ fn hostile_frame_starts_are_refused_by_field() {
         with(&|s| s.view.camera.eye[0] = f64::NAN),
         &["frame start: view:"],
     );
+    let reduction = |text: &str| Some(serde_json::from_str(text).unwrap());
+    refused(
+        check_frame_start,
+        with(&|s| s.rendering.reduction = reduction(r#"["x","y","x",0.5]"#)),
+        &["frame start: rendering:", "axes 0 and 2"],
+    );
+    refused(
+        check_frame_start,
+        with(&|s| {
+            s.rendering.reduction = reduction(&format!("[\"x\",\"y\",\"z\"{}]", ",0.5".repeat(8)))
+        }),
+        &["reduction's axes is 11, not 3 to 10"],
+    );
+    let mut welcome = welcome();
+    for dimensions in [0, 2, 11, u32::MAX] {
+        welcome.dataset.as_mut().unwrap().dimensions = dimensions;
+        refused(
+            check_welcome,
+            welcome.clone(),
+            &["dataset.dimensions", "not 3 to 10"],
+        );
+    }
     refused(
         check_frame_start,
         with(&|s| s.view.camera.vertical_fov_deg = 400.0),
@@ -388,6 +410,7 @@ fn function(name: &str, level: Option<u32>) -> DataSource {
         level,
         basis: Some("linearBoundary".into()),
         dataset: None,
+        dimensions: None,
     }
 }
 

@@ -30,6 +30,7 @@ fn volume() -> Rendering {
         },
         tolerance: 0.0,
         display_tolerance: 0.25,
+        reduction: None,
     }
 }
 
