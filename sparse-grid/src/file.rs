@@ -24,6 +24,16 @@
 //! MNI152 adaptive grid (2.0 M points) and 10.67 on a 31 k-point one
 //! (`tests/real_grid_files.rs`): 8 for the surplus, the rest the point.
 //!
+//! Format version 3 ([`VERSION_ND`], [`encode_nd`]) holds a grid of 2 or 4
+//! to 10 dimensions ([`NdGrid`](crate::nd::NdGrid)) in version 2's layout:
+//! the dimension byte says `d`, the flags are 0 (no world box: the volume's
+//! box belongs to a reduction to 3D), a regular grid's surpluses are in
+//! the grid's own order (subspaces by `|l|_1`, then slots, then packed
+//! index) and an adaptive grid's point set has `d` slots per subspace. 3D
+//! grids are always written as version 2, which the renderer reads; the
+//! 3D readers ([`load_any`], [`decode_dataset`]) refuse a version-3 file by
+//! name ([`FileError::NotThreeD`]) from its header alone.
+//!
 //! An adaptive file's points must be valid in the basis, distinct and
 //! closed under hierarchical parents ([`AdaptiveGrid::from_points`]).
 //!
@@ -32,21 +42,28 @@
 //! point set at least 8 bytes a point) before reading on, so a corrupt or
 //! hostile file costs at most memory in proportion to its length.
 
+mod nd;
 mod point_set;
 mod sniff;
+
+pub use nd::{decode_nd, dimension_of, encode_nd, load_nd, save_nd};
 
 pub use sniff::{kind_of, FileKind, SNIFF_LEN};
 
 pub use point_set::PointSetError;
 
+use crate::nd::{regular_point_count, NdError, MAX_DIM};
 use crate::regular::{GridPoint, RegularGrid, DIM, MAX_LEVEL};
 use crate::{AdaptiveError, AdaptiveGrid, Basis, Grid};
 use std::io::{Read, Write};
 use std::path::Path;
 
 pub const MAGIC: [u8; 8] = *b"SPCGRID\x1a";
-/// The version written; versions 1 and 2 are read.
+/// The version written for 3D grids; versions 1 and 2 are read.
 pub const VERSION: u32 = 2;
+/// The version written for grids of 2 and 4 to 10 dimensions
+/// ([`encode_nd`]): version 2's layout with the dimension in its header.
+pub const VERSION_ND: u32 = 3;
 /// Version 1's header: magic to point count.
 const HEADER_LEN_V1: usize = 24;
 /// Version 2's fixed header: version 1's and the flags byte.
@@ -115,7 +132,7 @@ pub enum FileError {
     },
     #[error("the file is truncated inside its header: it has {actual} bytes, but the header alone takes {needed}")]
     TruncatedHeader { actual: usize, needed: usize },
-    #[error("grid file format version {0} is not supported (this build reads versions 1 and {VERSION}); update sparsecast")]
+    #[error("grid file format version {0} is not supported (this build reads versions 1 to {VERSION_ND}); update sparsecast")]
     Version(u32),
     #[error("unsupported {field} code {code} (this build knows {known})")]
     Unsupported {
@@ -129,7 +146,7 @@ pub enum FileError {
     PointCount {
         level: u32,
         claimed: u64,
-        expected: usize,
+        expected: u128,
     },
     #[error(
         "the file is {actual} bytes long, but its header implies {expected}: truncated or padded"
@@ -155,6 +172,10 @@ pub enum FileError {
     Points(#[from] AdaptiveError),
     #[error("the header says finest level {claimed}, but the points reach level {actual}")]
     FinestLevel { claimed: u32, actual: u32 },
+    #[error("this file holds a {dim}-dimensional grid: choose three volume axes (a scene's `reduction`, or `sgrid reduce`)")]
+    NotThreeD { dim: usize },
+    #[error("the {dim}-dimensional grid: {source}")]
+    Nd { dim: usize, source: NdError },
     #[error("this file holds an adaptive grid ({points} points); {needs} needs a regular grid")]
     NotRegular { points: usize, needs: &'static str },
 }
@@ -260,11 +281,21 @@ pub fn load_any(path: &Path) -> Result<Grid, FileError> {
 /// it has one. The header is checked against the file's length before the
 /// rest is read, so a lying header costs no more than the file's size.
 pub fn load_dataset(path: &Path) -> Result<Dataset, FileError> {
+    decode_dataset(&read_checked(path, true)?)
+}
+
+/// A grid file's bytes, read only once its header checks out against the
+/// file's length; with `three_d`, a file of another dimension is refused
+/// by name before the rest is read.
+fn read_checked(path: &Path, three_d: bool) -> Result<Vec<u8>, FileError> {
     let mut file = std::fs::File::open(path).map_err(io(path))?;
     let actual = file.metadata().map_err(io(path))?.len();
     let mut head = [0u8; sniff::SNIFF_LEN];
     let read = read_up_to(&mut file, &mut head).map_err(io(path))?;
     let header = parse_header(&head[..read])?;
+    if three_d && header.dim != DIM {
+        return Err(FileError::NotThreeD { dim: header.dim });
+    }
     header.check_length(actual)?;
     let length = usize::try_from(actual).map_err(|_| FileError::TooShort {
         minimum: header.minimum_length,
@@ -273,7 +304,7 @@ pub fn load_dataset(path: &Path) -> Result<Dataset, FileError> {
     let mut bytes = head[..read].to_vec();
     bytes.resize(length, 0);
     file.read_exact(&mut bytes[read..]).map_err(io(path))?;
-    decode_dataset(&bytes)
+    Ok(bytes)
 }
 
 /// Parses a regular grid file's bytes (as [`load`] does, without a file).
@@ -298,15 +329,7 @@ pub fn decode_any(bytes: &[u8]) -> Result<Grid, FileError> {
 
 /// Parses a grid file's bytes of either version and storage.
 pub fn decode_dataset(bytes: &[u8]) -> Result<Dataset, FileError> {
-    let header = parse_header(&bytes[..bytes.len().min(sniff::SNIFF_LEN)])?;
-    header.check_length(bytes.len() as u64)?;
-    let (body, tail) = bytes.split_at(bytes.len() - 4);
-    let stored = u32::from_le_bytes(tail.try_into().expect("4 bytes"));
-    let computed = crc32fast::hash(body);
-    if stored != computed {
-        return Err(FileError::Checksum { stored, computed });
-    }
-    let mut rest = &body[header.len..];
+    let (header, mut rest) = sealed(bytes)?;
     let world = if header.world {
         let (box_bytes, after) = rest.split_at(WORLD_LEN);
         rest = after;
@@ -337,13 +360,56 @@ pub fn decode_dataset(bytes: &[u8]) -> Result<Dataset, FileError> {
             Some(points)
         }
     };
+    let surpluses = surpluses(rest, n, bytes.len())?;
+    let grid = match points {
+        None => {
+            let grid = RegularGrid::from_surpluses(header.basis, header.level, surpluses);
+            Grid::Regular(grid.expect("header and length checked"))
+        }
+        Some(points) => {
+            let grid = AdaptiveGrid::from_points(header.basis, &points, &surpluses)?;
+            check_finest(header.level, grid.finest_level())?;
+            Grid::Adaptive(grid)
+        }
+    };
+    Ok(Dataset { grid, world })
+}
+
+/// The checked header of a 3D file and the bytes between the fixed header
+/// and the checksum, once the length and the checksum are right; a file
+/// of another dimension is refused by name ([`FileError::NotThreeD`]).
+fn sealed(bytes: &[u8]) -> Result<(Header, &[u8]), FileError> {
+    let (header, rest) = sealed_any(bytes)?;
+    if header.dim != DIM {
+        return Err(FileError::NotThreeD { dim: header.dim });
+    }
+    Ok((header, rest))
+}
+
+/// [`sealed`] for a file of any dimension.
+fn sealed_any(bytes: &[u8]) -> Result<(Header, &[u8]), FileError> {
+    let header = parse_header(&bytes[..bytes.len().min(sniff::SNIFF_LEN)])?;
+    header.check_length(bytes.len() as u64)?;
+    let (body, tail) = bytes.split_at(bytes.len() - 4);
+    let stored = u32::from_le_bytes(tail.try_into().expect("4 bytes"));
+    let computed = crc32fast::hash(body);
+    if stored != computed {
+        return Err(FileError::Checksum { stored, computed });
+    }
+    let rest = &body[header.len..];
+    Ok((header, rest))
+}
+
+/// The `n` surpluses that `rest` (what is left before the checksum of a
+/// file of `total` bytes) must hold exactly, all finite.
+fn surpluses(rest: &[u8], n: usize, total: usize) -> Result<Vec<f64>, FileError> {
     if rest.len() as u64 != 8 * n as u64 {
-        // Only a version-2 point set can leave the surpluses short or long.
+        // Only a point set can leave the surpluses short or long.
         return match (rest.len() as u64).checked_sub(8 * n as u64) {
             Some(extra) => Err(FileError::Padded { extra }),
             None => Err(FileError::TooShort {
-                minimum: (bytes.len() - rest.len()) as u64 + 8 * n as u64,
-                actual: bytes.len() as u64,
+                minimum: (total - rest.len()) as u64 + 8 * n as u64,
+                actual: total as u64,
             }),
         };
     }
@@ -354,23 +420,15 @@ pub fn decode_dataset(bytes: &[u8]) -> Result<Dataset, FileError> {
     if let Some((position, &value)) = surpluses.iter().enumerate().find(|(_, v)| !v.is_finite()) {
         return Err(FileError::NonFinite { position, value });
     }
-    let grid = match points {
-        None => {
-            let grid = RegularGrid::from_surpluses(header.basis, header.level, surpluses);
-            Grid::Regular(grid.expect("header and length checked"))
-        }
-        Some(points) => {
-            let grid = AdaptiveGrid::from_points(header.basis, &points, &surpluses)?;
-            if grid.finest_level() != header.level {
-                return Err(FileError::FinestLevel {
-                    claimed: header.level,
-                    actual: grid.finest_level(),
-                });
-            }
-            Grid::Adaptive(grid)
-        }
-    };
-    Ok(Dataset { grid, world })
+    Ok(surpluses)
+}
+
+/// The header's finest level must be the points' one.
+fn check_finest(claimed: u32, actual: u32) -> Result<(), FileError> {
+    match claimed == actual {
+        true => Ok(()),
+        false => Err(FileError::FinestLevel { claimed, actual }),
+    }
 }
 
 /// Version 1's points: 3 levels (u8) and 3 indices (u32 LE) each.
@@ -389,6 +447,8 @@ fn version_1_points(bytes: &[u8]) -> Vec<GridPoint> {
 /// What a checked header announces.
 struct Header {
     version: u32,
+    /// 3, or in version 3 the header's dimension.
+    dim: usize,
     basis: Basis,
     adaptive: bool,
     level: u32,
@@ -434,7 +494,7 @@ fn parse_header(head: &[u8]) -> Result<Header, FileError> {
     };
     let len = match version {
         1 => HEADER_LEN_V1,
-        2 => HEADER_LEN,
+        2 | VERSION_ND => HEADER_LEN,
         _ if head.len() >= 12 => return Err(FileError::Version(version)),
         _ => HEADER_LEN,
     };
@@ -460,23 +520,33 @@ fn parse_header(head: &[u8]) -> Result<Header, FileError> {
             })
         }
     };
-    if head[14] as usize != DIM {
-        return Err(FileError::Unsupported {
-            field: "dimension",
-            code: head[14],
-            known: "3",
-        });
+    let dim = head[14] as usize;
+    match version {
+        VERSION_ND if dim == DIM || !(2..=MAX_DIM).contains(&dim) => {
+            return Err(FileError::Unsupported {
+                field: "dimension",
+                code: head[14],
+                known: "2 and 4 to 10 in version 3 (3D grids are version 2)",
+            })
+        }
+        VERSION_ND => {}
+        _ if dim != DIM => {
+            return Err(FileError::Unsupported {
+                field: "dimension",
+                code: head[14],
+                known: "3 in versions 1 and 2",
+            })
+        }
+        _ => {}
     }
     let level = head[15] as u32;
     let claimed = u64::from_le_bytes(head[16..24].try_into().expect("8 bytes"));
-    if adaptive {
-        if level > MAX_LEVEL {
-            return Err(FileError::Level(level));
-        }
-    } else {
-        let expected =
-            RegularGrid::points_at_level(basis, level).map_err(|_| FileError::Level(level))?;
-        if claimed != expected as u64 {
+    if level > MAX_LEVEL || (!adaptive && level == 0) {
+        return Err(FileError::Level(level));
+    }
+    if !adaptive {
+        let expected = regular_point_count(dim, basis, level);
+        if claimed as u128 != expected {
             return Err(FileError::PointCount {
                 level,
                 claimed,
@@ -486,6 +556,16 @@ fn parse_header(head: &[u8]) -> Result<Header, FileError> {
     }
     let world = match version {
         1 => false,
+        VERSION_ND => match head[24] {
+            0 => false,
+            code => {
+                return Err(FileError::Unsupported {
+                    field: "flags",
+                    code,
+                    known: "0 in version 3 (a d-dimensional grid has no world box)",
+                })
+            }
+        },
         _ => match head[24] {
             0 => false,
             HAS_WORLD => true,
@@ -512,6 +592,7 @@ fn parse_header(head: &[u8]) -> Result<Header, FileError> {
     let exact = !(adaptive && version >= 2);
     Ok(Header {
         version,
+        dim,
         basis,
         adaptive,
         level,

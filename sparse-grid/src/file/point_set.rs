@@ -12,12 +12,15 @@
 //! subspace takes about `2 + log2(mean gap)` bits per point: 1 bit for a
 //! full subspace.
 //!
+//! The same coding serves every dimension (format version 3, grids of 2
+//! to 10 dimensions): only the table's slot count per subspace changes.
+//!
 //! Layout, little-endian:
 //!
 //! | bytes | field |
 //! | --- | --- |
 //! | 4 | subspaces `S`, u32 |
-//! | 5 to 13 x `S` | per subspace: 3 slots (u8), the Rice parameter `k` (u8), the point count (LEB128, at most 9 bytes) |
+//! | `d + 2` to `d + 10` x `S` | per subspace: `d` slots (u8; `d` = 3 in version 2, the header's dimension in version 3), the Rice parameter `k` (u8), the point count (LEB128, at most 9 bytes) |
 //! | 8 | the bit stream's length in bytes, u64 |
 //! | that | per subspace in table order, per point in increasing position: the gap `p_0` or `p_m - p_(m-1) - 1` as `q = gap >> k` one-bits, a zero bit, then the low `k` bits; bits fill each byte from its lowest, and the last byte's unused bits are 0 |
 //!
@@ -33,11 +36,19 @@
 //! [`crate::AdaptiveGrid::from_points`] then checks the points themselves.
 
 use crate::basis::{slot_bits, slot_level, slot_of, Basis, LEFT, RIGHT};
+use crate::nd::{NdGrid, NdPoint, MAX_DIM};
 use crate::regular::{GridPoint, DIM};
 use std::collections::HashMap;
 
-/// The fewest bytes of one subspace's table entry (a 1-byte count).
-const MIN_ENTRY_LEN: usize = 3 + 1 + 1;
+/// The fewest bytes of one subspace's table entry in `dim` dimensions:
+/// its slots, the Rice parameter and a 1-byte count.
+fn min_entry_len(dim: usize) -> usize {
+    dim + 1 + 1
+}
+/// The most position bits a subspace may have: positions are u64, and a
+/// subspace of 2^64 points could not be counted (3D subspaces have at most
+/// 57, a 10-dimensional one of level 20 in every dimension 190).
+const MAX_BITS: u32 = 63;
 /// The most bytes of a LEB128 count: 9 x 7 bits hold any count up to 2^57.
 const MAX_COUNT_LEN: usize = 9;
 
@@ -56,7 +67,9 @@ pub enum PointSetError {
         basis: Basis,
     },
     #[error("subspace {subspace} (slots {slots:?}) appears twice in the point table")]
-    RepeatedSubspace { subspace: usize, slots: [u8; DIM] },
+    RepeatedSubspace { subspace: usize, slots: Vec<u8> },
+    #[error("subspace {subspace} has {bits} position bits, more than the {MAX_BITS} a position can have")]
+    TooFine { subspace: usize, bits: u32 },
     #[error("subspace {subspace} claims {count} points, but it has room for 1 to {room}")]
     Count {
         subspace: usize,
@@ -83,27 +96,29 @@ pub enum PointSetError {
     StreamPadded { extra: u64 },
 }
 
-/// A point's packed position inside its subspace.
-fn position(point: &GridPoint) -> u64 {
-    let mut packed = 0u64;
-    let mut shift = 0;
-    for j in 0..DIM {
-        let slot = slot_of(point.level[j], point.index[j]);
+/// A point as the point set codes it: its subspace's slots (the first
+/// `dim` used, the rest 0) and its packed position inside the subspace.
+type Coded = ([u8; MAX_DIM], u64);
+
+/// The slots and packed position of the point of these levels and indices
+/// (one per dimension).
+fn coded(level: &[u8], index: &[u32]) -> Coded {
+    let (mut slots, mut packed, mut shift) = ([0u8; MAX_DIM], 0u64, 0);
+    for (j, (&l, &i)) in level.iter().zip(index).enumerate() {
+        let slot = slot_of(l, i);
         if slot_level(slot) >= 1 {
-            packed |= (((point.index[j] as u64) - 1) >> 1) << shift;
+            packed |= (((i as u64) - 1) >> 1) << shift;
         }
         shift += slot_bits(slot);
+        slots[j] = slot;
     }
-    packed
+    (slots, packed)
 }
 
-/// The point of `slots` at `packed` (inverse of [`position`]).
-fn point_at(slots: [u8; DIM], mut packed: u64) -> GridPoint {
-    let mut point = GridPoint {
-        level: [0; DIM],
-        index: [0; DIM],
-    };
-    for ((level, index), &slot) in point.level.iter_mut().zip(&mut point.index).zip(&slots) {
+/// The levels and indices of the point of `slots` at `packed` (inverse of
+/// [`coded`]), written into `level` and `index` (one per dimension).
+fn place(slots: &[u8; MAX_DIM], mut packed: u64, level: &mut [u8], index: &mut [u32]) {
+    for ((level, index), &slot) in level.iter_mut().zip(index.iter_mut()).zip(slots) {
         let bits = slot_bits(slot);
         *level = slot_level(slot) as u8;
         *index = match slot_level(slot) {
@@ -112,11 +127,14 @@ fn point_at(slots: [u8; DIM], mut packed: u64) -> GridPoint {
         };
         packed >>= bits;
     }
-    point
 }
 
-fn total_bits(slots: [u8; DIM]) -> u32 {
-    slots.iter().map(|&s| slot_bits(s)).sum()
+fn total_bits(slots: &[u8]) -> u32 {
+    slots
+        .iter()
+        .map(|&s| slot_bits(s) as u64)
+        .sum::<u64>()
+        .min(u32::MAX as u64) as u32
 }
 
 /// Bits a Rice code of parameter `k` takes for `gaps`.
@@ -166,35 +184,51 @@ impl BitReader<'_> {
 /// The point table and stream for `points`, and the order in which the
 /// points are written (indices into `points`), which the surpluses follow.
 pub(super) fn encode(points: &[GridPoint]) -> (Vec<u8>, Vec<usize>) {
-    let mut groups: Vec<([u8; DIM], Vec<usize>)> = Vec::new();
-    let mut group_of: HashMap<[u8; DIM], usize> = HashMap::new();
-    for (k, point) in points.iter().enumerate() {
-        let slots: [u8; DIM] = std::array::from_fn(|j| slot_of(point.level[j], point.index[j]));
+    encode_coded(DIM, points.len(), |k| {
+        coded(&points[k].level, &points[k].index)
+    })
+}
+
+/// [`encode`] for a grid of any dimension: `dim` slots per table entry.
+pub(super) fn encode_nd(grid: &NdGrid) -> (Vec<u8>, Vec<usize>) {
+    let (dim, points) = (grid.dim(), grid.points());
+    encode_coded(dim, points.len(), |k| {
+        coded(&points[k].level[..dim], &points[k].index[..dim])
+    })
+}
+
+/// The table and stream of the `n` points that `point(k)` codes, in
+/// `dim` dimensions.
+fn encode_coded(dim: usize, n: usize, point: impl Fn(usize) -> Coded) -> (Vec<u8>, Vec<usize>) {
+    let mut groups: Vec<([u8; MAX_DIM], Vec<usize>)> = Vec::new();
+    let mut group_of: HashMap<[u8; MAX_DIM], usize> = HashMap::new();
+    for k in 0..n {
+        let (slots, _) = point(k);
         let g = *group_of.entry(slots).or_insert_with(|| {
             groups.push((slots, Vec::new()));
             groups.len() - 1
         });
         groups[g].1.push(k);
     }
-    let mut table = Vec::with_capacity(4 + (MIN_ENTRY_LEN + 3) * groups.len() + 8);
+    let mut table = Vec::with_capacity(4 + (min_entry_len(dim) + 3) * groups.len() + 8);
     table.extend_from_slice(&(groups.len() as u32).to_le_bytes());
     let mut stream = BitWriter::default();
-    let mut order = Vec::with_capacity(points.len());
+    let mut order = Vec::with_capacity(n);
     for (slots, members) in &mut groups {
-        members.sort_by_key(|&k| position(&points[k]));
+        members.sort_by_key(|&k| point(k).1);
         let gaps: Vec<u64> = members
             .iter()
             .scan(None, |previous: &mut Option<u64>, &k| {
-                let p = position(&points[k]);
+                let p = point(k).1;
                 let gap = previous.map_or(p, |q| p - q - 1);
                 *previous = Some(p);
                 Some(gap)
             })
             .collect();
-        let k = (0..=total_bits(*slots))
+        let k = (0..=total_bits(&slots[..dim]))
             .min_by_key(|&k| rice_cost(&gaps, k))
             .expect("at least k = 0");
-        table.extend_from_slice(slots);
+        table.extend_from_slice(&slots[..dim]);
         table.push(k as u8);
         let mut count = members.len() as u64;
         while count >= 0x80 {
@@ -225,6 +259,48 @@ pub(super) fn decode(
     points: u64,
     bytes: &[u8],
 ) -> Result<(Vec<GridPoint>, &[u8]), PointSetError> {
+    let mut decoded = Vec::with_capacity(points as usize);
+    let rest = decode_coded(DIM, basis, points, bytes, |slots, packed| {
+        let mut point = GridPoint {
+            level: [0; DIM],
+            index: [0; DIM],
+        };
+        place(slots, packed, &mut point.level, &mut point.index);
+        decoded.push(point);
+    })?;
+    Ok((decoded, rest))
+}
+
+/// [`decode`] for a grid of `dim` dimensions (`dim` slots per table entry).
+pub(super) fn decode_nd(
+    dim: usize,
+    basis: Basis,
+    points: u64,
+    bytes: &[u8],
+) -> Result<(Vec<NdPoint>, &[u8]), PointSetError> {
+    let mut decoded = Vec::with_capacity(points as usize);
+    let rest = decode_coded(dim, basis, points, bytes, |slots, packed| {
+        let mut point = NdPoint::default();
+        place(
+            slots,
+            packed,
+            &mut point.level[..dim],
+            &mut point.index[..dim],
+        );
+        decoded.push(point);
+    })?;
+    Ok((decoded, rest))
+}
+
+/// Reads the table and stream of `points` points in `dim` dimensions,
+/// handing each point's slots and position to `emit` in stream order.
+fn decode_coded<'a>(
+    dim: usize,
+    basis: Basis,
+    points: u64,
+    bytes: &'a [u8],
+    mut emit: impl FnMut(&[u8; MAX_DIM], u64),
+) -> Result<&'a [u8], PointSetError> {
     let (count, rest) = take(bytes, 4, "the subspace count")?;
     let subspaces = u32::from_le_bytes(count.try_into().expect("4 bytes")) as u64;
     if subspaces > points {
@@ -233,7 +309,7 @@ pub(super) fn decode(
     // Bounded by the file's length before anything is allocated.
     take(
         rest,
-        subspaces as usize * MIN_ENTRY_LEN,
+        subspaces as usize * min_entry_len(dim),
         "the subspace table",
     )?;
     let mut entries = Vec::with_capacity(subspaces as usize);
@@ -241,11 +317,12 @@ pub(super) fn decode(
     let mut sum = 0u64;
     let mut rest = rest;
     for s in 0..subspaces as usize {
-        let (entry, after) = take(rest, 4, "the subspace table")?;
+        let (entry, after) = take(rest, dim + 1, "the subspace table")?;
         let (count, after) = leb128(after).ok_or(PointSetError::CountCode { subspace: s })?;
         rest = after;
-        let slots: [u8; DIM] = entry[..3].try_into().expect("3 bytes");
-        for (dim, &slot) in slots.iter().enumerate() {
+        let mut slots = [0u8; MAX_DIM];
+        slots[..dim].copy_from_slice(&entry[..dim]);
+        for (dim, &slot) in slots[..dim].iter().enumerate() {
             let boundary = slot == LEFT || slot == RIGHT;
             if slot > RIGHT || (boundary && !basis.has_boundary_points()) {
                 return Err(PointSetError::Slot {
@@ -257,10 +334,16 @@ pub(super) fn decode(
             }
         }
         if seen.insert(slots, s).is_some() {
-            return Err(PointSetError::RepeatedSubspace { subspace: s, slots });
+            return Err(PointSetError::RepeatedSubspace {
+                subspace: s,
+                slots: slots[..dim].to_vec(),
+            });
         }
-        let bits = total_bits(slots);
-        let k = entry[3];
+        let bits = total_bits(&slots[..dim]);
+        if bits > MAX_BITS {
+            return Err(PointSetError::TooFine { subspace: s, bits });
+        }
+        let k = entry[dim];
         if k as u32 > bits {
             return Err(PointSetError::RiceParameter {
                 subspace: s,
@@ -296,18 +379,18 @@ pub(super) fn decode(
         bytes: stream,
         at: 0,
     };
-    let mut decoded = Vec::with_capacity(points as usize);
+    let mut decoded = 0usize;
     for (s, &(slots, k, count, bits)) in entries.iter().enumerate() {
         let mut previous: Option<u64> = None;
         for _ in 0..count {
-            let point = decoded.len();
+            let point = decoded;
             let ends = PointSetError::StreamEnds { point };
             let beyond = PointSetError::Beyond {
                 point,
                 subspace: s,
                 bits,
             };
-            // Positions are below 2^bits <= 2^57: a gap's quotient past
+            // Positions are below 2^bits <= 2^MAX_BITS: a gap's quotient past
             // this limit is refused before it could overflow.
             let limit = (1u64 << bits) >> k;
             let mut quotient = 0u64;
@@ -329,7 +412,8 @@ pub(super) fn decode(
             .filter(|&p| p < 1u64 << bits)
             .ok_or(beyond)?;
             previous = Some(p);
-            decoded.push(point_at(slots, p));
+            emit(&slots, p);
+            decoded += 1;
         }
     }
     let total = 8 * stream.len() as u64;
@@ -338,7 +422,7 @@ pub(super) fn decode(
     if extra >= 8 || !padding_is_zero {
         return Err(PointSetError::StreamPadded { extra });
     }
-    Ok((decoded, rest))
+    Ok(rest)
 }
 
 /// A LEB128 number of at most [`MAX_COUNT_LEN`] bytes and what follows

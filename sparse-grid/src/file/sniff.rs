@@ -47,8 +47,12 @@ pub const SNIFF_LEN: usize = 256;
 /// What a file is, told from its first bytes (not its name).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum FileKind {
-    /// A sparsecast grid file (its magic, or the start of it).
+    /// A sparsecast grid file (its magic, or the start of it) of a 3D grid.
     Grid,
+    /// A sparsecast grid file of format version 3: a grid of 2 or 4 to 10
+    /// dimensions, which needs reducing to 3D before it can be drawn
+    /// ([`super::dimension_of`] says how many).
+    NdGrid,
     Nrrd,
     Gzip,
     Tasmanian,
@@ -63,7 +67,13 @@ pub enum FileKind {
 pub fn kind_of(head: &[u8]) -> FileKind {
     let magic = &head[..head.len().min(super::MAGIC.len())];
     if !magic.is_empty() && magic == &super::MAGIC[..magic.len()] {
-        return FileKind::Grid;
+        let version = head
+            .get(8..12)
+            .map(|v| u32::from_le_bytes(v.try_into().expect("4 bytes")));
+        return match version == Some(super::VERSION_ND) {
+            true => FileKind::NdGrid,
+            false => FileKind::Grid,
+        };
     }
     if head.starts_with(b"NRRD000") {
         return FileKind::Nrrd;
@@ -112,7 +122,7 @@ pub(super) fn foreign(head: &[u8]) -> Option<(&'static str, &'static str)> {
             "this looks like SG++ coefficients (DataVector text)",
             "convert them with their grid: `sgrid import-sgpp GRID ALPHA -o OUT.sgrid`",
         )),
-        FileKind::Grid | FileKind::Unknown => None,
+        FileKind::Grid | FileKind::NdGrid | FileKind::Unknown => None,
     }
 }
 
@@ -135,6 +145,11 @@ mod tests {
     #[test]
     fn kinds_are_told_from_the_first_bytes() {
         assert_eq!(kind_of(b"SPCGRID\x1a\x01\x00"), FileKind::Grid);
+        assert_eq!(kind_of(b"SPCGRID\x1a\x02\x00\x00\x00"), FileKind::Grid);
+        assert_eq!(
+            kind_of(b"SPCGRID\x1a\x03\x00\x00\x00\x00"),
+            FileKind::NdGrid
+        );
         assert_eq!(kind_of(b"NRRD0004\ntype: float\n"), FileKind::Nrrd);
         assert_eq!(kind_of(b"TSG5p\x03\x00"), FileKind::Tasmanian);
         assert_eq!(kind_of(b"TASMANIAN SG 8.2\n"), FileKind::Tasmanian);

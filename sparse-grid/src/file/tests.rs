@@ -116,7 +116,7 @@ fn a_huge_claimed_grid_is_refused_before_any_allocation() {
 }
 
 /// With its checksum fixed, so that the checks behind it are reached.
-fn resealed(mut bytes: Vec<u8>) -> Vec<u8> {
+pub(super) fn resealed(mut bytes: Vec<u8>) -> Vec<u8> {
     let n = bytes.len() - 4;
     let checksum = crc32fast::hash(&bytes[..n]);
     bytes[n..].copy_from_slice(&checksum.to_le_bytes());

@@ -55,7 +55,8 @@ pub fn run(args: PrepareArgs) -> Result<(), String> {
     let mut convert: Vec<String> = Vec::new();
     let path_arg = |p: &Path| p.display().to_string();
     match (kind, raw) {
-        (Kind::Grid, false) => {
+        // A d-dimensional file is refused by name (choose three axes).
+        (Kind::Grid | Kind::NdGrid, false) => {
             let path = std::path::absolute(data).map_err(|e| e.to_string())?;
             sparse_grid::file::load_any(&path).map_err(|e| format!("{}: {e}", data.display()))?;
             println!("{}", path.display());
