@@ -1,6 +1,8 @@
 //! `sgrid`: build, inspect and evaluate sparsecast grid files (`.sgrid`,
 //! see `sparse_grid::file`).
 
+#[path = "sgrid/nd.rs"]
+mod nd;
 #[path = "sgrid/prepare.rs"]
 mod prepare;
 
@@ -84,6 +86,29 @@ enum Command {
         /// can miss a feature entirely and look converged).
         #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(1..=20))]
         min_level: u32,
+        /// The grid's dimension, 2 to 10: other than 3, --function names one
+        /// of the d-dimensional test functions (the Genz family,
+        /// moving_gaussian from 4 on) and the file is format version 3,
+        /// which `sgrid reduce` turns into a 3D grid to draw.
+        #[arg(long, default_value_t = 3)]
+        dim: usize,
+        #[arg(short, long)]
+        output: PathBuf,
+    },
+    /// The 3D grid of a d-dimensional one (format version 3): one --axes
+    /// entry per axis, x, y and z once each (the volume's axes), every
+    /// other a number in [0, 1] (fixed there: a slice) or `marginal`
+    /// (integrated over [0, 1]); exact, no resampling. Writes version 2.
+    Reduce {
+        file: PathBuf,
+        /// E.g. x,y,z,0.5,marginal for a 5-dimensional grid.
+        #[arg(
+            long,
+            value_delimiter = ',',
+            required = true,
+            allow_negative_numbers = true
+        )]
+        axes: Vec<String>,
         #[arg(short, long)]
         output: PathBuf,
     },
@@ -188,6 +213,39 @@ fn run(args: Args) -> Result<(), String> {
             function,
             volume,
             raw,
+            basis,
+            level,
+            tolerance,
+            min_level,
+            adaptive,
+            below_voxels,
+            max_points,
+            dim,
+            output,
+            ..
+        } if dim != 3 => {
+            if volume.is_some() || raw.is_some() || below_voxels {
+                return Err(format!(
+                    "--dim {dim}: volumes are 3D; a {dim}-dimensional grid is built from --function"
+                ));
+            }
+            nd::build(nd::Build {
+                dim,
+                function,
+                basis: basis.unwrap_or(Basis::Linear),
+                level,
+                tolerance,
+                adaptive,
+                max_points,
+                min_level,
+                output,
+            })?
+        }
+        Command::Reduce { file, axes, output } => nd::reduce(&file, &axes, &output)?,
+        Command::Build {
+            function,
+            volume,
+            raw,
             dims,
             sample_type,
             big_endian,
@@ -200,6 +258,7 @@ fn run(args: Args) -> Result<(), String> {
             below_voxels,
             max_points,
             output,
+            ..
         } => {
             let started = Instant::now();
             if let Some(tolerance) = tolerance {
@@ -321,6 +380,11 @@ fn run(args: Args) -> Result<(), String> {
             // adaptive storage.
             let imported = match sgpp::import(&grid_text, &alpha_text) {
                 Ok(regular) => Grid::Regular(regular),
+                // TODO(lead): once nd-sgpp is merged, a d != 3 SG++ grid goes
+                // to `sgpp::import_nd(&grid_text, &alpha_text)` and is written
+                // with `file::save_nd(&grid, &output)` (format version 3);
+                // print its dimension, basis, points and return here.
+                Err(e @ sgpp::SgppError::Dimension(_)) => return Err(named(e)),
                 Err(sgpp::SgppError::NotRegular { .. }) => {
                     Grid::Adaptive(sgpp::import_adaptive(&grid_text, &alpha_text).map_err(named)?)
                 }
@@ -390,6 +454,16 @@ fn run(args: Args) -> Result<(), String> {
             grid,
             alpha,
         } => {
+            if nd::dimension(&path) != 3 {
+                // TODO(lead): once nd-sgpp is merged, a d-dimensional file
+                // goes to `sgpp::export_nd(&nd::load(&path)?)`, written to
+                // `grid` and `alpha` as below.
+                return Err(format!(
+                    "{}: a {}-dimensional grid; this build exports 3D grids to SG++ only",
+                    path.display(),
+                    nd::dimension(&path)
+                ));
+            }
             let (grid_text, alpha_text) = match load(&path)? {
                 Grid::Regular(g) => sgpp::export(&g),
                 Grid::Adaptive(g) => sgpp::export_adaptive(&g),
@@ -399,6 +473,7 @@ fn run(args: Args) -> Result<(), String> {
             }
             println!("wrote {} and {}", grid.display(), alpha.display());
         }
+        Command::Info { file: path } if nd::dimension(&path) != 3 => nd::info(&path)?,
         Command::Info { file: path } => {
             let file::Dataset { grid, world } =
                 file::load_dataset(&path).map_err(|e| format!("{}: {e}", path.display()))?;
@@ -408,12 +483,12 @@ fn run(args: Args) -> Result<(), String> {
                 .iter()
                 .fold((f64::MAX, f64::MIN), |(lo, hi), &v| (lo.min(v), hi.max(v)));
             println!("{}", path.display());
-            let about = match grid.basis() {
-                Basis::Linear => "zero on the boundary",
-                Basis::LinearBoundary => "with boundary points",
-                Basis::ModLinear => "extrapolating to the boundary",
-            };
-            println!("  basis      {} ({about}; SG++ names)", grid.basis());
+            println!("  dimension  3");
+            println!(
+                "  basis      {} ({}; SG++ names)",
+                grid.basis(),
+                about(grid.basis())
+            );
             let bytes = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0);
             match &grid {
                 Grid::Regular(g) => {
@@ -481,55 +556,32 @@ fn run(args: Args) -> Result<(), String> {
             file: path,
             points,
             gradient,
+        } if nd::dimension(&path) != 3 => nd::eval(&path, &points, gradient)?,
+        Command::Eval {
+            file: path,
+            points,
+            gradient,
         } => {
             let grid = load(&path)?;
-            let input: Box<dyn BufRead> = if points.as_os_str() == "-" {
-                Box::new(std::io::stdin().lock())
-            } else {
-                let file = std::fs::File::open(&points)
-                    .map_err(|e| format!("{}: {e}", points.display()))?;
-                Box::new(std::io::BufReader::new(file))
-            };
-            let mut out = std::io::BufWriter::new(std::io::stdout().lock());
             let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
-            // Points go in chunks of CHUNK: evaluated on every core, memory
-            // bounded however long the input.
-            const CHUNK: usize = 1 << 16;
-            let mut chunk = Vec::with_capacity(CHUNK);
-            let mut flush = |chunk: &mut Vec<[f64; 3]>| -> Result<(), String> {
-                let failed = |e: std::io::Error| format!("writing the values: {e}");
-                if gradient {
-                    for x in chunk.iter() {
-                        let (value, g) = grid.evaluate_with_gradient(*x);
-                        writeln!(
-                            out,
-                            "{value:.16e},{:.16e},{:.16e},{:.16e}",
-                            g[0], g[1], g[2]
-                        )
-                        .map_err(failed)?;
-                    }
-                } else {
-                    for value in grid.evaluate_batch(chunk, threads) {
-                        writeln!(out, "{value:.16e}").map_err(failed)?;
-                    }
+            eval_lines(&points, 3, |chunk, out| {
+                let xs: Vec<[f64; 3]> = (chunk.chunks_exact(3))
+                    .map(|x| [x[0], x[1], x[2]])
+                    .collect();
+                if !gradient {
+                    return write_values(out, &grid.evaluate_batch(&xs, threads));
                 }
-                chunk.clear();
+                for x in xs {
+                    let (value, g) = grid.evaluate_with_gradient(x);
+                    writeln!(
+                        out,
+                        "{value:.16e},{:.16e},{:.16e},{:.16e}",
+                        g[0], g[1], g[2]
+                    )
+                    .map_err(write_failed)?;
+                }
                 Ok(())
-            };
-            for (number, line) in input.lines().enumerate() {
-                let line = line.map_err(|e| format!("{}: {e}", points.display()))?;
-                let content = line.split('#').next().unwrap_or("").trim();
-                if content.is_empty() {
-                    continue;
-                }
-                chunk.push(parse_point(content).map_err(|problem| {
-                    format!("{} line {}: {problem}", points.display(), number + 1)
-                })?);
-                if chunk.len() == CHUNK {
-                    flush(&mut chunk)?;
-                }
-            }
-            flush(&mut chunk)?;
+            })?;
         }
         Command::Bench {
             level,
@@ -692,6 +744,63 @@ fn format_version(path: &std::path::Path) -> String {
     }
 }
 
+/// What a basis does at the cube's faces, for `sgrid info`.
+fn about(basis: Basis) -> &'static str {
+    match basis {
+        Basis::Linear => "zero on the boundary",
+        Basis::LinearBoundary => "with boundary points",
+        Basis::ModLinear => "extrapolating to the boundary",
+    }
+}
+
+/// Reads points of `dim` coordinates a line from the CSV file `points` (or
+/// `-` for standard input; `#` starts a comment) and hands them to `flush`
+/// in chunks (flat, `dim` numbers a point) with standard output: every
+/// core evaluates a chunk, memory bounded however long the input.
+fn eval_lines(
+    points: &std::path::Path,
+    dim: usize,
+    mut flush: impl FnMut(&[f64], &mut dyn Write) -> Result<(), String>,
+) -> Result<(), String> {
+    let input: Box<dyn BufRead> = if points.as_os_str() == "-" {
+        Box::new(std::io::stdin().lock())
+    } else {
+        let file = std::fs::File::open(points).map_err(|e| format!("{}: {e}", points.display()))?;
+        Box::new(std::io::BufReader::new(file))
+    };
+    let mut out = std::io::BufWriter::new(std::io::stdout().lock());
+    const CHUNK: usize = 1 << 16;
+    let mut chunk = Vec::with_capacity(CHUNK * dim);
+    for (number, line) in input.lines().enumerate() {
+        let line = line.map_err(|e| format!("{}: {e}", points.display()))?;
+        let content = line.split('#').next().unwrap_or("").trim();
+        if content.is_empty() {
+            continue;
+        }
+        let x = parse_coordinates(content, dim)
+            .map_err(|problem| format!("{} line {}: {problem}", points.display(), number + 1))?;
+        chunk.extend_from_slice(&x);
+        if chunk.len() == CHUNK * dim {
+            flush(&chunk, &mut out)?;
+            chunk.clear();
+        }
+    }
+    flush(&chunk, &mut out)?;
+    out.flush().map_err(write_failed)
+}
+
+/// One value a line, with 17 significant digits.
+fn write_values(out: &mut dyn Write, values: &[f64]) -> Result<(), String> {
+    for value in values {
+        writeln!(out, "{value:.16e}").map_err(write_failed)?;
+    }
+    Ok(())
+}
+
+fn write_failed(e: std::io::Error) -> String {
+    format!("writing the values: {e}")
+}
+
 fn builtin(name: &str) -> Result<analytic::Field, String> {
     analytic::by_name(name).ok_or_else(|| {
         format!(
@@ -703,20 +812,34 @@ fn builtin(name: &str) -> Result<analytic::Field, String> {
 
 /// `x,y,z` in the unit cube.
 fn parse_point(text: &str) -> Result<[f64; 3], String> {
+    let x = parse_coordinates(text, 3)?;
+    Ok([x[0], x[1], x[2]])
+}
+
+/// `dim` comma-separated coordinates in the unit cube; a wrong count is
+/// refused by name (for 3D as "expected x,y,z").
+fn parse_coordinates(text: &str, dim: usize) -> Result<Vec<f64>, String> {
     let fields: Vec<&str> = text.split(',').map(str::trim).collect();
-    let [x, y, z] = fields[..] else {
-        return Err(format!("expected x,y,z, got {text:?}"));
-    };
-    let mut point = [0.0; 3];
-    for (c, field) in point.iter_mut().zip([x, y, z]) {
-        *c = field
-            .parse()
-            .map_err(|_| format!("{field:?} is not a number"))?;
-        if !(0.0..=1.0).contains(c) {
-            return Err(format!("{field} is outside the unit cube [0, 1]"));
-        }
+    if fields.len() != dim {
+        return Err(match dim {
+            3 => format!("expected x,y,z, got {text:?}"),
+            _ => format!(
+                "expected {dim} coordinates for a {dim}-dimensional grid, got {} in {text:?}",
+                fields.len()
+            ),
+        });
     }
-    Ok(point)
+    (fields.iter())
+        .map(|field| {
+            let c: f64 = field
+                .parse()
+                .map_err(|_| format!("{field:?} is not a number"))?;
+            match (0.0..=1.0).contains(&c) {
+                true => Ok(c),
+                false => Err(format!("{field} is outside the unit cube [0, 1]")),
+            }
+        })
+        .collect()
 }
 
 /// SplitMix64: uniform in [0, 1), repeatable from the seed.
