@@ -313,6 +313,13 @@ impl Rendering {
     pub fn validate_for(&self, dimensions: usize) -> Result<(), String> {
         self.validate()?;
         match &self.reduction {
+            Some(reduction) if dimensions == 3 && *reduction != Reduction::first_three(3, 0.5) => {
+                Err(
+                    "reduction: data of three axes are drawn as they are: leave the reduction \
+                     out (or make it [\"x\", \"y\", \"z\"])"
+                        .into(),
+                )
+            }
             Some(reduction) => reduction.validate(dimensions),
             None => Ok(()),
         }

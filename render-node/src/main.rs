@@ -98,6 +98,12 @@ struct RenderArgs {
     /// the scene's aspect.
     #[arg(long, allow_negative_numbers = true, value_parser = parse_side)]
     height: Option<u32>,
+    /// Of data with more than three axes, the 3D volume to render instead
+    /// of the scene's: one entry per axis, as JSON, e.g.
+    /// '["x","y","z",0.25,"marginal"]' (x, y and z once each; a number in
+    /// [0, 1] fixes the axis there; marginal integrates it).
+    #[arg(long, value_name = "JSON", value_parser = parse_reduction)]
+    reduction: Option<protocol::Reduction>,
 }
 
 #[derive(clap::Args, Debug)]
@@ -182,6 +188,15 @@ struct OrderArgs {
     /// Draw each pixel in its rank's colour to this PNG file.
     #[arg(long)]
     png: Option<std::path::PathBuf>,
+}
+
+/// A reduction as JSON, checked in itself (its length against the data
+/// when the data are read).
+fn parse_reduction(text: &str) -> Result<protocol::Reduction, String> {
+    let reduction: protocol::Reduction = serde_json::from_str(text)
+        .map_err(|e| format!("{text:?} is not a reduction (one entry per axis: \"x\", \"y\", \"z\", \"marginal\" or a number in [0, 1]): {e}"))?;
+    reduction.validate(reduction.axes.len())?;
+    Ok(reduction)
 }
 
 /// A display tolerance in 8-bit steps, checked as a relay checks a
@@ -276,6 +291,9 @@ fn render(args: &RenderArgs) -> Result<()> {
     let mut scene = load_scene(args.scene.as_deref())?;
     if let Some(steps) = args.display_tolerance {
         scene.display_tolerance = steps;
+    }
+    if let Some(reduction) = &args.reduction {
+        scene.reduction = Some(reduction.clone());
     }
     (scene.view.width, scene.view.height) = resized(&scene.view, args.width, args.height)?;
     let threads = args

@@ -2,10 +2,15 @@
 //! rendering's tolerances keep for the exact walk, brick by brick ("model
 //! only what a scene needs", per region).
 
+mod reduction;
 mod tolerance;
 
 use crate::camera::{Ray, WorldBox};
+use sparse_grid::nd::NdGrid;
 use sparse_grid::{Grid, LocalTables, LocalWalk, RaySegments, RayTables, Segment};
+use std::sync::Arc;
+
+pub use reduction::reduce;
 
 pub use tolerance::pointwise_tolerance;
 
@@ -27,6 +32,9 @@ pub struct Model {
     pub magnitude: f64,
     /// Where the grid's unit cube is in the world.
     pub world: WorldBox,
+    /// Of data with more than three axes: the d-dimensional grid, and the
+    /// reduction whose 3D grid `grid` is.
+    pub many: Option<(Arc<NdGrid>, protocol::Reduction)>,
 }
 
 impl Model {
@@ -48,6 +56,7 @@ impl Model {
             // Known to the scene, not the grid (see `rank::run`).
             world_box: None,
             source: None,
+            dimensions: self.many.as_ref().map_or(3, |(many, _)| many.dim() as u32),
         }
     }
 
@@ -69,8 +78,47 @@ impl Model {
     /// its tolerance in data units and the pointwise tolerance its display
     /// tolerance allows ([`pointwise_tolerance`]). Cheap when that did not
     /// change.
-    pub fn prepare(&mut self, rendering: &protocol::Rendering) {
+    /// Of higher-dimensional data, a new reduction is reduced first (and
+    /// the tables built for its 3D grid).
+    pub fn prepare(&mut self, rendering: &protocol::Rendering) -> anyhow::Result<()> {
+        if let Some((many, current)) = &self.many {
+            let wanted = reduction::or_default(rendering.reduction.as_ref(), many.dim());
+            if wanted != *current {
+                let grid = reduce(many, Some(&wanted))?;
+                *self = Self {
+                    world: self.world,
+                    ..Self::reduced(many.clone(), grid, Some(wanted), self.tolerance)
+                };
+            }
+        }
         self.set_tolerance(pointwise_tolerance(rendering, &self.world));
+        Ok(())
+    }
+
+    /// A model of `grid`, the 3D grid of `many` under `reduction`. It
+    /// walks the global tables: a slider moved through the data must show
+    /// its first new pixels at once, and local tables take about a second
+    /// to build for a level-8 grid (they pay on a frame only where detail
+    /// is local, which a reduction changes anyway).
+    pub fn reduced(
+        many: Arc<NdGrid>,
+        grid: Grid,
+        reduction: Option<protocol::Reduction>,
+        tolerance: f64,
+    ) -> Self {
+        let reduction = reduction::or_default(reduction.as_ref(), many.dim());
+        let tables = grid.ray_tables(tolerance);
+        let magnitude = grid.magnitude_bound();
+        Self {
+            grid,
+            tables,
+            local: None,
+            tolerance,
+            local_build_seconds: 0.0,
+            magnitude,
+            world: WorldBox::default(),
+            many: Some((many, reduction)),
+        }
     }
 
     /// Keeps every subspace that matters above `tolerance` (data units;
@@ -91,6 +139,7 @@ impl Model {
             local_build_seconds,
             magnitude,
             world: WorldBox::default(),
+            many: None,
         }
     }
 

@@ -140,7 +140,7 @@ pub fn run(job: &Job, scene: &Scene, options: RankOptions) -> Result<()> {
                 rendering,
                 selector,
             } => {
-                rank.set_rendering(rendering);
+                rank.set_rendering(rendering)?;
                 (epoch, view, selector)
             }
             Command::Shutdown => {
@@ -166,16 +166,21 @@ impl RenderRank<'_> {
     /// units or on the display, re-selects the subspaces the exact walk
     /// keeps (the grid itself stays). A display tolerance means a data
     /// tolerance only through the shading that maps values to the display,
-    /// so a new shading under a display tolerance re-selects them too.
-    fn set_rendering(&mut self, rendering: Rendering) {
+    /// so a new shading under a display tolerance re-selects them too. A
+    /// new reduction of higher-dimensional data rebuilds the 3D grid.
+    fn set_rendering(&mut self, rendering: Rendering) -> Result<()> {
         let tolerance_changed = rendering.tolerance != self.rendering.tolerance
             || rendering.display_tolerance != self.rendering.display_tolerance;
         let display_mapping_changed =
             rendering.display_tolerance != 0.0 && rendering.shading != self.rendering.shading;
-        if tolerance_changed || display_mapping_changed {
-            self.model.prepare(&rendering);
+        if tolerance_changed
+            || display_mapping_changed
+            || rendering.reduction != self.rendering.reduction
+        {
+            self.model.prepare(&rendering)?;
         }
         self.rendering = rendering;
+        Ok(())
     }
 
     fn wait_for_command(&mut self) -> Result<Command> {

@@ -14,6 +14,7 @@ use crate::shading::Shading;
 use anyhow::{anyhow, Context, Result};
 use file::SceneFile;
 use protocol::{Camera, View};
+use sparse_grid::nd::NdGrid;
 use sparse_grid::{Basis, Grid, RegularGrid};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -33,6 +34,13 @@ pub struct Scene {
     /// file is relative to the scene file's folder; without a file (the
     /// built-in scene, tests), to the working directory.
     pub dataset: Option<PathBuf>,
+    /// The axes of a built-in function: 3 unless a d-dimensional one
+    /// (`sparse_grid::nd::functions`) is asked for. A grid file carries
+    /// its own.
+    pub dimensions: Option<u32>,
+    /// Of data with more than three axes, the 3D volume the first frame
+    /// shows (absent: the first three axes, the others at 0.5).
+    pub reduction: Option<protocol::Reduction>,
     pub view: View,
     pub shading: Shading,
     /// Data units the exact renderer may deviate from the full interpolant
@@ -56,9 +64,23 @@ pub struct Scene {
 /// (a scene whose source is changed afterwards reads the new one); not part
 /// of what a scene is.
 #[derive(Clone, Default)]
-pub struct LoadedGrid(Option<(SourceKey, Arc<Grid>)>);
+pub struct LoadedGrid(Option<(SourceKey, Arc<Data>)>);
 
-type SourceKey = (Option<String>, Option<u32>, Option<String>, Option<PathBuf>);
+type SourceKey = (
+    Option<String>,
+    Option<u32>,
+    Option<String>,
+    Option<PathBuf>,
+    Option<u32>,
+    Option<protocol::Reduction>,
+);
+
+/// What a scene's data are: a 3D grid, or a higher-dimensional one and the
+/// 3D grid its reduction gives.
+pub struct Data {
+    pub grid: Grid,
+    pub many: Option<Arc<NdGrid>>,
+}
 
 impl PartialEq for LoadedGrid {
     fn eq(&self, _: &Self) -> bool {
@@ -143,6 +165,8 @@ impl Scene {
             level: file.level,
             basis: file.basis.clone(),
             dataset: file.dataset.clone(),
+            dimensions: file.dimensions,
+            reduction: file.reduction.clone(),
             view: View {
                 camera: Camera {
                     eye: [0.0, 0.0, 1.0],
@@ -172,11 +196,11 @@ impl Scene {
         let (loaded, facts) = match needs_data {
             false => (LoadedGrid::default(), None),
             true => {
-                let (grid, recorded_world) = source.load_grid()?;
+                let (data, recorded_world) = source.load_data()?;
                 let world = file.world_box.or(recorded_world).unwrap_or_default();
-                let facts = crate::model::data_facts(&grid, world);
+                let facts = crate::model::data_facts(&data.grid, world);
                 (
-                    LoadedGrid(Some((source.source_key(), Arc::new(grid)))),
+                    LoadedGrid(Some((source.source_key(), Arc::new(data)))),
                     Some(facts),
                 )
             }
@@ -235,14 +259,19 @@ impl Scene {
             shading: self.shading.clone(),
             tolerance: self.tolerance,
             display_tolerance: self.display_tolerance,
+            reduction: self.reduction.clone(),
         }
     }
 
     /// The grid, prepared for the scene's rendering (the subspaces its
     /// tolerances keep), and where it is.
     pub fn build_model(&self) -> Result<Model> {
-        let mut model = Model::new(self.build_grid()?, self.tolerance);
-        model.prepare(&self.rendering());
+        let data = self.build_data()?;
+        let mut model = match data.many {
+            None => Model::new(data.grid, self.tolerance),
+            Some(many) => Model::reduced(many, data.grid, self.reduction.clone(), self.tolerance),
+        };
+        model.prepare(&self.rendering())?;
         model.world = self.world_box;
         Ok(model)
     }
@@ -252,6 +281,9 @@ impl Scene {
         match (&self.dataset, &self.function, self.level) {
             (Some(_), _, _) if self.basis.is_some() => Err(anyhow!(
                 "invalid scene: a grid file carries its basis; basis is for function and level"
+            )),
+            (Some(_), _, _) if self.dimensions.is_some() => Err(anyhow!(
+                "invalid scene: a grid file carries its dimensions; dimensions is for function and level"
             )),
             (Some(path), None, None) => Ok(Source::File(path)),
             (None, Some(function), Some(level)) => Ok(Source::Function(function, level)),
@@ -275,11 +307,19 @@ impl Scene {
         }
     }
 
-    /// The scene's grid: the one completing it loaded, or a fresh one.
+    /// The scene's 3D grid (of a higher-dimensional dataset, its
+    /// reduction's): the one completing it loaded, or a fresh one.
     pub fn build_grid(&self) -> Result<Grid> {
+        Ok(self.build_data()?.grid)
+    }
+
+    fn build_data(&self) -> Result<Data> {
         match &self.loaded.0 {
-            Some((key, grid)) if *key == self.source_key() => Ok(Grid::clone(grid)),
-            _ => Ok(self.load_grid()?.0),
+            Some((key, data)) if *key == self.source_key() => Ok(Data {
+                grid: data.grid.clone(),
+                many: data.many.clone(),
+            }),
+            _ => Ok(self.load_data()?.0),
         }
     }
 
@@ -289,26 +329,61 @@ impl Scene {
             self.level,
             self.basis.clone(),
             self.dataset.clone(),
+            self.dimensions,
+            self.reduction.clone(),
         )
     }
 
     /// Reads the dataset (and the world box its file records) or samples
-    /// the function.
-    fn load_grid(&self) -> Result<(Grid, Option<WorldBox>)> {
-        match self.source()? {
-            Source::File(path) => load_dataset(path)
-                .with_context(|| format!("reading the scene's dataset {}", path.display())),
-            Source::Function(function, level) => {
-                let f = sparse_grid::analytic::by_name(function).ok_or_else(|| {
-                    anyhow!(
-                        "unknown function {function:?} in scene: the built-in ones are {:?}",
-                        sparse_grid::analytic::NAMES
-                    )
-                })?;
-                let grid = RegularGrid::sample(self.basis()?, level, f, |_, _| {})?;
-                Ok((grid.into(), None))
-            }
-        }
+    /// the function; reduces data of more than three axes.
+    fn load_data(&self) -> Result<(Data, Option<WorldBox>)> {
+        let (many, world) = match self.source()? {
+            Source::File(path) => match load_dataset(path)
+                .with_context(|| format!("reading the scene's dataset {}", path.display()))?
+            {
+                (Loaded::Three(grid), world) => {
+                    self.check_three_axes()?;
+                    return Ok((Data { grid, many: None }, world));
+                }
+                (Loaded::Many(many), world) => (many, world),
+            },
+            Source::Function(function, level) => match self.dimensions.unwrap_or(3) {
+                3 => {
+                    let f = sparse_grid::analytic::by_name(function).ok_or_else(|| {
+                        anyhow!(
+                            "unknown function {function:?} in scene: the built-in ones are {:?}",
+                            sparse_grid::analytic::NAMES
+                        )
+                    })?;
+                    self.check_three_axes()?;
+                    let grid = RegularGrid::sample(self.basis()?, level, f, |_, _| {})?;
+                    return Ok((
+                        Data {
+                            grid: grid.into(),
+                            many: None,
+                        },
+                        None,
+                    ));
+                }
+                dimensions => (sample_nd(function, dimensions, self.basis()?, level)?, None),
+            },
+        };
+        let many = Arc::new(many);
+        let grid = crate::model::reduce(&many, self.reduction.as_ref())?;
+        Ok((
+            Data {
+                grid,
+                many: Some(many),
+            },
+            world,
+        ))
+    }
+
+    /// A reduction of data of three axes is none at all.
+    fn check_three_axes(&self) -> Result<()> {
+        self.rendering()
+            .validate_for(3)
+            .map_err(|e| anyhow!("invalid scene: {e}"))
     }
 
     /// Where the data come from, as a scene file names them, with a grid
@@ -319,6 +394,7 @@ impl Scene {
             function: self.function.clone(),
             level: self.level,
             basis: self.basis.clone(),
+            dimensions: self.dimensions,
             dataset: self
                 .dataset
                 .as_deref()
@@ -331,7 +407,13 @@ impl Scene {
             Ok(Source::File(path)) => format!("grid file {}", path.display()),
             Ok(Source::Function(function, level)) => {
                 let basis = self.basis().map_or("?".into(), |b| b.to_string());
-                format!("{function} on a regular level-{level} sparse grid ({basis} basis)")
+                let dimensions = match self.dimensions.unwrap_or(3) {
+                    3 => String::new(),
+                    d => format!("{d}-dimensional "),
+                };
+                format!(
+                    "{function} on a regular {dimensions}level-{level} sparse grid ({basis} basis)"
+                )
             }
             Err(_) => "an incomplete scene".into(),
         }
@@ -357,15 +439,45 @@ fn framing_camera(world: &WorldBox, from_file: bool, width: u32, height: u32) ->
     ))
 }
 
+/// A grid file's grid, 3D or not.
+enum Loaded {
+    Three(Grid),
+    Many(NdGrid),
+}
+
 /// A grid file and the world box it records (a volume's physical extent,
-/// a Tasmanian grid's domain).
-fn load_dataset(path: &Path) -> Result<(Grid, Option<WorldBox>)> {
-    let dataset = sparse_grid::file::load_dataset(path)?;
+/// a Tasmanian grid's domain; none for more than three axes).
+fn load_dataset(path: &Path) -> Result<(Loaded, Option<WorldBox>)> {
+    let bytes = std::fs::read(path)?;
+    if sparse_grid::file::dimension_of(&bytes)? != 3 {
+        return Ok((Loaded::Many(sparse_grid::file::decode_nd(&bytes)?), None));
+    }
+    let dataset = sparse_grid::file::decode_dataset(&bytes)?;
     let world = dataset.world.map(|w| WorldBox {
         min: w.min,
         max: w.max,
     });
-    Ok((dataset.grid, world))
+    Ok((Loaded::Three(dataset.grid), world))
+}
+
+/// A d-dimensional built-in function sampled on the regular grid of
+/// `level`.
+fn sample_nd(function: &str, dimensions: u32, basis: Basis, level: u32) -> Result<NdGrid> {
+    use sparse_grid::nd::functions;
+    let (f, fewest) = functions::by_name(function).ok_or_else(|| {
+        anyhow!(
+            "unknown function {function:?} for {dimensions} dimensions: the built-in ones are {:?}",
+            functions::names().collect::<Vec<_>>()
+        )
+    })?;
+    if (dimensions as usize) < fewest {
+        return Err(anyhow!(
+            "invalid scene: {function} needs at least {fewest} dimensions, got {dimensions}"
+        ));
+    }
+    let grid = NdGrid::regular(dimensions as usize, basis, level)
+        .map_err(|e| anyhow!("invalid scene: {e}"))?;
+    Ok(grid.sample(f)?)
 }
 
 enum Source<'a> {

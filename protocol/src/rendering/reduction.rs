@@ -161,5 +161,15 @@ mod tests {
             .validate(4)
             .unwrap_err()
             .contains("axis 3 is fixed at NaN"));
+        let three = |text: &str| crate::Rendering {
+            reduction: Some(parse(text)),
+            ..Default::default()
+        };
+        assert_eq!(three(r#"["x","y","z"]"#).validate_for(3), Ok(()));
+        let error = three(r#"["z","y","x"]"#).validate_for(3).unwrap_err();
+        assert!(
+            error.contains("three axes are drawn as they are"),
+            "{error}"
+        );
     }
 }

@@ -101,6 +101,7 @@ mod tests {
             },
             tolerance,
             display_tolerance: display,
+            reduction: None,
         }
     }
 

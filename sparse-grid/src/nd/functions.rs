@@ -62,8 +62,8 @@ pub fn genz_discontinuous(x: &[f64]) -> f64 {
 /// A space-time field: a Gaussian of height 1 whose centre moves on a loop
 /// through the volume as time `x_4` runs from 0 to 1,
 /// `c(t) = (0.5 + 0.25 cos 2 pi t, 0.5 + 0.25 sin 2 pi t, 0.3 + 0.4 t)`,
-/// and whose width grows from 0.08 with the mean of the axes past time
-/// (parameters), to 0.16. Needs at least 4 dimensions.
+/// and whose width grows from 0.14 with the mean of the axes past time
+/// (parameters), to 0.28. Needs at least 4 dimensions.
 pub fn moving_gaussian(x: &[f64]) -> f64 {
     let t = x[3];
     let centre = [
@@ -76,7 +76,7 @@ pub fn moving_gaussian(x: &[f64]) -> f64 {
         0 => 0.0,
         n => parameters.iter().sum::<f64>() / n as f64,
     };
-    let width = 0.08 * (1.0 + mean);
+    let width = 0.14 * (1.0 + mean);
     let r2: f64 = (0..3).map(|j| (x[j] - centre[j]).powi(2)).sum();
     (-r2 / (2.0 * width * width)).exp()
 }
@@ -140,7 +140,7 @@ mod tests {
                 0.3 + 0.4 * t,
             ];
             assert_eq!(moving_gaussian(&[c[0], c[1], c[2], t]), 1.0);
-            assert!(moving_gaussian(&[c[0] + 0.3, c[1], c[2], t]) < 1e-3);
+            assert!(moving_gaussian(&[c[0] + 0.5, c[1], c[2], t]) < 1e-2);
         }
         // A wider blob at the far end of the parameter axes.
         let at = |p: f64| moving_gaussian(&[0.85, 0.5, 0.3, 0.0, p, p]);
