@@ -21,39 +21,41 @@ CREATE = {
 }
 
 
-def sampled(level, f, basis="linear"):
-    """The regular level-`level` grid of `basis` (an SG++ type name) and f's
-    values at its points."""
-    grid = CREATE[basis](3)
-    grid.getGenerator().regular(level)
+def values(grid, f):
+    """f at the points of `grid`, in its storage order."""
     storage = grid.getStorage()
+    dim = grid.getStorage().getDimension()
     alpha = pysgpp.DataVector(grid.getSize())
     for i in range(grid.getSize()):
         point = storage.getPoint(i)
-        alpha[i] = f([storage.getCoordinate(point, d) for d in range(3)])
-    return grid, alpha
+        alpha[i] = f([storage.getCoordinate(point, d) for d in range(dim)])
+    return alpha
 
 
-def hierarchized(level, f, basis="linear"):
+def sampled(level, f, basis="linear", dim=3):
+    """The regular level-`level` grid of `basis` (an SG++ type name) in
+    `dim` dimensions and f's values at its points."""
+    grid = CREATE[basis](dim)
+    grid.getGenerator().regular(level)
+    return grid, values(grid, f)
+
+
+def hierarchized(level, f, basis="linear", dim=3):
     """As `sampled`, with the values hierarchized into surpluses."""
-    grid, alpha = sampled(level, f, basis)
+    grid, alpha = sampled(level, f, basis, dim)
     pysgpp.createOperationHierarchisation(grid).doHierarchisation(alpha)
     return grid, alpha
 
 
-def refined(f, basis, start=2, steps=12, per_step=6):
+def refined(f, basis, start=2, steps=12, per_step=6, dim=3):
     """SG++'s surplus refinement from the regular level-`start` grid: `steps`
     times, the `per_step` points with the largest surpluses get their
     children (and missing ancestors); the grid is re-sampled and
     hierarchized each time."""
-    grid, alpha = hierarchized(start, f, basis)
-    storage = grid.getStorage()
+    grid, alpha = hierarchized(start, f, basis, dim)
     for _ in range(steps):
         functor = pysgpp.SurplusRefinementFunctor(alpha, per_step)
         grid.getGenerator().refine(functor)
-        alpha = pysgpp.DataVector(grid.getSize())
-        for i in range(grid.getSize()):
-            point = storage.getPoint(i)
-            alpha[i] = f([storage.getCoordinate(point, d) for d in range(3)])
+        alpha = values(grid, f)
         pysgpp.createOperationHierarchisation(grid).doHierarchisation(alpha)
     return grid, alpha

@@ -22,6 +22,7 @@ use crate::MAX_LEVEL;
 use std::collections::HashMap;
 
 pub mod functions;
+mod integral;
 pub mod reduce;
 mod refine;
 pub use reduce::{Axis, Reduction, ReductionError};

@@ -13,10 +13,16 @@
 //! is a regular grid in any order for [`import`], and any set closed under
 //! hierarchical parents for [`import_adaptive`]; the bounding box must be
 //! the unit cube (place the cube in the world with the scene's `world_box`
-//! instead).
+//! instead). Grids of 2 to 10 dimensions go through [`import_nd`] and
+//! [`export_nd`] (the same parser and writer, checked against SG++ by
+//! `scripts/sgpp-nd-fixtures.py`).
 
+use crate::nd::{NdError, NdPoint, MAX_POINTS};
 use crate::regular::{GridPoint, RegularGrid, DIM, MAX_LEVEL};
 use crate::{AdaptiveError, AdaptiveGrid, Basis};
+
+mod nd;
+pub use nd::{export_nd, import_nd};
 
 /// Why SG++ text could not be imported, naming the problem and where.
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -52,8 +58,14 @@ pub enum SgppError {
     Coefficient { index: usize, token: String },
     #[error("{grid} grid points but {coefficients} coefficients")]
     CountMismatch { grid: usize, coefficients: usize },
+    #[error("the grid is {0}-dimensional; d-dimensional grids have 2 to {max} dimensions", max = crate::nd::MAX_DIM)]
+    NdDimension(u64),
+    #[error("the header announces {0} points, more than the {MAX_POINTS} a grid may hold")]
+    TooManyPoints(u64),
     #[error(transparent)]
     Adaptive(#[from] AdaptiveError),
+    #[error(transparent)]
+    Nd(#[from] NdError),
 }
 
 struct Tokens<'a>(std::str::SplitWhitespace<'a>);
@@ -134,17 +146,45 @@ fn parse(
     coefficients_text: &str,
 ) -> Result<(Basis, Vec<GridPoint>, Vec<f64>), SgppError> {
     let (basis, points) = parse_points(grid_text)?;
-    let values = parse_vector(coefficients_text)?;
-    if values.len() != points.len() {
-        return Err(SgppError::CountMismatch {
-            grid: points.len(),
-            coefficients: values.len(),
-        });
-    }
+    let values = coefficients_of(points.len(), coefficients_text)?;
     Ok((basis, points, values))
 }
 
+/// The coefficients of a grid of `points` points, one each.
+fn coefficients_of(points: usize, text: &str) -> Result<Vec<f64>, SgppError> {
+    let values = parse_vector(text)?;
+    if values.len() != points {
+        return Err(SgppError::CountMismatch {
+            grid: points,
+            coefficients: values.len(),
+        });
+    }
+    Ok(values)
+}
+
 fn parse_points(text: &str) -> Result<(Basis, Vec<GridPoint>), SgppError> {
+    let three = |dim| match dim == DIM as u64 {
+        true => Ok(DIM),
+        false => Err(SgppError::Dimension(dim)),
+    };
+    let (basis, _, points) = parse_nd_points(text, three)?;
+    let points = (points.iter())
+        .map(|p| GridPoint {
+            level: std::array::from_fn(|j| p.level[j]),
+            index: std::array::from_fn(|j| p.index[j]),
+        })
+        .collect();
+    Ok((basis, points))
+}
+
+/// The basis, the dimension (as `dimension` accepts it) and the points of
+/// SG++'s grid text, in file order: what the 3D and the d-dimensional
+/// imports share. The point count is checked against what the text can hold
+/// and against [`MAX_POINTS`] before anything is allocated for it.
+fn parse_nd_points(
+    text: &str,
+    dimension: impl Fn(u64) -> Result<usize, SgppError>,
+) -> Result<(Basis, usize, Vec<NdPoint>), SgppError> {
     let mut tokens = Tokens(text.split_whitespace());
     let name = tokens.text("the grid type")?;
     if name.starts_with('[') {
@@ -155,22 +195,22 @@ fn parse_points(text: &str) -> Result<(Basis, Vec<GridPoint>), SgppError> {
     if version != 9 {
         return Err(SgppError::Version(version));
     }
-    let dim = tokens.int("the dimension")?;
-    if dim != DIM as u64 {
-        return Err(SgppError::Dimension(dim));
-    }
+    let dim = dimension(tokens.int("the dimension")?)?;
     let count = tokens.int("the number of points")?;
     // Each point takes 2 + 2 dim tokens: a count the text cannot hold is
     // refused before anything is allocated for it.
-    if count > (text.len() / (2 + 4 * DIM)) as u64 {
+    if count > (text.len() / (2 + 4 * dim)) as u64 {
         return Err(SgppError::Truncated(
             "as many points as the header announces",
         ));
     }
+    if count > MAX_POINTS as u64 {
+        return Err(SgppError::TooManyPoints(count));
+    }
     if tokens.int("the bounding-box flag")? != 0 {
         return Err(SgppError::BoundingBox(0, "a stretched grid".into()));
     }
-    for j in 0..DIM {
+    for j in 0..dim {
         let entry = [
             tokens.float("a bounding-box left end")?,
             tokens.float("a bounding-box right end")?,
@@ -184,14 +224,11 @@ fn parse_points(text: &str) -> Result<(Basis, Vec<GridPoint>), SgppError> {
     let points = (0..count as usize)
         .map(|k| {
             let bad = |problem: String| SgppError::Point { point: k, problem };
-            if tokens.int("a point's dimension")? != DIM as u64 {
-                return Err(bad("its dimension is not 3".into()));
+            if tokens.int("a point's dimension")? != dim as u64 {
+                return Err(bad(format!("its dimension is not {dim}")));
             }
-            let mut point = GridPoint {
-                level: [0; DIM],
-                index: [0; DIM],
-            };
-            for j in 0..DIM {
+            let mut point = NdPoint::default();
+            for j in 0..dim {
                 let (l, i) = (tokens.int("a level")?, tokens.int("an index")?);
                 if !basis.has_point(l, i) {
                     return Err(bad(format!(
@@ -216,7 +253,7 @@ fn parse_points(text: &str) -> Result<(Basis, Vec<GridPoint>), SgppError> {
             return Err(SgppError::BoundaryLevel(boundary_level));
         }
     }
-    Ok((basis, points))
+    Ok((basis, dim, points))
 }
 
 /// The values of an SG++ DataVector's text, `[v0, v1, ...]`.
@@ -253,32 +290,42 @@ pub fn export(grid: &RegularGrid) -> (String, String) {
     // SG++ marks the finest interior points of a regular grid as leaves.
     let leaf =
         |point: &GridPoint| !point.level.contains(&0) && point.effective_level_sum() == finest;
-    write(grid.basis(), &points, grid.coefficients(), leaf)
+    let points = points.iter().map(|p| (nd_point(p), leaf(p)));
+    write(grid.basis(), DIM, points, grid.coefficients())
 }
 
 /// SG++'s grid text and coefficient text for an adaptive grid, points in
 /// its order, leaves marked.
 pub fn export_adaptive(grid: &AdaptiveGrid) -> (String, String) {
-    write(grid.basis(), grid.points(), grid.coefficients(), |p| {
-        grid.is_leaf(p)
-    })
+    let points = grid.points().iter().map(|p| (nd_point(p), grid.is_leaf(p)));
+    write(grid.basis(), DIM, points, grid.coefficients())
 }
 
+/// The 3D point as a d-dimensional one (dimensions past 3 unused).
+fn nd_point(point: &GridPoint) -> NdPoint {
+    let mut nd = NdPoint::default();
+    nd.level[..DIM].copy_from_slice(&point.level);
+    nd.index[..DIM].copy_from_slice(&point.index);
+    nd
+}
+
+/// SG++'s texts for `points` (each with its leaf flag) in `dim` dimensions
+/// and their coefficients: what the 3D and the d-dimensional exports share.
 fn write(
     basis: Basis,
-    points: &[GridPoint],
+    dim: usize,
+    points: impl ExactSizeIterator<Item = (NdPoint, bool)>,
     coefficients: &[f64],
-    leaf: impl Fn(&GridPoint) -> bool,
 ) -> (String, String) {
-    let mut text = format!("{}\n9 {DIM} {}\n0\n", basis.sgpp_name(), points.len());
-    text.push_str(&"0.000000e+00 1.000000e+00 0 0 ".repeat(DIM));
+    let mut text = format!("{}\n9 {dim} {}\n0\n", basis.sgpp_name(), points.len());
+    text.push_str(&"0.000000e+00 1.000000e+00 0 0 ".repeat(dim));
     text.push('\n');
-    for point in points {
-        text.push_str(&format!("{DIM}\n"));
-        for j in 0..DIM {
+    for (point, leaf) in points {
+        text.push_str(&format!("{dim}\n"));
+        for j in 0..dim {
             text.push_str(&format!("{} {} ", point.level[j], point.index[j]));
         }
-        text.push_str(&format!("\n{}\n", leaf(point) as u8));
+        text.push_str(&format!("\n{}\n", leaf as u8));
     }
     if basis.has_boundary_points() {
         text.push_str("1\n");
