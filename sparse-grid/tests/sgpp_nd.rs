@@ -1,0 +1,296 @@
+//! Agreement with SG++ 3.3.1 itself in d = 4, 6 and 10, every basis,
+//! regular and adaptive: grids SG++ made, imported with
+//! `sgpp::import_nd`, evaluated at SG++'s points (hard and random), reduced
+//! to 3D slices and evaluated at the completed points, and integrated
+//! (whole and through the all-but-three marginal) against SG++'s
+//! `OperationQuadrature`. The fixtures are `tests/fixtures/nd`, made by
+//! `scripts/sgpp-nd-fixtures.py`. Tolerance: 1e-12 of the grid's value range
+//! (the spread of its values at its own points).
+
+use sparse_grid::nd::{functions, Axis, NdGrid, NdPoint, Reduction};
+use sparse_grid::sgpp::{export_nd, import_nd};
+use sparse_grid::Basis;
+use std::collections::HashMap;
+
+const DIMS: [usize; 3] = [4, 6, 10];
+const TOLERANCE: f64 = 1e-12;
+
+fn fixture(name: &str) -> String {
+    let path = format!("{}/tests/fixtures/nd/{name}", env!("CARGO_MANIFEST_DIR"));
+    std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"))
+}
+
+/// The grid a fixture row names for `function`: SG++'s grid text and
+/// coefficients, or (`sampled-BASIS-lLEVEL`, a grid too large to store)
+/// the regular grid sampled from the same function here.
+fn load(name: &str, function: &str, dim: usize) -> NdGrid {
+    if let Some(rest) = name.strip_prefix("sampled-") {
+        let (basis, level) = rest.rsplit_once("-l").unwrap();
+        let basis = Basis::from_sgpp_name(basis).unwrap();
+        let (f, _) = functions::by_name(function).unwrap();
+        let grid = NdGrid::regular(dim, basis, level.parse().unwrap()).unwrap();
+        return grid.sample(f).unwrap();
+    }
+    let alpha = match name.ends_with("-regular") {
+        true => format!("{name}-{function}.alpha"),
+        false => format!("{name}.alpha"),
+    };
+    let grid = import_nd(&fixture(&format!("{name}.grid")), &fixture(&alpha))
+        .unwrap_or_else(|e| panic!("{name} {function}: {e}"));
+    assert_eq!(grid.dim(), dim, "{name}");
+    grid
+}
+
+/// The spread of the grid's values at its points (at least the smallest
+/// positive f64): the scale the tolerance is relative to.
+fn value_range(grid: &NdGrid) -> f64 {
+    let mut nodal = grid.clone();
+    nodal.dehierarchize();
+    let values = nodal.coefficients();
+    let high = values.iter().cloned().fold(f64::MIN, f64::max);
+    let low = values.iter().cloned().fold(f64::MAX, f64::min);
+    (high - low).max(f64::MIN_POSITIVE)
+}
+
+/// A CSV's rows past its comment line: the grid, the function, the other
+/// fields as numbers.
+fn rows(csv: &str) -> impl Iterator<Item = (&str, &str, Vec<f64>)> {
+    csv.lines().filter(|l| !l.starts_with('#')).map(|line| {
+        let mut fields = line.split(',');
+        let (grid, function) = (fields.next().unwrap(), fields.next().unwrap());
+        let numbers = fields.map(|t| t.parse().unwrap()).collect();
+        (grid, function, numbers)
+    })
+}
+
+/// Grids loaded once per (name, function), with their value range.
+#[derive(Default)]
+struct Grids(HashMap<(String, String), (NdGrid, f64)>);
+
+impl Grids {
+    fn get(&mut self, name: &str, function: &str, dim: usize) -> &(NdGrid, f64) {
+        let key = (name.to_string(), function.to_string());
+        self.0.entry(key).or_insert_with(|| {
+            let grid = load(name, function, dim);
+            let range = value_range(&grid);
+            (grid, range)
+        })
+    }
+}
+
+/// The worst error relative to the range, with where it was.
+#[derive(Default, Debug)]
+struct Worst(f64, String);
+
+impl Worst {
+    fn check(&mut self, ours: f64, sgpp: f64, range: f64, at: impl Fn() -> String) {
+        let error = (ours - sgpp).abs() / range;
+        assert!(
+            error <= TOLERANCE,
+            "{}: ours {ours}, SG++ {sgpp} (error {error:e} of the range)",
+            at()
+        );
+        if error >= self.0 {
+            *self = Worst(error, at());
+        }
+    }
+}
+
+/// Every basis, regular and adaptive, both functions: the grids a CSV
+/// covers, as (basis, kind) pairs.
+fn covered<'a>(names: impl Iterator<Item = &'a str>) -> Vec<(String, &'static str)> {
+    let mut kinds: Vec<_> = names
+        .map(|name| {
+            let basis = Basis::ALL
+                .into_iter()
+                .filter(|b| name.contains(&format!("-{}-", b.sgpp_name())))
+                .max_by_key(|b| b.sgpp_name().len())
+                .unwrap();
+            let kind = match name.contains("-adaptive-") {
+                true => "adaptive",
+                false => "regular",
+            };
+            (basis.sgpp_name().to_string(), kind)
+        })
+        .collect();
+    kinds.sort();
+    kinds.dedup();
+    kinds
+}
+
+#[test]
+fn grids_made_by_sgpp_evaluate_as_sgpp_evaluates_them_in_4_6_and_10_dimensions() {
+    for dim in DIMS {
+        let csv = fixture(&format!("d{dim}-evals.csv"));
+        let (mut grids, mut worst, mut checked) = (Grids::default(), Worst::default(), 0);
+        for (name, function, numbers) in rows(&csv) {
+            let (grid, range) = grids.get(name, function, dim);
+            let (x, sgpp) = (&numbers[..dim], numbers[dim]);
+            let ours = grid.evaluate(x).unwrap();
+            worst.check(ours, sgpp, *range, || format!("{name} {function} at {x:?}"));
+            checked += 1;
+        }
+        // Both functions of every basis, regular and adaptive (linearBoundary
+        // in 10D: regular only, its smallest adaptive grid being too large).
+        let kinds = covered(grids.0.keys().map(|(n, _)| n.as_str()));
+        let expected = if dim == 10 { 5 } else { 6 };
+        assert_eq!(kinds.len(), expected, "{kinds:?}");
+        assert_eq!(checked, grids.0.len() * 28);
+        eprintln!(
+            "d = {dim}: {checked} values of {} grids, worst {:.2e} of the range ({})",
+            grids.0.len(),
+            worst.0,
+            worst.1
+        );
+    }
+}
+
+/// The reduction of a fixture slice: volume axes (d-1, 1, 0), every other
+/// axis fixed at the completed point's coordinate.
+fn slice_of(x: &[f64]) -> Reduction {
+    let dim = x.len();
+    let axes = (0..dim)
+        .map(|k| match k {
+            0 => Axis::Z,
+            1 => Axis::Y,
+            _ if k == dim - 1 => Axis::X,
+            _ => Axis::Slice(x[k]),
+        })
+        .collect();
+    Reduction::new(axes).unwrap()
+}
+
+#[test]
+fn slices_of_sgpp_grids_are_sgpp_at_the_completed_points() {
+    for dim in DIMS {
+        let csv = fixture(&format!("d{dim}-slices.csv"));
+        let mut grids = Grids::default();
+        let mut reduced = HashMap::new();
+        let (mut worst, mut checked) = (Worst::default(), 0);
+        for (name, function, numbers) in rows(&csv) {
+            let (slice, x, sgpp) = (numbers[0], &numbers[1..=dim], numbers[dim + 1]);
+            let (grid, range) = grids.get(name, function, dim);
+            let key = (name, function, slice as u32);
+            let volume = reduced
+                .entry(key)
+                .or_insert_with(|| grid.reduce(&slice_of(x)).unwrap());
+            let ours = volume.evaluate([x[dim - 1], x[1], x[0]]);
+            worst.check(ours, sgpp, *range, || {
+                format!("{name} {function} slice {slice} at {x:?}")
+            });
+            checked += 1;
+        }
+        assert_eq!(checked, grids.0.len() * 3 * 10);
+        eprintln!(
+            "d = {dim}: {checked} slice values, {} slices, worst {:.2e} of the range ({})",
+            reduced.len(),
+            worst.0,
+            worst.1
+        );
+    }
+}
+
+#[test]
+fn integrals_and_the_all_but_three_marginal_keep_sgpp_quadrature() {
+    for dim in DIMS {
+        let csv = fixture(&format!("d{dim}-quadrature.csv"));
+        let (mut grids, mut worst) = (Grids::default(), Worst::default());
+        for (name, function, numbers) in rows(&csv) {
+            let (points, sgpp) = (numbers[0] as usize, numbers[1]);
+            let (grid, range) = grids.get(name, function, dim);
+            assert_eq!(grid.num_points(), points, "{name}");
+            let at = || format!("{name} {function}");
+            worst.check(grid.integral(), sgpp, *range, at);
+            let axes = (0..dim)
+                .map(|k| match k {
+                    0 => Axis::Z,
+                    1 => Axis::Y,
+                    _ if k == dim - 1 => Axis::X,
+                    _ => Axis::Marginal,
+                })
+                .collect();
+            let marginal = grid.reduce(&Reduction::new(axes).unwrap()).unwrap();
+            // The 3D grid as a grid of NdGrid, for its integral.
+            let (points, surpluses): (Vec<NdPoint>, Vec<f64>) = (marginal.points().into_iter())
+                .map(|(p, c)| {
+                    let mut q = NdPoint::default();
+                    q.level[..3].copy_from_slice(&p.level);
+                    q.index[..3].copy_from_slice(&p.index);
+                    (q, c)
+                })
+                .unzip();
+            let three = NdGrid::from_points(3, grid.basis(), points, surpluses).unwrap();
+            worst.check(three.integral(), sgpp, *range, || format!("{} marginal", at()));
+        }
+        eprintln!(
+            "d = {dim}: {} quadratures, worst {:.2e} of the range ({})",
+            grids.0.len(),
+            worst.0,
+            worst.1
+        );
+    }
+}
+
+/// Every stored fixture grid with each of its functions.
+fn stored_grids(dim: usize) -> impl Iterator<Item = NdGrid> {
+    let csv = fixture(&format!("d{dim}-quadrature.csv"));
+    let names: Vec<(String, String)> = rows(&csv)
+        .filter(|(name, _, _)| !name.starts_with("sampled-"))
+        .map(|(n, f, _)| (n.to_string(), f.to_string()))
+        .collect();
+    names.into_iter().map(move |(n, f)| load(&n, &f, dim))
+}
+
+#[test]
+fn export_then_import_is_bit_exact_in_every_dimension() {
+    let bits = |g: &NdGrid| -> Vec<u64> { g.coefficients().iter().map(|c| c.to_bits()).collect() };
+    for dim in DIMS {
+        for grid in stored_grids(dim) {
+            let (text, vector) = export_nd(&grid);
+            assert!(text.starts_with(&format!(
+                "{}\n9 {dim} {}\n0\n",
+                grid.basis().sgpp_name(),
+                grid.num_points()
+            )));
+            let again = import_nd(&text, &vector).unwrap();
+            assert_eq!(again.points(), grid.points());
+            assert_eq!(bits(&again), bits(&grid));
+            assert_eq!(again.regular_level(), grid.regular_level());
+        }
+    }
+    // A grid sampled here, exported and read back.
+    let f = functions::genz_discontinuous;
+    let grid = NdGrid::regular(7, Basis::LinearBoundary, 2).unwrap();
+    let grid = grid.sample(f).unwrap();
+    let (text, vector) = export_nd(&grid);
+    assert_eq!(bits(&import_nd(&text, &vector).unwrap()), bits(&grid));
+}
+
+/// With `SGPP_ND_EXPORT` set to a directory: writes there our export of
+/// two fixture grids per dimension and the points to evaluate them at, for
+/// `scripts/sgpp-nd-fixtures.py EXPORTED.grid EXPORTED.alpha POINTS.csv`
+/// (SG++ unserializes them and prints its values), with our values beside.
+#[test]
+#[ignore = "writes files for SG++ to read: SGPP_ND_EXPORT=DIR"]
+fn export_for_sgpp() {
+    let dir = std::env::var("SGPP_ND_EXPORT").expect("SGPP_ND_EXPORT=DIR");
+    for dim in DIMS {
+        for (k, grid) in stored_grids(dim).enumerate() {
+            let stem = format!("{dir}/d{dim}-{k}");
+            let (text, vector) = export_nd(&grid);
+            std::fs::write(format!("{stem}.grid"), text).unwrap();
+            std::fs::write(format!("{stem}.alpha"), vector).unwrap();
+            let (mut points, mut ours) = (String::new(), String::new());
+            for n in 0..20 {
+                let x: Vec<f64> = (0..dim)
+                    .map(|j| ((n * 7 + j * 13) % 23) as f64 / 22.0)
+                    .collect();
+                let line: Vec<String> = x.iter().map(|v| format!("{v:?}")).collect();
+                points.push_str(&format!("{}\n", line.join(",")));
+                ours.push_str(&format!("{:?}\n", grid.evaluate(&x).unwrap()));
+            }
+            std::fs::write(format!("{stem}.csv"), points).unwrap();
+            std::fs::write(format!("{stem}.ours"), ours).unwrap();
+        }
+    }
+}
