@@ -5,6 +5,8 @@ evaluation, its reductions to 3D and its integral:
   python3 -m venv target/sgpp && target/sgpp/bin/pip install pysgpp==3.3.1 "numpy<2"
   target/sgpp/bin/python scripts/sgpp-nd-fixtures.py
   target/sgpp/bin/python scripts/sgpp-nd-fixtures.py EXPORTED.grid EXPORTED.alpha POINTS.csv
+  SGPP_ND_EXPORT=DIR cargo test --release -p sparse-grid --test sgpp_nd -- --ignored export_for_sgpp
+  target/sgpp/bin/python scripts/sgpp-nd-fixtures.py --check DIR
 
 For d = 4, 6 and 10 and the bases linear, linearBoundary and modlinear, from
 the functions `genz_gaussian` (smooth) and `genz_discontinuous` (the
@@ -31,7 +33,10 @@ points, hierarchization and evaluation; it has no adaptive grid.
 
 Given a grid and coefficients exported by sparsecast and a CSV of points (one
 point per line, comma-separated), it instead loads them in SG++ and prints
-its value at each point, one per line.
+its value at each point, one per line. With --check DIR it does that for
+every STEM.grid/.alpha/.csv that the ignored Rust test `export_for_sgpp`
+wrote to DIR and compares with our values there (STEM.ours), printing the
+worst difference relative to max(1, max |value|); it fails above 1e-12.
 """
 import math
 import os
@@ -81,15 +86,31 @@ def evaluate(grid, alpha, points):
     return [op.eval(alpha, pysgpp.DataVector(list(p))) for p in points]
 
 
-if len(sys.argv) == 4:
-    grid = pysgpp.Grid.unserialize(open(sys.argv[1]).read())
+def exported(grid_path, alpha_path, points_path):
+    """SG++'s values of a grid that sparsecast exported, at the points of a CSV."""
+    grid = pysgpp.Grid.unserialize(open(grid_path).read())
     # pysgpp has no DataVector parser; the text is plain scientific notation.
-    text = open(sys.argv[2]).read().strip()
+    text = open(alpha_path).read().strip()
     alpha = pysgpp.DataVector([float(t) for t in text[1:-1].split(",")])
-    points = [tuple(map(float, line.split(","))) for line in open(sys.argv[3]) if line.strip()]
-    for v in evaluate(grid, alpha, points):
+    points = [tuple(map(float, line.split(","))) for line in open(points_path) if line.strip()]
+    return evaluate(grid, alpha, points)
+
+
+if len(sys.argv) == 4:
+    for v in exported(*sys.argv[1:]):
         print(repr(v))
     sys.exit(0)
+if len(sys.argv) == 3 and sys.argv[1] == "--check":
+    worst, count, stems = 0.0, 0, sorted(p[:-5] for p in os.listdir(sys.argv[2]) if p.endswith(".grid"))
+    for stem in (os.path.join(sys.argv[2], s) for s in stems):
+        theirs = exported(stem + ".grid", stem + ".alpha", stem + ".csv")
+        ours = [float(line) for line in open(stem + ".ours")]
+        assert len(ours) == len(theirs), stem
+        scale = max([1.0] + [abs(v) for v in theirs])
+        worst = max([worst] + [abs(a - b) / scale for a, b in zip(ours, theirs)])
+        count += len(ours)
+    print("SG++ read %d exported grids; %d values, worst difference %.2e" % (len(stems), count, worst))
+    sys.exit(0 if worst <= 1e-12 else 1)
 
 
 def finest(grid):

@@ -24,6 +24,22 @@ const GRIDS: [(&str, &str); 3] = [
     ),
 ];
 
+/// Grids of 4, 6 and 10 dimensions as SG++ wrote them, for `import_nd`.
+const ND_GRIDS: [(&str, &str); 3] = [
+    (
+        include_str!("fixtures/nd/d4-linearBoundary-adaptive-genz_discontinuous.grid"),
+        include_str!("fixtures/nd/d4-linearBoundary-adaptive-genz_discontinuous.alpha"),
+    ),
+    (
+        include_str!("fixtures/nd/d6-modlinear-regular.grid"),
+        include_str!("fixtures/nd/d6-modlinear-regular-genz_gaussian.alpha"),
+    ),
+    (
+        include_str!("fixtures/nd/d10-linear-adaptive-genz_gaussian.grid"),
+        include_str!("fixtures/nd/d10-linear-adaptive-genz_gaussian.alpha"),
+    ),
+];
+
 /// `text` with bytes replaced, and cut short.
 fn mutate(
     text: &str,
@@ -44,10 +60,15 @@ fn mutate(
 /// A numeric token of `text` replaced by `number` (a lying count, level,
 /// index or flag).
 fn edit_token(text: &str, at: prop::sample::Index, number: &str) -> String {
-    let tokens: Vec<&str> = text.split_whitespace().collect();
-    let k = at.index(tokens.len());
-    let mut out: Vec<String> = tokens.iter().map(|t| t.to_string()).collect();
-    out[k] = number.to_string();
+    let k = at.index(text.split_whitespace().count());
+    replace_token(text, k, number)
+}
+
+/// Token `k` of `text` (or the last one) replaced by `number`.
+fn replace_token(text: &str, k: usize, number: &str) -> String {
+    let mut out: Vec<&str> = text.split_whitespace().collect();
+    let k = k.min(out.len() - 1);
+    out[k] = number;
     out.join(" ")
 }
 
@@ -59,6 +80,18 @@ fn import_both(grid: &str, alpha: &str) {
         if let Err(error) = result {
             assert!(!error.to_string().is_empty());
         }
+    }
+}
+
+/// A d-dimensional import: a grid within what the text can hold, or a
+/// named error.
+fn import_nd(grid: &str, alpha: &str) {
+    match sgpp::import_nd(grid, alpha) {
+        Ok(imported) => {
+            assert!(imported.num_points() <= grid.len() / (2 + 4 * imported.dim()));
+            assert!((2..=sparse_grid::nd::MAX_DIM).contains(&imported.dim()));
+        }
+        Err(error) => assert!(!error.to_string().is_empty()),
     }
 }
 
@@ -90,6 +123,40 @@ proptest! {
     ) {
         let (grid, alpha) = GRIDS[which];
         import_both(&edit_token(grid, at, number), alpha);
+    }
+
+    #[test]
+    fn mutated_sgpp_nd_files_are_grids_or_named_errors(
+        which in 0..ND_GRIDS.len(),
+        edits in proptest::collection::vec((any::<prop::sample::Index>(), any::<u8>()), 0..6),
+        cut in proptest::option::of(any::<prop::sample::Index>()),
+        in_alpha in any::<bool>(),
+    ) {
+        let (grid, alpha) = ND_GRIDS[which];
+        match in_alpha {
+            false => import_nd(&mutate(grid, &edits, cut), alpha),
+            true => import_nd(grid, &mutate(alpha, &edits, cut)),
+        }
+    }
+
+    #[test]
+    fn lying_sgpp_nd_numbers_are_named(
+        which in 0..ND_GRIDS.len(),
+        at in any::<prop::sample::Index>(),
+        number in prop::sample::select(vec![
+            "0", "1", "2", "3", "4", "10", "11", "30", "31", "255", "4294967295", "4294967296",
+            "18446744073709551615", "99999999999999999999", "-1", "nan", "inf", "1e308",
+        ]),
+        header in proptest::option::of(0usize..10),
+    ) {
+        let (grid, alpha) = ND_GRIDS[which];
+        // The header's ten tokens (name, version, dimension, count, box
+        // flag, the first box entries) are where lies do the most harm.
+        let lying = match header {
+            Some(k) => replace_token(grid, k, number),
+            None => edit_token(grid, at, number),
+        };
+        import_nd(&lying, alpha);
     }
 
     #[test]

@@ -8,7 +8,7 @@
 //! (the spread of its values at its own points).
 
 use sparse_grid::nd::{functions, Axis, NdGrid, NdPoint, Reduction};
-use sparse_grid::sgpp::{export_nd, import_nd};
+use sparse_grid::sgpp::{export_nd, import_nd, SgppError};
 use sparse_grid::Basis;
 use std::collections::HashMap;
 
@@ -293,4 +293,63 @@ fn export_for_sgpp() {
             std::fs::write(format!("{stem}.ours"), ours).unwrap();
         }
     }
+}
+
+#[test]
+fn what_cannot_be_imported_in_d_dimensions_is_named() {
+    let grid = fixture("d4-linear-regular.grid");
+    let alpha = fixture("d4-linear-regular-genz_gaussian.alpha");
+    let error = |g: &str, a: &str| import_nd(g, a).unwrap_err();
+    let header = |dim: &str| grid.replacen("9 4 769", &format!("9 {dim} 769"), 1);
+    for dim in ["0", "1", "11", "4294967296", "18446744073709551615"] {
+        let e = error(&header(dim), &alpha);
+        assert!(matches!(e, SgppError::NdDimension(_)), "{dim}: {e}");
+        assert!(e.to_string().contains("2 to 10 dimensions"), "{e}");
+    }
+    assert!(matches!(
+        error(&header("99999999999999999999"), &alpha),
+        SgppError::Number { .. }
+    ));
+    // A grid said to be 5-dimensional has 4 bounding-box entries, and a
+    // 5-dimensional box points of 4 coordinates (its 769 points fit the
+    // text only as 4-dimensional ones: fewer are announced here).
+    let five = grid.replacen("9 4 769", "9 5 700", 1);
+    assert!(matches!(error(&five, &alpha), SgppError::BoundingBox(4, _)));
+    let boxed = five.replacen(" 0 0 \n", " 0 0 0.0 1.0 0 0\n", 1);
+    assert!(matches!(error(&boxed, &alpha), SgppError::Point { point: 0, .. }));
+    // Lying point counts: more than the text holds, or fewer than it has.
+    let lie = |count: &str| grid.replacen("9 4 769", &format!("9 4 {count}"), 1);
+    for count in ["770", "100000", "18446744073709551615"] {
+        assert!(matches!(
+            error(&lie(count), &alpha),
+            SgppError::Truncated(_)
+        ));
+    }
+    assert!(matches!(
+        error(&lie("768"), &alpha),
+        SgppError::CountMismatch {
+            grid: 768,
+            coefficients: 769
+        }
+    ));
+    assert!(matches!(
+        error(&grid[..grid.len() * 2 / 3], &alpha),
+        SgppError::Truncated(_)
+    ));
+    for bad in ["nan", "inf", "-inf", "1e999"] {
+        let alpha = alpha.replacen("e", &format!("e0, {bad}, 1"), 1);
+        let e = error(&grid, &alpha);
+        assert!(matches!(e, SgppError::Coefficient { .. }), "{bad}: {e}");
+    }
+    assert!(matches!(error(&alpha, &grid), SgppError::SwappedFiles));
+    // Drop a coarse point: its children are orphans, named by the grid.
+    let orphan = grid.replacen("\n4\n1 1 1 1 1 1 1 1 \n", "\n4\n4 1 4 1 4 1 4 1 \n", 1);
+    assert_ne!(orphan, grid);
+    assert!(matches!(error(&orphan, &alpha), SgppError::Nd(_)));
+    // A 3D grid is a d-dimensional grid too; the 3D import names 4D.
+    let three = include_str!("fixtures/linear-l4.grid");
+    let three_alpha = include_str!("fixtures/linear-l4.alpha");
+    assert_eq!(import_nd(three, three_alpha).unwrap().dim(), 3);
+    let e = sparse_grid::sgpp::import(&grid, &alpha).unwrap_err();
+    assert_eq!(e, SgppError::Dimension(4));
 }
