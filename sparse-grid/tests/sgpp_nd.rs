@@ -220,7 +220,9 @@ fn integrals_and_the_all_but_three_marginal_keep_sgpp_quadrature() {
                 })
                 .unzip();
             let three = NdGrid::from_points(3, grid.basis(), points, surpluses).unwrap();
-            worst.check(three.integral(), sgpp, *range, || format!("{} marginal", at()));
+            worst.check(three.integral(), sgpp, *range, || {
+                format!("{} marginal", at())
+            });
         }
         eprintln!(
             "d = {dim}: {} quadratures, worst {:.2e} of the range ({})",
@@ -316,7 +318,10 @@ fn what_cannot_be_imported_in_d_dimensions_is_named() {
     let five = grid.replacen("9 4 769", "9 5 700", 1);
     assert!(matches!(error(&five, &alpha), SgppError::BoundingBox(4, _)));
     let boxed = five.replacen(" 0 0 \n", " 0 0 0.0 1.0 0 0\n", 1);
-    assert!(matches!(error(&boxed, &alpha), SgppError::Point { point: 0, .. }));
+    assert!(matches!(
+        error(&boxed, &alpha),
+        SgppError::Point { point: 0, .. }
+    ));
     // Lying point counts: more than the text holds, or fewer than it has.
     let lie = |count: &str| grid.replacen("9 4 769", &format!("9 4 {count}"), 1);
     for count in ["770", "100000", "18446744073709551615"] {
@@ -352,4 +357,29 @@ fn what_cannot_be_imported_in_d_dimensions_is_named() {
     assert_eq!(import_nd(three, three_alpha).unwrap().dim(), 3);
     let e = sparse_grid::sgpp::import(&grid, &alpha).unwrap_err();
     assert_eq!(e, SgppError::Dimension(4));
+}
+
+/// sparsecast's side of `scripts/bench_sgpp_nd.py`: with `SGPP_ND_BENCH`
+/// set to a stem, imports STEM.grid/.alpha (SG++'s grid), evaluates at the
+/// points of STEM.csv with `evaluate_batch` on one thread, best of 5, and
+/// prints `sparsecast POINTS_PER_SECOND SUM`.
+#[test]
+#[ignore = "a benchmark run by scripts/bench_sgpp_nd.py: SGPP_ND_BENCH=STEM"]
+fn bench_evaluate_batch() {
+    let stem = std::env::var("SGPP_ND_BENCH").expect("SGPP_ND_BENCH=STEM");
+    let read = |ext: &str| std::fs::read_to_string(format!("{stem}.{ext}")).unwrap();
+    let grid = import_nd(&read("grid"), &read("alpha")).unwrap();
+    let points: Vec<f64> = (read("csv").split([',', '\n']))
+        .filter(|t| !t.is_empty())
+        .map(|t| t.parse().unwrap())
+        .collect();
+    let count = points.len() / grid.dim();
+    let (mut best, mut sum) = (f64::INFINITY, 0.0);
+    for _ in 0..5 {
+        let started = std::time::Instant::now();
+        let values = grid.evaluate_batch(&points, 1).unwrap();
+        best = best.min(started.elapsed().as_secs_f64());
+        sum = values.iter().sum();
+    }
+    println!("sparsecast {:e} {sum:e}", count as f64 / best);
 }
