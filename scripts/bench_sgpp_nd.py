@@ -13,7 +13,6 @@ must agree (it is one interpolant).
 
 POINTS: evaluation points per configuration (default 2000).
 """
-import math
 import os
 import random
 import shutil
@@ -23,21 +22,10 @@ import tempfile
 import time
 
 import pysgpp
-from sgpp_grids import hierarchized
+from sgpp_grids import genz_gaussian_nd, hierarchized
 
 ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
 CONFIGS = [(6, "linear", 8), (6, "linearBoundary", 4), (6, "modlinear", 8), (10, "linear", 6), (10, "modlinear", 6)]
-A, U = 5.0, (0.55, 0.45, 0.5)
-
-
-def gaussian(x):
-    """genz_gaussian of sparse_grid::nd::functions."""
-    r2 = 0.0
-    for j, xj in enumerate(x):
-        r2 += (xj - U[j % 3]) * (xj - U[j % 3])
-    return math.exp(-A * A * r2)
-
-
 def pinned(command):
     return (["taskset", "-c", "0"] if shutil.which("taskset") else []) + command
 
@@ -78,7 +66,7 @@ print("| d | basis | level | grid points | eval points | sparsecast evaluate_bat
 print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
 rng = random.Random(7)
 for d, basis, level in CONFIGS:
-    grid, alpha = hierarchized(level, gaussian, basis, d)
+    grid, alpha = hierarchized(level, genz_gaussian_nd, basis, d)
     stem = os.path.join(work, "d%d-%s-l%d" % (d, basis, level))
     open(stem + ".grid", "w").write(grid.serialize())
     open(stem + ".alpha", "w").write(alpha.toString())

@@ -44,28 +44,12 @@ import random
 import sys
 
 import pysgpp
-from sgpp_grids import CREATE, hierarchized, refined
+from sgpp_grids import CREATE, GENZ_ND, U, hierarchized, refined
+
+FUNCTIONS = GENZ_ND
 
 HERE = os.path.join(os.path.dirname(__file__), "..", "sparse-grid", "tests", "fixtures", "nd")
 
-# a = 5, u_j = (0.55, 0.45, 0.5)[j % 3], as in sparse_grid::nd::functions.
-A, U = 5.0, (0.55, 0.45, 0.5)
-
-
-def genz_gaussian(x):
-    r2 = 0.0
-    for j, xj in enumerate(x):
-        r2 += (xj - U[j % 3]) * (xj - U[j % 3])
-    return math.exp(-A * A * r2)
-
-
-def genz_discontinuous(x):
-    if x[0] > U[0] or x[1] > U[1]:
-        return 0.0
-    return math.exp(A * sum(x) / len(x))
-
-
-FUNCTIONS = {"genz_gaussian": genz_gaussian, "genz_discontinuous": genz_discontinuous}
 # Regular levels: at most a few thousand points each, to keep the fixtures small.
 REGULAR = {
     4: {"linear": 5, "linearBoundary": 3, "modlinear": 5},

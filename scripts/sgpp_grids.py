@@ -1,6 +1,8 @@
-"""What scripts/sgpp-fixtures.py and scripts/bench_sgpp.py share: the Genz
-functions as sparse_grid::analytic defines them, and SG++ regular grids
-(linear, linearBoundary, modlinear) hierarchized from a function."""
+"""What scripts/sgpp-fixtures.py, scripts/sgpp-nd-fixtures.py and
+scripts/bench_sgpp*.py share: the Genz functions as sparse_grid::analytic
+(3D) and sparse_grid::nd::functions (any dimension) define them, and SG++
+regular grids (linear, linearBoundary, modlinear) in any dimension,
+hierarchized from a function or refined from one."""
 import math
 
 import pysgpp
@@ -12,6 +14,23 @@ GENZ = {
     "genz_continuous": lambda x: math.exp(-A * sum(abs(x[i] - U[i]) for i in range(3))),
     "genz_discontinuous": lambda x: 0.0 if x[0] > U[0] or x[1] > U[1] else math.exp(A * sum(x) / 3.0),
 }
+
+
+# The same in any dimension, u_j = U[j % 3], as in sparse_grid::nd::functions.
+def genz_gaussian_nd(x):
+    r2 = 0.0
+    for j, xj in enumerate(x):
+        r2 += (xj - U[j % 3]) * (xj - U[j % 3])
+    return math.exp(-A * A * r2)
+
+
+def genz_discontinuous_nd(x):
+    if x[0] > U[0] or x[1] > U[1]:
+        return 0.0
+    return math.exp(A * sum(x) / len(x))
+
+
+GENZ_ND = {"genz_gaussian": genz_gaussian_nd, "genz_discontinuous": genz_discontinuous_nd}
 
 
 CREATE = {

@@ -96,19 +96,24 @@ fn import_nd(grid: &str, alpha: &str) {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(256))]
+    #![proptest_config(ProptestConfig::with_cases(512))]
 
+    /// 3D files through both 3D imports, d-dimensional ones through
+    /// `import_nd`.
     #[test]
     fn mutated_sgpp_files_are_grids_or_named_errors(
-        which in 0..GRIDS.len(),
+        which in 0..GRIDS.len() + ND_GRIDS.len(),
         edits in proptest::collection::vec((any::<prop::sample::Index>(), any::<u8>()), 0..6),
         cut in proptest::option::of(any::<prop::sample::Index>()),
         in_alpha in any::<bool>(),
     ) {
-        let (grid, alpha) = GRIDS[which];
+        let ((grid, alpha), import): (_, fn(&str, &str)) = match which.checked_sub(GRIDS.len()) {
+            None => (GRIDS[which], import_both),
+            Some(nd) => (ND_GRIDS[nd], import_nd),
+        };
         match in_alpha {
-            false => import_both(&mutate(grid, &edits, cut), alpha),
-            true => import_both(grid, &mutate(alpha, &edits, cut)),
+            false => import(&mutate(grid, &edits, cut), alpha),
+            true => import(grid, &mutate(alpha, &edits, cut)),
         }
     }
 
@@ -123,20 +128,6 @@ proptest! {
     ) {
         let (grid, alpha) = GRIDS[which];
         import_both(&edit_token(grid, at, number), alpha);
-    }
-
-    #[test]
-    fn mutated_sgpp_nd_files_are_grids_or_named_errors(
-        which in 0..ND_GRIDS.len(),
-        edits in proptest::collection::vec((any::<prop::sample::Index>(), any::<u8>()), 0..6),
-        cut in proptest::option::of(any::<prop::sample::Index>()),
-        in_alpha in any::<bool>(),
-    ) {
-        let (grid, alpha) = ND_GRIDS[which];
-        match in_alpha {
-            false => import_nd(&mutate(grid, &edits, cut), alpha),
-            true => import_nd(grid, &mutate(alpha, &edits, cut)),
-        }
     }
 
     #[test]
