@@ -25,7 +25,8 @@ import pysgpp
 from sgpp_grids import genz_gaussian_nd, hierarchized
 
 ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
-CONFIGS = [(6, "linear", 8), (6, "linearBoundary", 4), (6, "modlinear", 8), (10, "linear", 6), (10, "modlinear", 6)]
+# 3D first: the same NdGrid code against the ratio of the specialised 3D grid.
+CONFIGS = [(3, "linear", 10), (6, "linear", 8), (6, "linearBoundary", 4), (6, "modlinear", 8), (10, "linear", 6), (10, "modlinear", 6)]
 def pinned(command):
     return (["taskset", "-c", "0"] if shutil.which("taskset") else []) + command
 

@@ -38,6 +38,9 @@ fn load(name: &str, function: &str, dim: usize) -> NdGrid {
     let grid = import_nd(&fixture(&format!("{name}.grid")), &fixture(&alpha))
         .unwrap_or_else(|e| panic!("{name} {function}: {e}"));
     assert_eq!(grid.dim(), dim, "{name}");
+    // SG++'s regular(n) is recognised (and reduces to the regular layout).
+    let regular = name.ends_with("-regular");
+    assert_eq!(grid.regular_level().is_some(), regular, "{name}");
     grid
 }
 
