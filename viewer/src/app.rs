@@ -81,6 +81,8 @@ pub struct ViewerApp {
     render_ranks: u32,
     texture: Option<egui::TextureHandle>,
     texture_stale: bool,
+    /// The preview the texture holds (what the slice player steps on).
+    on_screen: Option<slice_player::OnScreen>,
     /// The view (and, after a settings change, the rendering) the user is
     /// steering to; sent once per UI frame at most.
     wanted: Option<ViewChange>,
@@ -153,6 +155,7 @@ impl ViewerApp {
             render_ranks: 0,
             texture: None,
             texture_stale: false,
+            on_screen: None,
             wanted: None,
             wanted_sent: true,
             exit_when_done: options.exit_when_done,
@@ -248,6 +251,10 @@ impl ViewerApp {
                 if let Some(frame) = &self.reception.frame {
                     self.legend.frame_shown(&frame.start.rendering.shading);
                 }
+                self.on_screen = Some(slice_player::OnScreen {
+                    epoch: preview.epoch,
+                    pixels: preview.pixels,
+                });
                 let size = preview.image.size;
                 match &mut self.texture {
                     Some(texture) if texture.size() == size => {
@@ -300,6 +307,7 @@ impl ViewerApp {
             if let Some(frame) = &self.reception.frame {
                 crate::status::FrameStatus {
                     frame,
+                    dimensions: self.dimensions(),
                     progress: self.reception.progress.as_ref(),
                     started: self.frame_started,
                     done: self.reception.done.as_ref(),
@@ -333,7 +341,11 @@ impl ViewerApp {
         self.help.show(&ctx, central.response.rect);
         self.shortcuts(&ctx);
         self.screenshot_if_done(&ctx);
-        if !self.wanted_sent {
+        self.play();
+        // A pass egui discards (a layout settling) is run again at once:
+        // only the pass that is shown sends, so that a dragged slider sends
+        // one change per displayed frame.
+        if !self.wanted_sent && !ctx.will_discard() {
             if let Some(change) = &self.wanted {
                 let _ = self.views.send(change.clone());
             }
@@ -534,20 +546,30 @@ impl ViewerApp {
             self.follow.now = self.follow.on;
         }
         if changed {
-            match view.validate().and_then(|()| rendering.validate()) {
-                Ok(()) => {
-                    self.wanted = Some(ViewChange {
-                        view,
-                        rendering: Some(rendering),
-                    });
-                    self.wanted_sent = false;
-                    self.settings_error = None;
-                }
-                Err(error) => self.settings_error = Some(format!("not sent: {error}")),
-            }
+            self.want(view, rendering);
         }
         if let Some(error) = &self.settings_error {
             ui.colored_label(ui.visuals().error_fg_color, error);
+        }
+    }
+
+    /// Steers to `view` with `rendering` if both are valid (the reduction
+    /// for the data's axes); else the settings panel says why not.
+    fn want(&mut self, view: View, rendering: Rendering) {
+        let dimensions = self.dimensions();
+        match view
+            .validate()
+            .and_then(|()| rendering.validate_for(dimensions))
+        {
+            Ok(()) => {
+                self.wanted = Some(ViewChange {
+                    view,
+                    rendering: Some(rendering),
+                });
+                self.wanted_sent = false;
+                self.settings_error = None;
+            }
+            Err(error) => self.settings_error = Some(format!("not sent: {error}")),
         }
     }
 
@@ -839,6 +861,7 @@ fn network_thread(
     });
 }
 
+mod slice_player;
 #[cfg(test)]
 mod tests;
 mod view_tools;

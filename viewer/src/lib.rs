@@ -6,7 +6,9 @@
 //! navigation ([`navigation`]), the window's frame status (`status`: progress,
 //! rays/s, time left, a bar per render rank), the preview worker that keeps
 //! reconstruction off the UI thread (`preview_worker`), the render settings
-//! panel (`settings`, with the transfer-function editor `transfer_editor`),
+//! panel (`settings`, with the transfer-function editor `transfer_editor`
+//! and, for data of more than three axes, the Dimensions section
+//! `dimensions` and its slice player [`player`]),
 //! the image size that follows the window ([`viewport`]), the help overlay
 //! (`help`), the colour legend over the image (`legend`), the box outline
 //! and axes drawn over a frame ([`overlay`]), saved and opened views as
@@ -54,6 +56,7 @@ impl std::error::Error for StdoutClosed {}
 
 pub mod app;
 pub mod client;
+mod dimensions;
 pub mod headless;
 mod help;
 pub mod latency;
@@ -61,6 +64,7 @@ mod legend;
 pub mod local_job;
 pub mod navigation;
 pub mod overlay;
+pub mod player;
 mod preview_worker;
 mod settings;
 mod status;

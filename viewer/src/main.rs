@@ -161,7 +161,7 @@ fn run(mut args: Args) -> Result<()> {
     let rendering = args
         .rendering
         .as_deref()
-        .map(|path| read_json("rendering", path, protocol::Rendering::validate))
+        .map(|path| read_json("rendering", path, check_rendering))
         .transpose()?;
     headless::run(&headless::Options {
         address: connect.clone(),
@@ -239,6 +239,14 @@ fn read_json<T: serde::de::DeserializeOwned>(
     Ok(value)
 }
 
+/// `Rendering::validate`, and a reduction must be one of its own length:
+/// x, y and z once each, slices in [0, 1]. Whether its length is the data's
+/// only the relay knows (it refuses a change that does not fit).
+fn check_rendering(rendering: &protocol::Rendering) -> Result<(), String> {
+    let axes = rendering.reduction.as_ref().map_or(3, |r| r.axes.len());
+    rendering.validate_for(axes)
+}
+
 fn positive_rate(text: &str) -> Result<f64, String> {
     match text.parse::<f64>() {
         Ok(rate) if rate > 0.0 && rate.is_finite() => Ok(rate),
@@ -254,15 +262,16 @@ mod tests {
 
     /// `--rendering` files: one written before `display_tolerance` existed
     /// still reads (half a step), one with it keeps it, a bad one is
-    /// refused naming the field and the file.
+    /// refused naming the field and the file; one with a reduction reads
+    /// it.
     #[test]
-    fn rendering_files_with_and_without_display_tolerance_read() {
+    fn rendering_files_with_and_without_display_tolerance_or_a_reduction_read() {
         let dir = std::env::temp_dir().join(format!("viewer-rendering-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let read = |name: &str, text: &str| {
             let path = dir.join(name);
             std::fs::write(&path, text).unwrap();
-            read_json("rendering", &path, protocol::Rendering::validate)
+            read_json("rendering", &path, check_rendering)
         };
         let shading = r#""shading": {"mode": "mip", "step": 0.01, "exposure": 2.0}"#;
         let old = read("old.json", &format!(r#"{{{shading}, "tolerance": 0.001}}"#)).unwrap();
@@ -302,6 +311,25 @@ mod tests {
             format!("{typo:#}").contains("display_tolerence"),
             "{typo:#}"
         );
+        // Of data of more than three axes: the reduction reads, and a bad
+        // one is refused naming the field.
+        let reduced = read(
+            "reduced.json",
+            &format!(
+                r#"{{{shading}, "tolerance": 0, "reduction": ["x","y","z",0.25,"marginal"]}}"#
+            ),
+        )
+        .unwrap();
+        let reduction = reduced.reduction.expect("a reduction");
+        assert_eq!(reduction.describe(), "x y z 0.250 ∫");
+        for (name, reduction, words) in [
+            ("unknown.json", r#"["x","y","w"]"#, "unknown.json"),
+            ("twice.json", r#"["x","x","z",0.5]"#, "both the volume's x"),
+        ] {
+            let text = format!(r#"{{{shading}, "tolerance": 0, "reduction": {reduction}}}"#);
+            let error = format!("{:#}", read(name, &text).unwrap_err());
+            assert!(error.contains(words) && error.contains(name), "{error}");
+        }
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

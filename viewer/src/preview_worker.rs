@@ -16,11 +16,15 @@ use std::sync::mpsc;
 /// A finished preview of frame `epoch`.
 pub struct Preview {
     pub epoch: u64,
+    /// How many of the frame's pixels it was made of (the slice player
+    /// steps on what is on screen, not on what has arrived).
+    pub pixels: u64,
     pub image: egui::ColorImage,
 }
 
 struct Job {
     epoch: u64,
+    pixels: u64,
     width: u32,
     height: u32,
     rgba: Vec<u8>,
@@ -54,6 +58,7 @@ impl PreviewWorker {
                     if done_tx
                         .send(Preview {
                             epoch: job.epoch,
+                            pixels: job.pixels,
                             image,
                         })
                         .is_err()
@@ -84,6 +89,7 @@ impl PreviewWorker {
         let view = frame.start.view;
         let job = Job {
             epoch: frame.epoch(),
+            pixels: frame.done,
             width: view.width,
             height: view.height,
             rgba: frame.rgba.clone(),

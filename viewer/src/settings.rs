@@ -1,4 +1,5 @@
-//! The render settings panel: mode, the colour map and exposure of X-ray
+//! The render settings panel: for data of more than three axes which
+//! volume is shown (`dimensions`), mode, the colour map and exposure of X-ray
 //! and MIP, the transfer function over the data's histogram (with presets
 //! and "fit to data"), iso-surfaces, tolerances, image size. It edits a copy of the
 //! view and rendering being steered to; the window sends a change as a view
@@ -7,6 +8,7 @@
 //! `Rendering::validate` before sending, so the relay never has to refuse
 //! what this panel makes.
 
+use crate::dimensions::DimensionsSection;
 use crate::transfer_editor::TransferEditor;
 use eframe::egui;
 use protocol::rendering::transfer::{self, Preset};
@@ -20,6 +22,8 @@ use protocol::{DatasetFacts, Rendering, View};
 pub struct SettingsPanel {
     pub open: bool,
     pub(crate) transfer: TransferEditor,
+    /// Shown only for data of more than three axes.
+    pub(crate) dimensions: DimensionsSection,
 }
 
 /// The data values the editors span: the dataset's range, widened if it is
@@ -90,7 +94,13 @@ impl SettingsPanel {
         facts: Option<&DatasetFacts>,
     ) -> bool {
         let range = value_range(facts);
-        let mut changed = self.mode(ui, rendering, range);
+        let mut changed = false;
+        let dimensions = facts.map_or(3, |f| f.dimensions as usize);
+        if dimensions > 3 {
+            changed |= self.dimensions.show(ui, rendering, dimensions);
+            ui.separator();
+        }
+        changed |= self.mode(ui, rendering, range);
         let shading = &mut rendering.shading;
         ui.separator();
         match shading.mode {

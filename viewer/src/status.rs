@@ -1,6 +1,8 @@
 //! The window's frame status: the percentage complete, rays/s, elapsed and
 //! estimated remaining time (or the frame time when done), the tolerances
-//! the frame was rendered with, and a strip with one bar per render rank,
+//! the frame was rendered with (and, of data of more than three axes, the
+//! reduction it shows: its frame start's, not a setting still on its way),
+//! and a strip with one bar per render rank,
 //! its share of the frame done: the load balance, live.
 
 use eframe::egui;
@@ -11,6 +13,8 @@ use std::time::Instant;
 /// What the status shows of one frame.
 pub struct FrameStatus<'a> {
     pub frame: &'a FrameAssembler,
+    /// The data's axes (from the welcome).
+    pub dimensions: usize,
     /// The relay's newest progress report of this frame.
     pub progress: Option<&'a Progress>,
     /// When this viewer saw the frame start.
@@ -29,17 +33,20 @@ impl FrameStatus<'_> {
             frame.total(),
             frame.epoch()
         )));
-        // One line, as tall as before: the timing, then the tolerances.
-        ui.label(format!(
-            "{}  ·  {}",
-            self.timing(),
-            tolerances(&frame.start.rendering)
-        ))
-        .on_hover_text(
-            "after the timing, the tolerances this frame was rendered with: on the \
-             display, in 8-bit steps, and in data units (the stricter one holds); \
-             exact: both are 0",
-        );
+        // One line, as tall as before: the timing, the tolerances, the
+        // reduction if there is one to name.
+        let rendering = &frame.start.rendering;
+        let mut line = format!("{}  ·  {}", self.timing(), tolerances(rendering));
+        let mut hover = "after the timing, the tolerances this frame was rendered with: on the \
+                         display, in 8-bit steps, and in data units (the stricter one holds); \
+                         exact: both are 0"
+            .to_string();
+        if let Some(reduction) = crate::dimensions::frame_reduction(rendering, self.dimensions) {
+            line += &format!("  ·  axes {}", reduction.describe());
+            hover += "; then what each axis of the data is in the volume shown: x, y, z, \
+                      fixed at a value, or ∫ (integrated over [0, 1])";
+        }
+        ui.label(line).on_hover_text(hover);
         if let Some(progress) = self.progress {
             rank_strip(ui, frame, progress);
         }

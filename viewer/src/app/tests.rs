@@ -140,6 +140,11 @@ impl Window {
 
     /// Connected to a relay whose dataset has values 0 to 1.25, mostly 0.
     fn connect(&self) {
+        self.connect_of(3);
+    }
+
+    /// [`Window::connect`] to data of `dimensions` axes.
+    fn connect_of(&self, dimensions: u32) {
         let histogram = (0..protocol::HISTOGRAM_BINS as u64)
             .map(|bin| 20_000 / (1 + bin * bin))
             .collect();
@@ -153,6 +158,7 @@ impl Window {
                 points: 2561,
                 value_range: [0.0, 1.25],
                 histogram,
+                dimensions,
                 ..Default::default()
             }),
         });
@@ -1351,3 +1357,6 @@ fn a_preset_and_fit_to_data_send_transfer_functions_over_the_data() {
     let expected = protocol::rendering::transfer::Preset::Upper.build([0.0, 1.25], peak);
     assert_eq!(upper, expected);
 }
+
+// The Dimensions section and the slice player (`dimensions`, `player`).
+mod dimensions;

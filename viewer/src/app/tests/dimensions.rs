@@ -1,0 +1,179 @@
+//! The Dimensions section of 5-D data: its look, its slider and picker
+//! sending the reduction, the status naming the frame's reduction, and the
+//! slice player stepping on the frames shown.
+
+use super::*;
+use egui_kittest::kittest::by;
+use protocol::rendering::Reduction;
+
+/// The frame's reduction: axis 3 fixed at 0.25, axis 4 integrated.
+const FIVE: &str = r#"["x","y","z",0.25,"marginal"]"#;
+
+fn reduction(text: &str) -> Reduction {
+    serde_json::from_str(text).unwrap()
+}
+
+/// The test pattern's start, of 5-D data reduced by `text`.
+fn start_of(epoch: u64, text: &str) -> FrameStart {
+    let mut start = frame_start();
+    start.epoch = epoch;
+    start.rendering.reduction = Some(reduction(text));
+    start
+}
+
+/// A window of `size` connected to 5-D data, showing the complete frame
+/// of [`FIVE`], the settings panel open.
+fn five_d_window(size: [f32; 2]) -> Window {
+    let mut window = window_of_size(size);
+    window.connect_of(5);
+    let start = start_of(1, FIVE);
+    window.send(NetEvent::Message(Message::FrameStart(start.clone())));
+    window.complete_of(&start);
+    window.settle();
+    window.harness.get_by_label("Settings").click();
+    window.settle();
+    window
+}
+
+impl Window {
+    /// The reduction of the newest view change, which must carry one.
+    fn last_reduction_sent(&mut self) -> Reduction {
+        let change = self.last_change_sent().expect("a view change");
+        change
+            .rendering
+            .and_then(|r| r.reduction)
+            .expect("a reduction")
+    }
+
+    /// The relay restarts the frame at `start` and completes it.
+    fn show_complete(&mut self, start: &FrameStart) {
+        self.send(NetEvent::Message(Message::FrameStart(start.clone())));
+        self.complete_of(start);
+        self.settle();
+    }
+}
+
+#[test]
+fn dimensions_of_5d_data() {
+    let mut window = five_d_window([720.0, 560.0]);
+    for axis in 0..5 {
+        let name = format!("axis {axis}");
+        window
+            .harness
+            .get(by().role(egui::Role::ComboBox).label(&name));
+    }
+    window.harness.get_by_label("∫ over [0, 1]");
+    window.harness.snapshot("dimensions_5d");
+    assert_eq!(window.last_change_sent(), None, "showing it sends nothing");
+}
+
+/// For 3D data there is no section (the other snapshots stay as they were).
+#[test]
+fn three_axes_have_no_dimensions_section() {
+    let (window, _) = volume_window();
+    let section = window.harness.query_all_by_label("Dimensions").count();
+    assert_eq!(section, 0);
+    assert!(window
+        .harness
+        .query_all_by_label_contains("axes x")
+        .next()
+        .is_none());
+}
+
+#[test]
+fn the_dimensions_section_fits_the_narrowest_panel() {
+    let mut window = five_d_window(MIN_WINDOW);
+    assert_settings_fit(&window, "5-D");
+    window.harness.snapshot("settings_narrowest_5d");
+}
+
+/// Dragging axis 3's slider to its right end sends one change per UI
+/// frame at most, the last at 1; the status keeps naming the frame's
+/// reduction until the relay restarts the frame with the new one.
+#[test]
+fn a_dragged_slice_slider_sends_its_value_and_the_status_follows_the_frame() {
+    let mut window = five_d_window([720.0, 560.0]);
+    window.harness.get_by_label_contains("axes x y z 0.250 ∫");
+    let rail = window
+        .harness
+        .get(by().role(egui::Role::Slider).label("axis 3"))
+        .rect();
+    let from = rail.left_center() + egui::vec2(rail.width() * 0.25, 0.0);
+    let to = rail.right_center() + egui::vec2(40.0, 0.0);
+    window.harness.drag_at(from);
+    let mut changes = Vec::new();
+    for step in 0..=8 {
+        if step > 0 {
+            let pointer = from + (to - from) * step as f32 / 8.0;
+            window.harness.hover_at(pointer);
+        }
+        window.harness.step();
+        let sent: Vec<_> = std::iter::from_fn(|| window.views.try_recv().ok()).collect();
+        assert!(sent.len() <= 1, "{} changes in one UI frame", sent.len());
+        changes.extend(sent);
+    }
+    window.harness.drop_at(to);
+    window.settle();
+    changes.extend(window.last_change_sent());
+    assert!(changes.len() >= 2, "{} changes", changes.len());
+    let last = changes.last().unwrap().rendering.clone().unwrap();
+    assert_eq!(
+        last.reduction,
+        Some(reduction(r#"["x","y","z",1.0,"marginal"]"#))
+    );
+    // Still the frame's 0.25 on screen: the change is on its way.
+    window.harness.get_by_label_contains("axes x y z 0.250 ∫");
+    let restarted = FrameStart {
+        rendering: last,
+        ..start_of(2, FIVE)
+    };
+    window.show_complete(&restarted);
+    window.harness.get_by_label_contains("axes x y z 1.000 ∫");
+}
+
+/// Picking "volume x" for axis 2, which was z, swaps the two.
+#[test]
+fn picking_x_for_the_z_axis_swaps_them() {
+    let mut window = five_d_window([720.0, 560.0]);
+    window
+        .harness
+        .get(by().role(egui::Role::ComboBox).label("axis 2"))
+        .click();
+    window.settle();
+    window
+        .harness
+        .get(by().role(egui::Role::Button).label("volume x"))
+        .click();
+    window.settle();
+    assert_eq!(
+        window.last_reduction_sent(),
+        reduction(r#"["z","y","x",0.25,"marginal"]"#)
+    );
+}
+
+/// Play steps axis 3 through 0, 0.5, 1: each step once the frame of the
+/// one before is complete on screen, then it stops.
+#[test]
+fn the_player_steps_a_slice_once_each_frame_is_shown() {
+    let mut window = five_d_window([720.0, 560.0]);
+    window.harness.state_mut().settings.dimensions.player.steps = 3;
+    window.harness.get_by_label("Play").click();
+    window.settle();
+    let sent = |value: f64| reduction(&format!(r#"["x","y","z",{value:?},"marginal"]"#));
+    assert_eq!(window.last_reduction_sent(), sent(0.0));
+    window.harness.get_by_label_contains("step 1 of 3");
+    // Its frame half there: no step yet.
+    let first = start_of(2, r#"["x","y","z",0.0,"marginal"]"#);
+    window.send(NetEvent::Message(Message::FrameStart(first.clone())));
+    window.deliver_of(&first, 0.5);
+    window.settle();
+    assert_eq!(window.last_change_sent(), None);
+    window.complete_of(&first);
+    window.settle();
+    assert_eq!(window.last_reduction_sent(), sent(0.5));
+    window.show_complete(&start_of(3, r#"["x","y","z",0.5,"marginal"]"#));
+    assert_eq!(window.last_reduction_sent(), sent(1.0));
+    window.show_complete(&start_of(4, r#"["x","y","z",1.0,"marginal"]"#));
+    assert_eq!(window.last_change_sent(), None, "stopped at 1");
+    window.harness.get_by_label("Play");
+}
