@@ -284,8 +284,10 @@ mod tests {
             frame_reduction(&plain, 5),
             Some(reduction(r#"["x","y","z",0.5,0.5]"#))
         );
-        let mut odd = Rendering::default();
-        odd.reduction = Some(reduction(r#"["x","y","z",0.5]"#));
+        let odd = Rendering {
+            reduction: Some(reduction(r#"["x","y","z",0.5]"#)),
+            ..Rendering::default()
+        };
         assert_eq!(
             editable_reduction(&odd, 5),
             Reduction::first_three(5, DEFAULT_SLICE),
