@@ -1,12 +1,13 @@
 //! The render settings panel: for data of more than three axes which
-//! volume is shown (`dimensions`), mode, the colour map and exposure of X-ray
-//! and MIP, the transfer function over the data's histogram (with presets
-//! and "fit to data"), iso-surfaces, tolerances, image size. It edits a copy of the
-//! view and rendering being steered to; the window sends a change as a view
-//! change, which restarts the frame on every rank. Widgets keep every value
-//! in its valid range, and the window checks the result with
-//! `Rendering::validate` before sending, so the relay never has to refuse
-//! what this panel makes.
+//! volume is shown (`dimensions`), mode, the colour map and exposure of
+//! X-ray and MIP, the transfer function over the data's histogram (with
+//! presets and "fit to data"), iso-surfaces, tolerances, image size. It
+//! edits a copy of the view and rendering being steered to; the window
+//! sends a change as a view change, which restarts the frame on every rank.
+//! Widgets keep every value in its valid range, and the window checks the
+//! result with `Rendering::validate_for` (the reduction against the data's
+//! axes) before sending, so the relay never has to refuse what this panel
+//! makes.
 
 use crate::dimensions::DimensionsSection;
 use crate::transfer_editor::TransferEditor;
