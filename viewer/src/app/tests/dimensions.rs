@@ -152,7 +152,7 @@ fn picking_x_for_the_z_axis_swaps_them() {
 }
 
 /// Play steps axis 3 through 0, 0.5, 1: each step once the frame of the
-/// one before is complete on screen, then it stops.
+/// one before is complete on screen, then it stops; Stop stops it.
 #[test]
 fn the_player_steps_a_slice_once_each_frame_is_shown() {
     let mut window = five_d_window([720.0, 560.0]);
@@ -175,5 +175,13 @@ fn the_player_steps_a_slice_once_each_frame_is_shown() {
     assert_eq!(window.last_reduction_sent(), sent(1.0));
     window.show_complete(&start_of(4, r#"["x","y","z",1.0,"marginal"]"#));
     assert_eq!(window.last_change_sent(), None, "stopped at 1");
+    // Played again it starts at 0; stopped, its frame sends nothing more.
+    window.harness.get_by_label("Play").click();
+    window.settle();
+    assert_eq!(window.last_reduction_sent(), sent(0.0));
+    window.harness.get_by_label("Stop").click();
+    window.settle();
+    window.show_complete(&start_of(5, r#"["x","y","z",0.0,"marginal"]"#));
+    assert_eq!(window.last_change_sent(), None, "stopped");
     window.harness.get_by_label("Play");
 }
