@@ -35,7 +35,13 @@ fn half_a_step_keeps_every_8_bit_pixel_within_1_of_the_exact_render() {
         assert!(scene.function.is_some(), "{name}: a built-in function");
         scene.view.width = SIZE;
         scene.view.height = SIZE;
-        for level in [8, 10, 12] {
+        // A scene of more axes reduces to 3D grids of its level: levels 6
+        // and 8 (its own), since a 4D level-12 grid would hold 12 M points.
+        let levels: &[u32] = match scene.dimensions.unwrap_or(3) {
+            3 => &[8, 10, 12],
+            _ => &[6, 8],
+        };
+        for &level in levels {
             scene.level = Some(level);
             scene.tolerance = 0.0;
             scene.display_tolerance = 0.0;
