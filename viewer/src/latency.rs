@@ -1,18 +1,32 @@
 //! `viewer --latency N`: how long a camera change takes to show. Sends `N`
 //! view changes, alternating between two nearby views, and times each from
 //! the send to the first pixel batch of its epoch, as a user dragging the
-//! camera would feel it (through whatever tunnel lies between).
+//! camera would feel it (through whatever tunnel lies between). With
+//! `--latency-of slice`, the changes move the first sliced axis of data of
+//! more than three axes between 0.3 and 0.7 instead: every rank reduces its
+//! grid anew before the first pixel.
 
 use crate::client::{self, Connection};
 use anyhow::{bail, Context, Result};
-use protocol::{Message, View};
+use protocol::rendering::AxisUse;
+use protocol::{Message, Reduction, Rendering, View, ViewChange};
 use std::time::{Duration, Instant};
+
+/// What a latency round changes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Change {
+    /// The camera, by a thousandth of the box.
+    Camera,
+    /// The first sliced axis of the data (more than three axes).
+    Slice,
+}
 
 /// The latencies, in send order.
 pub fn measure(
     address: &str,
     token: &str,
     rounds: u32,
+    change: Change,
     timeout: Duration,
 ) -> Result<Vec<Duration>> {
     tokio::runtime::Builder::new_current_thread()
@@ -20,19 +34,56 @@ pub fn measure(
         .build()?
         .block_on(async {
             let mut connection = client::connect(address, token, timeout).await?;
-            let base = first_view(&mut connection, timeout).await?;
-            let mut nudged = base;
-            nudged.camera.eye[0] += 1e-3;
+            let dimensions = connection
+                .welcome
+                .dataset
+                .as_ref()
+                .map_or(3, |d| d.dimensions);
+            let (base, rendering) = first_frame(&mut connection, timeout).await?;
+            let changes = match change {
+                Change::Camera => {
+                    let mut nudged = base;
+                    nudged.camera.eye[0] += 1e-3;
+                    [(nudged, None), (base, None)]
+                }
+                Change::Slice => {
+                    let [a, b] = slices(&rendering, dimensions as usize)?;
+                    [(base, Some(a)), (base, Some(b))]
+                }
+            };
             let mut latencies = Vec::with_capacity(rounds as usize);
             for round in 0..rounds {
-                let view = if round % 2 == 0 { nudged } else { base };
+                let (view, rendering) = changes[round as usize % 2].clone();
                 let sent = Instant::now();
-                connection.send_view(view).await?;
-                first_pixels_of(&mut connection, view, timeout).await?;
+                connection
+                    .send_change(ViewChange {
+                        view,
+                        rendering: rendering.clone(),
+                    })
+                    .await?;
+                first_pixels_of(&mut connection, view, rendering.as_ref(), timeout).await?;
                 latencies.push(sent.elapsed());
             }
             Ok(latencies)
         })
+}
+
+/// `rendering` with its first sliced axis at 0.3, and at 0.7.
+fn slices(rendering: &Rendering, dimensions: usize) -> Result<[Rendering; 2]> {
+    let reduction =
+        (rendering.reduction.clone()).unwrap_or_else(|| Reduction::first_three(dimensions, 0.5));
+    let Some(axis) = (reduction.axes.iter()).position(|a| matches!(a, AxisUse::Slice(_))) else {
+        bail!("--latency-of slice needs data of more than three axes with a sliced axis");
+    };
+    let at = |value: f64| {
+        let mut moved = reduction.clone();
+        moved.axes[axis] = AxisUse::Slice(value);
+        Rendering {
+            reduction: Some(moved),
+            ..rendering.clone()
+        }
+    };
+    Ok([at(0.3), at(0.7)])
 }
 
 async fn next_message(connection: &mut Connection, timeout: Duration) -> Result<Message> {
@@ -42,21 +93,31 @@ async fn next_message(connection: &mut Connection, timeout: Duration) -> Result<
         .context("the relay closed the connection")
 }
 
-/// The view of the frame the relay is on.
-async fn first_view(connection: &mut Connection, timeout: Duration) -> Result<View> {
+/// The view and rendering of the frame the relay is on.
+async fn first_frame(connection: &mut Connection, timeout: Duration) -> Result<(View, Rendering)> {
     loop {
         if let Message::FrameStart(start) = next_message(connection, timeout).await? {
-            return Ok(start.view);
+            return Ok((start.view, start.rendering));
         }
     }
 }
 
-/// Waits for the frame of `view` to start and its first pixels to arrive.
-async fn first_pixels_of(connection: &mut Connection, view: View, timeout: Duration) -> Result<()> {
+/// Waits for the frame of `view` (and `rendering`, if given) to start and
+/// its first pixels to arrive.
+async fn first_pixels_of(
+    connection: &mut Connection,
+    view: View,
+    rendering: Option<&Rendering>,
+    timeout: Duration,
+) -> Result<()> {
     let mut epoch = None;
     loop {
         match next_message(connection, timeout).await? {
-            Message::FrameStart(start) if start.view == view => epoch = Some(start.epoch),
+            Message::FrameStart(start)
+                if start.view == view && rendering.is_none_or(|r| *r == start.rendering) =>
+            {
+                epoch = Some(start.epoch)
+            }
             Message::FrameStart(_) => epoch = None,
             Message::Pixels(batch) if Some(batch.epoch) == epoch => return Ok(()),
             Message::Error(error) => bail!("relay error: {}", error.message),

@@ -70,6 +70,10 @@ struct Args {
     /// each to the first pixel of its frame (median, p99, max).
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=100_000))]
     latency: Option<u32>,
+    /// With --latency: what each change moves, the camera or (data of more
+    /// than three axes) the first sliced axis.
+    #[arg(long, value_enum, default_value = "camera", requires = "latency")]
+    latency_of: viewer::latency::Change,
     /// Headless: read at most this many bytes per second, like a client on
     /// a slow link (for tests and benchmarks of the relay).
     #[arg(long, value_parser = positive_rate)]
@@ -121,11 +125,20 @@ fn run(mut args: Args) -> Result<()> {
         .expect("clap requires --connect or --open");
     let token = viewer::resolve_token(args.token, args.token_file.as_deref())?;
     if let Some(rounds) = args.latency {
-        let latencies =
-            viewer::latency::measure(&connect, &token, rounds, Duration::from_secs(30))?;
+        let latencies = viewer::latency::measure(
+            &connect,
+            &token,
+            rounds,
+            args.latency_of,
+            Duration::from_secs(30),
+        )?;
         let (median, p99, max) = viewer::latency::summary(&latencies);
+        let what = match args.latency_of {
+            viewer::latency::Change::Camera => "view",
+            viewer::latency::Change::Slice => "slice",
+        };
         viewer::say!(
-            "view change to first pixel over {rounds} changes: median {:.2} ms, p99 {:.2} ms, max {:.2} ms",
+            "{what} change to first pixel over {rounds} changes: median {:.2} ms, p99 {:.2} ms, max {:.2} ms",
             median.as_secs_f64() * 1e3,
             p99.as_secs_f64() * 1e3,
             max.as_secs_f64() * 1e3
