@@ -32,7 +32,10 @@
 //! index) and an adaptive grid's point set has `d` slots per subspace. 3D
 //! grids are always written as version 2, which the renderer reads; the
 //! 3D readers ([`load_any`], [`decode_dataset`]) refuse a version-3 file by
-//! name ([`FileError::NotThreeD`]) from its header alone.
+//! name ([`FileError::NotThreeD`]) from its header alone. A version-3
+//! adaptive file takes 8.32, 8.44 and 8.76 bytes a point with its surplus
+//! (4, 6 and 10 dimensions, 60 k points: `file::nd::tests`); a regular one
+//! 8 and 29 bytes of header and checksum.
 //!
 //! An adaptive file's points must be valid in the basis, distinct and
 //! closed under hierarchical parents ([`AdaptiveGrid::from_points`]).

@@ -1,0 +1,114 @@
+//! Speed of the d-dimensional grids (issue 20): reducing about a million
+//! points to 3D (a slice and a marginal, d = 4, 6, 10), reading and
+//! writing them (format version 3), and `NdGrid::evaluate` against the 3D
+//! `RegularGrid::evaluate` on the same function.
+//! `cargo bench -p sparse-grid --bench nd`.
+//!
+//! The reduced grids are regular with zero surpluses: a reduction's work
+//! does not depend on the values (no branch looks at them), and hierarchizing
+//! a 10-dimensional grid of 1.9 M points would take longer than the bench.
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use sparse_grid::nd::{functions, Axis, NdGrid, Reduction};
+use sparse_grid::{analytic, file, Basis, RegularGrid};
+use std::hint::black_box;
+use std::time::Duration;
+
+/// Levels whose linear regular grid has about a million points (1.2 M,
+/// 1.5 M, 1.9 M).
+const SIZES: [(usize, u32); 3] = [(4, 12), (6, 10), (10, 8)];
+
+/// x, y, z, then every other axis sliced at a non-dyadic value (at 0.5 only
+/// level 1 is non-zero, which would skip most subspaces) or integrated.
+fn reduction(dim: usize, marginal: bool) -> Reduction {
+    let rest = match marginal {
+        true => Axis::Marginal,
+        false => Axis::Slice(0.3),
+    };
+    let axes = (0..dim)
+        .map(|k| [Axis::X, Axis::Y, Axis::Z].get(k).copied().unwrap_or(rest))
+        .collect();
+    Reduction::new(axes).unwrap()
+}
+
+fn reduce(c: &mut Criterion) {
+    let mut group = c.benchmark_group("reduce");
+    group
+        .sample_size(10)
+        .warm_up_time(Duration::from_secs(1))
+        .measurement_time(Duration::from_secs(3));
+    for (dim, level) in SIZES {
+        let grid = NdGrid::regular(dim, Basis::Linear, level).unwrap();
+        group.throughput(Throughput::Elements(grid.num_points() as u64));
+        for (name, marginal) in [("slice", false), ("marginal", true)] {
+            let reduction = reduction(dim, marginal);
+            let id = BenchmarkId::new(name, format!("{dim}d-{}", grid.num_points()));
+            group.bench_with_input(id, &grid, |b, grid| {
+                b.iter(|| grid.reduce(black_box(&reduction)).unwrap())
+            });
+        }
+    }
+    group.finish();
+}
+
+fn file_format(c: &mut Criterion) {
+    let mut group = c.benchmark_group("file-v3");
+    group
+        .sample_size(10)
+        .warm_up_time(Duration::from_secs(1))
+        .measurement_time(Duration::from_secs(3));
+    let grid = NdGrid::regular(6, Basis::Linear, 10).unwrap();
+    let bytes = file::encode_nd(&grid);
+    group.throughput(Throughput::Elements(grid.num_points() as u64));
+    group.bench_function("encode-6d-regular", |b| b.iter(|| file::encode_nd(&grid)));
+    group.bench_function("decode-6d-regular", |b| {
+        b.iter(|| file::decode_nd(black_box(&bytes)).unwrap())
+    });
+    group.finish();
+}
+
+/// Deterministic quasi-random points in the unit cube (additive recurrence).
+fn probes(count: usize) -> Vec<[f64; 3]> {
+    let alpha = [
+        0.819_172_513_396_164_4,
+        0.671_043_606_703_789_2,
+        0.549_700_477_901_970_4,
+    ];
+    (1..=count)
+        .map(|k| std::array::from_fn(|j| (k as f64 * alpha[j]).fract()))
+        .collect()
+}
+
+fn evaluate(c: &mut Criterion) {
+    let probes = probes(2000);
+    let mut group = c.benchmark_group("evaluate-3d");
+    group.throughput(Throughput::Elements(probes.len() as u64));
+    for level in [6, 8] {
+        let nd = (NdGrid::regular(3, Basis::Linear, level).unwrap())
+            .sample(functions::genz_gaussian)
+            .unwrap();
+        let regular = RegularGrid::from_function(level, analytic::genz_gaussian).unwrap();
+        group.bench_with_input(BenchmarkId::new("NdGrid", level), &nd, |b, grid| {
+            b.iter(|| {
+                (probes.iter())
+                    .map(|x| grid.evaluate(black_box(x)).unwrap())
+                    .sum::<f64>()
+            })
+        });
+        group.bench_with_input(
+            BenchmarkId::new("RegularGrid", level),
+            &regular,
+            |b, grid| {
+                b.iter(|| {
+                    (probes.iter())
+                        .map(|&x| grid.evaluate(black_box(x)))
+                        .sum::<f64>()
+                })
+            },
+        );
+    }
+    group.finish();
+}
+
+criterion_group!(benches, reduce, file_format, evaluate);
+criterion_main!(benches);
