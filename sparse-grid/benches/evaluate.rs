@@ -5,17 +5,8 @@ use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Through
 use sparse_grid::{analytic, RegularGrid};
 use std::hint::black_box;
 
-/// Deterministic quasi-random points in the unit cube (additive recurrence).
-fn points(count: usize) -> Vec<[f64; 3]> {
-    let alpha = [
-        0.819_172_513_396_164_4,
-        0.671_043_606_703_789_2,
-        0.549_700_477_901_970_4,
-    ];
-    (1..=count)
-        .map(|k| std::array::from_fn(|j| (k as f64 * alpha[j]).fract()))
-        .collect()
-}
+mod common;
+use common::points;
 
 fn evaluate(c: &mut Criterion) {
     let probes = points(2000);

@@ -8,10 +8,16 @@
 //! does not depend on the values (no branch looks at them), and hierarchizing
 //! a 10-dimensional grid of 1.9 M points would take longer than the bench.
 
-use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use criterion::measurement::WallTime;
+use criterion::{
+    criterion_group, criterion_main, BenchmarkGroup, BenchmarkId, Criterion, Throughput,
+};
 use sparse_grid::nd::{functions, Axis, NdGrid, Reduction};
 use sparse_grid::{analytic, file, Basis, RegularGrid};
 use std::hint::black_box;
+
+mod common;
+use common::points;
 use std::time::Duration;
 
 /// Levels whose linear regular grid has about a million points (1.2 M,
@@ -31,12 +37,19 @@ fn reduction(dim: usize, marginal: bool) -> Reduction {
     Reduction::new(axes).unwrap()
 }
 
-fn reduce(c: &mut Criterion) {
-    let mut group = c.benchmark_group("reduce");
+/// A group of few samples: each iteration takes tens of milliseconds to
+/// seconds on about a million points.
+fn light<'c>(c: &'c mut Criterion, name: &str) -> BenchmarkGroup<'c, WallTime> {
+    let mut group = c.benchmark_group(name);
     group
         .sample_size(10)
         .warm_up_time(Duration::from_secs(1))
         .measurement_time(Duration::from_secs(3));
+    group
+}
+
+fn reduce(c: &mut Criterion) {
+    let mut group = light(c, "reduce");
     for (dim, level) in SIZES {
         let grid = NdGrid::regular(dim, Basis::Linear, level).unwrap();
         group.throughput(Throughput::Elements(grid.num_points() as u64));
@@ -52,11 +65,7 @@ fn reduce(c: &mut Criterion) {
 }
 
 fn file_format(c: &mut Criterion) {
-    let mut group = c.benchmark_group("file-v3");
-    group
-        .sample_size(10)
-        .warm_up_time(Duration::from_secs(1))
-        .measurement_time(Duration::from_secs(3));
+    let mut group = light(c, "file-v3");
     let grid = NdGrid::regular(6, Basis::Linear, 10).unwrap();
     let bytes = file::encode_nd(&grid);
     group.throughput(Throughput::Elements(grid.num_points() as u64));
@@ -67,20 +76,8 @@ fn file_format(c: &mut Criterion) {
     group.finish();
 }
 
-/// Deterministic quasi-random points in the unit cube (additive recurrence).
-fn probes(count: usize) -> Vec<[f64; 3]> {
-    let alpha = [
-        0.819_172_513_396_164_4,
-        0.671_043_606_703_789_2,
-        0.549_700_477_901_970_4,
-    ];
-    (1..=count)
-        .map(|k| std::array::from_fn(|j| (k as f64 * alpha[j]).fract()))
-        .collect()
-}
-
 fn evaluate(c: &mut Criterion) {
-    let probes = probes(2000);
+    let probes = points(2000);
     let mut group = c.benchmark_group("evaluate-3d");
     group.throughput(Throughput::Elements(probes.len() as u64));
     for level in [6, 8] {

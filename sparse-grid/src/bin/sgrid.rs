@@ -354,12 +354,9 @@ fn run(args: Args) -> Result<(), String> {
             file::save_dataset(&dataset, &output)
                 .map_err(|e| format!("{}: {e}", output.display()))?;
             let grid = dataset.grid;
-            let kind = match &grid {
-                Grid::Regular(g) => format!("level-{} regular", g.level()),
-                Grid::Adaptive(g) => format!("adaptive (finest level {})", g.finest_level()),
-            };
             println!(
-                "{source} on the {kind} {basis} grid: {} points in {:.2} s; wrote {}",
+                "{source} on the {} {basis} grid: {} points in {:.2} s; wrote {}",
+                kind(&grid),
                 grid.num_points(),
                 started.elapsed().as_secs_f64(),
                 output.display()
@@ -741,6 +738,14 @@ fn format_version(path: &std::path::Path) -> String {
     match std::fs::File::open(path).and_then(|mut f| std::io::Read::read_exact(&mut f, &mut head)) {
         Ok(()) => u32::from_le_bytes([head[8], head[9], head[10], head[11]]).to_string(),
         Err(_) => "?".into(),
+    }
+}
+
+/// "level-N regular" or "adaptive (finest level N)".
+fn kind(grid: &Grid) -> String {
+    match grid {
+        Grid::Regular(g) => format!("level-{} regular", g.level()),
+        Grid::Adaptive(g) => format!("adaptive (finest level {})", g.finest_level()),
     }
 }
 

@@ -294,13 +294,13 @@ pub(super) fn decode_nd(
 
 /// Reads the table and stream of `points` points in `dim` dimensions,
 /// handing each point's slots and position to `emit` in stream order.
-fn decode_coded<'a>(
+fn decode_coded(
     dim: usize,
     basis: Basis,
     points: u64,
-    bytes: &'a [u8],
+    bytes: &[u8],
     mut emit: impl FnMut(&[u8; MAX_DIM], u64),
-) -> Result<&'a [u8], PointSetError> {
+) -> Result<&[u8], PointSetError> {
     let (count, rest) = take(bytes, 4, "the subspace count")?;
     let subspaces = u32::from_le_bytes(count.try_into().expect("4 bytes")) as u64;
     if subspaces > points {

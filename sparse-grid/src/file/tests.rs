@@ -511,6 +511,49 @@ fn a_foreign_file_is_named_with_how_to_convert_it() {
     std::fs::remove_file(&path).unwrap();
 }
 
+/// Damage for the proptests: byte edits anywhere (xor), a cut, junk
+/// appended, and the checksum fixed or not.
+#[derive(Clone, Debug)]
+pub(super) struct Damage {
+    edits: Vec<(proptest::sample::Index, u8)>,
+    cut: Option<proptest::sample::Index>,
+    junk: Vec<u8>,
+    reseal: bool,
+}
+
+pub(super) fn damage() -> impl proptest::strategy::Strategy<Value = Damage> {
+    use proptest::prelude::*;
+    (
+        proptest::collection::vec((any::<prop::sample::Index>(), any::<u8>()), 0..8),
+        proptest::option::of(any::<prop::sample::Index>()),
+        proptest::collection::vec(any::<u8>(), 0..4),
+        any::<bool>(),
+    )
+        .prop_map(|(edits, cut, junk, reseal)| Damage {
+            edits,
+            cut,
+            junk,
+            reseal,
+        })
+}
+
+impl Damage {
+    pub(super) fn apply(self, mut bytes: Vec<u8>) -> Vec<u8> {
+        for (at, value) in self.edits {
+            let at = at.index(bytes.len());
+            bytes[at] ^= value;
+        }
+        if let Some(cut) = self.cut {
+            bytes.truncate(cut.index(bytes.len() + 1));
+        }
+        bytes.extend_from_slice(&self.junk);
+        match self.reseal && bytes.len() >= 4 {
+            true => resealed(bytes),
+            false => bytes,
+        }
+    }
+}
+
 mod hostile {
     use super::*;
     use proptest::prelude::*;
@@ -552,23 +595,9 @@ mod hostile {
         #[test]
         fn a_mutated_file_is_ok_or_a_named_error(
             which in 0usize..6,
-            edits in proptest::collection::vec((any::<prop::sample::Index>(), any::<u8>()), 0..8),
-            cut in proptest::option::of(any::<prop::sample::Index>()),
-            junk in proptest::collection::vec(any::<u8>(), 0..4),
-            reseal in any::<bool>(),
+            damage in damage(),
         ) {
-            let mut bytes = files()[which].clone();
-            for (at, value) in edits {
-                let at = at.index(bytes.len());
-                bytes[at] ^= value;
-            }
-            if let Some(cut) = cut {
-                bytes.truncate(cut.index(bytes.len() + 1));
-            }
-            bytes.extend_from_slice(&junk);
-            if reseal && bytes.len() >= 4 {
-                bytes = resealed(bytes);
-            }
+            let bytes = damage.apply(files()[which].clone());
             match decode_dataset(&bytes) {
                 Ok(dataset) => {
                     if let Some(world) = dataset.world {

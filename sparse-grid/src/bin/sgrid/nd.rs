@@ -4,7 +4,7 @@
 //! scene draws (`sgrid reduce`).
 
 use sparse_grid::nd::{functions, Axis, NdGrid, Reduction, MAX_DIM};
-use sparse_grid::{file, Basis, Grid};
+use sparse_grid::{file, Basis};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -195,15 +195,12 @@ pub fn reduce(path: &Path, axes: &[String], output: &Path) -> Result<(), String>
     let reduced = (grid.reduce(&reduction)).map_err(|e| format!("--axes: {e}"))?;
     let seconds = started.elapsed().as_secs_f64();
     file::save_any(&reduced, output).map_err(|e| format!("{}: {e}", output.display()))?;
-    let kind = match &reduced {
-        Grid::Regular(g) => format!("level-{} regular", g.level()),
-        Grid::Adaptive(g) => format!("adaptive (finest level {})", g.finest_level()),
-    };
     println!(
-        "{} ({}-dimensional, {} points) reduced to the 3D {kind} grid of {} points in {seconds:.3} s; wrote {}",
+        "{} ({}-dimensional, {} points) reduced to the 3D {} grid of {} points in {seconds:.3} s; wrote {}",
         path.display(),
         grid.dim(),
         grid.num_points(),
+        super::kind(&reduced),
         reduced.num_points(),
         output.display()
     );

@@ -1,7 +1,7 @@
 //! Version 3 files: round trips in every dimension, 3D kept as version 2,
 //! and every lie a header or a point table can tell, named.
 
-use super::super::tests::{encode_version_1, resealed};
+use super::super::tests::{damage, encode_version_1, resealed};
 use super::super::{decode_any, decode_dataset, encode, load_any, HEADER_LEN};
 use super::*;
 use crate::nd::functions::{genz_gaussian, moving_gaussian};
@@ -232,23 +232,9 @@ mod hostile {
         #[test]
         fn a_mutated_version_3_file_is_ok_or_a_named_error(
             which in 0usize..4,
-            edits in proptest::collection::vec((any::<prop::sample::Index>(), any::<u8>()), 0..8),
-            cut in proptest::option::of(any::<prop::sample::Index>()),
-            junk in proptest::collection::vec(any::<u8>(), 0..4),
-            reseal in any::<bool>(),
+            damage in damage(),
         ) {
-            let mut bytes = files()[which].clone();
-            for (at, value) in edits {
-                let at = at.index(bytes.len());
-                bytes[at] ^= value;
-            }
-            if let Some(cut) = cut {
-                bytes.truncate(cut.index(bytes.len() + 1));
-            }
-            bytes.extend_from_slice(&junk);
-            if reseal && bytes.len() >= 4 {
-                bytes = resealed(bytes);
-            }
+            let bytes = damage.apply(files()[which].clone());
             if let Err(error) = decode_nd(&bytes) {
                 prop_assert!(!error.to_string().is_empty());
             }
