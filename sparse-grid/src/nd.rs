@@ -252,6 +252,26 @@ impl NdGrid {
         Ok(grid)
     }
 
+    /// This grid with these coefficients, in its own order (as
+    /// [`NdGrid::coefficients`] gives them, and a file stores them):
+    /// refused if their count differs or one is not finite.
+    pub fn with_coefficients(mut self, coefficients: Vec<f64>) -> Result<Self, NdError> {
+        if coefficients.len() != self.points.len() {
+            return Err(NdError::Count {
+                points: self.points.len(),
+                coefficients: coefficients.len(),
+            });
+        }
+        if let Some(k) = coefficients.iter().position(|c| !c.is_finite()) {
+            return Err(NdError::NonFinite {
+                k,
+                value: coefficients[k],
+            });
+        }
+        self.coefficients = coefficients;
+        Ok(self)
+    }
+
     /// Samples `f` at every point of `grid` and hierarchizes. Refuses NaN
     /// and infinite samples, naming the point.
     pub fn sample(mut self, f: impl Fn(&[f64]) -> f64) -> Result<Self, NdError> {
@@ -348,8 +368,7 @@ impl NdGrid {
             .map(|p| p.effective_level_sum(self.dim))
             .max()?;
         let level = (sum + 1).checked_sub(self.dim as u32)?;
-        let complete = level >= 1
-            && level <= MAX_LEVEL
+        let complete = (1..=MAX_LEVEL).contains(&level)
             && regular_point_count(self.dim, self.basis, level) == self.points.len() as u128;
         complete.then_some(level)
     }
@@ -509,7 +528,7 @@ impl NdGrid {
     /// Values at many points (each of [`NdGrid::dim`] coordinates, one after
     /// another in `points`), on `threads` threads.
     pub fn evaluate_batch(&self, points: &[f64], threads: usize) -> Result<Vec<f64>, NdError> {
-        if points.len() % self.dim != 0 {
+        if !points.len().is_multiple_of(self.dim) {
             return Err(NdError::Coordinates {
                 dim: points.len() % self.dim,
                 expected: self.dim,
@@ -580,11 +599,11 @@ fn check_dim(dim: usize) -> Result<(), NdError> {
 /// The point of subspace `slot` with packed index `packed`.
 fn point_of(slot: &[u8; MAX_DIM], dim: usize, mut packed: u64) -> NdPoint {
     let mut point = NdPoint::default();
-    for j in 0..dim {
-        let bits = slot_bits(slot[j]);
-        point.level[j] = slot_level(slot[j]) as u8;
-        point.index[j] = match slot_level(slot[j]) {
-            0 => (slot[j] == RIGHT) as u32,
+    for (j, &s) in slot.iter().enumerate().take(dim) {
+        let bits = slot_bits(s);
+        point.level[j] = slot_level(s) as u8;
+        point.index[j] = match slot_level(s) {
+            0 => (s == RIGHT) as u32,
             _ => 2 * (packed & ((1 << bits) - 1)) as u32 + 1,
         };
         packed >>= bits;

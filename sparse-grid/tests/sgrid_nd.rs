@@ -184,8 +184,6 @@ fn a_4d_and_a_6d_grid_are_built_described_evaluated_and_reduced() {
         said.contains("4-dimensional grid: choose three volume axes"),
         "{said}"
     );
-    let said = refused(&["export-sgpp", s(&four), s(&scratch("g")), s(&scratch("a"))]);
-    assert!(said.contains("4-dimensional"), "{said}");
     for path in [four, six, reduced] {
         std::fs::remove_file(path).unwrap();
     }
@@ -300,4 +298,36 @@ fn bad_nd_builds_are_refused_by_name() {
         "3",
     ]);
     assert!(said.contains("the built-in ones are"), "{said}");
+}
+
+#[test]
+fn a_5d_grid_goes_to_sgpp_text_and_back_unchanged() {
+    let dir = scratch("sgpp");
+    std::fs::create_dir_all(&dir).unwrap();
+    let (grid, text, alpha, back) = (
+        dir.join("five.sgrid"),
+        dir.join("five.grid"),
+        dir.join("five.alpha"),
+        dir.join("back.sgrid"),
+    );
+    let regular = ["--level", "3"];
+    let adaptive = ["--adaptive", "--tolerance", "1e-2", "--max-points", "3000"];
+    for extra in [&regular[..], &adaptive[..]] {
+        let mut args = vec!["build", "--function", "genz_gaussian", "--dim", "5"];
+        args.extend_from_slice(extra);
+        args.extend_from_slice(&["--basis", "modlinear", "-o", s(&grid)]);
+        ok(&args);
+        ok(&["export-sgpp", s(&grid), s(&text), s(&alpha)]);
+        let said = ok(&["import-sgpp", s(&text), s(&alpha), "-o", s(&back)]);
+        assert!(said.contains("SG++ 5-dimensional modlinear grid"), "{said}");
+        let (a, b) = (file::load_nd(&grid).unwrap(), file::load_nd(&back).unwrap());
+        assert_eq!(a.points(), b.points());
+        let same = a
+            .coefficients()
+            .iter()
+            .zip(b.coefficients())
+            .all(|(x, y)| x.to_bits() == y.to_bits());
+        assert!(same, "surpluses changed on the way through SG++'s text");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
 }

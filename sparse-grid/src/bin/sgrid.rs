@@ -377,11 +377,24 @@ fn run(args: Args) -> Result<(), String> {
             // adaptive storage.
             let imported = match sgpp::import(&grid_text, &alpha_text) {
                 Ok(regular) => Grid::Regular(regular),
-                // TODO(lead): once nd-sgpp is merged, a d != 3 SG++ grid goes
-                // to `sgpp::import_nd(&grid_text, &alpha_text)` and is written
-                // with `file::save_nd(&grid, &output)` (format version 3);
-                // print its dimension, basis, points and return here.
-                Err(e @ sgpp::SgppError::Dimension(_)) => return Err(named(e)),
+                // Any other dimension: a d-dimensional grid (format 3).
+                Err(sgpp::SgppError::Dimension(_)) => {
+                    let grid = sgpp::import_nd(&grid_text, &alpha_text).map_err(named)?;
+                    file::save_nd(&grid, &output)
+                        .map_err(|e| format!("{}: {e}", output.display()))?;
+                    println!(
+                        "SG++ {}-dimensional {} grid, {}, {} points; wrote {}",
+                        grid.dim(),
+                        grid.basis(),
+                        match grid.regular_level() {
+                            Some(level) => format!("regular level {level}"),
+                            None => format!("adaptive, finest level {}", grid.finest_level()),
+                        },
+                        grid.num_points(),
+                        output.display()
+                    );
+                    return Ok(());
+                }
                 Err(sgpp::SgppError::NotRegular { .. }) => {
                     Grid::Adaptive(sgpp::import_adaptive(&grid_text, &alpha_text).map_err(named)?)
                 }
@@ -451,19 +464,12 @@ fn run(args: Args) -> Result<(), String> {
             grid,
             alpha,
         } => {
-            if nd::dimension(&path) != 3 {
-                // TODO(lead): once nd-sgpp is merged, a d-dimensional file
-                // goes to `sgpp::export_nd(&nd::load(&path)?)`, written to
-                // `grid` and `alpha` as below.
-                return Err(format!(
-                    "{}: a {}-dimensional grid; this build exports 3D grids to SG++ only",
-                    path.display(),
-                    nd::dimension(&path)
-                ));
-            }
-            let (grid_text, alpha_text) = match load(&path)? {
-                Grid::Regular(g) => sgpp::export(&g),
-                Grid::Adaptive(g) => sgpp::export_adaptive(&g),
+            let (grid_text, alpha_text) = match nd::dimension(&path) {
+                3 => match load(&path)? {
+                    Grid::Regular(g) => sgpp::export(&g),
+                    Grid::Adaptive(g) => sgpp::export_adaptive(&g),
+                },
+                _ => sgpp::export_nd(&nd::load(&path)?),
             };
             for (target, text) in [(&grid, grid_text), (&alpha, alpha_text)] {
                 std::fs::write(target, text).map_err(|e| format!("{}: {e}", target.display()))?;

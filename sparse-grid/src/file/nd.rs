@@ -60,26 +60,25 @@ pub fn decode_nd(bytes: &[u8]) -> Result<NdGrid, FileError> {
     }
     let (dim, n) = (header.dim, header.points);
     let nd = |source| FileError::Nd { dim, source };
-    let points = match header.adaptive {
-        // TODO(lead): `NdGrid` has no constructor taking a regular grid's
-        // surpluses, so its points go through `from_points` again (checks
-        // and regrouping: 3.8 s of the 4.9 s for 1.5 M points in 6D, on the
-        // shared 2-core VM); such a constructor would leave `regular`.
-        false => {
-            let regular = NdGrid::regular(dim, header.basis, header.level).map_err(nd)?;
-            regular.points().to_vec()
+    if !header.adaptive {
+        // A regular grid's surpluses are stored in the grid's own order;
+        // the file holds them all (checked first) before the grid is built.
+        let surpluses = surpluses(rest, n, bytes.len())?;
+        let expected = crate::nd::regular_point_count(dim, header.basis, header.level);
+        if expected != n as u128 {
+            return Err(nd(crate::nd::NdError::Count {
+                points: expected.min(usize::MAX as u128) as usize,
+                coefficients: n,
+            }));
         }
-        true => {
-            let (points, after) = point_set::decode_nd(dim, header.basis, n as u64, rest)?;
-            rest = after;
-            points
-        }
-    };
+        let regular = NdGrid::regular(dim, header.basis, header.level).map_err(nd)?;
+        return regular.with_coefficients(surpluses).map_err(nd);
+    }
+    let (points, after) = point_set::decode_nd(dim, header.basis, n as u64, rest)?;
+    rest = after;
     let surpluses = surpluses(rest, n, bytes.len())?;
     let grid = NdGrid::from_points(dim, header.basis, points, surpluses).map_err(nd)?;
-    if header.adaptive {
-        check_finest(header.level, grid.finest_level())?;
-    }
+    check_finest(header.level, grid.finest_level())?;
     Ok(grid)
 }
 

@@ -178,6 +178,8 @@ impl NdGrid {
 /// Where the reduced surpluses accumulate: the compact regular layout when
 /// the grid is regular, else the projected point set in first-seen order
 /// (the grid's own order, so every rank builds the same grid bit for bit).
+/// One lives per reduction: the regular grid is not worth a box.
+#[allow(clippy::large_enum_variant)]
 enum Target {
     Regular(RegularGrid, Vec<f64>),
     Adaptive {

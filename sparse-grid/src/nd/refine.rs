@@ -96,7 +96,7 @@ fn hierarchized(
     nodal: &HashMap<NdPoint, f64>,
 ) -> Result<NdGrid, NdError> {
     let mut points: Vec<NdPoint> = nodal.keys().copied().collect();
-    points.sort_unstable_by(|a, b| (a.level, a.index).cmp(&(b.level, b.index)));
+    points.sort_unstable_by_key(|p| (p.level, p.index));
     let values = points.iter().map(|p| nodal[p]).collect();
     let mut grid = NdGrid::from_points(dim, basis, points, values)?;
     grid.hierarchize();
