@@ -448,10 +448,8 @@ fn bad_reductions_and_grids_are_named() {
         Err(NdError::TooManyPoints { .. })
     ));
     let mut orphan = NdPoint::default();
-    (
-        orphan.level[..4].copy_from_slice(&[2, 1, 1, 1]),
-        orphan.index[..4].copy_from_slice(&[1, 1, 1, 1]),
-    );
+    orphan.level[..4].copy_from_slice(&[2, 1, 1, 1]);
+    orphan.index[..4].copy_from_slice(&[1, 1, 1, 1]);
     assert!(matches!(
         NdGrid::from_points(4, Basis::Linear, vec![orphan], vec![1.0]),
         Err(NdError::Orphan {
