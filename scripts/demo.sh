@@ -5,21 +5,24 @@
 # Given DATA (a grid file, an SG++ grid and its coefficients, a Tasmanian grid
 # file, an NRRD volume, or a raw volume with --dims and --type), it shows that
 # instead, with no scene file (`viewer --open`; headless: out/data.png).
+# With --scene FILE, the job renders that scene (e.g. scenes/space-time.toml;
+# headless: out/scene.png).
 #
-#   bash scripts/demo.sh [--headless] [--ranks N] [DATA [COEFFICIENTS]] [--dims X,Y,Z --type T [--big-endian]]
+#   bash scripts/demo.sh [--headless] [--ranks N] [--scene FILE | DATA [COEFFICIENTS]] [--dims X,Y,Z --type T [--big-endian]]
 set -euo pipefail
 source "$(dirname "$0")/common.sh"
 
 ranks=3
 headless=0
-data=() raw=()
+data=() raw=() scene=()
 while [ $# -gt 0 ]; do
     case "$1" in
         --headless) headless=1 ;;
         --ranks) ranks="${2:?--ranks needs a number}"; shift ;;
+        --scene) [ -f "${2:-}" ] || { echo "sparsecast: --scene needs a scene file, got '${2:-}'" >&2; exit 2; }; scene=(--scene "$2"); shift ;;
         --dims | --type) raw+=("$1" "${2:?$1 needs a value}"); shift ;;
         --big-endian) raw+=("$1") ;;
-        -*) echo "usage: bash scripts/demo.sh [--headless] [--ranks N] [DATA [COEFFICIENTS]] [--dims X,Y,Z --type T [--big-endian]]" >&2; exit 2 ;;
+        -*) echo "usage: bash scripts/demo.sh [--headless] [--ranks N] [--scene FILE | DATA [COEFFICIENTS]] [--dims X,Y,Z --type T [--big-endian]]" >&2; exit 2 ;;
         *) [ -f "$1" ] || { echo "sparsecast: no such file '$1'" >&2; exit 2; }; data+=("$1") ;;
     esac
     shift
@@ -56,7 +59,7 @@ cleanup() {
     rm -rf "$state"
 }
 echo "sparsecast: starting the MPI job: relay + $ranks render ranks (log: $state/job.log)"
-timeout -k 5 3600 mpirun -n 1 "$bin/relay" --state-dir "$state" : -n "$ranks" "$bin/render-node" >"$state/job.log" 2>&1 &
+timeout -k 5 3600 mpirun -n 1 "$bin/relay" --state-dir "$state" "${scene[@]}" : -n "$ranks" "$bin/render-node" >"$state/job.log" 2>&1 &
 job=$!
 trap cleanup EXIT
 for _ in $(seq 600); do
@@ -70,7 +73,9 @@ echo "sparsecast: relay listening on $address"
 
 if [ $headless -eq 1 ]; then
     mkdir -p out
-    "$bin/viewer" --headless --connect "$address" --token-file "$state/token" -o out/default.png -o out/default.exr
+    name=default
+    [ ${#scene[@]} -gt 0 ] && name=scene
+    "$bin/viewer" --headless --connect "$address" --token-file "$state/token" -o "out/$name.png" -o "out/$name.exr"
 else
     "$bin/viewer" --connect "$address" --token-file "$state/token"
 fi

@@ -6,6 +6,8 @@
 #   docs/viewer-xray.png    the blobs at level 8, X-ray in viridis, with the legend
 #   docs/viewer-volume.png  the blobs' volume rendering, transfer-function editor open
 #                           (xdotool clicks the toolbar's Settings button first)
+#   docs/viewer-space-time.png  a 4D space-time field (scenes/space-time.toml): the
+#                           Dimensions settings with the time slider (Settings clicked)
 #
 #   bash scripts/screenshots.sh
 set -euo pipefail
@@ -43,4 +45,7 @@ window_shot viewer-xray blobs.toml \
     's/^level = 6/level = 8/; s/^width = .*/width = 760/; s/^height = .*/height = 560/; s/^exposure = .*/&\ncolormap = "viridis"/'
 window_shot viewer-volume blobs-volume.toml \
     's/^level = 6/level = 8/; s/^width = .*/width = 560/; s/^height = .*/height = 560/' \
+    'xdotool mousemove --window $window 522 123 click 1'
+window_shot viewer-space-time space-time.toml \
+    's/^width = .*/width = 560/; s/^height = .*/height = 560/' \
     'xdotool mousemove --window $window 522 123 click 1'
