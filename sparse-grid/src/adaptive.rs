@@ -11,7 +11,7 @@
 //! choice for regular point sets.
 
 use crate::basis::{slot_bits, slot_of, Basis, Factor, SLOTS};
-use crate::regular::{GridPoint, RegularGrid, Subspace, DIM, MAX_LEVEL};
+use crate::regular::{GridPoint, RegularGrid, Subspace, DIM};
 use crate::GridError;
 use std::collections::HashMap;
 
@@ -41,7 +41,7 @@ pub struct AdaptiveGrid {
 pub struct Refinement {
     pub rounds: u32,
     /// The largest `|surplus| x peak` of a point that could not be refined
-    /// further (its children would pass [`MAX_LEVEL`] or `max_points`), or
+    /// further (its children would pass [`MAX_LEVEL`](crate::MAX_LEVEL) or `max_points`), or
     /// 0 if every point reached the tolerance.
     pub unresolved: f64,
     /// The largest `|surplus| x peak` over the tolerance of a point that
@@ -348,7 +348,7 @@ impl AdaptiveGrid {
     /// `|surplus|` times its basis function's peak exceeds `tolerance` gets
     /// its children in every dimension (with their missing ancestors),
     /// until no point exceeds the tolerance or refining would pass
-    /// [`MAX_LEVEL`] or `max_points`. Refuses NaN and infinite samples and
+    /// [`MAX_LEVEL`](crate::MAX_LEVEL) or `max_points`. Refuses NaN and infinite samples and
     /// surpluses that overflow, naming the point. [`AdaptiveGrid::refine`]
     /// with [`RefineOptions::new`].
     pub fn refine_to_tolerance(
@@ -439,39 +439,21 @@ impl AdaptiveGrid {
 pub fn parents(basis: Basis, point: GridPoint) -> impl Iterator<Item = GridPoint> {
     (0..DIM).flat_map(move |j| {
         let (l, i) = (point.level[j] as u32, point.index[j]);
-        let with = move |level: u32, index: u32| {
+        basis.parents_1d(l, i).map(move |(level, index)| {
             let mut p = point;
             (p.level[j], p.index[j]) = (level as u8, index);
             p
-        };
-        let up: Vec<GridPoint> = match l {
-            0 => vec![],
-            1 if basis.has_boundary_points() => vec![with(0, 0), with(0, 1)],
-            1 => vec![],
-            _ => {
-                let half = (i - 1) / 2;
-                vec![with(l - 1, if half % 2 == 1 { half } else { half + 1 })]
-            }
-        };
-        up.into_iter()
+        })
     })
 }
 
-/// The children of `point` in dimension `j` (none past [`MAX_LEVEL`]):
+/// The children of `point` in dimension `j` (none past [`MAX_LEVEL`](crate::MAX_LEVEL)):
 /// `(l + 1, 2i -+ 1)`, and `(1, 1)` for a level-0 point.
 pub fn children(point: GridPoint, j: usize) -> impl Iterator<Item = GridPoint> {
     let (l, i) = (point.level[j] as u32, point.index[j]);
-    let indices: &[u32] = match l {
-        0 => &[1],
-        _ if l >= MAX_LEVEL => &[],
-        _ => &[0, 1],
-    };
-    indices.iter().map(move |&k| {
+    crate::basis::children_1d(l, i).map(move |(level, index)| {
         let mut c = point;
-        (c.level[j], c.index[j]) = match l {
-            0 => (1, 1),
-            _ => (l as u8 + 1, 2 * i - 1 + 2 * k),
-        };
+        (c.level[j], c.index[j]) = (level as u8, index);
         c
     })
 }

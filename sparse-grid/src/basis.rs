@@ -190,6 +190,22 @@ impl Basis {
         }
     }
 
+    /// The 1D hierarchical parents of the point `(l, i)`: the coarser
+    /// neighbour one level up; with boundary points, level 1 has the two
+    /// level-0 points (none for level 0). What every dimension of a grid
+    /// closed under parents must hold.
+    pub(crate) fn parents_1d(self, l: u32, i: u32) -> impl Iterator<Item = (u32, u32)> {
+        let boundary: &[(u32, u32)] = match l == 1 && self.has_boundary_points() {
+            true => &[(0, 0), (0, 1)],
+            false => &[],
+        };
+        let coarser = (l >= 2).then(|| {
+            let half = (i - 1) / 2;
+            (l - 1, if half % 2 == 1 { half } else { half + 1 })
+        });
+        boundary.iter().copied().chain(coarser)
+    }
+
     /// The integral over `[0, 1]` of the function of `slot` with packed
     /// index `k`: `2^-l` for a hat, 1/2 for each level-0 function, 1 for
     /// modlinear's constant and `2^(1-l)` for its extrapolating ones.
@@ -229,6 +245,20 @@ impl Basis {
         let l = slot_level(slot);
         self == Basis::ModLinear && l >= 2 && (k == 0 || k == (1 << (l - 1)) - 1)
     }
+}
+
+/// The 1D children of the point `(l, i)`, none past [`MAX_LEVEL`]:
+/// `(l + 1, 2i -+ 1)`, and `(1, 1)` for a level-0 point.
+pub(crate) fn children_1d(l: u32, i: u32) -> impl Iterator<Item = (u32, u32)> {
+    let children: &[u32] = match l {
+        0 => &[1],
+        _ if l >= MAX_LEVEL => &[],
+        _ => &[0, 1],
+    };
+    children.iter().map(move |&k| match l {
+        0 => (1, 1),
+        _ => (l + 1, 2 * i - 1 + 2 * k),
+    })
 }
 
 /// The hat of level `l >= 1` whose support holds `x + 0` (`x - 0` at

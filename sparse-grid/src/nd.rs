@@ -674,39 +674,21 @@ pub fn regular_point_count(dim: usize, basis: Basis, level: u32) -> u128 {
 /// The 1D hierarchical parents of `point` in dimension `j`: the coarser
 /// neighbour one level up; with boundary points, level 1 has the two
 /// level-0 points.
-pub fn parents_in(basis: Basis, point: &NdPoint, j: usize) -> impl Iterator<Item = NdPoint> {
+pub fn parents_in(basis: Basis, point: &NdPoint, j: usize) -> impl Iterator<Item = NdPoint> + '_ {
     let (l, i) = (point.level[j] as u32, point.index[j]);
-    let with = |level: u32, index: u32| {
+    basis.parents_1d(l, i).map(move |(level, index)| {
         let mut p = *point;
         (p.level[j], p.index[j]) = (level as u8, index);
         p
-    };
-    let up: Vec<NdPoint> = match l {
-        0 => vec![],
-        1 if basis.has_boundary_points() => vec![with(0, 0), with(0, 1)],
-        1 => vec![],
-        _ => {
-            let half = (i - 1) / 2;
-            vec![with(l - 1, if half % 2 == 1 { half } else { half + 1 })]
-        }
-    };
-    up.into_iter()
+    })
 }
 
 /// The children of `point` in dimension `j` (none past [`MAX_LEVEL`]).
 pub fn children_in(point: &NdPoint, j: usize) -> impl Iterator<Item = NdPoint> + '_ {
     let (l, i) = (point.level[j] as u32, point.index[j]);
-    let indices: &[u32] = match l {
-        0 => &[1],
-        _ if l >= MAX_LEVEL => &[],
-        _ => &[0, 1],
-    };
-    indices.iter().map(move |&k| {
+    crate::basis::children_1d(l, i).map(move |(level, index)| {
         let mut c = *point;
-        (c.level[j], c.index[j]) = match l {
-            0 => (1, 1),
-            _ => (l as u8 + 1, 2 * i - 1 + 2 * k),
-        };
+        (c.level[j], c.index[j]) = (level as u8, index);
         c
     })
 }

@@ -594,6 +594,14 @@ pub fn mode_scene(mode: &str) -> String {
     }
 }
 
+/// Whether two float images are equal bit for bit.
+pub fn same_bits(a: &[[f32; 4]], b: &[[f32; 4]]) -> bool {
+    a.len() == b.len()
+        && a.iter()
+            .zip(b)
+            .all(|(a, b)| a.map(f32::to_bits) == b.map(f32::to_bits))
+}
+
 /// The first layer of an EXR file as RGBA floats, row-major.
 pub fn read_exr(path: &std::path::Path) -> (usize, Vec<[f32; 4]>) {
     let image = exr::prelude::read_first_rgba_layer_from_file(

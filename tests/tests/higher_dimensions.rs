@@ -6,7 +6,7 @@
 //! refused by name and the job serves on.
 
 use sparsecast_tests::{
-    bin, digest, headless, read_exr, read_png, render_offline, Job, JobSpec, Scratch,
+    bin, digest, headless, read_exr, read_png, render_offline, same_bits, Job, JobSpec, Scratch,
 };
 
 /// A 5D grid file made by `sgrid build --dim 5` (the moving Gaussian, with
@@ -42,13 +42,6 @@ fn scene(grid: &std::path::Path, reduction: &str) -> String {
         "dataset = {:?}\nreduction = {reduction}\n\n[view]\nwidth = 40\nheight = 32\n\n[shading]\nmode = \"xray\"\nstep = 0.01\nexposure = 3.0\n",
         grid.to_str().unwrap()
     )
-}
-
-fn same_bits(a: &[[f32; 4]], b: &[[f32; 4]]) -> bool {
-    a.len() == b.len()
-        && a.iter()
-            .zip(b)
-            .all(|(p, q)| p.iter().zip(q).all(|(x, y)| x.to_bits() == y.to_bits()))
 }
 
 #[test]

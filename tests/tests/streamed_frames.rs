@@ -10,8 +10,8 @@ use common::{next, TIMEOUT};
 use protocol::preview::Fill;
 use protocol::Rendering;
 use sparsecast_tests::{
-    bin, digest, headless, mode_scene, read_exr, read_png, render_offline, Image, Job, JobSpec,
-    Scratch,
+    bin, digest, headless, mode_scene, read_exr, read_png, render_offline, same_bits, Image, Job,
+    JobSpec, Scratch,
 };
 use viewer::client::{connect, Reception, Update};
 
@@ -186,13 +186,6 @@ fn mode_rendering(mode: &str) -> Rendering {
         display_tolerance: scene.display_tolerance,
         reduction: None,
     }
-}
-
-fn same_bits(a: &[[f32; 4]], b: &[[f32; 4]]) -> bool {
-    a.len() == b.len()
-        && a.iter()
-            .zip(b)
-            .all(|(a, b)| a.map(f32::to_bits) == b.map(f32::to_bits))
 }
 
 #[test]

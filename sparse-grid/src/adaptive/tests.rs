@@ -1,6 +1,7 @@
 use super::*;
 use crate::analytic;
 use crate::volume::Volume;
+use crate::MAX_LEVEL;
 use std::collections::HashMap as Map;
 
 /// Grids and cases keyed by (basis, function) names.
