@@ -150,6 +150,28 @@ fn a_grid_file_opens_to_a_complete_frame() {
 }
 
 #[test]
+fn a_five_dimensional_grid_file_opens_to_its_first_three_axes() {
+    let scratch = Scratch::new();
+    let grid = scratch.path("five.sgrid");
+    let path = grid.to_str().unwrap();
+    sgrid(&[
+        "build",
+        "--function",
+        "moving_gaussian",
+        "--dim",
+        "5",
+        "--level",
+        "4",
+        "--basis",
+        "linearBoundary",
+        "-o",
+        path,
+    ]);
+    let (output, image) = open(&scratch, &[&grid], &[]);
+    assert_shows_the_data(&output, image);
+}
+
+#[test]
 fn an_sgpp_pair_opens_to_a_complete_frame() {
     let scratch = Scratch::new();
     let (grid, alpha) = (

@@ -55,10 +55,15 @@ pub fn run(args: PrepareArgs) -> Result<(), String> {
     let mut convert: Vec<String> = Vec::new();
     let path_arg = |p: &Path| p.display().to_string();
     match (kind, raw) {
-        // A d-dimensional file is refused by name (choose three axes).
+        // A grid file is used as it is, once it reads; one of more axes
+        // is shown through a reduction (the first three axes by default).
         (Kind::Grid | Kind::NdGrid, false) => {
             let path = std::path::absolute(data).map_err(|e| e.to_string())?;
-            sparse_grid::file::load_any(&path).map_err(|e| format!("{}: {e}", data.display()))?;
+            let read = match kind {
+                Kind::NdGrid => sparse_grid::file::load_nd(&path).map(|_| ()),
+                _ => sparse_grid::file::load_any(&path).map(|_| ()),
+            };
+            read.map_err(|e| format!("{}: {e}", data.display()))?;
             println!("{}", path.display());
             return Ok(());
         }
