@@ -278,7 +278,12 @@ fn export_then_import_is_bit_exact_in_every_dimension() {
 #[test]
 #[ignore = "writes files for SG++ to read: SGPP_ND_EXPORT=DIR"]
 fn export_for_sgpp() {
-    let dir = std::env::var("SGPP_ND_EXPORT").expect("SGPP_ND_EXPORT=DIR");
+    // A tool, not a check (the checks are the tests above): without its
+    // directory (as in `--include-ignored` runs) there is nothing to write.
+    let Ok(dir) = std::env::var("SGPP_ND_EXPORT") else {
+        eprintln!("export_for_sgpp: set SGPP_ND_EXPORT=DIR to write the files");
+        return;
+    };
     for dim in DIMS {
         for (k, grid) in stored_grids(dim).enumerate() {
             let stem = format!("{dir}/d{dim}-{k}");
@@ -369,7 +374,11 @@ fn what_cannot_be_imported_in_d_dimensions_is_named() {
 #[test]
 #[ignore = "a benchmark run by scripts/bench_sgpp_nd.py: SGPP_ND_BENCH=STEM"]
 fn bench_evaluate_batch() {
-    let stem = std::env::var("SGPP_ND_BENCH").expect("SGPP_ND_BENCH=STEM");
+    // A benchmark, not a check: without its files there is nothing to time.
+    let Ok(stem) = std::env::var("SGPP_ND_BENCH") else {
+        eprintln!("bench_evaluate_batch: run by scripts/bench_sgpp_nd.py (SGPP_ND_BENCH=STEM)");
+        return;
+    };
     let read = |ext: &str| std::fs::read_to_string(format!("{stem}.{ext}")).unwrap();
     let grid = import_nd(&read("grid"), &read("alpha")).unwrap();
     let points: Vec<f64> = (read("csv").split([',', '\n']))
