@@ -594,6 +594,22 @@ pub fn mode_scene(mode: &str) -> String {
     }
 }
 
+/// Runs `sgrid ARGS` (bounded to 120 s), which must succeed: its stdout.
+pub fn sgrid(args: &[&str]) -> String {
+    let output = Command::new("timeout")
+        .args(["-k", "5", "120"])
+        .arg(bin("sgrid"))
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    String::from_utf8_lossy(&output.stdout).into_owned()
+}
+
 /// Whether two float images are equal bit for bit.
 pub fn same_bits(a: &[[f32; 4]], b: &[[f32; 4]]) -> bool {
     a.len() == b.len()

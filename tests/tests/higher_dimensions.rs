@@ -6,34 +6,26 @@
 //! refused by name and the job serves on.
 
 use sparsecast_tests::{
-    bin, digest, headless, read_exr, read_png, render_offline, same_bits, Job, JobSpec, Scratch,
+    digest, headless, read_exr, read_png, render_offline, same_bits, sgrid, Job, JobSpec, Scratch,
 };
 
 /// A 5D grid file made by `sgrid build --dim 5` (the moving Gaussian, with
 /// a fifth axis widening it).
 fn five_dimensional_grid(scratch: &Scratch) -> std::path::PathBuf {
     let grid = scratch.path("moving-5d.sgrid");
-    let built = std::process::Command::new("timeout")
-        .args(["-k", "5", "120"])
-        .arg(bin("sgrid"))
-        .args([
-            "build",
-            "--function",
-            "moving_gaussian",
-            "--dim",
-            "5",
-            "--level",
-            "5",
-        ])
-        .args(["--basis", "linearBoundary", "-o"])
-        .arg(&grid)
-        .output()
-        .unwrap();
-    assert!(
-        built.status.success(),
-        "{}",
-        String::from_utf8_lossy(&built.stderr)
-    );
+    sgrid(&[
+        "build",
+        "--function",
+        "moving_gaussian",
+        "--dim",
+        "5",
+        "--level",
+        "5",
+        "--basis",
+        "linearBoundary",
+        "-o",
+        grid.to_str().unwrap(),
+    ]);
     grid
 }
 

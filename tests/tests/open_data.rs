@@ -3,7 +3,7 @@
 //! prepare, render-node check, mpirun with the relay and render ranks, the
 //! headless viewer); the job ends with the viewer and leaves no process.
 
-use sparsecast_tests::{bin, read_png, Image, Scratch};
+use sparsecast_tests::{bin, read_png, sgrid, Image, Scratch};
 use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
@@ -108,21 +108,6 @@ fn write_nrrd(path: &Path, dims: [usize; 3], spacing: [f64; 3], gzip: bool) {
         file.extend(bytes);
     }
     std::fs::write(path, file).unwrap();
-}
-
-fn sgrid(args: &[&str]) -> String {
-    let output = Command::new("timeout")
-        .args(["-k", "5", "120"])
-        .arg(bin("sgrid"))
-        .args(args)
-        .output()
-        .unwrap();
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
-    String::from_utf8_lossy(&output.stdout).into_owned()
 }
 
 fn fixture(name: &str) -> PathBuf {
