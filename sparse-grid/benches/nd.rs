@@ -107,5 +107,38 @@ fn evaluate(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, reduce, file_format, evaluate);
+/// `NdGrid::evaluate` on the grids of the SG++ comparison in BENCHMARKS.md
+/// ("Evaluation against SG++ in 6 and 10 dimensions"), at 500 points.
+fn evaluate_nd(c: &mut Criterion) {
+    let mut group = light(c, "evaluate-nd");
+    let cases = [
+        (6, Basis::Linear, 8),
+        (6, Basis::LinearBoundary, 4),
+        (6, Basis::ModLinear, 8),
+        (10, Basis::Linear, 6),
+        (10, Basis::ModLinear, 6),
+    ];
+    for (dim, basis, level) in cases {
+        let grid = (NdGrid::regular(dim, basis, level).unwrap())
+            .sample(functions::genz_gaussian)
+            .unwrap();
+        // An additive recurrence with the square roots of primes.
+        let primes = [2.0f64, 3.0, 5.0, 7.0, 11.0, 13.0, 17.0, 19.0, 23.0, 29.0];
+        let probes: Vec<f64> = (1..=500)
+            .flat_map(|k| (0..dim).map(move |j| (k as f64 * primes[j].sqrt()).fract()))
+            .collect();
+        group.throughput(Throughput::Elements(500));
+        let id = BenchmarkId::new(format!("{dim}d-{basis}"), level);
+        group.bench_with_input(id, &grid, |b, grid| {
+            b.iter(|| {
+                (probes.chunks(dim))
+                    .map(|x| grid.evaluate(black_box(x)).unwrap())
+                    .sum::<f64>()
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, reduce, file_format, evaluate, evaluate_nd);
 criterion_main!(benches);

@@ -22,6 +22,7 @@ use crate::MAX_LEVEL;
 use std::collections::HashMap;
 
 pub mod functions;
+mod halves;
 mod integral;
 pub mod reduce;
 mod refine;
@@ -156,6 +157,8 @@ pub struct NdGrid {
     finest: u32,
     /// `Some(n)` when the points are exactly SG++'s `regular(n)`.
     regular_level: Option<u32>,
+    /// The subspaces by head and tail slot vectors, for evaluation.
+    halves: halves::Halves,
 }
 
 impl NdGrid {
@@ -322,6 +325,7 @@ impl NdGrid {
             subspace_of_slot: HashMap::new(),
             finest: 0,
             regular_level: None,
+            halves: Default::default(),
         };
         let mut run = 0;
         while run < order.len() {
@@ -358,6 +362,7 @@ impl NdGrid {
             grid.finest = grid.finest.max(finest);
             run = end;
         }
+        grid.halves = halves::Halves::new(dim, &grid.subspaces);
         grid
     }
 
@@ -507,22 +512,13 @@ impl NdGrid {
             return Ok(0.0);
         }
         let factors = self.factors(x);
-        let mut value = 0.0;
-        'subspaces: for subspace in &self.subspaces {
-            let (mut product, mut packed) = (1.0, 0u64);
-            for j in 0..self.dim {
-                let factor = factors[j][subspace.slot[j] as usize];
-                if factor.value == 0.0 {
-                    continue 'subspaces;
-                }
-                product *= factor.value;
-                packed |= (factor.packed as u64) << subspace.shifts[j];
-            }
-            if let Some(p) = subspace.position(packed) {
-                value += product * self.coefficients[p];
-            }
-        }
-        Ok(value)
+        let sparse = |s: usize, packed| {
+            let position = self.subspaces[s].position(packed);
+            position.map(|p| self.coefficients[p])
+        };
+        Ok(self
+            .halves
+            .sum(self.dim, &factors, &self.coefficients, sparse))
     }
 
     /// Values at many points (each of [`NdGrid::dim`] coordinates, one after
@@ -554,22 +550,21 @@ impl NdGrid {
     }
 
     /// Per dimension and slot, the factor at `x_j` of the slot's one
-    /// function whose support holds it.
-    fn factors(&self, x: &[f64]) -> Vec<[Factor; SLOTS]> {
+    /// function whose support holds it (the dimensions past `x.len()` and
+    /// the slots not used are zero).
+    fn factors(&self, x: &[f64]) -> halves::Factors {
         let zero = Factor {
             value: 0.0,
             slope: 0.0,
             packed: 0,
         };
-        (x.iter())
-            .map(|&xj| {
-                let mut row = [zero; SLOTS];
-                for slot in self.basis.slots(self.finest.max(1)) {
-                    row[slot as usize] = self.basis.factor(slot, xj);
-                }
-                row
-            })
-            .collect()
+        let mut factors = [[zero; SLOTS]; MAX_DIM];
+        for (row, &xj) in factors.iter_mut().zip(x) {
+            for slot in self.basis.slots(self.finest.max(1)) {
+                row[slot as usize] = self.basis.factor(slot, xj);
+            }
+        }
+        factors
     }
 
     /// A bound on `|f|` anywhere: per subspace its largest `|surplus|`
