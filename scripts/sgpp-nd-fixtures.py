@@ -29,7 +29,16 @@ linearBoundary in 10D is not stored as a grid: its smallest regular grid,
 level 1, has 3^10 = 59049 points (3 MB of text). Its rows name the grid
 `sampled-linearBoundary-l1`: the test builds that grid itself from the same
 function (NdGrid::regular(...).sample), so SG++'s values still check our
-points, hierarchization and evaluation; it has no adaptive grid.
+points, hierarchization and evaluation. Its adaptive grids (refined from
+that level-1 grid; the Gaussian's reach 761076 points, as refining a point
+whose other coordinates are 1/2 brings all 3^9 combinations of their
+ancestors) are not stored either: their rows name the grid
+`sampled-linearBoundary-adaptive-l1`, and
+`d10-linearBoundary-adaptive-FUNCTION.added` holds, one per line as
+"level index" per dimension, the points SG++'s refinement added that are no
+other point's hierarchical parent. The grid is the level-1 grid, these
+points and their ancestors (checked here to be exactly SG++'s points; the
+test checks that it has SG++'s point count), sampled from the function.
 
 Given a grid and coefficients exported by sparsecast and a CSV of points (one
 point per line, comma-separated), it instead loads them in SG++ and prints
@@ -60,8 +69,10 @@ REGULAR = {
 ADAPTIVE = {
     4: {"linear": (3, 6, 8), "linearBoundary": (2, 4, 6), "modlinear": (3, 6, 8)},
     6: {"linear": (3, 4, 6), "linearBoundary": (1, 2, 3), "modlinear": (3, 4, 6)},
-    10: {"linear": (3, 3, 4), "modlinear": (3, 3, 4)},
+    10: {"linear": (3, 3, 4), "modlinear": (3, 3, 4), "linearBoundary": (1, 2, 2)},
 }
+# Grids of more points are not stored as SG++ grid text (see above).
+STORED = 20000
 NEXT = math.nextafter(0.5, 1.0)
 
 
@@ -147,7 +158,7 @@ def write(path, text):
 def grids(d):
     """(name, function name, grid, alpha, stored): every grid of dimension d."""
     for basis, level in REGULAR[d].items():
-        stored = grid_points(d, basis, level) <= 20000
+        stored = grid_points(d, basis, level) <= STORED
         name = "d%d-%s-regular" % (d, basis) if stored else "sampled-%s-l%d" % (basis, level)
         for fname, f in FUNCTIONS.items():
             grid, alpha = hierarchized(level, f, basis, d)
@@ -159,9 +170,66 @@ def grids(d):
         for fname, f in FUNCTIONS.items():
             grid, alpha = refined(f, basis, start, steps, per_step, d)
             name = "d%d-%s-adaptive-%s" % (d, basis, fname)
+            if grid_points(d, basis, start) > STORED:
+                write(name + ".added", added(grid, basis, fname, start, d, (start, steps, per_step)))
+                yield "sampled-%s-adaptive-l%d" % (basis, start), fname, grid, alpha
+                continue
             write(name + ".grid", grid.serialize())
             write(name + ".alpha", alpha.toString())
             yield name, fname, grid, alpha
+
+
+def parents(point, d):
+    """The hierarchical parents of a point ((level, index) per dimension)
+    with boundary points: per dimension, level 1's are the two level-0
+    points, level l >= 2's the neighbour one level up."""
+    for j, (l, i) in enumerate(point):
+        if l == 1:
+            up = [(0, 0), (0, 1)]
+        elif l >= 2:
+            half = (i - 1) // 2
+            up = [(l - 1, half if half % 2 else half + 1)]
+        else:
+            up = []
+        for p in up:
+            yield point[:j] + (p,) + point[j + 1:]
+
+
+def added(grid, basis, fname, start, d, rounds):
+    """The text of the points SG++'s refinement added to the regular
+    level-`start` grid that are no other point's parent, one per line, after
+    checking that these, their ancestors and the start grid are exactly the
+    grid's points."""
+    storage = grid.getStorage()
+    points = set()
+    for k in range(grid.getSize()):
+        p = storage.getPoint(k)
+        points.add(tuple((p.getLevel(j), p.getIndex(j)) for j in range(d)))
+    assert len(points) == grid.getSize()
+    begin = CREATE[basis](d)
+    begin.getGenerator().regular(start)
+    storage = begin.getStorage()
+    regular = set()
+    for k in range(begin.getSize()):
+        p = storage.getPoint(k)
+        regular.add(tuple((p.getLevel(j), p.getIndex(j)) for j in range(d)))
+    assert regular <= points
+    new = points - regular
+    finest = new - {q for p in new for q in parents(p, d)}
+    closure, todo = set(regular), list(finest)
+    while todo:
+        p = todo.pop()
+        if p not in closure:
+            closure.add(p)
+            todo.extend(parents(p, d))
+    assert closure == points, (len(closure), len(points))
+    lines = [" ".join("%d %d" % li for li in p) + "\n" for p in sorted(finest)]
+    head = (
+        "# %s of %s, %dD, regular level %d refined by SurplusRefinementFunctor (start, rounds, per round) = %r:\n"
+        "# %d points; the %d added points that are no other point's parent, per dimension level index\n"
+        "# (pysgpp 3.3.1, scripts/sgpp-nd-fixtures.py)\n"
+    ) % (fname, basis, d, start, rounds, len(points), len(finest))
+    return head + "".join(lines)
 
 
 def grid_points(d, basis, level):

@@ -6,11 +6,22 @@
 //! `OperationQuadrature`. The fixtures are `tests/fixtures/nd`, made by
 //! `scripts/sgpp-nd-fixtures.py`. Tolerance: 1e-12 of the grid's value range
 //! (the spread of its values at its own points).
+//!
+//! 10D linearBoundary is the exception in how its grids get here: its
+//! smallest regular grid (level 1) has 3^10 = 59049 points, and its adaptive
+//! grids (SG++'s refinement from that grid, two rounds of two points) have
+//! 67753 and 761076, too many to store as SG++ text. The test builds them
+//! from the same function (`sampled-...` rows): the regular grid as
+//! `NdGrid::regular`, the adaptive ones from the level-1 points plus the
+//! points SG++'s refinement added (`.added`: those that are no other point's
+//! parent; the others are their ancestors), checked to be as many as SG++'s.
+//! SG++'s stored values at the test points, slices and quadrature still
+//! check our points, hierarchization, evaluation and reductions.
 
-use sparse_grid::nd::{functions, Axis, NdGrid, NdPoint, Reduction};
+use sparse_grid::nd::{functions, parents_in, Axis, NdGrid, NdPoint, Reduction};
 use sparse_grid::sgpp::{export_nd, import_nd, SgppError};
 use sparse_grid::Basis;
-use std::collections::HashMap;
+use std::collections::{HashMap, HashSet};
 
 const DIMS: [usize; 3] = [4, 6, 10];
 const TOLERANCE: f64 = 1e-12;
@@ -21,14 +32,19 @@ fn fixture(name: &str) -> String {
 }
 
 /// The grid a fixture row names for `function`: SG++'s grid text and
-/// coefficients, or (`sampled-BASIS-lLEVEL`, a grid too large to store)
-/// the regular grid sampled from the same function here.
+/// coefficients, or (a grid too large to store) sampled from the same
+/// function here: `sampled-BASIS-lLEVEL`, the regular grid, and
+/// `sampled-BASIS-adaptive-lLEVEL`, SG++'s refinement of it
+/// ([`refined_by_sgpp`]).
 fn load(name: &str, function: &str, dim: usize) -> NdGrid {
     if let Some(rest) = name.strip_prefix("sampled-") {
-        let (basis, level) = rest.rsplit_once("-l").unwrap();
-        let basis = Basis::from_sgpp_name(basis).unwrap();
+        let (kind, level) = rest.rsplit_once("-l").unwrap();
+        let level = level.parse().unwrap();
         let (f, _) = functions::by_name(function).unwrap();
-        let grid = NdGrid::regular(dim, basis, level.parse().unwrap()).unwrap();
+        let grid = match kind.strip_suffix("-adaptive") {
+            None => NdGrid::regular(dim, Basis::from_sgpp_name(kind).unwrap(), level).unwrap(),
+            Some(basis) => refined_by_sgpp(dim, basis, level, function),
+        };
         return grid.sample(f).unwrap();
     }
     let alpha = match name.ends_with("-regular") {
@@ -41,6 +57,51 @@ fn load(name: &str, function: &str, dim: usize) -> NdGrid {
     // SG++'s regular(n) is recognised (and reduces to the regular layout).
     let regular = name.ends_with("-regular");
     assert_eq!(grid.regular_level().is_some(), regular, "{name}");
+    grid
+}
+
+/// The points of SG++'s refinement of the regular level-`level` grid of
+/// `basis` for `function` (`dD-BASIS-adaptive-FUNCTION.added`), zero
+/// coefficients: the regular grid's points, the stored points (those SG++
+/// added that are no other point's parent) and their ancestors, as many as
+/// SG++'s grid has (the file's header, from SG++'s `getSize`).
+fn refined_by_sgpp(dim: usize, basis: &str, level: u32, function: &str) -> NdGrid {
+    let path = format!("d{dim}-{basis}-adaptive-{function}.added");
+    let text = fixture(&path);
+    let basis = Basis::from_sgpp_name(basis).unwrap();
+    let count: usize = (text.lines().nth(1).and_then(|l| l.strip_prefix("# ")))
+        .and_then(|l| l.split_once(" points;"))
+        .map(|(n, _)| n.parse().unwrap())
+        .unwrap_or_else(|| panic!("{path}: no point count"));
+    let mut points = NdGrid::regular(dim, basis, level)
+        .unwrap()
+        .points()
+        .to_vec();
+    let mut seen: HashSet<NdPoint> = points.iter().copied().collect();
+    let mut todo: Vec<NdPoint> = (text.lines().filter(|l| !l.starts_with('#')))
+        .map(|line| {
+            let numbers: Vec<u32> = line.split(' ').map(|t| t.parse().unwrap()).collect();
+            assert_eq!(numbers.len(), 2 * dim, "{path}: {line}");
+            let mut p = NdPoint::default();
+            for j in 0..dim {
+                (p.level[j], p.index[j]) = (numbers[2 * j] as u8, numbers[2 * j + 1]);
+            }
+            p
+        })
+        .collect();
+    todo.reverse();
+    while let Some(p) = todo.pop() {
+        if seen.insert(p) {
+            points.push(p);
+            for j in 0..dim {
+                todo.extend(parents_in(basis, &p, j));
+            }
+        }
+    }
+    assert_eq!(points.len(), count, "{path}: SG++'s point count");
+    let zeros = vec![0.0; points.len()];
+    let grid = NdGrid::from_points(dim, basis, points, zeros).unwrap();
+    assert_eq!(grid.regular_level(), None, "{path}");
     grid
 }
 
@@ -133,11 +194,10 @@ fn grids_made_by_sgpp_evaluate_as_sgpp_evaluates_them_in_4_6_and_10_dimensions()
             worst.check(ours, sgpp, *range, || format!("{name} {function} at {x:?}"));
             checked += 1;
         }
-        // Both functions of every basis, regular and adaptive (linearBoundary
-        // in 10D: regular only, its smallest adaptive grid being too large).
+        // Both functions of every basis, regular and adaptive, in every
+        // dimension (10D linearBoundary's built here from SG++'s points).
         let kinds = covered(grids.0.keys().map(|(n, _)| n.as_str()));
-        let expected = if dim == 10 { 5 } else { 6 };
-        assert_eq!(kinds.len(), expected, "{kinds:?}");
+        assert_eq!(kinds.len(), 6, "{kinds:?}");
         assert_eq!(checked, grids.0.len() * 28);
         eprintln!(
             "d = {dim}: {checked} values of {} grids, worst {:.2e} of the range ({})",
