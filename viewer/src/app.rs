@@ -197,6 +197,7 @@ impl ViewerApp {
                     self.reception.connected(render_ranks);
                     self.dataset = dataset;
                     self.status = "connected".into();
+                    self.settings.dimensions.player.resend();
                 }
                 NetEvent::Message(message) => match self.reception.apply(message) {
                     Ok(Update::NewFrame) => {
@@ -232,7 +233,15 @@ impl ViewerApp {
                         self.views = tokio::sync::mpsc::unbounded_channel().0;
                         self.closed = true;
                     }
-                    Err(error) => self.status = format!("error: {error:#}"),
+                    Err(error) => {
+                        self.status = format!("error: {error:#}");
+                        // The relay refused what we sent: a step it refused
+                        // would be waited for forever.
+                        if self.settings.dimensions.player.step().is_some() {
+                            self.settings.dimensions.player.stop();
+                            self.status += "; the player stopped";
+                        }
+                    }
                 },
             }
         }

@@ -88,6 +88,15 @@ impl Player {
         self.playing = None;
     }
 
+    /// The connection was lost and is back: the step sent may never have
+    /// reached the relay, so it is sent again (a step the relay refuses
+    /// stops the player instead: the window calls [`Player::stop`]).
+    pub fn resend(&mut self) {
+        if let Some(playing) = &mut self.playing {
+            playing.stage = Stage::Send;
+        }
+    }
+
     /// The step being shown or waited for, counted from 0.
     pub fn step(&self) -> Option<u32> {
         self.playing.map(|p| p.step)
@@ -173,6 +182,18 @@ mod tests {
         assert_eq!(player.step(), Some(2));
         assert_eq!(player.next(Some(4), shown(4, 1.0, 1.0)), None);
         assert_eq!(player.step(), None, "stopped at 1");
+    }
+
+    #[test]
+    fn after_a_reconnection_the_step_is_sent_again() {
+        let mut player = player(3);
+        player.play();
+        assert_eq!(player.next(Some(1), shown(1, 0.5, 1.0)), Some(0.0));
+        assert_eq!(player.next(Some(2), shown(2, 0.0, 1.0)), Some(0.5));
+        player.resend();
+        assert_eq!(player.next(Some(2), shown(2, 0.0, 1.0)), Some(0.5));
+        assert_eq!(player.next(Some(2), shown(2, 0.0, 1.0)), None);
+        assert_eq!(player.next(Some(3), shown(3, 0.5, 1.0)), Some(1.0));
     }
 
     #[test]

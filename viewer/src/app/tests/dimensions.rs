@@ -185,3 +185,28 @@ fn the_player_steps_a_slice_once_each_frame_is_shown() {
     assert_eq!(window.last_change_sent(), None, "stopped");
     window.harness.get_by_label("Play");
 }
+
+/// A step the relay refuses stops the player, saying so (it would
+/// otherwise wait for that step's frame forever); after a reconnection a
+/// playing player sends its step again.
+#[test]
+fn a_refused_step_stops_the_player_and_a_reconnection_resends_the_step() {
+    let mut window = five_d_window([720.0, 560.0]);
+    window.harness.get_by_label("Play").click();
+    window.settle();
+    let step = window.last_reduction_sent();
+    window.connect_of(5);
+    window.settle();
+    assert_eq!(window.last_reduction_sent(), step, "sent again");
+    window.send(NetEvent::Message(Message::Error(protocol::ErrorMessage {
+        code: protocol::ErrorCode::BadView,
+        message: "rendering refused: a test".into(),
+    })));
+    window.settle();
+    let status = &window.harness.state().status;
+    assert!(status.ends_with("the player stopped"), "{status}");
+    assert!(status.contains("rendering refused: a test"), "{status}");
+    window.harness.get_by_label("Play");
+    window.show_complete(&start_of(2, r#"["x","y","z",0.0,"marginal"]"#));
+    assert_eq!(window.last_change_sent(), None, "stopped");
+}
