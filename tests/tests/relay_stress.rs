@@ -253,10 +253,14 @@ async fn a_view_change_storm_never_shows_a_stale_pixel_and_ends_on_the_last_view
     const CHANGES: u32 = 500; // 50 a second for 10 s
     let scratch = Scratch::new();
     let scene = slow_scene(&scratch, 10, 128);
+    // Batches leave a rank 5 ms after their first pixel, well inside the
+    // storm's 20 ms between views, so that most overtaken frames show
+    // pixels. At the default 20 ms the two clocks race: on a quiet fast
+    // machine as few as 4 of 500 frames showed any.
     let mut job = Job::start(&JobSpec {
         render_ranks: 2,
+        render_args: &["--batch-ms", "5"],
         relay_args: &["--scene", &scene],
-        ..Default::default()
     })
     .unwrap();
     let mut storm = connect(&job.address, &job.token(), TIMEOUT).await.unwrap();
@@ -296,7 +300,13 @@ async fn a_view_change_storm_never_shows_a_stale_pixel_and_ends_on_the_last_view
         );
         // Frames overtaken mid-way were shown too, so the check had work.
         let epochs = shown.epochs_with_pixels.len();
-        assert!(epochs > 10, "pixels of only {epochs} epochs shown");
+        eprintln!("epochs with pixels shown: {epochs} of {CHANGES}");
+        // Here every frame shows pixels; a tenth leaves room for a loaded
+        // machine.
+        assert!(
+            epochs > CHANGES as usize / 10,
+            "pixels of only {epochs} epochs shown"
+        );
     }
     let settled = watched.image();
     assert!(stormer.image() == settled, "the two clients settled apart");
