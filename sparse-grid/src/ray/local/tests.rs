@@ -417,3 +417,66 @@ fn bound_codes_round_up_by_at_most_an_eighth_of_an_octave() {
     }
     assert_eq!(encode(0.0, scale), 0);
 }
+
+/// Report (issue 17's memory goal, 2 B per point): the blobs at level 12
+/// with uniform starts of 4³, 8³ and 16³ bricks (the default), at the
+/// tolerance that the blobs scene's display tolerance gives (1.9e-4): the
+/// tables' bytes per point, their build time, and the terms walked per ray
+/// on the same random rays, against the global walk's exact terms.
+/// `cargo test --release -p sparse-grid brick_depth_report -- --ignored --nocapture`
+#[test]
+#[ignore = "a report: builds three sets of level-12 tables"]
+fn brick_depth_report() {
+    const RAYS: usize = 2000;
+    let grid: Grid = RegularGrid::from_function(12, analytic::blobs)
+        .unwrap()
+        .into();
+    let exact = grid.ray_tables(0.0);
+    for min_depth in [2, 3, 4] {
+        let options = LocalOptions {
+            min_depth,
+            ..LocalOptions::for_points(grid.num_points())
+        };
+        let started = std::time::Instant::now();
+        let Grid::Regular(regular) = &grid else {
+            unreachable!()
+        };
+        let mut local = regular.local_tables(options);
+        let built = started.elapsed().as_secs_f64();
+        local.select(1.9e-4);
+        let mut random = Random(17);
+        let (mut work, mut seconds) = ([0u64; 2], [0.0f64; 2]);
+        for _ in 0..RAYS {
+            let (o, d) = random_ray(&mut random);
+            let Some((enter, leave)) = clip(o, d) else {
+                continue;
+            };
+            let started = std::time::Instant::now();
+            let mut walk = grid.local_walk(&local, o, d, enter, leave);
+            walk.by_ref().for_each(drop);
+            work[0] += walk.work();
+            seconds[0] += started.elapsed().as_secs_f64();
+            let started = std::time::Instant::now();
+            let mut walk = grid.ray_segments_with(&exact, o, d, enter, leave);
+            walk.by_ref().for_each(drop);
+            work[1] += walk.work();
+            seconds[1] += started.elapsed().as_secs_f64();
+        }
+        let per_point = |bytes: usize| bytes as f64 / grid.num_points() as f64;
+        eprintln!(
+            "start {0}³ bricks: {1} bricks, {2:.2} B/point (and {3:.2} kept at this tolerance), \
+             built in {built:.2} s, {4:.0} terms per ray at 1.9e-4 against {5:.0} exact global \
+             ({6:.2}x fewer); walk time {7:.1} ms against {8:.1} ms exact global ({9:.2}x)",
+            1 << min_depth,
+            local.bricks(),
+            per_point(local.bound_bytes()),
+            per_point(local.kept_bytes()),
+            work[0] as f64 / RAYS as f64,
+            work[1] as f64 / RAYS as f64,
+            work[1] as f64 / work[0] as f64,
+            seconds[0] * 1e3,
+            seconds[1] * 1e3,
+            seconds[1] / seconds[0],
+        );
+    }
+}
