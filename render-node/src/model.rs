@@ -163,9 +163,10 @@ impl Model {
     pub fn describe_walk(&self) -> String {
         match &self.local {
             Some(local) => format!(
-                "local walk: {} bricks ({:.2} B/point{}, built in {:.2} s), {:.0} subspaces walked per brick ({:.0} present: a brick on the global selection walks some that are not), {} distinct sets, error bound {:.1e}",
+                "local walk: {} bricks ({:.2} B/point of bounds, {:.2} of kept sets at this tolerance{}, built in {:.2} s), {:.0} subspaces walked per brick ({:.0} present: a brick on the global selection walks some that are not), {} distinct sets, error bound {:.1e}",
                 local.bricks(),
                 local.bound_bytes() as f64 / self.grid.num_points() as f64,
+                local.kept_bytes() as f64 / self.grid.num_points() as f64,
                 match local.dense_bytes() {
                     0 => String::new(),
                     bytes => format!(

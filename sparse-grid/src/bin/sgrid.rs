@@ -529,7 +529,7 @@ fn run(args: Args) -> Result<(), String> {
             let started = std::time::Instant::now();
             let local = grid.local_tables();
             println!(
-                "  local      {} bricks, {:.0} subspaces present per brick; {:.2} bytes per point, built in {:.2} s (the ray walk's local tables)",
+                "  local      {} bricks, {:.0} subspaces present per brick; {:.2} bytes per point of bounds, built in {:.2} s (the ray walk's local tables; a tolerance's kept sets come on top, as render-node render reports)",
                 local.bricks(),
                 local.mean_present(),
                 local.bound_bytes() as f64 / grid.num_points().max(1) as f64,
