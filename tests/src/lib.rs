@@ -594,20 +594,47 @@ pub fn mode_scene(mode: &str) -> String {
     }
 }
 
-/// Runs `sgrid ARGS` (bounded to 120 s), which must succeed: its stdout.
-pub fn sgrid(args: &[&str]) -> String {
-    let output = Command::new("timeout")
-        .args(["-k", "5", "120"])
-        .arg(bin("sgrid"))
-        .args(args)
-        .output()
-        .unwrap();
+/// Runs `command`, which must succeed (else the test fails with its
+/// stderr): its stdout.
+pub fn stdout_of(command: &mut Command) -> String {
+    let output = command.output().unwrap();
     assert!(
         output.status.success(),
         "{}",
         String::from_utf8_lossy(&output.stderr)
     );
     String::from_utf8_lossy(&output.stdout).into_owned()
+}
+
+/// Runs `sgrid ARGS` (bounded to 120 s), which must succeed: its stdout.
+pub fn sgrid(args: &[&str]) -> String {
+    stdout_of(
+        Command::new("timeout")
+            .args(["-k", "5", "120"])
+            .arg(bin("sgrid"))
+            .args(args),
+    )
+}
+
+/// A 5D grid file of the moving Gaussian (a fifth axis widening it) at
+/// `level`, linearBoundary, made by `sgrid build --dim 5` in `scratch`.
+pub fn five_dimensional_grid(scratch: &Scratch, level: u32) -> PathBuf {
+    let grid = scratch.path(&format!("moving-5d-{level}.sgrid"));
+    let level = level.to_string();
+    sgrid(&[
+        "build",
+        "--function",
+        "moving_gaussian",
+        "--dim",
+        "5",
+        "--level",
+        &level,
+        "--basis",
+        "linearBoundary",
+        "-o",
+        grid.to_str().unwrap(),
+    ]);
+    grid
 }
 
 /// Whether two float images are equal bit for bit.

@@ -6,28 +6,9 @@
 //! refused by name and the job serves on.
 
 use sparsecast_tests::{
-    digest, headless, read_exr, read_png, render_offline, same_bits, sgrid, Job, JobSpec, Scratch,
+    digest, five_dimensional_grid, headless, read_exr, read_png, render_offline, same_bits, Job,
+    JobSpec, Scratch,
 };
-
-/// A 5D grid file made by `sgrid build --dim 5` (the moving Gaussian, with
-/// a fifth axis widening it).
-fn five_dimensional_grid(scratch: &Scratch) -> std::path::PathBuf {
-    let grid = scratch.path("moving-5d.sgrid");
-    sgrid(&[
-        "build",
-        "--function",
-        "moving_gaussian",
-        "--dim",
-        "5",
-        "--level",
-        "5",
-        "--basis",
-        "linearBoundary",
-        "-o",
-        grid.to_str().unwrap(),
-    ]);
-    grid
-}
 
 fn scene(grid: &std::path::Path, reduction: &str) -> String {
     format!(
@@ -39,7 +20,7 @@ fn scene(grid: &std::path::Path, reduction: &str) -> String {
 #[test]
 fn a_new_reduction_restarts_the_frame_as_render_node_renders_it_with_one_two_and_three_ranks() {
     let scratch = Scratch::new();
-    let grid = five_dimensional_grid(&scratch);
+    let grid = five_dimensional_grid(&scratch, 5);
     let first = r#"["x", "y", "z", 0.25, 0.5]"#;
     let scene_file = scratch.path("five.toml");
     std::fs::write(&scene_file, scene(&grid, first)).unwrap();

@@ -3,7 +3,7 @@
 //! prepare, render-node check, mpirun with the relay and render ranks, the
 //! headless viewer); the job ends with the viewer and leaves no process.
 
-use sparsecast_tests::{bin, read_png, sgrid, Image, Scratch};
+use sparsecast_tests::{bin, five_dimensional_grid, read_png, sgrid, stdout_of, Image, Scratch};
 use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
@@ -137,21 +137,7 @@ fn a_grid_file_opens_to_a_complete_frame() {
 #[test]
 fn a_five_dimensional_grid_file_opens_to_its_first_three_axes() {
     let scratch = Scratch::new();
-    let grid = scratch.path("five.sgrid");
-    let path = grid.to_str().unwrap();
-    sgrid(&[
-        "build",
-        "--function",
-        "moving_gaussian",
-        "--dim",
-        "5",
-        "--level",
-        "4",
-        "--basis",
-        "linearBoundary",
-        "-o",
-        path,
-    ]);
+    let grid = five_dimensional_grid(&scratch, 4);
     let (output, image) = open(&scratch, &[&grid], &[]);
     assert_shows_the_data(&output, image);
 }
@@ -259,16 +245,7 @@ fn checked_world_box(scratch: &Scratch, data: &[&Path]) -> String {
     let args: Vec<&str> = args.iter().map(String::as_str).collect();
     let prepared = sgrid(&args);
     let grid = prepared.lines().last().unwrap().trim().to_string();
-    let output = Command::new(bin("render-node"))
-        .args(["check", "--dataset", &grid])
-        .output()
-        .unwrap();
-    assert!(
-        output.status.success(),
-        "{}",
-        String::from_utf8_lossy(&output.stderr)
-    );
-    let text = String::from_utf8_lossy(&output.stdout).into_owned();
+    let text = stdout_of(Command::new(bin("render-node")).args(["check", "--dataset", &grid]));
     text.split("world box ")
         .nth(1)
         .unwrap()

@@ -2,7 +2,9 @@
 //! mode of the built-in scene as a snapshot, the EXR's raw values, and bad
 //! scenes refused with the field named.
 
-use sparsecast_tests::{bin, digest, mode_scene, read_exr, read_png, render_offline, Scratch};
+use sparsecast_tests::{
+    bin, digest, mode_scene, read_exr, read_png, render_offline, sgrid, Scratch,
+};
 use std::process::{Command, Output};
 
 const BLOBS: &str = include_str!("../../scenes/blobs.toml");
@@ -218,22 +220,9 @@ fn assert_renders_as_blobs(scratch: &Scratch, scene: &std::path::Path, png: &std
 fn a_scene_can_take_its_grid_from_a_file_made_by_sgrid() {
     let scratch = Scratch::new();
     let grid = scratch.path("blobs6.sgrid");
-    let built = Command::new(bin("sgrid"))
-        .args(["build", "--function", "blobs", "--level", "6", "-o"])
-        .arg(&grid)
-        .output()
-        .unwrap();
-    assert!(
-        built.status.success(),
-        "{}",
-        String::from_utf8_lossy(&built.stderr)
-    );
-    let info = Command::new(bin("sgrid"))
-        .arg("info")
-        .arg(&grid)
-        .output()
-        .unwrap();
-    let info = String::from_utf8_lossy(&info.stdout);
+    let path = grid.to_str().unwrap();
+    sgrid(&["build", "--function", "blobs", "--level", "6", "-o", path]);
+    let info = sgrid(&["info", path]);
     assert!(
         info.contains("points     1023") && info.contains("level      6"),
         "{info}"

@@ -794,7 +794,12 @@ impl Grid {
     /// The local tables of this grid, keeping everything, built with the
     /// default options for its size.
     pub fn local_tables(&self) -> LocalTables {
-        let options = LocalOptions::for_points(self.num_points());
+        self.local_tables_with(LocalOptions::for_points(self.num_points()))
+    }
+
+    /// The local tables of this grid, keeping everything, built with
+    /// `options`.
+    pub fn local_tables_with(&self, options: LocalOptions) -> LocalTables {
         match self {
             Grid::Regular(g) => g.local_tables(options),
             Grid::Adaptive(g) => g.local_tables(options),

@@ -438,10 +438,7 @@ fn brick_depth_report() {
             ..LocalOptions::for_points(grid.num_points())
         };
         let started = std::time::Instant::now();
-        let Grid::Regular(regular) = &grid else {
-            unreachable!()
-        };
-        let mut local = regular.local_tables(options);
+        let mut local = grid.local_tables_with(options);
         let built = started.elapsed().as_secs_f64();
         local.select(1.9e-4);
         let mut random = Random(17);
