@@ -105,6 +105,34 @@ impl CameraRays {
         })
     }
 
+    /// Per world axis, a lower bound on `|direction_j|` over every ray of
+    /// the image (unit directions): for a pinhole camera, the smallest
+    /// `|d_j|` of the unnormalised corner directions (0 if they differ in
+    /// sign: `d_j` is affine across the image) over their largest length
+    /// (the length is convex, so largest at a corner).
+    pub fn direction_bounds(&self) -> [f64; 3] {
+        if self.orthographic {
+            return self.forward.abs().to_array();
+        }
+        let corners = [(-1.0, -1.0), (1.0, -1.0), (-1.0, 1.0), (1.0, 1.0)]
+            .map(|(u, v)| self.forward + u * self.right + v * self.up);
+        let longest = corners.iter().map(|c| c.length()).fold(0.0, f64::max);
+        std::array::from_fn(|j| {
+            let (low, high) = corners
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), c| {
+                    (a.min(c[j]), b.max(c[j]))
+                });
+            if low > 0.0 {
+                low / longest
+            } else if high < 0.0 {
+                -high / longest
+            } else {
+                0.0
+            }
+        })
+    }
+
     /// The ray through the centre of pixel `(x, y)`.
     pub fn ray(&self, x: u32, y: u32) -> Ray {
         self.ray_at(x as f64 + 0.5, y as f64 + 0.5)

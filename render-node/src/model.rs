@@ -7,12 +7,12 @@ mod tolerance;
 
 use crate::camera::{Ray, WorldBox};
 use sparse_grid::nd::NdGrid;
-use sparse_grid::{Grid, LocalTables, LocalWalk, RaySegments, RayTables, Segment};
+use sparse_grid::{Grid, LocalTables, LocalWalk, RaySegments, RayTables, Segment, Tolerance};
 use std::sync::Arc;
 
 pub use reduction::reduce;
 
-pub use tolerance::pointwise_tolerance;
+pub use tolerance::{pointwise_tolerance, selection};
 
 pub struct Model {
     /// A regular or an adaptive grid, in any basis.
@@ -23,8 +23,9 @@ pub struct Model {
     /// The local tables the exact walk uses (`None`: the global walk over
     /// `tables`, kept to compare against).
     pub local: Option<LocalTables>,
-    /// Data units the current walk may be off the full interpolant by.
-    pub tolerance: f64,
+    /// What the current walk may leave out: a tolerance in data units, and
+    /// for X-ray frames one of their line integrals.
+    pub selection: Tolerance,
     /// Seconds it took to build the local tables.
     pub local_build_seconds: f64,
     /// A bound on `|f|` anywhere ([`Grid::magnitude_bound`]): the
@@ -60,38 +61,44 @@ impl Model {
         }
     }
 
-    /// Keeps, from now on, the subspaces that matter above `tolerance`
-    /// (data units, pointwise): per brick with local tables, else over the
-    /// whole cube.
-    pub fn set_tolerance(&mut self, tolerance: f64) {
-        if tolerance == self.tolerance {
+    /// Keeps, from now on, the subspaces `selection` needs: per brick with
+    /// local tables, else over the whole cube (where a line-integral
+    /// tolerance becomes the pointwise one that implies it).
+    pub fn select(&mut self, selection: Tolerance) {
+        if selection == self.selection {
             return;
         }
-        self.tolerance = tolerance;
+        self.selection = selection;
         match &mut self.local {
-            Some(local) => local.select(tolerance),
-            None => self.tables = self.grid.ray_tables(tolerance),
+            Some(local) => local.select_within(selection),
+            None => self.tables = self.grid.ray_tables(selection.everywhere()),
         }
     }
 
-    /// Selects what the exact walk keeps for `rendering`: the stricter of
-    /// its tolerance in data units and the pointwise tolerance its display
-    /// tolerance allows ([`pointwise_tolerance`]). Cheap when that did not
-    /// change.
+    /// Selects what the exact walk keeps for `rendering` seen through
+    /// `view`: the stricter of its tolerance in data units and what its
+    /// display tolerance allows ([`selection`]; for X-ray, a bound on the
+    /// frame's line integrals, which depends on the rays' directions).
+    /// Cheap when that did not change.
     /// Of higher-dimensional data, a new reduction is reduced first (and
     /// the tables built for its 3D grid).
-    pub fn prepare(&mut self, rendering: &protocol::Rendering) -> anyhow::Result<()> {
+    pub fn prepare(
+        &mut self,
+        rendering: &protocol::Rendering,
+        view: &protocol::View,
+    ) -> anyhow::Result<()> {
         if let Some((many, current)) = &self.many {
             let wanted = reduction::or_default(rendering.reduction.as_ref(), many.dim());
             if wanted != *current {
                 let grid = reduce(many, Some(&wanted))?;
                 *self = Self {
                     world: self.world,
-                    ..Self::reduced(many.clone(), grid, Some(wanted), self.tolerance)
+                    ..Self::reduced(many.clone(), grid, Some(wanted), self.selection)
                 };
             }
         }
-        self.set_tolerance(pointwise_tolerance(rendering, &self.world));
+        let camera = crate::camera::CameraRays::new(view).map_err(anyhow::Error::msg)?;
+        self.select(selection(rendering, &self.world, &camera));
         Ok(())
     }
 
@@ -104,16 +111,16 @@ impl Model {
         many: Arc<NdGrid>,
         grid: Grid,
         reduction: Option<protocol::Reduction>,
-        tolerance: f64,
+        selection: Tolerance,
     ) -> Self {
         let reduction = reduction::or_default(reduction.as_ref(), many.dim());
-        let tables = grid.ray_tables(tolerance);
+        let tables = grid.ray_tables(selection.everywhere());
         let magnitude = grid.magnitude_bound();
         Self {
             grid,
             tables,
             local: None,
-            tolerance,
+            selection,
             local_build_seconds: 0.0,
             magnitude,
             world: WorldBox::default(),
@@ -135,7 +142,7 @@ impl Model {
             grid,
             tables,
             local: Some(local),
-            tolerance,
+            selection: Tolerance::pointwise(tolerance),
             local_build_seconds,
             magnitude,
             world: WorldBox::default(),
@@ -147,7 +154,7 @@ impl Model {
     /// tables (to compare against them).
     pub fn use_global_walk(&mut self) {
         if self.local.take().is_some() {
-            self.tables = self.grid.ray_tables(self.tolerance);
+            self.tables = self.grid.ray_tables(self.selection.everywhere());
         }
     }
 
@@ -159,11 +166,17 @@ impl Model {
         }
     }
 
+    /// Of a selection for the line integrals of a frame, a bound on their
+    /// error along any of its rays.
+    pub fn line_error_bound(&self) -> Option<f64> {
+        self.local.as_ref()?.line_error_bound()
+    }
+
     /// What the walk keeps, in words: for reports.
     pub fn describe_walk(&self) -> String {
         match &self.local {
             Some(local) => format!(
-                "local walk: {} bricks ({:.2} B/point of bounds, {:.2} of kept sets at this tolerance{}, built in {:.2} s), {:.0} subspaces walked per brick ({:.0} present: a brick on the global selection walks some that are not), {} distinct sets, error bound {:.1e}",
+                "local walk: {} bricks ({:.2} B/point of bounds, {:.2} of kept sets at this tolerance{}, built in {:.2} s), {:.0} subspaces walked per brick ({:.0} present: a brick on the global selection walks some that are not), {} distinct sets, error bound {:.1e}{}",
                 local.bricks(),
                 local.bound_bytes() as f64 / self.grid.num_points() as f64,
                 local.kept_bytes() as f64 / self.grid.num_points() as f64,
@@ -178,7 +191,11 @@ impl Model {
                 local.mean_kept(),
                 local.mean_present(),
                 local.distinct_sets(),
-                local.error_bound()
+                local.error_bound(),
+                match local.line_error_bound() {
+                    Some(bound) => format!(" pointwise, {bound:.1e} of a line integral"),
+                    None => String::new(),
+                }
             ),
             None => format!(
                 "global walk: {} subspaces kept (error bound {:.1e})",

@@ -140,7 +140,12 @@ pub fn run(job: &Job, scene: &Scene, options: RankOptions) -> Result<()> {
                 rendering,
                 selector,
             } => {
-                rank.set_rendering(rendering)?;
+                // What the walk keeps is selected per frame (`Model::prepare`
+                // in `render_frame`, cheap when nothing changed): it depends
+                // on the tolerances, on the shading under a display
+                // tolerance, on a reduction and, for X-ray, on the rays'
+                // directions.
+                rank.rendering = rendering;
                 (epoch, view, selector)
             }
             Command::Shutdown => {
@@ -162,27 +167,6 @@ pub fn run(job: &Job, scene: &Scene, options: RankOptions) -> Result<()> {
 }
 
 impl RenderRank<'_> {
-    /// Renders with `rendering` from now on; a new tolerance, in data
-    /// units or on the display, re-selects the subspaces the exact walk
-    /// keeps (the grid itself stays). A display tolerance means a data
-    /// tolerance only through the shading that maps values to the display,
-    /// so a new shading under a display tolerance re-selects them too. A
-    /// new reduction of higher-dimensional data rebuilds the 3D grid.
-    fn set_rendering(&mut self, rendering: Rendering) -> Result<()> {
-        let tolerance_changed = rendering.tolerance != self.rendering.tolerance
-            || rendering.display_tolerance != self.rendering.display_tolerance;
-        let display_mapping_changed =
-            rendering.display_tolerance != 0.0 && rendering.shading != self.rendering.shading;
-        if tolerance_changed
-            || display_mapping_changed
-            || rendering.reduction != self.rendering.reduction
-        {
-            self.model.prepare(&rendering)?;
-        }
-        self.rendering = rendering;
-        Ok(())
-    }
-
     fn wait_for_command(&mut self) -> Result<Command> {
         let mut interrupted_at = None;
         loop {
@@ -205,6 +189,7 @@ impl RenderRank<'_> {
         // The relay validates views before it sends them; a failure here is
         // a bug, reported loudly rather than rendered as garbage.
         let camera = CameraRays::new(view).map_err(anyhow::Error::msg)?;
+        self.model.prepare(&self.rendering, view)?;
         if (self.order.width, self.order.height) != (view.width, view.height) {
             self.order = PixelOrder::new(view.width, view.height);
         }

@@ -15,7 +15,7 @@ use anyhow::{anyhow, Context, Result};
 use file::SceneFile;
 use protocol::{Camera, View};
 use sparse_grid::nd::NdGrid;
-use sparse_grid::{Basis, Grid, RegularGrid};
+use sparse_grid::{Basis, Grid, RegularGrid, Tolerance};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -269,10 +269,16 @@ impl Scene {
         let data = self.build_data()?;
         let mut model = match data.many {
             None => Model::new(data.grid, self.tolerance),
-            Some(many) => Model::reduced(many, data.grid, self.reduction.clone(), self.tolerance),
+            Some(many) => Model::reduced(
+                many,
+                data.grid,
+                self.reduction.clone(),
+                Tolerance::pointwise(self.tolerance),
+            ),
         };
-        model.prepare(&self.rendering())?;
+        // Before `prepare`: the display tolerance's chord is the world box's.
         model.world = self.world_box;
+        model.prepare(&self.rendering(), &self.view)?;
         Ok(model)
     }
 

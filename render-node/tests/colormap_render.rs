@@ -173,7 +173,7 @@ fn half_a_step_keeps_every_colour_mapped_pixel_within_1_of_the_exact_render() {
             let mut model = scene.build_model().unwrap();
             let exact = render_frame(&model, &scene.shading, &scene.view, threads).unwrap();
             scene.display_tolerance = 0.5;
-            model.prepare(&scene.rendering()).unwrap();
+            model.prepare(&scene.rendering(), &scene.view).unwrap();
             let within = render_frame(&model, &scene.shading, &scene.view, threads).unwrap();
             let off = exact
                 .rgba

@@ -48,7 +48,7 @@ fn half_a_step_keeps_every_8_bit_pixel_within_1_of_the_exact_render() {
             let mut model = scene.build_model().unwrap();
             let exact = render_frame(&model, &scene.shading, &scene.view, threads).unwrap();
             scene.display_tolerance = 0.5;
-            model.prepare(&scene.rendering()).unwrap();
+            model.prepare(&scene.rendering(), &scene.view).unwrap();
             let within = render_frame(&model, &scene.shading, &scene.view, threads).unwrap();
             let mut differ = 0;
             for (p, (a, b)) in exact.rgba.chunks(4).zip(within.rgba.chunks(4)).enumerate() {

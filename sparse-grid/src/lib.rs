@@ -46,6 +46,7 @@ pub use basis::Basis;
 pub use error::GridError;
 pub use grid::Grid;
 pub use ray::{
-    Crossing, LevelCrossings, LocalOptions, LocalTables, LocalWalk, RaySegments, RayTables, Segment,
+    Crossing, LevelCrossings, LineTolerance, LocalOptions, LocalTables, LocalWalk, RaySegments,
+    RayTables, Segment, Tolerance,
 };
 pub use regular::{GridPoint, RegularGrid, Subspace, DIM, MAX_LEVEL};

@@ -32,7 +32,10 @@ use crate::AdaptiveGrid;
 mod level_set;
 mod local;
 pub use level_set::{Crossing, LevelCrossings};
-pub use local::{LocalOptions, LocalTables, LocalWalk, DEFAULT_MIN_DEPTH};
+pub use local::{
+    LineTolerance, LocalOptions, LocalTables, LocalWalk, Tolerance, ADDITIVE_SHARE,
+    DEFAULT_MIN_DEPTH,
+};
 
 /// Crossings between two full recomputations of the current cubic.
 pub const REFRESH_CROSSINGS: u32 = 128;
@@ -411,6 +414,8 @@ pub struct RaySegments<'g> {
     old: [(usize, f64); SLOTS],
     since_refresh: u32,
     work: u64,
+    /// Of `work`, the terms computed by refreshes.
+    refreshed: u64,
     done: bool,
 }
 
@@ -486,6 +491,7 @@ impl<'g> RaySegments<'g> {
             old: [(0, 0.0); SLOTS],
             since_refresh: 0,
             work: 0,
+            refreshed: 0,
             // Also done for NaN bounds.
             done: leave.partial_cmp(&enter) != Some(std::cmp::Ordering::Greater),
         };
@@ -504,6 +510,12 @@ impl RaySegments<'_> {
     /// subspace, crossings the changed ones): the walk's deterministic cost.
     pub fn work(&self) -> u64 {
         self.work
+    }
+
+    /// Of [`RaySegments::work`], the terms computed by full recomputations
+    /// (at the start and every [`REFRESH_CROSSINGS`]).
+    pub fn refreshed(&self) -> u64 {
+        self.refreshed
     }
 
     /// The finest level resolved along `j`.
@@ -636,6 +648,7 @@ impl RaySegments<'_> {
         self.cubic = cubic;
         self.since_refresh = 0;
         self.work += self.kept.all.len() as u64;
+        self.refreshed += self.kept.all.len() as u64;
     }
 
     /// Moves the cubic's origin forward by `delta` (a Taylor shift).

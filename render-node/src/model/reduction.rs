@@ -58,7 +58,7 @@ mod tests {
         let points = [[0.5, 0.75, 0.4], [0.1, 0.2, 0.3], [0.5, 0.5, 0.5]];
         let before: Vec<f64> = points.iter().map(|&x| model.grid.evaluate(x)).collect();
         // The same reduction again: nothing rebuilt.
-        model.prepare(&scene.rendering()).unwrap();
+        model.prepare(&scene.rendering(), &scene.view).unwrap();
         assert!(std::ptr::eq(
             model.many.as_ref().unwrap().0.as_ref(),
             many.as_ref()
@@ -72,7 +72,7 @@ mod tests {
             reduction: Some(later.clone()),
             ..scene.rendering()
         };
-        model.prepare(&rendering).unwrap();
+        model.prepare(&rendering, &scene.view).unwrap();
         let direct = super::reduce(&many, Some(&later)).unwrap();
         let fresh = Scene {
             reduction: Some(later),
@@ -90,10 +90,13 @@ mod tests {
             .any(|(&x, &v)| model.grid.evaluate(x) != v));
         // Absent: the first three axes, the others at 0.5.
         model
-            .prepare(&protocol::Rendering {
-                reduction: None,
-                ..rendering
-            })
+            .prepare(
+                &protocol::Rendering {
+                    reduction: None,
+                    ..rendering
+                },
+                &scene.view,
+            )
             .unwrap();
         let default = serde_json::from_str(r#"["x","y","z",0.5,0.5]"#).unwrap();
         let direct = super::reduce(&many, Some(&default)).unwrap();

@@ -22,13 +22,69 @@
 //! - Iso-surfaces: a hit moves by `t / |f'|`, unbounded at a grazing hit,
 //!   so the display tolerance does not apply (only the data-units one).
 //!
+//! X-ray asks less than a pointwise `t`: only the integral must stay within
+//! `E = D / 255 / (S k)`. With local tables the walk takes that as a
+//! line-integral tolerance ([`sparse_grid::LineTolerance`]: a dropped fine
+//! subspace's hats average at most about a half, a third or a quarter along
+//! a ray that crosses their planes, at the directions' speeds), so each
+//! frame's selection depends on its rays' directions; they are rounded
+//! down to quarter octaves, so that a camera moving a little keeps its
+//! selection.
+//!
 //! So a display tolerance of `D` steps gives `t = D / 255 / that factor`.
 //! Half a step keeps every 8-bit pixel within 1 of the exact render. The
 //! float (EXR) output is not what the display tolerance is about: its
 //! values are within `t` (MIP) or `t chord` (X-ray) of the exact ones.
 
-use crate::camera::WorldBox;
-use protocol::rendering::{ControlPoint, Mode, Rendering};
+use crate::camera::{CameraRays, WorldBox};
+use protocol::rendering::{ControlPoint, Method, Mode, Rendering};
+use sparse_grid::{LineTolerance, Tolerance};
+
+/// What the walk may leave out for `rendering` through `camera`: for an
+/// exact X-ray under a display tolerance, the line-integral tolerance it
+/// allows (and the data-units tolerance pointwise, if set); otherwise
+/// [`pointwise_tolerance`].
+pub fn selection(rendering: &Rendering, world: &WorldBox, camera: &CameraRays) -> Tolerance {
+    let shading = &rendering.shading;
+    let integral = rendering.display_tolerance
+        / 255.0
+        / (shading.colormap.steepest_slope() * shading.exposure);
+    let line_integral = shading.mode == Mode::Xray
+        && shading.method == Method::Exact
+        && integral > 0.0
+        && integral.is_finite();
+    if !line_integral {
+        return Tolerance::pointwise(pointwise_tolerance(rendering, world));
+    }
+    let size = world.size();
+    let speed = camera.direction_bounds();
+    Tolerance {
+        pointwise: match rendering.tolerance > 0.0 {
+            true => rendering.tolerance,
+            false => f64::INFINITY,
+        },
+        line: Some(LineTolerance {
+            integral,
+            chord: world_diagonal(world),
+            speed: std::array::from_fn(|j| quarter_octave_below(speed[j] / size[j])),
+        }),
+    }
+}
+
+/// The largest `2^(k/4)` at most `x` (0 for 0).
+fn quarter_octave_below(x: f64) -> f64 {
+    if x > 0.0 && x.is_finite() {
+        let k = (4.0 * x.log2()).floor();
+        let mut q = (k / 4.0).exp2();
+        // log2 may round up.
+        while q > x {
+            q /= 2f64.powf(0.25);
+        }
+        q
+    } else {
+        0.0
+    }
+}
 
 /// The pointwise tolerance (data units) the walk may use for `rendering`:
 /// the stricter of its `tolerance` and what its `display_tolerance`

@@ -32,6 +32,10 @@
 //! is recomputed from scratch (the same local coordinates and refresh as
 //! the global walk), which costs one term per kept subspace.
 
+mod select;
+
+pub use select::{LineTolerance, Tolerance, ADDITIVE_SHARE};
+
 use super::{terms_of, DenseSurpluses, Kept, RaySegments, Segment, Surpluses, Term};
 use crate::basis::Basis;
 use crate::{AdaptiveGrid, Grid, GridPoint, RegularGrid, Subspace, DIM, MAX_LEVEL};
@@ -155,12 +159,17 @@ pub struct LocalTables {
     ranges: Vec<[f64; 2]>,
     /// Decoding of entry codes: the largest bound of any point.
     scale: f64,
-    /// Per brick, its kept set (index into `kept`) and the sum of the
-    /// bounds it leaves out, for the current tolerance.
+    /// Per brick, its kept set (index into `kept`) and what the bounds it
+    /// leaves out use of the current tolerance's budgets (pointwise, per
+    /// unit of chord, per brick crossed: [`select`]).
     brick_kept: Vec<u32>,
-    brick_bound: Vec<f64>,
+    brick_bound: Vec<[f64; 3]>,
     kept: Vec<Kept>,
-    tolerance: f64,
+    tolerance: Option<Tolerance>,
+    basis: Basis,
+    /// The most bricks a line can cross: one more than the tree's distinct
+    /// split planes.
+    crossings: usize,
     /// Of an adaptive grid: dense copies of its fuller subspaces.
     dense: DenseSurpluses,
 }
@@ -380,6 +389,11 @@ impl LocalTables {
             candidates,
         };
         let (nodes, bricks) = grow(&mut builder, options);
+        let split_planes = (nodes.iter())
+            .filter(|n| n.dim != LEAF)
+            .map(|n| (n.dim, n.mid.to_bits()))
+            .collect::<std::collections::HashSet<_>>()
+            .len();
         let mut entries = BrickEntries::default();
         let mut lists = HashMap::new();
         let mut brick_entries = Vec::new();
@@ -439,114 +453,13 @@ impl LocalTables {
             brick_kept: Vec::new(),
             brick_bound: Vec::new(),
             kept: Vec::new(),
-            tolerance: f64::NAN,
+            tolerance: None,
+            basis,
+            crossings: 1 + split_planes,
             dense: DenseSurpluses::default(),
         };
         tables.select(0.0);
         tables
-    }
-
-    /// Keeps, per brick, every subspace except those with the smallest
-    /// local bounds whose sum stays within `tolerance` (data units; 0 keeps
-    /// every subspace that has a nonzero surplus meeting the brick).
-    ///
-    /// A brick that would save less than a refresh costs walks instead what
-    /// the whole cube must keep (the global walk's selection, valid in every
-    /// brick): runs of such bricks are walked without a refresh.
-    pub fn select(&mut self, tolerance: f64) {
-        let tolerance = tolerance.max(0.0);
-        if tolerance == self.tolerance {
-            return;
-        }
-        let own: Vec<Vec<u16>> = (0..self.bricks())
-            .map(|b| self.own_set(b, tolerance))
-            .collect();
-        let common = self.global_set(tolerance);
-        let common_cost = WalkCost::of(&self.terms, &common);
-        let mut sets: HashMap<Vec<u16>, u32> = HashMap::new();
-        sets.insert(common.clone(), 0);
-        let mut distinct = vec![common];
-        self.brick_kept.clear();
-        self.brick_bound.clear();
-        for (b, kept) in own.into_iter().enumerate() {
-            let level = self.levels[b];
-            let own_cost =
-                WalkCost::of(&self.terms, &kept).per_ray(level) + REFRESH_COST * kept.len() as f64;
-            let set = if own_cost < common_cost.per_ray(level) {
-                let next = distinct.len() as u32;
-                *sets.entry(kept).or_insert_with_key(|kept| {
-                    distinct.push(kept.clone());
-                    next
-                })
-            } else {
-                0
-            };
-            let kept = &distinct[set as usize];
-            let dropped: f64 = (self.entries.of(b))
-                .filter(|e| kept.binary_search(&e.term).is_err())
-                .map(|e| decode(e.code, self.scale))
-                .sum();
-            self.brick_kept.push(set);
-            self.brick_bound.push(dropped);
-        }
-        self.kept = (distinct.into_iter())
-            .map(|kept| Kept::new(&self.terms, kept))
-            .collect();
-        self.tolerance = tolerance;
-    }
-
-    /// What the whole cube must keep within `tolerance`, by term: every
-    /// term present somewhere, less those with the smallest largest local
-    /// bounds whose sum stays within it (valid in every brick, since a
-    /// brick's local bound is at most the largest).
-    fn global_set(&self, tolerance: f64) -> Vec<u16> {
-        let mut largest = vec![0.0f64; self.terms.len()];
-        for e in (0..self.bricks()).flat_map(|b| self.entries.of(b)) {
-            let bound = &mut largest[e.term as usize];
-            *bound = bound.max(decode(e.code, self.scale));
-        }
-        let mut by_size: Vec<u16> = (0..self.terms.len() as u16)
-            .filter(|&t| largest[t as usize] > 0.0)
-            .collect();
-        by_size.sort_by(|&a, &b| largest[a as usize].total_cmp(&largest[b as usize]));
-        let mut dropped = 0.0;
-        let mut first_kept = 0;
-        for &t in &by_size {
-            if dropped + largest[t as usize] > tolerance {
-                break;
-            }
-            dropped += largest[t as usize];
-            first_kept += 1;
-        }
-        let mut kept = by_size.split_off(first_kept);
-        kept.sort_unstable();
-        kept
-    }
-
-    /// What brick `b` must keep within `tolerance`, by term.
-    fn own_set(&self, b: usize, tolerance: f64) -> Vec<u16> {
-        let mut by_size: Vec<(f64, u16)> = (self.entries.of(b))
-            .map(|e| (decode(e.code, self.scale), e.term))
-            .collect();
-        by_size.sort_by(|a, b| a.0.total_cmp(&b.0));
-        let mut dropped = 0.0;
-        let mut first_kept = 0;
-        for &(bound, _) in &by_size {
-            if dropped + bound > tolerance {
-                break;
-            }
-            dropped += bound;
-            first_kept += 1;
-        }
-        let mut kept: Vec<u16> = by_size[first_kept..].iter().map(|&(_, t)| t).collect();
-        kept.sort_unstable();
-        kept
-    }
-
-    /// Bound on `|f - f_kept|` anywhere: the largest sum of left-out local
-    /// bounds of any brick.
-    pub fn error_bound(&self) -> f64 {
-        self.brick_bound.iter().copied().fold(0.0, f64::max)
     }
 
     /// The brick that holds `x` (on a face between bricks, the upper one)
@@ -557,7 +470,7 @@ impl LocalTables {
         while node.dim != LEAF {
             node = self.nodes[(node.next + (x[node.dim as usize] >= node.mid) as u32) as usize];
         }
-        self.brick_bound[node.next as usize]
+        self.brick_bound[node.next as usize][0]
     }
 
     /// Bounds on the values of the full interpolant in brick `b`: the
@@ -869,8 +782,9 @@ pub struct LocalWalk<'g> {
     /// Bricks whose value range this says nothing can be seen in are not
     /// walked.
     skip: Option<&'g dyn Fn(f64, f64) -> bool>,
-    /// Work of the runs walked to the end.
+    /// Work of the runs walked to the end, and of it their refreshes'.
     work: u64,
+    refreshed: u64,
     runs: u32,
 }
 
@@ -896,6 +810,7 @@ impl<'g> LocalWalk<'g> {
             segments: None,
             skip: None,
             work: 0,
+            refreshed: 0,
             runs: 0,
         };
         // Also nothing for NaN bounds.
@@ -909,6 +824,12 @@ impl<'g> LocalWalk<'g> {
     /// Subspace terms computed so far, as [`RaySegments::work`].
     pub fn work(&self) -> u64 {
         self.work + self.segments.as_ref().map_or(0, RaySegments::work)
+    }
+
+    /// Of [`LocalWalk::work`], the terms computed by refreshes (one per
+    /// kept subspace where a run starts, and periodically).
+    pub fn refreshed(&self) -> u64 {
+        self.refreshed + self.segments.as_ref().map_or(0, RaySegments::refreshed)
     }
 
     /// Skips, from now on, every brick whose value range `[low, high]`
@@ -1000,6 +921,7 @@ impl Iterator for LocalWalk<'_> {
                     return Some(segment);
                 }
                 self.work += segments.work();
+                self.refreshed += segments.refreshed();
                 self.segments = None;
             }
             let (set, a, b) = match self.next_run()? {

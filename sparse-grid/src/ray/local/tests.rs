@@ -294,6 +294,97 @@ fn a_tolerance_stays_within_the_local_bound_of_every_brick() {
     }
 }
 
+/// With a line-integral tolerance (X-ray), every ray's integral through the
+/// local walk is within [`LocalTables::line_error_bound`] of the full
+/// interpolant's (the global walk over every subspace), for every case above:
+/// on random rays in a cone of directions (the frame's speeds are their
+/// smallest `|d_j|`) and on axis-aligned rays (speeds 0 across), some in grid
+/// planes. The bound is at most the tolerance; the ratio bound / largest
+/// error is printed.
+#[test]
+fn a_line_integral_tolerance_bounds_the_integral_of_every_ray() {
+    let unit = |d: [f64; 3]| {
+        let length = d.iter().map(|c| c * c).sum::<f64>().sqrt();
+        d.map(|c| c / length)
+    };
+    let mut random = Random(23);
+    let axis = unit([0.6, -0.35, 0.72]);
+    let cone: Vec<([f64; 3], [f64; 3])> = (0..1000)
+        .map(|_| {
+            let d = unit(std::array::from_fn(|j| {
+                axis[j] + 0.4 * (random.next() - 0.5)
+            }));
+            let p = random.point();
+            (std::array::from_fn(|j| p[j] - 2.0 * d[j]), d)
+        })
+        .collect();
+    let along_x: Vec<([f64; 3], [f64; 3])> = (0..300)
+        .map(|k| {
+            // Every third ray in a dyadic plane of level 6 along y or z.
+            let mut o = [-0.5, random.next(), random.next()];
+            if k % 3 == 0 {
+                o[1 + k % 2] = (random.next() * 64.0).floor() / 64.0;
+            }
+            (o, [1.0, 0.0, 0.0])
+        })
+        .collect();
+    for (name, grid, range) in cases() {
+        let all = grid.ray_tables(0.0);
+        let mut local = grid.local_tables();
+        for rays in [&cone, &along_x] {
+            let speed = std::array::from_fn(|j| {
+                (rays.iter())
+                    .map(|(_, d)| d[j].abs())
+                    .fold(f64::INFINITY, f64::min)
+            });
+            for fraction in [1e-3, 1e-2] {
+                let integral = fraction * range;
+                local.select_within(Tolerance {
+                    pointwise: f64::INFINITY,
+                    line: Some(LineTolerance {
+                        integral,
+                        chord: 3f64.sqrt(),
+                        speed,
+                    }),
+                });
+                let bound = local.line_error_bound().expect("a line tolerance");
+                assert!(
+                    bound <= integral * (1.0 + 1e-12),
+                    "{name}: {bound} > {integral}"
+                );
+                let mut largest = 0.0f64;
+                for &(o, d) in rays {
+                    let Some((enter, leave)) = clip(o, d) else {
+                        continue;
+                    };
+                    let exact: f64 = (grid.ray_segments_with(&all, o, d, enter, leave))
+                        .map(|g| g.integral())
+                        .sum();
+                    let mine: f64 = (grid.local_walk(&local, o, d, enter, leave))
+                        .map(|g| g.integral())
+                        .sum();
+                    let error = (mine - exact).abs();
+                    assert!(
+                        error <= bound + 1e-12 * range,
+                        "{name}, {fraction:e} of the range, ray {o:?} {d:?}: {error} > {bound}"
+                    );
+                    largest = largest.max(error);
+                }
+                let ratio = match largest > 1e-12 * range {
+                    true => format!("bound / largest error {:.1}", bound / largest),
+                    false => format!("largest error {largest:.1e}: rounding"),
+                };
+                eprintln!(
+                    "{name}, speeds {speed:.2?}, line tolerance {fraction:e} of the range: \
+                     kept {:.0} of {:.0} per brick, {ratio}",
+                    local.mean_kept(),
+                    local.mean_present(),
+                );
+            }
+        }
+    }
+}
+
 /// Where an adaptive grid has no point, its fine subspaces cost nothing:
 /// `genz_discontinuous` refined to level 20 (31 k points) walks no more
 /// terms per ray than 3x the regular level-10 grid (115 k points), on the
@@ -442,7 +533,7 @@ fn brick_depth_report() {
         let built = started.elapsed().as_secs_f64();
         local.select(1.9e-4);
         let mut random = Random(17);
-        let (mut work, mut seconds) = ([0u64; 2], [0.0f64; 2]);
+        let (mut work, mut seconds, mut refreshed) = ([0u64; 2], [0.0f64; 2], 0);
         for _ in 0..RAYS {
             let (o, d) = random_ray(&mut random);
             let Some((enter, leave)) = clip(o, d) else {
@@ -452,6 +543,7 @@ fn brick_depth_report() {
             let mut walk = grid.local_walk(&local, o, d, enter, leave);
             walk.by_ref().for_each(drop);
             work[0] += walk.work();
+            refreshed += walk.refreshed();
             seconds[0] += started.elapsed().as_secs_f64();
             let started = std::time::Instant::now();
             let mut walk = grid.ray_segments_with(&exact, o, d, enter, leave);
@@ -463,7 +555,8 @@ fn brick_depth_report() {
         eprintln!(
             "start {0}³ bricks: {1} bricks, {2:.2} B/point (and {3:.2} kept at this tolerance), \
              built in {built:.2} s, {4:.0} terms per ray at 1.9e-4 against {5:.0} exact global \
-             ({6:.2}x fewer); walk time {7:.1} ms against {8:.1} ms exact global ({9:.2}x)",
+             ({6:.2}x fewer; {10:.0} % of them in refreshes); walk time {7:.1} ms against {8:.1} ms \
+             exact global ({9:.2}x)",
             1 << min_depth,
             local.bricks(),
             per_point(local.bound_bytes()),
@@ -474,6 +567,7 @@ fn brick_depth_report() {
             seconds[0] * 1e3,
             seconds[1] * 1e3,
             seconds[1] / seconds[0],
+            100.0 * refreshed as f64 / work[0] as f64,
         );
     }
 }
