@@ -13,7 +13,8 @@
 use crate::basis::{slot_bits, slot_of, Basis, Factor, SLOTS};
 use crate::regular::{GridPoint, RegularGrid, Subspace, DIM};
 use crate::GridError;
-use std::collections::HashMap;
+/// A hash map keyed by grid data read from files: aHash, randomly seeded.
+type HashMap<K, V> = std::collections::HashMap<K, V, ahash::RandomState>;
 
 /// One subspace present in an adaptive grid and where its points are.
 #[derive(Clone, Debug)]
@@ -57,9 +58,9 @@ impl AdaptiveGrid {
             basis,
             points: Vec::new(),
             coefficients: Vec::new(),
-            position: HashMap::new(),
+            position: HashMap::default(),
             subspaces: Vec::new(),
-            subspace_of_slot: HashMap::new(),
+            subspace_of_slot: HashMap::default(),
             finest: 0,
         }
     }
@@ -152,7 +153,7 @@ impl AdaptiveGrid {
             self.subspaces.push(Present {
                 slot,
                 shifts: [0, b0, b0 + b1],
-                positions: HashMap::new(),
+                positions: HashMap::default(),
             });
             self.subspaces.len() - 1
         });
