@@ -767,4 +767,28 @@ mod tests {
         );
         assert!(modlinear.description().contains("modlinear basis"));
     }
+
+    /// The first frame's selection sees the scene's world box: an X-ray
+    /// integral over a box 4 units a side has a chord of 4 sqrt 3, so the
+    /// line tolerance's chord is that (not the unit cube's) and the
+    /// directions' speeds are per grid unit (a quarter of the world's).
+    #[test]
+    fn the_first_selection_uses_the_scenes_world_box() {
+        let text = "function = \"blobs\"\nlevel = 5\n[view]\nwidth = 32\nheight = 32\n\
+                    [world_box]\nmin = [0.0, 0.0, 0.0]\nmax = [4.0, 4.0, 4.0]\n";
+        let scene = Scene::from_bytes(text.as_bytes()).unwrap();
+        let model = scene.build_model().unwrap();
+        let line = model
+            .selection
+            .line
+            .expect("X-ray under a display tolerance");
+        assert!((line.chord - 4.0 * 3f64.sqrt()).abs() < 1e-12, "{line:?}");
+        let camera = crate::camera::CameraRays::new(&scene.view).unwrap();
+        for (speed, world) in line.speed.iter().zip(camera.direction_bounds()) {
+            // Rounded down to a quarter octave; 0 stays 0.
+            assert!(
+                *speed <= world / 4.0 && *speed >= world / 4.0 / 2f64.powf(0.25) * (1.0 - 1e-12)
+            );
+        }
+    }
 }
