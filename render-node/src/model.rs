@@ -12,7 +12,7 @@ use std::sync::Arc;
 
 pub use reduction::reduce;
 
-pub use tolerance::{pointwise_tolerance, selection};
+use tolerance::selection;
 
 pub struct Model {
     /// A regular or an adaptive grid, in any basis.
@@ -164,12 +164,6 @@ impl Model {
             Some(local) => local.error_bound(),
             None => self.tables.error_bound(),
         }
-    }
-
-    /// Of a selection for the line integrals of a frame, a bound on their
-    /// error along any of its rays.
-    pub fn line_error_bound(&self) -> Option<f64> {
-        self.local.as_ref()?.line_error_bound()
     }
 
     /// What the walk keeps, in words: for reports.

@@ -34,7 +34,8 @@
 //! So a display tolerance of `D` steps gives `t = D / 255 / that factor`.
 //! Half a step keeps every 8-bit pixel within 1 of the exact render. The
 //! float (EXR) output is not what the display tolerance is about: its
-//! values are within `t` (MIP) or `t chord` (X-ray) of the exact ones.
+//! values are within `t` (MIP) or `E` (X-ray; `t chord` on the global
+//! walk) of the exact ones.
 
 use crate::camera::{CameraRays, WorldBox};
 use protocol::rendering::{ControlPoint, Method, Mode, Rendering};

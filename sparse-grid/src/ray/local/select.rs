@@ -37,7 +37,7 @@ use super::{decode, LocalTables, WalkCost, REFRESH_COST};
 use crate::basis::{slot_level, Basis};
 use crate::ray::{Kept, Term};
 use crate::DIM;
-use std::collections::{HashMap, HashSet};
+use std::collections::HashMap;
 
 /// The share of a line-integral tolerance that goes to the per-brick
 /// constants `e` (the rest goes to the part that grows with the chord).
@@ -251,9 +251,9 @@ impl LocalTables {
             } else {
                 0
             };
-            let kept: HashSet<u16> = distinct[set as usize].iter().copied().collect();
+            let kept = &distinct[set as usize];
             let mut dropped = [0.0; 3];
-            for e in self.entries.of(b).filter(|e| !kept.contains(&e.term)) {
+            for e in (self.entries.of(b)).filter(|e| kept.binary_search(&e.term).is_err()) {
                 let used = budget.used(e.term, decode(e.code, self.scale));
                 dropped = std::array::from_fn(|i| dropped[i] + used[i]);
             }
