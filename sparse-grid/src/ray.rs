@@ -412,6 +412,10 @@ pub struct RaySegments<'g> {
     speed: [[f64; SLOTS]; DIM],
     /// At a crossing, the index and slope each changed slot had before it.
     old: [(usize, f64); SLOTS],
+    /// Per term, the surplus of its current basis function (set by the
+    /// refresh, kept by the crossings): a crossing that bends a hat needs
+    /// no look-up, one that moves to the next function needs one, not two.
+    alphas: Vec<f64>,
     since_refresh: u32,
     work: u64,
     /// Of `work`, the terms computed by refreshes.
@@ -464,6 +468,29 @@ impl<'g> RaySegments<'g> {
         direction: [f64; DIM],
         [enter, leave]: [f64; 2],
     ) -> Self {
+        Self::with_scratch(
+            basis,
+            surpluses,
+            (terms, kept),
+            origin,
+            direction,
+            [enter, leave],
+            Vec::new(),
+        )
+    }
+
+    /// As [`RaySegments::new`], reusing `alphas` ([`RaySegments::into_scratch`]
+    /// of an earlier walk) for its per-term surpluses.
+    pub(crate) fn with_scratch(
+        basis: Basis,
+        surpluses: Surpluses<'g>,
+        (terms, kept): (&'g [Term], &'g Kept),
+        origin: [f64; DIM],
+        direction: [f64; DIM],
+        [enter, leave]: [f64; 2],
+        mut alphas: Vec<f64>,
+    ) -> Self {
+        alphas.resize(terms.len(), 0.0);
         let based: [f64; DIM] = std::array::from_fn(|j| origin[j] + enter * direction[j]);
         let mut walk = RaySegments {
             basis,
@@ -489,6 +516,7 @@ impl<'g> RaySegments<'g> {
                 std::array::from_fn(|l| (1u64 << l.min(63)) as f64 * direction[j])
             }),
             old: [(0, 0.0); SLOTS],
+            alphas,
             since_refresh: 0,
             work: 0,
             refreshed: 0,
@@ -502,6 +530,11 @@ impl<'g> RaySegments<'g> {
             walk.refresh();
         }
         walk
+    }
+
+    /// The walk's scratch memory, for [`RaySegments::with_scratch`].
+    pub(crate) fn into_scratch(self) -> Vec<f64> {
+        self.alphas
     }
 }
 
@@ -640,6 +673,7 @@ impl RaySegments<'_> {
                 std::array::from_fn(|j| self.pieces[j][term.slot[j] as usize].at(self.start));
             let q = quadratic(a, b);
             let alpha = surplus(term, self.indices(term));
+            self.alphas[t as usize] = alpha;
             cubic[0] += alpha * q[0] * c.value;
             cubic[1] += alpha * (q[0] * c.slope + q[1] * c.value);
             cubic[2] += alpha * (q[1] * c.slope + q[2] * c.value);
@@ -726,16 +760,16 @@ impl RaySegments<'_> {
             // subspace's term changes by (new slope x new surplus - old
             // slope x old surplus) u times the other two factors.
             let slot = term.slot[j] as usize;
-            let mut index = self.indices(term);
-            let alpha = surplus(term, index);
             let (old_index, old_slope) = self.old[slot];
-            let slope = self.pieces[j][slot].slope;
-            let weight = if old_index == index[j] {
+            let piece = &self.pieces[j][slot];
+            let old_alpha = self.alphas[t as usize];
+            let weight = if old_index == piece.index {
                 // Its grid point: the same function bends (hats) or not.
-                (slope - old_slope) * alpha
+                (piece.slope - old_slope) * old_alpha
             } else {
-                index[j] = old_index;
-                slope * alpha - old_slope * surplus(term, index)
+                let alpha = surplus(term, self.indices(term));
+                self.alphas[t as usize] = alpha;
+                piece.slope * alpha - old_slope * old_alpha
             };
             let q = quadratic(
                 self.pieces[i1][term.slot[i1] as usize].at(s),

@@ -13,6 +13,7 @@ use super::composite::Compositor;
 use super::{transfer, Method, Samples, Shading, Traced};
 use crate::camera::Ray;
 use crate::model::Model;
+use sparse_grid::Segment;
 
 pub fn trace(shading: &Shading, model: &Model, ray: &Ray, enter: f64, leave: f64) -> Traced {
     let samples = Samples::new(enter, leave, shading.step);
@@ -40,6 +41,10 @@ pub fn trace(shading: &Shading, model: &Model, ray: &Ray, enter: f64, leave: f64
             // density adds nothing, as a segment of them would not.
             let invisible = |low, high| transfer::max_density(&shading.transfer, low, high) == 0.0;
             let mut walk = model.walk_skipping(ray, enter, leave, &invisible);
+            let transparent = |segment: &Segment| {
+                let (low, high) = segment.range();
+                transfer::max_density(&shading.transfer, low, high) == 0.0
+            };
             let (mut k, mut evaluated) = (0, 0);
             for segment in walk.by_ref() {
                 // This segment's samples; the last segment takes any that
@@ -49,8 +54,7 @@ pub fn trace(shading: &Shading, model: &Model, ray: &Ray, enter: f64, leave: f64
                 while k < samples.count && (samples.at(k) < end || segment_is_last(end, leave)) {
                     k += 1;
                 }
-                let (low, high) = segment.range();
-                if k == first || transfer::max_density(&shading.transfer, low, high) == 0.0 {
+                if k == first || (k - first > FEW_SAMPLES && transparent(&segment)) {
                     continue;
                 }
                 for j in first..k {
@@ -76,6 +80,13 @@ pub fn trace(shading: &Shading, model: &Model, ray: &Ray, enter: f64, leave: f64
         cost,
     }
 }
+
+/// Segments with at most this many samples are not tested for
+/// transparency first: the test (the cubic's range, the transfer
+/// function's largest density over it) costs about what sampling them
+/// does, and a sample of zero density adds nothing either way. Most
+/// segments of a fine grid hold no sample or one.
+const FEW_SAMPLES: u64 = 2;
 
 /// The walk's last segment runs to the exit (up to rounding).
 fn segment_is_last(end: f64, leave: f64) -> bool {

@@ -779,6 +779,8 @@ pub struct LocalWalk<'g> {
     /// extending the run.
     pending: Option<(u32, f64, f64)>,
     segments: Option<RaySegments<'g>>,
+    /// The last run's scratch memory, for the next.
+    scratch: Option<Vec<f64>>,
     /// Bricks whose value range this says nothing can be seen in are not
     /// walked.
     skip: Option<&'g dyn Fn(f64, f64) -> bool>,
@@ -808,6 +810,7 @@ impl<'g> LocalWalk<'g> {
             depth: 0,
             pending: None,
             segments: None,
+            scratch: None,
             skip: None,
             work: 0,
             refreshed: 0,
@@ -922,7 +925,7 @@ impl Iterator for LocalWalk<'_> {
                 }
                 self.work += segments.work();
                 self.refreshed += segments.refreshed();
-                self.segments = None;
+                self.scratch = self.segments.take().map(RaySegments::into_scratch);
             }
             let (set, a, b) = match self.next_run()? {
                 Run::Walk { set, a, b } => (set, a, b),
@@ -940,13 +943,14 @@ impl Iterator for LocalWalk<'_> {
             }
             self.runs += 1;
             let tables = self.tables;
-            self.segments = Some(RaySegments::new(
+            self.segments = Some(RaySegments::with_scratch(
                 self.basis,
                 self.surpluses,
                 (&tables.terms, &tables.kept[set as usize]),
                 self.origin,
                 self.direction,
                 [a, b],
+                self.scratch.take().unwrap_or_default(),
             ));
         }
     }
