@@ -202,11 +202,6 @@ impl Candidate {
             bound,
         }
     }
-
-    /// Does the open support meet the closed box `[low, high]`?
-    fn meets(&self, low: &[u32; DIM], high: &[u32; DIM]) -> bool {
-        (0..DIM).all(|j| self.low[j] < high[j] && self.high[j] > low[j])
-    }
 }
 
 /// A brick while the tree is built.
@@ -252,6 +247,9 @@ struct Builder<'a> {
     finest: [u32; DIM],
     /// Scratch: per term, the largest bound seen in the current brick.
     largest: Vec<f64>,
+    /// Scratch: per term, where in the current brick's halves it is
+    /// present ([`PRESENT`]).
+    halves_of: Vec<u8>,
     touched: Vec<u16>,
 }
 
@@ -275,19 +273,16 @@ impl Builder<'_> {
         present
     }
 
-    /// Expected walk cost of a random ray through a box with these sides
-    /// (levels) and terms present, times the box's surface (so that costs
-    /// of sub-boxes add up as the chance a ray meets them).
-    fn weighted_cost(&mut self, level: [u32; DIM], candidates: &[u32]) -> f64 {
+    /// Expected walk cost of a random ray through a box with sides
+    /// `2^-level` and these terms present, times the box's surface (so that
+    /// costs of sub-boxes add up as the chance a ray meets them).
+    fn weighted_cost(&self, level: [u32; DIM], present: impl Iterator<Item = u16>) -> f64 {
         let side = level.map(|l| (-(l as f64)).exp2());
         let surface = 2.0 * (side[0] * side[1] + side[1] * side[2] + side[0] * side[2]);
-        let present: Vec<u16> = self
-            .present(candidates)
-            .into_iter()
-            .map(|(t, _)| t)
-            .collect();
-        let walk = WalkCost::of(self.terms, &present).per_ray(level.map(|l| l as u8));
-        (walk + REFRESH_COST * present.len() as f64) * surface
+        let mut count = 0;
+        let walk = WalkCost::of(self.terms, present.inspect(|_| count += 1))
+            .per_ray(level.map(|l| l as u8));
+        (walk + REFRESH_COST * count as f64) * surface
     }
 
     /// The two halves of `brick` along `j`, with their candidates.
@@ -295,37 +290,71 @@ impl Builder<'_> {
         let mid = (brick.low[j] + brick.high[j]) / 2;
         let mut level = brick.level;
         level[j] += 1;
-        std::array::from_fn(|half| {
-            let (mut low, mut high) = (brick.low, brick.high);
-            if half == 0 {
-                high[j] = mid;
-            } else {
-                low[j] = mid;
+        // A candidate's open support meets the brick (closed), so only
+        // its side of `mid` along `j` decides which halves it meets.
+        // Most candidates of a fine brick meet one half only.
+        let capacity = brick.candidates.len() / 2 + 16;
+        let (mut lower, mut upper) = (Vec::with_capacity(capacity), Vec::with_capacity(capacity));
+        for &c in &brick.candidates {
+            let candidate = &self.candidates[c as usize];
+            if candidate.low[j] < mid {
+                lower.push(c);
             }
-            let candidates = (brick.candidates.iter().copied())
-                .filter(|&c| self.candidates[c as usize].meets(&low, &high))
-                .collect();
-            Brick {
-                low,
-                high,
-                level,
-                candidates,
-                node: 0,
+            if candidate.high[j] > mid {
+                upper.push(c);
             }
-        })
+        }
+        let (mut high, mut low) = (brick.high, brick.low);
+        high[j] = mid;
+        low[j] = mid;
+        let half = |low, high, candidates| Brick {
+            low,
+            high,
+            level,
+            candidates,
+            node: 0,
+        };
+        [half(brick.low, high, lower), half(low, brick.high, upper)]
     }
 
-    /// The best split of `brick`, if one gains enough.
+    /// The best split of `brick`, if one gains enough. One pass over its
+    /// candidates finds which terms each of the six halves would have, so
+    /// that no half is built unless it is split.
     fn best_split(&mut self, index: usize, brick: &Brick) -> Option<Split> {
-        let cost = self.weighted_cost(brick.level, &brick.candidates);
+        let mid: [u32; DIM] = std::array::from_fn(|j| (brick.low[j] + brick.high[j]) / 2);
+        for &c in &brick.candidates {
+            let c = &self.candidates[c as usize];
+            // As in `halves`.
+            let mut halves = PRESENT;
+            for j in 0..DIM {
+                halves |= ((c.low[j] < mid[j]) as u8) << (2 * j);
+                halves |= ((c.high[j] > mid[j]) as u8) << (2 * j + 1);
+            }
+            let slot = &mut self.halves_of[c.term as usize];
+            if *slot == 0 {
+                self.touched.push(c.term);
+            }
+            *slot |= halves;
+        }
+        let mut present = std::mem::take(&mut self.touched);
+        present.sort_unstable();
+        let cost = self.weighted_cost(brick.level, present.iter().copied());
         let mut best: Option<Split> = None;
         for j in 0..DIM {
             if brick.level[j] >= self.finest[j] {
                 continue;
             }
-            let halves = self.halves(brick, j);
-            let split: f64 = (halves.iter())
-                .map(|h| self.weighted_cost(h.level, &h.candidates))
+            let mut level = brick.level;
+            level[j] += 1;
+            let split: f64 = (0..2)
+                .map(|half| {
+                    let bit = 1u8 << (2 * j + half);
+                    let in_half = present
+                        .iter()
+                        .copied()
+                        .filter(|&t| self.halves_of[t as usize] & bit != 0);
+                    self.weighted_cost(level, in_half)
+                })
                 .sum();
             let gain = cost - split;
             if split <= SPLIT_GAIN * cost && best.as_ref().is_none_or(|b| gain > b.gain) {
@@ -336,9 +365,18 @@ impl Builder<'_> {
                 });
             }
         }
+        for &t in &present {
+            self.halves_of[t as usize] = 0;
+        }
+        present.clear();
+        self.touched = present;
         best
     }
 }
+
+/// In [`Builder::halves_of`]: the term is present in the brick (bits
+/// `2j` and `2j + 1` say whether in its lower and upper half along `j`).
+const PRESENT: u8 = 1 << 7;
 
 /// How the tree is built.
 #[derive(Clone, Copy, Debug)]
@@ -384,6 +422,7 @@ impl LocalTables {
         let mut builder = Builder {
             terms: &terms,
             largest: vec![0.0; terms.len()],
+            halves_of: vec![0; terms.len()],
             touched: Vec::new(),
             finest,
             candidates,
@@ -549,14 +588,14 @@ struct WalkCost {
 }
 
 impl WalkCost {
-    fn of(terms: &[Term], kept: &[u16]) -> Self {
+    fn of(terms: &[Term], kept: impl IntoIterator<Item = u16>) -> Self {
         let mut cost = Self {
             updates: [0.0; DIM],
             planes: [0.0; DIM],
         };
-        for &t in kept {
+        for t in kept {
             for j in 0..DIM {
-                let weight = (terms[t as usize].level(j) as f64).exp2();
+                let weight = (1u64 << terms[t as usize].level(j)) as f64;
                 cost.updates[j] += weight;
                 cost.planes[j] = cost.planes[j].max(weight);
             }
@@ -664,8 +703,13 @@ fn encode(bound: f64, scale: f64) -> u8 {
 }
 
 fn decode(code: u8, scale: f64) -> f64 {
-    scale * (-(code as f64) / CODE_STEPS_PER_OCTAVE).exp2()
+    scale * CODE_FACTORS[code as usize]
 }
+
+/// `2^(-code / 8)` for every code: decoding is on the selection's hot path.
+static CODE_FACTORS: std::sync::LazyLock<[f64; 256]> = std::sync::LazyLock::new(|| {
+    std::array::from_fn(|code| (-(code as f64) / CODE_STEPS_PER_OCTAVE).exp2())
+});
 
 impl RegularGrid {
     /// The local tables of this grid ([`LocalTables`]), keeping everything.

@@ -232,7 +232,7 @@ impl LocalTables {
             .map(|b| self.own_set(b, &budget))
             .collect();
         let common = self.global_set(&budget);
-        let common_cost = WalkCost::of(&self.terms, &common);
+        let common_cost = WalkCost::of(&self.terms, common.iter().copied());
         let mut sets: HashMap<Vec<u16>, u32> = HashMap::new();
         sets.insert(common.clone(), 0);
         let mut distinct = vec![common];
@@ -240,8 +240,8 @@ impl LocalTables {
         self.brick_bound.clear();
         for (b, kept) in own.into_iter().enumerate() {
             let level = self.levels[b];
-            let own_cost =
-                WalkCost::of(&self.terms, &kept).per_ray(level) + REFRESH_COST * kept.len() as f64;
+            let own_cost = WalkCost::of(&self.terms, kept.iter().copied()).per_ray(level)
+                + REFRESH_COST * kept.len() as f64;
             let set = if own_cost < common_cost.per_ray(level) {
                 let next = distinct.len() as u32;
                 *sets.entry(kept).or_insert_with_key(|kept| {
