@@ -326,9 +326,9 @@ impl Builder<'_> {
             let c = &self.candidates[c as usize];
             // As in `halves`.
             let mut halves = PRESENT;
-            for j in 0..DIM {
-                halves |= ((c.low[j] < mid[j]) as u8) << (2 * j);
-                halves |= ((c.high[j] > mid[j]) as u8) << (2 * j + 1);
+            for (j, &mid) in mid.iter().enumerate() {
+                halves |= ((c.low[j] < mid) as u8) << (2 * j);
+                halves |= ((c.high[j] > mid) as u8) << (2 * j + 1);
             }
             let slot = &mut self.halves_of[c.term as usize];
             if *slot == 0 {
