@@ -32,6 +32,17 @@
 //! the updates of a level-2 one; on the blobs at level 12 (256², display
 //! tolerance) this order walks 12 % fewer terms than smallest-first for the
 //! same bound, and the line-integral budget another 8 %.
+//!
+//! Which bricks share a set: every brick's own set differs a little from its
+//! neighbours', and each distinct set costs memory (8 bytes per term: the
+//! blobs at level 12 had 4056 sets, 31 bytes per grid point). So bricks
+//! below one node of the tree (three, two or one splits up, largest group
+//! first) take their group's union of own sets where the cost model says it
+//! is worth it, counting a quarter of the union's refresh (a ray walks a
+//! group's bricks in one run). A union keeps more than each brick needs, so
+//! each brick's own bound still holds, and is recomputed for what it keeps.
+//! Measured (BENCHMARKS.md): blobs level 12 938 sets, 7.4 B/point, 2.4 %
+//! more terms per ray and the same frame time.
 
 use super::{decode, LocalTables, WalkCost, REFRESH_COST};
 use crate::basis::{slot_level, Basis};
@@ -233,15 +244,37 @@ impl LocalTables {
             .collect();
         let common = self.global_set(&budget);
         let common_cost = WalkCost::of(&self.terms, common.iter().copied());
+        // Per group size (largest first), each group's union of own sets.
+        let groups: Vec<Vec<u32>> = (1..=MERGE_UP).rev().map(|up| self.groups(up)).collect();
+        let unions: Vec<HashMap<u32, Vec<u16>>> = (groups.iter())
+            .map(|groups| {
+                let mut unions: HashMap<u32, Vec<u16>> = HashMap::new();
+                for (b, kept) in own.iter().enumerate() {
+                    let union = unions.entry(groups[b]).or_default();
+                    *union = sorted_union(union, kept);
+                }
+                unions
+            })
+            .collect();
         let mut sets: HashMap<Vec<u16>, u32> = HashMap::new();
         sets.insert(common.clone(), 0);
         let mut distinct = vec![common];
         self.brick_kept.clear();
         self.brick_bound.clear();
-        for (b, kept) in own.into_iter().enumerate() {
+        for (b, own) in own.into_iter().enumerate() {
             let level = self.levels[b];
-            let own_cost = WalkCost::of(&self.terms, kept.iter().copied()).per_ray(level)
-                + REFRESH_COST * kept.len() as f64;
+            let cost = |kept: &[u16], refresh: f64| {
+                WalkCost::of(&self.terms, kept.iter().copied()).per_ray(level)
+                    + refresh * REFRESH_COST * kept.len() as f64
+            };
+            let own_cost = cost(&own, 1.0);
+            let shared = (groups.iter().zip(&unions))
+                .map(|(groups, unions)| &unions[&groups[b]])
+                .find(|union| cost(union, MERGED_REFRESH) <= own_cost);
+            let (kept, own_cost) = match shared {
+                Some(union) => (union.clone(), cost(union, 1.0)),
+                None => (own, own_cost),
+            };
             let set = if own_cost < common_cost.per_ray(level) {
                 let next = distinct.len() as u32;
                 *sets.entry(kept).or_insert_with_key(|kept| {
@@ -264,6 +297,24 @@ impl LocalTables {
             .map(|kept| Kept::new(&self.terms, kept))
             .collect();
         self.tolerance = Some(tolerance);
+    }
+
+    /// Per brick, its group: the tree node `up` splits above it (the root
+    /// for shallower bricks).
+    fn groups(&self, up: usize) -> Vec<u32> {
+        let mut groups = vec![0; self.bricks()];
+        let mut stack = vec![(0u32, Vec::<u32>::new())];
+        while let Some((n, mut path)) = stack.pop() {
+            path.push(n);
+            let node = self.nodes[n as usize];
+            if node.dim == super::LEAF {
+                groups[node.next as usize] = path[path.len().saturating_sub(up + 1)];
+            } else {
+                stack.push((node.next, path.clone()));
+                stack.push((node.next + 1, path));
+            }
+        }
+        groups
     }
 
     /// What the whole cube must keep within `budget`, by term: every term
@@ -301,6 +352,45 @@ impl LocalTables {
     }
 }
 
+/// Bricks of one group (three splits: up to 8 bricks) may share the
+/// union of their own sets: it keeps more than each needs, so each stays
+/// within its budget, and a ray crosses the group's bricks in one run, with
+/// one refresh instead of one per brick.
+const MERGE_UP: usize = 3;
+
+/// The refresh of a group's set, per brick it serves, in the cost model: a
+/// ray that enters a group crosses about two of its bricks.
+const MERGED_REFRESH: f64 = 0.25;
+
+/// The union of two sorted lists.
+fn sorted_union(a: &[u16], b: &[u16]) -> Vec<u16> {
+    let mut union = Vec::with_capacity(a.len().max(b.len()));
+    let (mut i, mut j) = (0, 0);
+    while i < a.len() || j < b.len() {
+        let next = match (a.get(i), b.get(j)) {
+            (Some(&x), Some(&y)) if x == y => {
+                (i, j) = (i + 1, j + 1);
+                x
+            }
+            (Some(&x), Some(&y)) if x < y => {
+                i += 1;
+                x
+            }
+            (Some(&x), None) => {
+                i += 1;
+                x
+            }
+            (_, Some(&y)) => {
+                j += 1;
+                y
+            }
+            (None, None) => break,
+        };
+        union.push(next);
+    }
+    union
+}
+
 /// `(bound, term)` pairs, the cheapest to drop first.
 fn by_share(budget: &Budget, pairs: impl Iterator<Item = (f64, u16)>) -> Vec<(f64, u16)> {
     let mut pairs: Vec<(f64, f64, u16)> = pairs
@@ -315,7 +405,36 @@ fn by_share(budget: &Budget, pairs: impl Iterator<Item = (f64, u16)>) -> Vec<(f6
 
 #[cfg(test)]
 mod tests {
-    use super::window_excess;
+    use super::{sorted_union, window_excess, HashMap, MERGE_UP};
+    use crate::{analytic, Grid, RegularGrid};
+
+    #[test]
+    fn a_sorted_union_has_every_term_once() {
+        assert_eq!(sorted_union(&[1, 3, 5], &[2, 3, 6]), [1, 2, 3, 5, 6]);
+        assert_eq!(sorted_union(&[], &[4]), [4]);
+        assert_eq!(sorted_union(&[4, 9], &[]), [4, 9]);
+        assert!(sorted_union(&[], &[]).is_empty());
+    }
+
+    /// A group is what lies `MERGE_UP` splits below one node: on the 16³
+    /// start, 512 groups of 8 bricks; 0 splits up, every brick alone.
+    #[test]
+    fn groups_are_the_bricks_below_one_node() {
+        let grid = Grid::from(RegularGrid::from_function(6, analytic::blobs).unwrap());
+        let tables = grid.local_tables();
+        let sizes = |groups: Vec<u32>| {
+            let mut sizes: HashMap<u32, usize> = HashMap::new();
+            for g in groups {
+                *sizes.entry(g).or_default() += 1;
+            }
+            sizes
+        };
+        assert_eq!(tables.bricks(), 4096);
+        let merged = sizes(tables.groups(MERGE_UP));
+        assert_eq!(merged.len(), 512);
+        assert!(merged.values().all(|&n| n == 8));
+        assert!(sizes(tables.groups(0)).values().all(|&n| n == 1));
+    }
 
     /// The tent's window bound, by brute force over window starts and
     /// lengths: never exceeded, and tight to 1e-3 of a period.
