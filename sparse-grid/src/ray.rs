@@ -343,6 +343,7 @@ impl AdaptiveGrid {
             origin,
             direction,
             [enter, leave],
+            Vec::new(),
         )
     }
 }
@@ -455,33 +456,16 @@ impl RegularGrid {
             origin,
             direction,
             [enter, leave],
+            Vec::new(),
         )
     }
 }
 
 impl<'g> RaySegments<'g> {
+    /// The walk over what `kept` keeps of `terms`, from `enter` to `leave`;
+    /// `alphas` is scratch memory for its per-term surpluses (empty, or
+    /// [`RaySegments::into_scratch`] of an earlier walk).
     pub(crate) fn new(
-        basis: Basis,
-        surpluses: Surpluses<'g>,
-        (terms, kept): (&'g [Term], &'g Kept),
-        origin: [f64; DIM],
-        direction: [f64; DIM],
-        [enter, leave]: [f64; 2],
-    ) -> Self {
-        Self::with_scratch(
-            basis,
-            surpluses,
-            (terms, kept),
-            origin,
-            direction,
-            [enter, leave],
-            Vec::new(),
-        )
-    }
-
-    /// As [`RaySegments::new`], reusing `alphas` ([`RaySegments::into_scratch`]
-    /// of an earlier walk) for its per-term surpluses.
-    pub(crate) fn with_scratch(
         basis: Basis,
         surpluses: Surpluses<'g>,
         (terms, kept): (&'g [Term], &'g Kept),
@@ -532,7 +516,7 @@ impl<'g> RaySegments<'g> {
         walk
     }
 
-    /// The walk's scratch memory, for [`RaySegments::with_scratch`].
+    /// The walk's scratch memory, for the next [`RaySegments::new`].
     pub(crate) fn into_scratch(self) -> Vec<f64> {
         self.alphas
     }

@@ -786,6 +786,7 @@ impl Grid {
             origin,
             direction,
             [enter, leave],
+            Vec::new(),
         ))
     }
 
@@ -987,7 +988,7 @@ impl Iterator for LocalWalk<'_> {
             }
             self.runs += 1;
             let tables = self.tables;
-            self.segments = Some(RaySegments::with_scratch(
+            self.segments = Some(RaySegments::new(
                 self.basis,
                 self.surpluses,
                 (&tables.terms, &tables.kept[set as usize]),
