@@ -528,12 +528,13 @@ fn run(args: Args) -> Result<(), String> {
             }
             let started = std::time::Instant::now();
             let local = grid.local_tables();
+            let built = started.elapsed().as_secs_f64();
             println!(
                 "  local      {} bricks, {:.0} subspaces present per brick; {:.2} bytes per point of bounds, built in {:.2} s (the ray walk's local tables; a tolerance's kept sets come on top, as render-node render reports)",
                 local.bricks(),
                 local.mean_present(),
                 local.bound_bytes() as f64 / grid.num_points().max(1) as f64,
-                started.elapsed().as_secs_f64()
+                built
             );
             let points = grid.points();
             println!("  surpluses per level |l|_1 (level 0 counted as 1): points, largest |surplus|, RMS surplus");

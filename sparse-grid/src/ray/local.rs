@@ -32,7 +32,10 @@
 //! is recomputed from scratch (the same local coordinates and refresh as
 //! the global walk), which costs one term per kept subspace.
 
+mod entries;
 mod select;
+
+use entries::{BrickEntries, Entry};
 
 pub use select::{LineTolerance, Tolerance, ADDITIVE_SHARE};
 
@@ -78,82 +81,15 @@ struct Node {
 
 const LEAF: u8 = u8::MAX;
 
-/// One subspace present in a brick, with its local bound's code.
-#[derive(Clone, Copy, Debug)]
-struct Entry {
-    term: u16,
-    code: u8,
-}
-
-/// Which subspaces each brick has and their local bounds, in a byte per
-/// entry: bricks share their list of present terms (in a regular grid
-/// almost every brick has every subspace, so a handful of lists serve them
-/// all) and keep one bound code per listed term. 4 bytes an entry before
-/// (term and code, padded); a level-12 grid with 16³ bricks has 5 entries
-/// per point.
-#[derive(Clone, Debug, Default)]
-struct BrickEntries {
-    /// Per brick, its list of present terms in `lists`.
-    list: Vec<u32>,
-    /// The distinct lists of present terms, by term, and where each starts
-    /// in `terms` (one more start than lists).
-    list_starts: Vec<u32>,
-    terms: Vec<u16>,
-    /// Per brick `b`, the codes of its list's terms are
-    /// `codes[code_starts[b]..code_starts[b + 1]]`.
-    code_starts: Vec<u32>,
-    codes: Vec<u8>,
-}
-
-impl BrickEntries {
-    /// Appends a brick with these entries, sorted by term.
-    fn push(&mut self, entries: &[Entry], lists: &mut HashMap<Vec<u16>, u32>) {
-        if self.code_starts.is_empty() {
-            self.code_starts.push(0);
-            self.list_starts.push(0);
-        }
-        let terms: Vec<u16> = entries.iter().map(|e| e.term).collect();
-        let list = *lists.entry(terms).or_insert_with_key(|terms| {
-            self.terms.extend_from_slice(terms);
-            self.list_starts.push(self.terms.len() as u32);
-            self.list_starts.len() as u32 - 2
-        });
-        self.list.push(list);
-        self.codes.extend(entries.iter().map(|e| e.code));
-        self.code_starts.push(self.codes.len() as u32);
-    }
-
-    fn of(&self, b: usize) -> impl Iterator<Item = Entry> + '_ {
-        let list = self.list[b] as usize;
-        let terms =
-            &self.terms[self.list_starts[list] as usize..self.list_starts[list + 1] as usize];
-        let codes = &self.codes[self.code_starts[b] as usize..self.code_starts[b + 1] as usize];
-        (terms.iter().zip(codes)).map(|(&term, &code)| Entry { term, code })
-    }
-
-    fn len(&self) -> usize {
-        self.codes.len()
-    }
-
-    fn heap_bytes(&self) -> usize {
-        self.list.len() * 4
-            + self.list_starts.len() * 4
-            + self.terms.len() * 2
-            + self.code_starts.len() * 4
-            + self.codes.len()
-    }
-}
-
 /// The local subspace tables of one grid: the tree, each brick's local
 /// bounds, and what the current tolerance keeps in each brick.
 #[derive(Clone, Debug)]
 pub struct LocalTables {
     terms: Vec<Term>,
     nodes: Vec<Node>,
-    /// Per brick, the subspaces present there with their local bounds.
+    /// Per brick, its box and the subspaces present there with their
+    /// local bounds.
     entries: BrickEntries,
-    /// Per brick, its side along each dimension is `2^-level`.
-    levels: Vec<[u8; DIM]>,
     /// Per brick, bounds on the interpolant's values there (see
     /// [`LocalTables::brick_range`]).
     ranges: Vec<[f64; 2]>,
@@ -402,16 +338,11 @@ impl LocalTables {
     fn build(
         basis: Basis,
         subspaces: &[Subspace],
-        points: impl Iterator<Item = (usize, GridPoint, f64)>,
+        candidates: Vec<Candidate>,
         evaluate: impl Fn([f64; DIM]) -> f64,
         options: LocalOptions,
     ) -> Self {
         let terms = terms_of(subspaces);
-        let peak = |s: &Subspace| s.slot.iter().map(|&s| basis.peak(s)).product::<f64>();
-        let candidates: Vec<Candidate> = points
-            .filter(|(_, _, c)| *c != 0.0)
-            .map(|(s, point, c)| Candidate::new(s as u16, &point, c.abs() * peak(&subspaces[s])))
-            .collect();
         let finest = std::array::from_fn(|j| {
             (candidates.iter())
                 .map(|c| (UNIT - (c.high[j] - c.low[j]).trailing_zeros() + 1).min(UNIT))
@@ -433,10 +364,7 @@ impl LocalTables {
             .map(|n| (n.dim, n.mid.to_bits()))
             .collect::<std::collections::HashSet<_>>()
             .len();
-        let mut entries = BrickEntries::default();
-        let mut lists = HashMap::new();
-        let mut brick_entries = Vec::new();
-        let levels = bricks.iter().map(|b| b.level.map(|l| l as u8)).collect();
+        let mut present = Vec::with_capacity(bricks.len());
         let mut ranges = Vec::with_capacity(bricks.len());
         let mut corners: HashMap<[u32; DIM], f64> = HashMap::new();
         for brick in &bricks {
@@ -447,7 +375,7 @@ impl LocalTables {
             // bounds of that. modlinear's extrapolated functions do not
             // vanish on the cube's faces, so its bricks get no range.
             let mut finer = 0.0;
-            brick_entries.clear();
+            let mut brick_entries = Vec::new();
             for (term, bound) in builder.present(&brick.candidates) {
                 brick_entries.push(Entry {
                     term,
@@ -458,7 +386,7 @@ impl LocalTables {
                     finer += bound;
                 }
             }
-            entries.push(&brick_entries, &mut lists);
+            present.push(brick_entries);
             ranges.push(if basis == Basis::ModLinear {
                 [f64::NEG_INFINITY, f64::INFINITY]
             } else {
@@ -482,11 +410,11 @@ impl LocalTables {
                 [range[0] - margin, range[1] + margin]
             });
         }
+        let entries = BrickEntries::new(&bricks, &present, &builder.candidates, terms.len(), scale);
         let mut tables = Self {
             terms,
             nodes,
             entries,
-            levels,
             ranges,
             scale,
             brick_kept: Vec::new(),
@@ -521,12 +449,12 @@ impl LocalTables {
     }
 
     pub fn bricks(&self) -> usize {
-        self.levels.len()
+        self.entries.bricks()
     }
 
     /// Subspaces present (with a nonzero surplus) per brick, on average.
     pub fn mean_present(&self) -> f64 {
-        self.entries.len() as f64 / self.bricks() as f64
+        self.entries.pairs() as f64 / self.bricks() as f64
     }
 
     /// Subspaces walked per brick under the current tolerance, on average:
@@ -551,7 +479,6 @@ impl LocalTables {
     pub fn bound_bytes(&self) -> usize {
         self.nodes.len() * std::mem::size_of::<Node>()
             + self.entries.heap_bytes()
-            + self.levels.len() * DIM
             + self.ranges.len() * 16
             + self.terms.len() * std::mem::size_of::<Term>()
     }
@@ -688,7 +615,7 @@ fn grow(builder: &mut Builder, options: LocalOptions) -> (Vec<Node>, Vec<Brick>)
 }
 
 /// The code of `bound`: the smallest `k` with `scale 2^(-k/8) >= bound`
-/// (255 for anything smaller than `scale 2^(-254/8)`, decoded as that).
+/// (254 for anything smaller than `scale 2^(-254/8)`, decoded as that).
 fn encode(bound: f64, scale: f64) -> u8 {
     if !(bound > 0.0 && scale > 0.0) {
         return 0;
@@ -711,9 +638,35 @@ static CODE_FACTORS: std::sync::LazyLock<[f64; 256]> = std::sync::LazyLock::new(
     std::array::from_fn(|code| (-(code as f64) / CODE_STEPS_PER_OCTAVE).exp2())
 });
 
+/// The candidates of `points` (subspace, point, surplus): those with a
+/// nonzero surplus, with their bounds.
+fn candidates(
+    basis: Basis,
+    subspaces: &[Subspace],
+    points: impl Iterator<Item = (usize, GridPoint, f64)>,
+) -> Vec<Candidate> {
+    let peak = |s: &Subspace| s.slot.iter().map(|&s| basis.peak(s)).product::<f64>();
+    points
+        .filter(|(_, _, c)| *c != 0.0)
+        .map(|(s, point, c)| Candidate::new(s as u16, &point, c.abs() * peak(&subspaces[s])))
+        .collect()
+}
+
 impl RegularGrid {
     /// The local tables of this grid ([`LocalTables`]), keeping everything.
     pub fn local_tables(&self, options: LocalOptions) -> LocalTables {
+        let evaluate = |x| self.evaluate(x);
+        let candidates = self.local_candidates();
+        LocalTables::build(
+            self.basis(),
+            self.subspaces(),
+            candidates,
+            evaluate,
+            options,
+        )
+    }
+
+    fn local_candidates(&self) -> Vec<Candidate> {
         let subspaces = self.subspaces();
         let coefficients = self.coefficients();
         let points = subspaces.iter().enumerate().flat_map(move |(s, subspace)| {
@@ -725,13 +678,7 @@ impl RegularGrid {
                 (s, point, coefficients[subspace.offset + local])
             })
         });
-        LocalTables::build(
-            self.basis(),
-            subspaces,
-            points,
-            |x| self.evaluate(x),
-            options,
-        )
+        candidates(self.basis(), subspaces, points)
     }
 }
 
@@ -740,10 +687,16 @@ impl AdaptiveGrid {
     pub fn local_tables(&self, options: LocalOptions) -> LocalTables {
         let (subspaces, _) = self.subspace_bounds();
         let evaluate = |x| self.evaluate(x);
-        let points = self.points_by_subspace();
-        let mut tables = LocalTables::build(self.basis(), &subspaces, points, evaluate, options);
+        let candidates = self.local_candidates();
+        let mut tables =
+            LocalTables::build(self.basis(), &subspaces, candidates, evaluate, options);
         tables.dense = self.dense_surpluses(DENSE_FILL, DENSE_PER_POINT);
         tables
+    }
+
+    fn local_candidates(&self) -> Vec<Candidate> {
+        let (subspaces, _) = self.subspace_bounds();
+        candidates(self.basis(), &subspaces, self.points_by_subspace())
     }
 }
 

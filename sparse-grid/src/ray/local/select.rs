@@ -259,7 +259,7 @@ impl LocalTables {
         self.brick_kept.clear();
         self.brick_bound.clear();
         for (b, own) in own.into_iter().enumerate() {
-            let level = self.levels[b];
+            let level = self.entries.level(b);
             let cost = |kept: &[u16], refresh: f64| {
                 WalkCost::of(&self.terms, kept.iter().copied()).per_ray(level)
                     + refresh * REFRESH_COST * kept.len() as f64
@@ -283,7 +283,9 @@ impl LocalTables {
             };
             let kept = &distinct[set as usize];
             let mut dropped = [0.0; 3];
-            for e in (self.entries.of(b)).filter(|e| kept.binary_search(&e.term).is_err()) {
+            for e in
+                (self.entries.of(b).into_iter()).filter(|e| kept.binary_search(&e.term).is_err())
+            {
                 let used = budget.used(e.term, decode(e.code, self.scale));
                 dropped = std::array::from_fn(|i| dropped[i] + used[i]);
             }
@@ -332,7 +334,8 @@ impl LocalTables {
 
     /// What brick `b` must keep within `budget`, by term.
     fn own_set(&self, b: usize, budget: &Budget) -> Vec<u16> {
-        let entries = (self.entries.of(b)).map(|e| (decode(e.code, self.scale), e.term));
+        let entries =
+            (self.entries.of(b).into_iter()).map(|e| (decode(e.code, self.scale), e.term));
         budget.keep(by_share(budget, entries))
     }
 
