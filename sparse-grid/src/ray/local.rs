@@ -12,6 +12,8 @@
 //! by at most that sum at every point of the brick ([`LocalTables::error_bound`]).
 //! A subspace with no point there (adaptive grids) or only zero surpluses
 //! costs nothing in that brick, also at tolerance 0, which stays exact.
+//! The bounds are stored per support cell, not per brick ([`entries`]): at
+//! most a byte per grid point.
 //!
 //! Where the tree splits: a box is split along the dimension that lowers a
 //! random ray's expected walk cost the most. For isotropic random lines
@@ -584,7 +586,10 @@ fn grow(builder: &mut Builder, options: LocalOptions) -> (Vec<Node>, Vec<Brick>)
             bricks.push(right);
             bricks.len() - 1
         };
-    // The uniform start: split every brick along every dimension, in turn.
+    // The uniform start: split every brick along every dimension, in turn,
+    // then hand each candidate to the bricks its support meets (one pass
+    // instead of one per split).
+    let all = std::mem::take(&mut bricks[0].candidates);
     for _ in 0..options.min_depth {
         for j in 0..DIM {
             for b in 0..bricks.len() {
@@ -594,6 +599,7 @@ fn grow(builder: &mut Builder, options: LocalOptions) -> (Vec<Node>, Vec<Brick>)
             }
         }
     }
+    distribute(&mut bricks, &builder.candidates, &all);
     let mut queue: BinaryHeap<Split> = BinaryHeap::new();
     for (b, brick) in bricks.iter().enumerate() {
         queue.extend(builder.best_split(b, brick));
@@ -612,6 +618,38 @@ fn grow(builder: &mut Builder, options: LocalOptions) -> (Vec<Node>, Vec<Brick>)
         nodes[brick.node as usize].next = b as u32;
     }
     (nodes, bricks)
+}
+
+/// Gives each brick of a uniform grid of `bricks` the `candidates` (by
+/// number, in order) whose open supports meet it (closed), as splitting
+/// the cube down to them would.
+fn distribute(bricks: &mut [Brick], candidates: &[Candidate], all: &[u32]) {
+    let level = bricks[0].level;
+    let side = level.map(|l| 1usize << l);
+    let cell_of = |low: [u32; DIM]| {
+        let cell: [usize; DIM] = std::array::from_fn(|j| (low[j] >> (UNIT - level[j])) as usize);
+        (cell[0] * side[1] + cell[1]) * side[2] + cell[2]
+    };
+    let mut brick_at = vec![0u32; side.iter().product()];
+    for (b, brick) in bricks.iter().enumerate() {
+        brick_at[cell_of(brick.low)] = b as u32;
+    }
+    for &c in all {
+        let candidate = &candidates[c as usize];
+        // Cells `k` with `low < (k + 1) w` and `high > k w`.
+        let [x, y, z] = std::array::from_fn(|j| {
+            let shift = UNIT - level[j];
+            (candidate.low[j] >> shift) as usize..=((candidate.high[j] - 1) >> shift) as usize
+        });
+        for i in x {
+            for k in y.clone() {
+                for m in z.clone() {
+                    let b = brick_at[(i * side[1] + k) * side[2] + m];
+                    bricks[b as usize].candidates.push(c);
+                }
+            }
+        }
+    }
 }
 
 /// The code of `bound`: the smallest `k` with `scale 2^(-k/8) >= bound`

@@ -44,7 +44,7 @@
 //! Measured (BENCHMARKS.md): blobs level 12 938 sets, 7.4 B/point, 2.4 %
 //! more terms per ray and the same frame time.
 
-use super::{decode, LocalTables, WalkCost, REFRESH_COST};
+use super::{decode, Entry, LocalTables, WalkCost, REFRESH_COST};
 use crate::basis::{slot_level, Basis};
 use crate::ray::{Kept, Term};
 use crate::DIM;
@@ -239,10 +239,19 @@ impl LocalTables {
             return;
         }
         let budget = Budget::new(self, tolerance);
+        // Per term, its largest local bound anywhere.
+        let mut largest = vec![0.0f64; self.terms.len()];
         let own: Vec<Vec<u16>> = (0..self.bricks())
-            .map(|b| self.own_set(b, &budget))
+            .map(|b| {
+                let entries = self.entries.of(b);
+                for e in &entries {
+                    let bound = &mut largest[e.term as usize];
+                    *bound = bound.max(decode(e.code, self.scale));
+                }
+                self.own_set(&entries, &budget)
+            })
             .collect();
-        let common = self.global_set(&budget);
+        let common = global_set(&budget, &largest);
         let common_cost = WalkCost::of(&self.terms, common.iter().copied());
         // Per group (a tree node), the union of its bricks' own sets.
         let groups = self.groups();
@@ -318,24 +327,9 @@ impl LocalTables {
         groups
     }
 
-    /// What the whole cube must keep within `budget`, by term: every term
-    /// present somewhere, less the cheapest by their largest local bounds
-    /// (valid in every brick, since a brick's local bound is at most the
-    /// largest).
-    fn global_set(&self, budget: &Budget) -> Vec<u16> {
-        let mut largest = vec![0.0f64; self.terms.len()];
-        for e in (0..self.bricks()).flat_map(|b| self.entries.of(b)) {
-            let bound = &mut largest[e.term as usize];
-            *bound = bound.max(decode(e.code, self.scale));
-        }
-        let present = (0..self.terms.len() as u16).filter(|&t| largest[t as usize] > 0.0);
-        budget.keep(by_share(budget, present.map(|t| (largest[t as usize], t))))
-    }
-
-    /// What brick `b` must keep within `budget`, by term.
-    fn own_set(&self, b: usize, budget: &Budget) -> Vec<u16> {
-        let entries =
-            (self.entries.of(b).into_iter()).map(|e| (decode(e.code, self.scale), e.term));
+    /// What a brick with these entries must keep within `budget`, by term.
+    fn own_set(&self, entries: &[Entry], budget: &Budget) -> Vec<u16> {
+        let entries = entries.iter().map(|e| (decode(e.code, self.scale), e.term));
         budget.keep(by_share(budget, entries))
     }
 
@@ -395,6 +389,15 @@ fn sorted_union(a: &[u16], b: &[u16]) -> Vec<u16> {
         union.push(next);
     }
     union
+}
+
+/// What the whole cube must keep within `budget`, by term, given each
+/// term's `largest` local bound: every term present somewhere, less the
+/// cheapest (valid in every brick, since a brick's local bound is at most
+/// the largest).
+fn global_set(budget: &Budget, largest: &[f64]) -> Vec<u16> {
+    let present = (0..largest.len() as u16).filter(|&t| largest[t as usize] > 0.0);
+    budget.keep(by_share(budget, present.map(|t| (largest[t as usize], t))))
 }
 
 /// `(bound, term)` pairs, the cheapest to drop first.
