@@ -232,11 +232,16 @@ impl Model {
     ) -> Walk<'g> {
         let (o, d) = (ray.origin.to_array(), ray.direction.to_array());
         match &self.local {
-            Some(local) => Walk::Local(
-                self.grid
-                    .local_walk(local, o, d, enter, leave)
-                    .skipping(invisible),
-            ),
+            Some(local) => {
+                // Computed by the frame's first ray (the others wait), and
+                // never for the modes that skip nothing.
+                local.ensure_ranges(&self.grid);
+                Walk::Local(
+                    self.grid
+                        .local_walk(local, o, d, enter, leave)
+                        .skipping(invisible),
+                )
+            }
             None => self.walk(ray, enter, leave),
         }
     }

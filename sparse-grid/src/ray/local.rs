@@ -92,9 +92,11 @@ pub struct LocalTables {
     /// Per brick, its box and the subspaces present there with their
     /// local bounds.
     entries: BrickEntries,
-    /// Per brick, bounds on the interpolant's values there (see
-    /// [`LocalTables::brick_range`]).
-    ranges: Vec<[f64; 2]>,
+    /// Per brick, the sum of the local bounds of the terms finer than the
+    /// brick in some dimension, and bounds on the interpolant's values
+    /// there, computed when first needed ([`LocalTables::ensure_ranges`]).
+    finer: Vec<f64>,
+    ranges: std::sync::OnceLock<Vec<[f64; 2]>>,
     /// Decoding of entry codes: the largest bound of any point.
     scale: f64,
     /// Per brick, its kept set (index into `kept`) and what the bounds it
@@ -341,7 +343,6 @@ impl LocalTables {
         basis: Basis,
         subspaces: &[Subspace],
         candidates: Vec<Candidate>,
-        evaluate: impl Fn([f64; DIM]) -> f64,
         options: LocalOptions,
     ) -> Self {
         let terms = terms_of(subspaces);
@@ -367,16 +368,11 @@ impl LocalTables {
             .collect::<std::collections::HashSet<_>>()
             .len();
         let mut present = Vec::with_capacity(bricks.len());
-        let mut ranges = Vec::with_capacity(bricks.len());
-        let mut corners: HashMap<[u32; DIM], f64> = HashMap::new();
+        let mut finer = Vec::with_capacity(bricks.len());
         for brick in &bricks {
-            // The terms coarser than the brick in every dimension are
-            // multilinear on it, so their sum lies between its values at
-            // the corners, where (for hats and level 0) the finer ones
-            // vanish: the interpolant is within the finer terms' local
-            // bounds of that. modlinear's extrapolated functions do not
-            // vanish on the cube's faces, so its bricks get no range.
-            let mut finer = 0.0;
+            // The terms finer than the brick in some dimension, for its
+            // value range ([`LocalTables::ensure_ranges`]).
+            let mut finer_bounds = 0.0;
             let mut brick_entries = Vec::new();
             for (term, bound) in builder.present(&brick.candidates) {
                 brick_entries.push(Entry {
@@ -385,39 +381,19 @@ impl LocalTables {
                 });
                 let t = &terms[term as usize];
                 if (0..DIM).any(|j| t.level(j) > brick.level[j]) {
-                    finer += bound;
+                    finer_bounds += bound;
                 }
             }
             present.push(brick_entries);
-            ranges.push(if basis == Basis::ModLinear {
-                [f64::NEG_INFINITY, f64::INFINITY]
-            } else {
-                let mut range = [f64::INFINITY, f64::NEG_INFINITY];
-                for k in 0..8 {
-                    let corner: [u32; DIM] = std::array::from_fn(|j| {
-                        if k >> j & 1 == 0 {
-                            brick.low[j]
-                        } else {
-                            brick.high[j]
-                        }
-                    });
-                    let value = *corners.entry(corner).or_insert_with(|| {
-                        evaluate(corner.map(|c| c as f64 / (1u64 << UNIT) as f64))
-                    });
-                    range = [range[0].min(value), range[1].max(value)];
-                }
-                // Rounding of the corner values and of the sum: a margin of
-                // 1e-12 of the scale.
-                let margin = finer + 1e-12 * scale;
-                [range[0] - margin, range[1] + margin]
-            });
+            finer.push(finer_bounds);
         }
         let entries = BrickEntries::new(&bricks, &present, &builder.candidates, terms.len(), scale);
         let mut tables = Self {
             terms,
             nodes,
             entries,
-            ranges,
+            finer,
+            ranges: std::sync::OnceLock::new(),
             scale,
             brick_kept: Vec::new(),
             brick_bound: Vec::new(),
@@ -442,12 +418,48 @@ impl LocalTables {
         self.brick_bound[node.next as usize][0]
     }
 
-    /// Bounds on the values of the full interpolant in brick `b`: the
-    /// extremes of its corner values (the terms coarser than the brick are
-    /// multilinear there, the finer ones vanish at the corners), widened by
-    /// the finer terms' local bounds. Infinite for modlinear.
+    /// Bounds on the values of the full interpolant in brick `b`, once
+    /// [`LocalTables::ensure_ranges`] has computed them (infinite before,
+    /// and for modlinear).
     pub fn brick_range(&self, b: usize) -> [f64; 2] {
-        self.ranges[b]
+        self.ranges
+            .get()
+            .map_or([f64::NEG_INFINITY, f64::INFINITY], |ranges| ranges[b])
+    }
+
+    /// Computes, once, every brick's value range from `grid` (whose tables
+    /// these are): the extremes of its corner values (the terms coarser
+    /// than the brick in every dimension are multilinear on it, and for
+    /// hats and level 0 the finer ones vanish at its corners), widened by
+    /// the finer terms' local bounds. Only renderers that skip empty space
+    /// need them, so X-ray and MIP never pay for the corner evaluations.
+    /// modlinear's extrapolated functions do not vanish on the cube's
+    /// faces, so its bricks get no range.
+    pub fn ensure_ranges(&self, grid: &Grid) {
+        self.ranges.get_or_init(|| {
+            if self.basis == Basis::ModLinear {
+                return vec![[f64::NEG_INFINITY, f64::INFINITY]; self.bricks()];
+            }
+            let mut corners: HashMap<[u32; DIM], f64> = HashMap::new();
+            (0..self.bricks())
+                .map(|b| {
+                    let (low, high) = self.entries.brick_box(b);
+                    let mut range = [f64::INFINITY, f64::NEG_INFINITY];
+                    for k in 0..8 {
+                        let corner: [u32; DIM] =
+                            std::array::from_fn(|j| if k >> j & 1 == 0 { low[j] } else { high[j] });
+                        let value = *corners.entry(corner).or_insert_with(|| {
+                            grid.evaluate(corner.map(|c| c as f64 / (1u64 << UNIT) as f64))
+                        });
+                        range = [range[0].min(value), range[1].max(value)];
+                    }
+                    // Rounding of the corner values and of the sum: a margin
+                    // of 1e-12 of the scale.
+                    let margin = self.finer[b] + 1e-12 * self.scale;
+                    [range[0] - margin, range[1] + margin]
+                })
+                .collect()
+        });
     }
 
     pub fn bricks(&self) -> usize {
@@ -481,7 +493,8 @@ impl LocalTables {
     pub fn bound_bytes(&self) -> usize {
         self.nodes.len() * std::mem::size_of::<Node>()
             + self.entries.heap_bytes()
-            + self.ranges.len() * 16
+            + self.finer.len() * 8
+            + self.ranges.get().map_or(0, Vec::len) * 16
             + self.terms.len() * std::mem::size_of::<Term>()
     }
 
@@ -693,13 +706,10 @@ fn candidates(
 impl RegularGrid {
     /// The local tables of this grid ([`LocalTables`]), keeping everything.
     pub fn local_tables(&self, options: LocalOptions) -> LocalTables {
-        let evaluate = |x| self.evaluate(x);
-        let candidates = self.local_candidates();
         LocalTables::build(
             self.basis(),
             self.subspaces(),
-            candidates,
-            evaluate,
+            self.local_candidates(),
             options,
         )
     }
@@ -724,10 +734,8 @@ impl AdaptiveGrid {
     /// As [`RegularGrid::local_tables`].
     pub fn local_tables(&self, options: LocalOptions) -> LocalTables {
         let (subspaces, _) = self.subspace_bounds();
-        let evaluate = |x| self.evaluate(x);
         let candidates = self.local_candidates();
-        let mut tables =
-            LocalTables::build(self.basis(), &subspaces, candidates, evaluate, options);
+        let mut tables = LocalTables::build(self.basis(), &subspaces, candidates, options);
         tables.dense = self.dense_surpluses(DENSE_FILL, DENSE_PER_POINT);
         tables
     }
@@ -877,6 +885,7 @@ impl<'g> LocalWalk<'g> {
     /// segment at `low`, a value inside the range, without walking it. Only
     /// for renderers that read nothing but what `invisible` rules out (a
     /// transfer function's zero density, the absence of an iso-value).
+    /// Until [`LocalTables::ensure_ranges`] has run, no brick is skipped.
     pub fn skipping(mut self, invisible: &'g dyn Fn(f64, f64) -> bool) -> Self {
         self.skip = Some(invisible);
         self
@@ -917,7 +926,7 @@ impl<'g> LocalWalk<'g> {
 
     fn invisible(&self, brick: u32) -> bool {
         self.skip.is_some_and(|skip| {
-            let [low, high] = self.tables.ranges[brick as usize];
+            let [low, high] = self.tables.brick_range(brick as usize);
             skip(low, high)
         })
     }
@@ -927,7 +936,7 @@ impl<'g> LocalWalk<'g> {
     fn next_run(&mut self) -> Option<Run> {
         let (brick, a, mut b) = self.pending.take().or_else(|| self.next_brick())?;
         if self.invisible(brick) {
-            let low = self.tables.ranges[brick as usize][0].max(-f64::MAX);
+            let low = self.tables.brick_range(brick as usize)[0].max(-f64::MAX);
             return Some(Run::Skip { low, a, b });
         }
         let set = self.tables.brick_kept[brick as usize];

@@ -192,6 +192,13 @@ impl BrickEntries {
         code
     }
 
+    /// Brick `b`'s lowest and highest corner, in units of `2^-UNIT`.
+    pub(super) fn brick_box(&self, b: usize) -> ([u32; DIM], [u32; DIM]) {
+        let low = self.low[b];
+        let high = std::array::from_fn(|j| low[j] + (1 << (UNIT - self.level[b][j] as u32)));
+        (low, high)
+    }
+
     /// Per dimension, `l` of brick `b`'s side `2^-l`.
     pub(super) fn level(&self, b: usize) -> [u8; DIM] {
         self.level[b]
@@ -222,7 +229,7 @@ impl BrickEntries {
 
 #[cfg(test)]
 mod tests {
-    use super::super::{encode, LocalOptions, UNIT};
+    use super::super::{encode, LocalOptions};
     use super::Entry;
     use crate::basis::Basis;
     use crate::{analytic, AdaptiveGrid, Grid, RegularGrid, DIM};
@@ -254,10 +261,8 @@ mod tests {
             let entries = &tables.entries;
             let (mut by_cell, mut per_brick, mut deeper) = (0, 0, 0);
             for b in 0..entries.bricks() {
-                let (low, level) = (entries.low[b], entries.level[b]);
-                let high: [u32; DIM] =
-                    std::array::from_fn(|j| low[j] + (1 << (UNIT - level[j] as u32)));
-                deeper += (level.iter().any(|&l| l > 2)) as usize;
+                let (low, high) = entries.brick_box(b);
+                deeper += (entries.level[b].iter().any(|&l| l > 2)) as usize;
                 let mut largest = vec![0.0f64; tables.terms.len()];
                 for c in &candidates {
                     // Open supports, closed bricks.

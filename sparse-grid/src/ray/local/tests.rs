@@ -451,6 +451,11 @@ fn brick_ranges_hold_the_field_and_skipped_bricks_are_constant() {
     let mut random = Random(11);
     for grid in [&blobs, &tilted] {
         let local = grid.local_tables();
+        assert!(
+            local.brick_range(0)[0].is_infinite(),
+            "no range before ensure_ranges"
+        );
+        local.ensure_ranges(grid);
         for _ in 0..20_000 {
             let x = random.point();
             let mut node = local.nodes[0];
@@ -467,6 +472,7 @@ fn brick_ranges_hold_the_field_and_skipped_bricks_are_constant() {
         }
     }
     let local = blobs.local_tables();
+    local.ensure_ranges(&blobs);
     let invisible = |low: f64, _high: f64| low > 1e-3;
     let mut skipped = 0;
     for _ in 0..500 {
