@@ -734,15 +734,16 @@ impl AdaptiveGrid {
     /// As [`RegularGrid::local_tables`].
     pub fn local_tables(&self, options: LocalOptions) -> LocalTables {
         let (subspaces, _) = self.subspace_bounds();
-        let candidates = self.local_candidates();
+        let candidates = self.local_candidates(&subspaces);
         let mut tables = LocalTables::build(self.basis(), &subspaces, candidates, options);
         tables.dense = self.dense_surpluses(DENSE_FILL, DENSE_PER_POINT);
         tables
     }
 
-    fn local_candidates(&self) -> Vec<Candidate> {
-        let (subspaces, _) = self.subspace_bounds();
-        candidates(self.basis(), &subspaces, self.points_by_subspace())
+    /// The candidates of this grid's points, whose `subspaces` (from
+    /// [`AdaptiveGrid::subspace_bounds`]) are given.
+    fn local_candidates(&self, subspaces: &[Subspace]) -> Vec<Candidate> {
+        candidates(self.basis(), subspaces, self.points_by_subspace())
     }
 }
 

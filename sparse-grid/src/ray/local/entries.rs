@@ -63,8 +63,8 @@ pub(super) struct BrickEntries {
     /// `terms` (one more start than lists).
     list_starts: Vec<u32>,
     terms: Vec<u16>,
-    /// The terms stored by cell, by term.
-    cell_terms: Vec<u16>,
+    /// How many (brick, present term) pairs there are.
+    pairs: usize,
     /// Per brick, its lowest corner (units of `2^-UNIT`) and, per
     /// dimension, `l` of its side `2^-l`.
     low: Vec<[u32; DIM]>,
@@ -119,9 +119,7 @@ impl BrickEntries {
                 next += 1 << count;
             }
         }
-        entries.cell_terms = (0..terms as u16)
-            .filter(|&t| entries.by_cell[t as usize].is_some())
-            .collect();
+        entries.pairs = present.iter().map(Vec::len).sum();
         entries.cells = vec![EMPTY; next];
         for c in candidates {
             if let Some(cells) = entries.by_cell[c.term as usize] {
@@ -165,10 +163,12 @@ impl BrickEntries {
             &self.terms[self.list_starts[list] as usize..self.list_starts[list + 1] as usize];
         let codes = &self.codes[self.code_starts[b] as usize..self.code_starts[b + 1] as usize];
         let per_brick = (terms.iter().zip(codes)).map(|(&term, &code)| Entry { term, code });
-        let by_cell = (self.cell_terms.iter()).filter_map(|&term| {
-            let cells = self.by_cell[term as usize]?;
-            let code = self.largest_bound(cells, b);
-            (code != EMPTY).then_some(Entry { term, code })
+        let by_cell = (self.by_cell.iter().enumerate()).filter_map(|(term, cells)| {
+            let code = self.largest_bound((*cells)?, b);
+            (code != EMPTY).then_some(Entry {
+                term: term as u16,
+                code,
+            })
         });
         let mut entries: Vec<Entry> = per_brick.chain(by_cell).collect();
         // Two sorted runs; one of them is mostly empty.
@@ -210,14 +210,13 @@ impl BrickEntries {
 
     /// How many (brick, present term) pairs there are.
     pub(super) fn pairs(&self) -> usize {
-        (0..self.bricks()).map(|b| self.of(b).len()).sum()
+        self.pairs
     }
 
     pub(super) fn heap_bytes(&self) -> usize {
         self.list.len() * 4
             + self.list_starts.len() * 4
             + self.terms.len() * 2
-            + self.cell_terms.len() * 2
             + self.low.len() * 4 * DIM
             + self.level.len() * DIM
             + self.by_cell.len() * std::mem::size_of::<Option<Cells>>()
@@ -254,7 +253,10 @@ mod tests {
         };
         let cases = [
             (regular.local_candidates(), Grid::from(regular)),
-            (adaptive.local_candidates(), Grid::from(adaptive)),
+            (
+                adaptive.local_candidates(&adaptive.subspace_bounds().0),
+                Grid::from(adaptive),
+            ),
         ];
         for (k, (candidates, grid)) in cases.into_iter().enumerate() {
             let tables = grid.local_tables_with(options);
