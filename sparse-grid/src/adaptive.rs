@@ -288,18 +288,21 @@ impl AdaptiveGrid {
         fullest.sort_by(|&a, &b| fill(&self.subspaces[b]).total_cmp(&fill(&self.subspaces[a])));
         let budget = max_per_point.saturating_mul(self.points.len());
         let mut offsets = vec![usize::MAX; self.subspaces.len()];
-        let mut values = Vec::new();
+        let mut total = 0;
         for s in fullest {
-            let present = &self.subspaces[s];
-            if values.len() + size(present) > budget {
-                continue;
+            if total + size(&self.subspaces[s]) <= budget {
+                offsets[s] = total;
+                total += size(&self.subspaces[s]);
             }
-            let start = values.len();
-            values.resize(start + size(present), 0.0);
-            for (&local, &p) in &present.positions {
-                values[start + local] = self.coefficients[p];
+        }
+        // One zeroed allocation (growing it copied hundreds of megabytes).
+        let mut values = vec![0.0; total];
+        for (present, &start) in self.subspaces.iter().zip(&offsets) {
+            if start != usize::MAX {
+                for (&local, &p) in &present.positions {
+                    values[start + local] = self.coefficients[p];
+                }
             }
-            offsets[s] = start;
         }
         crate::ray::DenseSurpluses { values, offsets }
     }

@@ -211,15 +211,26 @@ impl Kept {
     pub(crate) fn new(terms: &[Term], kept: Vec<u16>) -> Self {
         let level = |t: u16, j: usize| terms[t as usize].level(j);
         let finest = std::array::from_fn(|j| kept.iter().map(|&t| level(t, j)).max().unwrap_or(0));
-        let by_level = std::array::from_fn(|j| {
-            let mut order = kept.clone();
-            order.sort_by_key(|&t| std::cmp::Reverse(level(t, j)));
-            order
+        let prefix: [Vec<u16>; DIM] = std::array::from_fn(|j| {
+            let mut prefix = vec![0u16; finest[j] as usize + 2];
+            for &t in &kept {
+                prefix[level(t, j) as usize] += 1;
+            }
+            for l in (0..=finest[j] as usize).rev() {
+                prefix[l] += prefix[l + 1];
+            }
+            prefix
         });
-        let prefix = std::array::from_fn(|j| {
-            (0..=finest[j] + 1)
-                .map(|l| kept.iter().filter(|&&t| level(t, j) >= l).count() as u16)
-                .collect()
+        // Finest first, in `kept`'s order within a level: a counting sort.
+        let by_level = std::array::from_fn(|j| {
+            let mut next: Vec<u16> = prefix[j][1..].to_vec();
+            let mut order = vec![0; kept.len()];
+            for &t in &kept {
+                let slot = &mut next[level(t, j) as usize];
+                order[*slot as usize] = t;
+                *slot += 1;
+            }
+            order
         });
         Self {
             boundary: kept.iter().any(|&t| (0..DIM).any(|j| level(t, j) == 0)),

@@ -35,9 +35,11 @@
 //! the global walk), which costs one term per kept subspace.
 
 mod entries;
+mod merged;
 mod select;
 
 use entries::{BrickEntries, Entry};
+use merged::Merged;
 
 pub use select::{LineTolerance, Tolerance, ADDITIVE_SHARE};
 
@@ -151,6 +153,11 @@ struct Brick {
     /// `2^-level[j]` is the side along `j`.
     level: [u32; DIM],
     candidates: Vec<u32>,
+    /// The terms present, with their local bounds, by term (set by
+    /// [`Builder::best_split`]).
+    present: Vec<(u16, f64)>,
+    /// Whether `candidates` are merged ones (of the uniform start).
+    merged: bool,
     node: u32,
 }
 
@@ -182,6 +189,8 @@ impl Ord for Split {
 struct Builder<'a> {
     terms: &'a [Term],
     candidates: Vec<Candidate>,
+    /// Those of the uniform start, merged.
+    merged: Merged,
     /// Per dimension, the finest level of any point: no brick is split
     /// finer.
     finest: [u32; DIM],
@@ -194,35 +203,15 @@ struct Builder<'a> {
 }
 
 impl Builder<'_> {
-    /// The terms present in the brick made of `candidates`, with their
-    /// local bounds, by term.
-    fn present(&mut self, candidates: &[u32]) -> Vec<(u16, f64)> {
-        for &c in candidates {
-            let c = &self.candidates[c as usize];
-            let slot = &mut self.largest[c.term as usize];
-            if *slot == 0.0 {
-                self.touched.push(c.term);
-            }
-            *slot = slot.max(c.bound);
-        }
-        self.touched.sort_unstable();
-        let present = (self.touched.iter())
-            .map(|&t| (t, std::mem::take(&mut self.largest[t as usize])))
-            .collect();
-        self.touched.clear();
-        present
-    }
-
     /// Expected walk cost of a random ray through a box with sides
-    /// `2^-level` and these terms present, times the box's surface (so that
-    /// costs of sub-boxes add up as the chance a ray meets them).
-    fn weighted_cost(&self, level: [u32; DIM], present: impl Iterator<Item = u16>) -> f64 {
+    /// `2^-level` and `present` terms of walk cost `walk`, times the box's
+    /// surface (so that costs of sub-boxes add up as the chance a ray meets
+    /// them).
+    fn weighted_cost(level: [u32; DIM], walk: &WalkCost, present: usize) -> f64 {
         let side = level.map(|l| (-(l as f64)).exp2());
         let surface = 2.0 * (side[0] * side[1] + side[1] * side[2] + side[0] * side[2]);
-        let mut count = 0;
-        let walk = WalkCost::of(self.terms, present.inspect(|_| count += 1))
-            .per_ray(level.map(|l| l as u8));
-        (walk + REFRESH_COST * count as f64) * surface
+        let walk = walk.per_ray(level.map(|l| l as u8));
+        (walk + REFRESH_COST * present as f64) * surface
     }
 
     /// The two halves of `brick` along `j`, with their candidates.
@@ -252,18 +241,27 @@ impl Builder<'_> {
             high,
             level,
             candidates,
+            present: Vec::new(),
+            merged: false,
             node: 0,
         };
         [half(brick.low, high, lower), half(low, brick.high, upper)]
     }
 
     /// The best split of `brick`, if one gains enough. One pass over its
-    /// candidates finds which terms each of the six halves would have, so
-    /// that no half is built unless it is split.
-    fn best_split(&mut self, index: usize, brick: &Brick) -> Option<Split> {
+    /// candidates finds its present terms with their bounds
+    /// ([`Brick::present`]) and which terms each of the six halves would
+    /// have, so that no half is built unless it is split.
+    fn best_split(&mut self, index: usize, brick: &mut Brick) -> Option<Split> {
         let mid: [u32; DIM] = std::array::from_fn(|j| (brick.low[j] + brick.high[j]) / 2);
+        let pool = match brick.merged {
+            true => &self.merged.candidates,
+            false => &self.candidates,
+        };
         for &c in &brick.candidates {
-            let c = &self.candidates[c as usize];
+            let c = &pool[c as usize];
+            let largest = &mut self.largest[c.term as usize];
+            *largest = largest.max(c.bound);
             // As in `halves`.
             let mut halves = PRESENT;
             for (j, &mid) in mid.iter().enumerate() {
@@ -278,7 +276,23 @@ impl Builder<'_> {
         }
         let mut present = std::mem::take(&mut self.touched);
         present.sort_unstable();
-        let cost = self.weighted_cost(brick.level, present.iter().copied());
+        brick.present = (present.iter())
+            .map(|&t| (t, std::mem::take(&mut self.largest[t as usize])))
+            .collect();
+        // The walk costs of the brick and of its six halves (bit `k` of
+        // `halves_of`), in one pass.
+        let mut walks = [WalkCost::default(); 1 + 2 * DIM];
+        let mut counts = [0usize; 1 + 2 * DIM];
+        for &t in &present {
+            let halves = self.halves_of[t as usize];
+            for k in 0..=2 * DIM {
+                if k == 0 || halves & 1 << (k - 1) != 0 {
+                    walks[k].add(&self.terms[t as usize]);
+                    counts[k] += 1;
+                }
+            }
+        }
+        let cost = Self::weighted_cost(brick.level, &walks[0], counts[0]);
         let mut best: Option<Split> = None;
         for j in 0..DIM {
             if brick.level[j] >= self.finest[j] {
@@ -288,12 +302,8 @@ impl Builder<'_> {
             level[j] += 1;
             let split: f64 = (0..2)
                 .map(|half| {
-                    let bit = 1u8 << (2 * j + half);
-                    let in_half = present
-                        .iter()
-                        .copied()
-                        .filter(|&t| self.halves_of[t as usize] & bit != 0);
-                    self.weighted_cost(level, in_half)
+                    let k = 1 + 2 * j + half;
+                    Self::weighted_cost(level, &walks[k], counts[k])
                 })
                 .sum();
             let gain = cost - split;
@@ -360,6 +370,7 @@ impl LocalTables {
             touched: Vec::new(),
             finest,
             candidates,
+            merged: Merged::default(),
         };
         let (nodes, bricks) = grow(&mut builder, options);
         let split_planes = (nodes.iter())
@@ -374,7 +385,7 @@ impl LocalTables {
             // value range ([`LocalTables::ensure_ranges`]).
             let mut finer_bounds = 0.0;
             let mut brick_entries = Vec::new();
-            for (term, bound) in builder.present(&brick.candidates) {
+            for &(term, bound) in &brick.present {
                 brick_entries.push(Entry {
                     term,
                     code: encode(bound, scale),
@@ -403,7 +414,7 @@ impl LocalTables {
             crossings: 1 + split_planes,
             dense: DenseSurpluses::default(),
         };
-        tables.select(0.0);
+        tables.select_from(Tolerance::pointwise(0.0), present);
         tables
     }
 
@@ -524,6 +535,7 @@ impl LocalTables {
 
 /// The walk cost model of a set of terms ([module docs](self)): per
 /// dimension, the sum of `2^l_j` over the terms and `2^n_j` for the finest.
+#[derive(Clone, Copy, Default)]
 struct WalkCost {
     updates: [f64; DIM],
     planes: [f64; DIM],
@@ -531,18 +543,19 @@ struct WalkCost {
 
 impl WalkCost {
     fn of(terms: &[Term], kept: impl IntoIterator<Item = u16>) -> Self {
-        let mut cost = Self {
-            updates: [0.0; DIM],
-            planes: [0.0; DIM],
-        };
+        let mut cost = Self::default();
         for t in kept {
-            for j in 0..DIM {
-                let weight = (1u64 << terms[t as usize].level(j)) as f64;
-                cost.updates[j] += weight;
-                cost.planes[j] = cost.planes[j].max(weight);
-            }
+            cost.add(&terms[t as usize]);
         }
         cost
+    }
+
+    fn add(&mut self, term: &Term) {
+        for j in 0..DIM {
+            let weight = (1u64 << term.level(j)) as f64;
+            self.updates[j] += weight;
+            self.planes[j] = self.planes[j].max(weight);
+        }
     }
 
     /// Expected updates and crossings of a random ray through a box with
@@ -574,7 +587,9 @@ fn grow(builder: &mut Builder, options: LocalOptions) -> (Vec<Node>, Vec<Brick>)
         low: [0; DIM],
         high: [1 << UNIT; DIM],
         level: [0; DIM],
-        candidates: (0..builder.candidates.len() as u32).collect(),
+        candidates: Vec::new(),
+        present: Vec::new(),
+        merged: false,
         node: 0,
     }];
     let split =
@@ -600,9 +615,8 @@ fn grow(builder: &mut Builder, options: LocalOptions) -> (Vec<Node>, Vec<Brick>)
             bricks.len() - 1
         };
     // The uniform start: split every brick along every dimension, in turn,
-    // then hand each candidate to the bricks its support meets (one pass
-    // instead of one per split).
-    let all = std::mem::take(&mut bricks[0].candidates);
+    // then hand each merged candidate to the bricks its support meets (one
+    // pass instead of one per split).
     for _ in 0..options.min_depth {
         for j in 0..DIM {
             for b in 0..bricks.len() {
@@ -612,18 +626,24 @@ fn grow(builder: &mut Builder, options: LocalOptions) -> (Vec<Node>, Vec<Brick>)
             }
         }
     }
-    distribute(&mut bricks, &builder.candidates, &all);
+    builder.merged = Merged::new(&builder.candidates, bricks[0].level);
+    distribute(&mut bricks, &builder.merged.candidates);
     let mut queue: BinaryHeap<Split> = BinaryHeap::new();
-    for (b, brick) in bricks.iter().enumerate() {
+    for (b, brick) in bricks.iter_mut().enumerate() {
         queue.extend(builder.best_split(b, brick));
     }
     while let Some(best) = queue.pop() {
         if bricks.len() >= options.max_bricks {
             break;
         }
+        let brick = &mut bricks[best.brick];
+        if brick.merged {
+            brick.candidates = builder.merged.members(&brick.candidates);
+            brick.merged = false;
+        }
         let right = split(&mut nodes, &mut bricks, best.brick, best.dim, builder);
         for b in [best.brick, right] {
-            queue.extend(builder.best_split(b, &bricks[b]));
+            queue.extend(builder.best_split(b, &mut bricks[b]));
         }
     }
     // Leaves are numbered as bricks.
@@ -633,10 +653,10 @@ fn grow(builder: &mut Builder, options: LocalOptions) -> (Vec<Node>, Vec<Brick>)
     (nodes, bricks)
 }
 
-/// Gives each brick of a uniform grid of `bricks` the `candidates` (by
-/// number, in order) whose open supports meet it (closed), as splitting
-/// the cube down to them would.
-fn distribute(bricks: &mut [Brick], candidates: &[Candidate], all: &[u32]) {
+/// Gives each brick of a uniform grid of `bricks` the merged `candidates`
+/// (by number, in order) whose open supports meet it (closed), as
+/// splitting the cube down to them would.
+fn distribute(bricks: &mut [Brick], candidates: &[Candidate]) {
     let level = bricks[0].level;
     let side = level.map(|l| 1usize << l);
     let cell_of = |low: [u32; DIM]| {
@@ -647,8 +667,10 @@ fn distribute(bricks: &mut [Brick], candidates: &[Candidate], all: &[u32]) {
     for (b, brick) in bricks.iter().enumerate() {
         brick_at[cell_of(brick.low)] = b as u32;
     }
-    for &c in all {
-        let candidate = &candidates[c as usize];
+    for brick in bricks.iter_mut() {
+        brick.merged = true;
+    }
+    for (c, candidate) in candidates.iter().enumerate() {
         // Cells `k` with `low < (k + 1) w` and `high > k w`.
         let [x, y, z] = std::array::from_fn(|j| {
             let shift = UNIT - level[j];
@@ -658,7 +680,7 @@ fn distribute(bricks: &mut [Brick], candidates: &[Candidate], all: &[u32]) {
             for k in y.clone() {
                 for m in z.clone() {
                     let b = brick_at[(i * side[1] + k) * side[2] + m];
-                    bricks[b as usize].candidates.push(c);
+                    bricks[b as usize].candidates.push(c as u32);
                 }
             }
         }

@@ -182,6 +182,10 @@ impl BrickEntries {
     /// brick `b` meets.
     fn largest_bound(&self, cells: Cells, b: usize) -> u8 {
         let [(x, nx), (y, ny), (z, nz)] = cells.meeting(self.low[b], self.level[b]);
+        if nx * ny * nz == 1 {
+            // A brick inside one cell: the usual case.
+            return self.cells[cells.row_major([x, y, z])];
+        }
         let mut code = EMPTY;
         for i in x..x + nx {
             for k in y..y + ny {

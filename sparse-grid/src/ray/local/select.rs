@@ -157,9 +157,24 @@ impl Budget {
         used / self.costs[term as usize]
     }
 
+    /// Keeps, of these `(bound, term)` pairs (positive bounds), those that
+    /// the budgets cannot drop, cheapest to drop first; returns the kept
+    /// terms, by term.
+    fn keep(&self, pairs: impl Iterator<Item = (f64, u16)>) -> Vec<u16> {
+        // Every weight of the pointwise budget is 1, so a pointwise
+        // tolerance of 0 drops nothing: no need to order the pairs.
+        if self.limits[0] == 0.0 {
+            let mut kept: Vec<u16> = pairs.map(|(_, term)| term).collect();
+            kept.sort_unstable();
+            return kept;
+        }
+        let pairs = by_share(self, pairs.map(|(bound, term)| (bound, term, ())));
+        self.drop_in_order(pairs.into_iter().map(|(bound, term, ())| (bound, term)))
+    }
+
     /// Drops `(bound, term)` pairs in the order given while every budget
     /// holds; returns the kept terms, by term.
-    fn keep(&self, by_share: Vec<(f64, u16)>) -> Vec<u16> {
+    fn drop_in_order(&self, by_share: impl IntoIterator<Item = (f64, u16)>) -> Vec<u16> {
         let mut dropped = [0.0f64; 3];
         let mut kept: Vec<u16> = Vec::new();
         for (bound, term) in by_share {
@@ -238,22 +253,34 @@ impl LocalTables {
         if self.tolerance == Some(tolerance) {
             return;
         }
+        let entries = (0..self.bricks()).map(|b| self.entries.of(b)).collect();
+        self.select_from(tolerance, entries);
+    }
+
+    /// As [`LocalTables::select_within`], given every brick's entries (as
+    /// `BrickEntries::of` gives them).
+    pub(super) fn select_from(&mut self, tolerance: Tolerance, entries: Vec<Vec<Entry>>) {
         let budget = Budget::new(self, tolerance);
         // Per term, its largest local bound anywhere.
         let mut largest = vec![0.0f64; self.terms.len()];
-        let own: Vec<Vec<u16>> = (0..self.bricks())
-            .map(|b| {
-                let entries = self.entries.of(b);
-                for e in &entries {
+        let order = DropOrder::new(self, &budget, &entries);
+        let mut ranks = Vec::new();
+        let own: Vec<Vec<u16>> = (entries.iter())
+            .map(|entries| {
+                for e in entries {
                     let bound = &mut largest[e.term as usize];
                     *bound = bound.max(decode(e.code, self.scale));
                 }
-                self.own_set(&entries, &budget)
+                match &order {
+                    None => entries.iter().map(|e| e.term).collect(),
+                    Some(order) => budget.drop_in_order(order.of(entries, &mut ranks)),
+                }
             })
             .collect();
         let common = global_set(&budget, &largest);
         let common_cost = WalkCost::of(&self.terms, common.iter().copied());
-        // Per group (a tree node), the union of its bricks' own sets.
+        // Per group (a tree node), the union of its bricks' own sets and
+        // its walk cost.
         let groups = self.groups();
         let mut unions: HashMap<u32, Vec<u16>> = HashMap::new();
         for (b, kept) in own.iter().enumerate() {
@@ -262,23 +289,28 @@ impl LocalTables {
                 *union = sorted_union(union, kept);
             }
         }
-        let mut sets: HashMap<Vec<u16>, u32> = HashMap::new();
+        let unions: HashMap<u32, (Vec<u16>, WalkCost)> = (unions.into_iter())
+            .map(|(group, union)| {
+                let cost = WalkCost::of(&self.terms, union.iter().copied());
+                (group, (union, cost))
+            })
+            .collect();
+        let mut sets: HashMap<Vec<u16>, u32, ahash::RandomState> = HashMap::default();
         sets.insert(common.clone(), 0);
         let mut distinct = vec![common];
         self.brick_kept.clear();
         self.brick_bound.clear();
-        for (b, own) in own.into_iter().enumerate() {
+        for ((b, own), entries) in own.into_iter().enumerate().zip(entries) {
             let level = self.entries.level(b);
-            let cost = |kept: &[u16], refresh: f64| {
-                WalkCost::of(&self.terms, kept.iter().copied()).per_ray(level)
-                    + refresh * REFRESH_COST * kept.len() as f64
+            let cost = |kept: &[u16], walk: &WalkCost, refresh: f64| {
+                walk.per_ray(level) + refresh * REFRESH_COST * kept.len() as f64
             };
-            let own_cost = cost(&own, 1.0);
+            let own_cost = cost(&own, &WalkCost::of(&self.terms, own.iter().copied()), 1.0);
             let shared = (groups[b].iter())
                 .map(|group| &unions[group])
-                .find(|union| cost(union, MERGED_REFRESH) <= own_cost);
+                .find(|(union, walk)| cost(union, walk, MERGED_REFRESH) <= own_cost);
             let (kept, own_cost) = match shared {
-                Some(union) => (union.clone(), cost(union, 1.0)),
+                Some((union, walk)) => (union.clone(), cost(union, walk, 1.0)),
                 None => (own, own_cost),
             };
             let set = if own_cost < common_cost.per_ray(level) {
@@ -290,13 +322,15 @@ impl LocalTables {
             } else {
                 0
             };
-            let kept = &distinct[set as usize];
+            // Both by term: what the brick has and its set leaves out.
+            let mut kept = distinct[set as usize].iter().peekable();
             let mut dropped = [0.0; 3];
-            for e in
-                (self.entries.of(b).into_iter()).filter(|e| kept.binary_search(&e.term).is_err())
-            {
-                let used = budget.used(e.term, decode(e.code, self.scale));
-                dropped = std::array::from_fn(|i| dropped[i] + used[i]);
+            for e in &entries {
+                while kept.next_if(|&&t| t < e.term).is_some() {}
+                if kept.next_if_eq(&&e.term).is_none() {
+                    let used = budget.used(e.term, decode(e.code, self.scale));
+                    dropped = std::array::from_fn(|i| dropped[i] + used[i]);
+                }
             }
             self.brick_kept.push(set);
             self.brick_bound.push(dropped);
@@ -325,12 +359,6 @@ impl LocalTables {
             }
         }
         groups
-    }
-
-    /// What a brick with these entries must keep within `budget`, by term.
-    fn own_set(&self, entries: &[Entry], budget: &Budget) -> Vec<u16> {
-        let entries = entries.iter().map(|e| (decode(e.code, self.scale), e.term));
-        budget.keep(by_share(budget, entries))
     }
 
     /// Bound on `|f - f_kept|` anywhere: the largest sum of left-out local
@@ -397,25 +425,134 @@ fn sorted_union(a: &[u16], b: &[u16]) -> Vec<u16> {
 /// the largest).
 fn global_set(budget: &Budget, largest: &[f64]) -> Vec<u16> {
     let present = (0..largest.len() as u16).filter(|&t| largest[t as usize] > 0.0);
-    budget.keep(by_share(budget, present.map(|t| (largest[t as usize], t))))
+    budget.keep(present.map(|t| (largest[t as usize], t)))
+}
+
+/// Every `(term, code)` of the bricks' entries, ranked in the order a
+/// selection drops them ([`by_share`]): each brick's order is then read off
+/// one sort of the distinct pairs instead of a sort per brick (on the
+/// Marschner-Lobb at level 14, that sorting took half the selection).
+struct DropOrder {
+    /// Per term, the rank of each code (`u32::MAX` where no brick has it).
+    rank: Vec<[u32; 256]>,
+    /// By rank, the bound and the term.
+    pairs: Vec<(f64, u16)>,
+}
+
+impl DropOrder {
+    /// `None` where `budget` drops nothing (a pointwise tolerance of 0:
+    /// every weight of the pointwise budget is 1).
+    fn new(tables: &LocalTables, budget: &Budget, entries: &[Vec<Entry>]) -> Option<Self> {
+        if budget.limits[0] == 0.0 {
+            return None;
+        }
+        let mut rank = vec![[u32::MAX; 256]; tables.terms.len()];
+        let mut distinct = Vec::new();
+        for e in entries.iter().flatten() {
+            let slot = &mut rank[e.term as usize][e.code as usize];
+            if *slot == u32::MAX {
+                *slot = 0;
+                distinct.push((decode(e.code, tables.scale), e.term, e.code));
+            }
+        }
+        let distinct = by_share(budget, distinct.into_iter());
+        for (r, &(_, term, code)) in distinct.iter().enumerate() {
+            rank[term as usize][code as usize] = r as u32;
+        }
+        let pairs = (distinct.into_iter())
+            .map(|(bound, term, _)| (bound, term))
+            .collect();
+        Some(Self { rank, pairs })
+    }
+
+    /// A brick's entries in drop order: their ranks marked in `bits` (all
+    /// clear before and after; one bit per rank), read back in order.
+    fn of<'a>(
+        &'a self,
+        entries: &[Entry],
+        bits: &'a mut Vec<u64>,
+    ) -> impl Iterator<Item = (f64, u16)> + 'a {
+        bits.resize(self.pairs.len().div_ceil(64), 0);
+        for e in entries {
+            let r = self.rank[e.term as usize][e.code as usize] as usize;
+            bits[r / 64] |= 1 << (r % 64);
+        }
+        (bits.iter_mut().enumerate()).flat_map(move |(w, word)| {
+            let mut set = std::mem::take(word);
+            std::iter::from_fn(move || {
+                (set != 0).then(|| {
+                    let r = 64 * w + set.trailing_zeros() as usize;
+                    set &= set - 1;
+                    self.pairs[r]
+                })
+            })
+        })
+    }
 }
 
 /// `(bound, term)` pairs, the cheapest to drop first.
-fn by_share(budget: &Budget, pairs: impl Iterator<Item = (f64, u16)>) -> Vec<(f64, u16)> {
-    let mut pairs: Vec<(f64, f64, u16)> = pairs
-        .map(|(bound, term)| (budget.share(term, bound), bound, term))
+/// Ties go to the smaller bound, then the lower term; `T` rides along.
+fn by_share<T>(budget: &Budget, pairs: impl Iterator<Item = (f64, u16, T)>) -> Vec<(f64, u16, T)> {
+    let mut pairs: Vec<(f64, (f64, u16, T))> = pairs
+        .map(|pair| (budget.share(pair.1, pair.0), pair))
         .collect();
-    pairs.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
-    pairs
-        .into_iter()
-        .map(|(_, bound, term)| (bound, term))
-        .collect()
+    pairs.sort_unstable_by(|(a, p), (b, q)| {
+        (a.total_cmp(b))
+            .then(p.0.total_cmp(&q.0))
+            .then(p.1.cmp(&q.1))
+    });
+    pairs.into_iter().map(|(_, pair)| pair).collect()
 }
 
 #[cfg(test)]
 mod tests {
-    use super::{sorted_union, window_excess, HashMap, MERGE_UP};
+    use super::{by_share, sorted_union, window_excess, Budget, DropOrder, HashMap, MERGE_UP};
+    use super::{decode, LineTolerance, Tolerance};
     use crate::{analytic, Grid, RegularGrid};
+
+    /// Reading a brick's drop order off the one sort of all pairs gives
+    /// the set that sorting the brick's own entries gives, for pointwise
+    /// and line-integral tolerances.
+    #[test]
+    fn the_shared_drop_order_keeps_what_a_sort_per_brick_keeps() {
+        let grid = Grid::from(RegularGrid::from_function(8, analytic::marschner_lobb).unwrap());
+        let tables = grid.local_tables();
+        let entries: Vec<_> = (0..tables.bricks()).map(|b| tables.entries.of(b)).collect();
+        let line = |integral| LineTolerance {
+            integral,
+            chord: 3f64.sqrt(),
+            speed: [0.3, 0.0, 0.5],
+        };
+        let tolerances = [
+            Tolerance::pointwise(1e-3),
+            Tolerance::pointwise(0.05),
+            Tolerance {
+                pointwise: f64::INFINITY,
+                line: Some(line(1e-2)),
+            },
+            Tolerance {
+                pointwise: 0.02,
+                line: Some(line(1e-3)),
+            },
+        ];
+        let (mut dropped, mut bits) = (0, Vec::new());
+        for tolerance in tolerances {
+            let budget = Budget::new(&tables, tolerance);
+            let order = DropOrder::new(&tables, &budget, &entries).unwrap();
+            for brick in &entries {
+                let pairs = brick
+                    .iter()
+                    .map(|e| (decode(e.code, tables.scale), e.term, ()));
+                let sorted = by_share(&budget, pairs)
+                    .into_iter()
+                    .map(|(b, t, ())| (b, t));
+                let expected = budget.drop_in_order(sorted);
+                assert_eq!(budget.drop_in_order(order.of(brick, &mut bits)), expected);
+                dropped += brick.len() - expected.len();
+            }
+        }
+        assert!(dropped > 0, "no tolerance dropped anything");
+    }
 
     #[test]
     fn a_sorted_union_has_every_term_once() {
