@@ -26,8 +26,12 @@ pub struct Model {
     /// What the current walk may leave out: a tolerance in data units, and
     /// for X-ray frames one of their line integrals.
     pub selection: Tolerance,
-    /// Seconds it took to build the local tables.
+    /// Seconds it took to build the local tables, and to make their last
+    /// selection (per brick, for the tolerance of a frame: a camera change
+    /// pays it before the first ray of an X-ray frame; tolerance 0 is made
+    /// by the first ray instead).
     pub local_build_seconds: f64,
+    pub local_select_seconds: f64,
     /// A bound on `|f|` anywhere ([`Grid::magnitude_bound`]): the
     /// scale of tolerances relative to the data.
     pub magnitude: f64,
@@ -70,7 +74,11 @@ impl Model {
         }
         self.selection = selection;
         match &mut self.local {
-            Some(local) => local.select_within(selection),
+            Some(local) => {
+                let started = std::time::Instant::now();
+                local.select_within(selection);
+                self.local_select_seconds = started.elapsed().as_secs_f64();
+            }
             None => self.tables = self.grid.ray_tables(selection.everywhere()),
         }
     }
@@ -122,6 +130,7 @@ impl Model {
             local: None,
             selection,
             local_build_seconds: 0.0,
+            local_select_seconds: 0.0,
             magnitude,
             world: WorldBox::default(),
             many: Some((many, reduction)),
@@ -144,6 +153,7 @@ impl Model {
             local: Some(local),
             selection: Tolerance::pointwise(tolerance),
             local_build_seconds,
+            local_select_seconds: 0.0,
             magnitude,
             world: WorldBox::default(),
             many: None,
@@ -170,7 +180,7 @@ impl Model {
     pub fn describe_walk(&self) -> String {
         match &self.local {
             Some(local) => format!(
-                "local walk: {} bricks ({:.2} B/point of bounds, {:.2} of kept sets at this tolerance{}, built in {:.2} s), {:.0} subspaces walked per brick ({:.0} present: a brick on the global selection walks some that are not), {} distinct sets, error bound {:.1e}{}",
+                "local walk: {} bricks ({:.2} B/point of bounds, {:.2} of kept sets at this tolerance{}, built in {:.2} s, selected in {:.3} s), {:.0} subspaces walked per brick ({:.0} present: a brick on the global selection walks some that are not), {} distinct sets, error bound {:.1e}{}",
                 local.bricks(),
                 local.bound_bytes() as f64 / self.grid.num_points() as f64,
                 local.kept_bytes() as f64 / self.grid.num_points() as f64,
@@ -182,6 +192,7 @@ impl Model {
                     ),
                 },
                 self.local_build_seconds,
+                self.local_select_seconds,
                 local.mean_kept(),
                 local.mean_present(),
                 local.distinct_sets(),

@@ -309,9 +309,27 @@ impl AdaptiveGrid {
 
     /// Every point with its subspace's number (as
     /// [`AdaptiveGrid::subspace_bounds`] numbers them) and its coefficient.
+    /// Within a subspace, the points come in the order they are stored (a
+    /// counting sort), so that they are read forward, not in hash order.
     pub(crate) fn points_by_subspace(&self) -> impl Iterator<Item = (usize, GridPoint, f64)> + '_ {
-        (self.subspaces.iter().enumerate()).flat_map(move |(s, present)| {
-            (present.positions.values()).map(move |&p| (s, self.points[p], self.coefficients[p]))
+        let subspace: Vec<u32> = (self.points.iter())
+            .map(|point| {
+                let slot = std::array::from_fn(|j| slot_of(point.level[j], point.index[j]));
+                self.subspace_of_slot[&slot] as u32
+            })
+            .collect();
+        let mut next = vec![0usize; self.subspaces.len() + 1];
+        for (s, present) in self.subspaces.iter().enumerate() {
+            next[s + 1] = next[s] + present.positions.len();
+        }
+        let mut order = vec![0u32; self.points.len()];
+        for (p, &s) in subspace.iter().enumerate() {
+            order[next[s as usize]] = p as u32;
+            next[s as usize] += 1;
+        }
+        (order.into_iter()).map(move |p| {
+            let p = p as usize;
+            (subspace[p] as usize, self.points[p], self.coefficients[p])
         })
     }
 

@@ -25,7 +25,11 @@
 //! first (largest gain times `S`) until no split gains [`SPLIT_GAIN`] or the
 //! bricks reach their budget. Every tree starts from a uniform grid of
 //! `2^min_depth` bricks per side, because a tolerance (not known when the
-//! tree is built) needs them even where every subspace is present.
+//! tree is built) needs them even where every subspace is present, and so
+//! does empty-space skipping (the blobs' iso-surfaces at level 8 walk 431
+//! terms a ray with 16³ bricks, 2109 with 4³). The start's bricks see the
+//! points merged per half-brick cell ([`merged`]); a brick split further
+//! gets the points themselves.
 //!
 //! The walk ([`LocalWalk`]) goes from brick to brick along the ray; runs of
 //! bricks that keep the same subspaces are walked as one, so where every
@@ -42,6 +46,7 @@ use entries::{BrickEntries, Entry};
 use merged::Merged;
 
 pub use select::{LineTolerance, Tolerance, ADDITIVE_SHARE};
+use select::Selection;
 
 use super::{terms_of, DenseSurpluses, Kept, RaySegments, Segment, Surpluses, Term};
 use crate::basis::Basis;
@@ -101,13 +106,8 @@ pub struct LocalTables {
     ranges: std::sync::OnceLock<Vec<[f64; 2]>>,
     /// Decoding of entry codes: the largest bound of any point.
     scale: f64,
-    /// Per brick, its kept set (index into `kept`) and what the bounds it
-    /// leaves out use of the current tolerance's budgets (pointwise, per
-    /// unit of chord, per brick crossed: [`select`]).
-    brick_kept: Vec<u32>,
-    brick_bound: Vec<[f64; 3]>,
-    kept: Vec<Kept>,
-    tolerance: Option<Tolerance>,
+    /// What the current tolerance keeps ([`select`]).
+    selection: std::sync::OnceLock<Selection>,
     basis: Basis,
     /// The most bricks a line can cross: one more than the tree's distinct
     /// split planes.
@@ -399,23 +399,18 @@ impl LocalTables {
             finer.push(finer_bounds);
         }
         let entries = BrickEntries::new(&bricks, &present, &builder.candidates, terms.len(), scale);
-        let mut tables = Self {
+        Self {
             terms,
             nodes,
             entries,
             finer,
             ranges: std::sync::OnceLock::new(),
             scale,
-            brick_kept: Vec::new(),
-            brick_bound: Vec::new(),
-            kept: Vec::new(),
-            tolerance: None,
+            selection: std::sync::OnceLock::new(),
             basis,
             crossings: 1 + split_planes,
             dense: DenseSurpluses::default(),
-        };
-        tables.select_from(Tolerance::pointwise(0.0), present);
-        tables
+        }
     }
 
     /// The brick that holds `x` (on a face between bricks, the upper one)
@@ -426,7 +421,7 @@ impl LocalTables {
         while node.dim != LEAF {
             node = self.nodes[(node.next + (x[node.dim as usize] >= node.mid) as u32) as usize];
         }
-        self.brick_bound[node.next as usize][0]
+        self.selection().brick_bound[node.next as usize][0]
     }
 
     /// Bounds on the values of the full interpolant in brick `b`, once
@@ -486,17 +481,16 @@ impl LocalTables {
     /// its own kept set, or the global selection (which may hold subspaces
     /// with no point meeting the brick).
     pub fn mean_kept(&self) -> f64 {
-        let total: usize = self
-            .brick_kept
-            .iter()
-            .map(|&k| self.kept[k as usize].len())
+        let selection = self.selection();
+        let total: usize = (selection.brick_kept.iter())
+            .map(|&k| selection.kept[k as usize].len())
             .sum();
         total as f64 / self.bricks() as f64
     }
 
     /// Distinct kept sets (bricks that keep the same subspaces share one).
     pub fn distinct_sets(&self) -> usize {
-        self.kept.len()
+        self.selection().kept.len()
     }
 
     /// Heap bytes of the tree and the local bounds (what stays whatever the
@@ -529,7 +523,8 @@ impl LocalTables {
 
     /// Heap bytes of what the current tolerance keeps.
     pub fn kept_bytes(&self) -> usize {
-        self.brick_kept.len() * 12 + self.kept.iter().map(Kept::heap_bytes).sum::<usize>()
+        let selection = self.selection();
+        selection.brick_kept.len() * 12 + selection.kept.iter().map(Kept::heap_bytes).sum::<usize>()
     }
 }
 
@@ -797,7 +792,7 @@ impl Grid {
         enter: f64,
         leave: f64,
     ) -> Option<RaySegments<'g>> {
-        let [kept] = tables.kept.as_slice() else {
+        let [kept] = tables.selection().kept.as_slice() else {
             return None;
         };
         let (basis, surpluses) = tables.storage(self);
@@ -835,6 +830,7 @@ pub struct LocalWalk<'g> {
     basis: Basis,
     surpluses: Surpluses<'g>,
     tables: &'g LocalTables,
+    selection: &'g Selection,
     /// The ray re-based at its entry, and the entry.
     origin: [f64; DIM],
     direction: [f64; DIM],
@@ -870,6 +866,7 @@ impl<'g> LocalWalk<'g> {
             basis,
             surpluses,
             tables,
+            selection: tables.selection(),
             origin: std::array::from_fn(|j| origin[j] + enter * direction[j]),
             direction,
             entry: enter,
@@ -962,9 +959,9 @@ impl<'g> LocalWalk<'g> {
             let low = self.tables.brick_range(brick as usize)[0].max(-f64::MAX);
             return Some(Run::Skip { low, a, b });
         }
-        let set = self.tables.brick_kept[brick as usize];
+        let set = self.selection.brick_kept[brick as usize];
         while let Some((next, c, d)) = self.next_brick() {
-            if self.tables.brick_kept[next as usize] != set || self.invisible(next) {
+            if self.selection.brick_kept[next as usize] != set || self.invisible(next) {
                 self.pending = Some((next, c, d));
                 break;
             }
@@ -1014,7 +1011,7 @@ impl Iterator for LocalWalk<'_> {
             self.segments = Some(RaySegments::new(
                 self.basis,
                 self.surpluses,
-                (&tables.terms, &tables.kept[set as usize]),
+                (&tables.terms, &self.selection.kept[set as usize]),
                 self.origin,
                 self.direction,
                 [a, b],

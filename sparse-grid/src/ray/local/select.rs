@@ -85,6 +85,17 @@ impl Tolerance {
     }
 }
 
+/// What a tolerance keeps: per brick, its kept set (index into `kept`)
+/// and what the bounds it leaves out use of the tolerance's budgets
+/// (pointwise, per unit of chord, per brick crossed).
+#[derive(Clone, Debug)]
+pub(super) struct Selection {
+    pub tolerance: Tolerance,
+    pub brick_kept: Vec<u32>,
+    pub brick_bound: Vec<[f64; 3]>,
+    pub kept: Vec<Kept>,
+}
+
 /// A bound on `∫ (f - f_kept) ds` along every ray of a frame.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LineTolerance {
@@ -250,16 +261,26 @@ impl LocalTables {
     /// the whole cube must keep (the global walk's selection, valid in every
     /// brick): runs of such bricks are walked without a refresh.
     pub fn select_within(&mut self, tolerance: Tolerance) {
-        if self.tolerance == Some(tolerance) {
-            return;
+        // Tolerance 0 is what `selection` makes when first needed.
+        let exact = tolerance == Tolerance::pointwise(0.0);
+        match self.selection.get() {
+            Some(current) if current.tolerance == tolerance => {}
+            None if exact => {}
+            _ if exact => self.selection = std::sync::OnceLock::new(),
+            _ => self.selection = std::sync::OnceLock::from(self.selected(tolerance)),
         }
-        let entries = (0..self.bricks()).map(|b| self.entries.of(b)).collect();
-        self.select_from(tolerance, entries);
     }
 
-    /// As [`LocalTables::select_within`], given every brick's entries (as
-    /// `BrickEntries::of` gives them).
-    pub(super) fn select_from(&mut self, tolerance: Tolerance, entries: Vec<Vec<Entry>>) {
+    /// The current selection: tolerance 0 until [`LocalTables::select_within`]
+    /// says otherwise (made when first needed, since a renderer with a
+    /// tolerance of its own never walks it).
+    pub(super) fn selection(&self) -> &Selection {
+        (self.selection).get_or_init(|| self.selected(Tolerance::pointwise(0.0)))
+    }
+
+    /// What `tolerance` keeps in each brick.
+    fn selected(&self, tolerance: Tolerance) -> Selection {
+        let entries: Vec<Vec<Entry>> = (0..self.bricks()).map(|b| self.entries.of(b)).collect();
         let budget = Budget::new(self, tolerance);
         // Per term, its largest local bound anywhere.
         let mut largest = vec![0.0f64; self.terms.len()];
@@ -298,8 +319,7 @@ impl LocalTables {
         let mut sets: HashMap<Vec<u16>, u32, ahash::RandomState> = HashMap::default();
         sets.insert(common.clone(), 0);
         let mut distinct = vec![common];
-        self.brick_kept.clear();
-        self.brick_bound.clear();
+        let (mut brick_kept, mut brick_bound) = (Vec::new(), Vec::new());
         for ((b, own), entries) in own.into_iter().enumerate().zip(entries) {
             let level = self.entries.level(b);
             let cost = |kept: &[u16], walk: &WalkCost, refresh: f64| {
@@ -332,13 +352,17 @@ impl LocalTables {
                     dropped = std::array::from_fn(|i| dropped[i] + used[i]);
                 }
             }
-            self.brick_kept.push(set);
-            self.brick_bound.push(dropped);
+            brick_kept.push(set);
+            brick_bound.push(dropped);
         }
-        self.kept = (distinct.into_iter())
-            .map(|kept| Kept::new(&self.terms, kept))
-            .collect();
-        self.tolerance = Some(tolerance);
+        Selection {
+            tolerance,
+            brick_kept,
+            brick_bound,
+            kept: (distinct.into_iter())
+                .map(|kept| Kept::new(&self.terms, kept))
+                .collect(),
+        }
     }
 
     /// Per brick, its groups, largest first: the tree nodes `MERGE_UP`,
@@ -364,14 +388,17 @@ impl LocalTables {
     /// Bound on `|f - f_kept|` anywhere: the largest sum of left-out local
     /// bounds of any brick.
     pub fn error_bound(&self) -> f64 {
-        self.brick_bound.iter().map(|b| b[0]).fold(0.0, f64::max)
+        (self.selection().brick_bound.iter())
+            .map(|b| b[0])
+            .fold(0.0, f64::max)
     }
 
     /// Of a selection with a line-integral tolerance, a bound on the error
     /// of `∫ f ds` along any ray of its frame ([module docs](self)).
     pub fn line_error_bound(&self) -> Option<f64> {
-        let line = self.tolerance?.line?;
-        let largest = |i: usize| self.brick_bound.iter().map(|b| b[i]).fold(0.0, f64::max);
+        let selection = self.selection();
+        let line = selection.tolerance.line?;
+        let largest = |i: usize| (selection.brick_bound.iter()).map(|b| b[i]).fold(0.0, f64::max);
         Some(line.chord * largest(1) + self.crossings as f64 * largest(2))
     }
 }
