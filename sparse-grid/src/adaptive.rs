@@ -338,12 +338,6 @@ impl AdaptiveGrid {
     /// `|surplus|` times its basis functions' peak: a bound on its share of
     /// `|f|` anywhere.
     pub(crate) fn subspace_bounds(&self) -> (Vec<Subspace>, Vec<f64>) {
-        let subspaces: Vec<Subspace> = (self.subspaces.iter().enumerate())
-            .map(|(offset, present)| Subspace {
-                slot: present.slot,
-                offset,
-            })
-            .collect();
         let bounds = (self.subspaces.iter())
             .map(|present| {
                 let peak: f64 = present.slot.iter().map(|&s| self.basis.peak(s)).product();
@@ -352,7 +346,18 @@ impl AdaptiveGrid {
                 largest * peak
             })
             .collect();
-        (subspaces, bounds)
+        (self.present_subspaces(), bounds)
+    }
+
+    /// The subspaces present, as [`AdaptiveGrid::subspace_bounds`] numbers
+    /// them.
+    pub(crate) fn present_subspaces(&self) -> Vec<Subspace> {
+        (self.subspaces.iter().enumerate())
+            .map(|(offset, present)| Subspace {
+                slot: present.slot,
+                offset,
+            })
+            .collect()
     }
 
     /// A bound on `|f|` anywhere: the sum of the subspaces' bounds.

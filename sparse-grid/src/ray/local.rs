@@ -45,8 +45,8 @@ mod select;
 use entries::{BrickEntries, Entry};
 use merged::Merged;
 
-pub use select::{LineTolerance, Tolerance, ADDITIVE_SHARE};
 use select::Selection;
+pub use select::{LineTolerance, Tolerance, ADDITIVE_SHARE};
 
 use super::{terms_of, DenseSurpluses, Kept, RaySegments, Segment, Surpluses, Term};
 use crate::basis::Basis;
@@ -186,14 +186,15 @@ impl Ord for Split {
 }
 
 /// What the build needs to know about a grid besides its candidates.
-struct Builder<'a> {
-    terms: &'a [Term],
+struct Builder {
     candidates: Vec<Candidate>,
     /// Those of the uniform start, merged.
     merged: Merged,
     /// Per dimension, the finest level of any point: no brick is split
     /// finer.
     finest: [u32; DIM],
+    /// Per term, its [`WalkCost::weights`].
+    weights: Vec<[f64; DIM]>,
     /// Scratch: per term, the largest bound seen in the current brick.
     largest: Vec<f64>,
     /// Scratch: per term, where in the current brick's halves it is
@@ -202,7 +203,7 @@ struct Builder<'a> {
     touched: Vec<u16>,
 }
 
-impl Builder<'_> {
+impl Builder {
     /// Expected walk cost of a random ray through a box with sides
     /// `2^-level` and `present` terms of walk cost `walk`, times the box's
     /// surface (so that costs of sub-boxes add up as the chance a ray meets
@@ -280,17 +281,29 @@ impl Builder<'_> {
             .map(|&t| (t, std::mem::take(&mut self.largest[t as usize])))
             .collect();
         // The walk costs of the brick and of its six halves (bit `k` of
-        // `halves_of`), in one pass.
+        // `halves_of`), in one pass. Most terms are in every half: they are
+        // added once, to all seven (sums of powers of 2 and maxima, so the
+        // order of adding changes nothing).
         let mut walks = [WalkCost::default(); 1 + 2 * DIM];
         let mut counts = [0usize; 1 + 2 * DIM];
+        let (mut everywhere, mut in_all) = (WalkCost::default(), 0);
         for &t in &present {
             let halves = self.halves_of[t as usize];
+            if halves == PRESENT | IN_EVERY_HALF {
+                everywhere.add_weights(self.weights[t as usize]);
+                in_all += 1;
+                continue;
+            }
             for k in 0..=2 * DIM {
                 if k == 0 || halves & 1 << (k - 1) != 0 {
-                    walks[k].add(&self.terms[t as usize]);
+                    walks[k].add_weights(self.weights[t as usize]);
                     counts[k] += 1;
                 }
             }
+        }
+        for (walk, count) in walks.iter_mut().zip(&mut counts) {
+            walk.add_cost(&everywhere);
+            *count += in_all;
         }
         let cost = Self::weighted_cost(brick.level, &walks[0], counts[0]);
         let mut best: Option<Split> = None;
@@ -327,6 +340,7 @@ impl Builder<'_> {
 /// In [`Builder::halves_of`]: the term is present in the brick (bits
 /// `2j` and `2j + 1` say whether in its lower and upper half along `j`).
 const PRESENT: u8 = 1 << 7;
+const IN_EVERY_HALF: u8 = (1 << (2 * DIM)) - 1;
 
 /// How the tree is built.
 #[derive(Clone, Copy, Debug)]
@@ -364,7 +378,7 @@ impl LocalTables {
         });
         let scale = candidates.iter().fold(0.0f64, |m, c| m.max(c.bound));
         let mut builder = Builder {
-            terms: &terms,
+            weights: terms.iter().map(WalkCost::weights).collect(),
             largest: vec![0.0; terms.len()],
             halves_of: vec![0; terms.len()],
             touched: Vec::new(),
@@ -380,16 +394,20 @@ impl LocalTables {
             .len();
         let mut present = Vec::with_capacity(bricks.len());
         let mut finer = Vec::with_capacity(bricks.len());
+        // Per term, the last bound encoded and its code: a coarse term has
+        // one bound over many neighbouring bricks, and `encode` takes a log.
+        let mut last = vec![(f64::NAN, 0u8); terms.len()];
         for brick in &bricks {
             // The terms finer than the brick in some dimension, for its
             // value range ([`LocalTables::ensure_ranges`]).
             let mut finer_bounds = 0.0;
-            let mut brick_entries = Vec::new();
+            let mut brick_entries = Vec::with_capacity(brick.present.len());
             for &(term, bound) in &brick.present {
-                brick_entries.push(Entry {
-                    term,
-                    code: encode(bound, scale),
-                });
+                let last = &mut last[term as usize];
+                if last.0 != bound {
+                    *last = (bound, encode(bound, scale));
+                }
+                brick_entries.push(Entry { term, code: last.1 });
                 let t = &terms[term as usize];
                 if (0..DIM).any(|j| t.level(j) > brick.level[j]) {
                     finer_bounds += bound;
@@ -546,8 +564,23 @@ impl WalkCost {
     }
 
     fn add(&mut self, term: &Term) {
+        self.add_weights(Self::weights(term));
+    }
+
+    /// Per dimension, `2^l_j`.
+    fn weights(term: &Term) -> [f64; DIM] {
+        std::array::from_fn(|j| (1u64 << term.level(j)) as f64)
+    }
+
+    fn add_cost(&mut self, other: &WalkCost) {
         for j in 0..DIM {
-            let weight = (1u64 << term.level(j)) as f64;
+            self.updates[j] += other.updates[j];
+            self.planes[j] = self.planes[j].max(other.planes[j]);
+        }
+    }
+
+    fn add_weights(&mut self, weights: [f64; DIM]) {
+        for (j, weight) in weights.into_iter().enumerate() {
             self.updates[j] += weight;
             self.planes[j] = self.planes[j].max(weight);
         }
@@ -750,7 +783,7 @@ impl RegularGrid {
 impl AdaptiveGrid {
     /// As [`RegularGrid::local_tables`].
     pub fn local_tables(&self, options: LocalOptions) -> LocalTables {
-        let (subspaces, _) = self.subspace_bounds();
+        let subspaces = self.present_subspaces();
         let candidates = self.local_candidates(&subspaces);
         let mut tables = LocalTables::build(self.basis(), &subspaces, candidates, options);
         tables.dense = self.dense_surpluses(DENSE_FILL, DENSE_PER_POINT);

@@ -258,7 +258,7 @@ mod tests {
         let cases = [
             (regular.local_candidates(), Grid::from(regular)),
             (
-                adaptive.local_candidates(&adaptive.subspace_bounds().0),
+                adaptive.local_candidates(&adaptive.present_subspaces()),
                 Grid::from(adaptive),
             ),
         ];

@@ -152,7 +152,7 @@ mod tests {
                 .0;
         let cases = [
             regular.local_candidates(),
-            adaptive.local_candidates(&adaptive.subspace_bounds().0),
+            adaptive.local_candidates(&adaptive.present_subspaces()),
         ];
         for (k, candidates) in cases.iter().enumerate() {
             for start in [[0, 0, 0], [2, 2, 2], [3, 1, 2]] {

@@ -398,7 +398,11 @@ impl LocalTables {
     pub fn line_error_bound(&self) -> Option<f64> {
         let selection = self.selection();
         let line = selection.tolerance.line?;
-        let largest = |i: usize| (selection.brick_bound.iter()).map(|b| b[i]).fold(0.0, f64::max);
+        let largest = |i: usize| {
+            (selection.brick_bound.iter())
+                .map(|b| b[i])
+                .fold(0.0, f64::max)
+        };
         Some(line.chord * largest(1) + self.crossings as f64 * largest(2))
     }
 }
