@@ -1054,5 +1054,15 @@ impl Iterator for LocalWalk<'_> {
     }
 }
 
+/// For tests: an adaptive grid refined along a plane jump (sparse
+/// subspaces, and a tree that splits deeper than its start).
+#[cfg(test)]
+fn jump_grid() -> AdaptiveGrid {
+    let step = |x: [f64; 3]| if x[0] + 0.5 * x[1] > 0.6 { 1.0 } else { 0.0 };
+    AdaptiveGrid::refine_to_tolerance(Basis::LinearBoundary, 2, step, 1e-3, 20_000)
+        .unwrap()
+        .0
+}
+
 #[cfg(test)]
 mod tests;

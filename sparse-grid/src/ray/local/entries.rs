@@ -234,8 +234,7 @@ impl BrickEntries {
 mod tests {
     use super::super::{encode, LocalOptions};
     use super::Entry;
-    use crate::basis::Basis;
-    use crate::{analytic, AdaptiveGrid, Grid, RegularGrid, DIM};
+    use crate::{analytic, Grid, RegularGrid, DIM};
 
     /// Every brick's stored entries are, by brute force over the grid's
     /// points, the terms whose supports meet it, each with the code of its
@@ -246,11 +245,7 @@ mod tests {
     #[test]
     fn each_brick_gets_the_largest_bound_of_the_points_meeting_it() {
         let regular = RegularGrid::from_function(6, analytic::blobs).unwrap();
-        let step = |x: [f64; 3]| if x[0] + 0.5 * x[1] > 0.6 { 1.0 } else { 0.0 };
-        let adaptive =
-            AdaptiveGrid::refine_to_tolerance(Basis::LinearBoundary, 2, step, 1e-3, 20_000)
-                .unwrap()
-                .0;
+        let adaptive = super::super::jump_grid();
         let options = LocalOptions {
             min_depth: 2,
             max_bricks: 3000,

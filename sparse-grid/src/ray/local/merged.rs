@@ -111,8 +111,7 @@ impl Merged {
 #[cfg(test)]
 mod tests {
     use super::{Candidate, Merged, UNIT};
-    use crate::basis::Basis;
-    use crate::{analytic, AdaptiveGrid, RegularGrid, DIM};
+    use crate::{analytic, RegularGrid, DIM};
     use std::collections::BTreeMap;
 
     /// Per term present in the box `low..high`, its largest bound and in
@@ -145,11 +144,7 @@ mod tests {
     #[test]
     fn a_start_brick_sees_the_same_in_merged_candidates_as_in_the_points() {
         let regular = RegularGrid::from_function(7, analytic::blobs).unwrap();
-        let step = |x: [f64; 3]| if x[0] + 0.5 * x[1] > 0.6 { 1.0 } else { 0.0 };
-        let adaptive =
-            AdaptiveGrid::refine_to_tolerance(Basis::LinearBoundary, 2, step, 1e-3, 20_000)
-                .unwrap()
-                .0;
+        let adaptive = super::super::jump_grid();
         let cases = [
             regular.local_candidates(),
             adaptive.local_candidates(&adaptive.present_subspaces()),
