@@ -10,7 +10,7 @@
 //! one look-up each; a regular grid's compact layout is faster and stays the
 //! choice for regular point sets.
 
-use crate::basis::{slot_bits, slot_of, Basis, Factor, SLOTS};
+use crate::basis::{slot_bits, Basis, Factor, SLOTS};
 use crate::regular::{GridPoint, RegularGrid, Subspace, DIM};
 use crate::GridError;
 /// A hash map keyed by grid data read from files: aHash, randomly seeded.
@@ -147,7 +147,7 @@ impl AdaptiveGrid {
         self.finest = self
             .finest
             .max(point.level.iter().map(|&l| l as u32).max().unwrap_or(0));
-        let slot: [u8; DIM] = std::array::from_fn(|j| slot_of(point.level[j], point.index[j]));
+        let slot = point.slots();
         let s = *self.subspace_of_slot.entry(slot).or_insert_with(|| {
             let [b0, b1, _] = slot.map(slot_bits);
             self.subspaces.push(Present {
@@ -313,10 +313,7 @@ impl AdaptiveGrid {
     /// counting sort), so that they are read forward, not in hash order.
     pub(crate) fn points_by_subspace(&self) -> impl Iterator<Item = (usize, GridPoint, f64)> + '_ {
         let subspace: Vec<u32> = (self.points.iter())
-            .map(|point| {
-                let slot = std::array::from_fn(|j| slot_of(point.level[j], point.index[j]));
-                self.subspace_of_slot[&slot] as u32
-            })
+            .map(|point| self.subspace_of_slot[&point.slots()] as u32)
             .collect();
         let mut next = vec![0usize; self.subspaces.len() + 1];
         for (s, present) in self.subspaces.iter().enumerate() {
@@ -441,9 +438,7 @@ impl AdaptiveGrid {
 
     /// The largest value of the basis function of `point`.
     fn peak(&self, point: &GridPoint) -> f64 {
-        (0..DIM)
-            .map(|j| self.basis.peak(slot_of(point.level[j], point.index[j])))
-            .product()
+        point.slots().iter().map(|&s| self.basis.peak(s)).product()
     }
 
     #[cfg(test)]

@@ -76,6 +76,11 @@ pub struct GridPoint {
 }
 
 impl GridPoint {
+    /// Its subspace's slot along every dimension ([`slot_of`]).
+    pub(crate) fn slots(&self) -> [u8; DIM] {
+        std::array::from_fn(|j| slot_of(self.level[j], self.index[j]))
+    }
+
     pub fn coordinates(&self) -> [f64; DIM] {
         std::array::from_fn(|j| self.index[j] as f64 / (1u64 << self.level[j]) as f64)
     }
@@ -343,8 +348,7 @@ impl RegularGrid {
 
     /// [`RegularGrid::position_of`] for a point known to be valid in the basis.
     fn position_of_valid(&self, point: GridPoint) -> Option<usize> {
-        let slot = std::array::from_fn(|j| slot_of(point.level[j], point.index[j]));
-        let subspace = self.subspace(slot)?;
+        let subspace = self.subspace(point.slots())?;
         Some(subspace.offset + subspace.local_position(point.index))
     }
 

@@ -17,7 +17,7 @@
 //! 20.
 
 use super::{children, AdaptiveError, AdaptiveGrid, Refinement};
-use crate::basis::{slot_of, Basis};
+use crate::basis::Basis;
 use crate::regular::{GridPoint, RegularGrid, DIM, MAX_LEVEL};
 use crate::GridError;
 
@@ -213,9 +213,7 @@ fn floored(point: &GridPoint, j: usize, finest: &[u32; DIM]) -> bool {
 
 /// The largest `|surplus|` times its peak of `point` of `basis`.
 fn weight(basis: Basis, point: &GridPoint, surplus: f64) -> f64 {
-    let peak: f64 = (0..DIM)
-        .map(|j| basis.peak(slot_of(point.level[j], point.index[j])))
-        .product();
+    let peak: f64 = point.slots().iter().map(|&s| basis.peak(s)).product();
     surplus.abs() * peak
 }
 

@@ -1,5 +1,6 @@
 use super::*;
 use crate::analytic;
+use crate::basis::slot_of;
 use crate::volume::Volume;
 use crate::MAX_LEVEL;
 use std::collections::HashMap as Map;

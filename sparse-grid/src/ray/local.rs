@@ -144,6 +144,12 @@ impl Candidate {
             bound,
         }
     }
+
+    /// `k` of its support's side `2^-k` along `j`: the level of its
+    /// support cell, `l_j - 1` (0 for functions over the whole cube).
+    fn support_level(&self, j: usize) -> u32 {
+        UNIT - (self.high[j] - self.low[j]).trailing_zeros()
+    }
 }
 
 /// A brick while the tree is built.
@@ -372,7 +378,7 @@ impl LocalTables {
         let terms = terms_of(subspaces);
         let finest = std::array::from_fn(|j| {
             (candidates.iter())
-                .map(|c| (UNIT - (c.high[j] - c.low[j]).trailing_zeros() + 1).min(UNIT))
+                .map(|c| (c.support_level(j) + 1).min(UNIT))
                 .max()
                 .unwrap_or(0)
         });

@@ -97,10 +97,7 @@ impl BrickEntries {
         let mut cell_level: Vec<Option<[u8; DIM]>> = vec![None; terms];
         for c in candidates {
             cell_level[c.term as usize].get_or_insert_with(|| {
-                std::array::from_fn(|j| {
-                    let support = UNIT - (c.high[j] - c.low[j]).trailing_zeros();
-                    support.min(deepest[j]) as u8
-                })
+                std::array::from_fn(|j| c.support_level(j).min(deepest[j]) as u8)
             });
         }
         let mut entries = Self {

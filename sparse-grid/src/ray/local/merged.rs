@@ -43,10 +43,7 @@ impl Merged {
                 .take_while(|c| c.term == term)
                 .count();
             let c = &candidates[first];
-            let level: [u32; DIM] = std::array::from_fn(|j| {
-                let support = UNIT - (c.high[j] - c.low[j]).trailing_zeros();
-                support.min(start[j] + 1)
-            });
+            let level: [u32; DIM] = std::array::from_fn(|j| c.support_level(j).min(start[j] + 1));
             let cells = 1usize << level.iter().sum::<u32>();
             let use_dense = cells <= 4 * run + 4096;
             if use_dense {

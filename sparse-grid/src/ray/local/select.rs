@@ -172,15 +172,20 @@ impl Budget {
     /// the budgets cannot drop, cheapest to drop first; returns the kept
     /// terms, by term.
     fn keep(&self, pairs: impl Iterator<Item = (f64, u16)>) -> Vec<u16> {
-        // Every weight of the pointwise budget is 1, so a pointwise
-        // tolerance of 0 drops nothing: no need to order the pairs.
-        if self.limits[0] == 0.0 {
+        if self.drops_nothing() {
             let mut kept: Vec<u16> = pairs.map(|(_, term)| term).collect();
             kept.sort_unstable();
             return kept;
         }
         let pairs = by_share(self, pairs.map(|(bound, term)| (bound, term, ())));
         self.drop_in_order(pairs.into_iter().map(|(bound, term, ())| (bound, term)))
+    }
+
+    /// Whether these budgets keep every positive bound: every weight of the
+    /// pointwise budget is 1, so a pointwise tolerance of 0 drops nothing
+    /// (and nothing needs ordering).
+    fn drops_nothing(&self) -> bool {
+        self.limits[0] == 0.0
     }
 
     /// Drops `(bound, term)` pairs in the order given while every budget
@@ -285,7 +290,7 @@ impl LocalTables {
         // Per term, its largest local bound anywhere.
         let mut largest = vec![0.0f64; self.terms.len()];
         let order = DropOrder::new(self, &budget, &entries);
-        let mut ranks = Vec::new();
+        let mut bits = Vec::new();
         let own: Vec<Vec<u16>> = (entries.iter())
             .map(|entries| {
                 for e in entries {
@@ -294,7 +299,7 @@ impl LocalTables {
                 }
                 match &order {
                     None => entries.iter().map(|e| e.term).collect(),
-                    Some(order) => budget.drop_in_order(order.of(entries, &mut ranks)),
+                    Some(order) => budget.drop_in_order(order.of(entries, &mut bits)),
                 }
             })
             .collect();
@@ -471,10 +476,9 @@ struct DropOrder {
 }
 
 impl DropOrder {
-    /// `None` where `budget` drops nothing (a pointwise tolerance of 0:
-    /// every weight of the pointwise budget is 1).
+    /// `None` where `budget` drops nothing.
     fn new(tables: &LocalTables, budget: &Budget, entries: &[Vec<Entry>]) -> Option<Self> {
-        if budget.limits[0] == 0.0 {
+        if budget.drops_nothing() {
             return None;
         }
         let mut rank = vec![[u32::MAX; 256]; tables.terms.len()];
