@@ -19,7 +19,7 @@ trap 'rm -rf "$work"' EXIT
 # NAME SCENE [SED]: renders scenes/SCENE, edited by SED, to NAME.png.
 shot() {
     sed -e "${3:-}" "$SPARSECAST_ROOT/scenes/$2" >"$work/$1.toml"
-    "$bin/render-node" render --scene "$work/$1.toml" --width "$size" --height "$size" -o "$out/$1.png" | tail -1
+    "$bin/render-node" render --scene "$work/$1.toml" --width "$size" --height "$size" --force -o "$out/$1.png" | tail -1
 }
 shot xray blobs.toml 's/^level = 6/level = 8/; s/^exposure = .*/&\ncolormap = "viridis"/'
 shot mip blobs.toml 's/^level = 6/level = 8/; s/^mode = "xray".*/mode = "mip"/; s/^exposure = .*/exposure = 2.0\ncolormap = "inferno"/'

@@ -71,6 +71,10 @@ struct RenderArgs {
     /// composited colours otherwise).
     #[arg(short, long)]
     output: std::path::PathBuf,
+    /// Replace the output if it exists (without, an existing file is
+    /// never overwritten).
+    #[arg(long)]
+    force: bool,
     /// Worker threads (default: every core).
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=1024))]
     threads: Option<u32>,
@@ -288,6 +292,13 @@ fn order(args: &OrderArgs) -> Result<()> {
 }
 
 fn render(args: &RenderArgs) -> Result<()> {
+    // Checked before the (possibly long) frame, and for a dangling link too.
+    if !args.force && args.output.symlink_metadata().is_ok() {
+        anyhow::bail!(
+            "{} exists: give another -o, or --force to replace it",
+            args.output.display()
+        );
+    }
     let mut scene = load_scene(args.scene.as_deref())?;
     if let Some(steps) = args.display_tolerance {
         scene.display_tolerance = steps;

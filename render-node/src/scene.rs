@@ -454,7 +454,8 @@ enum Loaded {
 /// A grid file and the world box it records (a volume's physical extent,
 /// a Tasmanian grid's domain; none for more than three axes).
 fn load_dataset(path: &Path) -> Result<(Loaded, Option<WorldBox>)> {
-    let bytes = std::fs::read(path)?;
+    // A regular file only: a FIFO or device would block or never end.
+    let bytes = sparse_grid::input::read_regular(path)?;
     if sparse_grid::file::dimension_of(&bytes)? != 3 {
         return Ok((Loaded::Many(sparse_grid::file::decode_nd(&bytes)?), None));
     }

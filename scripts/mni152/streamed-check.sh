@@ -23,8 +23,8 @@ for scene in "${scenes[@]}"; do
     sed -e "s|^dataset = \"mni-adaptive-20.sgrid\"|dataset = \"$PWD/mni-adaptive-20.sgrid\"|" \
         -e "s/^width = .*/width = $size/" -e "s/^height = .*/height = $size/" "$scene" >"$state/scene.toml"
     start=$(date +%s.%N)
-    "$bin/render-node" render --scene "$state/scene.toml" -o "$state/offline.exr" >/dev/null
-    "$bin/render-node" render --scene "$state/scene.toml" -o "$state/offline.png" | tail -1 | cut -c1-160
+    "$bin/render-node" render --scene "$state/scene.toml" --force -o "$state/offline.exr" >/dev/null
+    "$bin/render-node" render --scene "$state/scene.toml" --force -o "$state/offline.png" | tail -1 | cut -c1-160
     offline=$(echo "$(date +%s.%N) - $start" | bc)
     timeout -k 5 900 mpirun -n 1 "$bin/relay" --state-dir "$state" --scene "$state/scene.toml" : -n 2 "$bin/render-node" >"$state/job.log" 2>&1 &
     job=$!

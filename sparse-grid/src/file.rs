@@ -291,8 +291,7 @@ pub fn load_dataset(path: &Path) -> Result<Dataset, FileError> {
 /// file's length; with `three_d`, a file of another dimension is refused
 /// by name before the rest is read.
 fn read_checked(path: &Path, three_d: bool) -> Result<Vec<u8>, FileError> {
-    let mut file = std::fs::File::open(path).map_err(io(path))?;
-    let actual = file.metadata().map_err(io(path))?.len();
+    let (mut file, actual) = crate::input::open_regular(path).map_err(io(path))?;
     let mut head = [0u8; sniff::SNIFF_LEN];
     let read = read_up_to(&mut file, &mut head).map_err(io(path))?;
     let header = parse_header(&head[..read])?;

@@ -34,6 +34,7 @@ mod basis;
 mod error;
 pub mod file;
 mod grid;
+pub mod input;
 pub mod nd;
 pub mod ray;
 mod regular;

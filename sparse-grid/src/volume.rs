@@ -11,23 +11,54 @@
 //! faces, so what the volume holds there is lost; `sgrid build --volume`
 //! therefore defaults to `linearBoundary`.
 //!
-//! Nothing is trusted: the header is read within [`MAX_HEADER`] bytes, the
-//! voxel count is bounded by [`MAX_VOXELS`], and the data's length must
-//! match before any of it is read (gzip data must inflate to exactly that
-//! length, and is never inflated past it).
+//! Nothing is trusted, and memory is bounded by what the header honestly
+//! declares: the header is read within [`MAX_HEADER`] bytes; the voxel
+//! count is bounded by [`Limits::max_voxels`] (default
+//! [`DEFAULT_MAX_VOXELS`]) before anything is allocated; the voxels are
+//! kept in their own sample type ([`samples`]: a u8 voxel takes one byte),
+//! read into one allocation of exactly their length; raw data must have
+//! exactly that length, and gzip data must inflate to exactly it (the
+//! inflater writes into that allocation and is refused at the first byte
+//! past it). Only regular files are read ([`crate::input`]), and a
+//! detached data file only beside its header or under a directory the
+//! user names ([`Limits::data_under`]).
 
 mod compare;
 mod nrrd;
+mod samples;
 
 pub use compare::VoxelErrors;
 
+use samples::{each, trilinear, ReadProblem, Samples};
 use std::io::Read;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// Most bytes of NRRD header read before the data must begin.
 pub const MAX_HEADER: usize = 64 * 1024;
-/// Most voxels accepted (2^31: 16 GiB of f64 after conversion).
+/// Most voxels ever accepted (2^31), whatever [`Limits`] say: their byte
+/// count in any sample type fits a `usize`.
 pub const MAX_VOXELS: u64 = 1 << 31;
+/// Most voxels accepted unless the user asks for more (2^28, e.g. 645³:
+/// 256 MiB of u8, 1 GiB of f32).
+pub const DEFAULT_MAX_VOXELS: u64 = 1 << 28;
+
+/// What a read may cost and reach.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Limits {
+    /// Most voxels read (at most [`MAX_VOXELS`]).
+    pub max_voxels: u64,
+    /// Where a detached NRRD's data may lie besides its header's directory.
+    pub data_under: Option<PathBuf>,
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Limits {
+            max_voxels: DEFAULT_MAX_VOXELS,
+            data_under: None,
+        }
+    }
+}
 
 /// Why a volume could not be read, naming the file and the problem.
 #[derive(Debug, thiserror::Error)]
@@ -95,29 +126,6 @@ impl SampleType {
             _ => return None,
         })
     }
-
-    fn decode(self, bytes: &[u8], big_endian: bool) -> f64 {
-        macro_rules! read {
-            ($t:ty) => {{
-                let array = bytes.try_into().expect("one sample");
-                if big_endian {
-                    <$t>::from_be_bytes(array) as f64
-                } else {
-                    <$t>::from_le_bytes(array) as f64
-                }
-            }};
-        }
-        match self {
-            SampleType::U8 => bytes[0] as f64,
-            SampleType::I8 => bytes[0] as i8 as f64,
-            SampleType::U16 => read!(u16),
-            SampleType::I16 => read!(i16),
-            SampleType::U32 => read!(u32),
-            SampleType::I32 => read!(i32),
-            SampleType::F32 => read!(f32),
-            SampleType::F64 => read!(f64),
-        }
-    }
 }
 
 impl std::fmt::Display for SampleType {
@@ -126,13 +134,14 @@ impl std::fmt::Display for SampleType {
     }
 }
 
-/// A uniform volume, x fastest, as f64, with its voxel spacing and where
-/// its first voxel's centre lies (NRRD's `spacings` or the lengths of its
-/// `space directions`, and its `space origin`).
+/// A uniform volume, x fastest, its voxels in their own sample type, with
+/// its voxel spacing and where its first voxel's centre lies (NRRD's
+/// `spacings` or the lengths of its `space directions`, and its `space
+/// origin`).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Volume {
     pub dims: [usize; 3],
-    pub values: Vec<f64>,
+    samples: Samples,
     /// The distance between neighbouring voxel centres per axis (world
     /// units, e.g. mm); 1 when the file does not say.
     pub spacing: [f64; 3],
@@ -143,13 +152,56 @@ pub struct Volume {
 
 impl Volume {
     /// A volume of unit spacing and no origin.
+    ///
+    /// # Panics
+    /// If `values` does not hold one value per voxel of `dims`.
     pub fn new(dims: [usize; 3], values: Vec<f64>) -> Self {
+        Self::of_samples(dims, Samples::F64(values))
+    }
+
+    fn of_samples(dims: [usize; 3], samples: Samples) -> Self {
+        assert_eq!(
+            samples.len(),
+            dims.iter().product::<usize>(),
+            "one value per voxel of {dims:?}"
+        );
         Volume {
             dims,
-            values,
+            samples,
             spacing: [1.0; 3],
             origin: None,
         }
+    }
+
+    /// The number of voxels.
+    pub fn voxels(&self) -> usize {
+        self.samples.len()
+    }
+
+    /// How the voxels are stored (as the file stores them).
+    pub fn sample_type(&self) -> SampleType {
+        self.samples.sample_type()
+    }
+
+    /// The voxels' values, x fastest.
+    pub fn values(&self) -> impl Iterator<Item = f64> + '_ {
+        self.values_in(0..self.voxels())
+    }
+
+    /// The values of the voxels with indices in `range` (x fastest).
+    pub fn values_in(&self, range: std::ops::Range<usize>) -> impl Iterator<Item = f64> + '_ {
+        range.map(|index| self.samples.get(index))
+    }
+
+    /// The smallest and largest voxel value.
+    pub fn value_range(&self) -> (f64, f64) {
+        each!(&self.samples, v => v.iter().fold(
+            (f64::INFINITY, f64::NEG_INFINITY),
+            |(low, high), &s| {
+                let s = samples::Sample::to_f64(s);
+                (low.min(s), high.max(s))
+            }
+        ))
     }
 
     /// Where the unit cube the volume is resampled on lies in the world.
@@ -174,47 +226,35 @@ impl Volume {
     pub fn voxel_centre(&self, voxel: [usize; 3]) -> [f64; 3] {
         std::array::from_fn(|j| (voxel[j] as f64 + 0.5) / self.dims[j] as f64)
     }
+
     /// The volume's trilinear interpolant at `x` in the unit cube.
     pub fn sample(&self, x: [f64; 3]) -> f64 {
-        let mut base = [0usize; 3];
-        let mut weight = [0.0f64; 3];
-        for j in 0..3 {
-            let n = self.dims[j];
-            let t = (x[j] * n as f64 - 0.5).clamp(0.0, (n - 1) as f64);
-            base[j] = (t.floor() as usize).min(n.saturating_sub(2));
-            weight[j] = if n == 1 { 0.0 } else { t - base[j] as f64 };
-        }
-        let at = |i: usize, j: usize, k: usize| {
-            let (i, j, k) = (
-                (base[0] + i).min(self.dims[0] - 1),
-                (base[1] + j).min(self.dims[1] - 1),
-                (base[2] + k).min(self.dims[2] - 1),
-            );
-            self.values[i + self.dims[0] * (j + self.dims[1] * k)]
-        };
-        let mut value = 0.0;
-        for (k, wk) in [(0, 1.0 - weight[2]), (1, weight[2])] {
-            for (j, wj) in [(0, 1.0 - weight[1]), (1, weight[1])] {
-                for (i, wi) in [(0, 1.0 - weight[0]), (1, weight[0])] {
-                    value += wi * wj * wk * at(i, j, k);
-                }
-            }
-        }
-        value
+        each!(&self.samples, v => trilinear(v, self.dims, x))
     }
 
-    /// A headerless raw file of `dims` voxels of `kind`, x fastest.
+    /// A headerless raw file of `dims` voxels of `kind`, x fastest, within
+    /// the default [`Limits`].
     pub fn read_raw(
         path: &Path,
         dims: [usize; 3],
         kind: SampleType,
         big_endian: bool,
     ) -> Result<Volume, VolumeError> {
+        Self::read_raw_within(path, dims, kind, big_endian, &Limits::default())
+    }
+
+    /// [`Volume::read_raw`] within `limits`.
+    pub fn read_raw_within(
+        path: &Path,
+        dims: [usize; 3],
+        kind: SampleType,
+        big_endian: bool,
+        limits: &Limits,
+    ) -> Result<Volume, VolumeError> {
         let name = path.display().to_string();
-        check_dims(&name, dims)?;
-        let mut file = std::fs::File::open(path).map_err(io(path))?;
-        let actual = file.metadata().map_err(io(path))?.len();
-        read_samples(&name, &mut file, actual, dims, kind, big_endian)
+        let count = check_dims(&name, dims, limits)?;
+        let (mut file, actual) = crate::input::open_regular(path).map_err(io(path))?;
+        read_samples(&name, &mut file, actual, dims, count, kind, big_endian)
     }
 }
 
@@ -226,9 +266,9 @@ fn io(path: &Path) -> impl Fn(std::io::Error) -> VolumeError + '_ {
 }
 
 /// The voxel count of `dims`, if each side is at least 1, the product does
-/// not overflow and it is at most [`MAX_VOXELS`] (so that the byte count
-/// of any sample type fits in a `u64` and a `usize`, too).
-fn check_dims(path: &str, dims: [usize; 3]) -> Result<u64, VolumeError> {
+/// not overflow and it is within `limits` (and so at most [`MAX_VOXELS`]:
+/// the byte count of any sample type fits in a `u64` and a `usize`, too).
+fn check_dims(path: &str, dims: [usize; 3], limits: &Limits) -> Result<usize, VolumeError> {
     let problem = |why: String| VolumeError::Header {
         path: path.into(),
         problem: format!("sizes {} {} {}: {why}", dims[0], dims[1], dims[2]),
@@ -242,81 +282,56 @@ fn check_dims(path: &str, dims: [usize; 3]) -> Result<u64, VolumeError> {
     let voxels = dims.iter().try_fold(1u64, |product, &d| {
         product.checked_mul(u64::try_from(d).ok()?)
     });
-    let voxels = match voxels {
-        Some(voxels) if voxels <= MAX_VOXELS => voxels,
-        Some(voxels) => {
-            return Err(problem(format!(
-                "{voxels} voxels, more than the at most {MAX_VOXELS} accepted"
-            )))
-        }
-        None => {
-            return Err(problem(format!(
-                "their product overflows 64 bits, far more than the at most {MAX_VOXELS} voxels accepted"
-            )))
-        }
+    let limit = limits.max_voxels.min(MAX_VOXELS);
+    let raise = if limit < MAX_VOXELS {
+        format!(" (--max-voxels raises it, up to {MAX_VOXELS})")
+    } else {
+        String::new()
     };
-    Ok(voxels)
+    match voxels {
+        Some(voxels) if voxels <= limit => Ok(voxels as usize),
+        Some(voxels) => Err(problem(format!(
+            "{voxels} voxels, more than the at most {limit} accepted{raise}"
+        ))),
+        None => Err(problem(format!(
+            "their product overflows 64 bits, far more than the at most {limit} voxels accepted"
+        ))),
+    }
 }
 
-/// The data's byte count for `dims` voxels of `kind`, checked.
-fn data_length(path: &str, dims: [usize; 3], kind: SampleType) -> Result<usize, VolumeError> {
-    let count = check_dims(path, dims)?;
-    // At most MAX_VOXELS voxels of at most 8 bytes: no overflow.
-    let expected = count * kind.size() as u64;
-    usize::try_from(expected).map_err(|_| VolumeError::Header {
-        path: path.into(),
-        problem: format!("{expected} bytes of data do not fit in memory"),
-    })
-}
-
+/// Exactly `count` voxels of `kind` from `reader`, which holds `available`
+/// bytes (checked before anything is allocated).
 fn read_samples(
     path: &str,
-    reader: &mut impl Read,
+    reader: &mut impl std::io::Read,
     available: u64,
     dims: [usize; 3],
+    count: usize,
     kind: SampleType,
     big_endian: bool,
 ) -> Result<Volume, VolumeError> {
-    let length = data_length(path, dims, kind)?;
-    if available != length as u64 {
-        return Err(VolumeError::Length {
-            path: path.into(),
-            dims,
-            kind,
-            expected: length as u64,
-            actual: available,
-        });
+    let length = (count * kind.size()) as u64;
+    let wrong_length = |actual| VolumeError::Length {
+        path: path.into(),
+        dims,
+        kind,
+        expected: length,
+        actual,
+    };
+    if available != length {
+        return Err(wrong_length(available));
     }
-    let mut bytes = vec![0u8; length];
-    reader
-        .read_exact(&mut bytes)
-        .map_err(|source| VolumeError::Io {
+    let mut reader = reader.take(available);
+    match Samples::read(path, &mut reader, kind, count, big_endian) {
+        Ok(samples) => Ok(Volume::of_samples(dims, samples)),
+        Err(ReadProblem::Short { filled }) => Err(wrong_length(filled as u64)),
+        Err(ReadProblem::Long) => Err(wrong_length(length + 1)),
+        Err(ReadProblem::Io { source, .. }) => Err(VolumeError::Io {
             path: path.into(),
             source,
-        })?;
-    from_bytes(path, &bytes, dims, kind, big_endian)
-}
-
-/// The voxels in `bytes` (exactly `dims` of `kind`), refusing non-finite ones.
-fn from_bytes(
-    path: &str,
-    bytes: &[u8],
-    dims: [usize; 3],
-    kind: SampleType,
-    big_endian: bool,
-) -> Result<Volume, VolumeError> {
-    let values: Vec<f64> = bytes
-        .chunks_exact(kind.size())
-        .map(|sample| kind.decode(sample, big_endian))
-        .collect();
-    if let Some((index, &value)) = values.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-        return Err(VolumeError::NonFinite {
-            path: path.into(),
-            index,
-            value,
-        });
+        }),
+        Err(ReadProblem::Invalid(e)) => Err(e),
     }
-    Ok(Volume::new(dims, values))
 }
 
 #[cfg(test)]
@@ -412,7 +427,25 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(
-            error.contains("1099511627776 voxels, more than the at most 2147483648"),
+            error.contains("1099511627776 voxels, more than the at most 268435456 accepted (--max-voxels raises it, up to 2147483648)"),
+            "{error}"
+        );
+        // The user's bound is never raised past MAX_VOXELS.
+        let anything = Limits {
+            max_voxels: u64::MAX,
+            data_under: None,
+        };
+        let error = Volume::read_raw_within(
+            &raw,
+            [1 << 20, 1 << 20, 1],
+            SampleType::U8,
+            false,
+            &anything,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            error.contains("1099511627776 voxels, more than the at most 2147483648 accepted"),
             "{error}"
         );
         // Zero sizes, in either path and on any axis.
@@ -430,9 +463,15 @@ mod tests {
             );
         }
         // The largest accepted count still reads its (checked) length.
-        let error = Volume::read_raw(&raw, [1 << 11, 1 << 10, 1 << 10], SampleType::F64, false)
-            .unwrap_err()
-            .to_string();
+        let error = Volume::read_raw_within(
+            &raw,
+            [1 << 11, 1 << 10, 1 << 10],
+            SampleType::F64,
+            false,
+            &anything,
+        )
+        .unwrap_err()
+        .to_string();
         assert!(error.contains("take 17179869184"), "{error}");
         for file in [path, raw] {
             std::fs::remove_file(file).unwrap();

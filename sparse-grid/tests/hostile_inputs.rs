@@ -160,7 +160,7 @@ proptest! {
         std::fs::write(&path, vec![7u8; length]).unwrap();
         let sample = SampleType::parse(kind).unwrap();
         match Volume::read_raw(&path, dims, sample, false) {
-            Ok(volume) => prop_assert_eq!(volume.values.len() * sample.size(), length),
+            Ok(volume) => prop_assert_eq!(volume.voxels() * sample.size(), length),
             Err(error) => prop_assert!(!error.to_string().is_empty()),
         }
         let _ = std::fs::remove_file(&path);
@@ -203,7 +203,7 @@ proptest! {
         ));
         std::fs::write(&path, &bytes).unwrap();
         match Volume::read_nrrd(&path) {
-            Ok(volume) => prop_assert_eq!(volume.values.len(), volume.dims.iter().product::<usize>()),
+            Ok(volume) => prop_assert_eq!(volume.voxels(), volume.dims.iter().product::<usize>()),
             Err(error) => prop_assert!(!error.to_string().is_empty()),
         }
         let _ = std::fs::remove_file(&path);

@@ -506,7 +506,7 @@ fn at_voxel_centres(grid: &AdaptiveGrid, dims: [usize; 3]) -> Vec<f64> {
 fn voxel_errors(grid: &AdaptiveGrid, volume: &Volume) -> (f64, f64) {
     let values = at_voxel_centres(grid, volume.dims);
     let (mut max, mut squares) = (0.0f64, 0.0);
-    for (a, b) in values.iter().zip(&volume.values) {
+    for (a, b) in values.iter().zip(volume.values()) {
         max = max.max((a - b).abs());
         squares += (a - b) * (a - b);
     }
@@ -777,7 +777,7 @@ fn voxel_floor_report() {
             grid.num_points(),
             grid.finest_level(),
             grid.num_subspaces(),
-            volume.values.len(),
+            volume.voxels(),
             started.elapsed().as_secs_f64(),
         );
     }

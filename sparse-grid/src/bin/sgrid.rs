@@ -1,6 +1,8 @@
 //! `sgrid`: build, inspect and evaluate sparsecast grid files (`.sgrid`,
 //! see `sparse_grid::file`).
 
+#[path = "sgrid/cache.rs"]
+mod cache;
 #[path = "sgrid/nd.rs"]
 mod nd;
 #[path = "sgrid/prepare.rs"]
@@ -22,6 +24,44 @@ use std::time::Instant;
 struct Args {
     #[command(subcommand)]
     command: Command,
+    /// Replace an output file (-o, export-sgpp's files) that exists; without
+    /// it such a file is never overwritten.
+    #[arg(long, global = true)]
+    force: bool,
+}
+
+/// How much of a volume is read, and from where (build, prepare, error).
+#[derive(clap::Args, Clone, Debug)]
+pub struct VolumeArgs {
+    /// Most voxels a volume may have. Memory: the voxels in their own
+    /// sample type (1 byte a u8 voxel, 4 an f32), read once, plus the
+    /// grid being built (about 60 bytes a grid point; a volume's adaptive
+    /// grid has far fewer points than voxels).
+    #[arg(long, default_value_t = sparse_grid::volume::DEFAULT_MAX_VOXELS,
+          value_parser = clap::value_parser!(u64).range(1..=sparse_grid::volume::MAX_VOXELS))]
+    max_voxels: u64,
+    /// A folder a detached NRRD's data file may lie in, besides the
+    /// header's own folder (or below it).
+    #[arg(long, value_name = "DIR")]
+    data_under: Option<PathBuf>,
+}
+
+impl VolumeArgs {
+    pub fn limits(&self) -> sparse_grid::volume::Limits {
+        sparse_grid::volume::Limits {
+            max_voxels: self.max_voxels,
+            data_under: self.data_under.clone(),
+        }
+    }
+
+    /// The same settings as `sgrid build` arguments.
+    pub fn to_args(&self) -> Vec<String> {
+        let mut args = vec![format!("--max-voxels={}", self.max_voxels)];
+        if let Some(dir) = &self.data_under {
+            args.push(format!("--data-under={}", dir.display()));
+        }
+        args
+    }
 }
 
 #[derive(Subcommand)]
@@ -92,6 +132,8 @@ enum Command {
         /// which `sgrid reduce` turns into a 3D grid to draw.
         #[arg(long, default_value_t = 3)]
         dim: usize,
+        #[command(flatten)]
+        volume_limits: VolumeArgs,
         #[arg(short, long)]
         output: PathBuf,
     },
@@ -192,7 +234,35 @@ enum Command {
         samples: u64,
         #[arg(long, default_value_t = 1, conflicts_with = "volume")]
         seed: u64,
+        #[command(flatten)]
+        volume_limits: VolumeArgs,
     },
+}
+
+impl Command {
+    /// The files the command writes, to refuse replacing without --force.
+    fn outputs(&self) -> Vec<&std::path::Path> {
+        match self {
+            Command::Build { output, .. }
+            | Command::Reduce { output, .. }
+            | Command::ImportSgpp { output, .. }
+            | Command::ImportTasmanian { output, .. }
+            | Command::Upgrade { output, .. } => vec![output],
+            Command::ExportSgpp { grid, alpha, .. } => vec![grid, alpha],
+            _ => Vec::new(),
+        }
+    }
+}
+
+/// Refuses, by name, to replace an existing file without --force.
+fn refuse_to_replace(outputs: &[&std::path::Path], force: bool) -> Result<(), String> {
+    match outputs.iter().find(|path| path.symlink_metadata().is_ok()) {
+        Some(path) if !force => Err(format!(
+            "{} exists: give another -o, or --force to replace it",
+            path.display()
+        )),
+        _ => Ok(()),
+    }
 }
 
 /// A field on the unit cube to sample.
@@ -207,6 +277,7 @@ fn main() {
 }
 
 fn run(args: Args) -> Result<(), String> {
+    refuse_to_replace(&args.command.outputs(), args.force)?;
     match args.command {
         Command::Prepare(prepare_args) => prepare::run(prepare_args)?,
         Command::Build {
@@ -257,6 +328,7 @@ fn run(args: Args) -> Result<(), String> {
             adaptive,
             below_voxels,
             max_points,
+            volume_limits,
             output,
             ..
         } => {
@@ -281,7 +353,10 @@ fn run(args: Args) -> Result<(), String> {
                 (Some(function), None, None) => (Box::new(builtin(&function)?), function),
                 (None, volume, raw) => {
                     let (volume, path) = match (volume, raw) {
-                        (Some(path), None) => (Volume::read_nrrd(&path), path),
+                        (Some(path), None) => (
+                            Volume::read_nrrd_within(&path, &volume_limits.limits()),
+                            path,
+                        ),
                         (None, Some(path)) => {
                             let dims = dims.expect("clap requires --dims");
                             if dims.len() != 3 {
@@ -368,7 +443,8 @@ fn run(args: Args) -> Result<(), String> {
             output,
         } => {
             let read = |path: &PathBuf| {
-                std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))
+                sparse_grid::input::read_regular_text(path)
+                    .map_err(|e| format!("{}: {e}", path.display()))
             };
             let (grid_text, alpha_text) = (read(&grid)?, read(&alpha)?);
             let named =
@@ -413,7 +489,8 @@ fn run(args: Args) -> Result<(), String> {
             );
         }
         Command::ImportTasmanian { file: path, output } => {
-            let bytes = std::fs::read(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+            let bytes = sparse_grid::input::read_regular(&path)
+                .map_err(|e| format!("{}: {e}", path.display()))?;
             let imported = sparse_grid::tasmanian::import(&bytes)
                 .map_err(|e| format!("{}: {e}", path.display()))?;
             // Tasmanian's domain is where the data live: the world box.
@@ -594,7 +671,7 @@ fn run(args: Args) -> Result<(), String> {
             basis,
         } => {
             let f = builtin(&function)?;
-            let text = std::fs::read_to_string(&points)
+            let text = sparse_grid::input::read_regular_text(&points)
                 .map_err(|e| format!("{}: {e}", points.display()))?;
             let xs: Vec<[f64; 3]> = text
                 .lines()
@@ -642,10 +719,12 @@ fn run(args: Args) -> Result<(), String> {
             file: path,
             function: None,
             volume: Some(volume_path),
+            volume_limits,
             ..
         } => {
             let grid = load(&path)?;
-            let volume = Volume::read_nrrd(&volume_path).map_err(|e| e.to_string())?;
+            let volume = Volume::read_nrrd_within(&volume_path, &volume_limits.limits())
+                .map_err(|e| e.to_string())?;
             let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
             let errors = volume.errors_of(&grid, threads);
             let psnr = match errors.psnr() {
@@ -777,13 +856,16 @@ fn eval_lines(
     let input: Box<dyn BufRead> = if points.as_os_str() == "-" {
         Box::new(std::io::stdin().lock())
     } else {
-        let file = std::fs::File::open(points).map_err(|e| format!("{}: {e}", points.display()))?;
+        let (file, _) = sparse_grid::input::open_regular(points)
+            .map_err(|e| format!("{}: {e}", points.display()))?;
         Box::new(std::io::BufReader::new(file))
     };
     let mut out = std::io::BufWriter::new(std::io::stdout().lock());
     const CHUNK: usize = 1 << 16;
     let mut chunk = Vec::with_capacity(CHUNK * dim);
-    for (number, line) in input.lines().enumerate() {
+    // A line holds at most 10 coordinates: 4 KiB is plenty, and bounds
+    // what an endless line (`/dev/zero` on standard input) can cost.
+    for (number, line) in sparse_grid::input::bounded_lines(input, 4096).enumerate() {
         let line = line.map_err(|e| format!("{}: {e}", points.display()))?;
         let content = line.split('#').next().unwrap_or("").trim();
         if content.is_empty() {

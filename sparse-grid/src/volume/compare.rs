@@ -40,23 +40,18 @@ impl Volume {
                 }
             }
             let values = grid.evaluate_batch(&points, threads);
-            let slice = &self.values[k * nx * ny..(k + 1) * nx * ny];
+            let slice = self.values_in(k * nx * ny..(k + 1) * nx * ny);
             for (value, voxel) in values.iter().zip(slice) {
                 let e = (value - voxel).abs();
                 max = max.max(e);
                 squares += e * e;
             }
         }
-        let (low, high) = self
-            .values
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| {
-                (lo.min(v), hi.max(v))
-            });
+        let (low, high) = self.value_range();
         VoxelErrors {
-            voxels: self.values.len(),
+            voxels: self.voxels(),
             max,
-            rms: (squares / self.values.len() as f64).sqrt(),
+            rms: (squares / self.voxels() as f64).sqrt(),
             range: high - low,
         }
     }
@@ -77,18 +72,19 @@ mod tests {
     /// grid points).
     fn trilinear() -> Volume {
         let dims = [4, 2, 4];
-        let mut volume = Volume::new(dims, vec![0.0; 32]);
+        let centres = Volume::new(dims, vec![0.0; 32]);
+        let mut values = vec![0.0; 32];
         for k in 0..4 {
             for j in 0..2 {
                 for i in 0..4 {
-                    let [x, y, z] = volume.voxel_centre([i, j, k]);
-                    volume.values[i + 4 * (j + 2 * k)] =
-                        10.0 + 3.0 * x - 7.0 * y + 2.0 * z + 5.0 * x * y - 4.0 * y * z
-                            + 8.0 * x * y * z;
+                    let [x, y, z] = centres.voxel_centre([i, j, k]);
+                    values[i + 4 * (j + 2 * k)] = 10.0 + 3.0 * x - 7.0 * y + 2.0 * z + 5.0 * x * y
+                        - 4.0 * y * z
+                        + 8.0 * x * y * z;
                 }
             }
         }
-        volume
+        Volume::new(dims, values)
     }
 
     fn build(volume: &Volume, basis: Basis, level: u32) -> Grid {

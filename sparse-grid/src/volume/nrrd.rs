@@ -8,13 +8,13 @@
 //! gzip data must inflate to exactly the header's voxel count times the
 //! sample size: the inflater is stopped one byte past that, so a stream
 //! that would inflate to gigabytes (a zip bomb) costs no more memory than
-//! the header's honest volume, and one that ends early is named.
+//! the header's honest volume, and one that ends early is named. A
+//! detached data file must lie beside its header (see [`detached_path`]).
 
-use super::{
-    check_dims, data_length, from_bytes, io, read_samples, SampleType, Volume, VolumeError,
-};
-use super::{Read, MAX_HEADER};
+use super::{check_dims, io, read_samples, Limits, ReadProblem, SampleType, Samples, Volume};
+use super::{VolumeError, MAX_HEADER};
 use std::collections::HashMap;
+use std::io::{Read, Seek};
 use std::path::{Path, PathBuf};
 
 /// How the data is stored.
@@ -24,132 +24,228 @@ enum Encoding {
     Gzip,
 }
 
+/// Where the data is.
+#[derive(Clone, Debug, PartialEq)]
+enum DataAt {
+    /// In the header's file, from this byte on.
+    Attached(u64),
+    /// In this file (checked to lie where [`Limits`] allow).
+    Detached(PathBuf),
+}
+
+/// What an NRRD header says, checked.
+struct Parsed {
+    dims: [usize; 3],
+    count: usize,
+    kind: SampleType,
+    encoding: Encoding,
+    big_endian: bool,
+    spacing: [f64; 3],
+    origin: Option<[f64; 3]>,
+    data: DataAt,
+}
+
 impl Volume {
     /// An NRRD file (magic `NRRD000N`), raw or gzip encoding, 3D, data
-    /// attached after the blank line or in a detached `data file`.
+    /// attached after the blank line or in a detached `data file`, within
+    /// the default [`Limits`].
     pub fn read_nrrd(path: &Path) -> Result<Volume, VolumeError> {
+        Self::read_nrrd_within(path, &Limits::default())
+    }
+
+    /// [`Volume::read_nrrd`] within `limits`.
+    pub fn read_nrrd_within(path: &Path, limits: &Limits) -> Result<Volume, VolumeError> {
         let name = path.display().to_string();
-        let header_error = |problem: String| VolumeError::Header {
-            path: name.clone(),
-            problem,
-        };
-        let mut file = std::fs::File::open(path).map_err(io(path))?;
-        let total = file.metadata().map_err(io(path))?.len();
-        let mut head = vec![0u8; MAX_HEADER.min(total as usize)];
-        file.read_exact(&mut head).map_err(io(path))?;
-        if !head.starts_with(b"NRRD000") {
-            return Err(header_error("not an NRRD file (no NRRD000x magic)".into()));
-        }
-        let end = head
-            .windows(2)
-            .position(|w| w == b"\n\n")
-            .ok_or_else(|| header_error(format!("no end of header within {MAX_HEADER} bytes")))?;
-        let text = std::str::from_utf8(&head[..end])
-            .map_err(|_| header_error("the header is not text".into()))?;
-        let mut fields = HashMap::new();
-        for line in text.lines().skip(1) {
-            if line.starts_with('#') || line.trim().is_empty() {
-                continue;
+        let (mut file, total) = crate::input::open_regular(path).map_err(io(path))?;
+        let header = parse(path, &mut file, total, limits)?;
+        let mut volume = match &header.data {
+            DataAt::Detached(data_path) => {
+                let data_name = data_path.display().to_string();
+                let (mut data, length) =
+                    crate::input::open_regular(data_path).map_err(io(data_path))?;
+                header.read(&data_name, &mut data, length)?
             }
-            if let Some((key, value)) = line.split_once(": ") {
-                fields.insert(key.trim().to_lowercase(), value.trim().to_string());
-            } else if !line.contains(":=") {
-                return Err(header_error(format!("malformed header line {line:?}")));
-            }
-        }
-        let header = Header {
-            fields,
-            error: &header_error,
-        };
-        let kind = SampleType::parse(header.field("type")?)
-            .ok_or_else(|| header_error(format!("unsupported type {:?}", header.fields["type"])))?;
-        if header.field("dimension")? != "3" {
-            return Err(header_error(format!(
-                "dimension {} is not 3",
-                header.fields["dimension"]
-            )));
-        }
-        let sizes: Vec<usize> = header
-            .field("sizes")?
-            .split_whitespace()
-            .map(|s| {
-                s.parse()
-                    .map_err(|_| header_error(format!("bad size {s:?}")))
-            })
-            .collect::<Result<_, _>>()?;
-        let dims: [usize; 3] = sizes
-            .try_into()
-            .map_err(|_| header_error("sizes must list 3 numbers".into()))?;
-        check_dims(&name, dims)?;
-        let encoding = match header.field("encoding")?.as_str() {
-            "raw" => Encoding::Raw,
-            "gzip" | "gz" => Encoding::Gzip,
-            other => {
-                return Err(header_error(format!(
-                    "encoding {other:?} is not supported (raw and gzip are): convert it first (e.g. `unu save -e gzip`)"
-                )))
-            }
-        };
-        let big_endian = match header.fields.get("endian").map(String::as_str) {
-            None if kind.size() == 1 => false,
-            Some("little") => false,
-            Some("big") => true,
-            other => {
-                return Err(header_error(format!(
-                    "endian {other:?} is not little or big"
-                )))
-            }
-        };
-        for skip in ["line skip", "byte skip", "lineskip", "byteskip"] {
-            if let Some(value) = header.fields.get(skip).filter(|v| v.as_str() != "0") {
-                return Err(header_error(format!(
-                    "`{skip}: {value}` is not supported: the data must start right after the header (or at the start of its data file)"
-                )));
-            }
-        }
-        let (spacing, origin) = header.geometry()?;
-        let detached = header
-            .fields
-            .get("data file")
-            .or_else(|| header.fields.get("datafile"));
-        let mut volume = match detached {
-            Some(data) => {
-                if data == "LIST" || data.split_whitespace().count() > 1 {
-                    return Err(header_error(format!(
-                        "`data file: {data}` names several files; this build reads one data file"
-                    )));
-                }
-                let data_path: PathBuf = path.parent().unwrap_or(Path::new(".")).join(data);
-                match encoding {
-                    Encoding::Raw => Volume::read_raw(&data_path, dims, kind, big_endian)?,
-                    Encoding::Gzip => {
-                        let data_name = data_path.display().to_string();
-                        let data_file = std::fs::File::open(&data_path).map_err(io(&data_path))?;
-                        let bytes = inflate(&data_name, data_file, dims, kind)?;
-                        from_bytes(&data_name, &bytes, dims, kind, big_endian)?
-                    }
-                }
-            }
-            None => {
-                use std::io::Seek;
-                let start = (end + 2) as u64;
-                file.seek(std::io::SeekFrom::Start(start))
+            DataAt::Attached(start) => {
+                file.seek(std::io::SeekFrom::Start(*start))
                     .map_err(io(path))?;
-                match encoding {
-                    Encoding::Raw => {
-                        read_samples(&name, &mut file, total - start, dims, kind, big_endian)?
-                    }
-                    Encoding::Gzip => {
-                        let bytes = inflate(&name, file, dims, kind)?;
-                        from_bytes(&name, &bytes, dims, kind, big_endian)?
-                    }
-                }
+                header.read(&name, &mut file, total - start)?
             }
         };
-        volume.spacing = spacing;
-        volume.origin = origin;
+        volume.spacing = header.spacing;
+        volume.origin = header.origin;
         Ok(volume)
     }
+
+    /// The files [`Volume::read_nrrd_within`] reads for `path`: the header
+    /// and, if detached, its data file (checked as the read checks it).
+    pub fn nrrd_files(path: &Path, limits: &Limits) -> Result<Vec<PathBuf>, VolumeError> {
+        let (mut file, total) = crate::input::open_regular(path).map_err(io(path))?;
+        Ok(match parse(path, &mut file, total, limits)?.data {
+            DataAt::Attached(_) => vec![path.to_path_buf()],
+            DataAt::Detached(data) => vec![path.to_path_buf(), data],
+        })
+    }
+}
+
+impl Parsed {
+    /// The voxels from `data`, which holds `length` bytes from where the
+    /// data starts.
+    fn read(&self, name: &str, data: &mut impl Read, length: u64) -> Result<Volume, VolumeError> {
+        let (dims, count, kind) = (self.dims, self.count, self.kind);
+        match self.encoding {
+            Encoding::Raw => read_samples(name, data, length, dims, count, kind, self.big_endian),
+            Encoding::Gzip => {
+                let samples = inflate(name, data, dims, count, kind, self.big_endian)?;
+                Ok(Volume::of_samples(dims, samples))
+            }
+        }
+    }
+}
+
+/// Reads and checks the header of the NRRD file `path` (`file`, `total`
+/// bytes long).
+fn parse(
+    path: &Path,
+    file: &mut std::fs::File,
+    total: u64,
+    limits: &Limits,
+) -> Result<Parsed, VolumeError> {
+    let name = path.display().to_string();
+    let header_error = |problem: String| VolumeError::Header {
+        path: name.clone(),
+        problem,
+    };
+    let mut head = vec![0u8; MAX_HEADER.min(total as usize)];
+    file.read_exact(&mut head).map_err(io(path))?;
+    if !head.starts_with(b"NRRD000") {
+        return Err(header_error("not an NRRD file (no NRRD000x magic)".into()));
+    }
+    let end = head
+        .windows(2)
+        .position(|w| w == b"\n\n")
+        .ok_or_else(|| header_error(format!("no end of header within {MAX_HEADER} bytes")))?;
+    let text = std::str::from_utf8(&head[..end])
+        .map_err(|_| header_error("the header is not text".into()))?;
+    let mut fields = HashMap::new();
+    for line in text.lines().skip(1) {
+        if line.starts_with('#') || line.trim().is_empty() {
+            continue;
+        }
+        if let Some((key, value)) = line.split_once(": ") {
+            fields.insert(key.trim().to_lowercase(), value.trim().to_string());
+        } else if !line.contains(":=") {
+            return Err(header_error(format!("malformed header line {line:?}")));
+        }
+    }
+    let header = Header {
+        fields,
+        error: &header_error,
+    };
+    let kind = SampleType::parse(header.field("type")?)
+        .ok_or_else(|| header_error(format!("unsupported type {:?}", header.fields["type"])))?;
+    if header.field("dimension")? != "3" {
+        return Err(header_error(format!(
+            "dimension {} is not 3",
+            header.fields["dimension"]
+        )));
+    }
+    let sizes: Vec<usize> = header
+        .field("sizes")?
+        .split_whitespace()
+        .map(|s| {
+            s.parse()
+                .map_err(|_| header_error(format!("bad size {s:?}")))
+        })
+        .collect::<Result<_, _>>()?;
+    let dims: [usize; 3] = sizes
+        .try_into()
+        .map_err(|_| header_error("sizes must list 3 numbers".into()))?;
+    let count = check_dims(&name, dims, limits)?;
+    let encoding = match header.field("encoding")?.as_str() {
+        "raw" => Encoding::Raw,
+        "gzip" | "gz" => Encoding::Gzip,
+        other => {
+            return Err(header_error(format!(
+                "encoding {other:?} is not supported (raw and gzip are): convert it first (e.g. `unu save -e gzip`)"
+            )))
+        }
+    };
+    let big_endian = match header.fields.get("endian").map(String::as_str) {
+        None if kind.size() == 1 => false,
+        Some("little") => false,
+        Some("big") => true,
+        other => {
+            return Err(header_error(format!(
+                "endian {other:?} is not little or big"
+            )))
+        }
+    };
+    for skip in ["line skip", "byte skip", "lineskip", "byteskip"] {
+        if let Some(value) = header.fields.get(skip).filter(|v| v.as_str() != "0") {
+            return Err(header_error(format!(
+                "`{skip}: {value}` is not supported: the data must start right after the header (or at the start of its data file)"
+            )));
+        }
+    }
+    let (spacing, origin) = header.geometry()?;
+    let detached = header
+        .fields
+        .get("data file")
+        .or_else(|| header.fields.get("datafile"));
+    let data = match detached {
+        Some(data) => {
+            if data == "LIST" || data.split_whitespace().count() > 1 {
+                return Err(header_error(format!(
+                    "`data file: {data}` names several files; this build reads one data file"
+                )));
+            }
+            DataAt::Detached(detached_path(path, data, limits).map_err(header_error)?)
+        }
+        None => DataAt::Attached((end + 2) as u64),
+    };
+    Ok(Parsed {
+        dims,
+        count,
+        kind,
+        encoding,
+        big_endian,
+        spacing,
+        origin,
+        data,
+    })
+}
+
+/// The detached data file `data` of the header `header`: it must lie in the
+/// header's directory or below it, or under [`Limits::data_under`], once
+/// every symbolic link is resolved (a header may not read the system's
+/// files by `../../etc/shadow` or a link to it).
+fn detached_path(header: &Path, data: &str, limits: &Limits) -> Result<PathBuf, String> {
+    let beside = header.parent().unwrap_or(Path::new("."));
+    let beside = if beside.as_os_str().is_empty() {
+        Path::new(".")
+    } else {
+        beside
+    };
+    let resolved = beside
+        .join(data)
+        .canonicalize()
+        .map_err(|e| format!("`data file: {data}`: {e}"))?;
+    let allowed: Vec<PathBuf> = std::iter::once(beside.to_path_buf())
+        .chain(limits.data_under.clone())
+        .filter_map(|dir| dir.canonicalize().ok())
+        .collect();
+    if allowed.iter().any(|dir| resolved.starts_with(dir)) {
+        return Ok(resolved);
+    }
+    Err(format!(
+        "`data file: {data}` is {}, outside the header's folder{}: a detached data file must lie beside its header{}",
+        resolved.display(),
+        match &limits.data_under {
+            Some(dir) => format!(" and outside {}", dir.display()),
+            None => String::new(),
+        },
+        " (or give the folder that holds it with --data-under)"
+    ))
 }
 
 /// The header's fields, and how to name a problem in them.
@@ -288,56 +384,37 @@ fn vectors(text: &str) -> Result<Vec<Option<Vec<f64>>>, String> {
     Ok(vectors)
 }
 
-/// Inflates `compressed` to exactly the data length of `dims` voxels of
-/// `kind`, reading at most one byte past it: the buffer never grows beyond
-/// that, whatever the stream would inflate to.
+/// Inflates `compressed` into exactly `count` samples of `kind` (one
+/// allocation of their length): the inflater writes into it and is refused
+/// at the first byte past it, so a stream that would inflate to gigabytes
+/// (a zip bomb) costs no more memory than the header's honest volume, and
+/// one that ends early is named.
 fn inflate(
     path: &str,
     compressed: impl Read,
     dims: [usize; 3],
+    count: usize,
     kind: SampleType,
-) -> Result<Vec<u8>, VolumeError> {
-    let expected = data_length(path, dims, kind)?;
-    let limit = expected + 1;
+    big_endian: bool,
+) -> Result<Samples, VolumeError> {
+    let expected = count * kind.size();
     let problem = |problem: String| VolumeError::Gzip {
         path: path.into(),
         problem,
     };
     let mut decoder = flate2::read::MultiGzDecoder::new(std::io::BufReader::new(compressed));
-    let mut bytes: Vec<u8> = Vec::new();
-    let mut filled = 0;
-    loop {
-        if filled == bytes.len() {
-            // Grow by doubling from 64 KiB, but never past the limit.
-            let grow = filled.max(1 << 16).min(limit - filled);
-            if grow == 0 {
-                break;
-            }
-            bytes.resize(filled + grow, 0);
-        }
-        match decoder.read(&mut bytes[filled..]) {
-            Ok(0) => break,
-            Ok(n) => filled += n,
-            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
-            Err(e) => {
-                return Err(problem(format!(
-                    "is cut off or corrupt after {filled} of its {expected} bytes: {e}"
-                )))
-            }
-        }
-    }
-    bytes.truncate(filled);
-    if filled > expected {
-        return Err(problem(format!(
-            "inflates to more than the {expected} bytes that {dims:?} voxels of {kind} take"
-        )));
-    }
-    if filled < expected {
-        return Err(problem(format!(
+    Samples::read(path, &mut decoder, kind, count, big_endian).map_err(|why| match why {
+        ReadProblem::Short { filled } => problem(format!(
             "inflates to only {filled} bytes, but {dims:?} voxels of {kind} take {expected}"
-        )));
-    }
-    Ok(bytes)
+        )),
+        ReadProblem::Long => problem(format!(
+            "inflates to more than the {expected} bytes that {dims:?} voxels of {kind} take"
+        )),
+        ReadProblem::Io { filled, source } => problem(format!(
+            "is cut off or corrupt after {filled} of its {expected} bytes: {source}"
+        )),
+        ReadProblem::Invalid(e) => e,
+    })
 }
 
 #[cfg(test)]

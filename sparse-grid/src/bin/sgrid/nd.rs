@@ -109,8 +109,8 @@ fn kind(grid: &NdGrid) -> String {
 /// the header cannot be read (the 3D loader then says why).
 pub fn dimension(path: &Path) -> usize {
     let mut head = vec![0u8; file::SNIFF_LEN];
-    let read = std::fs::File::open(path)
-        .and_then(|mut f| std::io::Read::read(&mut f, &mut head))
+    let read = sparse_grid::input::open_regular(path)
+        .and_then(|(mut f, _)| std::io::Read::read(&mut f, &mut head))
         .unwrap_or(0);
     file::dimension_of(&head[..read]).unwrap_or(3)
 }

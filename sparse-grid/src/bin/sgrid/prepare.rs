@@ -5,8 +5,11 @@
 //! conversion's settings), so opening the same data again costs nothing.
 //! Prints the grid file's path as the last line of standard output.
 
+use crate::cache::{Cache, Key};
+use crate::VolumeArgs;
 use sparse_grid::file::{kind_of, FileKind as Kind, SNIFF_LEN};
 use sparse_grid::volume::{SampleType, Volume};
+use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -28,23 +31,57 @@ pub struct PrepareArgs {
     big_endian: bool,
     /// A volume's adaptive build: the largest surplus left unrefined, in
     /// data units (default: 8 % of the voxels' value range).
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     tolerance: Option<f64>,
     /// Where converted grids are kept (default: $XDG_CACHE_HOME/sparsecast,
-    /// else ~/.cache/sparsecast).
+    /// else ~/.cache/sparsecast); a private folder (0700) of yours.
     #[arg(long)]
     cache: Option<PathBuf>,
+    #[command(flatten)]
+    volume: VolumeArgs,
 }
 
 /// The default adaptive tolerance of a volume, as a fraction of its
 /// voxels' value range (the MNI152 T1 template's 20 of 248).
 const VOLUME_TOLERANCE: f64 = 0.08;
 
+/// What a conversion reads and how: the `sgrid` subcommand that converts,
+/// its settings, the files it is given (`--flag=PATH`, or positional
+/// after `--`, so that no name is read as an option), every file it reads
+/// (hashed into the key: paths are not, so moving data costs nothing) and,
+/// for a volume, how to find the default tolerance.
+struct Conversion {
+    subcommand: &'static str,
+    settings: Vec<String>,
+    given: Vec<(Option<&'static str>, PathBuf)>,
+    inputs: Vec<PathBuf>,
+    volume: Option<VolumeSource>,
+}
+
+/// A volume to convert, read again on a cache miss for its value range.
+enum VolumeSource {
+    Nrrd(PathBuf),
+    Raw {
+        path: PathBuf,
+        dims: [usize; 3],
+        kind: SampleType,
+        big_endian: bool,
+    },
+}
+
 pub fn run(args: PrepareArgs) -> Result<(), String> {
     let data = &args.data[0];
-    let bytes = std::fs::read(data).map_err(|e| format!("{}: {e}", data.display()))?;
+    let named = |e: std::io::Error| format!("{}: {e}", data.display());
+    let (file, length) = sparse_grid::input::open_regular(data).map_err(named)?;
+    let mut head = Vec::with_capacity(SNIFF_LEN);
+    file.take(SNIFF_LEN as u64)
+        .read_to_end(&mut head)
+        .map_err(named)?;
+    if length == 0 {
+        return Err(format!("{}: an empty file", data.display()));
+    }
     let raw = args.dims.is_some() || args.sample_type.is_some();
-    let kind = kind_of(&bytes[..bytes.len().min(SNIFF_LEN)]);
+    let kind = kind_of(&head);
     let expects_pair = kind == Kind::SgppGrid;
     if args.data.len() == 2 && !expects_pair {
         return Err(format!(
@@ -52,9 +89,8 @@ pub fn run(args: PrepareArgs) -> Result<(), String> {
             data.display()
         ));
     }
-    let mut convert: Vec<String> = Vec::new();
-    let path_arg = |p: &Path| p.display().to_string();
-    match (kind, raw) {
+    let limits = args.volume.limits();
+    let conversion = match (kind, raw) {
         // A grid file is used as it is, once it reads; one of more axes
         // is shown through a reduction (the first three axes by default).
         (Kind::Grid | Kind::NdGrid, false) => {
@@ -68,30 +104,47 @@ pub fn run(args: PrepareArgs) -> Result<(), String> {
             return Ok(());
         }
         (Kind::Nrrd, false) => {
-            let volume = Volume::read_nrrd(data).map_err(|e| e.to_string())?;
-            convert.extend(["build".into(), "--volume".into(), path_arg(data)]);
-            convert.extend(adaptive_args(&volume, args.tolerance)?);
+            let inputs = Volume::nrrd_files(data, &limits).map_err(|e| e.to_string())?;
+            Conversion {
+                subcommand: "build",
+                settings: Vec::new(),
+                given: vec![(Some("--volume"), data.clone())],
+                inputs,
+                volume: Some(VolumeSource::Nrrd(data.clone())),
+            }
         }
         (_, true) => {
             let (Some(dims), Some(name)) = (&args.dims, &args.sample_type) else {
                 return Err("a raw volume needs both --dims and --type".into());
             };
             let dims = parse_dims(dims)?;
-            let sample_type = SampleType::parse(name)
+            let kind = SampleType::parse(name)
                 .ok_or_else(|| format!("--type {name:?}: the types are u8, i8, u16, i16, u32, i32, f32, f64"))?;
-            let volume = Volume::read_raw(data, dims, sample_type, args.big_endian)
-                .map_err(|e| e.to_string())?;
-            let dims = format!("{},{},{}", dims[0], dims[1], dims[2]);
-            convert.extend(["build".into(), "--raw".into(), path_arg(data)]);
-            convert.extend(["--dims".into(), dims, "--type".into(), name.clone()]);
+            let dims_arg = format!("{},{},{}", dims[0], dims[1], dims[2]);
+            let mut settings = vec!["--dims".into(), dims_arg, "--type".into(), kind.to_string()];
             if args.big_endian {
-                convert.push("--big-endian".into());
+                settings.push("--big-endian".into());
             }
-            convert.extend(adaptive_args(&volume, args.tolerance)?);
+            Conversion {
+                subcommand: "build",
+                settings,
+                given: vec![(Some("--raw"), data.clone())],
+                inputs: vec![data.clone()],
+                volume: Some(VolumeSource::Raw {
+                    path: data.clone(),
+                    dims,
+                    kind,
+                    big_endian: args.big_endian,
+                }),
+            }
         }
-        (Kind::Tasmanian, false) => {
-            convert.extend(["import-tasmanian".into(), path_arg(data)]);
-        }
+        (Kind::Tasmanian, false) => Conversion {
+            subcommand: "import-tasmanian",
+            settings: Vec::new(),
+            given: vec![(None, data.clone())],
+            inputs: vec![data.clone()],
+            volume: None,
+        },
         (Kind::SgppGrid, false) => {
             let Some(alpha) = args.data.get(1) else {
                 return Err(format!(
@@ -99,7 +152,13 @@ pub fn run(args: PrepareArgs) -> Result<(), String> {
                     data.display()
                 ));
             };
-            convert.extend(["import-sgpp".into(), path_arg(data), path_arg(alpha)]);
+            Conversion {
+                subcommand: "import-sgpp",
+                settings: Vec::new(),
+                given: vec![(None, data.clone()), (None, alpha.clone())],
+                inputs: vec![data.clone(), alpha.clone()],
+                volume: None,
+            }
         }
         (Kind::SgppCoefficients, false) => {
             return Err(format!(
@@ -117,20 +176,66 @@ pub fn run(args: PrepareArgs) -> Result<(), String> {
             return Err(format!(
                 "{}: not a kind of file sgrid reads (it starts with {:02x?}): give a grid file (.sgrid), an NRRD volume, a Tasmanian grid file, an SG++ grid file and its coefficients, or a raw volume with --dims and --type",
                 data.display(),
-                &bytes[..bytes.len().min(8)]
+                &head[..head.len().min(8)]
             ))
         }
+    };
+    if let Some(t) = args.tolerance {
+        check_tolerance(t)?;
     }
-    let mut content = bytes;
-    if let Some(alpha) = args.data.get(1) {
-        content.extend(std::fs::read(alpha).map_err(|e| format!("{}: {e}", alpha.display()))?);
-    }
-    let cached = cache_dir(args.cache.as_deref())?.join(cache_name(data, &content, &convert));
-    if !cached.exists() {
-        convert_into(&convert, &cached)?;
-    }
-    println!("{}", cached.display());
+    let key_of = || -> Result<Key, String> {
+        let mut key = Key::new()?;
+        key.setting(conversion.subcommand);
+        for setting in &conversion.settings {
+            key.setting(setting);
+        }
+        for (flag, _) in &conversion.given {
+            key.setting(flag.unwrap_or("(positional)"));
+        }
+        // A given tolerance is a setting; the default one is a function
+        // of the (hashed) data.
+        key.setting(&match args.tolerance {
+            Some(t) => format!("--tolerance {}", tolerance_text(t)),
+            None => "--tolerance default".into(),
+        });
+        for input in &conversion.inputs {
+            key.input(input)?;
+        }
+        Ok(key)
+    };
+    let key = key_of()?;
+    let cache = Cache::open(&cache_dir(args.cache.as_deref())?)?;
+    let grid = cache.get_or_convert(
+        &key,
+        || Ok(key_of()?.finish()),
+        |target| {
+            let mut settings = conversion.settings.clone();
+            if let Some(source) = &conversion.volume {
+                let volume = source.read(&limits)?;
+                settings.extend(adaptive_args(&volume, args.tolerance)?);
+                settings.extend(args.volume.to_args());
+                // The volume is dropped before the build reads it again.
+            }
+            convert_into(conversion.subcommand, &settings, &conversion.given, target)
+        },
+    )?;
+    println!("{}", grid.display());
     Ok(())
+}
+
+impl VolumeSource {
+    fn read(&self, limits: &sparse_grid::volume::Limits) -> Result<Volume, String> {
+        match self {
+            VolumeSource::Nrrd(path) => Volume::read_nrrd_within(path, limits),
+            VolumeSource::Raw {
+                path,
+                dims,
+                kind,
+                big_endian,
+            } => Volume::read_raw_within(path, *dims, *kind, *big_endian, limits),
+        }
+        .map_err(|e| e.to_string())
+    }
 }
 
 /// The build settings of a volume: adaptive, to a tolerance in data units.
@@ -138,12 +243,7 @@ fn adaptive_args(volume: &Volume, tolerance: Option<f64>) -> Result<Vec<String>,
     let tolerance = match tolerance {
         Some(t) => t,
         None => {
-            let low = volume.values.iter().cloned().fold(f64::INFINITY, f64::min);
-            let high = volume
-                .values
-                .iter()
-                .cloned()
-                .fold(f64::NEG_INFINITY, f64::max);
+            let (low, high) = volume.value_range();
             let range = high - low;
             // A constant volume: any positive tolerance keeps the coarsest grid.
             if range > 0.0 {
@@ -153,24 +253,34 @@ fn adaptive_args(volume: &Volume, tolerance: Option<f64>) -> Result<Vec<String>,
             }
         }
     };
-    if !(tolerance > 0.0 && tolerance.is_finite()) {
-        return Err(format!(
-            "--tolerance must be a positive number, got {tolerance}"
-        ));
-    }
+    check_tolerance(tolerance)?;
     Ok(vec![
         "--basis".into(),
         "linearBoundary".into(),
         "--adaptive".into(),
         "--tolerance".into(),
-        // Rust prints the shortest text that reads back as the same f64;
-        // with an exponent only where plain digits would run long.
-        if (1e-4..1e9).contains(&tolerance) {
-            format!("{tolerance}")
-        } else {
-            format!("{tolerance:e}")
-        },
+        tolerance_text(tolerance),
     ])
+}
+
+fn check_tolerance(tolerance: f64) -> Result<(), String> {
+    if tolerance > 0.0 && tolerance.is_finite() {
+        Ok(())
+    } else {
+        Err(format!(
+            "--tolerance must be a positive number, got {tolerance}"
+        ))
+    }
+}
+
+/// Rust prints the shortest text that reads back as the same f64; with an
+/// exponent only where plain digits would run long.
+fn tolerance_text(tolerance: f64) -> String {
+    if (1e-4..1e9).contains(&tolerance) {
+        format!("{tolerance}")
+    } else {
+        format!("{tolerance:e}")
+    }
 }
 
 /// `x` rounded to 3 significant digits, so that the command printed (and
@@ -196,7 +306,7 @@ fn parse_dims(text: &str) -> Result<[usize; 3], String> {
 }
 
 fn cache_dir(given: Option<&Path>) -> Result<PathBuf, String> {
-    let dir = match given {
+    Ok(match given {
         Some(dir) => dir.to_path_buf(),
         None => match std::env::var_os("XDG_CACHE_HOME").filter(|d| !d.is_empty()) {
             Some(base) => PathBuf::from(base).join("sparsecast"),
@@ -206,56 +316,45 @@ fn cache_dir(given: Option<&Path>) -> Result<PathBuf, String> {
                 PathBuf::from(home).join(".cache").join("sparsecast")
             }
         },
-    };
-    std::fs::create_dir_all(&dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-    Ok(dir)
+    })
 }
 
-/// The cached grid's name: the input's name, and checksums of its content
-/// and of the conversion's arguments (without paths), so that other data
-/// or other settings never reuse it.
-fn cache_name(data: &Path, content: &[u8], convert: &[String]) -> String {
-    let stem = data
-        .file_stem()
-        .map(|s| {
-            s.to_string_lossy()
-                .replace(|c: char| !c.is_ascii_alphanumeric() && c != '-', "_")
-        })
-        .unwrap_or_default();
-    let mut settings = crc32fast::Hasher::new();
-    for arg in convert.iter().filter(|a| !Path::new(a).exists()) {
-        settings.update(arg.as_bytes());
-        settings.update(&[0]);
-    }
-    format!(
-        "{stem}-{:08x}-{:x}-{:08x}.sgrid",
-        crc32fast::hash(content),
-        content.len(),
-        settings.finalize()
-    )
-}
-
-/// Runs `sgrid CONVERT -o` into a temporary name beside `target`, then
-/// renames it, so that an interrupted conversion leaves no grid behind.
-fn convert_into(convert: &[String], target: &Path) -> Result<(), String> {
+/// Runs `sgrid SUBCOMMAND -o TARGET SETTINGS GIVEN` (TARGET in a private
+/// scratch folder; each given file as `--flag=PATH` or after `--`).
+fn convert_into(
+    subcommand: &str,
+    settings: &[String],
+    given: &[(Option<&str>, PathBuf)],
+    target: &Path,
+) -> Result<(), String> {
     let exe = std::env::current_exe().map_err(|e| format!("finding sgrid itself: {e}"))?;
-    let partial = target.with_extension(format!("partial-{}", std::process::id()));
-    eprintln!(
-        "sgrid prepare: sgrid {} (cached as {})",
-        convert.join(" "),
-        target.display()
+    let mut args: Vec<std::ffi::OsString> = vec![subcommand.into(), "-o".into(), target.into()];
+    args.extend(settings.iter().map(Into::into));
+    for (flag, path) in given.iter().filter(|(flag, _)| flag.is_some()) {
+        let mut arg = std::ffi::OsString::from(format!("{}=", flag.unwrap_or_default()));
+        arg.push(path);
+        args.push(arg);
+    }
+    args.push("--".into());
+    args.extend(
+        given
+            .iter()
+            .filter(|(flag, _)| flag.is_none())
+            .map(|(_, p)| p.into()),
     );
+    let shown: Vec<String> = args
+        .iter()
+        .map(|a| a.to_string_lossy().into_owned())
+        .collect();
+    eprintln!("sgrid prepare: sgrid {}", shown.join(" "));
     let status = Command::new(exe)
-        .args(convert)
-        .arg("-o")
-        .arg(&partial)
+        .args(&args)
         .status()
         .map_err(|e| format!("running sgrid: {e}"))?;
     if !status.success() {
-        let _ = std::fs::remove_file(&partial);
         return Err(format!("the conversion failed ({status})"));
     }
-    std::fs::rename(&partial, target).map_err(|e| format!("{}: {e}", target.display()))
+    Ok(())
 }
 
 #[cfg(test)]

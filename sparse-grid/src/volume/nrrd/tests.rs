@@ -43,16 +43,22 @@ fn gzip_attached_and_detached_read_the_same_voxels_as_raw() {
     for encoding in ["gzip", "gz"] {
         let fields = format!("encoding: {encoding}\n");
         let volume = read("gz.nrrd", &nrrd(&fields, &packed)).unwrap();
-        assert_eq!(volume.values, values);
+        assert_eq!(volume.values().collect::<Vec<_>>(), values);
         assert_eq!(volume.dims, [2, 3, 4]);
     }
     let raw_volume = read("raw.nrrd", &nrrd("encoding: raw\n", &raw)).unwrap();
-    assert_eq!(raw_volume.values, values);
+    assert_eq!(raw_volume.values().collect::<Vec<_>>(), values);
     let data = scratch("data.raw.gz");
     std::fs::write(&data, &packed).unwrap();
     let name = data.file_name().unwrap().to_str().unwrap();
     let detached = nrrd(&format!("encoding: gzip\ndata file: {name}\n"), b"");
-    assert_eq!(read("detached.nhdr", &detached).unwrap().values, values);
+    assert_eq!(
+        read("detached.nhdr", &detached)
+            .unwrap()
+            .values()
+            .collect::<Vec<_>>(),
+        values
+    );
     std::fs::remove_file(&data).unwrap();
     // Several detached files are refused by name.
     let list = nrrd("encoding: raw\ndata file: LIST\n", b"");
@@ -117,6 +123,22 @@ fn a_zip_bomb_is_refused_without_inflating_it() {
     let error = read("huge.nrrd", &[huge.as_bytes(), &gzip(&[0u8; 64])].concat())
         .unwrap_err()
         .to_string();
+    assert!(
+        error.contains("2147483648 voxels, more than the at most 268435456 accepted"),
+        "{error}"
+    );
+    // Allowed as many voxels, the lying header costs only the pages the
+    // stream fills: the allocation is zeroed memory, mapped when written.
+    let path = scratch("huge-allowed.nrrd");
+    std::fs::write(&path, [huge.as_bytes(), &gzip(&[0u8; 64])].concat()).unwrap();
+    let all = Limits {
+        max_voxels: super::super::MAX_VOXELS,
+        data_under: None,
+    };
+    let error = Volume::read_nrrd_within(&path, &all)
+        .unwrap_err()
+        .to_string();
+    std::fs::remove_file(&path).unwrap();
     assert!(
         error.contains(
             "inflates to only 64 bytes, but [2048, 1024, 1024] voxels of f64 take 17179869184"
@@ -209,7 +231,7 @@ mod hostile {
             let path = scratch("mutated.nrrd");
             std::fs::write(&path, &bytes).unwrap();
             match Volume::read_nrrd(&path) {
-                Ok(volume) => prop_assert_eq!(volume.values.len(), volume.dims.iter().product::<usize>()),
+                Ok(volume) => prop_assert_eq!(volume.voxels(), volume.dims.iter().product::<usize>()),
                 Err(error) => prop_assert!(error.to_string().contains(&path.display().to_string())),
             }
             std::fs::remove_file(&path).unwrap();
