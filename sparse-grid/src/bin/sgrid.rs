@@ -35,8 +35,9 @@ struct Args {
 pub struct VolumeArgs {
     /// Most voxels a volume may have. Memory: the voxels in their own
     /// sample type (1 byte a u8 voxel, 4 an f32), read once, plus the
-    /// grid being built (about 60 bytes a grid point; a volume's adaptive
-    /// grid has far fewer points than voxels).
+    /// grid being built (about 170 bytes a grid point; a volume's adaptive
+    /// grid has far fewer points than voxels: 4.5 bytes a voxel in all
+    /// for a 512³ u8 CT-like phantom).
     #[arg(long, default_value_t = sparse_grid::volume::DEFAULT_MAX_VOXELS,
           value_parser = clap::value_parser!(u64).range(1..=sparse_grid::volume::MAX_VOXELS))]
     max_voxels: u64,
