@@ -5,11 +5,14 @@ use sparsecast_tests::{bin, Scratch};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+/// `sgrid ARGS --force`: these tests write outputs again on purpose (with
+/// other settings); refusing to replace one is `hostile_files.rs`'s test.
 fn sgrid(args: &[&Path]) -> Output {
     Command::new("timeout")
         .args(["-k", "5", "60"])
         .arg(bin("sgrid"))
         .args(args)
+        .arg("--force")
         .output()
         .expect("running sgrid")
 }
