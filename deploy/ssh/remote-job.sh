@@ -10,6 +10,7 @@
 #   submit DIR RANKS BIN TEMPLATE SECONDS ADDRESS
 #                                 the same through Slurm (sbatch); the relay
 #                                 listens on ADDRESS (empty: the node's first)
+#   version BIN                   the front end's `relay --version`
 #   status DIR                    `ready ENDPOINT`, `waiting`, or `failed` + log
 #   token DIR                     the relay's token (read over ssh only)
 #   stop DIR                      end the job, wait for it, remove DIR
@@ -17,6 +18,11 @@
 # A job outlives the ssh connection that started it (setsid, no terminal), so a
 # dropped tunnel loses nothing; `timeout` bounds it in case the launcher is
 # killed without a chance to stop it.
+#
+# Every value is used exactly as given: quoted, never pasted into a script or
+# a sed expression; relative paths are made absolute first (from the home
+# folder, where ssh starts) and options take theirs as `--name=VALUE`, so
+# that no value is read as code or as an option.
 set -euo pipefail
 
 fail() { echo "$(hostname): $*" >&2; exit 1; }
@@ -29,10 +35,18 @@ mpi_environment() {
     export OMPI_MCA_rmaps_base_oversubscribe=1
 }
 
+# absolute VAR PATH: sets VAR to PATH from / (an empty PATH stays empty).
+absolute() { case $2 in "" | /*) printf -v "$1" %s "$2" ;; *) printf -v "$1" %s "$PWD/$2" ;; esac; }
+
+# whole NAME VALUE: VALUE is a positive integer (before any arithmetic on it).
+whole() { [[ "$2" =~ ^[1-9][0-9]{0,8}$ ]] || fail "$1 must be a positive integer, got '$2'"; }
+
 # binaries BIN: sets RELAY and RENDER_NODE, from BIN or else from PATH.
 binaries() {
-    if [ -n "$1" ]; then
-        RELAY="$1/relay" RENDER_NODE="$1/render-node"
+    local bin
+    absolute bin "$1"
+    if [ -n "$bin" ]; then
+        RELAY="$bin/relay" RENDER_NODE="$bin/render-node"
     else
         RELAY="$(command -v relay || true)" RENDER_NODE="$(command -v render-node || true)"
     fi
@@ -53,6 +67,15 @@ job_alive() {
     fi
 }
 
+# scene_options: sets `scene` to the relay's --scene= and --dataset= options
+# for the files the launcher put in $dir.
+scene_options() {
+    scene=()
+    [ -f "$dir/scene.toml" ] && scene=(--scene="$dir/scene.toml")
+    [ -f "$dir/dataset" ] && scene+=(--dataset="$(cat "$dir/dataset")")
+    return 0
+}
+
 command=${1:?command}
 shift
 case "$command" in
@@ -60,22 +83,23 @@ prepare)
     # Slurm jobs run on compute nodes: their directory must be on a shared
     # file system (home); an mpirun job's stays on the front end.
     if [ "$1" = 1 ]; then
-        mkdir -p "$HOME/.sparsecast/jobs"
+        mkdir -p -- "$HOME/.sparsecast/jobs"
         base="$HOME/.sparsecast/jobs"
     else
         base="${XDG_RUNTIME_DIR:-${TMPDIR:-/tmp}}"
     fi
-    mktemp -d "$base/sparsecast-job.XXXXXX"
+    absolute base "$base"
+    mktemp -d -- "$base/sparsecast-job.XXXXXX"
     ;;
 start)
     dir=$1 ranks=$2 bin=$3 hostfile=$4 seconds=$5
     shift 5
+    whole RANKS "$ranks"
+    whole SECONDS "$seconds"
     command -v mpirun >/dev/null || fail "mpirun not found: install OpenMPI (openmpi-bin) or load its module"
     binaries "$bin"
     mpi_environment
-    scene=()
-    [ -f "$dir/scene.toml" ] && scene=(--scene "$dir/scene.toml")
-    [ -f "$dir/dataset" ] && scene+=(--dataset "$(cat "$dir/dataset")")
+    scene_options
     # The relay, rank 0, must stay here on the front end, where the tunnel
     # ends. OpenMPI fills hosts in hostfile order, one slot at a time, so a
     # hostfile that starts with this host and one slot puts rank 0 here and
@@ -83,11 +107,11 @@ start)
     hosts=()
     if [ -n "$hostfile" ]; then
         [ -f "$hostfile" ] || fail "no hostfile $hostfile"
-        { echo "$(hostname) slots=1"; grep -v "^[[:space:]]*#" "$hostfile"; } >"$dir/hostfile"
+        { echo "$(hostname) slots=1"; grep -v "^[[:space:]]*#" <"$hostfile"; } >"$dir/hostfile"
         hosts=(--hostfile "$dir/hostfile")
     fi
     setsid timeout -k 10 "$seconds" mpirun "${hosts[@]}" "$@" \
-        -n 1 "$RELAY" --state-dir "$dir" --listen-unix "$dir/relay.sock" "${scene[@]}" \
+        -n 1 "$RELAY" --state-dir="$dir" --listen-unix="$dir/relay.sock" "${scene[@]}" \
         : -n "$ranks" "$RENDER_NODE" \
         </dev/null >"$dir/job.log" 2>&1 &
     # setsid in a non-interactive shell execs: this pid leads the job's session.
@@ -95,17 +119,27 @@ start)
     ;;
 submit)
     dir=$1 ranks=$2 bin=$3 template=$4 seconds=$5 address=$6
+    whole RANKS "$ranks"
+    whole SECONDS "$seconds"
     command -v sbatch >/dev/null || fail "sbatch not found: is this a Slurm front end?"
     binaries "$bin"
+    absolute template "$template"
+    [ -f "$template" ] || fail "no Slurm template $template"
+    # Templates of before filled in @NAME@ fields; nothing fills them now.
+    ! grep -q '@[A-Z_]*@' <"$template" ||
+        fail "the Slurm template $template has @NAME@ fields, which are no longer filled in: start again from deploy/ssh/slurm.sbatch (it takes its values as arguments)"
     mpi_environment # sbatch passes the environment on to the job
-    minutes=$(((seconds + 59) / 60))
-    scene="" dataset=""
-    [ -f "$dir/scene.toml" ] && scene="$dir/scene.toml"
-    [ -f "$dir/dataset" ] && dataset="$(cat "$dir/dataset")"
-    sed -e "s|@RANKS@|$((ranks + 1))|g" -e "s|@MINUTES@|$minutes|g" -e "s|@DIR@|$dir|g" \
-        -e "s|@RELAY@|$RELAY|g" -e "s|@RENDER_NODE@|$RENDER_NODE|g" -e "s|@SCENE@|$scene|g" -e "s|@DATASET@|$dataset|g" -e "s|@ADDRESS@|$address|g" \
-        "$template" >"$dir/job.sbatch"
-    sbatch --parsable --output="$dir/job.log" "$dir/job.sbatch" | cut -d';' -f1 >"$dir/slurm.job"
+    scene_options
+    # The sizes as sbatch options (they override the template's #SBATCH
+    # lines), the values as the batch script's arguments: sbatch hands them
+    # over unchanged, as it does the script.
+    sbatch --parsable --ntasks=$((ranks + 1)) --time=$(((seconds + 59) / 60)) \
+        --output="$dir/job.log" -- "$template" "$dir" "$RELAY" "$RENDER_NODE" "$address" "${scene[@]}" |
+        cut -d';' -f1 >"$dir/slurm.job"
+    ;;
+version)
+    binaries "${1:-}"
+    timeout 10 "$RELAY" --version
     ;;
 status)
     dir=$1

@@ -96,6 +96,17 @@ struct Launcher {
 
 impl Launcher {
     fn start(server: &SshServer, host: &str, args: &[&str], viewer: &[&str]) -> Launcher {
+        Launcher::start_at(Path::new("."), server, host, args, viewer)
+    }
+
+    /// As [`Launcher::start`], in the working directory `cwd`.
+    fn start_at(
+        cwd: &Path,
+        server: &SshServer,
+        host: &str,
+        args: &[&str],
+        viewer: &[&str],
+    ) -> Launcher {
         // Loopback only for OpenMPI, as in every test job.
         let mut loopback = mpirun_args(&["--mca", "btl_tcp_if_include", "lo"]);
         loopback.extend(mpirun_args(&["--mca", "oob_tcp_if_include", "lo"]));
@@ -104,10 +115,21 @@ impl Launcher {
             .map(String::as_str)
             .chain(args.iter().copied())
             .collect();
-        Launcher::start_with(&server.client_config, host, &args, viewer)
+        Launcher::start_in(cwd, &server.client_config, host, &args, viewer)
     }
 
     fn start_with(ssh_config: &Path, host: &str, args: &[&str], viewer: &[&str]) -> Launcher {
+        Launcher::start_in(Path::new("."), ssh_config, host, args, viewer)
+    }
+
+    /// As [`Launcher::start_with`], in the working directory `cwd`.
+    fn start_in(
+        cwd: &Path,
+        ssh_config: &Path,
+        host: &str,
+        args: &[&str],
+        viewer: &[&str],
+    ) -> Launcher {
         let mut child = Command::new("timeout")
             .args(["-k", "5", "240"])
             .arg(launcher_path())
@@ -120,6 +142,7 @@ impl Launcher {
             .arg(host)
             .arg("--")
             .args(viewer)
+            .current_dir(cwd)
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
@@ -1189,4 +1212,361 @@ fn data_is_copied_to_the_front_end_once_and_a_scene_brings_its_dataset() {
     let output = launcher.output();
     assert!(output.contains("missing.sgrid"), "{output}");
     assert!(!output.contains("connecting to"), "{output}");
+}
+
+// Issue 31: values pass to the job exactly, never as code or as options.
+
+/// Every shell and sed metacharacter, a newline, spaces and a leading `-`,
+/// each value of them but one (all at once) on its own. Each value that
+/// could run code runs `touch MARK` if it does.
+fn hostile_values(mark: &Path) -> Vec<String> {
+    let mark = mark.display();
+    let mut values: Vec<String> = [
+        format!("$(touch {mark})"),
+        format!("`touch {mark}`"),
+        format!("\"; touch {mark}; \""),
+        format!("'; touch {mark}; '"),
+        "back\\slash\\".to_string(),
+        format!("& touch {mark} &"),
+        format!("| touch {mark} |"),
+        format!("; touch {mark}"),
+        "*".to_string(),
+        format!("line\ntouch {mark}\n"),
+        " two  spaces ".to_string(),
+        // Closes an old `s|@FIELD@|VALUE|g` and runs sed's `e` command.
+        format!("x|g;e touch {mark}\n#"),
+        "&\\1%%@DIR@".to_string(),
+        "--help".to_string(),
+    ]
+    .into();
+    values.push(values.concat());
+    values
+}
+
+/// A file on the "front end" that remote-job.sh's fakes write their
+/// arguments to, NUL-terminated.
+fn recorded(path: &Path) -> Vec<String> {
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let text = String::from_utf8(bytes).unwrap();
+    text.split_terminator('\0').map(String::from).collect()
+}
+
+/// A file at `path`, with the folders it needs (the hostile values hold `/`).
+fn write_with_parents(path: &Path, contents: &[u8]) {
+    std::fs::create_dir_all(path.parent().unwrap()).unwrap();
+    std::fs::write(path, contents).unwrap();
+}
+
+/// An executable shell script at `path`.
+fn script(path: &Path, body: &str) {
+    use std::os::unix::fs::PermissionsExt;
+    write_with_parents(path, format!("#!/bin/bash\n{body}\n").as_bytes());
+    std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o755)).unwrap();
+}
+
+/// Waits (10 s at most) for a file the job writes in the background.
+fn wait_for_file(path: &Path) {
+    let start = Instant::now();
+    while !path.exists() {
+        assert!(
+            start.elapsed() < Duration::from_secs(10),
+            "no {}",
+            path.display()
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    // Written by one printf: give it the moment to finish.
+    std::thread::sleep(Duration::from_millis(100));
+}
+
+fn strings(values: &[&str]) -> Vec<String> {
+    values.iter().map(|value| value.to_string()).collect()
+}
+
+/// remote-job.sh, run here as ssh runs it there, with mpirun and sbatch
+/// replaced by fakes that record their arguments: every value a path or an
+/// address of the launcher carries (bin dir, hostfile, Slurm template,
+/// dataset, relay address, mpirun arguments, the state folders TMPDIR and
+/// HOME) reaches mpirun and sbatch, and through the batch script mpirun
+/// again, exactly, relative paths that start with `-` as absolute ones, and
+/// nothing runs (the old sed templating ran `e` commands and `$(...)`).
+#[test]
+fn remote_job_hands_every_hostile_value_to_the_job_exactly_and_runs_none() {
+    let scratch = Scratch::new();
+    let fakes = scratch.path("fakes");
+    for program in ["mpirun", "sbatch"] {
+        let body = format!("printf '%s\\0' \"$@\" >\"$RECORD/{program}.argv\"\necho 42");
+        script(&fakes.join(program), &body);
+    }
+    let remote_job = launcher_path().with_file_name("remote-job.sh");
+    let template = launcher_path().with_file_name("slurm.sbatch");
+    let path = format!("{}:{}", fakes.display(), std::env::var("PATH").unwrap());
+    let mark = scratch.path("pwned");
+    let host = String::from_utf8(Command::new("hostname").output().unwrap().stdout).unwrap();
+    for (case, value) in hostile_values(&mark).iter().enumerate() {
+        let cwd = scratch.path(&format!("case-{case}"));
+        let record = cwd.join("record");
+        std::fs::create_dir_all(&record).unwrap();
+        // Relative names starting with `-`, each with the value inside.
+        let bin = format!("-bin {value}");
+        for program in ["relay", "render-node"] {
+            script(&cwd.join(&bin).join(program), "exit 0");
+        }
+        let hostfile = format!("-hosts {value}");
+        let nodes = "# compute nodes\nnode1 slots=2\n";
+        write_with_parents(&cwd.join(&hostfile), nodes.as_bytes());
+        let sbatch = format!("-template {value}");
+        write_with_parents(&cwd.join(&sbatch), &std::fs::read(&template).unwrap());
+        let (tmp, home) = (format!("-tmp {value}"), cwd.join(format!("home {value}")));
+        std::fs::create_dir_all(cwd.join(&tmp)).unwrap();
+        // A bash script as ssh (or Slurm) runs it there; its stdout.
+        let run = |program: &Path, args: &[&str]| -> String {
+            let out = Command::new("timeout")
+                .args(["-k", "5", "30", "bash"])
+                .arg(program)
+                .args(args)
+                .current_dir(&cwd)
+                .env("PATH", &path)
+                .env("RECORD", &record)
+                .env("TMPDIR", &tmp)
+                .env_remove("XDG_RUNTIME_DIR")
+                .env("HOME", &home)
+                .env("SLURM_NTASKS", "3")
+                .output()
+                .unwrap();
+            assert!(out.status.success(), "{value:?}: {args:?}: {out:?}");
+            let stdout = String::from_utf8(out.stdout).unwrap();
+            stdout.strip_suffix('\n').unwrap_or(&stdout).to_string()
+        };
+        let job = |args: &[&str]| run(&remote_job, args);
+        let absolute = |name: &str| cwd.join(name).display().to_string();
+        let (relay, render_node) = (
+            absolute(&format!("{bin}/relay")),
+            absolute(&format!("{bin}/render-node")),
+        );
+
+        // mpirun on the front end.
+        let dir = job(&["prepare", "0"]);
+        assert!(dir.starts_with(&absolute(&tmp)), "{dir:?}");
+        let dataset = format!("-data {value}.sgrid");
+        std::fs::write(Path::new(&dir).join("dataset"), &dataset).unwrap();
+        std::fs::write(Path::new(&dir).join("scene.toml"), "").unwrap();
+        job(&["start", &dir, "2", &bin, &hostfile, "60", "-x", value]);
+        wait_for_file(&record.join("mpirun.argv"));
+        // The relay's options for the files of job directory `dir`.
+        let scene_options = |dir: &str| {
+            strings(&[
+                &format!("--scene={dir}/scene.toml"),
+                &format!("--dataset={dataset}"),
+            ])
+        };
+        let mut expected = strings(&["--hostfile", &format!("{dir}/hostfile"), "-x", value]);
+        expected.extend(strings(&["-n", "1", &relay, &format!("--state-dir={dir}")]));
+        expected.push(format!("--listen-unix={dir}/relay.sock"));
+        expected.extend(scene_options(&dir));
+        expected.extend(strings(&[":", "-n", "2", &render_node]));
+        assert_eq!(recorded(&record.join("mpirun.argv")), expected, "{value:?}");
+        let hosts = std::fs::read_to_string(Path::new(&dir).join("hostfile")).unwrap();
+        assert_eq!(hosts, format!("{} slots=1\nnode1 slots=2\n", host.trim()));
+
+        // Slurm: sbatch, then the batch script as Slurm runs it.
+        let dir = job(&["prepare", "1"]);
+        assert!(
+            dir.starts_with(&format!("{}/.sparsecast/jobs/", home.display())),
+            "{dir:?}"
+        );
+        std::fs::write(Path::new(&dir).join("dataset"), &dataset).unwrap();
+        std::fs::write(Path::new(&dir).join("scene.toml"), "").unwrap();
+        job(&["submit", &dir, "2", &bin, &sbatch, "61", value]);
+        let mut expected = strings(&["--parsable", "--ntasks=3", "--time=2"]);
+        expected.push(format!("--output={dir}/job.log"));
+        let mut script_args = strings(&[&dir, &relay, &render_node, value]);
+        script_args.extend(scene_options(&dir));
+        expected.extend(strings(&["--", &absolute(&sbatch)]));
+        expected.extend(script_args.iter().cloned());
+        let submitted = recorded(&record.join("sbatch.argv"));
+        assert_eq!(submitted, expected, "{value:?}");
+        assert_eq!(
+            std::fs::read_to_string(Path::new(&dir).join("slurm.job")).unwrap(),
+            "42\n"
+        );
+        let script_args: Vec<&str> = script_args.iter().map(String::as_str).collect();
+        run(&cwd.join(&sbatch), &script_args);
+        let mut expected = strings(&["-n", "1", &relay]);
+        expected.push(format!("--state-dir={dir}"));
+        expected.push(format!("--listen={value}:0"));
+        expected.push("--allow-remote".into());
+        expected.extend(scene_options(&dir));
+        expected.extend(strings(&[":", "-n", "2", &render_node]));
+        assert_eq!(recorded(&record.join("mpirun.argv")), expected, "{value:?}");
+        assert!(!mark.exists(), "{value:?} ran code");
+    }
+}
+
+/// A front-end install whose relay records its arguments (`relay.argv`)
+/// and the variable PROBE (`relay.probe`) beside itself, then runs the real
+/// relay, unless it is told to listen on an address other than loopback.
+fn recording_install(dir: &Path) -> PathBuf {
+    let record = "here=\"$(dirname \"$0\")\"\nprintf '%s\\0' \"$@\" >\"$here/relay.argv\"\n\
+                  printf %s \"${PROBE-}\" >\"$here/relay.probe\"\n\
+                  for arg; do case $arg in --listen=127.0.0.1:0) ;; --listen=*) exit 1 ;; esac; done";
+    script(
+        &dir.join("relay"),
+        &format!("{record}\nexec {} \"$@\"", bin("relay").display()),
+    );
+    std::os::unix::fs::symlink(bin("render-node"), dir.join("render-node")).unwrap();
+    dir.to_path_buf()
+}
+
+/// One launch with `value` in every path and value it passes on: the
+/// install (`--bin-dir`), the front end's data folder, and here, as
+/// relative names that start with `-`, the data and the scene.
+struct HostileLaunch {
+    cwd: PathBuf,
+    install: PathBuf,
+    data_dir: PathBuf,
+    data: PathBuf,
+    args: Vec<String>,
+}
+
+impl HostileLaunch {
+    fn new(cwd: PathBuf, value: &str) -> HostileLaunch {
+        let install = recording_install(&cwd.join(format!("bin {value}")));
+        let data = format!("-data {value}.sgrid");
+        std::fs::create_dir_all(cwd.join(&data).parent().unwrap()).unwrap();
+        let built = Command::new(bin("sgrid"))
+            .args(["build", "--function", "genz_gaussian", "--level", "5", "-o"])
+            .arg(cwd.join(&data))
+            .output()
+            .unwrap();
+        assert!(built.status.success(), "{built:?}");
+        let scene = format!("-scene {value}.toml");
+        write_with_parents(&cwd.join(&scene), b"[view]\nwidth = 64\nheight = 48\n");
+        let data_dir = cwd.join(format!("data {value}"));
+        let mut args = strings(&["--ranks", "2", "--data", &data, "--scene", &scene]);
+        for (option, path) in [("--bin-dir", &install), ("--data-dir", &data_dir)] {
+            args.extend([option.to_string(), path.display().to_string()]);
+        }
+        args.extend(mpirun_args(&["-x", &format!("PROBE={value}")]));
+        HostileLaunch {
+            data: cwd.join(data),
+            cwd,
+            install,
+            data_dir,
+            args,
+        }
+    }
+
+    /// Runs the launcher with `extra` arguments, to its end.
+    fn run(&self, server: &SshServer, extra: &[&str]) -> (bool, String, Launcher) {
+        let mut args: Vec<&str> = self.args.iter().map(String::as_str).collect();
+        args.extend(extra);
+        let out = self.cwd.join("frame.png");
+        let _ = std::fs::remove_file(&out);
+        let viewer = ["--headless", "-o", out.to_str().unwrap()];
+        let mut launcher = Launcher::start_at(&self.cwd, server, "frontend", &args, &viewer);
+        let succeeded = launcher.wait(Duration::from_secs(150));
+        (succeeded, launcher.output(), launcher)
+    }
+
+    /// What the relay was given: its state folder (the job's directory),
+    /// `listen` (the options of its socket), the scene copied there and the
+    /// dataset copied, whole, into the data folder named.
+    fn assert_relay_given(&self, launcher: &Launcher, value: &str, listen: &[String]) {
+        let dir = launcher
+            .job_dir()
+            .expect("the launcher names the job directory");
+        let dir = dir.display();
+        let data = std::fs::File::open(&self.data).unwrap();
+        let sum = Command::new("sha256sum").stdin(data).output().unwrap();
+        let sum = String::from_utf8(sum.stdout).unwrap();
+        let shipped = self.data_dir.join(format!("{}.sgrid", &sum[..64]));
+        let mut expected = vec![format!("--state-dir={dir}")];
+        expected.extend(
+            listen
+                .iter()
+                .map(|option| option.replace("DIR", &dir.to_string())),
+        );
+        expected.push(format!("--scene={dir}/scene.toml"));
+        expected.push(format!("--dataset={}", shipped.display()));
+        assert_eq!(
+            recorded(&self.install.join("relay.argv")),
+            expected,
+            "{value:?}"
+        );
+        assert_eq!(
+            std::fs::read(&shipped).unwrap(),
+            std::fs::read(&self.data).unwrap()
+        );
+        let probe = std::fs::read_to_string(self.install.join("relay.probe")).unwrap();
+        assert_eq!(probe, value, "the mpirun argument");
+    }
+
+    fn assert_frame(&self, output: &str) {
+        let frame =
+            read_png(&self.cwd.join("frame.png")).unwrap_or_else(|e| panic!("{e}\n{output}"));
+        assert_eq!((frame.width, frame.height), (64, 48), "{output}");
+    }
+}
+
+/// The launcher over a real ssh: values cross ssh's one command line
+/// quoted once, so the job gets every path and value exactly (all the
+/// metacharacters at once, and a lone `'`), relative names starting with
+/// `-` are files (the old launcher passed `--data -name` to sgrid as an
+/// option), the frame arrives, nothing runs and nothing is left.
+#[test]
+fn the_launcher_hands_hostile_paths_and_values_to_the_job_over_ssh_exactly() {
+    let server = SshServer::start().unwrap();
+    let scratch = Scratch::new();
+    let mark = scratch.path("pwned");
+    let all = hostile_values(&mark).pop().unwrap();
+    for (case, value) in [all.as_str(), "it's"].into_iter().enumerate() {
+        let cwd = scratch.path(&format!("case-{case}"));
+        std::fs::create_dir_all(&cwd).unwrap();
+        let launch = HostileLaunch::new(cwd, value);
+        let (succeeded, output, launcher) = launch.run(&server, &[]);
+        assert!(succeeded, "{value:?}: {output}");
+        launch.assert_frame(&output);
+        launch.assert_relay_given(&launcher, value, &["--listen-unix=DIR/relay.sock".into()]);
+        assert_cleaned_up(&launcher, &[&launch.cwd, &server.client_config]);
+        assert!(!mark.exists(), "{value:?} ran code");
+    }
+}
+
+/// The same through a real Slurm: the batch script gets its values as
+/// arguments, not pasted in (the old sed templating ran `$(...)` and sed's
+/// `e` command): the frame arrives, and a hostile `--relay-address` reaches
+/// the relay as it was given.
+#[test]
+#[ignore = "needs root (sshd, network namespaces, Slurm): scripts/test.sh runs them as root"]
+fn through_slurm_hostile_paths_and_values_reach_the_job_exactly() {
+    let slurm = SlurmCluster::start().unwrap();
+    let server =
+        SshServer::start_with(&format!("SetEnv SLURM_CONF={}\n", slurm.config.display())).unwrap();
+    let scratch = Scratch::new();
+    let mark = scratch.path("pwned");
+    let value = hostile_values(&mark).pop().unwrap();
+    let cwd = scratch.path("case");
+    std::fs::create_dir_all(&cwd).unwrap();
+    let launch = HostileLaunch::new(cwd, &value);
+    let remote = ["--listen=127.0.0.1:0".to_string(), "--allow-remote".into()];
+    let (succeeded, output, launcher) =
+        launch.run(&server, &["--slurm", "--relay-address", "127.0.0.1"]);
+    assert!(succeeded, "{output}");
+    launch.assert_frame(&output);
+    launch.assert_relay_given(&launcher, &value, &remote);
+    assert_cleaned_up(&launcher, &[&launch.cwd, &server.client_config]);
+
+    let (succeeded, output, launcher) =
+        launch.run(&server, &["--slurm", "--relay-address", &value]);
+    assert!(!succeeded, "{output}");
+    assert!(
+        output.contains("ended before the relay reported"),
+        "{output}"
+    );
+    let remote = [format!("--listen={value}:0"), "--allow-remote".into()];
+    launch.assert_relay_given(&launcher, &value, &remote);
+    assert_cleaned_up(&launcher, &[&launch.cwd, &server.client_config]);
+    assert_eq!(slurm.queue(), "", "the job is still queued");
+    assert!(!mark.exists(), "ran code");
 }
