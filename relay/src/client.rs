@@ -4,12 +4,16 @@
 
 use crate::frame_store::ClientCursor;
 use crate::handshakes::Ticket;
+use crate::requests::ClientChanges;
 use crate::server::Shared;
 use protocol::connection::{FrameReader, FrameWriter};
+use protocol::message::ViewChange;
 use protocol::{ErrorCode, ErrorMessage, Message, ProtocolError, Welcome, PROTOCOL_VERSION};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 use tokio::io::{AsyncRead, AsyncWrite};
+use tokio::sync::Notify;
 
 /// Most pixel bytes queued for one viewer before its socket accepts them:
 /// a slow viewer costs the relay this much, not a frame per viewer.
@@ -153,38 +157,68 @@ where
     }
 }
 
+/// Reads the viewer's messages and hands its view changes on, in two
+/// halves: one reads and checks each change and leaves it, the newest
+/// replacing an older one, in the client's own slot (`ClientChanges`); the
+/// other takes it from there, checks the frame's cost, resolves its order
+/// (the slow part for a new size) and submits it. So a client that sends
+/// many new sizes waits for one resolution at a time, its own newest, and
+/// never queues the others behind its older ones. Ends on the first refusal,
+/// or once the viewer has closed and its last change is submitted.
 async fn read_requests<R: AsyncRead + Unpin>(
     reader: &mut FrameReader<R>,
     shared: &Shared,
 ) -> Result<(), Refusal> {
+    let changes = ClientChanges::default();
+    let (arrived, closed) = (Notify::new(), AtomicBool::new(false));
+    let reading = async {
+        let read = read_changes(reader, shared, &changes, &arrived).await;
+        closed.store(true, Ordering::Release);
+        arrived.notify_one();
+        read
+    };
+    let submitting = async {
+        loop {
+            match changes.take() {
+                Some(change) => submit(change, shared).await?,
+                None if closed.load(Ordering::Acquire) => return Ok(()),
+                None => arrived.notified().await,
+            }
+        }
+    };
+    tokio::try_join!(reading, submitting).map(|_| ())
+}
+
+fn refused(what: &str, why: String) -> Refusal {
+    Refusal(ErrorCode::BadView, format!("{what} refused: {why}"))
+}
+
+/// The reading half of [`read_requests`].
+async fn read_changes<R: AsyncRead + Unpin>(
+    reader: &mut FrameReader<R>,
+    shared: &Shared,
+    changes: &ClientChanges,
+    arrived: &Notify,
+) -> Result<(), Refusal> {
     while let Some(message) = reader.read_message().await? {
         match message {
             Message::ViewChange(change) => {
-                let refused = |what: &str, why: String| {
-                    Refusal(ErrorCode::BadView, format!("{what} refused: {why}"))
-                };
                 // Checked here, so that no rank ever sees a view or a
                 // rendering it cannot do (a rank that fails ends the whole
                 // job), nor a frame over the relay's budget.
-                let view = change.view;
+                let view = &change.view;
                 view.validate().map_err(|e| refused("view change", e))?;
                 shared
                     .config
                     .budget
-                    .check_size(&view)
+                    .check_size(view)
                     .map_err(|e| refused("view change", e))?;
                 if let Some(rendering) = &change.rendering {
                     let dimensions = shared.config.dataset.dimensions as usize;
                     (rendering.validate_for(dimensions)).map_err(|e| refused("rendering", e))?;
                 }
-                let slots = shared.resolve_slots(view.width, view.height).await;
-                let budget = shared.config.budget;
-                shared
-                    .requests
-                    .submit(view, change.rendering, slots, |view, rendering| {
-                        budget.check(view, rendering)
-                    })
-                    .map_err(|e| refused("frame", e))?;
+                changes.put(change);
+                arrived.notify_one();
             }
             other => {
                 return Err(Refusal(
@@ -195,6 +229,28 @@ async fn read_requests<R: AsyncRead + Unpin>(
         }
     }
     Ok(())
+}
+
+/// The submitting half of [`read_requests`]: the frame's cost is checked
+/// before its order is resolved (a frame over budget is refused at once),
+/// and again as it is submitted, against the rendering it will then have.
+async fn submit(change: ViewChange, shared: &Shared) -> Result<(), Refusal> {
+    let budget = shared.config.budget;
+    let rendering = match &change.rendering {
+        Some(rendering) => rendering.clone(),
+        None => shared.requests.newest_rendering(),
+    };
+    let view = change.view;
+    budget
+        .check(&view, &rendering)
+        .map_err(|e| refused("frame", e))?;
+    let slots = shared.resolve_slots(view.width, view.height).await;
+    shared
+        .requests
+        .submit(view, change.rendering, slots, |view, rendering| {
+            budget.check(view, rendering)
+        })
+        .map_err(|e| refused("frame", e))
 }
 
 /// Ends when the viewer stops reading (write error) or the relay shuts down.

@@ -2,10 +2,40 @@
 //! waits, and a newer one replaces it. Only the newest view can matter (each
 //! epoch replaces the last one for every viewer), so however fast clients
 //! send, the relay holds one pending request, not a queue that grows.
+//!
+//! Before that slot, each client has one of its own ([`ClientChanges`]):
+//! its newest change waiting for its order to be resolved, so that a client
+//! sending many new sizes replaces its own older ones instead of queueing
+//! them, in front of other clients' changes, on the order's resolution.
 
+use protocol::message::ViewChange;
 use protocol::order::Slots;
 use protocol::{Rendering, View};
 use std::sync::{Mutex, MutexGuard};
+
+/// One client's view changes that wait to be resolved: at most one, the
+/// newest. A newer change without a rendering ("keep the current one")
+/// keeps the rendering of the one it replaces, which never reached the
+/// ranks.
+#[derive(Default)]
+pub struct ClientChanges {
+    waiting: Mutex<Option<ViewChange>>,
+}
+
+impl ClientChanges {
+    pub fn put(&self, newer: ViewChange) {
+        let mut waiting = self.waiting.lock().expect("client changes lock");
+        let rendering = match waiting.take() {
+            Some(older) if newer.rendering.is_none() => older.rendering,
+            _ => newer.rendering,
+        };
+        *waiting = Some(ViewChange { rendering, ..newer });
+    }
+
+    pub fn take(&self) -> Option<ViewChange> {
+        self.waiting.lock().expect("client changes lock").take()
+    }
+}
 
 /// A view change ready for the ranks: checked, with the rendering it is to
 /// use and its assignment already resolved (off the MPI thread: resolving
@@ -76,6 +106,11 @@ impl Requests {
             slots,
         });
         Ok(())
+    }
+
+    /// The rendering a change without one would render with now.
+    pub fn newest_rendering(&self) -> Rendering {
+        self.lock().newest_rendering.clone()
     }
 
     pub fn shutdown(&self) {
@@ -161,6 +196,38 @@ mod tests {
         assert_eq!(submit(&requests, 600, None), Err("over budget".into()));
         submit(&requests, 600, Some(1.0)).unwrap();
         assert_eq!(taken(&requests), Some((600, 1.0)));
+    }
+
+    #[test]
+    fn a_clients_newest_change_replaces_its_waiting_one_and_keeps_its_rendering() {
+        let changes = ClientChanges::default();
+        assert!(changes.take().is_none());
+        let change = |width: u32, tolerance: Option<f64>| ViewChange {
+            view: view(width),
+            rendering: tolerance.map(|tolerance| Rendering {
+                tolerance,
+                ..Rendering::default()
+            }),
+        };
+        let taken = |changes: &ClientChanges| {
+            let change = changes.take()?;
+            Some((change.view.width, change.rendering.map(|r| r.tolerance)))
+        };
+        // A thousand new sizes while one resolves: one waits, the newest.
+        for width in 1..=1000 {
+            changes.put(change(width, None));
+        }
+        assert_eq!(taken(&changes), Some((1000, None)));
+        assert!(changes.take().is_none(), "taken: nothing waits");
+        // A rendering, then drags that keep it: the rendering is not lost.
+        changes.put(change(10, Some(3.0)));
+        changes.put(change(11, None));
+        changes.put(change(12, None));
+        assert_eq!(taken(&changes), Some((12, Some(3.0))));
+        // A newer rendering wins.
+        changes.put(change(13, Some(3.0)));
+        changes.put(change(14, Some(5.0)));
+        assert_eq!(taken(&changes), Some((14, Some(5.0))));
     }
 
     #[test]

@@ -42,10 +42,7 @@ pub struct Shared {
     pub requests: Arc<Requests>,
     pub handshakes: Arc<Handshakes>,
     pub viewer_slots: Arc<Semaphore>,
-    /// One assignment resolved at a time: resolving the default selector
-    /// for a new size costs O(pixels) of time and memory, so a client that
-    /// tries many sizes queues behind itself instead of multiplying that.
-    resolver: Semaphore,
+    resolver: Resolver,
     shutting_down: AtomicBool,
 }
 
@@ -54,7 +51,7 @@ impl Shared {
         Self {
             handshakes: Handshakes::new(config.handshakes),
             viewer_slots: Arc::new(Semaphore::new(config.max_clients)),
-            resolver: Semaphore::new(1),
+            resolver: Resolver::new(),
             config,
             store,
             requests,
@@ -66,16 +63,51 @@ impl Shared {
         self.shutting_down.load(Ordering::Relaxed)
     }
 
-    /// The assignment of a `width x height` frame, the default selector
-    /// resolved on a blocking thread: never on the MPI thread, which must
-    /// keep taking batches, and never on an async worker.
+    /// The assignment of a `width x height` frame (see [`Resolver`]).
     pub async fn resolve_slots(&self, width: u32, height: u32) -> Slots {
         let ranks = self.store.lock().slots.ranks;
-        let _one_at_a_time = self.resolver.acquire().await;
+        self.resolver.resolve(width, height, ranks).await
+    }
+}
+
+/// Images up to this many pixels have their order resolved at once, beside
+/// any other resolution: it takes them a fraction of a second (512² about
+/// 0.3 s on one core), far less than a large size's (4096², 64 times more).
+const RESOLVED_AT_ONCE_PIXELS: u64 = 512 * 512;
+
+/// Resolves the default selector of new image sizes, on blocking threads:
+/// never on the MPI thread, which must keep taking batches, and never on an
+/// async worker. Resolving costs O(pixels) of time and memory, so sizes over
+/// [`RESOLVED_AT_ONCE_PIXELS`] take turns, one at a time and in the order
+/// they came (each client has at most one change waiting:
+/// `requests::ClientChanges`), while small ones never queue behind them.
+pub struct Resolver {
+    large_turn: Semaphore,
+}
+
+impl Resolver {
+    pub fn new() -> Self {
+        Self {
+            large_turn: Semaphore::new(1),
+        }
+    }
+
+    pub async fn resolve(&self, width: u32, height: u32, ranks: u32) -> Slots {
+        let large = width as u64 * height as u64 > RESOLVED_AT_ONCE_PIXELS;
+        let _turn = match large {
+            true => Some(self.large_turn.acquire().await.expect("never closed")),
+            false => None,
+        };
         let resolve = move || Slots::new(width, height, ranks, Selector::Best);
         tokio::task::spawn_blocking(resolve)
             .await
             .expect("resolving the order does not panic (panic = abort)")
+    }
+}
+
+impl Default for Resolver {
+    fn default() -> Self {
+        Self::new()
     }
 }
 
@@ -177,4 +209,38 @@ pub async fn serve(listener: Listener, shared: Arc<Shared>) -> std::io::Result<(
     shared.requests.shutdown();
     shared.store.close();
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::time::Instant;
+
+    /// Two large new sizes resolving (one, the other waiting its turn): a
+    /// small new size is resolved meanwhile, not after them.
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn a_small_size_is_resolved_while_large_ones_take_their_turns() {
+        let resolver = Arc::new(Resolver::new());
+        let start = Instant::now();
+        let large: Vec<_> = [1537, 1538]
+            .into_iter()
+            .map(|height| {
+                let resolver = resolver.clone();
+                tokio::spawn(async move { resolver.resolve(1536, height, 3).await })
+            })
+            .collect();
+        tokio::time::sleep(Duration::from_millis(100)).await;
+        let small = resolver.resolve(64, 63, 3).await;
+        let small_done = start.elapsed();
+        assert_eq!(small.pixels, 64 * 63);
+        let mut large_done = Duration::ZERO;
+        for resolution in large {
+            assert_eq!(resolution.await.unwrap().ranks, 3);
+            large_done = start.elapsed();
+        }
+        assert!(
+            small_done * 4 < large_done,
+            "the small size took {small_done:?}, the two large ones {large_done:?}"
+        );
+    }
 }

@@ -16,7 +16,7 @@ use common::after_attack::{
 use common::{hello, view, TIMEOUT};
 use protocol::frame::MAGIC;
 use protocol::rendering::{ControlPoint, Method, Mode};
-use protocol::{ErrorCode, Rendering, PROTOCOL_VERSION};
+use protocol::{ErrorCode, Rendering, View, PROTOCOL_VERSION};
 use sparsecast_tests::one_job_at_a_time;
 use std::io::{Read, Write};
 use std::net::TcpStream;
@@ -429,4 +429,109 @@ fn a_panic_off_the_relays_mpi_thread_ends_the_job_at_once() {
     let said = job.stderr();
     assert!(said.contains("injected fault"), "{said}");
     assert!(said.contains("aborting the whole MPI job"), "{said}");
+}
+
+/// Issue 31: two clients asking for new 4096-wide sizes made a third
+/// viewer's 64² change wait 45 s: every new size's order was resolved one
+/// at a time, in one queue. Now a client's newest change replaces its own
+/// older waiting one, and small sizes never queue behind large ones: the
+/// small client's frame starts within seconds (a 4096² resolution alone
+/// takes longer than the bound here).
+#[tokio::test(flavor = "current_thread")]
+async fn a_small_new_size_starts_within_seconds_while_two_clients_ask_for_large_ones() {
+    let _alone = one_job_at_a_time();
+    let mut job = start_job(&[]);
+    let baseline = baseline(&job).await;
+    let mut small = connect(&job.address, &job.token(), TIMEOUT).await.unwrap();
+    // Each large client sends new 4096-wide sizes, one after another.
+    let large: Vec<TcpStream> = (0..2u32)
+        .map(|client| {
+            let mut stream = TcpStream::connect(&job.address).unwrap();
+            let mut bytes = hello(PROTOCOL_VERSION, &job.token());
+            for k in 0..4 {
+                let mut view = baseline.view;
+                (view.width, view.height) = (4096, 4000 - 10 * client - k);
+                bytes.extend(view_change(view, None));
+            }
+            stream.write_all(&bytes).unwrap();
+            stream
+        })
+        .collect();
+    // Their first resolutions are under way.
+    tokio::time::sleep(Duration::from_millis(500)).await;
+    let mut wanted = baseline.view;
+    (wanted.width, wanted.height) = (64, 64);
+    let asked = Instant::now();
+    small.send_view(wanted).await.unwrap();
+    let epoch = frame_of(&mut small, wanted, Duration::from_secs(30)).await;
+    let waited = asked.elapsed();
+    eprintln!("the 64² frame started {waited:?} after it was asked for");
+    assert!(
+        waited < Duration::from_secs(4),
+        "the 64² frame started {waited:?} after it was asked for"
+    );
+    // A malformed frame ends each large client at once, its waiting sizes
+    // with it (closing would still submit its last one).
+    for mut stream in large {
+        let _ = stream.write_all(&frame(250, b"end"));
+    }
+    // Still serving (a 4096² resolution is allowed its memory, so not
+    // assert_still_serves): the small view again, to its end.
+    small.send_view(wanted).await.unwrap();
+    let again = frame_of(&mut small, wanted, TIMEOUT).await;
+    assert!(again > epoch);
+    loop {
+        match common::next(&mut small).await {
+            protocol::Message::FrameDone(done) if done.epoch == again => break,
+            protocol::Message::FrameStart(start) => panic!("replaced by {:?}", start.view),
+            _ => {}
+        }
+    }
+    assert_stops_cleanly(&mut job);
+}
+
+/// Reads until a frame of `view` starts (within `limit`): its epoch.
+async fn frame_of(connection: &mut viewer::client::Connection, view: View, limit: Duration) -> u64 {
+    let start = Instant::now();
+    loop {
+        if let protocol::Message::FrameStart(frame) = common::next(connection).await {
+            if frame.view == view {
+                return frame.epoch;
+            }
+        }
+        assert!(
+            start.elapsed() < limit,
+            "no frame of {view:?} within {limit:?}"
+        );
+    }
+}
+
+/// Issue 31: a too-costly sampled frame of a new size was refused only
+/// after its pixel order was resolved (28 s at 4096²). The budget is
+/// checked first: refused at once, by name.
+#[tokio::test(flavor = "current_thread")]
+async fn a_too_costly_frame_of_a_new_size_is_refused_before_its_order_is_resolved() {
+    let _alone = one_job_at_a_time();
+    let job = start_job(&[]);
+    let baseline = baseline(&job).await;
+    let mut rendering = Rendering::default();
+    rendering.shading.method = Method::Sampled;
+    rendering.shading.step = 1e-4;
+    let mut view = baseline.view;
+    (view.width, view.height) = (4096, 4093);
+    let asked = Instant::now();
+    let change = view_change(view, Some(rendering));
+    let refusal = assert_refused(
+        &job,
+        &after_hello(&job, &change),
+        ErrorCode::BadView,
+        &["--max-frame-samples"],
+    );
+    let waited = asked.elapsed();
+    eprintln!("refused after {waited:?}");
+    assert!(
+        waited < Duration::from_secs(2),
+        "refused after {waited:?}: {refusal}"
+    );
+    assert_survived(job, &baseline, 0).await;
 }
