@@ -1470,8 +1470,10 @@ impl HostileLaunch {
     }
 
     /// What the relay was given: its state folder (the job's directory),
-    /// `listen` (the options of its socket), the scene copied there and the
-    /// dataset copied, whole, into the data folder named.
+    /// `listen` (the options of its socket, NUL standing for the job's
+    /// directory: no argument holds one), the scene copied there and the
+    /// dataset copied, whole, into the data folder named; through mpirun
+    /// (not Slurm, which takes no --mpirun-arg) also PROBE.
     fn assert_relay_given(&self, launcher: &Launcher, value: &str, listen: &[String]) {
         let dir = launcher
             .job_dir()
@@ -1485,7 +1487,7 @@ impl HostileLaunch {
         expected.extend(
             listen
                 .iter()
-                .map(|option| option.replace("DIR", &dir.to_string())),
+                .map(|option| option.replace('\0', &dir.to_string())),
         );
         expected.push(format!("--scene={dir}/scene.toml"));
         expected.push(format!("--dataset={}", shipped.display()));
@@ -1498,8 +1500,10 @@ impl HostileLaunch {
             std::fs::read(&shipped).unwrap(),
             std::fs::read(&self.data).unwrap()
         );
-        let probe = std::fs::read_to_string(self.install.join("relay.probe")).unwrap();
-        assert_eq!(probe, value, "the mpirun argument");
+        if listen[0].starts_with("--listen-unix=") {
+            let probe = std::fs::read_to_string(self.install.join("relay.probe")).unwrap();
+            assert_eq!(probe, value, "the mpirun argument");
+        }
     }
 
     fn assert_frame(&self, output: &str) {
@@ -1527,7 +1531,7 @@ fn the_launcher_hands_hostile_paths_and_values_to_the_job_over_ssh_exactly() {
         let (succeeded, output, launcher) = launch.run(&server, &[]);
         assert!(succeeded, "{value:?}: {output}");
         launch.assert_frame(&output);
-        launch.assert_relay_given(&launcher, value, &["--listen-unix=DIR/relay.sock".into()]);
+        launch.assert_relay_given(&launcher, value, &["--listen-unix=\0/relay.sock".into()]);
         assert_cleaned_up(&launcher, &[&launch.cwd, &server.client_config]);
         assert!(!mark.exists(), "{value:?} ran code");
     }
