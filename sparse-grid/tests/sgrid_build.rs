@@ -105,6 +105,8 @@ fn adaptive_volume_builds_stop_at_the_voxel_spacing_unless_told() {
             "-o",
         ];
         args.push(output.to_str().unwrap());
+        // The same outputs are built again with other flags.
+        args.push("--force");
         args.extend(extra);
         let (ok, stdout, stderr) = sgrid(&args);
         assert!(ok, "{stderr}");

@@ -11,9 +11,11 @@ fn scratch(name: &str) -> PathBuf {
     std::env::temp_dir().join(format!("sgrid-nd-{}-{name}", std::process::id()))
 }
 
+/// `sgrid ARGS --force`: outputs are written again with other settings.
 fn sgrid(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_sgrid"))
         .args(args)
+        .arg("--force")
         .output()
         .unwrap()
 }

@@ -606,13 +606,16 @@ pub fn stdout_of(command: &mut Command) -> String {
     String::from_utf8_lossy(&output.stdout).into_owned()
 }
 
-/// Runs `sgrid ARGS` (bounded to 120 s), which must succeed: its stdout.
+/// Runs `sgrid ARGS --force` (bounded to 120 s), which must succeed: its
+/// stdout. `--force`: tests build fixtures again into the same names;
+/// refusing to replace a file is `hostile_files.rs`'s to test.
 pub fn sgrid(args: &[&str]) -> String {
     stdout_of(
         Command::new("timeout")
             .args(["-k", "5", "120"])
             .arg(bin("sgrid"))
-            .args(args),
+            .args(args)
+            .arg("--force"),
     )
 }
 

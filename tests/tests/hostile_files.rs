@@ -577,7 +577,8 @@ fn no_output_is_replaced_without_force() {
         path_str(&link),
     ]);
     assert!(!scratch.path("elsewhere").exists());
-    let grid = sgrid(&[&build[..], &["--force"]].concat());
+    // The harness's sgrid() adds --force: now it replaces the file.
+    let grid = sgrid(&build);
     assert!(grid.contains("wrote"), "{grid}");
     let (a, b) = (scratch.path("a.grid"), scratch.path("b.alpha"));
     std::fs::write(&b, "coefficients").unwrap();
