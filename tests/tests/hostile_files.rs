@@ -58,6 +58,18 @@ fn refused(args: &[&str]) -> Run {
 }
 
 /// `size` zero bytes, gzip-compressed without ever holding them.
+/// A run that must fail, saying `words` on stderr.
+fn refused_saying(args: &[&str], words: &str) -> Run {
+    let run = refused(args);
+    assert!(run.stderr.contains(words), "{}", run.stderr);
+    run
+}
+
+/// The refused-file bound of issue 31: under 64 MiB at its peak.
+fn assert_little_memory(run: &Run) {
+    assert!(run.peak_kib < 64 << 10, "peak {} KiB", run.peak_kib);
+}
+
 fn gzip_zeros(size: usize) -> Vec<u8> {
     let mut encoder = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::best());
     let block = vec![0u8; 1 << 20];
@@ -79,6 +91,14 @@ fn ball() -> Vec<u8> {
             (250.0 * (-(i * i + j * j + k * k) / 30.0).exp()) as u8
         })
         .collect()
+}
+
+/// [`ball`] as an attached raw NRRD, `ball.nrrd` in `scratch`.
+fn ball_nrrd(scratch: &Scratch) -> PathBuf {
+    let path = scratch.path("ball.nrrd");
+    let header = nrrd_header("16 16 16", "uchar", "raw", "");
+    std::fs::write(&path, [header.as_bytes(), &ball()].concat()).unwrap();
+    path
 }
 
 fn path_str(path: &Path) -> &str {
@@ -107,20 +127,16 @@ fn a_gzip_bomb_is_refused_by_name_in_little_memory() {
     let declared = scratch.path("declared.nrrd");
     let header = nrrd_header("2048 1024 1024", "uchar", "gzip", "");
     std::fs::write(&declared, [header.as_bytes(), &zeros].concat()).unwrap();
-    let run = refused(&[
-        "prepare",
-        "--cache",
-        path_str(&scratch.path("c")),
-        path_str(&declared),
-    ]);
-    assert!(
-        run.stderr.contains(
-            "2147483648 voxels, more than the at most 268435456 accepted (--max-voxels raises it"
-        ),
-        "{}",
-        run.stderr
+    let run = refused_saying(
+        &[
+            "prepare",
+            "--cache",
+            path_str(&scratch.path("c")),
+            path_str(&declared),
+        ],
+        "2147483648 voxels, more than the at most 268435456 accepted (--max-voxels raises it",
     );
-    assert!(run.peak_kib < 64 << 10, "peak {} KiB", run.peak_kib);
+    assert_little_memory(&run);
     // The same stream under an honest-looking small header: refused at
     // the first byte past the 64³ voxels it declares.
     let small = scratch.path("small.nrrd");
@@ -144,15 +160,11 @@ fn a_gzip_bomb_is_refused_by_name_in_little_memory() {
             path_str(&never),
         ],
     ] {
-        let run = refused(&command);
-        assert!(
-            run.stderr.contains(
-                "inflates to more than the 262144 bytes that [64, 64, 64] voxels of u8 take"
-            ),
-            "{}",
-            run.stderr
+        let run = refused_saying(
+            &command,
+            "inflates to more than the 262144 bytes that [64, 64, 64] voxels of u8 take",
         );
-        assert!(run.peak_kib < 64 << 10, "peak {} KiB", run.peak_kib);
+        assert_little_memory(&run);
     }
     assert!(!never.exists());
 }
@@ -166,22 +178,16 @@ fn fifos_devices_and_endless_lines_are_refused_by_name() {
     let cache = scratch.path("c");
     let started = std::time::Instant::now();
     // A FIFO no one writes once hung the open forever.
-    let run = refused(&["prepare", "--cache", path_str(&cache), path_str(&fifo)]);
-    assert!(
-        run.stderr
-            .contains("a FIFO (named pipe): only regular files are read"),
-        "{}",
-        run.stderr
+    refused_saying(
+        &["prepare", "--cache", path_str(&cache), path_str(&fifo)],
+        "a FIFO (named pipe): only regular files are read",
     );
-    let run = refused(&["info", path_str(&fifo)]);
-    assert!(run.stderr.contains("a FIFO"), "{}", run.stderr);
-    let run = refused(&["prepare", "--cache", path_str(&cache), "/dev/zero"]);
-    assert!(
-        run.stderr.contains("/dev/zero: a character device"),
-        "{}",
-        run.stderr
+    refused_saying(&["info", path_str(&fifo)], "a FIFO");
+    let run = refused_saying(
+        &["prepare", "--cache", path_str(&cache), "/dev/zero"],
+        "/dev/zero: a character device",
     );
-    assert!(run.peak_kib < 64 << 10, "peak {} KiB", run.peak_kib);
+    assert_little_memory(&run);
     let grid = scratch.path("g.sgrid");
     sgrid(&[
         "build",
@@ -192,8 +198,10 @@ fn fifos_devices_and_endless_lines_are_refused_by_name() {
         "-o",
         path_str(&grid),
     ]);
-    let run = refused(&["eval", path_str(&grid), "--points", "/dev/zero"]);
-    assert!(run.stderr.contains("a character device"), "{}", run.stderr);
+    refused_saying(
+        &["eval", path_str(&grid), "--points", "/dev/zero"],
+        "a character device",
+    );
     // On standard input an endless line (zeros, no newline) is refused
     // within its bound, not read to the end of memory.
     let zero = std::fs::File::open("/dev/zero").unwrap();
@@ -204,7 +212,7 @@ fn fifos_devices_and_endless_lines_are_refused_by_name() {
         "{}",
         run.stderr
     );
-    assert!(run.peak_kib < 64 << 10, "peak {} KiB", run.peak_kib);
+    assert_little_memory(&run);
     assert!(started.elapsed() < std::time::Duration::from_secs(30));
 }
 
@@ -235,13 +243,9 @@ fn a_detached_data_file_is_read_only_beside_its_header() {
         ("system.nhdr", "/etc/passwd".to_string()),
     ] {
         let path = header(name, &data);
-        let run = refused(&["prepare", "--cache", path_str(&cache), path_str(&path)]);
-        assert!(
-            run.stderr.contains(
-                "outside the header's folder: a detached data file must lie beside its header"
-            ),
-            "{name}: {}",
-            run.stderr
+        refused_saying(
+            &["prepare", "--cache", path_str(&cache), path_str(&path)],
+            "outside the header's folder: a detached data file must lie beside its header",
         );
     }
     // Below the header's folder, or under a folder the user names, it reads.
@@ -404,16 +408,7 @@ fn a_tampered_or_planted_cache_entry_is_converted_again_never_served() {
     let scratch = Scratch::new();
     let cache = scratch.path("c");
     let cache_arg = path_str(&cache);
-    let data = scratch.path("ball.nrrd");
-    std::fs::write(
-        &data,
-        [
-            nrrd_header("16 16 16", "uchar", "raw", "").as_bytes(),
-            &ball(),
-        ]
-        .concat(),
-    )
-    .unwrap();
+    let data = ball_nrrd(&scratch);
     let (grid, _) = prepare(&["--cache", cache_arg, path_str(&data)]);
     let good = std::fs::read(&grid).unwrap();
     let other = scratch.path("other.sgrid");
@@ -458,16 +453,7 @@ fn a_tampered_or_planted_cache_entry_is_converted_again_never_served() {
 fn concurrent_prepares_of_one_file_convert_it_once() {
     let scratch = Scratch::new();
     let cache = scratch.path("c");
-    let data = scratch.path("ball.nrrd");
-    std::fs::write(
-        &data,
-        [
-            nrrd_header("16 16 16", "uchar", "raw", "").as_bytes(),
-            &ball(),
-        ]
-        .concat(),
-    )
-    .unwrap();
+    let data = ball_nrrd(&scratch);
     let runs: Vec<_> = (0..3)
         .map(|_| {
             let (cache, data) = (cache.clone(), data.clone());
@@ -498,16 +484,7 @@ fn a_cache_folder_of_another_user_is_refused() {
         .status()
         .unwrap();
     assert!(status.success());
-    let data = scratch.path("ball.nrrd");
-    std::fs::write(
-        &data,
-        [
-            nrrd_header("16 16 16", "uchar", "raw", "").as_bytes(),
-            &ball(),
-        ]
-        .concat(),
-    )
-    .unwrap();
+    let data = ball_nrrd(&scratch);
     std::fs::set_permissions(&data, std::fs::Permissions::from_mode(0o644)).unwrap();
     let output = Command::new(bin("sgrid"))
         .env("XDG_CACHE_HOME", &shared)
@@ -553,12 +530,9 @@ fn no_output_is_replaced_without_force() {
         "-o",
         path_str(&output),
     ];
-    let run = refused(&build);
-    assert!(
-        run.stderr
-            .contains("mine.sgrid exists: give another -o, or --force to replace it"),
-        "{}",
-        run.stderr
+    refused_saying(
+        &build,
+        "mine.sgrid exists: give another -o, or --force to replace it",
     );
     assert_eq!(
         std::fs::read_to_string(&output).unwrap(),
@@ -582,7 +556,7 @@ fn no_output_is_replaced_without_force() {
     assert!(grid.contains("wrote"), "{grid}");
     let (a, b) = (scratch.path("a.grid"), scratch.path("b.alpha"));
     std::fs::write(&b, "coefficients").unwrap();
-    let run = refused(&["export-sgpp", path_str(&output), path_str(&a), path_str(&b)]);
-    assert!(run.stderr.contains("b.alpha exists"), "{}", run.stderr);
+    let export = ["export-sgpp", path_str(&output), path_str(&a), path_str(&b)];
+    refused_saying(&export, "b.alpha exists");
     assert!(!a.exists());
 }
