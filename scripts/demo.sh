@@ -51,17 +51,35 @@ if [ ${#data[@]} -gt 0 ]; then
     exec "$bin/viewer" "${open[@]}"
 fi
 state="$(mktemp -d "${TMPDIR:-/tmp}/sparsecast-demo.XXXXXX")"
+# This script owns the job: however it ends (the viewer closes, Ctrl+C,
+# SIGTERM, SIGHUP, an error), the job ends cleanly and its folder goes.
+viewer="" job="" lifeline=""
 cleanup() {
-    # Ask the relay to end the job (every rank finalizes), then make sure.
+    trap - EXIT INT TERM HUP
+    [ -n "$viewer" ] && kill -TERM "$viewer" 2>/dev/null
+    # The relay ends the job when its standard input ends (every rank
+    # finalizes); SIGTERM to the relay does the same; then make sure.
+    [ -n "$lifeline" ] && exec {lifeline}>&-
     [ -f "$state/relay.pid" ] && kill -TERM "$(cat "$state/relay.pid")" 2>/dev/null || true
-    for _ in $(seq 50); do kill -0 "$job" 2>/dev/null || break; sleep 0.1; done
-    kill -TERM "$job" 2>/dev/null || true
+    if [ -n "$job" ]; then
+        for _ in $(seq 150); do kill -0 "$job" 2>/dev/null || break; sleep 0.1; done
+        kill -TERM "$job" 2>/dev/null || true
+    fi
     rm -rf "$state"
 }
-echo "sparsecast: starting the MPI job: relay + $ranks render ranks (log: $state/job.log)"
-timeout -k 5 3600 mpirun -n 1 "$bin/relay" --state-dir "$state" "${scene[@]}" : -n "$ranks" "$bin/render-node" >"$state/job.log" 2>&1 &
-job=$!
 trap cleanup EXIT
+trap 'exit 130' INT
+trap 'exit 143' TERM
+trap 'exit 129' HUP
+echo "sparsecast: starting the MPI job: relay + $ranks render ranks (log: $state/job.log)"
+# mpirun reads a pipe whose only writing end this script holds, and
+# forwards it to the relay (--watch-stdin): if the script is killed
+# outright, the relay sees the pipe end and ends the job. setsid: a
+# terminal's Ctrl+C reaches this script, which stops the job cleanly,
+# not mpirun, which would abort it.
+exec {lifeline}> >(exec setsid timeout -k 5 3600 mpirun --mca btl_vader_backing_directory "$state" \
+    -n 1 "$bin/relay" --state-dir "$state" --watch-stdin "${scene[@]}" : -n "$ranks" "$bin/render-node" >"$state/job.log" 2>&1)
+job=$!
 for _ in $(seq 600); do
     [ -f "$state/endpoint" ] && break
     kill -0 "$job" 2>/dev/null || { cat "$state/job.log" >&2; echo "sparsecast: the MPI job failed to start" >&2; exit 1; }
@@ -71,11 +89,17 @@ done
 address="$(cat "$state/endpoint")"
 echo "sparsecast: relay listening on $address"
 
+# In the background, so that a signal to this script is handled at once.
 if [ $headless -eq 1 ]; then
     mkdir -p out
     name=default
     [ ${#scene[@]} -gt 0 ] && name=scene
-    "$bin/viewer" --headless --connect "$address" --token-file "$state/token" -o "out/$name.png" -o "out/$name.exr"
+    "$bin/viewer" --headless --connect "$address" --token-file "$state/token" -o "out/$name.png" -o "out/$name.exr" {lifeline}>&- &
 else
-    "$bin/viewer" --connect "$address" --token-file "$state/token"
+    "$bin/viewer" --connect "$address" --token-file "$state/token" {lifeline}>&- &
 fi
+viewer=$!
+status=0
+wait "$viewer" || status=$?
+viewer=""
+exit $status

@@ -86,6 +86,13 @@ struct Args {
     /// the 0600 token file, out of job logs).
     #[arg(long)]
     print_token: bool,
+    /// End the job cleanly when standard input ends, and then remove the
+    /// state directory. The program that starts the job (`viewer --open`,
+    /// demo.sh) holds the only writing end of a pipe to mpirun, which
+    /// forwards its standard input to rank 0: however the owner ends
+    /// (a crash, SIGKILL), the job ends with it and leaves no token behind.
+    #[arg(long)]
+    watch_stdin: bool,
 }
 
 fn default_state_dir() -> PathBuf {
@@ -153,11 +160,42 @@ fn main() {
             std::process::exit(1);
         }
     };
-    let result = run(&job, args);
-    cluster::abort_on_error(result, "relay");
+    let orphaned = match run(&job, args) {
+        Ok(orphaned) => orphaned,
+        Err(error) => {
+            cluster::abort_on_error(Err(error), "relay");
+            None
+        }
+    };
+    // After MPI_Finalize: no rank uses the folder any more.
+    drop(job);
+    if let Some(dir) = orphaned {
+        if let Err(error) = std::fs::remove_dir_all(&dir) {
+            eprintln!(
+                "relay: removing the state directory {}: {error}",
+                dir.display()
+            );
+        }
+    }
 }
 
-fn run(job: &cluster::Job, args: Args) -> Result<()> {
+/// Completes once standard input has ended (or failed): read on a thread
+/// of its own, as tokio reads it anyway.
+fn stdin_ended() -> Result<tokio::sync::oneshot::Receiver<()>> {
+    let (ended, receiver) = tokio::sync::oneshot::channel();
+    std::thread::Builder::new()
+        .name("relay-owner".into())
+        .spawn(move || {
+            let _ = std::io::copy(&mut std::io::stdin().lock(), &mut std::io::sink());
+            let _ = ended.send(());
+        })
+        .context("starting the thread that watches standard input")?;
+    Ok(receiver)
+}
+
+/// Runs the job until it stops; the state directory to remove once MPI
+/// has finalized, when the job's owner is gone (`--watch-stdin`).
+fn run(job: &cluster::Job, args: Args) -> Result<Option<PathBuf>> {
     if job.rank != cluster::RELAY_RANK {
         bail!("the relay must be rank 0: start it first, as in `mpirun -n 1 relay : -n N render-node`");
     }
@@ -258,8 +296,26 @@ fn run(job: &cluster::Job, args: Args) -> Result<()> {
         panic_on_connect: args.panic_on_connect,
     };
     let shared = Arc::new(server::Shared::new(config, store.clone(), requests.clone()));
+    let owner = match args.watch_stdin {
+        true => Some(stdin_ended()?),
+        false => None,
+    };
+    // Set before the server asks the cluster loop to stop.
+    let orphaned = Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let owner_gone = {
+        let orphaned = orphaned.clone();
+        async move {
+            match owner {
+                Some(ended) => {
+                    let _ = ended.await;
+                }
+                None => std::future::pending().await,
+            }
+            orphaned.store(true, std::sync::atomic::Ordering::SeqCst);
+        }
+    };
     runtime.spawn(async move {
-        if let Err(error) = server::serve(listener, shared.clone()).await {
+        if let Err(error) = server::serve(listener, shared.clone(), owner_gone).await {
             tracing::error!("server failed: {error}");
             shared.requests.shutdown();
         }
@@ -267,7 +323,8 @@ fn run(job: &cluster::Job, args: Args) -> Result<()> {
     cluster_loop::run(job, &store, &requests, 0)?;
     runtime.shutdown_timeout(Duration::from_secs(1));
     say!("sparsecast relay: stopped");
-    Ok(())
+    let orphaned = orphaned.load(std::sync::atomic::Ordering::SeqCst);
+    Ok(orphaned.then_some(state_dir))
 }
 
 /// The longest chord of any ray through the world box.

@@ -146,13 +146,28 @@ impl Drop for Listener {
     }
 }
 
-/// Serves until SIGINT or SIGTERM, then asks the cluster loop to stop the
-/// render ranks and wakes every connection so that it closes.
-pub async fn serve(listener: Listener, shared: Arc<Shared>) -> std::io::Result<()> {
+/// Why the server stopped.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Stop {
+    /// SIGINT or SIGTERM.
+    Signal,
+    /// `owner_gone` completed: whoever started the job is gone.
+    OwnerGone,
+}
+
+/// Serves until SIGINT, SIGTERM or `owner_gone` completes, then asks the
+/// cluster loop to stop the render ranks and wakes every connection so
+/// that it closes.
+pub async fn serve(
+    listener: Listener,
+    shared: Arc<Shared>,
+    owner_gone: impl std::future::Future<Output = ()>,
+) -> std::io::Result<Stop> {
     use tokio::signal::unix::{signal, SignalKind};
     let mut interrupt = signal(SignalKind::interrupt())?;
     let mut terminate = signal(SignalKind::terminate())?;
-    loop {
+    let mut owner_gone = std::pin::pin!(owner_gone);
+    let stop = loop {
         let (reader, writer, peer) = tokio::select! {
             accepted = listener.accept() => match accepted {
                 Ok(connection) => connection,
@@ -163,18 +178,24 @@ pub async fn serve(listener: Listener, shared: Arc<Shared>) -> std::io::Result<(
                     continue;
                 }
             },
-            _ = interrupt.recv() => break,
-            _ = terminate.recv() => break,
+            _ = interrupt.recv() => break Stop::Signal,
+            _ = terminate.recv() => break Stop::Signal,
+            () = &mut owner_gone => break Stop::OwnerGone,
         };
         // Its place among the pending handshakes is taken here, at accept,
         // so that a flood evicts its own oldest connections.
         let ticket = shared.handshakes.enter(peer_address(&peer));
         let shared = shared.clone();
         tokio::spawn(crate::client::handle(reader, writer, shared, peer, ticket));
+    };
+    match stop {
+        Stop::Signal => tracing::info!("shutting down"),
+        Stop::OwnerGone => {
+            tracing::info!("the job's owner is gone (standard input ended): shutting down")
+        }
     }
-    tracing::info!("shutting down");
     shared.shutting_down.store(true, Ordering::Relaxed);
     shared.requests.shutdown();
     shared.store.close();
-    Ok(())
+    Ok(stop)
 }

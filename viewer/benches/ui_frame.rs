@@ -74,6 +74,7 @@ fn measure(side: u32, rays_per_second: f64, settings: bool) -> Vec<Duration> {
         screenshot_when_done: None,
         screenshot_every_frame: None,
         box_and_axes: true,
+        job: None,
     };
     let app = ViewerApp::new(event_rx, view_tx, &options);
     let mut harness = Harness::builder()

@@ -25,6 +25,8 @@ pub struct Options {
     pub screenshot_every_frame: Option<std::path::PathBuf>,
     /// Draw the world box's outline and the axes over the image at first.
     pub box_and_axes: bool,
+    /// The job `--open` started: where its relay is after a restart.
+    pub job: Option<crate::local_job::JobWatch>,
 }
 
 /// What the network thread tells the UI (public so that tests and the UI
@@ -36,6 +38,9 @@ pub enum NetEvent {
         dataset: Option<protocol::DatasetFacts>,
     },
     Message(Message),
+    /// The job `--open` started is not running (it died and restarts, or
+    /// ended for good): what to say.
+    JobDown(String),
 }
 
 /// The window's first size, in points: it fits a 1280 x 800 screen with
@@ -126,16 +131,21 @@ pub struct ViewerApp {
     /// The scene file "Save view" writes and "Open view" reads (empty: a
     /// new name in the current directory).
     view_path: String,
+    /// The job is not running: its frame's progress is not shown.
+    job_down: bool,
+    /// The view and rendering to ask the restarted job's relay for.
+    resume: Option<ViewChange>,
 }
 
 impl ViewerApp {
     fn start(ctx: egui::Context, options: Options) -> Self {
         let (event_tx, events) = mpsc::channel();
         let (views, view_rx) = tokio::sync::mpsc::unbounded_channel();
-        let (address, token) = (options.address.clone(), options.token.clone());
+        let relay = (options.address.clone(), options.token.clone());
+        let job = options.job.clone();
         std::thread::Builder::new()
             .name("viewer-net".into())
-            .spawn(move || network_thread(address, token, ctx, event_tx, view_rx))
+            .spawn(move || network_thread_of(relay, job, ctx, event_tx, view_rx))
             .expect("spawning the network thread");
         Self::new(events, views, &options)
     }
@@ -179,6 +189,8 @@ impl ViewerApp {
             closed: false,
             context_overlay: options.box_and_axes,
             view_path: String::new(),
+            job_down: false,
+            resume: None,
         }
     }
 
@@ -197,7 +209,20 @@ impl ViewerApp {
                     self.reception.connected(render_ranks);
                     self.dataset = dataset;
                     self.status = "connected".into();
+                    self.job_down = false;
                     self.settings.dimensions.player.resend();
+                }
+                NetEvent::JobDown(text) => {
+                    // Said where the viewer was started too.
+                    crate::say!("window: {text}");
+                    self.status = text;
+                    self.job_down = true;
+                    if self.resume.is_none() {
+                        self.resume = self.steered_view().map(|view| ViewChange {
+                            view,
+                            rendering: self.steered_rendering(),
+                        });
+                    }
                 }
                 NetEvent::Message(message) => match self.reception.apply(message) {
                     Ok(Update::NewFrame) => {
@@ -207,6 +232,7 @@ impl ViewerApp {
                         }
                         self.status = "rendering".into();
                         self.frame_started = Some(std::time::Instant::now());
+                        self.resume_after_a_restart();
                         self.forget_wanted_if_shown();
                     }
                     Ok(Update::Pixels) => self.texture_stale = true,
@@ -313,7 +339,9 @@ impl ViewerApp {
             if let Some(facts) = &self.dataset {
                 ui.label(dataset_line(facts));
             }
-            if let Some(frame) = &self.reception.frame {
+            if self.job_down {
+                ui.label("no frame: the job is not running");
+            } else if let Some(frame) = &self.reception.frame {
                 crate::status::FrameStatus {
                     frame,
                     dimensions: self.dimensions(),
@@ -503,6 +531,21 @@ impl ViewerApp {
             .is_none_or(|r| *r == start.rendering);
         if self.wanted_sent && wanted.view == start.view && same_rendering {
             self.wanted = None;
+        }
+    }
+
+    /// The first frame of a restarted job's relay shows its data's first
+    /// view: ask for the one shown before, with its settings.
+    fn resume_after_a_restart(&mut self) {
+        let (Some(resume), Some(frame)) = (&self.resume, &self.reception.frame) else {
+            return;
+        };
+        let start = &frame.start;
+        if resume.view != start.view || resume.rendering.as_ref() != Some(&start.rendering) {
+            self.wanted = self.resume.take();
+            self.wanted_sent = false;
+        } else {
+            self.resume = None;
         }
     }
 
@@ -789,9 +832,22 @@ fn dataset_line(facts: &protocol::DatasetFacts) -> String {
 
 /// Connects, forwards messages to the UI, sends view changes; reconnects
 /// with backoff when the relay is gone.
+#[cfg(test)]
 fn network_thread(
     address: String,
     token: String,
+    ctx: egui::Context,
+    events: mpsc::Sender<NetEvent>,
+    views: tokio::sync::mpsc::UnboundedReceiver<ViewChange>,
+) {
+    network_thread_of((address, token), None, ctx, events, views)
+}
+
+/// [`network_thread`] for a relay, or for the relay of `job` wherever
+/// that job runs now.
+fn network_thread_of(
+    (address, token): (String, String),
+    mut job: Option<crate::local_job::JobWatch>,
     ctx: egui::Context,
     events: mpsc::Sender<NetEvent>,
     mut views: tokio::sync::mpsc::UnboundedReceiver<ViewChange>,
@@ -816,7 +872,22 @@ fn network_thread(
         };
         let mut backoff = Duration::from_millis(250);
         loop {
-            match client::connect(&address, &token, Duration::from_secs(5)).await {
+            let relay = match &mut job {
+                None => crate::local_job::Endpoint {
+                    address: address.clone(),
+                    token: token.clone(),
+                },
+                Some(job) => {
+                    let note = |text| {
+                        let _ = send(NetEvent::JobDown(text));
+                    };
+                    match crate::local_job::current_relay(job, note).await {
+                        Some(relay) => relay,
+                        None => return,
+                    }
+                }
+            };
+            match client::connect(&relay.address, &relay.token, Duration::from_secs(5)).await {
                 Err(error) if error.is::<client::BadMessage>() => {
                     send(NetEvent::Status(format!("error: {error:#}; disconnected")));
                     return;
@@ -831,7 +902,13 @@ fn network_thread(
                     if !send(NetEvent::Status(format!("{error:#}; retrying in {backoff:?}"))) {
                         return;
                     }
-                    tokio::time::sleep(backoff).await;
+                    // A job that restarts has a new relay: no need to wait.
+                    match &mut job {
+                        Some(job) => {
+                            let _ = tokio::time::timeout(backoff, job.changed()).await;
+                        }
+                        None => tokio::time::sleep(backoff).await,
+                    }
                     backoff = (backoff * 2).min(Duration::from_secs(5));
                     continue;
                     }

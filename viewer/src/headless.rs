@@ -49,6 +49,10 @@ pub struct Options {
     /// Read no faster than this many bytes per second (a slow network, for
     /// tests and benchmarks of the relay); None reads as fast as it can.
     pub max_read_rate: Option<f64>,
+    /// The job `--open` started: its relay's endpoint replaces `address`
+    /// and `token` after a restart, and a job that ended for good ends the
+    /// wait, saying why.
+    pub job: Option<crate::local_job::JobWatch>,
 }
 
 /// The frame as written.
@@ -86,8 +90,28 @@ enum Failure {
 async fn receive(options: &Options) -> Result<Captured> {
     let deadline = Instant::now() + options.timeout;
     let mut backoff = Duration::from_millis(100);
+    let mut job = options.job.clone();
     loop {
-        match session(options, deadline).await {
+        let endpoint = match &mut job {
+            None => crate::local_job::Endpoint {
+                address: options.address.clone(),
+                token: options.token.clone(),
+            },
+            Some(job) => {
+                let mut said = String::new();
+                let relay = tokio::time::timeout_at(
+                    deadline.into(),
+                    crate::local_job::current_relay(job, |text| {
+                        crate::say!("{text}");
+                        said = text;
+                    }),
+                )
+                .await
+                .map_err(|_| anyhow::anyhow!("timed out after {:?}: {said}", options.timeout))?;
+                relay.ok_or_else(|| anyhow::anyhow!("{said}"))?
+            }
+        };
+        match session(options, &endpoint, deadline).await {
             Ok(captured) => return Ok(captured),
             Err(Failure::Fatal(error)) => return Err(error),
             Err(Failure::Lost(error)) => {
@@ -102,16 +126,26 @@ async fn receive(options: &Options) -> Result<Captured> {
                     true => crate::say!("{error:#}; retrying in {backoff:?}"),
                     false => crate::say!("connection lost: {error:#}; reconnecting in {backoff:?}"),
                 }
-                tokio::time::sleep(backoff).await;
+                // A job that restarts has a new relay: no need to wait.
+                match &mut job {
+                    Some(job) => {
+                        let _ = tokio::time::timeout(backoff, job.changed()).await;
+                    }
+                    None => tokio::time::sleep(backoff).await,
+                }
                 backoff = (backoff * 2).min(Duration::from_secs(2));
             }
         }
     }
 }
 
-async fn session(options: &Options, deadline: Instant) -> Result<Captured, Failure> {
+async fn session(
+    options: &Options,
+    endpoint: &crate::local_job::Endpoint,
+    deadline: Instant,
+) -> Result<Captured, Failure> {
     let left = deadline.saturating_duration_since(Instant::now());
-    let mut connection = client::connect(&options.address, &options.token, left)
+    let mut connection = client::connect(&endpoint.address, &endpoint.token, left)
         .await
         .map_err(|error| {
             // A full relay is worth a retry; a wrong token is not.
@@ -126,7 +160,7 @@ async fn session(options: &Options, deadline: Instant) -> Result<Captured, Failu
         })?;
     crate::say!(
         "connected to {} (relay {}, {} render ranks)",
-        options.address,
+        endpoint.address,
         connection.welcome.relay_version,
         connection.welcome.render_ranks
     );
@@ -348,6 +382,7 @@ mod tests {
                 outputs: Vec::new(),
                 timeout: Duration::from_secs(30),
                 max_read_rate: None,
+                job: None,
             };
             let began = Instant::now();
             let error = match run(&options) {

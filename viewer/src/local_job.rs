@@ -4,13 +4,24 @@
 //! `sgrid prepare` turns DATA (any kind sgrid reads) into a grid file,
 //! `render-node check --dataset` makes the scene from it as the ranks will
 //! (errors are printed once, here, before any rank starts), then `mpirun`
-//! starts the relay (`--dataset`: no scene file) and the render ranks. Dropping the [`LocalJob`] ends the job the way the
-//! relay ends it (SIGTERM to the relay: every rank finalizes) and removes
-//! its files.
+//! starts the relay (`--dataset`: no scene file) and the render ranks.
+//!
+//! The viewer owns the job ([`OwnedJob`]): stopping it, or dropping it,
+//! ends the job the way the relay ends it (SIGTERM to the relay: every
+//! rank finalizes) and removes its folder. If the viewer dies without
+//! doing so (a crash, SIGKILL), the relay notices: its standard input is
+//! a pipe whose only writing end the viewer holds (`relay --watch-stdin`),
+//! and it then ends the job and removes the folder itself. mpirun runs in
+//! a process group of its own, so a terminal's Ctrl+C or hang-up reaches
+//! the viewer alone, which stops the job cleanly. A job that dies on its
+//! own is started again, up to `--restarts` times; [`JobWatch`] tells the
+//! window and the headless client where its relay is now, or why it ended.
 
 use anyhow::{bail, Context, Result};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::{Child, ChildStdin, Command, ExitStatus, Stdio};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 /// What to open.
@@ -22,89 +33,353 @@ pub struct OpenOptions {
     /// More `sgrid prepare` arguments (a raw volume's dims and type).
     pub prepare_args: Vec<String>,
     pub ranks: u32,
+    /// How many times a job that died is started again.
+    pub restarts: u32,
 }
 
-/// A running local job: the relay's address and token, and the job to end.
-pub struct LocalJob {
+/// Where a running job's relay listens, and its token.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Endpoint {
     pub address: String,
     pub token: String,
-    mpirun: Child,
-    state: PathBuf,
+}
+
+/// What became of the job.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum JobState {
+    /// Its relay serves here (a new address and token after a restart).
+    Running(Endpoint),
+    /// It died (`reason`: the last error of its log); start `restart` of
+    /// the `of` allowed is under way.
+    Restarting {
+        reason: String,
+        restart: u32,
+        of: u32,
+    },
+    /// It ended for good: why.
+    Ended { reason: String },
+}
+
+impl JobState {
+    /// What the viewer says of a job that is not running.
+    pub fn describe(&self) -> Option<String> {
+        match self {
+            JobState::Running(_) => None,
+            JobState::Restarting {
+                reason,
+                restart,
+                of,
+            } => Some(format!(
+                "the job ended ({reason}); restarting it ({restart} of {of})"
+            )),
+            JobState::Ended { reason } => Some(format!("the job ended: {reason}")),
+        }
+    }
+}
+
+/// The job's state as it changes, for the clients.
+pub type JobWatch = tokio::sync::watch::Receiver<JobState>;
+
+/// The relay to connect to now: waits while the job restarts, telling
+/// `note` what the viewer should say meanwhile; `None` once the job has
+/// ended for good (`note` was told why).
+pub async fn current_relay(job: &mut JobWatch, mut note: impl FnMut(String)) -> Option<Endpoint> {
+    loop {
+        let state = job.borrow_and_update().clone();
+        match state {
+            JobState::Running(endpoint) => return Some(endpoint),
+            JobState::Restarting { .. } => note(state.describe().unwrap_or_default()),
+            JobState::Ended { .. } => {
+                note(state.describe().unwrap_or_default());
+                return None;
+            }
+        }
+        // The sender is gone only once the viewer is ending.
+        if job.changed().await.is_err() {
+            return None;
+        }
+    }
 }
 
 /// How long the relay may take to listen (the ranks read and prepare the
 /// grid first).
 const START_LIMIT: Duration = Duration::from_secs(600);
 
-impl LocalJob {
+/// How often the owner looks whether the job is still running.
+const MONITOR_PERIOD: Duration = Duration::from_millis(50);
+
+/// The job `viewer --open` owns, restarted when it dies (see the module's
+/// text). Dropping it stops it.
+pub struct OwnedJob {
+    inner: Arc<Owner>,
+    watch: JobWatch,
+    monitor: Option<std::thread::JoinHandle<()>>,
+}
+
+/// What the viewer, its monitor thread and its signal handler share.
+struct Owner {
+    /// The run of the job now, if any.
+    job: Mutex<Option<LocalJob>>,
+    /// Set once the viewer ends the job: nothing starts it again.
+    stopping: AtomicBool,
+    state: tokio::sync::watch::Sender<JobState>,
+}
+
+impl OwnedJob {
+    /// Prepares the data, checks the scene and starts the job; returns once
+    /// its relay listens.
     pub fn start(options: &OpenOptions) -> Result<Self> {
         if options.ranks == 0 {
             bail!("--ranks must be at least 1");
         }
+        let prepared = Prepared::new(options)?;
+        let stopping = AtomicBool::new(false);
+        let job = LocalJob::launch(&prepared, options.ranks, &stopping)?;
+        let (state, watch) = tokio::sync::watch::channel(JobState::Running(job.endpoint.clone()));
+        let inner = Arc::new(Owner {
+            job: Mutex::new(Some(job)),
+            stopping,
+            state,
+        });
+        let monitor = {
+            let inner = inner.clone();
+            let (ranks, restarts) = (options.ranks, options.restarts);
+            std::thread::Builder::new()
+                .name("viewer-job".into())
+                .spawn(move || inner.monitor(&prepared, ranks, restarts))
+                .context("starting the thread that watches the job")?
+        };
+        Ok(Self {
+            inner,
+            watch,
+            monitor: Some(monitor),
+        })
+    }
+
+    /// The job's state as it changes.
+    pub fn watch(&self) -> JobWatch {
+        self.watch.clone()
+    }
+
+    /// Where the relay listens now (if it runs).
+    pub fn endpoint(&self) -> Option<Endpoint> {
+        match &*self.watch.borrow() {
+            JobState::Running(endpoint) => Some(endpoint.clone()),
+            _ => None,
+        }
+    }
+
+    /// A handle that ends the job from anywhere (a signal handler, a panic
+    /// hook), once.
+    pub fn stopper(&self) -> JobStopper {
+        JobStopper(self.inner.clone())
+    }
+}
+
+impl Drop for OwnedJob {
+    fn drop(&mut self) {
+        self.inner.stop();
+        if let Some(monitor) = self.monitor.take() {
+            let _ = monitor.join();
+        }
+    }
+}
+
+/// Ends an [`OwnedJob`]'s job: see [`OwnedJob::stopper`].
+#[derive(Clone)]
+pub struct JobStopper(Arc<Owner>);
+
+impl JobStopper {
+    /// Stops the job cleanly and removes its folder; nothing restarts it.
+    /// Waits for a stop already under way on another thread.
+    pub fn stop(&self) {
+        self.0.stop();
+    }
+
+    /// [`Self::stop`] unless another thread holds the job (a panic hook
+    /// must not wait for a lock its own thread may hold); then the relay's
+    /// watch of its standard input ends the job once this process is gone.
+    pub fn stop_unless_busy(&self) {
+        self.0.stopping.store(true, Ordering::SeqCst);
+        if let Ok(mut job) = self.0.job.try_lock() {
+            drop(job.take());
+        }
+    }
+}
+
+impl Owner {
+    fn stop(&self) {
+        self.stopping.store(true, Ordering::SeqCst);
+        // A poisoned lock still holds the job to end.
+        let job = self.job.lock().unwrap_or_else(|e| e.into_inner()).take();
+        drop(job);
+    }
+
+    /// Watches the job until the viewer stops it; starts it again when it
+    /// dies, `restarts` times at most, and says what became of it.
+    fn monitor(&self, prepared: &Prepared, ranks: u32, restarts: u32) {
+        let mut restarted = 0;
+        while !self.stopping.load(Ordering::SeqCst) {
+            std::thread::sleep(MONITOR_PERIOD);
+            let mut slot = self.job.lock().unwrap_or_else(|e| e.into_inner());
+            let Some(status) = slot.as_mut().and_then(LocalJob::ended) else {
+                continue;
+            };
+            let reason = slot
+                .as_ref()
+                .map(|job| job.reason(status))
+                .unwrap_or_default();
+            // Its files go with it; nothing of it runs any more.
+            *slot = None;
+            drop(slot);
+            if restarted == restarts {
+                self.say(JobState::Ended { reason });
+                return;
+            }
+            restarted += 1;
+            self.say(JobState::Restarting {
+                reason,
+                restart: restarted,
+                of: restarts,
+            });
+            match LocalJob::launch(prepared, ranks, &self.stopping) {
+                Ok(job) => {
+                    let mut slot = self.job.lock().unwrap_or_else(|e| e.into_inner());
+                    if self.stopping.load(Ordering::SeqCst) {
+                        return;
+                    }
+                    let _ = self.state.send(JobState::Running(job.endpoint.clone()));
+                    *slot = Some(job);
+                }
+                Err(error) => {
+                    let reason = format!("starting it again failed: {error:#}");
+                    self.say(JobState::Ended { reason });
+                    return;
+                }
+            }
+        }
+    }
+
+    /// Tells the clients, and the terminal, what became of the job.
+    fn say(&self, state: JobState) {
+        if let Some(text) = state.describe() {
+            eprintln!("viewer: {text}");
+        }
+        let _ = self.state.send(state);
+    }
+}
+
+/// What every start of the job renders: the data as a grid file, its scene
+/// checked once (a restart goes straight to mpirun).
+struct Prepared {
+    bin: PathBuf,
+    dataset: PathBuf,
+}
+
+impl Prepared {
+    fn new(options: &OpenOptions) -> Result<Self> {
         let bin = binaries()?;
+        let dataset = prepare(&bin, options)?;
+        // The scene exactly as the relay's `--dataset` makes it.
+        run_checked(
+            Command::new(bin.join("render-node"))
+                .arg("check")
+                .arg("--dataset")
+                .arg(&dataset),
+        )?;
+        Ok(Self { bin, dataset })
+    }
+}
+
+/// One run of the MPI job: its relay's endpoint, mpirun, the pipe that
+/// keeps it alive and its private folder. Dropping it ends the job.
+struct LocalJob {
+    endpoint: Endpoint,
+    mpirun: Child,
+    /// The writing end of the relay's standard input (`--watch-stdin`):
+    /// when this process ends, however, the job ends.
+    lifeline: Option<ChildStdin>,
+    state: PathBuf,
+}
+
+impl LocalJob {
+    /// Starts the job in a new private folder and waits until its relay
+    /// listens (or `stopping` is set).
+    fn launch(prepared: &Prepared, ranks: u32, stopping: &AtomicBool) -> Result<Self> {
         let state = private_dir()?;
-        let job = Self::start_in(options, &bin, &state);
+        let job = Self::launch_in(prepared, ranks, &state, stopping);
         if job.is_err() {
             let _ = std::fs::remove_dir_all(&state);
         }
         job
     }
 
-    fn start_in(options: &OpenOptions, bin: &Path, state: &Path) -> Result<Self> {
-        let dataset = prepare(bin, options)?;
-        let scene = state.join("scene.toml");
-        let dataset_text = dataset
-            .to_str()
-            .with_context(|| format!("{} is not a UTF-8 path", dataset.display()))?;
-        // A JSON string is a valid TOML basic string.
-        let line = format!("dataset = {}\n", serde_json::to_string(dataset_text)?);
-        std::fs::write(&scene, line).with_context(|| format!("writing {}", scene.display()))?;
-        run_checked(
-            Command::new(bin.join("render-node"))
-                .arg("check")
-                .arg(&scene),
-        )?;
-
+    fn launch_in(
+        prepared: &Prepared,
+        ranks: u32,
+        state: &Path,
+        stopping: &AtomicBool,
+    ) -> Result<Self> {
+        use std::os::unix::process::CommandExt;
         let log = std::fs::File::create(state.join("job.log")).context("creating the job log")?;
-        let mpirun = Command::new("mpirun")
+        // Shared-memory segments go into the job's folder, so that they go
+        // with it even when a rank was killed (left in /dev/shm otherwise).
+        let segments = state.join("shm");
+        std::fs::create_dir(&segments).context("creating the job's shared-memory folder")?;
+        let mut mpirun = Command::new("mpirun")
             .args(["-n", "1"])
-            .arg(bin.join("relay"))
+            .arg(prepared.bin.join("relay"))
+            .arg("--watch-stdin")
             .arg("--state-dir")
             .arg(state)
             .arg("--dataset")
-            .arg(&dataset)
-            .args([":", "-n", &options.ranks.to_string()])
-            .arg(bin.join("render-node"))
+            .arg(&prepared.dataset)
+            .args([":", "-n", &ranks.to_string()])
+            .arg(prepared.bin.join("render-node"))
             // A workstation may have fewer cores than ranks; as root (a
             // container) OpenMPI refuses to start without being told.
             .env("OMPI_MCA_rmaps_base_oversubscribe", "1")
             .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
             .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
-            .stdin(Stdio::null())
+            .env("OMPI_MCA_btl_vader_backing_directory", &segments)
+            .stdin(Stdio::piped())
             .stdout(log.try_clone()?)
             .stderr(log)
+            // Signals from the terminal are the viewer's to handle.
+            .process_group(0)
             .spawn()
             .context("starting mpirun: is OpenMPI installed? (apt-get install openmpi-bin)")?;
+        eprintln!(
+            "viewer: started the job (mpirun {}), its log and state in {}",
+            mpirun.id(),
+            state.display()
+        );
         let mut job = Self {
-            address: String::new(),
-            token: String::new(),
+            endpoint: Endpoint {
+                address: String::new(),
+                token: String::new(),
+            },
+            lifeline: mpirun.stdin.take(),
             mpirun,
             state: state.to_path_buf(),
         };
-        job.wait_for_relay()?;
+        job.wait_for_relay(stopping)?;
         Ok(job)
     }
 
     /// Waits for the relay's endpoint file (written last, once it listens).
-    fn wait_for_relay(&mut self) -> Result<()> {
+    fn wait_for_relay(&mut self, stopping: &AtomicBool) -> Result<()> {
         let started = Instant::now();
         let endpoint = self.state.join("endpoint");
         while !endpoint.exists() {
-            if let Some(status) = self.mpirun.try_wait()? {
+            if let Some(status) = self.ended() {
                 bail!(
                     "the MPI job ended ({status}) before the relay listened:\n{}",
                     self.log()
                 );
+            }
+            if stopping.load(Ordering::SeqCst) {
+                bail!("the job was stopped before its relay listened");
             }
             if started.elapsed() > START_LIMIT {
                 bail!(
@@ -113,41 +388,78 @@ impl LocalJob {
                     self.log()
                 );
             }
-            std::thread::sleep(Duration::from_millis(50));
+            std::thread::sleep(Duration::from_millis(20));
         }
-        self.address = std::fs::read_to_string(&endpoint)?.trim().to_string();
-        self.token = std::fs::read_to_string(self.state.join("token"))?
-            .trim()
-            .to_string();
+        self.endpoint = Endpoint {
+            address: std::fs::read_to_string(&endpoint)?.trim().to_string(),
+            token: std::fs::read_to_string(self.state.join("token"))?
+                .trim()
+                .to_string(),
+        };
         Ok(())
     }
 
+    /// How mpirun ended, once it has.
+    fn ended(&mut self) -> Option<ExitStatus> {
+        self.mpirun.try_wait().ok().flatten()
+    }
+
     /// The job's output so far (relay and ranks).
-    pub fn log(&self) -> String {
+    fn log(&self) -> String {
         std::fs::read_to_string(self.state.join("job.log")).unwrap_or_default()
+    }
+
+    /// Why a job that ended with `status` ended, in a line: the last error
+    /// its log names.
+    fn reason(&self, status: ExitStatus) -> String {
+        let status = match status.code() {
+            Some(code) => format!("mpirun exited with status {code}"),
+            None => format!("mpirun ended: {status}"),
+        };
+        match last_error_line(&self.log()) {
+            Some(line) => format!("{status}: {line}"),
+            None => status,
+        }
     }
 }
 
 impl Drop for LocalJob {
     fn drop(&mut self) {
-        // SIGTERM to the relay ends the job cleanly (every rank finalizes,
-        // mpirun exits 0); mpirun itself only if that does not happen.
-        if let Ok(pid) = std::fs::read_to_string(self.state.join("relay.pid")) {
-            let _ = Command::new("kill").args(["-TERM", pid.trim()]).status();
-        }
-        let deadline = Instant::now() + Duration::from_secs(15);
-        while Instant::now() < deadline {
-            if let Ok(Some(_)) = self.mpirun.try_wait() {
-                break;
+        if self.ended().is_none() {
+            // SIGTERM to the relay ends the job cleanly (every rank
+            // finalizes, mpirun exits 0); a relay still starting sees its
+            // standard input end once it listens, and stops then.
+            self.lifeline = None;
+            if let Ok(pid) = std::fs::read_to_string(self.state.join("relay.pid")) {
+                let _ = Command::new("kill").args(["-TERM", pid.trim()]).status();
             }
-            std::thread::sleep(Duration::from_millis(50));
-        }
-        if let Ok(None) = self.mpirun.try_wait() {
-            let _ = self.mpirun.kill();
-            let _ = self.mpirun.wait();
+            let deadline = Instant::now() + Duration::from_secs(15);
+            while Instant::now() < deadline && self.ended().is_none() {
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            // mpirun itself only if that did not happen.
+            if self.ended().is_none() {
+                let _ = self.mpirun.kill();
+                let _ = self.mpirun.wait();
+            }
         }
         let _ = std::fs::remove_dir_all(&self.state);
     }
+}
+
+/// The line of a job log that says best why the job ended: the last one
+/// that names an error, a failure, a signal or a killed process; control
+/// characters dropped, at most 300 characters.
+fn last_error_line(log: &str) -> Option<String> {
+    const WORDS: [&str; 7] = [
+        "error", "fail", "panic", "abort", "signal", "killed", "noticed",
+    ];
+    let line = log.lines().rev().find(|line| {
+        let lower = line.to_ascii_lowercase();
+        WORDS.iter().any(|word| lower.contains(word))
+    })?;
+    let clean: String = line.chars().filter(|c| !c.is_control()).take(300).collect();
+    Some(clean.trim().to_string())
 }
 
 /// `sgrid prepare`: DATA as a grid file (converted once, then cached).
@@ -197,11 +509,15 @@ fn binaries() -> Result<PathBuf> {
     Ok(dir.to_path_buf())
 }
 
-/// A fresh folder only this user can read, for the job's scene, token and
-/// endpoint.
+/// A fresh folder only this user can read, for the job's token, endpoint,
+/// log and shared-memory segments: in memory (/dev/shm) where there is one.
 fn private_dir() -> Result<PathBuf> {
     use std::os::unix::fs::DirBuilderExt;
-    let base = std::env::temp_dir();
+    let shm = Path::new("/dev/shm");
+    let base = match shm.is_dir() {
+        true => shm.to_path_buf(),
+        false => std::env::temp_dir(),
+    };
     let nanos = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0, |d| d.subsec_nanos());

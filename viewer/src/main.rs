@@ -23,6 +23,10 @@ struct Args {
     /// and --type). No scene file: the view and shading come from the data.
     #[arg(long, num_args = 1..=2, value_name = "DATA")]
     open: Vec<PathBuf>,
+    /// With --open: how many times a job that dies is started again (the
+    /// window then shows the same view and settings again).
+    #[arg(long, default_value_t = 2, requires = "open")]
+    restarts: u32,
     /// With --open: render ranks to start.
     #[arg(long, default_value_t = 2, requires = "open", value_parser = clap::value_parser!(u32).range(1..=256))]
     ranks: u32,
@@ -106,19 +110,72 @@ fn main() {
     }
 }
 
+/// The job `--open` started, for the signal handler and the panic hook.
+static JOB: std::sync::OnceLock<viewer::local_job::JobStopper> = std::sync::OnceLock::new();
+
+/// With `--open`, the viewer owns its job: SIGINT, SIGTERM and SIGHUP end
+/// it cleanly before the viewer exits (even where the shell that started
+/// the viewer left SIGINT ignored), and so does a panic (a window torn
+/// down under the viewer); a SIGKILL leaves it to the relay's watch.
+fn own_the_job() -> Result<()> {
+    let default_hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        default_hook(info);
+        if let Some(job) = JOB.get() {
+            eprintln!("viewer: ending the job it started");
+            job.stop_unless_busy();
+        }
+    }));
+    use tokio::signal::unix::{signal, SignalKind};
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()?;
+    let (interrupt, terminate, hang_up) = (
+        SignalKind::interrupt(),
+        SignalKind::terminate(),
+        SignalKind::hangup(),
+    );
+    let mut streams = {
+        let _entered = runtime.enter();
+        [signal(interrupt)?, signal(terminate)?, signal(hang_up)?]
+    };
+    std::thread::Builder::new()
+        .name("viewer-signals".into())
+        .spawn(move || {
+            let [i, t, h] = &mut streams;
+            let (kind, name) = runtime.block_on(async {
+                tokio::select! {
+                    _ = i.recv() => (interrupt, "SIGINT"),
+                    _ = t.recv() => (terminate, "SIGTERM"),
+                    _ = h.recv() => (hang_up, "SIGHUP"),
+                }
+            });
+            eprintln!("viewer: {name}: ending the job");
+            if let Some(job) = JOB.get() {
+                job.stop();
+            }
+            std::process::exit(128 + kind.as_raw_value());
+        })?;
+    Ok(())
+}
+
 fn run(mut args: Args) -> Result<()> {
     check_outputs(&args)?;
     // Kept until the window closes or the frame is written: dropping it
     // ends the job.
-    let _job = match args.open.is_empty() {
+    let job = match args.open.is_empty() {
         true => None,
         false => {
-            let job = viewer::local_job::LocalJob::start(&open_options(&args))?;
-            args.connect = Some(job.address.clone());
-            args.token = Some(job.token.clone());
+            own_the_job()?;
+            let job = viewer::local_job::OwnedJob::start(&open_options(&args))?;
+            let _ = JOB.set(job.stopper());
+            let endpoint = job.endpoint().context("the job ended as it started")?;
+            args.connect = Some(endpoint.address);
+            args.token = Some(endpoint.token);
             Some(job)
         }
     };
+    let job_watch = job.as_ref().map(viewer::local_job::OwnedJob::watch);
     let connect = args
         .connect
         .clone()
@@ -153,6 +210,7 @@ fn run(mut args: Args) -> Result<()> {
             screenshot_when_done: args.screenshot_when_done,
             screenshot_every_frame: args.screenshot_every_frame,
             box_and_axes: !args.hide_box_and_axes,
+            job: job_watch,
         });
     }
     if args.outputs.is_empty() {
@@ -186,6 +244,7 @@ fn run(mut args: Args) -> Result<()> {
         outputs: args.outputs,
         timeout: Duration::from_secs_f64(args.timeout),
         max_read_rate: args.max_read_rate,
+        job: job_watch,
     })?;
     Ok(())
 }
@@ -235,6 +294,7 @@ fn open_options(args: &Args) -> viewer::local_job::OpenOptions {
         data: args.open.clone(),
         prepare_args,
         ranks: args.ranks,
+        restarts: args.restarts,
     }
 }
 

@@ -15,6 +15,8 @@ use protocol::order::{PixelOrder, Selector, Slots};
 use protocol::rendering::Mode;
 use protocol::{FrameDone, FrameStart, PixelBatch, PixelFormat, Progress};
 
+mod job_state;
+
 const ADDRESS: &str = "127.0.0.1:4790";
 
 /// How long [`Window::settle`] waits for the preview worker and the
@@ -115,6 +117,7 @@ fn window_at(size: [f32; 2], pixels_per_point: f32) -> Window {
         screenshot_when_done: None,
         screenshot_every_frame: None,
         box_and_axes: true,
+        job: None,
     };
     let app = ViewerApp::new(event_rx, view_tx, &options);
     let harness = Harness::builder()
@@ -648,7 +651,7 @@ fn the_network_thread_names_each_problem_and_connects_when_the_relay_is_back() {
                 assert_eq!(render_ranks, 3);
                 break;
             }
-            NetEvent::Message(_) => {}
+            NetEvent::Message(_) | NetEvent::JobDown(_) => {}
         }
     }
     let said = |needle: &str| statuses.iter().any(|s| s.contains(needle));

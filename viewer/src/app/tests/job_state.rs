@@ -1,0 +1,74 @@
+//! The window when the job `--open` started is not running: it says so and
+//! why, shows no stale progress or time left, and once a restarted job's
+//! relay sends its first frame (of the data's first view), asks it for the
+//! view and settings shown before.
+
+use super::*;
+
+/// A complete frame, then its job dies: the reason is the status, and the
+/// frame's 100 % and timing are gone.
+#[test]
+fn a_job_that_ended_is_said_with_its_reason_and_its_progress_goes() {
+    let mut window = window();
+    window.connect_and_start();
+    window.complete();
+    window.settle();
+    window.harness.get_by_label_contains("100.0% complete");
+    let reason = "the job ended: mpirun exited with status 137: process rank 1 exited on signal 9";
+    window.send(NetEvent::JobDown(reason.into()));
+    window.settle();
+    window.harness.get_by_label_contains(reason);
+    window
+        .harness
+        .get_by_label_contains("no frame: the job is not running");
+    assert!(window
+        .harness
+        .query_by_label_contains("100.0% complete")
+        .is_none());
+    assert!(window
+        .harness
+        .query_by_label_contains("frame time")
+        .is_none());
+}
+
+/// After a restart the new relay starts at the data's first view; the
+/// window asks it for the view it showed (and its rendering), once.
+#[test]
+fn a_restarted_job_is_asked_for_the_view_and_settings_shown_before() {
+    let mut window = window();
+    window.connect_and_start();
+    window.complete();
+    window.settle();
+    let mut shown = frame_start();
+    shown.epoch = 2;
+    shown.view.camera = orbit(&shown.view.camera, 30.0, 10.0);
+    shown.rendering.shading.exposure = 3.5;
+    window.send(NetEvent::Message(Message::FrameStart(shown.clone())));
+    window.settle();
+    let _ = window.last_change_sent();
+    window.send(NetEvent::JobDown(
+        "the job ended (mpirun exited with status 137); restarting it (1 of 2)".into(),
+    ));
+    window.settle();
+    window
+        .harness
+        .get_by_label_contains("restarting it (1 of 2)");
+    // The new relay: epoch 0 again, the first view.
+    window.connect();
+    let mut first = frame_start();
+    first.epoch = 0;
+    window.send(NetEvent::Message(Message::FrameStart(first)));
+    window.settle();
+    let change = window.last_change_sent().expect("the shown view asked for");
+    assert_eq!(change.view, shown.view);
+    assert_eq!(change.rendering.as_ref(), Some(&shown.rendering));
+    // Its frame of that view starts: nothing more is asked.
+    shown.epoch = 1;
+    window.send(NetEvent::Message(Message::FrameStart(shown)));
+    window.settle();
+    assert_eq!(window.last_change_sent(), None);
+    assert!(window
+        .harness
+        .query_by_label_contains("no frame: the job is not running")
+        .is_none());
+}
