@@ -616,6 +616,23 @@ pub fn sgrid(args: &[&str]) -> String {
     )
 }
 
+/// `g.sgrid` in `scratch`: the Genz Gaussian at `level`, made by `sgrid
+/// build`.
+pub fn genz_gaussian_grid(scratch: &Scratch, level: u32) -> PathBuf {
+    let grid = scratch.path("g.sgrid");
+    let (level, path) = (level.to_string(), grid.to_str().unwrap());
+    sgrid(&[
+        "build",
+        "--function",
+        "genz_gaussian",
+        "--level",
+        &level,
+        "-o",
+        path,
+    ]);
+    grid
+}
+
 /// A 5D grid file of the moving Gaussian (a fifth axis widening it) at
 /// `level`, linearBoundary, made by `sgrid build --dim 5` in `scratch`.
 pub fn five_dimensional_grid(scratch: &Scratch, level: u32) -> PathBuf {

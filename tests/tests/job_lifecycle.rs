@@ -8,7 +8,7 @@
 //! Every process the viewer starts is followed through /proc, so that one
 //! left behind is named (and killed) whatever process group it is in.
 
-use sparsecast_tests::{bin, sgrid, Scratch};
+use sparsecast_tests::{bin, Scratch};
 use std::collections::BTreeMap;
 use std::io::BufRead;
 use std::path::{Path, PathBuf};
@@ -275,17 +275,7 @@ impl Drop for Run {
 /// A grid whose frames take some seconds with [`SLOW_RENDERING`], and a
 /// cache of its own.
 fn slow_data(scratch: &Scratch) -> PathBuf {
-    let grid = scratch.path("g.sgrid");
-    let path = grid.to_str().unwrap();
-    sgrid(&[
-        "build",
-        "--function",
-        "genz_gaussian",
-        "--level",
-        "6",
-        "-o",
-        path,
-    ]);
+    let grid = sparsecast_tests::genz_gaussian_grid(scratch, 6);
     std::fs::create_dir_all(scratch.path("cache")).unwrap();
     grid
 }
@@ -395,7 +385,8 @@ fn kill_a_render_rank_mid_frame(run: &Run) -> Instant {
 fn a_killed_render_rank_restarts_the_job_and_the_same_frame_completes() {
     let _alone = sparsecast_tests::one_job_at_a_time();
     let scratch = Scratch::new();
-    let mut run = headless_open(&scratch, &["--restarts", "2"]);
+    // Two restarts by default.
+    let mut run = headless_open(&scratch, &[]);
     let (first_relay, first_state) = run.relay(Duration::from_secs(60));
     let killed = kill_a_render_rank_mid_frame(&run);
     let complete = run
@@ -406,8 +397,23 @@ fn a_killed_render_rank_restarts_the_job_and_the_same_frame_completes() {
     let output = run.output();
     assert!(output.contains("restarting it (1 of 2)"), "{output}");
     assert!(complete > killed);
+    // Of it, the new job's start and the frame's own rendering.
+    let relay_again = run
+        .lines
+        .lock()
+        .unwrap()
+        .iter()
+        .find(|(t, l)| *t > killed && l.starts_with("connected to"))
+        .map_or(f64::NAN, |(t, _)| (*t - killed).as_secs_f64());
+    let frame_ms = output
+        .lines()
+        .rev()
+        .filter_map(|l| l.strip_prefix("frame complete: 65536 pixels in "))
+        .find_map(|rest| rest.split(' ').next())
+        .unwrap_or("?");
     println!(
-        "kill -9 of a render rank mid-frame to the same view complete again: {:.2} s",
+        "kill -9 of a render rank mid-frame to the same view complete again: {:.2} s \
+         (connected to the new relay after {relay_again:.2} s; the frame itself {frame_ms} ms)",
         (complete - killed).as_secs_f64()
     );
     // A new relay served it; the old job's folder is gone, and so is all.

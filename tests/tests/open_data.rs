@@ -119,17 +119,7 @@ fn fixture(name: &str) -> PathBuf {
 #[test]
 fn a_grid_file_opens_to_a_complete_frame() {
     let scratch = Scratch::new();
-    let grid = scratch.path("g.sgrid");
-    let path = grid.to_str().unwrap();
-    sgrid(&[
-        "build",
-        "--function",
-        "genz_gaussian",
-        "--level",
-        "6",
-        "-o",
-        path,
-    ]);
+    let grid = sparsecast_tests::genz_gaussian_grid(&scratch, 6);
     let (output, image) = open(&scratch, &[&grid], &[]);
     assert_shows_the_data(&output, image);
 }
