@@ -79,8 +79,10 @@ impl ProcessWatch {
                 }
                 let mut seen = seen_.lock().unwrap();
                 for pid in found {
+                    // The newest name: a child is first seen as its
+                    // parent, before it runs its own program.
                     if let Some((_, _, start, name)) = stat(pid) {
-                        seen.entry(pid).or_insert((start, name));
+                        seen.insert(pid, (start, name));
                     }
                 }
                 roots = std::iter::once(root).chain(seen.keys().copied()).collect();
@@ -282,7 +284,7 @@ fn slow_data(scratch: &Scratch) -> PathBuf {
 
 /// Sampled MIP with a fine step: a 256² frame of [`slow_data`] takes
 /// seconds, so that there is time to act during it.
-const SLOW_RENDERING: &str = r#"{"shading": {"mode": "mip", "method": "sampled", "step": 0.002, "exposure": 2.0}, "tolerance": 0}"#;
+const SLOW_RENDERING: &str = r#"{"shading": {"mode": "mip", "method": "sampled", "step": 0.001, "exposure": 2.0}, "tolerance": 0}"#;
 
 /// `viewer --open` of [`slow_data`], headless, waiting for the whole slow
 /// frame, with `extra` arguments.
