@@ -23,7 +23,7 @@ frame() { # frame EYE_X [viewer args...]: asks for a view, prints the relay's fr
     local eye=$1
     shift
     printf '{"camera":{"eye":[%s,1.5,2.6],"target":[0.5,0.5,0.5],"up":[0,1,0],"vertical_fov_deg":26.0},"width":512,"height":512}' "$eye" >"$state/view.json"
-    "$bin/viewer" --headless --connect "$address" --token-file "$state/token" --view "$state/view.json" -o "$state/out.png" "$@" |
+    "$bin/viewer" --headless --force --connect "$address" --token-file "$state/token" --view "$state/view.json" -o "$state/out.png" "$@" |
         sed -n 's/.*pixels in \([0-9]*\) ms.*/\1/p'
 }
 echo "# $(date -u +%F), 2 render ranks, 512 x 512, blobs level 8; relay frame time in ms"

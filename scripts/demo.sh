@@ -46,7 +46,7 @@ if [ ${#data[@]} -gt 0 ]; then
     open=(--open "${data[@]}" "${raw[@]}" --ranks "$ranks")
     if [ $headless -eq 1 ]; then
         mkdir -p out
-        exec "$bin/viewer" "${open[@]}" --headless -o out/data.png
+        exec "$bin/viewer" "${open[@]}" --headless --force -o out/data.png
     fi
     exec "$bin/viewer" "${open[@]}"
 fi
@@ -75,7 +75,7 @@ if [ $headless -eq 1 ]; then
     mkdir -p out
     name=default
     [ ${#scene[@]} -gt 0 ] && name=scene
-    "$bin/viewer" --headless --connect "$address" --token-file "$state/token" -o "out/$name.png" -o "out/$name.exr"
+    "$bin/viewer" --headless --force --connect "$address" --token-file "$state/token" -o "out/$name.png" -o "out/$name.exr"
 else
     "$bin/viewer" --connect "$address" --token-file "$state/token"
 fi

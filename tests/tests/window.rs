@@ -671,3 +671,62 @@ fn a_view_saved_in_the_window_renders_offline_to_the_frame_it_showed() {
         "{differing} pixels of the offline render differ from the streamed frame"
     );
 }
+
+/// The slice player in the real window (`--play`: Play on the first
+/// sliced axis once the first frame is on screen) of a job on a
+/// space-time scene whose time slice starts at 0, the window shrunk to
+/// its smallest size (smaller frames): it reaches all 16 steps, 0 to 1,
+/// each left only once its frame was complete on screen, then stops and
+/// closes the window. (It used to stay at "step 2 of 16": the panel's
+/// slider rounded 1/15 to 6 decimals and sent that as a change of its
+/// own.)
+#[test]
+fn the_slice_player_reaches_its_16_steps_in_the_window_each_frame_complete() {
+    let scratch = sparsecast_tests::Scratch::new();
+    let original = include_str!("../../scenes/space-time.toml");
+    let text = original.replace("\nlevel = 8\n", "\nlevel = 5\n").replace(
+        "reduction = [\"x\", \"y\", \"z\", 0.25]",
+        "reduction = [\"x\", \"y\", \"z\", 0.0]",
+    );
+    assert!(
+        text.contains("level = 5") && text.contains("0.0]"),
+        "{text}"
+    );
+    let scene = scratch.path("space-time-0.toml");
+    std::fs::write(&scene, text).unwrap();
+    let scene = scene.to_str().unwrap();
+    let job = Job::start(&JobSpec {
+        render_ranks: 2,
+        relay_args: &["--scene", scene],
+        ..JobSpec::default()
+    })
+    .unwrap();
+    let script = "$VIEWER & window=$(xdotool search --sync --name '^sparsecast$' | head -1); \
+                  xdotool windowsize $window 720 480; wait %1";
+    let window = under_xvfb(&job, "--play", script);
+    let stdout = String::from_utf8_lossy(&window.stdout).into_owned();
+    let context = || format!("{stdout}\n{}", String::from_utf8_lossy(&window.stderr));
+    let steps: Vec<&str> = stdout
+        .lines()
+        .filter(|line| line.starts_with("slice player: step "))
+        .collect();
+    assert_eq!(steps.len(), 16, "{}", context());
+    for (k, line) in steps.iter().enumerate() {
+        let value = k as f64 / 15.0;
+        let head = format!(
+            "slice player: step {} of 16 (axis 3 at {value}) shown,",
+            k + 1
+        );
+        assert!(
+            line.starts_with(&head),
+            "{line:?} is not {head:?}: {}",
+            context()
+        );
+        assert!(
+            line.ends_with("100.0 % of the frame, complete: true"),
+            "{line}"
+        );
+    }
+    assert!(stdout.contains("slice player: stopped"), "{}", context());
+    assert!(window.status.success(), "{}", context());
+}

@@ -71,9 +71,13 @@ fn measure(side: u32, rays_per_second: f64, settings: bool) -> Vec<Duration> {
         address: "bench".into(),
         token: String::new(),
         exit_when_done: false,
+        play: false,
         screenshot_when_done: None,
         screenshot_every_frame: None,
         box_and_axes: true,
+        max_pixels: viewer::viewport::MAX_PIXELS,
+        force: false,
+        opened: Vec::new(),
     };
     let app = ViewerApp::new(event_rx, view_tx, &options);
     let mut harness = Harness::builder()

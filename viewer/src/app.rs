@@ -16,6 +16,10 @@ pub struct Options {
     pub token: String,
     /// Close the window once a frame is complete (for scripted runs).
     pub exit_when_done: bool,
+    /// Start the slice player once the first frame is on screen, print
+    /// each step as its frame is complete on screen, and close the window
+    /// when the player stops (for scripted runs).
+    pub play: bool,
     /// Once a frame is complete and on screen: save a screenshot of the
     /// window here, print where the image is in it, and close.
     pub screenshot_when_done: Option<std::path::PathBuf>,
@@ -25,6 +29,14 @@ pub struct Options {
     pub screenshot_every_frame: Option<std::path::PathBuf>,
     /// Draw the world box's outline and the axes over the image at first.
     pub box_and_axes: bool,
+    /// The largest frame taken, in pixels (`--max-pixels`).
+    pub max_pixels: u64,
+    /// Replace screenshot files that exist (`--force`).
+    pub force: bool,
+    /// What `--open` opened, as the user named it (empty: a job of its
+    /// own): what a saved view names and is saved beside, rather than the
+    /// grid file the job converted it to.
+    pub opened: Vec<std::path::PathBuf>,
 }
 
 /// What the network thread tells the UI (public so that tests and the UI
@@ -88,6 +100,8 @@ pub struct ViewerApp {
     wanted: Option<ViewChange>,
     wanted_sent: bool,
     exit_when_done: bool,
+    /// See [`Options::play`]: `Some(started)` with `--play`.
+    scripted_play: Option<bool>,
     screenshot_when_done: Option<std::path::PathBuf>,
     screenshot_every_frame: Option<std::path::PathBuf>,
     /// The epoch of the last screenshot `screenshot_every_frame` took.
@@ -124,8 +138,14 @@ pub struct ViewerApp {
     /// Draw the world box's outline and the axes over the image.
     context_overlay: bool,
     /// The scene file "Save view" writes and "Open view" reads (empty: a
-    /// new name in the current directory).
+    /// new name beside the data opened, or in the current directory).
     view_path: String,
+    /// A Save view that would replace a file, waiting for the user's yes.
+    replace: Option<std::path::PathBuf>,
+    /// See [`Options::opened`].
+    opened: Vec<std::path::PathBuf>,
+    /// See [`Options::force`].
+    force: bool,
 }
 
 impl ViewerApp {
@@ -150,7 +170,7 @@ impl ViewerApp {
         Self {
             events,
             views,
-            reception: Reception::default(),
+            reception: Reception::default().with_max_pixels(options.max_pixels),
             status: format!("connecting to {}", options.address),
             render_ranks: 0,
             texture: None,
@@ -159,6 +179,7 @@ impl ViewerApp {
             wanted: None,
             wanted_sent: true,
             exit_when_done: options.exit_when_done,
+            scripted_play: options.play.then_some(false),
             screenshot_when_done: options.screenshot_when_done.clone(),
             screenshot_every_frame: options.screenshot_every_frame.clone(),
             last_screenshot_epoch: None,
@@ -179,6 +200,9 @@ impl ViewerApp {
             closed: false,
             context_overlay: options.box_and_axes,
             view_path: String::new(),
+            replace: None,
+            opened: options.opened.clone(),
+            force: options.force,
         }
     }
 
@@ -302,7 +326,9 @@ impl ViewerApp {
         self.refresh_texture(&ctx);
         egui::Panel::top("status").show(ui, |ui| {
             ui.horizontal(|ui| {
-                ui.label(format!("relay {}: {}", self.address, self.status));
+                // The status may quote the relay: shown bounded and clean.
+                let status = crate::printable(&self.status);
+                ui.label(format!("relay {}: {status}", self.address));
                 if self.render_ranks > 0 {
                     ui.label(format!("{} render ranks", self.render_ranks));
                 }
@@ -348,9 +374,10 @@ impl ViewerApp {
         let central = egui::CentralPanel::default().show(ui, |ui| self.show_image(ui));
         self.help.keys(&ctx);
         self.help.show(&ctx, central.response.rect);
+        self.replace_dialog(&ctx);
         self.shortcuts(&ctx);
         self.screenshot_if_done(&ctx);
-        self.play();
+        self.play(&ctx);
         // A pass egui discards (a layout settling) is run again at once:
         // only the pass that is shown sends, so that a dragged slider sends
         // one change per displayed frame.
@@ -691,10 +718,21 @@ impl ViewerApp {
             format!("transfer function: control points at {values:?}, plotted over {range:?}");
         let legend_line = self.legend.screenshot_line();
         let closer = ctx.clone();
+        let force = self.force;
         ctx.request_screenshot(move |image| {
             let [width, height] = image.size;
             let rgba: Vec<u8> = image.pixels.iter().flat_map(|c| c.to_array()).collect();
-            match protocol::image_file::write_png(&path, width as u32, height as u32, &rgba) {
+            // `viewer` refused existing files at its start; one that
+            // appeared since is not replaced either.
+            let written = match !force && path.symlink_metadata().is_ok() {
+                true => Err(format!(
+                    "{}: the file exists; not replaced without --force",
+                    path.display()
+                )),
+                false => protocol::image_file::write_png(&path, width as u32, height as u32, &rgba)
+                    .map_err(|e| e.to_string()),
+            };
+            match written {
                 Ok(()) => crate::say!(
                     "screenshot {}: image at {} {} size {} {} points, {pixels_per_point} pixels per point\n{transfer_line}\n{legend_line}",
                     path.display(),

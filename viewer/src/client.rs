@@ -120,15 +120,20 @@ pub async fn connect(address: &str, token: &str, timeout: Duration) -> Result<Co
             Ok(answer) => answer,
         };
         match answer {
-            Some(Message::Welcome(welcome)) => {
+            Some(Message::Welcome(mut welcome)) => {
                 relay_checks::check_welcome(&welcome).map_err(bad)?;
+                clean_welcome(&mut welcome);
                 Ok(Connection {
                     reader,
                     writer,
                     welcome,
                 })
             }
-            Some(Message::Error(error)) => Err(Refused(error).into()),
+            Some(Message::Error(error)) => Err(Refused(ErrorMessage {
+                message: crate::relay_text(&error.message),
+                ..error
+            })
+            .into()),
             Some(other) => Err(bad(format!(
                 "the answer to the hello is {}, not a welcome",
                 other.kind_name()
@@ -139,6 +144,17 @@ pub async fn connect(address: &str, token: &str, timeout: Duration) -> Result<Co
     tokio::time::timeout(timeout, attempt).await.with_context(|| {
         format!("no answer from {address} within {timeout:?}: a sparsecast relay answers at once; is this the relay's address, or another kind of server waiting for its own protocol?")
     })?
+}
+
+/// The welcome's texts, which the viewer prints and shows, as
+/// [`crate::relay_text`] makes them: bounded, no control characters.
+fn clean_welcome(welcome: &mut Welcome) {
+    welcome.relay_version = crate::relay_text(&welcome.relay_version);
+    if let Some(facts) = &mut welcome.dataset {
+        for text in [&mut facts.description, &mut facts.basis, &mut facts.storage] {
+            *text = crate::relay_text(text);
+        }
+    }
 }
 
 /// What the first bytes of an answer say the server is, if it is a kind
@@ -198,7 +214,6 @@ pub enum Update {
 /// [`protocol::relay_checks`]) before anything is allocated or indexed by
 /// it, and a bad one is an error naming the message and the field (a
 /// [`BadMessage`]), after which the connection must be closed.
-#[derive(Default)]
 pub struct Reception {
     pub frame: Option<FrameAssembler>,
     pub done: Option<FrameDone>,
@@ -210,6 +225,22 @@ pub struct Reception {
     /// before the first): epochs only grow, and every other message of a
     /// frame follows its start.
     newest_epoch: Option<u64>,
+    /// The largest frame start taken, in pixels (`--max-pixels`): a larger
+    /// one is refused by name before anything is allocated for it.
+    max_pixels: u64,
+}
+
+impl Default for Reception {
+    fn default() -> Self {
+        Self {
+            frame: None,
+            done: None,
+            progress: None,
+            render_ranks: None,
+            newest_epoch: None,
+            max_pixels: crate::viewport::MAX_PIXELS,
+        }
+    }
 }
 
 impl Reception {
@@ -218,6 +249,14 @@ impl Reception {
         let mut reception = Self::default();
         reception.connected(welcome.render_ranks);
         reception
+    }
+
+    /// Refuses frame starts of more than `max_pixels` pixels from now on
+    /// (the default: [`crate::viewport::MAX_PIXELS`], the relay's own
+    /// default budget).
+    pub fn with_max_pixels(mut self, max_pixels: u64) -> Self {
+        self.max_pixels = max_pixels;
+        self
     }
 
     /// A new connection, of a relay with `render_ranks` render ranks (as
@@ -242,6 +281,13 @@ impl Reception {
         Ok(match message {
             Message::FrameStart(start) => {
                 relay_checks::check_frame_start(&start).map_err(bad)?;
+                let pixels = start.view.pixels();
+                if pixels > self.max_pixels {
+                    return Err(bad(format!(
+                        "frame start: image size {}x{} is {pixels} pixels, over this viewer's limit of {} (--max-pixels)",
+                        start.view.width, start.view.height, self.max_pixels
+                    )));
+                }
                 if let Some(ranks) = self.render_ranks {
                     if start.render_ranks != ranks {
                         return Err(bad(format!(
@@ -288,7 +334,9 @@ impl Reception {
                 self.done = Some(done.clone());
                 Update::Done(done)
             }
-            Message::Error(error) => bail!("the relay reports: {}", error.message),
+            Message::Error(error) => {
+                bail!("the relay reports: {}", crate::relay_text(&error.message))
+            }
             Message::Progress(progress) => {
                 let frame = self.current("progress")?;
                 if !relay_checks::check_epoch("progress", progress.epoch, frame.epoch())

@@ -168,8 +168,14 @@ impl DimensionsSection {
         };
         match &mut reduction.axes[axis] {
             AxisUse::Slice(value) => {
+                // Clamped and rounded only where the user edits: a value
+                // set from outside (the player's 1/15) is shown as it is,
+                // not rounded to 6 decimals into a change of its own.
+                let slider = egui::Slider::new(value, 0.0..=1.0)
+                    .max_decimals(6)
+                    .clamping(egui::SliderClamping::Edits);
                 changed |= ui
-                    .add(egui::Slider::new(value, 0.0..=1.0).max_decimals(6))
+                    .add(slider)
                     .labelled_by(label.id)
                     .on_hover_text("where this axis is fixed; type a value in the box")
                     .changed();
@@ -207,7 +213,7 @@ impl DimensionsSection {
                     })
                     .response
                     .labelled_by(label.id)
-                    .on_hover_text("the axis whose slice value steps from 0 to 1");
+                    .on_hover_text("the axis whose slice value steps from where it is to 1");
                 ui.add(
                     egui::DragValue::new(&mut player.steps)
                         .range(2..=MAX_STEPS)
@@ -228,7 +234,7 @@ impl DimensionsSection {
             ui.checkbox(&mut player.looping, "loop")
                 .on_hover_text("after 1, start again at 0 (else stop at 1)");
             match playing {
-                false if ui.button("Play").clicked() => player.play(),
+                false if ui.button("Play").clicked() => player.play_on(reduction),
                 true if ui.button("Stop").clicked() => player.stop(),
                 _ => {}
             }

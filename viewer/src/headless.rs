@@ -44,8 +44,15 @@ pub struct Options {
     pub float: bool,
     pub until: Until,
     pub outputs: Vec<PathBuf>,
-    /// Give up after this long in all.
+    /// Replace output files that exist (else they are refused before
+    /// anything is written).
+    pub force: bool,
+    /// Give up when no complete frame came within this long in all: a
+    /// relay that keeps sending (frame starts, pixels of frames it never
+    /// completes) does not keep the viewer waiting past it.
     pub timeout: Duration,
+    /// The largest frame taken, in pixels (`--max-pixels`).
+    pub max_pixels: u64,
     /// Read no faster than this many bytes per second (a slow network, for
     /// tests and benchmarks of the relay); None reads as fast as it can.
     pub max_read_rate: Option<f64>,
@@ -97,10 +104,12 @@ async fn receive(options: &Options) -> Result<Captured> {
                         options.timeout
                     )));
                 }
+                // A relay's refusal is its own text: printed clean.
+                let said = crate::printable(&format!("{error:#}"));
                 match error.is::<client::Refused>() {
                     // A busy relay: the connection never was.
-                    true => crate::say!("{error:#}; retrying in {backoff:?}"),
-                    false => crate::say!("connection lost: {error:#}; reconnecting in {backoff:?}"),
+                    true => crate::say!("{said}; retrying in {backoff:?}"),
+                    false => crate::say!("connection lost: {said}; reconnecting in {backoff:?}"),
                 }
                 tokio::time::sleep(backoff).await;
                 backoff = (backoff * 2).min(Duration::from_secs(2));
@@ -130,22 +139,28 @@ async fn session(options: &Options, deadline: Instant) -> Result<Captured, Failu
         connection.welcome.relay_version,
         connection.welcome.render_ranks
     );
-    let mut reception = Reception::new(&connection.welcome);
+    let mut reception = Reception::new(&connection.welcome).with_max_pixels(options.max_pixels);
     let mut asked = false;
     let connected = Instant::now();
     let mut next_report = 0.0;
     // Bytes read when the current frame's start arrived: a frame's wire
     // cost excludes what came before it (handshake, an earlier epoch).
     let mut frame_bytes_start = 0;
+    let timed_out = || {
+        Failure::Fatal(anyhow::anyhow!(
+            "timed out after {:?} without a complete frame",
+            options.timeout
+        ))
+    };
     loop {
+        // Checked between messages too: `timeout` polls the read first, and
+        // a relay that never stops sending always has one ready.
         let left = deadline.saturating_duration_since(Instant::now());
+        if left.is_zero() {
+            return Err(timed_out());
+        }
         let message = match tokio::time::timeout(left, connection.reader.read_message()).await {
-            Err(_) => {
-                return Err(Failure::Fatal(anyhow::anyhow!(
-                    "timed out after {:?} waiting for the frame",
-                    options.timeout
-                )))
-            }
+            Err(_) => return Err(timed_out()),
             // A cut connection (tunnel dropped, relay gone) is worth a retry;
             // a malformed stream is not.
             Ok(Err(error @ (ProtocolError::Io(_) | ProtocolError::Truncated))) => {
@@ -228,6 +243,15 @@ async fn session(options: &Options, deadline: Instant) -> Result<Captured, Failu
             }
             let view = frame.start.view;
             for path in &options.outputs {
+                // Checked before the job too (`viewer` refuses such -o at
+                // once); a file that appeared while the frame rendered is
+                // not replaced either.
+                if !options.force && path.exists() {
+                    return Err(Failure::Fatal(anyhow::anyhow!(
+                        "-o {}: the file exists (appeared while the frame rendered); not replaced without --force",
+                        path.display()
+                    )));
+                }
                 write_output(path, frame).map_err(|error| Failure::Fatal(error.into()))?;
                 crate::say!("wrote {}", path.display());
             }
@@ -346,7 +370,9 @@ mod tests {
                 float: false,
                 until: Until::Done,
                 outputs: Vec::new(),
+                force: false,
                 timeout: Duration::from_secs(30),
+                max_pixels: crate::viewport::MAX_PIXELS,
                 max_read_rate: None,
             };
             let began = Instant::now();

@@ -39,7 +39,7 @@ pub fn measure(
                 .dataset
                 .as_ref()
                 .map_or(3, |d| d.dimensions);
-            let (base, rendering) = first_frame(&mut connection, timeout).await?;
+            let (base, rendering) = first_frame(&mut connection, Instant::now() + timeout).await?;
             let changes = match change {
                 Change::Camera => {
                     let mut nudged = base;
@@ -61,7 +61,8 @@ pub fn measure(
                         rendering: rendering.clone(),
                     })
                     .await?;
-                first_pixels_of(&mut connection, view, rendering.as_ref(), timeout).await?;
+                let deadline = sent + timeout;
+                first_pixels_of(&mut connection, view, rendering.as_ref(), deadline).await?;
                 latencies.push(sent.elapsed());
             }
             Ok(latencies)
@@ -86,17 +87,24 @@ fn slices(rendering: &Rendering, dimensions: usize) -> Result<[Rendering; 2]> {
     Ok([at(0.3), at(0.7)])
 }
 
-async fn next_message(connection: &mut Connection, timeout: Duration) -> Result<Message> {
-    tokio::time::timeout(timeout, connection.reader.read_message())
+/// The next message, if it comes before `deadline`: the deadline bounds
+/// what is waited for in all (a relay that keeps sending other messages
+/// does not extend it), not the gaps between messages.
+async fn next_message(connection: &mut Connection, deadline: Instant) -> Result<Message> {
+    let left = deadline.saturating_duration_since(Instant::now());
+    if left.is_zero() {
+        bail!("timed out waiting for the relay");
+    }
+    tokio::time::timeout(left, connection.reader.read_message())
         .await
         .context("timed out waiting for the relay")??
         .context("the relay closed the connection")
 }
 
 /// The view and rendering of the frame the relay is on.
-async fn first_frame(connection: &mut Connection, timeout: Duration) -> Result<(View, Rendering)> {
+async fn first_frame(connection: &mut Connection, deadline: Instant) -> Result<(View, Rendering)> {
     loop {
-        if let Message::FrameStart(start) = next_message(connection, timeout).await? {
+        if let Message::FrameStart(start) = next_message(connection, deadline).await? {
             return Ok((start.view, start.rendering));
         }
     }
@@ -108,11 +116,11 @@ async fn first_pixels_of(
     connection: &mut Connection,
     view: View,
     rendering: Option<&Rendering>,
-    timeout: Duration,
+    deadline: Instant,
 ) -> Result<()> {
     let mut epoch = None;
     loop {
-        match next_message(connection, timeout).await? {
+        match next_message(connection, deadline).await? {
             Message::FrameStart(start)
                 if start.view == view && rendering.is_none_or(|r| *r == start.rendering) =>
             {
@@ -120,7 +128,7 @@ async fn first_pixels_of(
             }
             Message::FrameStart(_) => epoch = None,
             Message::Pixels(batch) if Some(batch.epoch) == epoch => return Ok(()),
-            Message::Error(error) => bail!("relay error: {}", error.message),
+            Message::Error(error) => bail!("relay error: {}", crate::relay_text(&error.message)),
             _ => {}
         }
     }

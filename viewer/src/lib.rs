@@ -54,6 +54,52 @@ impl std::fmt::Display for StdoutClosed {
 
 impl std::error::Error for StdoutClosed {}
 
+/// Most bytes of one text a relay sent (an error, a version, a name) that
+/// the viewer repeats: what a relay sends at most
+/// ([`protocol::ErrorMessage::MAX_LEN`]).
+pub const MAX_RELAY_TEXT: usize = protocol::ErrorMessage::MAX_LEN;
+
+/// Most bytes of an error the viewer prints or shows in all.
+pub const MAX_PRINTED: usize = 8 * 1024;
+
+/// Text a relay sent, fit to repeat on a terminal or in the window: one
+/// line, at most [`MAX_RELAY_TEXT`] bytes, every control character
+/// (escape sequences, carriage returns, bells, newlines) and every
+/// invisible reordering mark written out as `\u{..}`, so that a hostile
+/// relay can neither flood the output nor drive the terminal.
+pub fn relay_text(text: &str) -> String {
+    cleaned(text, MAX_RELAY_TEXT, false)
+}
+
+/// An error message as printed or shown: [`relay_text`]'s cleaning with
+/// line breaks kept, at most [`MAX_PRINTED`] bytes. The last stop for any
+/// relay-sent text that reached an error without [`relay_text`].
+pub fn printable(text: &str) -> String {
+    cleaned(text, MAX_PRINTED, true)
+}
+
+fn cleaned(text: &str, max: usize, keep_newlines: bool) -> String {
+    let mut out = String::new();
+    for (at, c) in text.char_indices() {
+        if out.len() >= max {
+            let _ = std::fmt::Write::write_fmt(
+                &mut out,
+                format_args!("... ({} bytes more)", text.len() - at),
+            );
+            break;
+        }
+        // Bidirectional overrides and zero-width marks reorder or hide
+        // what a terminal shows.
+        let invisible = matches!(c, '\u{200b}'..='\u{200f}' | '\u{202a}'..='\u{202e}' | '\u{2066}'..='\u{2069}');
+        match c {
+            '\n' if keep_newlines => out.push(c),
+            _ if c.is_control() || invisible => out.extend(c.escape_unicode()),
+            _ => out.push(c),
+        }
+    }
+    out
+}
+
 pub mod app;
 pub mod client;
 mod dimensions;

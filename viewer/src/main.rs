@@ -63,9 +63,21 @@ struct Args {
     /// Headless: output image, .png or .exr (repeatable).
     #[arg(short = 'o', long = "output")]
     outputs: Vec<PathBuf>,
-    /// Headless: give up after this many seconds.
+    /// Replace output files that exist (-o, --screenshot-when-done,
+    /// --screenshot-every-frame's epoch-N.png); without it they are
+    /// refused before anything starts.
+    #[arg(long)]
+    force: bool,
+    /// Headless: give up when no complete frame came within this many
+    /// seconds, however much the relay sends meanwhile.
     #[arg(long, default_value_t = 120.0)]
     timeout: f64,
+    /// The largest frame this viewer takes, in pixels (4 bytes each, 20
+    /// with floats, plus the pixel order, 4): a relay's frame start of
+    /// more is refused by name before anything is allocated. The default
+    /// is the relay's own default budget, 4096².
+    #[arg(long, default_value_t = viewer::viewport::MAX_PIXELS, value_parser = clap::value_parser!(u64).range(1..=u64::from(protocol::View::MAX_SIDE).pow(2)))]
+    max_pixels: u64,
     /// Measure instead: send this many view changes and print the time from
     /// each to the first pixel of its frame (median, p99, max).
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=100_000))]
@@ -81,6 +93,12 @@ struct Args {
     /// Window: close once a frame is complete.
     #[arg(long)]
     exit_when_done: bool,
+    /// Window, data of more than three axes: once the first frame is on
+    /// screen, play the first sliced (or integrated) axis from its value
+    /// to 1, print each step once its frame is on screen, and close when
+    /// the player stops.
+    #[arg(long)]
+    play: bool,
     /// Window: once a frame is complete and shown, save a screenshot of the
     /// window to this PNG, print where the image is in it, and close.
     #[arg(long)]
@@ -101,7 +119,8 @@ fn main() {
         if error.is::<viewer::StdoutClosed>() {
             std::process::exit(141);
         }
-        eprintln!("viewer: {error:#}");
+        // Relay-sent text may be in it: bounded, no control characters.
+        eprintln!("viewer: {}", viewer::printable(&format!("{error:#}")));
         std::process::exit(1);
     }
 }
@@ -150,9 +169,13 @@ fn run(mut args: Args) -> Result<()> {
             address: connect.clone(),
             token,
             exit_when_done: args.exit_when_done,
+            play: args.play,
             screenshot_when_done: args.screenshot_when_done,
             screenshot_every_frame: args.screenshot_every_frame,
             box_and_axes: !args.hide_box_and_axes,
+            max_pixels: args.max_pixels,
+            force: args.force,
+            opened: args.open.clone(),
         });
     }
     if args.outputs.is_empty() {
@@ -184,7 +207,9 @@ fn run(mut args: Args) -> Result<()> {
         float: args.float,
         until: args.until,
         outputs: args.outputs,
+        force: args.force,
         timeout: Duration::from_secs_f64(args.timeout),
+        max_pixels: args.max_pixels,
         max_read_rate: args.max_read_rate,
     })?;
     Ok(())
@@ -203,6 +228,24 @@ fn check_outputs(args: &Args) -> Result<()> {
                 folder.display()
             );
         }
+        if !args.force {
+            if let Some(old) = earlier_screenshot(folder)? {
+                bail!(
+                    "--screenshot-every-frame {}: it holds {old} already, which a new epoch-N.png would replace: pick an empty folder, or add --force",
+                    folder.display()
+                );
+            }
+        }
+    }
+    let outputs = args.outputs.iter().map(|p| ("-o", p));
+    let screenshot = args.screenshot_when_done.iter();
+    for (option, path) in outputs.chain(screenshot.map(|p| ("--screenshot-when-done", p))) {
+        if !args.force && path.symlink_metadata().is_ok() {
+            bail!(
+                "{option} {}: the file exists; not replaced without --force",
+                path.display()
+            );
+        }
     }
     for path in &args.outputs {
         let extension = path
@@ -217,6 +260,19 @@ fn check_outputs(args: &Args) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// The first `epoch-N.png` in `folder`, if it holds one.
+fn earlier_screenshot(folder: &std::path::Path) -> Result<Option<String>> {
+    let entries =
+        std::fs::read_dir(folder).with_context(|| format!("reading {}", folder.display()))?;
+    for entry in entries {
+        let name = entry?.file_name().to_string_lossy().into_owned();
+        if name.starts_with("epoch-") && name.ends_with(".png") {
+            return Ok(Some(name));
+        }
+    }
+    Ok(None)
 }
 
 /// What `--open` passes on to the local job.

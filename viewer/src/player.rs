@@ -1,15 +1,15 @@
-//! The slice player: it steps one non-volume axis's slice value through
-//! `[0, 1]` in a number of steps, a new step once the frame of the current
-//! one is on screen (complete, or a chosen share of it). It only decides
-//! *when* and *which value*; the window sends the value as any rendering
-//! change. It stops at 1 unless it loops.
+//! The slice player: it steps one non-volume axis's slice value from where
+//! it is to 1 in a number of steps, a new step once the frame of the
+//! current one is on screen (complete, or a chosen share of it). It only
+//! decides *when* and *which value*; the window sends the value as any
+//! rendering change. It stops at 1 unless it loops (from 0).
 //!
 //! A step counts as shown only by a frame that started after the step was
 //! sent (a newer epoch) and whose reduction fixes the axis at the step's
 //! value: the frame of an older epoch, or one that another viewer's change
 //! started meanwhile, never advances it.
 
-/// Steps through `[0, 1]` at first: 0, 1/15, ..., 1.
+/// Steps at first: from 0, 0, 1/15, ..., 1.
 pub const DEFAULT_STEPS: u32 = 16;
 
 /// The most steps the step count takes (a step restarts the frame: more
@@ -43,6 +43,9 @@ enum Stage {
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct Playing {
+    /// The value of step 0: where the axis was when Play was pressed (0
+    /// once it loops).
+    from: f64,
     step: u32,
     stage: Stage,
 }
@@ -52,7 +55,7 @@ struct Playing {
 pub struct Player {
     /// The axis of the data it steps (a slice or marginal axis).
     pub axis: usize,
-    /// How many values it takes, `0` and `1` included (at least 2).
+    /// How many values it takes, the first and `1` included (at least 2).
     pub steps: u32,
     /// The share of a frame, in percent, that must be on screen before the
     /// next step (100: the complete frame).
@@ -75,13 +78,31 @@ impl Default for Player {
 }
 
 impl Player {
-    /// Starts at the first step, 0; the window sends it with its next
-    /// [`Player::next`].
-    pub fn play(&mut self) {
+    /// Starts at `current`, the axis's slice value being shown or steered
+    /// to, and steps from there to 1. That first step is already asked
+    /// for, so nothing is sent: it is done once a frame at `current` is
+    /// on screen. An axis at 1 already, or not a slice (`None`), plays
+    /// from 0, which the window sends with its next [`Player::next`].
+    pub fn play(&mut self, current: Option<f64>) {
+        let (from, stage) = match current {
+            Some(value) if (0.0..1.0).contains(&value) => (value, Stage::Waiting { after: None }),
+            _ => (0.0, Stage::Send),
+        };
         self.playing = Some(Playing {
+            from,
             step: 0,
-            stage: Stage::Send,
+            stage,
         });
+    }
+
+    /// [`Player::play`] from the value `reduction` fixes the player's axis
+    /// at, if it is a slice there.
+    pub fn play_on(&mut self, reduction: &protocol::Reduction) {
+        let current = match reduction.axes.get(self.axis) {
+            Some(&protocol::rendering::AxisUse::Slice(value)) => Some(value),
+            _ => None,
+        };
+        self.play(current);
     }
 
     pub fn stop(&mut self) {
@@ -102,10 +123,18 @@ impl Player {
         self.playing.map(|p| p.step)
     }
 
-    /// The slice value of step `step`: `step / (steps - 1)`.
+    /// The slice value of step `step` while playing: `from + (1 - from)
+    /// step / (steps - 1)`, the last exactly 1.
     pub fn value(&self, step: u32) -> f64 {
+        self.value_from(self.playing.map_or(0.0, |p| p.from), step)
+    }
+
+    fn value_from(&self, from: f64, step: u32) -> f64 {
         let last = self.steps.clamp(2, MAX_STEPS) - 1;
-        (step.min(last) as f64 / last as f64).clamp(0.0, 1.0)
+        match step >= last {
+            true => 1.0,
+            false => (from + (1.0 - from) * step as f64 / last as f64).clamp(0.0, 1.0),
+        }
     }
 
     /// Once per UI frame: `newest` is the newest frame's epoch, `shown`
@@ -115,22 +144,23 @@ impl Player {
         if playing.stage != Stage::Send && !self.shows(playing, shown) {
             return None;
         }
-        let step = match playing.stage {
-            Stage::Send => playing.step,
+        let (from, step) = match playing.stage {
+            Stage::Send => (playing.from, playing.step),
             Stage::Waiting { .. } if playing.step + 1 < self.steps.clamp(2, MAX_STEPS) => {
-                playing.step + 1
+                (playing.from, playing.step + 1)
             }
-            Stage::Waiting { .. } if self.looping => 0,
+            Stage::Waiting { .. } if self.looping => (0.0, 0),
             Stage::Waiting { .. } => {
                 self.stop();
                 return None;
             }
         };
         self.playing = Some(Playing {
+            from,
             step,
             stage: Stage::Waiting { after: newest },
         });
-        Some(self.value(step))
+        Some(self.value_from(from, step))
     }
 
     /// Whether `shown` is the frame of `playing`'s step, far enough along.
@@ -173,7 +203,7 @@ mod tests {
             None,
             "not playing"
         );
-        player.play();
+        player.play(None);
         assert_eq!(player.next(Some(1), shown(1, 0.5, 1.0)), Some(0.0));
         // Sent: nothing more until its frame is shown.
         assert_eq!(player.next(Some(1), shown(1, 0.5, 1.0)), None);
@@ -187,7 +217,7 @@ mod tests {
     #[test]
     fn after_a_reconnection_the_step_is_sent_again() {
         let mut player = player(3);
-        player.play();
+        player.play(None);
         assert_eq!(player.next(Some(1), shown(1, 0.5, 1.0)), Some(0.0));
         assert_eq!(player.next(Some(2), shown(2, 0.0, 1.0)), Some(0.5));
         player.resend();
@@ -202,7 +232,7 @@ mod tests {
             looping: true,
             ..player(2)
         };
-        player.play();
+        player.play(None);
         assert_eq!(player.next(None, None), Some(0.0));
         assert_eq!(player.next(Some(1), shown(1, 0.0, 1.0)), Some(1.0));
         assert_eq!(player.next(Some(2), shown(2, 1.0, 1.0)), Some(0.0));
@@ -212,7 +242,7 @@ mod tests {
     #[test]
     fn it_waits_for_the_frame_of_its_step_to_be_shown() {
         let mut player = player(16);
-        player.play();
+        player.play(None);
         assert_eq!(player.next(Some(7), shown(7, 0.3, 1.0)), Some(0.0));
         // The step's frame has started but its preview is not on screen:
         // what is shown is still the older frame.
@@ -235,7 +265,7 @@ mod tests {
     #[test]
     fn a_frame_of_an_older_epoch_never_advances_it() {
         let mut player = player(4);
-        player.play();
+        player.play(None);
         assert_eq!(player.next(Some(5), shown(5, 0.0, 1.0)), Some(0.0));
         // Epoch 5 already had the value 0, but it started before the step
         // was sent: only a later frame shows the step.
@@ -256,7 +286,7 @@ mod tests {
             advance_at: 25.0,
             ..player(16)
         };
-        player.play();
+        player.play(None);
         assert_eq!(player.next(Some(1), None), Some(0.0));
         assert_eq!(player.next(Some(2), shown(2, 0.0, 0.2)), None);
         assert_eq!(player.next(Some(2), shown(2, 0.0, 0.25)), Some(1.0 / 15.0));
@@ -265,14 +295,66 @@ mod tests {
     #[test]
     fn stop_stops_and_play_starts_again_at_0() {
         let mut player = player(16);
-        player.play();
+        player.play(None);
         player.next(Some(1), None);
         player.next(Some(2), shown(2, 0.0, 1.0));
         assert_eq!(player.step(), Some(1));
         player.stop();
         assert_eq!(player.next(Some(3), shown(3, 1.0 / 15.0, 1.0)), None);
-        player.play();
+        player.play(None);
         assert_eq!(player.next(Some(3), None), Some(0.0));
+    }
+
+    /// Play at 0.25 takes the frame on screen as its first step (nothing
+    /// sent) and steps from there to 1 in the other 15, each once its
+    /// frame is complete; then it stops.
+    #[test]
+    fn play_starts_at_the_current_value_and_steps_to_1() {
+        let mut player = player(16);
+        player.play(Some(0.25));
+        assert_eq!(player.step(), Some(0));
+        assert_eq!(player.value(0), 0.25);
+        // The current frame, not yet complete: nothing to send.
+        assert_eq!(player.next(Some(4), shown(4, 0.25, 0.5)), None);
+        let mut epoch = 4;
+        let mut value = 0.25;
+        for step in 1..16 {
+            let next = player.next(Some(epoch), shown(epoch, value, 1.0));
+            let expected = 0.25 + 0.75 * step as f64 / 15.0;
+            let sent = next.unwrap_or_else(|| panic!("step {step} not sent"));
+            assert!((sent - expected).abs() < 1e-12, "step {step}: {sent}");
+            assert_eq!(player.step(), Some(step));
+            epoch += 1;
+            value = sent;
+        }
+        assert_eq!(value, 1.0, "the last step is 1 exactly");
+        assert_eq!(player.next(Some(epoch), shown(epoch, 1.0, 1.0)), None);
+        assert_eq!(player.step(), None, "stopped at 1");
+    }
+
+    /// An axis at 1 already, or not a slice, plays from 0 (sent first).
+    #[test]
+    fn play_at_the_end_or_of_a_marginal_starts_from_0() {
+        for current in [Some(1.0), None] {
+            let mut player = player(3);
+            player.play(current);
+            assert_eq!(player.next(Some(1), shown(1, 1.0, 1.0)), Some(0.0));
+            assert_eq!(player.next(Some(2), shown(2, 0.0, 1.0)), Some(0.5));
+        }
+    }
+
+    /// A looping player that started at 0.5 loops over all of [0, 1].
+    #[test]
+    fn a_loop_from_the_current_value_starts_again_at_0() {
+        let mut player = Player {
+            looping: true,
+            ..player(3)
+        };
+        player.play(Some(0.5));
+        assert_eq!(player.next(Some(1), shown(1, 0.5, 1.0)), Some(0.75));
+        assert_eq!(player.next(Some(2), shown(2, 0.75, 1.0)), Some(1.0));
+        assert_eq!(player.next(Some(3), shown(3, 1.0, 1.0)), Some(0.0));
+        assert_eq!(player.next(Some(4), shown(4, 0.0, 1.0)), Some(0.5));
     }
 
     #[test]

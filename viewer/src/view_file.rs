@@ -128,7 +128,8 @@ pub fn scene_text(
     ))
 }
 
-/// Writes the scene file of the frame on screen to `path`.
+/// Writes the scene file of the frame on screen to `path`, which must not
+/// exist.
 pub fn save(
     path: &Path,
     data: &DataSource,
@@ -136,12 +137,36 @@ pub fn save(
     view: &View,
     rendering: &Rendering,
 ) -> Result<(), ViewFileError> {
+    let text =
+        scene_text(data, world_box, view, rendering).map_err(|message| ViewFileError::Write {
+            path: path.display().to_string(),
+            message,
+        })?;
+    write(path, &text, false)
+}
+
+/// Writes `text` to `path`: a new file (one that exists, or a link, is
+/// refused by name), or with `replace` the file replaced, as the user
+/// asked (or the empty one [`unique_path`] reserved).
+pub fn write(path: &Path, text: &str, replace: bool) -> Result<(), ViewFileError> {
+    use std::io::Write as _;
     let error = |message: String| ViewFileError::Write {
         path: path.display().to_string(),
         message,
     };
-    let text = scene_text(data, world_box, view, rendering).map_err(error)?;
-    std::fs::write(path, text).map_err(|e| error(e.to_string()))
+    let mut options = std::fs::OpenOptions::new();
+    match replace {
+        true => options.write(true).create(true).truncate(true),
+        false => options.write(true).create_new(true),
+    };
+    let mut file = options.open(path).map_err(|e| match e.kind() {
+        std::io::ErrorKind::AlreadyExists => {
+            error("the file exists (not replaced without asking)".into())
+        }
+        _ => error(e.to_string()),
+    })?;
+    file.write_all(text.as_bytes())
+        .map_err(|e| error(e.to_string()))
 }
 
 /// Reads a scene file, at most [`MAX_VIEW_FILE_BYTES`] of it.

@@ -112,9 +112,13 @@ fn window_at(size: [f32; 2], pixels_per_point: f32) -> Window {
         address: ADDRESS.into(),
         token: "unused".into(),
         exit_when_done: false,
+        play: false,
         screenshot_when_done: None,
         screenshot_every_frame: None,
         box_and_axes: true,
+        max_pixels: crate::viewport::MAX_PIXELS,
+        force: false,
+        opened: Vec::new(),
     };
     let app = ViewerApp::new(event_rx, view_tx, &options);
     let harness = Harness::builder()
@@ -1360,3 +1364,7 @@ fn a_preset_and_fit_to_data_send_transfer_functions_over_the_data() {
 
 // The Dimensions section and the slice player (`dimensions`, `player`).
 mod dimensions;
+
+// Saving without replacing: Save view asks before it replaces a file, and
+// under `viewer --open` saves beside the data opened, naming them.
+mod saving;

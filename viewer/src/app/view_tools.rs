@@ -2,10 +2,19 @@
 //! the image ([`crate::overlay`]), "Save view" / "Open view" as scene files
 //! and saved images under unique names ([`crate::view_file`]). Kept apart
 //! from `app.rs`, which only calls in here.
+//!
+//! Nothing is replaced silently: a new name never replaces a file (it is
+//! created only if absent), and Save view to a typed path that exists asks
+//! first. Saved files go beside the data the user opened (`viewer
+//! --open`), else into the current directory, or where the user typed;
+//! never into a cache folder, and a saved view names the data as the user
+//! opened them, not the grid file the job converted them to.
 
 use super::ViewerApp;
 use crate::view_file;
 use eframe::egui;
+use protocol::scene_file::DataSource;
+use std::path::{Path, PathBuf};
 
 impl ViewerApp {
     /// The outline and triad over the image in `rect`, from the camera of
@@ -64,10 +73,27 @@ impl ViewerApp {
     }
 
     /// Writes the frame on screen (its view and rendering, the data as the
-    /// job resolved them) to the path field's file, or to a new name in
-    /// the current directory when the field is empty; says where.
+    /// user opened them) to the path field's file, or to a new name when
+    /// the field is empty; says where. A typed file that exists is not
+    /// replaced until the user says so ([`Self::replace_dialog`]).
     pub(super) fn save_view(&mut self) {
-        self.status = match self.try_save_view() {
+        let typed = PathBuf::from(self.view_path.trim());
+        let existing = !typed.as_os_str().is_empty() && typed.symlink_metadata().is_ok();
+        if existing {
+            self.status = format!(
+                "{} exists: replace it (what it holds now is lost), or type a new name",
+                typed.display()
+            );
+            self.replace = Some(typed);
+            return;
+        }
+        self.finish_save_view(None);
+    }
+
+    /// Saves the view, replacing `replace` (the user said yes to it) or
+    /// creating the file.
+    fn finish_save_view(&mut self, replace: Option<PathBuf>) {
+        self.status = match self.try_save_view(replace) {
             Ok(path) => {
                 self.view_path = path.display().to_string();
                 let said = format!("saved view {}", path.display());
@@ -78,20 +104,111 @@ impl ViewerApp {
         };
     }
 
-    fn try_save_view(&self) -> Result<std::path::PathBuf, String> {
+    fn try_save_view(&self, replace: Option<PathBuf>) -> Result<PathBuf, String> {
         let frame = self.reception.frame.as_ref().ok_or("no frame yet")?;
         let facts = self.dataset.as_ref();
-        let source = facts
-            .and_then(|f| f.source.as_ref())
+        let source = self
+            .saved_source()
             .ok_or("the relay did not say which data it renders")?;
-        let path = match self.view_path.trim() {
-            "" => self.unique_path("toml")?,
-            typed => typed.into(),
+        let (path, replacing) = match (replace, self.view_path.trim()) {
+            (Some(path), _) => (path, true),
+            (None, "") => (self.unique_path("toml")?, true),
+            (None, typed) => (typed.into(), false),
         };
+        refuse_cache(&path)?;
         let (view, rendering) = (&frame.start.view, &frame.start.rendering);
         let world = facts.and_then(|f| f.world_box);
-        view_file::save(&path, source, world, view, rendering).map_err(|e| e.to_string())?;
+        let mut text = view_file::scene_text(&source, world, view, rendering)?;
+        if let Some(note) = self.converted_note() {
+            text = format!("{note}{text}");
+        }
+        // A new name was reserved empty by `unique_path`: filled in place.
+        view_file::write(&path, &text, replacing).map_err(|e| e.to_string())?;
         Ok(path)
+    }
+
+    /// The yes-or-no of a Save view that would replace a file.
+    pub(super) fn replace_dialog(&mut self, ctx: &egui::Context) {
+        let Some(path) = self.replace.clone() else {
+            return;
+        };
+        let mut answer = None;
+        egui::Modal::new(egui::Id::unique("replace the view file")).show(ctx, |ui| {
+            ui.label(format!(
+                "{} exists. Replace it with this view? What it holds now (its comments too) is lost.",
+                path.display()
+            ));
+            ui.horizontal(|ui| {
+                if ui.button("Replace").clicked() {
+                    answer = Some(true);
+                }
+                if ui.button("Cancel").clicked() || ui.input(|i| i.key_pressed(egui::Key::Escape)) {
+                    answer = Some(false);
+                }
+            });
+        });
+        match answer {
+            Some(true) => {
+                self.replace = None;
+                self.finish_save_view(Some(path));
+            }
+            Some(false) => {
+                self.replace = None;
+                self.status = format!(
+                    "not saved: {} kept as it was (type a new name, or clear the field for one)",
+                    path.display()
+                );
+            }
+            None => {}
+        }
+    }
+
+    /// What a saved view or image names as its data: what the user opened
+    /// (`viewer --open`), else what the relay says it renders.
+    fn saved_source(&self) -> Option<DataSource> {
+        match self.opened.first() {
+            Some(opened) => Some(DataSource {
+                dataset: Some(std::path::absolute(opened).unwrap_or(opened.clone())),
+                ..DataSource::default()
+            }),
+            None => self.dataset.as_ref()?.source.clone(),
+        }
+    }
+
+    /// For data the job converted (`viewer --open` of a volume, an SG++
+    /// pair, ...): the comment that says how to render the saved view.
+    fn converted_note(&self) -> Option<String> {
+        let opened = self.saved_source()?.dataset?;
+        let rendered = self.dataset.as_ref()?.source.as_ref()?.dataset.clone();
+        if rendered.as_deref() == Some(opened.as_path()) {
+            return None;
+        }
+        let pair = match self.opened.get(1) {
+            Some(second) => format!(" {}", second.display()),
+            None => String::new(),
+        };
+        Some(format!(
+            "# The data were opened with `viewer --open {}{pair}`, which renders the grid\n\
+             # file `sgrid prepare` makes of them: before `render-node render --scene`,\n\
+             # set `dataset` to the path that `sgrid prepare` prints for them.\n",
+            opened.display()
+        ))
+    }
+
+    /// Where new names go: beside the data the user opened, else the
+    /// current directory; never a cache folder.
+    fn save_folder(&self) -> Result<PathBuf, String> {
+        let beside = self
+            .opened
+            .first()
+            .and_then(|p| p.parent())
+            .map(|p| match p {
+                p if p.as_os_str().is_empty() => Path::new("."),
+                p => p,
+            });
+        let folder = beside.unwrap_or(Path::new(".")).to_path_buf();
+        refuse_cache(&folder.join("_"))?;
+        Ok(folder)
     }
 
     /// Reads the path field's scene file and asks for its view; any error
@@ -114,10 +231,8 @@ impl ViewerApp {
         let file = view_file::read(&path).map_err(|e| e.to_string())?;
         let folder = path.parent().unwrap_or(std::path::Path::new("."));
         let facts = self.dataset.as_ref();
-        let job = (
-            facts.and_then(|f| f.source.as_ref()),
-            facts.and_then(|f| f.world_box),
-        );
+        let source = self.saved_source();
+        let job = (source.as_ref(), facts.and_then(|f| f.world_box));
         let opened = view_file::apply(&file, folder, &view, &rendering, job)
             .map_err(|e| format!("{}: {e}", path.display()))?;
         self.wanted = Some(opened.change);
@@ -131,16 +246,18 @@ impl ViewerApp {
         })
     }
 
-    /// A new file name in the current directory, for this dataset, now.
-    fn unique_path(&self, extension: &str) -> Result<std::path::PathBuf, String> {
-        let source = self.dataset.as_ref().and_then(|f| f.source.as_ref());
+    /// A new file name in [`Self::save_folder`], for this dataset, now
+    /// (created empty, so nobody else takes it).
+    fn unique_path(&self, extension: &str) -> Result<PathBuf, String> {
+        let folder = self.save_folder()?;
+        let source = self.saved_source();
         view_file::unique_path(
-            std::path::Path::new("."),
-            source,
+            &folder,
+            source.as_ref(),
             extension,
             std::time::SystemTime::now(),
         )
-        .map_err(|e| format!("no new file name in the current directory: {e}"))
+        .map_err(|e| format!("no new file name in {}: {e}", folder.display()))
     }
 
     /// Writes the frame on screen (received pixels, no fill) under a new
@@ -166,4 +283,25 @@ impl ViewerApp {
             }
         }
     }
+}
+
+/// Refuses a file in a cache folder (`$XDG_CACHE_HOME`, `~/.cache`):
+/// what lives there may be removed or replaced by the programs that keep
+/// it, and `sgrid prepare`'s converted grids are there.
+fn refuse_cache(path: &Path) -> Result<(), String> {
+    let folder = path.parent().filter(|p| !p.as_os_str().is_empty());
+    let real = |p: &Path| std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf());
+    let folder = real(folder.unwrap_or(Path::new(".")));
+    let home_cache = std::env::var_os("HOME").map(|home| PathBuf::from(home).join(".cache"));
+    let xdg = std::env::var_os("XDG_CACHE_HOME").filter(|d| !d.is_empty());
+    for cache in home_cache.into_iter().chain(xdg.map(PathBuf::from)) {
+        if folder.starts_with(real(&cache)) {
+            return Err(format!(
+                "{} is in the cache folder {}: a saved file does not belong there (type a path elsewhere)",
+                path.display(),
+                cache.display()
+            ));
+        }
+    }
+    Ok(())
 }

@@ -4,7 +4,7 @@
 
 use super::*;
 use egui_kittest::kittest::by;
-use protocol::rendering::Reduction;
+use protocol::rendering::{AxisUse, Reduction};
 
 /// The frame's reduction: axis 3 fixed at 0.25, axis 4 integrated.
 const FIVE: &str = r#"["x","y","z",0.25,"marginal"]"#;
@@ -151,8 +151,10 @@ fn picking_x_for_the_z_axis_swaps_them() {
     );
 }
 
-/// Play steps axis 3 through 0, 0.5, 1: each step once the frame of the
-/// one before is complete on screen, then it stops; Stop stops it.
+/// Play steps axis 3 from its value, 0.25, through 0.625 and 1: the frame
+/// on screen is the first step, each next one is sent once the frame of
+/// the one before is complete on screen, then it stops; played at 1 it
+/// starts from 0; Stop stops it.
 #[test]
 fn the_player_steps_a_slice_once_each_frame_is_shown() {
     let mut window = five_d_window([720.0, 560.0]);
@@ -160,29 +162,75 @@ fn the_player_steps_a_slice_once_each_frame_is_shown() {
     window.harness.get_by_label("Play").click();
     window.settle();
     let sent = |value: f64| reduction(&format!(r#"["x","y","z",{value:?},"marginal"]"#));
-    assert_eq!(window.last_reduction_sent(), sent(0.0));
-    window.harness.get_by_label_contains("step 1 of 3");
+    // 0.25, the frame on screen, complete: the next step at once.
+    assert_eq!(window.last_reduction_sent(), sent(0.625));
+    window.harness.get_by_label_contains("step 2 of 3");
     // Its frame half there: no step yet.
-    let first = start_of(2, r#"["x","y","z",0.0,"marginal"]"#);
-    window.send(NetEvent::Message(Message::FrameStart(first.clone())));
-    window.deliver_of(&first, 0.5);
+    let second = start_of(2, r#"["x","y","z",0.625,"marginal"]"#);
+    window.send(NetEvent::Message(Message::FrameStart(second.clone())));
+    window.deliver_of(&second, 0.5);
     window.settle();
     assert_eq!(window.last_change_sent(), None);
-    window.complete_of(&first);
+    window.complete_of(&second);
     window.settle();
-    assert_eq!(window.last_reduction_sent(), sent(0.5));
-    window.show_complete(&start_of(3, r#"["x","y","z",0.5,"marginal"]"#));
     assert_eq!(window.last_reduction_sent(), sent(1.0));
-    window.show_complete(&start_of(4, r#"["x","y","z",1.0,"marginal"]"#));
+    window.show_complete(&start_of(3, r#"["x","y","z",1.0,"marginal"]"#));
     assert_eq!(window.last_change_sent(), None, "stopped at 1");
-    // Played again it starts at 0; stopped, its frame sends nothing more.
+    // Played again at 1 it starts from 0; stopped, its frame sends nothing.
     window.harness.get_by_label("Play").click();
     window.settle();
     assert_eq!(window.last_reduction_sent(), sent(0.0));
     window.harness.get_by_label("Stop").click();
     window.settle();
-    window.show_complete(&start_of(5, r#"["x","y","z",0.0,"marginal"]"#));
+    window.show_complete(&start_of(4, r#"["x","y","z",0.0,"marginal"]"#));
     assert_eq!(window.last_change_sent(), None, "stopped");
+    window.harness.get_by_label("Play");
+}
+
+/// The 16 default steps from 0, with the panel (and its slider of the
+/// played axis) open, against a relay that renders what the window sent
+/// last: every step is reached, at k/15 exactly, each once its frame is
+/// complete. (The slider used to round 1/15 to 6 decimals and send that
+/// as a change of its own, whose frame the player never took for its
+/// step: it stayed at "step 2 of 16".)
+#[test]
+fn sixteen_steps_from_0_are_each_reached_with_the_panel_open() {
+    let mut window = window_of_size([720.0, 560.0]);
+    window.connect_of(5);
+    let start = start_of(1, r#"["x","y","z",0.0,"marginal"]"#);
+    window.show_complete(&start);
+    window.harness.get_by_label("Settings").click();
+    window.settle();
+    window.harness.get_by_label("Play").click();
+    window.settle();
+    let mut epoch = 1;
+    let mut steps = vec![0.0];
+    while let Some(change) = window.last_change_sent() {
+        assert!(steps.len() < 16, "a change after the 16th step: {change:?}");
+        let reduction = change.rendering.clone().and_then(|r| r.reduction);
+        let value = match reduction.map(|r| r.axes[3]) {
+            Some(AxisUse::Slice(value)) => value,
+            other => panic!("step {}: axis 3 is {other:?}", steps.len() + 1),
+        };
+        let k = steps.len() as f64;
+        assert!(
+            (value - k / 15.0).abs() < 1e-12,
+            "step {}: {value}",
+            k + 1.0
+        );
+        steps.push(value);
+        window
+            .harness
+            .get_by_label_contains(&format!("step {} of 16", steps.len()));
+        epoch += 1;
+        window.show_complete(&FrameStart {
+            epoch,
+            rendering: change.rendering.expect("a rendering"),
+            ..start.clone()
+        });
+    }
+    assert_eq!(steps.len(), 16, "steps reached: {steps:?}");
+    assert_eq!(steps.last(), Some(&1.0));
     window.harness.get_by_label("Play");
 }
 
