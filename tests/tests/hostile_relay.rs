@@ -11,8 +11,7 @@ use bytes::BytesMut;
 use protocol::frame::encode_frame;
 use protocol::order::Selector;
 use protocol::{
-    Camera, ErrorCode, ErrorMessage, FrameStart, Message, PixelFormat, Rendering, View, Welcome,
-    PROTOCOL_VERSION,
+    ErrorCode, ErrorMessage, FrameStart, Message, Rendering, View, Welcome, PROTOCOL_VERSION,
 };
 use sparsecast_tests::{bin, Scratch};
 use std::io::{Read, Write};
@@ -40,11 +39,14 @@ fn read_hello(stream: &mut TcpStream) -> std::io::Result<()> {
 /// A fake relay on a loopback port: each connection's hello is read, then
 /// `answer` speaks to it (on its own thread, which ends when the viewer
 /// goes: a write fails). The listener lives as long as the test process.
-fn fake_relay(answer: fn(&mut TcpStream) -> std::io::Result<()>) -> String {
+fn fake_relay(
+    answer: impl Fn(&mut TcpStream) -> std::io::Result<()> + Clone + Send + 'static,
+) -> String {
     let listener = TcpListener::bind("127.0.0.1:0").unwrap();
     let address = listener.local_addr().unwrap().to_string();
     std::thread::spawn(move || {
         for stream in listener.incoming().flatten() {
+            let answer = answer.clone();
             std::thread::spawn(move || {
                 let mut stream = stream;
                 let _ = read_hello(&mut stream).and_then(|()| answer(&mut stream));
@@ -64,20 +66,11 @@ fn welcome(relay_version: &str) -> Message {
 }
 
 fn frame_start(epoch: u64, width: u32, height: u32) -> Message {
+    let camera = r#"{"eye": [2, 1.5, 2.5], "target": [0.5, 0.5, 0.5], "up": [0, 1, 0], "vertical_fov_deg": 30}"#;
+    let view = format!(r#"{{"camera": {camera}, "width": {width}, "height": {height}}}"#);
     Message::FrameStart(FrameStart {
         epoch,
-        view: View {
-            camera: Camera {
-                eye: [2.0, 1.5, 2.5],
-                target: [0.5; 3],
-                up: [0.0, 1.0, 0.0],
-                vertical_fov_deg: 30.0,
-                orthographic_height: None,
-            },
-            width,
-            height,
-            pixel_format: PixelFormat::Rgba8,
-        },
+        view: serde_json::from_str::<View>(&view).expect(&view),
         rendering: Rendering::default(),
         render_ranks: 2,
         selector: Selector::Tiles,
@@ -106,6 +99,17 @@ fn viewer(address: &str, extra: &[&str], scratch: &Scratch) -> (Output, u64, Dur
     (output, kib, elapsed)
 }
 
+/// A fake relay that starts one frame of `width` x `height` and then says
+/// nothing more (the viewer must end on its own).
+fn one_frame_relay(width: u32, height: u32) -> String {
+    fake_relay(move |stream| {
+        stream.write_all(&framed(&welcome("fake")))?;
+        stream.write_all(&framed(&frame_start(1, width, height)))?;
+        std::thread::sleep(Duration::from_secs(60));
+        Ok(())
+    })
+}
+
 fn stderr(output: &Output) -> String {
     String::from_utf8_lossy(&output.stderr).into_owned()
 }
@@ -116,14 +120,11 @@ fn stderr(output: &Output) -> String {
 #[test]
 fn a_frame_start_over_the_viewers_budget_is_refused_by_name_before_allocating() {
     let scratch = Scratch::new();
-    let huge = fake_relay(|stream| {
-        stream.write_all(&framed(&welcome("fake")))?;
-        stream.write_all(&framed(&frame_start(1, 16384, 16384)))?;
-        // Held open: the viewer must end on its own.
-        std::thread::sleep(Duration::from_secs(60));
-        Ok(())
-    });
-    let (output, kib, elapsed) = viewer(&huge, &["--timeout", "40"], &scratch);
+    let (output, kib, elapsed) = viewer(
+        &one_frame_relay(16384, 16384),
+        &["--timeout", "40"],
+        &scratch,
+    );
     let said = stderr(&output);
     assert_eq!(output.status.code(), Some(1), "{said}");
     assert!(
@@ -135,12 +136,7 @@ fn a_frame_start_over_the_viewers_budget_is_refused_by_name_before_allocating() 
     println!("peak RSS refusing a 16384² frame start: {} MiB", kib / 1024);
     assert!(kib < 64 * 1024, "peak RSS {kib} KiB: {said}");
 
-    let small = fake_relay(|stream| {
-        stream.write_all(&framed(&welcome("fake")))?;
-        stream.write_all(&framed(&frame_start(1, 64, 48)))?;
-        std::thread::sleep(Duration::from_secs(60));
-        Ok(())
-    });
+    let small = one_frame_relay(64, 48);
     let (output, _, _) = viewer(&small, &["--max-pixels", "3000"], &scratch);
     let said = stderr(&output);
     assert!(
