@@ -20,6 +20,8 @@ struct Run {
 }
 
 fn run_sgrid(args: &[&str], stdin: Stdio) -> Run {
+    // Reaped by wait4 below (for its rusage), not by Child::wait.
+    #[allow(clippy::zombie_processes)]
     let child = Command::new("timeout")
         .args(["-k", "5", "60"])
         .arg(bin("sgrid"))
@@ -477,7 +479,7 @@ fn a_cache_folder_of_another_user_is_refused() {
     let scratch = Scratch::new();
     let shared = scratch.path("shared");
     std::fs::create_dir_all(shared.join("sparsecast")).unwrap();
-    std::fs::set_permissions(&scratch.path(""), std::fs::Permissions::from_mode(0o755)).unwrap();
+    std::fs::set_permissions(scratch.path(""), std::fs::Permissions::from_mode(0o755)).unwrap();
     std::fs::set_permissions(&shared, std::fs::Permissions::from_mode(0o777)).unwrap();
     let status = Command::new("chown")
         .args(["nobody", path_str(&shared.join("sparsecast"))])
