@@ -11,8 +11,12 @@ fn scratch(name: &str) -> PathBuf {
     std::env::temp_dir().join(format!("sgrid-cli-{}-{name}", std::process::id()))
 }
 
+/// `sgrid --force ...`: tests write scratch names that an earlier test (or
+/// run) may have left; refusing to replace is `hostile_files.rs`'s test.
 fn sgrid() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_sgrid"))
+    let mut command = Command::new(env!("CARGO_BIN_EXE_sgrid"));
+    command.arg("--force");
+    command
 }
 
 /// Success, or the end by SIGPIPE that `cat` and `ls` have too (shells
