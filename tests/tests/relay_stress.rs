@@ -94,7 +94,9 @@ fn viewer_run(job: &Job, args: &[&str], output: &std::path::Path, kill_mid_frame
 /// The headless viewer binary on `job`, writing `output`, bounded by
 /// `timeout -k` in a process group of its own, stdout piped.
 fn spawn_viewer(job: &Job, args: &[&str], output: &std::path::Path) -> std::process::Child {
-    sparsecast_tests::headless_command(job, args, output, 60)
+    // The runs write the same output again (--force: replace it).
+    let args = [args, &["--force"]].concat();
+    sparsecast_tests::headless_command(job, &args, output, 60)
         .stdout(Stdio::piped())
         .process_group(0)
         .spawn()
