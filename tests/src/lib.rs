@@ -569,7 +569,8 @@ pub fn render_offline(scratch: &Scratch, name: &str, text: &str, output: &str) -
     let out = Command::new("timeout")
         .args(["-k", "5", "120"])
         .arg(bin("render-node"))
-        .args(["render", "--scene"])
+        // --force: a test may render the same name twice (repeatability).
+        .args(["render", "--force", "--scene"])
         .arg(&scene)
         .arg("-o")
         .arg(&output)

@@ -13,7 +13,8 @@ fn render(args: &[&str]) -> Output {
     Command::new("timeout")
         .args(["-k", "5", "120"])
         .arg(bin("render-node"))
-        .arg("render")
+        // --force: these tests render into the same names again.
+        .args(["render", "--force"])
         .args(args)
         .output()
         .expect("running render-node render")
