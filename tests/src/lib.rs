@@ -637,6 +637,24 @@ pub fn genz_gaussian_grid(scratch: &Scratch, level: u32) -> PathBuf {
     grid
 }
 
+/// The blobs' regular grid file of `level`, `name` in `scratch` (made by
+/// `sgrid build`): a small real grid for tests that need any.
+pub fn blobs_grid(scratch: &Scratch, name: &str, level: u32) -> PathBuf {
+    let grid = scratch.path(name);
+    let level = level.to_string();
+    let path = grid.to_str().expect("a UTF-8 scratch path");
+    sgrid(&[
+        "build",
+        "--function",
+        "blobs",
+        "--level",
+        &level,
+        "-o",
+        path,
+    ]);
+    grid
+}
+
 /// A 5D grid file of the moving Gaussian (a fifth axis widening it) at
 /// `level`, linearBoundary, made by `sgrid build --dim 5` in `scratch`.
 pub fn five_dimensional_grid(scratch: &Scratch, level: u32) -> PathBuf {

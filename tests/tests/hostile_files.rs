@@ -4,7 +4,7 @@
 //! cache entries, outputs that exist. Each is refused by name with bounded
 //! memory, or served exactly, never as some other data.
 
-use sparsecast_tests::{bin, sgrid, Scratch};
+use sparsecast_tests::{bin, blobs_grid, sgrid, Scratch};
 use std::io::Write;
 use std::os::unix::fs::{MetadataExt, PermissionsExt};
 use std::path::{Path, PathBuf};
@@ -190,16 +190,7 @@ fn fifos_devices_and_endless_lines_are_refused_by_name() {
         "/dev/zero: a character device",
     );
     assert_little_memory(&run);
-    let grid = scratch.path("g.sgrid");
-    sgrid(&[
-        "build",
-        "--function",
-        "blobs",
-        "--level",
-        "3",
-        "-o",
-        path_str(&grid),
-    ]);
+    let grid = blobs_grid(&scratch, "g.sgrid", 3);
     refused_saying(
         &["eval", path_str(&grid), "--points", "/dev/zero"],
         "a character device",
@@ -413,16 +404,7 @@ fn a_tampered_or_planted_cache_entry_is_converted_again_never_served() {
     let data = ball_nrrd(&scratch);
     let (grid, _) = prepare(&["--cache", cache_arg, path_str(&data)]);
     let good = std::fs::read(&grid).unwrap();
-    let other = scratch.path("other.sgrid");
-    sgrid(&[
-        "build",
-        "--function",
-        "blobs",
-        "--level",
-        "3",
-        "-o",
-        path_str(&other),
-    ]);
+    let other = blobs_grid(&scratch, "other.sgrid", 3);
     // Another grid written over the entry: its record no longer matches.
     std::fs::copy(&other, &grid).unwrap();
     let (served, stderr) = prepare(&["--cache", cache_arg, path_str(&data)]);

@@ -3,7 +3,9 @@
 //! prepare, render-node check, mpirun with the relay and render ranks, the
 //! headless viewer); the job ends with the viewer and leaves no process.
 
-use sparsecast_tests::{bin, five_dimensional_grid, read_png, sgrid, stdout_of, Image, Scratch};
+use sparsecast_tests::{
+    bin, blobs_grid, five_dimensional_grid, read_png, sgrid, stdout_of, Image, Scratch,
+};
 use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
@@ -188,16 +190,7 @@ fn a_raw_volume_opens_with_its_dims_and_type() {
 #[test]
 fn an_unwritable_output_is_refused_before_the_job_starts() {
     let scratch = Scratch::new();
-    let grid = scratch.path("g.sgrid");
-    sgrid(&[
-        "build",
-        "--function",
-        "blobs",
-        "--level",
-        "4",
-        "-o",
-        grid.to_str().unwrap(),
-    ]);
+    let grid = blobs_grid(&scratch, "g.sgrid", 4);
     let started = std::time::Instant::now();
     let output = Command::new("timeout")
         .args(["-k", "5", "60"])
