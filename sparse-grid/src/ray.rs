@@ -29,6 +29,7 @@ use crate::basis::{slot_level, Basis, LEFT, RIGHT, SLOTS};
 use crate::regular::{RegularGrid, Subspace, DIM};
 use crate::AdaptiveGrid;
 
+pub mod cells;
 mod level_set;
 mod local;
 pub use level_set::{Crossing, LevelCrossings};
