@@ -92,8 +92,8 @@ pub struct SceneSource {
 impl SceneSource {
     /// Reads `path` (made absolute against the working directory).
     pub fn read(path: &std::path::Path) -> Result<Self> {
-        let text =
-            std::fs::read(path).with_context(|| format!("reading scene {}", path.display()))?;
+        let text = protocol::small_file::read(path, protocol::small_file::MAX_SCENE_FILE_BYTES)
+            .with_context(|| format!("reading scene {}", path.display()))?;
         let path = std::path::absolute(path)
             .with_context(|| format!("resolving scene path {}", path.display()))?;
         Ok(Self {

@@ -18,6 +18,8 @@
 //!   setting from reaching a render rank.
 //! - [`scene_file`]: the scene file's format (TOML in practice), which
 //!   the renderer and the relay read and the viewer writes and reads.
+//! - [`small_file`]: reading the small files named on a command line
+//!   (scenes, views, tokens): regular files only, within a size bound.
 //! - [`connection`] (feature `tokio`): reading and writing frames on a stream.
 //! - [`relay_checks`]: what a viewer checks of every message a relay sends
 //!   before it allocates or indexes by it.
@@ -41,6 +43,7 @@ pub mod preview;
 pub mod relay_checks;
 pub mod rendering;
 pub mod scene_file;
+pub mod small_file;
 
 pub use frame::{decode_body, encode_body, encode_frame, ProtocolError, MAGIC, MAX_FRAME_LEN};
 pub use message::*;

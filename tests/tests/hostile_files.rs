@@ -544,3 +544,68 @@ fn no_output_is_replaced_without_force() {
     refused_saying(&export, "b.alpha exists");
     assert!(!a.exists());
 }
+
+/// A bounded run of `program` that must fail within seconds, saying
+/// `words`, in little memory.
+fn refused_program(program: &str, args: &[&str], words: &str) {
+    let started = std::time::Instant::now();
+    let output = Command::new("timeout")
+        .args(["-k", "5", "30"])
+        .arg(bin(program))
+        .args(args)
+        .stdin(Stdio::null())
+        .output()
+        .expect("running the program");
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(
+        output.status.code(),
+        Some(1),
+        "{program} {args:?}: {stderr}"
+    );
+    assert!(stderr.contains(words), "{program} {args:?}: {stderr}");
+    assert!(started.elapsed() < std::time::Duration::from_secs(20));
+}
+
+/// Scene, view and token files are small regular files: a FIFO no one
+/// writes, `/dev/zero` and a directory are refused by name at once (a FIFO
+/// hung the open, `/dev/zero` read until memory ran out), and so is a
+/// scene file of more than 1 MiB.
+#[test]
+fn scene_view_and_token_files_are_small_regular_files() {
+    let scratch = Scratch::new();
+    let fifo = scratch.path("scene.toml");
+    let name = std::ffi::CString::new(path_str(&fifo)).unwrap();
+    assert_eq!(unsafe { libc::mkfifo(name.as_ptr(), 0o600) }, 0);
+    let large = scratch.path("large.toml");
+    std::fs::write(&large, vec![b'#'; (1 << 20) + 1]).unwrap();
+    let folder = scratch.path("");
+    let out = scratch.path("out.png");
+    for (scene, words) in [
+        (path_str(&fifo), "not a regular file"),
+        ("/dev/zero", "not a regular file"),
+        (path_str(&folder), "not a regular file"),
+        (path_str(&large), "larger than 1048576 bytes"),
+    ] {
+        refused_program("render-node", &["check", scene], words);
+        refused_program(
+            "render-node",
+            &["render", "--scene", scene, "-o", path_str(&out)],
+            words,
+        );
+    }
+    for token in [path_str(&fifo), "/dev/zero"] {
+        refused_program(
+            "viewer",
+            &[
+                "--connect",
+                "127.0.0.1:9",
+                "--token-file",
+                token,
+                "--headless",
+                "-o",
+                path_str(&out),
+            ],
+            "not a regular file",
+        );
+    }
+}

@@ -129,7 +129,11 @@ pub fn resolve_token(
     }
     let path =
         token_file.context("no token: pass --token, --token-file or set SPARSECAST_TOKEN")?;
-    let token = std::fs::read_to_string(path)
+    // A token is a line of text; a file of more is not a token file.
+    let bytes = protocol::small_file::read(path, 4096)
         .with_context(|| format!("reading token file {}", path.display()))?;
+    let token = String::from_utf8(bytes)
+        .ok()
+        .with_context(|| format!("token file {} is not UTF-8 text", path.display()))?;
     Ok(token.trim().to_string())
 }

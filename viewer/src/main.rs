@@ -361,7 +361,8 @@ fn read_json<T: serde::de::DeserializeOwned>(
     path: &std::path::Path,
     validate: impl Fn(&T) -> Result<(), String>,
 ) -> Result<T> {
-    let text = std::fs::read(path).with_context(|| format!("reading {what} {}", path.display()))?;
+    let text = protocol::small_file::read(path, protocol::small_file::MAX_SCENE_FILE_BYTES)
+        .with_context(|| format!("reading {what} {}", path.display()))?;
     let value: T = serde_json::from_slice(&text)
         .with_context(|| format!("invalid {what} file {}", path.display()))?;
     validate(&value).map_err(|e| anyhow::anyhow!("invalid {what} file {}: {e}", path.display()))?;

@@ -11,12 +11,11 @@
 
 use protocol::scene_file::{DataSource, SceneFile, ShadingFile, WorldBox};
 use protocol::{Rendering, View, ViewChange};
-use std::io::Read;
 use std::path::{Path, PathBuf};
 
 /// Largest scene file the viewer opens: far above any real one (a transfer
 /// function of the 256 points allowed is about 20 KiB).
-pub const MAX_VIEW_FILE_BYTES: u64 = 1 << 20;
+pub const MAX_VIEW_FILE_BYTES: u64 = protocol::small_file::MAX_SCENE_FILE_BYTES;
 
 /// Why a view could not be saved or opened, naming the file.
 #[derive(Debug, thiserror::Error)]
@@ -176,15 +175,10 @@ pub fn read(path: &Path) -> Result<SceneFile, ViewFileError> {
         path: name.clone(),
         message: e.to_string(),
     };
-    let file = std::fs::File::open(path).map_err(read_error)?;
-    let mut bytes = Vec::new();
-    // One byte more than allowed tells a file at the limit from a larger one.
-    file.take(MAX_VIEW_FILE_BYTES + 1)
-        .read_to_end(&mut bytes)
-        .map_err(read_error)?;
-    if bytes.len() as u64 > MAX_VIEW_FILE_BYTES {
+    if std::fs::metadata(path).is_ok_and(|m| m.is_file() && m.len() > MAX_VIEW_FILE_BYTES) {
         return Err(ViewFileError::TooLarge { path: name });
     }
+    let bytes = protocol::small_file::read(path, MAX_VIEW_FILE_BYTES).map_err(read_error)?;
     parse(&bytes).map_err(|message| ViewFileError::Parse {
         path: name,
         message,
