@@ -122,6 +122,8 @@ pub struct ViewerApp {
     help: crate::help::Help,
     /// When the current frame's start arrived (for elapsed and remaining).
     frame_started: Option<std::time::Instant>,
+    /// When the current frame's last new pixels arrived (the stall notice).
+    last_pixels: Option<std::time::Instant>,
     /// The first view seen: what Reset returns to.
     home: Option<View>,
     /// Show only the pixels received, no preview fill.
@@ -199,6 +201,7 @@ impl ViewerApp {
             follow: Follow::default(),
             help: crate::help::Help::default(),
             frame_started: None,
+            last_pixels: None,
             home: None,
             received_only: false,
             previews: None,
@@ -256,10 +259,14 @@ impl ViewerApp {
                         }
                         self.status = "rendering".into();
                         self.frame_started = Some(std::time::Instant::now());
+                        self.last_pixels = self.frame_started;
                         self.resume_after_a_restart();
                         self.forget_wanted_if_shown();
                     }
-                    Ok(Update::Pixels) => self.texture_stale = true,
+                    Ok(Update::Pixels) => {
+                        self.texture_stale = true;
+                        self.last_pixels = Some(std::time::Instant::now());
+                    }
                     Ok(Update::Done(done)) => {
                         self.texture_stale = true;
                         self.status = format!("frame complete in {} ms", done.elapsed_ms);
@@ -373,9 +380,14 @@ impl ViewerApp {
                     dimensions: self.dimensions(),
                     progress: self.reception.progress.as_ref(),
                     started: self.frame_started,
+                    last_pixels: self.last_pixels,
                     done: self.reception.done.as_ref(),
                 }
                 .show(ui);
+                if self.reception.done.is_none() {
+                    // Elapsed time and a stall are news without any event.
+                    ui.ctx().request_repaint_after(Duration::from_secs(1));
+                }
             }
         });
         egui::Panel::top("tools").show(ui, |ui| self.toolbar(ui));
@@ -482,7 +494,7 @@ impl ViewerApp {
     /// `viewport::SETTLE`, ask for an image the size of `area` in physical
     /// pixels (a view change, which restarts the frame).
     fn follow_the_window(&mut self, ctx: &egui::Context, area: egui::Rect) {
-        use crate::viewport::image_size;
+        use crate::viewport::{image_size, MAX_PIXELS};
         if !self.follow.on || self.steered_view().is_none() {
             return;
         }
@@ -497,12 +509,17 @@ impl ViewerApp {
         if !(resized || std::mem::take(&mut self.follow.now)) {
             return;
         }
-        let fitted = image_size(area.size().into(), ppp);
-        self.follow.clamped = fitted.clamped.then(|| {
-            format!(
+        let max_pixels = self.reception.max_pixels();
+        let fitted = image_size(area.size().into(), ppp, max_pixels);
+        self.follow.clamped = fitted.clamped.then(|| match max_pixels < MAX_PIXELS {
+            true => format!(
+                "image size clamped to {} x {}: this viewer takes at most {max_pixels} pixels (--max-pixels)",
+                fitted.width, fitted.height
+            ),
+            false => format!(
                 "image size clamped to {} x {}: the relay renders at most 4096² pixels",
                 fitted.width, fitted.height
-            )
+            ),
         });
         let same = self
             .steered_view()

@@ -251,6 +251,11 @@ impl Reception {
         reception
     }
 
+    /// The most pixels a frame start may ask for.
+    pub fn max_pixels(&self) -> u64 {
+        self.max_pixels
+    }
+
     /// Refuses frame starts of more than `max_pixels` pixels from now on
     /// (the default: [`crate::viewport::MAX_PIXELS`], the relay's own
     /// default budget).

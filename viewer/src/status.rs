@@ -10,6 +10,10 @@ use protocol::assemble::FrameAssembler;
 use protocol::{FrameDone, Progress, Rendering};
 use std::time::Instant;
 
+/// How long an incomplete frame may go without new pixels before the
+/// status says so.
+pub const STALLED_AFTER: std::time::Duration = std::time::Duration::from_secs(10);
+
 /// What the status shows of one frame.
 pub struct FrameStatus<'a> {
     pub frame: &'a FrameAssembler,
@@ -19,6 +23,8 @@ pub struct FrameStatus<'a> {
     pub progress: Option<&'a Progress>,
     /// When this viewer saw the frame start.
     pub started: Option<Instant>,
+    /// When the frame's newest pixels arrived.
+    pub last_pixels: Option<Instant>,
     pub done: Option<&'a FrameDone>,
 }
 
@@ -47,9 +53,24 @@ impl FrameStatus<'_> {
                       fixed at a value, or ∫ (integrated over [0, 1])";
         }
         ui.label(line).on_hover_text(hover);
+        if let Some(stalled) = self.stalled() {
+            ui.colored_label(ui.visuals().warn_fg_color, stalled);
+        }
         if let Some(progress) = self.progress {
             rank_strip(ui, frame, progress);
         }
+    }
+
+    /// Said when an incomplete frame has had no new pixels for
+    /// [`STALLED_AFTER`]: the job may be stuck, or its rays very slow.
+    pub fn stalled(&self) -> Option<String> {
+        let quiet = self.last_pixels?.elapsed();
+        (self.done.is_none() && quiet >= STALLED_AFTER).then(|| {
+            format!(
+                "no new pixels for {:.0} s: the job may be stalled (or its rays are very slow)",
+                quiet.as_secs_f64().floor()
+            )
+        })
     }
 
     fn timing(&self) -> String {
@@ -228,6 +249,50 @@ mod tests {
         assert_eq!(with(123456.0, 0.0), "±1.23e5 data units");
         assert_eq!(with(1.0 / 3.0, 0.0), "±0.333 data units");
         assert_eq!(with(42.0, 0.0), "±42 data units");
+    }
+
+    /// Ten seconds without new pixels in an incomplete frame say so; a
+    /// complete frame, or one still receiving, says nothing.
+    #[test]
+    fn an_incomplete_frame_without_new_pixels_is_reported_as_stalled() {
+        let start = protocol::FrameStart {
+            epoch: 1,
+            view: protocol::View {
+                camera: protocol::Camera {
+                    eye: [0.0, 0.0, 3.0],
+                    target: [0.0; 3],
+                    up: [0.0, 1.0, 0.0],
+                    vertical_fov_deg: 30.0,
+                    orthographic_height: None,
+                },
+                width: 8,
+                height: 8,
+                pixel_format: protocol::PixelFormat::Rgba8,
+            },
+            rendering: Rendering::default(),
+            render_ranks: 1,
+            selector: protocol::order::Selector::Shuffled,
+        };
+        let frame = FrameAssembler::new(start);
+        let ago =
+            |seconds: u64| Instant::now().checked_sub(std::time::Duration::from_secs(seconds));
+        let status = |last_pixels, done| FrameStatus {
+            frame: &frame,
+            dimensions: 3,
+            progress: None,
+            started: ago(60),
+            last_pixels,
+            done,
+        };
+        let quiet = status(ago(12), None).stalled().expect("stalled");
+        assert!(quiet.starts_with("no new pixels for 12 s"), "{quiet}");
+        assert_eq!(status(ago(2), None).stalled(), None);
+        let done = protocol::FrameDone {
+            epoch: 1,
+            pixels: 64,
+            elapsed_ms: 5,
+        };
+        assert_eq!(status(ago(12), Some(&done)).stalled(), None);
     }
 
     #[test]

@@ -78,11 +78,13 @@ pub struct Fitted {
 
 /// The image size for an area of `points` at `pixels_per_point`: rounded
 /// to whole pixels, at least [`MIN_SIDE`], scaled down (same aspect) to
-/// fit [`MAX_PIXELS`] and the protocol's largest side.
-pub fn image_size(points: [f32; 2], pixels_per_point: f32) -> Fitted {
+/// fit `max_pixels` (the viewer's `--max-pixels`; never more than
+/// [`MAX_PIXELS`]) and the protocol's largest side.
+pub fn image_size(points: [f32; 2], pixels_per_point: f32, max_pixels: u64) -> Fitted {
     let pixels = points.map(|p| (p as f64 * pixels_per_point as f64).max(1.0));
     let max_side = protocol::View::MAX_SIDE as f64;
-    let scale = (MAX_PIXELS as f64 / (pixels[0] * pixels[1]))
+    let max_pixels = max_pixels.clamp(MIN_SIDE as u64 * MIN_SIDE as u64, MAX_PIXELS);
+    let scale = (max_pixels as f64 / (pixels[0] * pixels[1]))
         .sqrt()
         .min(max_side / pixels[0])
         .min(max_side / pixels[1])
@@ -145,18 +147,33 @@ mod tests {
 
     #[test]
     fn the_image_size_is_the_area_in_physical_pixels() {
-        let plain = image_size([800.0, 500.5], 1.0);
+        let plain = image_size([800.0, 500.5], 1.0, MAX_PIXELS);
         assert_eq!(
             (plain.width, plain.height, plain.clamped),
             (800, 501, false)
         );
-        let hidpi = image_size([640.0, 400.0], 2.0);
+        let hidpi = image_size([640.0, 400.0], 2.0, MAX_PIXELS);
         assert_eq!(
             (hidpi.width, hidpi.height, hidpi.clamped),
             (1280, 800, false)
         );
-        let squeezed = image_size([3.0, 0.0], 1.0);
+        let squeezed = image_size([3.0, 0.0], 1.0, MAX_PIXELS);
         assert_eq!((squeezed.width, squeezed.height), (MIN_SIDE, MIN_SIDE));
+    }
+
+    /// The viewer's own `--max-pixels` clamps the size it asks for as the
+    /// relay's limit does (it used to ask for sizes it then refused).
+    #[test]
+    fn the_viewers_max_pixels_clamps_the_size_it_asks_for() {
+        let fitted = image_size([1600.0, 900.0], 1.0, 640 * 360);
+        assert!(fitted.clamped);
+        assert!(fitted.width as u64 * fitted.height as u64 <= 640 * 360);
+        assert_eq!((fitted.width, fitted.height), (640, 360));
+        let within = image_size([600.0, 300.0], 1.0, 640 * 360);
+        assert_eq!(
+            (within.width, within.height, within.clamped),
+            (600, 300, false)
+        );
     }
 
     /// A huge area keeps its aspect within one pixel per side and stays
@@ -168,7 +185,7 @@ mod tests {
             ([3000.0, 2000.0], 3.0),
             ([40000.0, 10.0], 1.0),
         ] {
-            let fitted = image_size(points, ppp);
+            let fitted = image_size(points, ppp, MAX_PIXELS);
             assert!(fitted.clamped, "{points:?}");
             let (w, h) = (fitted.width as u64, fitted.height as u64);
             assert!(w * h <= MAX_PIXELS, "{w} x {h}");
