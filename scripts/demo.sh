@@ -38,9 +38,10 @@ packages="$MPI_PACKAGES"
 # shellcheck disable=SC2086
 ensure_packages $packages
 mpi_environment
-build_release
+# SPARSECAST_SKIP_BUILD=1: binaries already built (the tests of this script).
+[ -n "${SPARSECAST_SKIP_BUILD:-}" ] || build_release
 
-bin="$SPARSECAST_ROOT/target/release"
+bin="$(release_bin)"
 if [ ${#data[@]} -gt 0 ]; then
     # The viewer starts the job on the data itself and ends it when it closes.
     open=(--open "${data[@]}" "${raw[@]}" --ranks "$ranks")
@@ -53,10 +54,11 @@ fi
 state="$(mktemp -d "${TMPDIR:-/tmp}/sparsecast-demo.XXXXXX")"
 # This script owns the job: however it ends (the viewer closes, Ctrl+C,
 # SIGTERM, SIGHUP, an error), the job ends cleanly and its folder goes.
-viewer="" job="" lifeline=""
+viewer="" job="" lifeline="" viewer_lifeline=""
 cleanup() {
     trap - EXIT INT TERM HUP
     [ -n "$viewer" ] && kill -TERM "$viewer" 2>/dev/null
+    [ -n "$viewer_lifeline" ] && exec {viewer_lifeline}>&-
     # The relay ends the job when its standard input ends (every rank
     # finalizes); SIGTERM to the relay does the same; then make sure.
     [ -n "$lifeline" ] && exec {lifeline}>&-
@@ -89,15 +91,17 @@ done
 address="$(cat "$state/endpoint")"
 echo "sparsecast: relay listening on $address"
 
-# In the background, so that a signal to this script is handled at once.
+# In the background, so that a signal to this script is handled at once;
+# reading a pipe whose writing end only this script holds
+# (--exit-with-stdin), so that the viewer goes too if the script is killed.
+viewer_args=(--exit-with-stdin --connect "$address" --token-file "$state/token")
 if [ $headless -eq 1 ]; then
     mkdir -p out
     name=default
     [ ${#scene[@]} -gt 0 ] && name=scene
-    "$bin/viewer" --headless --force --connect "$address" --token-file "$state/token" -o "out/$name.png" -o "out/$name.exr" {lifeline}>&- &
-else
-    "$bin/viewer" --connect "$address" --token-file "$state/token" {lifeline}>&- &
+    viewer_args+=(--headless --force -o "out/$name.png" -o "out/$name.exr")
 fi
+exec {viewer_lifeline}> >(exec "$bin/viewer" "${viewer_args[@]}" {lifeline}>&-)
 viewer=$!
 status=0
 wait "$viewer" || status=$?

@@ -536,3 +536,91 @@ fn a_window_whose_job_dies_says_that_it_ended_and_why() {
     assert_job_gone(&run, &state, Duration::from_secs(20));
     assert!(run.wait(Duration::from_secs(20)).is_some());
 }
+
+/// `scripts/demo.sh --scene` of [`slow_data`]'s slow frame in a window
+/// under Xvfb, with the binaries the tests run.
+fn demo(scratch: &Scratch) -> Run {
+    let grid = slow_data(scratch);
+    let scene = scratch.path("slow.toml");
+    std::fs::write(
+        &scene,
+        format!(
+            "dataset = {:?}\ntolerance = 0.0\n[shading]\nmode = \"mip\"\nmethod = \"sampled\"\nstep = 0.001\nexposure = 2.0\n",
+            grid.display().to_string()
+        ),
+    )
+    .unwrap();
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../scripts/demo.sh");
+    // The display outlives the script, as a user's does (xvfb-run ends
+    // Xvfb when its command ends, and a viewer without a display exits).
+    let command = format!(
+        "bash {} --ranks 2 --scene {}; sleep 60",
+        script.display(),
+        scene.display()
+    );
+    let args = ["-a", "-s", "-screen 0 1280x800x24", "bash", "-c", &command].map(String::from);
+    let bin_dir = sparsecast_tests::bin_dir();
+    let work = scratch.path("");
+    Run::start(
+        170,
+        Path::new("xvfb-run"),
+        &args,
+        &[
+            ("SPARSECAST_SKIP_BUILD", Path::new("1")),
+            ("SPARSECAST_BIN_DIR", &bin_dir),
+            ("TMPDIR", &work),
+            ("WINIT_X11_SCALE_FACTOR", Path::new("1")),
+        ],
+    )
+}
+
+/// Whether process `pid`'s command line has an argument ending in `tail`.
+fn runs(pid: u32, tail: &str) -> bool {
+    std::fs::read(format!("/proc/{pid}/cmdline")).is_ok_and(|line| {
+        line.split(|&b| b == 0)
+            .any(|arg| arg.ends_with(tail.as_bytes()))
+    })
+}
+
+/// demo.sh owns its job and its viewer window: SIGTERM, SIGHUP and SIGINT
+/// to the script mid-frame end both and remove the job's folder; SIGKILL
+/// to the script (no trap runs) still ends both within seconds: the relay
+/// and the viewer each read a pipe only the script held (a viewer on
+/// `--connect` alone retried its relay forever).
+#[test]
+fn demo_sh_ends_its_job_and_viewer_on_a_signal_even_when_killed() {
+    let _alone = sparsecast_tests::one_job_at_a_time();
+    for name in ["TERM", "HUP", "INT", "KILL"] {
+        let scratch = Scratch::new();
+        let run = demo(&scratch);
+        let (_, state) = run.relay(Duration::from_secs(90));
+        // The window's viewer, connected (it prints nothing when it is).
+        run.viewer();
+        std::thread::sleep(Duration::from_secs(2));
+        let script = run
+            .watch
+            .running("bash")
+            .into_iter()
+            .find(|&pid| runs(pid, "scripts/demo.sh"))
+            .unwrap_or_else(|| panic!("no demo.sh: {}", run.output()));
+        signal(script, name);
+        let job = ["viewer", "mpirun", "relay", "render-node"];
+        let gone = wait_for(Duration::from_secs(20), || {
+            job.iter().all(|name| run.watch.running(name).is_empty())
+        });
+        assert!(
+            gone,
+            "SIG{name}: left running: {:?}\n{}",
+            run.watch.alive(),
+            run.output()
+        );
+        // After SIGKILL no trap ran: mktemp's folder stays (under TMPDIR).
+        if name != "KILL" {
+            assert!(
+                !state.exists(),
+                "SIG{name}: {} is still there",
+                state.display()
+            );
+        }
+    }
+}

@@ -27,6 +27,11 @@ struct Args {
     /// window then shows the same view and settings again).
     #[arg(long, default_value_t = 2, requires = "open")]
     restarts: u32,
+    /// Exit (ending a job --open started) when standard input ends: a
+    /// launcher holds the other end of a pipe, so the viewer goes with it
+    /// even if it is killed outright (scripts/demo.sh).
+    #[arg(long)]
+    exit_with_stdin: bool,
     /// With --open: render ranks to start.
     #[arg(long, default_value_t = 2, requires = "open", value_parser = clap::value_parser!(u32).range(1..=256))]
     ranks: u32,
@@ -178,8 +183,29 @@ fn own_the_job() -> Result<()> {
     Ok(())
 }
 
+/// `--exit-with-stdin`: reads standard input to its end on a thread of
+/// its own, then ends the job (if any) and the viewer.
+fn exit_with_stdin() -> Result<()> {
+    std::thread::Builder::new()
+        .name("viewer-stdin".into())
+        .spawn(|| {
+            let mut buffer = [0u8; 512];
+            let mut stdin = std::io::stdin().lock();
+            while std::io::Read::read(&mut stdin, &mut buffer).is_ok_and(|n| n > 0) {}
+            eprintln!("viewer: standard input ended: exiting");
+            if let Some(job) = JOB.get() {
+                job.stop();
+            }
+            std::process::exit(0);
+        })?;
+    Ok(())
+}
+
 fn run(mut args: Args) -> Result<()> {
     check_outputs(&args)?;
+    if args.exit_with_stdin {
+        exit_with_stdin()?;
+    }
     // Kept until the window closes or the frame is written: dropping it
     // ends the job.
     let job = match args.open.is_empty() {
