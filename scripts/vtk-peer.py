@@ -17,8 +17,9 @@ blend with the scene's transfer function (colour and density per world
 unit: opacity 1 - exp(-density) at unit distance 1, which VTK rescales to
 the sample distance as sparsecast's emission-absorption does).
 
-The volume is placed where sparsecast puts it: the scene's world box spans
-the voxels' cells, voxel i's centre at (i + 1/2) / n of the box, so VTK's
+The volume is placed where sparsecast puts it: the scene's world box (or,
+without one, the box the NRRD records: spacing times size, from half a
+spacing before the first centre) spans the voxels' cells, voxel i's centre at (i + 1/2) / n of the box, so VTK's
 image origin is half a voxel inside the box's corner and its spacing the
 box's extent over the voxel count.
 
@@ -97,13 +98,22 @@ def main():
     if args.width:
         width, height = args.width, round(args.width * height / width)
     camera_spec = view["camera"]
-    box = scene["world_box"]
 
     reader = vtk.vtkNrrdReader()
     reader.SetFileName(args.volume)
     reader.Update()
     image = reader.GetOutput()
     dims = image.GetDimensions()
+    # Without a world box the scene's is the one the NRRD records: its
+    # voxels' cells, from half a spacing before the first centre.
+    recorded = [image.GetOrigin()[j] - 0.5 * image.GetSpacing()[j] for j in range(3)]
+    box = scene.get(
+        "world_box",
+        {
+            "min": recorded,
+            "max": [recorded[j] + image.GetSpacing()[j] * dims[j] for j in range(3)],
+        },
+    )
     extent = [box["max"][j] - box["min"][j] for j in range(3)]
     spacing = [extent[j] / dims[j] for j in range(3)]
     image.SetSpacing(spacing)
