@@ -822,4 +822,4 @@ impl Iterator for RaySegments<'_> {
 }
 
 #[cfg(test)]
-mod tests;
+pub(crate) mod tests;

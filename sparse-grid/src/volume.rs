@@ -24,10 +24,12 @@
 //! user names ([`Limits::data_under`]).
 
 mod compare;
+mod field;
 mod nrrd;
 mod samples;
 
 pub use compare::VoxelErrors;
+pub use field::{BrickWalk, VoxelField, VoxelWalk, BRICK_CELLS};
 
 use samples::{each, trilinear, ReadProblem, Samples};
 use std::io::Read;
@@ -157,6 +159,19 @@ impl Volume {
     /// If `values` does not hold one value per voxel of `dims`.
     pub fn new(dims: [usize; 3], values: Vec<f64>) -> Self {
         Self::of_samples(dims, Samples::F64(values))
+    }
+
+    /// A volume of unit spacing and no origin whose voxels are stored as
+    /// `kind`; `None` unless every value is exactly one of `kind` (and
+    /// finite).
+    ///
+    /// # Panics
+    /// If `values` does not hold one value per voxel of `dims`.
+    pub fn of_type(dims: [usize; 3], values: &[f64], kind: SampleType) -> Option<Self> {
+        if values.iter().any(|v| !v.is_finite()) {
+            return None;
+        }
+        Samples::of_f64(kind, values).map(|samples| Self::of_samples(dims, samples))
     }
 
     fn of_samples(dims: [usize; 3], samples: Samples) -> Self {

@@ -158,6 +158,33 @@ impl<'a, T: NodalValue> Lattice<'a, T> {
         k.value(f)
     }
 
+    /// The field and its gradient (in the lattice's coordinates) at `x`:
+    /// the gradient of the trilinear interpolant of the cell `x` lies in
+    /// (on a plane, the cell above it), zero along an axis beyond its
+    /// outer nodes, where the field is constant.
+    pub fn at_with_gradient(&self, x: [f64; DIM]) -> (f64, [f64; DIM]) {
+        let mut corners = [[0usize; 2]; DIM];
+        let mut f = [0.0; DIM];
+        let mut scale = [0.0; DIM];
+        for j in 0..DIM {
+            let axis = &self.axes[j];
+            let (lo, hi, origin) = axis.cell_nodes(axis.cell_of(x[j], 1));
+            corners[j] = [lo, hi];
+            if let Some(o) = origin {
+                f[j] = (x[j] - o) / axis.spacing;
+                scale[j] = 1.0 / axis.spacing;
+            }
+        }
+        let k = self.coefficients(corners);
+        let [fx, fy, fz] = f;
+        let gradient = [
+            scale[0] * (k.x + k.xy * fy + k.xz * fz + k.xyz * fy * fz),
+            scale[1] * (k.y + k.xy * fx + k.yz * fz + k.xyz * fx * fz),
+            scale[2] * (k.z + k.xz * fx + k.yz * fy + k.xyz * fx * fy),
+        ];
+        (k.value(f), gradient)
+    }
+
     /// The trilinear coefficients of the cell with corner nodes `corners`.
     fn coefficients(&self, corners: [[usize; 2]; DIM]) -> Trilinear {
         let [sx, sy, sz] = self.strides;

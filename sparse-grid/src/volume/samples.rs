@@ -58,6 +58,23 @@ impl Sample for f64 {
     }
 }
 
+/// A sample converted from f64 (saturating, rounding; checked by the
+/// caller).
+pub(super) trait FromF64 {
+    fn from_f64(v: f64) -> Self;
+}
+
+macro_rules! from_f64 {
+    ($($t:ty),*) => {$(
+        impl FromF64 for $t {
+            fn from_f64(v: f64) -> Self {
+                v as $t
+            }
+        }
+    )*};
+}
+from_f64!(u8, i8, u16, i16, u32, i32, f32, f64);
+
 /// Calls `$body` with `$v` bound to the typed vector, whatever the type.
 macro_rules! each {
     ($samples:expr, $v:ident => $body:expr) => {
@@ -95,6 +112,26 @@ impl Samples {
             Samples::F32(_) => SampleType::F32,
             Samples::F64(_) => SampleType::F64,
         }
+    }
+
+    /// `values` stored as `kind`, if each one is exactly a value of it.
+    pub fn of_f64(kind: SampleType, values: &[f64]) -> Option<Samples> {
+        fn typed<T: Sample + FromF64>(values: &[f64]) -> Option<Vec<T>> {
+            values
+                .iter()
+                .map(|&v| Some(T::from_f64(v)).filter(|t| t.to_f64() == v))
+                .collect()
+        }
+        Some(match kind {
+            SampleType::U8 => Samples::U8(typed(values)?),
+            SampleType::I8 => Samples::I8(typed(values)?),
+            SampleType::U16 => Samples::U16(typed(values)?),
+            SampleType::I16 => Samples::I16(typed(values)?),
+            SampleType::U32 => Samples::U32(typed(values)?),
+            SampleType::I32 => Samples::I32(typed(values)?),
+            SampleType::F32 => Samples::F32(typed(values)?),
+            SampleType::F64 => Samples::F64(values.to_vec()),
+        })
     }
 
     /// `count` zero samples of `kind`, allocated at once (the pages are
