@@ -129,7 +129,7 @@ pub fn reference_run(model: &Model, mode: Mode, view: &View, stride: u32) -> Res
     let seconds = started.elapsed().as_secs_f64();
     traced.sort_unstable_by_key(|(y, _)| *y);
     let pixels: Vec<Referenced> = traced.into_iter().flat_map(|(_, row)| row).collect();
-    let subspaces = model.grid.num_subspaces() as u64;
+    let subspaces = model.evaluation_cost();
     Ok(Some(Run {
         label: "reference (pointwise quadrature, independent of the walk)".into(),
         values: pixels.iter().map(|p| p.value).collect(),
@@ -181,7 +181,7 @@ pub fn report(
         view.width,
         view.height
     );
-    let mut model = Model::exact(grid);
+    let mut model = Model::exact(grid.clone());
     let reference = match reference_run(&model, shading.mode, view, stride)? {
         Some(reference) => {
             println!(
@@ -241,8 +241,8 @@ pub fn report(
         }
     }
     for &tolerance in tolerances {
-        model = Model::new(model.grid, tolerance);
-        let t = &model.tables;
+        model = Model::new(grid.clone(), tolerance);
+        let t = grid.ray_tables(tolerance);
         let label = format!(
             "exact, tolerance {tolerance:.0e} (bound {:.1e}, {} subspaces, finest {:?})",
             t.error_bound(),

@@ -1,12 +1,15 @@
-//! A dataset ready to render: the sparse grid and the subspaces the
+//! A dataset ready to render: a sparse grid and the subspaces the
 //! rendering's tolerances keep for the exact walk, brick by brick ("model
-//! only what a scene needs", per region).
+//! only what a scene needs", per region); or a uniform volume's voxels,
+//! walked exactly cell by cell with empty-space skipping over their bricks
+//! (`sparse_grid::volume::VoxelField`), with nothing to select.
 
 mod reduction;
 mod tolerance;
 
 use crate::camera::{Ray, WorldBox};
 use sparse_grid::nd::NdGrid;
+use sparse_grid::volume::{VoxelField, VoxelWalk};
 use sparse_grid::{Grid, LocalTables, LocalWalk, RaySegments, RayTables, Segment, Tolerance};
 use std::sync::Arc;
 
@@ -14,7 +17,35 @@ pub use reduction::reduce;
 
 use tolerance::selection;
 
+/// A dataset ready to render: a sparse grid with what its walk keeps, or
+/// a volume's voxels rendered as they are.
 pub struct Model {
+    pub field: Field,
+    /// A bound on `|f|` anywhere ([`Grid::magnitude_bound`], or the
+    /// voxels' largest magnitude): the scale of tolerances relative to the
+    /// data.
+    pub magnitude: f64,
+    /// Where the data's unit cube is in the world.
+    pub world: WorldBox,
+}
+
+/// What a [`Model`] renders.
+pub enum Field {
+    Sparse(SparseModel),
+    /// A volume's voxels and their bricks' ranges: exact, nothing to
+    /// select, no conversion.
+    Voxels(Arc<VoxelField>),
+}
+
+/// The 3D data a scene loads: a sparse grid, or a volume's voxels.
+#[derive(Clone)]
+pub enum Dataset {
+    Grid(Grid),
+    Voxels(Arc<VoxelField>),
+}
+
+/// A sparse grid and the subspaces the rendering's tolerances keep.
+pub struct SparseModel {
     /// A regular or an adaptive grid, in any basis.
     pub grid: Grid,
     /// The subspaces the global walk keeps: those whose surpluses can
@@ -32,54 +63,118 @@ pub struct Model {
     /// by the first ray instead).
     pub local_build_seconds: f64,
     pub local_select_seconds: f64,
-    /// A bound on `|f|` anywhere ([`Grid::magnitude_bound`]): the
-    /// scale of tolerances relative to the data.
-    pub magnitude: f64,
-    /// Where the grid's unit cube is in the world.
-    pub world: WorldBox,
     /// Of data with more than three axes: the d-dimensional grid, and the
     /// reduction whose 3D grid `grid` is.
     pub many: Option<(Arc<NdGrid>, protocol::Reduction)>,
 }
 
 impl Model {
+    /// The sparse grid, unless the model renders voxels.
+    pub fn grid(&self) -> Option<&Grid> {
+        match &self.field {
+            Field::Sparse(sparse) => Some(&sparse.grid),
+            Field::Voxels(_) => None,
+        }
+    }
+
+    /// The sparse-grid part, unless the model renders voxels.
+    pub fn sparse(&self) -> Option<&SparseModel> {
+        match &self.field {
+            Field::Sparse(sparse) => Some(sparse),
+            Field::Voxels(_) => None,
+        }
+    }
+
+    /// The data, as a scene loads them.
+    pub fn dataset(&self) -> Dataset {
+        match &self.field {
+            Field::Sparse(sparse) => Dataset::Grid(sparse.grid.clone()),
+            Field::Voxels(voxels) => Dataset::Voxels(voxels.clone()),
+        }
+    }
+
+    /// The interpolant at `x` in the unit cube.
+    pub fn evaluate(&self, x: [f64; 3]) -> f64 {
+        match &self.field {
+            Field::Sparse(sparse) => sparse.grid.evaluate(x),
+            Field::Voxels(voxels) => voxels.evaluate(x),
+        }
+    }
+
+    /// The interpolant and its gradient (unit-cube coordinates) at `x`.
+    pub fn evaluate_with_gradient(&self, x: [f64; 3]) -> (f64, [f64; 3]) {
+        match &self.field {
+            Field::Sparse(sparse) => sparse.grid.evaluate_with_gradient(x),
+            Field::Voxels(voxels) => voxels.evaluate_with_gradient(x),
+        }
+    }
+
+    /// The deterministic cost of one pointwise evaluation: a basis
+    /// function per subspace, or one cell of voxels.
+    pub fn evaluation_cost(&self) -> u64 {
+        match &self.field {
+            Field::Sparse(sparse) => sparse.grid.num_subspaces() as u64,
+            Field::Voxels(_) => 1,
+        }
+    }
+
     /// What a viewer is told about this dataset.
     pub fn facts(&self, description: String) -> protocol::DatasetFacts {
-        let value_range = nodal_range(&self.grid);
+        let value_range = value_range(&self.dataset());
+        let (basis, storage, level, points) = match &self.field {
+            Field::Sparse(sparse) => (
+                sparse.grid.basis().to_string(),
+                match sparse.grid {
+                    Grid::Regular(_) => "regular",
+                    Grid::Adaptive(_) => "adaptive",
+                },
+                sparse.grid.level(),
+                sparse.grid.num_points() as u64,
+            ),
+            Field::Voxels(voxels) => (
+                "trilinear".to_string(),
+                "voxels",
+                0,
+                voxels.volume().voxels() as u64,
+            ),
+        };
         protocol::DatasetFacts {
             description,
-            basis: self.grid.basis().to_string(),
-            storage: match self.grid {
-                Grid::Regular(_) => "regular",
-                Grid::Adaptive(_) => "adaptive",
-            }
-            .into(),
-            level: self.grid.level(),
-            points: self.grid.num_points() as u64,
+            basis,
+            storage: storage.into(),
+            level,
+            points,
             value_range,
-            histogram: histogram(&lattice_values(&self.grid), value_range),
+            histogram: histogram(&lattice_values(&self.dataset()), value_range),
             // Known to the scene, not the grid (see `rank::run`).
             world_box: None,
             source: None,
-            dimensions: self.many.as_ref().map_or(3, |(many, _)| many.dim() as u32),
+            dimensions: self
+                .sparse()
+                .and_then(|s| s.many.as_ref())
+                .map_or(3, |(many, _)| many.dim() as u32),
         }
     }
 
     /// Keeps, from now on, the subspaces `selection` needs: per brick with
     /// local tables, else over the whole cube (where a line-integral
-    /// tolerance becomes the pointwise one that implies it).
+    /// tolerance becomes the pointwise one that implies it). Voxels keep
+    /// everything: they are exact, with nothing to leave out.
     pub fn select(&mut self, selection: Tolerance) {
-        if selection == self.selection {
+        let Field::Sparse(sparse) = &mut self.field else {
+            return;
+        };
+        if selection == sparse.selection {
             return;
         }
-        self.selection = selection;
-        match &mut self.local {
+        sparse.selection = selection;
+        match &mut sparse.local {
             Some(local) => {
                 let started = std::time::Instant::now();
                 local.select_within(selection);
-                self.local_select_seconds = started.elapsed().as_secs_f64();
+                sparse.local_select_seconds = started.elapsed().as_secs_f64();
             }
-            None => self.tables = self.grid.ray_tables(selection.everywhere()),
+            None => sparse.tables = sparse.grid.ray_tables(selection.everywhere()),
         }
     }
 
@@ -95,13 +190,18 @@ impl Model {
         rendering: &protocol::Rendering,
         view: &protocol::View,
     ) -> anyhow::Result<()> {
-        if let Some((many, current)) = &self.many {
+        if let Field::Sparse(SparseModel {
+            many: Some((many, current)),
+            selection,
+            ..
+        }) = &self.field
+        {
             let wanted = reduction::or_default(rendering.reduction.as_ref(), many.dim());
             if wanted != *current {
                 let grid = reduce(many, Some(&wanted))?;
                 *self = Self {
                     world: self.world,
-                    ..Self::reduced(many.clone(), grid, Some(wanted), self.selection)
+                    ..Self::reduced(many.clone(), grid, Some(wanted), *selection)
                 };
             }
         }
@@ -125,15 +225,17 @@ impl Model {
         let tables = grid.ray_tables(selection.everywhere());
         let magnitude = grid.magnitude_bound();
         Self {
-            grid,
-            tables,
-            local: None,
-            selection,
-            local_build_seconds: 0.0,
-            local_select_seconds: 0.0,
+            field: Field::Sparse(SparseModel {
+                grid,
+                tables,
+                local: None,
+                selection,
+                local_build_seconds: 0.0,
+                local_select_seconds: 0.0,
+                many: Some((many, reduction)),
+            }),
             magnitude,
             world: WorldBox::default(),
-            many: Some((many, reduction)),
         }
     }
 
@@ -148,36 +250,166 @@ impl Model {
         let tables = grid.ray_tables(tolerance);
         let magnitude = grid.magnitude_bound();
         Self {
-            grid,
-            tables,
-            local: Some(local),
-            selection: Tolerance::pointwise(tolerance),
-            local_build_seconds,
-            local_select_seconds: 0.0,
+            field: Field::Sparse(SparseModel {
+                grid,
+                tables,
+                local: Some(local),
+                selection: Tolerance::pointwise(tolerance),
+                local_build_seconds,
+                local_select_seconds: 0.0,
+                many: None,
+            }),
             magnitude,
             world: WorldBox::default(),
-            many: None,
+        }
+    }
+
+    /// A model of a volume's voxels, rendered exactly as they are.
+    pub fn voxels(voxels: Arc<VoxelField>) -> Self {
+        let [low, high] = voxels.value_range();
+        Self {
+            field: Field::Voxels(voxels),
+            magnitude: low.abs().max(high.abs()),
+            world: WorldBox::default(),
+        }
+    }
+
+    /// A model of `dataset`: a sparse grid within `tolerance` ([`Model::new`]),
+    /// or voxels, exact whatever the tolerance.
+    pub fn of(dataset: Dataset, tolerance: f64) -> Self {
+        match dataset {
+            Dataset::Grid(grid) => Self::new(grid, tolerance),
+            Dataset::Voxels(voxels) => Self::voxels(voxels),
         }
     }
 
     /// From now on walks over the whole cube's tables, as before local
-    /// tables (to compare against them).
+    /// tables (to compare against them). Voxels have one walk.
     pub fn use_global_walk(&mut self) {
-        if self.local.take().is_some() {
-            self.tables = self.grid.ray_tables(self.selection.everywhere());
+        if let Field::Sparse(sparse) = &mut self.field {
+            if sparse.local.take().is_some() {
+                sparse.tables = sparse.grid.ray_tables(sparse.selection.everywhere());
+            }
         }
     }
 
-    /// Bound on how far the walk is off the full interpolant, anywhere.
+    /// Bound on how far the walk is off the full interpolant, anywhere (0
+    /// for voxels: their walk is exact).
     pub fn error_bound(&self) -> f64 {
-        match &self.local {
-            Some(local) => local.error_bound(),
-            None => self.tables.error_bound(),
+        match &self.field {
+            Field::Sparse(sparse) => match &sparse.local {
+                Some(local) => local.error_bound(),
+                None => sparse.tables.error_bound(),
+            },
+            Field::Voxels(_) => 0.0,
         }
     }
 
     /// What the walk keeps, in words: for reports.
     pub fn describe_walk(&self) -> String {
+        match &self.field {
+            Field::Sparse(sparse) => sparse.describe_walk(),
+            Field::Voxels(voxels) => {
+                let volume = voxels.volume();
+                let [bx, by, bz] = voxels.brick_counts();
+                format!(
+                    "voxel walk: {:?} {} voxels, exact cubic per cell, {bx}x{by}x{bz} bricks of {}^3 cells ({:.3} B/voxel in all, voxels included), error bound 0 (a tolerance or display tolerance has nothing to drop)",
+                    volume.dims,
+                    volume.sample_type(),
+                    sparse_grid::volume::BRICK_CELLS,
+                    voxels.bytes() as f64 / volume.voxels() as f64,
+                )
+            }
+        }
+    }
+
+    /// The whole grid, nothing left out.
+    pub fn exact(grid: impl Into<Grid>) -> Self {
+        Self::new(grid, 0.0)
+    }
+
+    /// The exact segments of `ray` (in grid coordinates) over
+    /// `[enter, leave]`, through the kept subspaces (of voxels: every
+    /// cell, a constant brick as one segment, which is exact).
+    pub fn walk(&self, ray: &Ray, enter: f64, leave: f64) -> Walk<'_> {
+        let (o, d) = (ray.origin.to_array(), ray.direction.to_array());
+        let sparse = match &self.field {
+            Field::Sparse(sparse) => sparse,
+            Field::Voxels(voxels) => {
+                return Walk::Voxels(voxels.walk_skipping(o, d, enter, leave, &nothing))
+            }
+        };
+        let Some(local) = &sparse.local else {
+            return Walk::Global(
+                sparse
+                    .grid
+                    .ray_segments_with(&sparse.tables, o, d, enter, leave),
+            );
+        };
+        match sparse.grid.uniform_walk(local, o, d, enter, leave) {
+            Some(uniform) => Walk::Global(uniform),
+            None => Walk::Local(sparse.grid.local_walk(local, o, d, enter, leave)),
+        }
+    }
+
+    /// As [`Model::walk`], skipping the bricks whose value range
+    /// `invisible` rules out (with local tables, see
+    /// [`LocalWalk::skipping`]; of voxels, see
+    /// [`VoxelField::walk_skipping`]).
+    pub fn walk_skipping<'g>(
+        &'g self,
+        ray: &Ray,
+        enter: f64,
+        leave: f64,
+        invisible: &'g dyn Fn(f64, f64) -> bool,
+    ) -> Walk<'g> {
+        let (o, d) = (ray.origin.to_array(), ray.direction.to_array());
+        match &self.field {
+            Field::Sparse(SparseModel {
+                grid,
+                local: Some(local),
+                ..
+            }) => {
+                // Computed by the frame's first ray (the others wait), and
+                // never for the modes that skip nothing.
+                local.ensure_ranges(grid);
+                Walk::Local(
+                    grid.local_walk(local, o, d, enter, leave)
+                        .skipping(invisible),
+                )
+            }
+            Field::Voxels(voxels) => {
+                Walk::Voxels(voxels.walk_skipping(o, d, enter, leave, invisible))
+            }
+            Field::Sparse(_) => self.walk(ray, enter, leave),
+        }
+    }
+
+    /// As [`Model::walk_skipping`] where the bricks' ranges come at no
+    /// cost (voxels), else as [`Model::walk`]: for the modes whose own
+    /// results can rule bricks out (MIP, by the maximum so far), where
+    /// building a sparse grid's ranges would not pay.
+    pub fn walk_skipping_if_free<'g>(
+        &'g self,
+        ray: &Ray,
+        enter: f64,
+        leave: f64,
+        invisible: &'g dyn Fn(f64, f64) -> bool,
+    ) -> Walk<'g> {
+        match &self.field {
+            Field::Voxels(_) => self.walk_skipping(ray, enter, leave, invisible),
+            Field::Sparse(_) => self.walk(ray, enter, leave),
+        }
+    }
+}
+
+/// Skips nothing (but constant bricks, which are exactly one segment).
+fn nothing(_: f64, _: f64) -> bool {
+    false
+}
+
+impl SparseModel {
+    fn describe_walk(&self) -> String {
         match &self.local {
             Some(local) => format!(
                 "local walk: {} bricks ({:.2} B/point of bounds, {:.2} of kept sets at this tolerance{}, built in {:.2} s, selected in {:.3} s), {:.0} subspaces walked per brick ({:.0} present: a brick on the global selection walks some that are not), {} distinct sets, error bound {:.1e}{}",
@@ -209,69 +441,25 @@ impl Model {
             ),
         }
     }
-
-    /// The whole grid, nothing left out.
-    pub fn exact(grid: impl Into<Grid>) -> Self {
-        Self::new(grid, 0.0)
-    }
-
-    /// The exact segments of `ray` (in grid coordinates) over
-    /// `[enter, leave]`, through the kept subspaces.
-    pub fn walk(&self, ray: &Ray, enter: f64, leave: f64) -> Walk<'_> {
-        let (o, d) = (ray.origin.to_array(), ray.direction.to_array());
-        let Some(local) = &self.local else {
-            return Walk::Global(
-                self.grid
-                    .ray_segments_with(&self.tables, o, d, enter, leave),
-            );
-        };
-        match self.grid.uniform_walk(local, o, d, enter, leave) {
-            Some(uniform) => Walk::Global(uniform),
-            None => Walk::Local(self.grid.local_walk(local, o, d, enter, leave)),
-        }
-    }
-
-    /// As [`Model::walk`], skipping the bricks whose value range
-    /// `invisible` rules out (with local tables; see
-    /// [`LocalWalk::skipping`]).
-    pub fn walk_skipping<'g>(
-        &'g self,
-        ray: &Ray,
-        enter: f64,
-        leave: f64,
-        invisible: &'g dyn Fn(f64, f64) -> bool,
-    ) -> Walk<'g> {
-        let (o, d) = (ray.origin.to_array(), ray.direction.to_array());
-        match &self.local {
-            Some(local) => {
-                // Computed by the frame's first ray (the others wait), and
-                // never for the modes that skip nothing.
-                local.ensure_ranges(&self.grid);
-                Walk::Local(
-                    self.grid
-                        .local_walk(local, o, d, enter, leave)
-                        .skipping(invisible),
-                )
-            }
-            None => self.walk(ray, enter, leave),
-        }
-    }
 }
 
-/// A ray's segments by either walk.
+/// A ray's segments by any walk.
 // One lives on the stack per ray; boxing the larger would allocate per ray.
 #[allow(clippy::large_enum_variant)]
 pub enum Walk<'g> {
     Local(LocalWalk<'g>),
     Global(RaySegments<'g>),
+    Voxels(VoxelWalk<'g>),
 }
 
 impl Walk<'_> {
-    /// Subspace terms computed so far: the walk's deterministic cost.
+    /// Subspace terms computed so far (of voxels: cells walked and bricks
+    /// skipped): the walk's deterministic cost.
     pub fn work(&self) -> u64 {
         match self {
             Walk::Local(w) => w.work(),
             Walk::Global(w) => w.work(),
+            Walk::Voxels(w) => w.cells(),
         }
     }
 }
@@ -279,11 +467,22 @@ impl Walk<'_> {
 impl Iterator for Walk<'_> {
     type Item = Segment;
 
+    #[inline]
     fn next(&mut self) -> Option<Segment> {
         match self {
             Walk::Local(w) => w.next(),
             Walk::Global(w) => w.next(),
+            Walk::Voxels(w) => w.next(),
         }
+    }
+}
+
+/// Smallest and largest value of the data: at the grid points (0 where
+/// not finite), or of the voxels.
+fn value_range(dataset: &Dataset) -> [f64; 2] {
+    match dataset {
+        Dataset::Grid(grid) => nodal_range(grid),
+        Dataset::Voxels(voxels) => voxels.value_range(),
     }
 }
 
@@ -299,7 +498,7 @@ fn nodal_range(grid: &Grid) -> [f64; 2] {
 /// The interpolant at the cell centres of a uniform lattice
 /// ([`protocol::HISTOGRAM_SAMPLES`]; never on a grid plane, where
 /// sparse-grid points crowd).
-pub fn lattice_values(grid: &Grid) -> Vec<f64> {
+pub fn lattice_values(dataset: &Dataset) -> Vec<f64> {
     let side = protocol::HISTOGRAM_SIDE;
     let centre = |k: usize| (k as f64 + 0.5) / side as f64;
     let points: Vec<[f64; 3]> = (0..side * side * side)
@@ -311,7 +510,10 @@ pub fn lattice_values(grid: &Grid) -> Vec<f64> {
             ]
         })
         .collect();
-    grid.evaluate_batch(&points, crate::render::default_threads())
+    match dataset {
+        Dataset::Grid(grid) => grid.evaluate_batch(&points, crate::render::default_threads()),
+        Dataset::Voxels(voxels) => points.iter().map(|&x| voxels.evaluate(x)).collect(),
+    }
 }
 
 /// Counts of `values` in [`protocol::HISTOGRAM_BINS`] equal bins over
@@ -334,8 +536,8 @@ pub fn histogram(values: &[f64], range: [f64; 2]) -> Vec<u64> {
 }
 
 /// What a scene's defaults are derived from ([`crate::scene::defaults`]).
-pub fn data_facts(grid: &Grid, world: WorldBox) -> crate::scene::defaults::DataFacts {
-    crate::scene::defaults::DataFacts::new(world, nodal_range(grid), lattice_values(grid))
+pub fn data_facts(dataset: &Dataset, world: WorldBox) -> crate::scene::defaults::DataFacts {
+    crate::scene::defaults::DataFacts::new(world, value_range(dataset), lattice_values(dataset))
 }
 
 #[cfg(test)]
@@ -351,7 +553,7 @@ mod tests {
         // The blobs are mostly empty space: the lowest bin holds the most.
         let most = facts.histogram.iter().max().unwrap();
         assert_eq!(facts.histogram[0], *most);
-        let values = super::lattice_values(&model.grid);
+        let values = super::lattice_values(&model.dataset());
         // An empty range puts everything in bin 0; values far outside a
         // range go to the end bins.
         assert_eq!(

@@ -7,7 +7,10 @@
 //! crossings of the dyadic planes `x_j = k 2^-n` (`n` the finest level
 //! along any dimension: [`Grid::level`], which is a regular grid's level or
 //! an adaptive grid's finest level). So between consecutive crossings, the
-//! *pieces* ([`pieces`]), the interpolant is a cubic in `s`. Here:
+//! *pieces* ([`pieces`]), the interpolant is a cubic in `s`. A volume's
+//! voxels are trilinear between the planes of voxel centres, so their
+//! pieces end there, and their values come from
+//! `sparse_grid::volume::Volume::sample`. Here:
 //!
 //! - **X-ray** ([`xray_reference`]): 3-point Gauss-Legendre quadrature on
 //!   each piece (exact for polynomials of degree 5), in f64, the pieces'
@@ -23,32 +26,40 @@
 //! (`render-node accuracy`), not for rendering.
 
 use crate::camera::{GridCoordinates, Ray};
-use crate::model::Model;
+use crate::model::{Field, Model};
 use crate::shading::Mode;
-use sparse_grid::Grid;
 
 /// The ray parameters in `[enter, leave]` where the interpolant can bend:
-/// `enter`, every crossing of a dyadic plane `x_j = k 2^-n` of the grid's
-/// finest level strictly inside, and `leave`, ascending, without repeats.
-/// `ray` is in grid coordinates. Empty for an empty or inverted interval.
-pub fn pieces(grid: &Grid, ray: &Ray, enter: f64, leave: f64) -> Vec<f64> {
+/// `enter`, every crossing of a plane where it may (a sparse grid's dyadic
+/// planes `x_j = k 2^-n` of its finest level; a volume's planes of voxel
+/// centres `x_j = (k + 1/2) / n_j`) strictly inside, and `leave`,
+/// ascending, without repeats. `ray` is in grid coordinates. Empty for an
+/// empty or inverted interval.
+pub fn pieces(model: &Model, ray: &Ray, enter: f64, leave: f64) -> Vec<f64> {
     // Also empty for NaN bounds.
     if leave.partial_cmp(&enter) != Some(std::cmp::Ordering::Greater) {
         return Vec::new();
     }
-    let cells = (1u64 << grid.level().min(62)) as f64;
+    // Planes `(k + offset) / cells` for `k` in `0..=last`, per axis.
+    let planes: [(f64, f64, i64); 3] = match &model.field {
+        Field::Sparse(sparse) => {
+            let cells = (1u64 << sparse.grid.level().min(62)) as f64;
+            [(cells, 0.0, cells as i64); 3]
+        }
+        Field::Voxels(voxels) => voxels.volume().dims.map(|n| (n as f64, 0.5, n as i64 - 1)),
+    };
     let mut breaks = vec![enter, leave];
-    for j in 0..3 {
+    for (j, (cells, offset, last)) in planes.into_iter().enumerate() {
         let (o, d) = (ray.origin[j], ray.direction[j]);
         if d == 0.0 {
             // Parallel to the planes of this dimension (perhaps in one).
             continue;
         }
         let (a, b) = (o + enter * d, o + leave * d);
-        let first = (a.min(b).max(0.0) * cells).ceil() as i64;
-        let last = (a.max(b).min(1.0) * cells).floor() as i64;
+        let first = (a.min(b) * cells - offset).ceil().max(0.0) as i64;
+        let last = ((a.max(b) * cells - offset).floor() as i64).min(last);
         for k in first..=last {
-            let s = (k as f64 / cells - o) / d;
+            let s = ((k as f64 + offset) / cells - o) / d;
             if s > enter && s < leave {
                 breaks.push(s);
             }
@@ -64,7 +75,7 @@ pub fn pieces(grid: &Grid, ray: &Ray, enter: f64, leave: f64) -> Vec<f64> {
 /// cube), by 3-point Gauss-Legendre quadrature of pointwise values on every
 /// piece ([`pieces`]). 0 for an empty interval.
 pub fn xray_reference(model: &Model, ray: &Ray, enter: f64, leave: f64) -> f64 {
-    xray(&model.grid, ray, enter, leave).value
+    xray(model, ray, enter, leave).value
 }
 
 /// The maximum of `f(o + s d)` over `[enter, leave]` (`ray` in grid
@@ -73,7 +84,7 @@ pub fn xray_reference(model: &Model, ray: &Ray, enter: f64, leave: f64) -> f64 {
 /// critical points inside the piece; the largest of all these values.
 /// `f64::MIN` for an empty interval (as the exact walk's fold).
 pub fn mip_reference(model: &Model, ray: &Ray, enter: f64, leave: f64) -> f64 {
-    mip(&model.grid, ray, enter, leave).value
+    mip(model, ray, enter, leave).value
 }
 
 /// A reference value and what it cost.
@@ -97,18 +108,18 @@ pub fn trace_reference(model: &Model, mode: Mode, world_ray: &Ray) -> Option<Ref
             value: 0.0,
             evaluations: 0,
         }),
-        (Mode::Xray, Some((enter, leave))) => Some(xray(&model.grid, &ray, enter, leave)),
-        (Mode::Mip, Some((enter, leave))) => Some(mip(&model.grid, &ray, enter, leave)),
+        (Mode::Xray, Some((enter, leave))) => Some(xray(model, &ray, enter, leave)),
+        (Mode::Mip, Some((enter, leave))) => Some(mip(model, &ray, enter, leave)),
     }
 }
 
-fn xray(grid: &Grid, ray: &Ray, enter: f64, leave: f64) -> Referenced {
+fn xray(model: &Model, ray: &Ray, enter: f64, leave: f64) -> Referenced {
     // Nodes and weights on [-1, 1].
     const NODE: f64 = 0.774_596_669_241_483_4; // sqrt(3/5)
     const OUTER: f64 = 5.0 / 9.0;
     const INNER: f64 = 8.0 / 9.0;
-    let breaks = pieces(grid, ray, enter, leave);
-    let f = |s: f64| value(grid, ray, s);
+    let breaks = pieces(model, ray, enter, leave);
+    let f = |s: f64| value(model, ray, s);
     let mut sum = Compensated::default();
     for piece in breaks.windows(2) {
         let (a, b) = (piece[0], piece[1]);
@@ -123,9 +134,9 @@ fn xray(grid: &Grid, ray: &Ray, enter: f64, leave: f64) -> Referenced {
     }
 }
 
-fn mip(grid: &Grid, ray: &Ray, enter: f64, leave: f64) -> Referenced {
-    let breaks = pieces(grid, ray, enter, leave);
-    let f = |s: f64| value(grid, ray, s);
+fn mip(model: &Model, ray: &Ray, enter: f64, leave: f64) -> Referenced {
+    let breaks = pieces(model, ray, enter, leave);
+    let f = |s: f64| value(model, ray, s);
     let Some(&first) = breaks.first() else {
         return Referenced {
             value: f64::MIN,
@@ -154,10 +165,15 @@ fn mip(grid: &Grid, ray: &Ray, enter: f64, leave: f64) -> Referenced {
 }
 
 /// The interpolant at parameter `s` of `ray`, the point clamped into the
-/// unit cube (the ends of a clipped ray can fall a rounding error outside).
-fn value(grid: &Grid, ray: &Ray, s: f64) -> f64 {
+/// unit cube (the ends of a clipped ray can fall a rounding error outside):
+/// [`Grid::evaluate`], or of voxels [`sparse_grid::volume::Volume::sample`]
+/// (not the lattice code the walk uses).
+fn value(model: &Model, ray: &Ray, s: f64) -> f64 {
     let x = ray.at(s).to_array().map(|c| c.clamp(0.0, 1.0));
-    grid.evaluate(x)
+    match &model.field {
+        Field::Sparse(sparse) => sparse.grid.evaluate(x),
+        Field::Voxels(voxels) => voxels.volume().sample(x),
+    }
 }
 
 /// Coefficients `c` of `p(t) = c0 + c1 t + c2 t^2 + c3 t^3` with
@@ -435,7 +451,7 @@ mod tests {
         let unsplit = {
             let (middle, half) = (0.5 * (enter + leave), 0.5 * (leave - enter));
             let node = 0.6f64.sqrt();
-            let f = |s: f64| value(&model.grid, &oblique, s);
+            let f = |s: f64| value(&model, &oblique, s);
             half * (5.0 * f(middle - half * node) + 8.0 * f(middle) + 5.0 * f(middle + half * node))
                 / 9.0
         };
@@ -483,10 +499,10 @@ mod tests {
                     continue;
                 };
                 let max = mip_reference(&model, &ray, enter, leave);
-                for w in pieces(&model.grid, &ray, enter, leave).windows(2) {
+                for w in pieces(&model, &ray, enter, leave).windows(2) {
                     for k in 0..=64 {
                         let s = w[0] + (w[1] - w[0]) * k as f64 / 64.0;
-                        let v = value(&model.grid, &ray, s);
+                        let v = value(&model, &ray, s);
                         assert!(v <= max + 1e-12 * range, "{world_ray:?}: {v} over {max}");
                     }
                 }

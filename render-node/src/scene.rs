@@ -9,13 +9,15 @@ pub mod defaults;
 mod file;
 
 use crate::camera::WorldBox;
-use crate::model::Model;
+use crate::model::{Dataset, Model};
 use crate::shading::Shading;
 use anyhow::{anyhow, Context, Result};
 use file::SceneFile;
 use protocol::{Camera, View};
 use sparse_grid::nd::NdGrid;
+use sparse_grid::volume::{Limits, Volume, VoxelField};
 use sparse_grid::{Basis, Grid, RegularGrid, Tolerance};
+use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -30,7 +32,8 @@ pub struct Scene {
     /// on the boundary), `linearBoundary` or `modlinear` (SG++'s names).
     /// A grid file carries its own.
     pub basis: Option<String>,
-    /// A grid file (`.sgrid`, made by `sgrid`). A relative path in a scene
+    /// A grid file (`.sgrid`, made by `sgrid`), or a volume (NRRD:
+    /// `.nrrd`, `.nhdr`) whose voxels are rendered as they are. A relative path in a scene
     /// file is relative to the scene file's folder; without a file (the
     /// built-in scene, tests), to the working directory.
     pub dataset: Option<PathBuf>,
@@ -75,11 +78,22 @@ type SourceKey = (
     Option<protocol::Reduction>,
 );
 
-/// What a scene's data are: a 3D grid, or a higher-dimensional one and the
-/// 3D grid its reduction gives.
-pub struct Data {
-    pub grid: Grid,
-    pub many: Option<Arc<NdGrid>>,
+/// What a scene's data are: a 3D grid or a volume's voxels, or a
+/// higher-dimensional grid and the 3D grid its reduction gives.
+#[derive(Clone)]
+pub enum Data {
+    Three(Dataset),
+    Many { grid: Grid, many: Arc<NdGrid> },
+}
+
+impl Data {
+    /// The 3D data the first frame shows.
+    fn three(&self) -> Dataset {
+        match self {
+            Data::Three(dataset) => dataset.clone(),
+            Data::Many { grid, .. } => Dataset::Grid(grid.clone()),
+        }
+    }
 }
 
 impl PartialEq for LoadedGrid {
@@ -198,7 +212,7 @@ impl Scene {
             true => {
                 let (data, recorded_world) = source.load_data()?;
                 let world = file.world_box.or(recorded_world).unwrap_or_default();
-                let facts = crate::model::data_facts(&data.grid, world);
+                let facts = crate::model::data_facts(&data.three(), world);
                 (
                     LoadedGrid(Some((source.source_key(), Arc::new(data)))),
                     Some(facts),
@@ -267,11 +281,11 @@ impl Scene {
     /// tolerances keep), and where it is.
     pub fn build_model(&self) -> Result<Model> {
         let data = self.build_data()?;
-        let mut model = match data.many {
-            None => Model::new(data.grid, self.tolerance),
-            Some(many) => Model::reduced(
+        let mut model = match data {
+            Data::Three(dataset) => Model::of(dataset, self.tolerance),
+            Data::Many { grid, many } => Model::reduced(
                 many,
-                data.grid,
+                grid,
                 self.reduction.clone(),
                 Tolerance::pointwise(self.tolerance),
             ),
@@ -316,15 +330,17 @@ impl Scene {
     /// The scene's 3D grid (of a higher-dimensional dataset, its
     /// reduction's): the one completing it loaded, or a fresh one.
     pub fn build_grid(&self) -> Result<Grid> {
-        Ok(self.build_data()?.grid)
+        match self.build_data()?.three() {
+            Dataset::Grid(grid) => Ok(grid),
+            Dataset::Voxels(_) => Err(anyhow!(
+                "the scene's dataset is a volume's voxels, not a sparse grid (`sgrid build --volume` makes one)"
+            )),
+        }
     }
 
     fn build_data(&self) -> Result<Data> {
         match &self.loaded.0 {
-            Some((key, data)) if *key == self.source_key() => Ok(Data {
-                grid: data.grid.clone(),
-                many: data.many.clone(),
-            }),
+            Some((key, data)) if *key == self.source_key() => Ok(Data::clone(data)),
             _ => Ok(self.load_data()?.0),
         }
     }
@@ -347,9 +363,9 @@ impl Scene {
             Source::File(path) => match load_dataset(path)
                 .with_context(|| format!("reading the scene's dataset {}", path.display()))?
             {
-                (Loaded::Three(grid), world) => {
+                (Loaded::Three(dataset), world) => {
                     self.check_three_axes()?;
-                    return Ok((Data { grid, many: None }, world));
+                    return Ok((Data::Three(dataset), world));
                 }
                 (Loaded::Many(many), world) => (many, world),
             },
@@ -363,26 +379,14 @@ impl Scene {
                     })?;
                     self.check_three_axes()?;
                     let grid = RegularGrid::sample(self.basis()?, level, f, |_, _| {})?;
-                    return Ok((
-                        Data {
-                            grid: grid.into(),
-                            many: None,
-                        },
-                        None,
-                    ));
+                    return Ok((Data::Three(Dataset::Grid(grid.into())), None));
                 }
                 dimensions => (sample_nd(function, dimensions, self.basis()?, level)?, None),
             },
         };
         let many = Arc::new(many);
         let grid = crate::model::reduce(&many, self.reduction.as_ref())?;
-        Ok((
-            Data {
-                grid,
-                many: Some(many),
-            },
-            world,
-        ))
+        Ok((Data::Many { grid, many }, world))
     }
 
     /// A reduction of data of three axes is none at all.
@@ -410,6 +414,9 @@ impl Scene {
 
     pub fn description(&self) -> String {
         match self.source() {
+            Ok(Source::File(path)) if is_volume_name(path) => {
+                format!("volume {} (voxels)", path.display())
+            }
             Ok(Source::File(path)) => format!("grid file {}", path.display()),
             Ok(Source::Function(function, level)) => {
                 let basis = self.basis().map_or("?".into(), |b| b.to_string());
@@ -445,16 +452,45 @@ fn framing_camera(world: &WorldBox, from_file: bool, width: u32, height: u32) ->
     ))
 }
 
-/// A grid file's grid, 3D or not.
+/// A dataset file's data, 3D or not.
 enum Loaded {
-    Three(Grid),
+    Three(Dataset),
     Many(NdGrid),
 }
 
-/// A grid file and the world box it records (a volume's physical extent,
-/// a Tasmanian grid's domain; none for more than three axes).
+/// Whether `path` is named as an NRRD volume (for words only: the data
+/// are told apart by their first bytes).
+fn is_volume_name(path: &Path) -> bool {
+    matches!(
+        path.extension().and_then(|e| e.to_str()),
+        Some("nrrd" | "nhdr")
+    )
+}
+
+/// What an NRRD file starts with (`NRRD0001` to `NRRD0005`).
+const NRRD_MAGIC: &[u8] = b"NRRD000";
+
+/// A dataset file and the world box it records (a volume's physical
+/// extent, a Tasmanian grid's domain; none for more than three axes): a
+/// grid file (`.sgrid`), or a volume (NRRD, told apart by its first bytes,
+/// whatever its name), whose voxels are rendered as they are, read within
+/// the default [`sparse_grid::volume::Limits`] (a detached data file only
+/// beside its header).
 fn load_dataset(path: &Path) -> Result<(Loaded, Option<WorldBox>)> {
     // A regular file only: a FIFO or device would block or never end.
+    let (file, _) = sparse_grid::input::open_regular(path)?;
+    let mut magic = Vec::with_capacity(NRRD_MAGIC.len());
+    std::io::Read::take(file, NRRD_MAGIC.len() as u64).read_to_end(&mut magic)?;
+    if magic == NRRD_MAGIC {
+        let volume = Volume::read_nrrd_within(path, &Limits::default())?;
+        let bounds = volume.world_bounds();
+        let world = WorldBox {
+            min: bounds.min,
+            max: bounds.max,
+        };
+        let voxels = Arc::new(VoxelField::new(volume));
+        return Ok((Loaded::Three(Dataset::Voxels(voxels)), Some(world)));
+    }
     let bytes = sparse_grid::input::read_regular(path)?;
     if sparse_grid::file::dimension_of(&bytes)? != 3 {
         return Ok((Loaded::Many(sparse_grid::file::decode_nd(&bytes)?), None));
@@ -464,7 +500,7 @@ fn load_dataset(path: &Path) -> Result<(Loaded, Option<WorldBox>)> {
         min: w.min,
         max: w.max,
     });
-    Ok((Loaded::Three(dataset.grid), world))
+    Ok((Loaded::Three(Dataset::Grid(dataset.grid)), world))
 }
 
 /// A d-dimensional built-in function sampled on the regular grid of

@@ -52,19 +52,19 @@ mod tests {
     fn a_new_reduction_rebuilds_the_grid_as_a_fresh_model_of_it_would() {
         let scene = Scene::from_bytes(SPACE_TIME.as_bytes()).unwrap();
         let mut model = scene.build_model().unwrap();
-        let (many, _) = model.many.clone().unwrap();
+        let (many, _) = model.sparse().unwrap().many.clone().unwrap();
         assert_eq!(many.dim(), 5);
         assert_eq!(model.facts(String::new()).dimensions, 5);
         let points = [[0.5, 0.75, 0.4], [0.1, 0.2, 0.3], [0.5, 0.5, 0.5]];
-        let before: Vec<f64> = points.iter().map(|&x| model.grid.evaluate(x)).collect();
+        let before: Vec<f64> = points.iter().map(|&x| model.evaluate(x)).collect();
         // The same reduction again: nothing rebuilt.
         model.prepare(&scene.rendering(), &scene.view).unwrap();
         assert!(std::ptr::eq(
-            model.many.as_ref().unwrap().0.as_ref(),
+            model.sparse().unwrap().many.as_ref().unwrap().0.as_ref(),
             many.as_ref()
         ));
         for (x, v) in points.iter().zip(&before) {
-            assert_eq!(model.grid.evaluate(*x), *v);
+            assert_eq!(model.evaluate(*x), *v);
         }
         let later: protocol::Reduction =
             serde_json::from_str(r#"["z", 0.75, "x", 0.0, "y"]"#).unwrap();
@@ -81,13 +81,13 @@ mod tests {
         .build_model()
         .unwrap();
         for x in points {
-            assert_eq!(model.grid.evaluate(x), direct.evaluate(x));
-            assert_eq!(fresh.grid.evaluate(x), direct.evaluate(x));
+            assert_eq!(model.evaluate(x), direct.evaluate(x));
+            assert_eq!(fresh.evaluate(x), direct.evaluate(x));
         }
         assert!(points
             .iter()
             .zip(&before)
-            .any(|(&x, &v)| model.grid.evaluate(x) != v));
+            .any(|(&x, &v)| model.evaluate(x) != v));
         // Absent: the first three axes, the others at 0.5.
         model
             .prepare(
@@ -100,7 +100,7 @@ mod tests {
             .unwrap();
         let default = serde_json::from_str(r#"["x","y","z",0.5,0.5]"#).unwrap();
         let direct = super::reduce(&many, Some(&default)).unwrap();
-        assert_eq!(model.grid.evaluate(points[0]), direct.evaluate(points[0]));
+        assert_eq!(model.evaluate(points[0]), direct.evaluate(points[0]));
     }
 
     #[test]

@@ -95,7 +95,7 @@ pub fn trace(shading: &Shading, model: &Model, ray: &Ray, enter: f64, leave: f64
             let mut previous: Option<(f64, f64)> = None;
             let mut taken = 0;
             for s in samples.positions() {
-                let v = model.grid.evaluate(ray.at(s).to_array());
+                let v = model.evaluate(ray.at(s).to_array());
                 taken += 1;
                 let mut opaque = false;
                 if let Some((s0, v0)) = previous {
@@ -112,7 +112,7 @@ pub fn trace(shading: &Shading, model: &Model, ray: &Ray, enter: f64, leave: f64
                 }
                 previous = Some((s, v));
             }
-            taken * model.grid.num_subspaces() as u64
+            taken * model.evaluation_cost()
         }
     };
     hits.sort_by(|a, b| a.s.total_cmp(&b.s));
@@ -120,7 +120,7 @@ pub fn trace(shading: &Shading, model: &Model, ray: &Ray, enter: f64, leave: f64
     for hit in &hits {
         let surface = &surfaces[hit.surface];
         compositor.add(lit(surface, model, ray, hit.s), surface.opacity);
-        cost += model.grid.num_subspaces() as u64;
+        cost += model.evaluation_cost();
         if compositor.saturated() {
             break;
         }
@@ -137,7 +137,7 @@ pub fn trace(shading: &Shading, model: &Model, ray: &Ray, enter: f64, leave: f64
 /// with the normal along the interpolant's gradient there (facing the eye
 /// where the gradient vanishes, as on a flat patch).
 fn lit(surface: &IsoSurface, model: &Model, ray: &Ray, s: f64) -> [f64; 3] {
-    let (_, gradient) = model.grid.evaluate_with_gradient(ray.at(s).to_array());
+    let (_, gradient) = model.evaluate_with_gradient(ray.at(s).to_array());
     let normal = model.world.gradient_to_world(gradient);
     let towards_eye = -model.world.direction_to_world(ray.direction);
     let facing = if normal.length() > 0.0 {

@@ -80,26 +80,32 @@ impl Trace for Shading {
                 return iso::trace(self, model, ray, enter, leave);
             }
             (mode, Method::Exact) => {
-                let mut walk = model.walk(ray, enter, leave);
-                let value = match mode {
-                    Mode::Xray => walk.by_ref().map(|segment| segment.integral()).sum(),
-                    _ => walk
-                        .by_ref()
-                        .map(|segment| segment.max())
-                        .fold(f64::MIN, f64::max),
-                };
-                (value, walk.work())
+                if mode == Mode::Xray {
+                    let mut walk = model.walk(ray, enter, leave);
+                    let value = walk.by_ref().map(|segment| segment.integral()).sum();
+                    (value, walk.work())
+                } else {
+                    // A brick whose largest value cannot beat the maximum so
+                    // far changes nothing (where its range is free to ask).
+                    let most = std::cell::Cell::new(f64::MIN);
+                    let beaten = |_: f64, high: f64| high <= most.get();
+                    let mut walk = model.walk_skipping_if_free(ray, enter, leave, &beaten);
+                    for segment in walk.by_ref() {
+                        most.set(most.get().max(segment.max()));
+                    }
+                    (most.get(), walk.work())
+                }
             }
             (mode, Method::Sampled) => {
                 let samples = Samples::new(enter, leave, self.step);
                 let values = samples
                     .positions()
-                    .map(|s| model.grid.evaluate(ray.at(s).to_array()));
+                    .map(|s| model.evaluate(ray.at(s).to_array()));
                 let value = match mode {
                     Mode::Xray => values.sum::<f64>() * samples.spacing,
                     _ => values.fold(f64::MIN, f64::max),
                 };
-                (value, samples.count * model.grid.num_subspaces() as u64)
+                (value, samples.count * model.evaluation_cost())
             }
         };
         let [r, g, b] = self.display_color(value);

@@ -96,7 +96,7 @@ fn the_exact_maximum_is_at_least_every_sample_and_close_to_a_fine_one() {
     // converges only linearly: within |f'| h / 2 (|f'| < 20 here).
     assert!(exact - mip(Method::Sampled, 1e-4) < 1e-3);
     // At least the interpolant at the first blob's centre, on the ray.
-    let centre = grid.grid.evaluate([0.32, 0.38, 0.4]);
+    let centre = grid.evaluate([0.32, 0.38, 0.4]);
     assert!(
         exact >= centre && exact < centre + 0.05,
         "{exact} against {centre}"

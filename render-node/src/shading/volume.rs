@@ -28,13 +28,13 @@ pub fn trace(shading: &Shading, model: &Model, ray: &Ray, enter: f64, leave: f64
         Method::Sampled => {
             let mut taken = 0;
             for s in samples.positions() {
-                absorb(&mut compositor, model.grid.evaluate(ray.at(s).to_array()));
+                absorb(&mut compositor, model.evaluate(ray.at(s).to_array()));
                 taken += 1;
                 if compositor.saturated() {
                     break;
                 }
             }
-            taken * model.grid.num_subspaces() as u64
+            taken * model.evaluation_cost()
         }
         Method::Exact => {
             // Empty-space skipping: a brick whose values all map to zero

@@ -150,12 +150,13 @@ impl VoxelField {
         enter: f64,
         leave: f64,
     ) -> VoxelWalk<'_> {
-        self.walk_skipping(origin, direction, enter, leave, None)
+        walk_of(self, Ray::new(origin, direction, enter, leave), None)
     }
 
-    /// As [`VoxelField::walk`], with every brick whose range `[low, high]`
-    /// `skip` rules out yielded as one constant segment at `low` (see the
-    /// module docs). The predicate is asked once per brick, when the ray
+    /// As [`VoxelField::walk`], but every constant brick (exactly one
+    /// segment) and every brick whose range `[low, high]` `skip` rules out
+    /// is yielded as one constant segment at `low` (see the module docs).
+    /// The predicate is asked once per non-constant brick, when the ray
     /// reaches it, so it may depend on what the caller has seen so far
     /// (MIP: a brick whose `high` cannot beat the running maximum).
     pub fn walk_skipping<'a>(
@@ -164,15 +165,9 @@ impl VoxelField {
         direction: [f64; DIM],
         enter: f64,
         leave: f64,
-        skip: Option<&'a dyn Fn(f64, f64) -> bool>,
+        skip: &'a dyn Fn(f64, f64) -> bool,
     ) -> VoxelWalk<'a> {
-        let ray = Ray {
-            origin,
-            direction,
-            enter,
-            leave,
-        };
-        walk_of(self, ray, skip)
+        walk_of(self, Ray::new(origin, direction, enter, leave), Some(skip))
     }
 }
 
@@ -183,6 +178,17 @@ struct Ray {
     direction: [f64; DIM],
     enter: f64,
     leave: f64,
+}
+
+impl Ray {
+    fn new(origin: [f64; DIM], direction: [f64; DIM], enter: f64, leave: f64) -> Self {
+        Self {
+            origin,
+            direction,
+            enter,
+            leave,
+        }
+    }
 }
 
 /// The walk over one sample type's lattice, and [`VoxelWalk`] over all:
@@ -370,7 +376,7 @@ impl<T: NodalValue> Iterator for BrickWalk<'_, T> {
                 self.cells = None;
             }
             let (start, end, [low, high]) = self.next_brick()?;
-            if self.skip.is_some_and(|skip| skip(low, high)) {
+            if self.skip.is_some_and(|skip| low == high || skip(low, high)) {
                 self.walked += 1;
                 return Some(Segment {
                     start: self.ray.enter + start,

@@ -155,7 +155,6 @@ fn brick_ranges_are_their_nodes_extremes() {
 #[test]
 fn random_rays_equal_the_volumes_quadrature_with_and_without_skipping() {
     let mut random = Random(11);
-    let constant = |low: f64, high: f64| low == high;
     for (dims, kind, scale) in [
         ([19, 17, 21], SampleType::U8, 256.0),
         ([1, 12, 30], SampleType::I16, 30000.0),
@@ -173,7 +172,7 @@ fn random_rays_equal_the_volumes_quadrature_with_and_without_skipping() {
             let tolerance = EXACT * range * (1.0 + length);
             let reference = reference_integral(field.volume(), o, d, enter, leave);
             let walked = check_walk(&field, field.walk(o, d, enter, leave), ray, range, true);
-            let skipped = field.walk_skipping(o, d, enter, leave, Some(&constant));
+            let skipped = field.walk_skipping(o, d, enter, leave, &never);
             let skipped = check_walk(&field, skipped, ray, range, true);
             for value in [walked, skipped] {
                 assert!(
@@ -209,12 +208,11 @@ fn hard_rays_on_centre_planes_corners_and_brick_planes() {
         ([0.01, 0.99, 0.5], [0.0, 0.0, 1.0], -0.5, 0.5),
         ([0.5, 0.5, 0.5], [-0.25, 0.5, -0.125], -1.0, 1.0),
     ];
-    let constant = |low: f64, high: f64| low == high;
     for (o, d, enter, leave) in rays {
         let ray = (o, d, enter, leave);
         let reference = reference_integral(field.volume(), o, d, enter, leave);
         let walked = check_walk(&field, field.walk(o, d, enter, leave), ray, 1.0, true);
-        let skipping = field.walk_skipping(o, d, enter, leave, Some(&constant));
+        let skipping = field.walk_skipping(o, d, enter, leave, &never);
         let skipped = check_walk(&field, skipping, ray, 1.0, true);
         for value in [walked, skipped] {
             assert!(
@@ -226,8 +224,7 @@ fn hard_rays_on_centre_planes_corners_and_brick_planes() {
 }
 
 /// A brick the predicate rules out is one constant segment at its low end;
-/// the predicate sees each brick's exact range; bricks it keeps are walked
-/// as without it; the cost counts cells walked plus bricks skipped.
+/// the predicate sees each brick's exact range; the cost counts cells walked plus bricks skipped.
 #[test]
 fn skipped_bricks_are_one_constant_segment_each() {
     let mut random = Random(17);
@@ -247,23 +244,38 @@ fn skipped_bricks_are_one_constant_segment_each() {
     };
     assert_eq!(cells as usize, all.len());
     let everything = |_: f64, _: f64| true;
-    let skipped: Vec<Segment> = field
-        .walk_skipping(o, d, 0.0, 1.0, Some(&everything))
-        .collect();
+    let skipped: Vec<Segment> = field.walk_skipping(o, d, 0.0, 1.0, &everything).collect();
     // Four bricks of 8 cells along x.
     assert_eq!(skipped.len(), 4);
     let ranges: Vec<[f64; 2]> = (0..4).map(|b| field.bricks.range([b, 2, 2])).collect();
     for (segment, range) in skipped.iter().zip(&ranges) {
         assert_eq!(segment.cubic, [range[0], 0.0, 0.0, 0.0]);
     }
+    // The predicate is asked about each non-constant brick once; a
+    // constant one is skipped whatever it says, exactly.
     let seen = std::cell::RefCell::new(Vec::new());
     let record = |low: f64, high: f64| {
         seen.borrow_mut().push([low, high]);
         false
     };
-    let kept: Vec<Segment> = field.walk_skipping(o, d, 0.0, 1.0, Some(&record)).collect();
-    assert_eq!(kept, all);
-    assert_eq!(*seen.borrow(), ranges);
+    let kept: f64 = field
+        .walk_skipping(o, d, 0.0, 1.0, &record)
+        .map(|s| s.integral())
+        .sum();
+    let walked: f64 = all.iter().map(Segment::integral).sum();
+    assert!((kept - walked).abs() <= EXACT * 256.0);
+    let varying: Vec<[f64; 2]> = ranges.iter().filter(|r| r[0] < r[1]).cloned().collect();
+    assert!(varying.len() >= 2);
+    assert_eq!(*seen.borrow(), varying);
+    let zero = VoxelField::new(Volume::new([20, 20, 20], vec![0.0; 8000]));
+    let mut walk = zero.walk_skipping(o, d, 0.0, 1.0, &never);
+    assert_eq!(walk.by_ref().count(), 3);
+    assert_eq!(walk.cells(), 3);
+}
+
+/// Skips nothing but constant bricks.
+fn never(_: f64, _: f64) -> bool {
+    false
 }
 
 /// Pointwise evaluation is the volume's interpolant, and its gradient the
