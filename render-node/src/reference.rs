@@ -190,6 +190,10 @@ fn cubic_through(values: [f64; 4]) -> [f64; 4] {
 /// The roots of `p'` strictly inside `(0, 3)` for the cubic `p` with
 /// coefficients `c` (none, one or two; a constant or linear `p` has none).
 fn critical_points(c: [f64; 4]) -> impl Iterator<Item = f64> {
+    // Scaled to the largest coefficient, so that `b^2` neither overflows
+    // nor underflows for data near 1e300 or 1e-300 (the roots stay).
+    let largest = c[1..].iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let c = c.map(|v| if largest > 0.0 { v / largest } else { v });
     let (a, b, q) = (3.0 * c[3], 2.0 * c[2], c[1]);
     let roots = if a == 0.0 {
         [if b == 0.0 { f64::NAN } else { -q / b }, f64::NAN]
@@ -512,7 +516,7 @@ mod tests {
 
     #[test]
     fn pieces_split_at_every_finest_plane_and_only_there() {
-        let grid: Grid = RegularGrid::new(3).unwrap().into();
+        let grid = Model::exact(RegularGrid::new(3).unwrap());
         // Along x from inside: planes k/8 for k = 2..=7 strictly inside
         // (0.25 is the start itself), and the cube's face at 1.
         let along = Ray {

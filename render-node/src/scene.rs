@@ -529,6 +529,9 @@ enum Source<'a> {
 }
 
 #[cfg(test)]
+mod volume_tests;
+
+#[cfg(test)]
 mod tests {
     use super::*;
 
@@ -816,6 +819,8 @@ mod tests {
         let scene = Scene::from_bytes(text.as_bytes()).unwrap();
         let model = scene.build_model().unwrap();
         let line = model
+            .sparse()
+            .unwrap()
             .selection
             .line
             .expect("X-ray under a display tolerance");

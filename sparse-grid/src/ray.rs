@@ -108,8 +108,23 @@ impl Segment {
 /// Real roots of `a u^2 + b u + c` (degenerate cases included), by the
 /// cancellation-free formula; NaN fills the places of missing roots, so
 /// that the per-segment callers allocate nothing.
+///
+/// Coefficients far from 1 (beyond `2^±500`, where `b^2` would overflow
+/// or underflow: a volume of values near 1e300 or 1e-300) are first scaled
+/// by a power of two, which changes neither the roots nor any bit of the
+/// arithmetic.
 fn quadratic_roots(a: f64, b: f64, c: f64) -> [f64; 2] {
     const NONE: f64 = f64::NAN;
+    let largest = a.abs().max(b.abs()).max(c.abs());
+    if largest > 0.0
+        && largest.is_finite()
+        && !(0.5f64.powi(500)..2f64.powi(500)).contains(&largest)
+    {
+        let e = largest.log2().floor() as i32;
+        // In two factors: 2^-e alone can overflow for subnormal inputs.
+        let (half, rest) = (2f64.powi(-e / 2), 2f64.powi(-e - (-e / 2)));
+        return quadratic_roots(a * half * rest, b * half * rest, c * half * rest);
+    }
     if a == 0.0 {
         return [if b == 0.0 { NONE } else { -c / b }, NONE];
     }

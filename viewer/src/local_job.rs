@@ -1,7 +1,9 @@
 //! `viewer --open DATA`: the whole pipeline on this machine for one
 //! dataset, with no scene file to write. The viewer does not link MPI; it
 //! runs the same programs a user would, found beside its own executable:
-//! `sgrid prepare` turns DATA (any kind sgrid reads) into a grid file,
+//! an NRRD volume is the dataset as it is (the ranks render its voxels;
+//! `--as-sparse-grid` converts it instead), and `sgrid prepare` turns any
+//! other DATA sgrid reads into a grid file;
 //! `render-node check --dataset` makes the scene from it as the ranks will
 //! (errors are printed once, here, before any rank starts), then `mpirun`
 //! starts the relay (`--dataset`: no scene file) and the render ranks.
@@ -32,6 +34,9 @@ pub struct OpenOptions {
     pub data: Vec<PathBuf>,
     /// More `sgrid prepare` arguments (a raw volume's dims and type).
     pub prepare_args: Vec<String>,
+    /// Converts an NRRD volume to a sparse grid too, instead of rendering
+    /// its voxels.
+    pub as_sparse_grid: bool,
     pub ranks: u32,
     /// How many times a job that died is started again.
     pub restarts: u32,
@@ -279,7 +284,10 @@ struct Prepared {
 impl Prepared {
     fn new(options: &OpenOptions) -> Result<Self> {
         let bin = binaries()?;
-        let dataset = prepare(&bin, options)?;
+        let dataset = match voxels(options) {
+            Some(volume) => volume,
+            None => prepare(&bin, options)?,
+        };
         // The scene exactly as the relay's `--dataset` makes it.
         run_checked(
             Command::new(bin.join("render-node"))
@@ -460,6 +468,33 @@ fn last_error_line(log: &str) -> Option<String> {
     })?;
     let clean: String = line.chars().filter(|c| !c.is_control()).take(300).collect();
     Some(clean.trim().to_string())
+}
+
+/// What an NRRD file starts with (`NRRD0001` to `NRRD0005`).
+const NRRD_MAGIC: &[u8] = b"NRRD000";
+
+/// The one NRRD volume DATA names, to render as its voxels (unless
+/// `--as-sparse-grid`): told apart by its first bytes, as the ranks tell
+/// it apart. Anything else, a path that is not a regular file included,
+/// goes to `sgrid prepare`, which names what is wrong with it.
+fn voxels(options: &OpenOptions) -> Option<PathBuf> {
+    use std::io::Read;
+    let [path] = options.data.as_slice() else {
+        return None;
+    };
+    if options.as_sparse_grid || !options.prepare_args.is_empty() {
+        return None;
+    }
+    // A FIFO would block the open: only a regular file is opened.
+    if !std::fs::metadata(path).ok()?.is_file() {
+        return None;
+    }
+    let mut magic = Vec::new();
+    let file = std::fs::File::open(path).ok()?;
+    file.take(NRRD_MAGIC.len() as u64)
+        .read_to_end(&mut magic)
+        .ok()?;
+    (magic == NRRD_MAGIC).then(|| std::path::absolute(path).unwrap_or_else(|_| path.clone()))
 }
 
 /// `sgrid prepare`: DATA as a grid file (converted once, then cached).

@@ -40,6 +40,10 @@ struct Args {
     /// With --open, a raw volume: big-endian samples (default little).
     #[arg(long, requires = "open")]
     big_endian: bool,
+    /// With --open, an NRRD volume: convert it to a sparse grid (`sgrid
+    /// prepare`) instead of rendering its voxels as they are.
+    #[arg(long, requires = "open")]
+    as_sparse_grid: bool,
     /// The relay's token (or set SPARSECAST_TOKEN, or use --token-file).
     #[arg(long)]
     token: Option<String>,
@@ -349,6 +353,7 @@ fn open_options(args: &Args) -> viewer::local_job::OpenOptions {
     viewer::local_job::OpenOptions {
         data: args.open.clone(),
         prepare_args,
+        as_sparse_grid: args.as_sparse_grid,
         ranks: args.ranks,
         restarts: args.restarts,
     }

@@ -136,7 +136,7 @@ pub fn trace(shading: &Shading, model: &Model, ray: &Ray, enter: f64, leave: f64
 /// lit from the eye, two-sided,
 /// with the normal along the interpolant's gradient there (facing the eye
 /// where the gradient vanishes, as on a flat patch).
-fn lit(surface: &IsoSurface, model: &Model, ray: &Ray, s: f64) -> [f64; 3] {
+pub(super) fn lit(surface: &IsoSurface, model: &Model, ray: &Ray, s: f64) -> [f64; 3] {
     let (_, gradient) = model.evaluate_with_gradient(ray.at(s).to_array());
     let normal = model.world.gradient_to_world(gradient);
     let towards_eye = -model.world.direction_to_world(ray.direction);

@@ -180,3 +180,5 @@ impl Samples {
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod voxels_tests;

@@ -271,6 +271,10 @@ pub struct CellWalk<'a, T> {
     step: [i64; DIM],
     /// Re-based parameter of the next plane crossing per axis.
     next: [f64; DIM],
+    /// Per axis, `1 / direction` and the local coordinate's rate,
+    /// `direction / spacing`: the same for every cell.
+    inverse_direction: [f64; DIM],
+    rate: [f64; DIM],
     cells: u64,
     done: bool,
 }
@@ -296,6 +300,8 @@ impl<'a, T: NodalValue> CellWalk<'a, T> {
             cell,
             step,
             next: [f64::INFINITY; DIM],
+            inverse_direction: direction.map(|d| 1.0 / d),
+            rate: std::array::from_fn(|j| direction[j] / lattice.axes[j].spacing),
             cells: 0,
             done: leave.partial_cmp(&enter) != Some(std::cmp::Ordering::Greater),
         };
@@ -310,6 +316,20 @@ impl<'a, T: NodalValue> CellWalk<'a, T> {
         self.cells
     }
 
+    /// Walks on past the end, to `leave` (the ray's parameter), as if the
+    /// walk had been made for that interval: a walk over consecutive parts
+    /// of a ray without starting anew for each (the part's end splits a
+    /// segment there, nothing else). Only once the walk has yielded
+    /// everything up to its end; a `leave` before it changes nothing.
+    pub fn extend(&mut self, leave: f64) {
+        let leave = leave - self.entry;
+        if self.done && leave > self.leave && self.leave > self.start {
+            self.start = self.leave;
+            self.leave = leave;
+            self.done = false;
+        }
+    }
+
     /// Re-based parameter where the ray leaves its current cell along `j`.
     fn crossing(&self, j: usize) -> f64 {
         let axis = &self.lattice.axes[j];
@@ -319,7 +339,7 @@ impl<'a, T: NodalValue> CellWalk<'a, T> {
             -1 if cell >= 0 => cell,
             _ => return f64::INFINITY,
         };
-        ((axis.plane(plane) - self.origin[j]) / self.direction[j]).max(self.start)
+        ((axis.plane(plane) - self.origin[j]) * self.inverse_direction[j]).max(self.start)
     }
 }
 
@@ -354,7 +374,7 @@ impl<T: NodalValue> Iterator for CellWalk<'_, T> {
                 if let Some(low) = low {
                     let x = self.origin[k] + start * self.direction[k];
                     a[k] = (x - low) / axis.spacing;
-                    b[k] = self.direction[k] / axis.spacing;
+                    b[k] = self.rate[k];
                 }
             }
             let cubic = self.lattice.coefficients(corners).along(a, b);

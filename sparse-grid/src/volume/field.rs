@@ -265,8 +265,9 @@ pub struct BrickWalk<'a, T> {
     step: [i64; DIM],
     /// Re-based parameter of the next brick-plane crossing per axis.
     next: [f64; DIM],
+    /// The cell walk of the current run of walked bricks.
     cells: Option<CellWalk<'a, T>>,
-    /// Cells of the finished cell walks and bricks skipped.
+    /// Cells of the finished runs' walks and bricks skipped.
     walked: u64,
     done: bool,
 }
@@ -368,15 +369,14 @@ impl<T: NodalValue> Iterator for BrickWalk<'_, T> {
     #[inline]
     fn next(&mut self) -> Option<Segment> {
         loop {
-            if let Some(cells) = &mut self.cells {
-                if let Some(segment) = cells.next() {
-                    return Some(segment);
-                }
-                self.walked += cells.cells();
-                self.cells = None;
+            if let Some(segment) = self.cells.as_mut().and_then(Iterator::next) {
+                return Some(segment);
             }
             let (start, end, [low, high]) = self.next_brick()?;
             if self.skip.is_some_and(|skip| low == high || skip(low, high)) {
+                if let Some(cells) = self.cells.take() {
+                    self.walked += cells.cells();
+                }
                 self.walked += 1;
                 return Some(Segment {
                     start: self.ray.enter + start,
@@ -390,10 +390,17 @@ impl<T: NodalValue> Iterator for BrickWalk<'_, T> {
                 enter,
                 ..
             } = self.ray;
-            self.cells = Some(
-                self.lattice
-                    .walk(origin, direction, enter + start, enter + end),
-            );
+            match &mut self.cells {
+                // The run of walked bricks goes on: so does its cell walk.
+                Some(cells) => cells.extend(enter + end),
+                None => {
+                    self.cells =
+                        Some(
+                            self.lattice
+                                .walk(origin, direction, enter + start, enter + end),
+                        )
+                }
+            }
         }
     }
 }
