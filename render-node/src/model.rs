@@ -462,6 +462,18 @@ impl Walk<'_> {
             Walk::Voxels(w) => w.cells(),
         }
     }
+
+    /// Calls `f` with every remaining segment, in order, choosing the walk
+    /// once per ray instead of once per segment (for the modes that read
+    /// every segment).
+    #[inline]
+    pub fn for_each_segment(&mut self, f: impl FnMut(Segment)) {
+        match self {
+            Walk::Local(w) => w.by_ref().for_each(f),
+            Walk::Global(w) => w.by_ref().for_each(f),
+            Walk::Voxels(w) => w.for_each_segment(f),
+        }
+    }
 }
 
 impl Iterator for Walk<'_> {

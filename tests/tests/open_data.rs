@@ -150,17 +150,83 @@ fn an_sgpp_pair_opens_to_a_complete_frame() {
     assert!(stderr.contains("coefficient file"), "{stderr}");
 }
 
+/// Every `.sgrid` file under `folder`, at any depth.
+fn grid_files(folder: &Path) -> Vec<PathBuf> {
+    let Ok(entries) = std::fs::read_dir(folder) else {
+        return Vec::new();
+    };
+    entries
+        .flatten()
+        .flat_map(|entry| {
+            let path = entry.path();
+            match path.is_dir() {
+                true => grid_files(&path),
+                false => Vec::from_iter(path.extension().is_some_and(|e| e == "sgrid").then_some(path)),
+            }
+        })
+        .collect()
+}
+
+/// An NRRD opens as its voxels, passed straight to the ranks: no `sgrid
+/// prepare`, no grid file anywhere. The scene a "Save view" of it writes
+/// (the dataset as the ranks report it, absolute) renders offline.
 #[test]
-fn an_anisotropic_nrrd_volume_opens_in_its_shape_and_a_second_open_converts_nothing() {
+fn an_nrrd_volume_opens_as_its_voxels_with_no_grid_file_made() {
     let scratch = Scratch::new();
     let nrrd = scratch.path("ball.nrrd");
     write_nrrd(&nrrd, [24, 20, 12], [1.0, 1.0, 2.5], false);
     let (output, image) = open(&scratch, &[&nrrd], &[]);
     assert_shows_the_data(&output, image);
     let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(!stderr.contains("sgrid prepare"), "{stderr}");
+    assert_eq!(grid_files(&scratch.path("")), Vec::<PathBuf>::new());
+    let data = protocol::scene_file::DataSource {
+        dataset: Some(std::path::absolute(&nrrd).unwrap()),
+        ..Default::default()
+    };
+    let view = protocol::View {
+        camera: protocol::Camera {
+            eye: [60.0, 50.0, 40.0],
+            target: [12.0, 10.0, 15.0],
+            up: [0.0, 0.0, 1.0],
+            vertical_fov_deg: 30.0,
+            orthographic_height: None,
+        },
+        width: 48,
+        height: 40,
+        pixel_format: Default::default(),
+    };
+    let text = viewer::view_file::scene_text(&data, None, &view, &protocol::Rendering::default())
+        .unwrap();
+    let saved = scratch.path("saved.toml");
+    std::fs::write(&saved, text).unwrap();
+    let png = scratch.path("saved.png");
+    let rendered = Command::new("timeout")
+        .args(["-k", "5", "60"])
+        .arg(bin("render-node"))
+        .args(["render", "--force", "--scene"])
+        .arg(&saved)
+        .arg("-o")
+        .arg(&png)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&rendered.stdout);
+    assert!(rendered.status.success(), "{stdout}{}", String::from_utf8_lossy(&rendered.stderr));
+    assert!(stdout.contains("voxel walk"), "{stdout}");
+    assert_eq!(read_png(&png).unwrap().width, 48);
+}
+
+#[test]
+fn an_anisotropic_nrrd_volume_as_a_sparse_grid_opens_in_its_shape_and_a_second_open_converts_nothing() {
+    let scratch = Scratch::new();
+    let nrrd = scratch.path("ball.nrrd");
+    write_nrrd(&nrrd, [24, 20, 12], [1.0, 1.0, 2.5], false);
+    let (output, image) = open(&scratch, &[&nrrd], &["--as-sparse-grid"]);
+    assert_shows_the_data(&output, image);
+    let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(stderr.contains("sgrid prepare: sgrid build"), "{stderr}");
     // The second open finds the converted grid in the cache.
-    let (output, image) = open(&scratch, &[&nrrd], &[]);
+    let (output, image) = open(&scratch, &[&nrrd], &["--as-sparse-grid"]);
     assert_shows_the_data(&output, image);
     let stderr = String::from_utf8_lossy(&output.stderr);
     assert!(!stderr.contains("sgrid prepare: sgrid build"), "{stderr}");

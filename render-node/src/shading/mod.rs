@@ -82,7 +82,9 @@ impl Trace for Shading {
             (mode, Method::Exact) => {
                 if mode == Mode::Xray {
                     let mut walk = model.walk(ray, enter, leave);
-                    let value = walk.by_ref().map(|segment| segment.integral()).sum();
+                    // As `Iterator::sum` adds, from -0.
+                    let mut value = -0.0;
+                    walk.for_each_segment(|segment| value += segment.integral());
                     (value, walk.work())
                 } else {
                     // A brick whose largest value cannot beat the maximum so
@@ -90,9 +92,7 @@ impl Trace for Shading {
                     let most = std::cell::Cell::new(f64::MIN);
                     let beaten = |_: f64, high: f64| high <= most.get();
                     let mut walk = model.walk_skipping_if_free(ray, enter, leave, &beaten);
-                    for segment in walk.by_ref() {
-                        most.set(most.get().max(segment.max()));
-                    }
+                    walk.for_each_segment(|segment| most.set(most.get().max(segment.max())));
                     (most.get(), walk.work())
                 }
             }

@@ -108,6 +108,7 @@ impl LatticeAxis {
 
     /// The nodes that bound cell `cell` (the same one twice beyond the ends)
     /// and the local coordinate's origin, the lower node's position.
+    #[inline(always)]
     fn cell_nodes(&self, cell: i64) -> (usize, usize, Option<f64>) {
         let last = self.nodes as i64 - 1;
         if cell < 0 {
@@ -186,6 +187,7 @@ impl<'a, T: NodalValue> Lattice<'a, T> {
     }
 
     /// The trilinear coefficients of the cell with corner nodes `corners`.
+    #[inline(always)]
     fn coefficients(&self, corners: [[usize; 2]; DIM]) -> Trilinear {
         let [sx, sy, sz] = self.strides;
         let v = |i: usize, j: usize, k: usize| {
@@ -245,6 +247,7 @@ impl Trilinear {
     }
 
     /// The cubic in `u` of the field at `f = a + b u`.
+    #[inline(always)]
     fn along(&self, [ax, ay, az]: [f64; DIM], [bx, by, bz]: [f64; DIM]) -> [f64; 4] {
         let c1 = bx * (self.x + self.xy * ay + self.xz * az + self.xyz * ay * az)
             + by * (self.y + self.xy * ax + self.yz * az + self.xyz * ax * az)
@@ -346,11 +349,23 @@ impl<'a, T: NodalValue> CellWalk<'a, T> {
 impl<T: NodalValue> Iterator for CellWalk<'_, T> {
     type Item = Segment;
 
+    #[inline]
     fn next(&mut self) -> Option<Segment> {
         while !self.done {
-            let j = (0..DIM)
-                .min_by(|&a, &b| self.next[a].total_cmp(&self.next[b]))
-                .unwrap_or(0);
+            // The axis crossed first (the crossings are never NaN: each is
+            // at least the current start).
+            let [nx, ny, nz] = self.next;
+            let j = if nx <= ny {
+                if nx <= nz {
+                    0
+                } else {
+                    2
+                }
+            } else if ny <= nz {
+                1
+            } else {
+                2
+            };
             let end = self.next[j].min(self.leave);
             let start = self.start;
             let cell = self.cell;

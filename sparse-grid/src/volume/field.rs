@@ -209,6 +209,15 @@ macro_rules! voxel_walk_types {
                     $(VoxelWalk::$variant(w) => w.cells(),)*
                 }
             }
+
+            /// Calls `f` with every remaining segment, in order: the sample
+            /// type is dispatched once per ray, not once per segment.
+            #[inline]
+            pub fn for_each_segment(&mut self, f: impl FnMut(Segment)) {
+                match self {
+                    $(VoxelWalk::$variant(w) => w.by_ref().for_each(f),)*
+                }
+            }
         }
 
         impl Iterator for VoxelWalk<'_> {
