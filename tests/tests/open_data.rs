@@ -161,7 +161,11 @@ fn grid_files(folder: &Path) -> Vec<PathBuf> {
             let path = entry.path();
             match path.is_dir() {
                 true => grid_files(&path),
-                false => Vec::from_iter(path.extension().is_some_and(|e| e == "sgrid").then_some(path)),
+                false => Vec::from_iter(
+                    path.extension()
+                        .is_some_and(|e| e == "sgrid")
+                        .then_some(path),
+                ),
             }
         })
         .collect()
@@ -196,8 +200,8 @@ fn an_nrrd_volume_opens_as_its_voxels_with_no_grid_file_made() {
         height: 40,
         pixel_format: Default::default(),
     };
-    let text = viewer::view_file::scene_text(&data, None, &view, &protocol::Rendering::default())
-        .unwrap();
+    let text =
+        viewer::view_file::scene_text(&data, None, &view, &protocol::Rendering::default()).unwrap();
     let saved = scratch.path("saved.toml");
     std::fs::write(&saved, text).unwrap();
     let png = scratch.path("saved.png");
@@ -211,13 +215,18 @@ fn an_nrrd_volume_opens_as_its_voxels_with_no_grid_file_made() {
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&rendered.stdout);
-    assert!(rendered.status.success(), "{stdout}{}", String::from_utf8_lossy(&rendered.stderr));
+    assert!(
+        rendered.status.success(),
+        "{stdout}{}",
+        String::from_utf8_lossy(&rendered.stderr)
+    );
     assert!(stdout.contains("voxel walk"), "{stdout}");
     assert_eq!(read_png(&png).unwrap().width, 48);
 }
 
 #[test]
-fn an_anisotropic_nrrd_volume_as_a_sparse_grid_opens_in_its_shape_and_a_second_open_converts_nothing() {
+fn an_anisotropic_nrrd_volume_as_a_sparse_grid_opens_in_its_shape_and_a_second_open_converts_nothing(
+) {
     let scratch = Scratch::new();
     let nrrd = scratch.path("ball.nrrd");
     write_nrrd(&nrrd, [24, 20, 12], [1.0, 1.0, 2.5], false);
