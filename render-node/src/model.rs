@@ -30,6 +30,8 @@ pub struct Model {
 }
 
 /// What a [`Model`] renders.
+// One per model, never moved in a hot path: boxing buys nothing.
+#[allow(clippy::large_enum_variant)]
 pub enum Field {
     Sparse(SparseModel),
     /// A volume's voxels and their bricks' ranges: exact, nothing to
@@ -38,6 +40,8 @@ pub enum Field {
 }
 
 /// The 3D data a scene loads: a sparse grid, or a volume's voxels.
+// One per scene, never moved in a hot path: boxing buys nothing.
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone)]
 pub enum Dataset {
     Grid(Grid),

@@ -360,7 +360,7 @@ impl<'a, T: NodalValue> BrickWalk<'a, T> {
 /// plane, the one a ray moving along `step` enters.
 fn brick_of(axis: &LatticeAxis, count: usize, x: f64, step: i64) -> usize {
     let scaled = (x - axis.offset) / (BRICK_CELLS as f64 * axis.spacing);
-    if !(scaled > 0.0) {
+    if scaled.is_nan() || scaled <= 0.0 {
         return 0;
     }
     let brick = scaled.floor();
