@@ -6,10 +6,13 @@
 //! semi-transparent shaded iso-surfaces (the paper's Fig. 14).
 //!
 //! Methods: `exact` walks the interpolant's cubic segments
-//! (`sparse_grid::ray`): closed-form integrals, exact maxima, volume samples
-//! taken from the cubics, iso-surface hits as their roots. `sampled`, kept as
-//! the reference it is measured against, evaluates the grid pointwise at
-//! midpoints spaced at most `step` apart.
+//! (`sparse_grid::ray`; of voxels, one cubic per cell, `ray::cells`):
+//! closed-form integrals, exact maxima, volume samples taken from the
+//! cubics, iso-surface hits as their roots. `sampled`, kept as the
+//! reference it is measured against, evaluates the data pointwise at
+//! midpoints spaced at most `step` apart. Volume and iso rendering skip
+//! the bricks whose value range shows nothing; MIP on voxels skips the
+//! bricks whose largest value cannot beat the maximum so far.
 //!
 //! Display: X-ray and MIP map a value `v` to grey `1 - exp(-k max(v, 0))`
 //! and show the colour map's colour of that grey level (float output keeps
@@ -36,7 +39,8 @@ pub struct Traced {
     pub rgba: [f64; 4],
     /// The deterministic cost: basis-function terms computed (samples times
     /// subspaces when sampled, subspace updates of the segment walk when
-    /// exact, plus one per cubic evaluated).
+    /// exact, plus one per cubic evaluated); of voxels, cells walked, bricks
+    /// skipped and pointwise evaluations.
     pub cost: u64,
 }
 

@@ -245,10 +245,7 @@ fn reference_hits(model: &Model, volume: &Volume, ray: &Ray, iso: f64) -> Vec<f6
 /// 1e-9 apart).
 #[test]
 fn iso_surfaces_of_voxels_are_at_the_brute_force_roots() {
-    for volume in volumes()
-        .into_iter()
-        .filter(|v| v.dims.iter().all(|&n| n > 1))
-    {
+    for volume in volumes() {
         let model = model(&volume);
         let (low, high) = volume.value_range();
         let iso = low + 0.37 * (high - low) + 0.01 * (high - low) / 256.0;
