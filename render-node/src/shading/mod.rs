@@ -6,10 +6,13 @@
 //! semi-transparent shaded iso-surfaces (the paper's Fig. 14).
 //!
 //! Methods: `exact` walks the interpolant's cubic segments
-//! (`sparse_grid::ray`): closed-form integrals, exact maxima, volume samples
-//! taken from the cubics, iso-surface hits as their roots. `sampled`, kept as
-//! the reference it is measured against, evaluates the grid pointwise at
-//! midpoints spaced at most `step` apart.
+//! (`sparse_grid::ray`; of voxels, one cubic per cell, `ray::cells`):
+//! closed-form integrals, exact maxima, volume samples taken from the
+//! cubics, iso-surface hits as their roots. `sampled`, kept as the
+//! reference it is measured against, evaluates the data pointwise at
+//! midpoints spaced at most `step` apart. Volume and iso rendering skip
+//! the bricks whose value range shows nothing; MIP on voxels skips the
+//! bricks whose largest value cannot beat the maximum so far.
 //!
 //! Display: X-ray and MIP map a value `v` to grey `1 - exp(-k max(v, 0))`
 //! and show the colour map's colour of that grey level (float output keeps
@@ -36,7 +39,8 @@ pub struct Traced {
     pub rgba: [f64; 4],
     /// The deterministic cost: basis-function terms computed (samples times
     /// subspaces when sampled, subspace updates of the segment walk when
-    /// exact, plus one per cubic evaluated).
+    /// exact, plus one per cubic evaluated); of voxels, cells walked, bricks
+    /// skipped and pointwise evaluations.
     pub cost: u64,
 }
 
@@ -80,26 +84,32 @@ impl Trace for Shading {
                 return iso::trace(self, model, ray, enter, leave);
             }
             (mode, Method::Exact) => {
-                let mut walk = model.walk(ray, enter, leave);
-                let value = match mode {
-                    Mode::Xray => walk.by_ref().map(|segment| segment.integral()).sum(),
-                    _ => walk
-                        .by_ref()
-                        .map(|segment| segment.max())
-                        .fold(f64::MIN, f64::max),
-                };
-                (value, walk.work())
+                if mode == Mode::Xray {
+                    let mut walk = model.walk(ray, enter, leave);
+                    // As `Iterator::sum` adds, from -0.
+                    let mut value = -0.0;
+                    walk.for_each_segment(|segment| value += segment.integral());
+                    (value, walk.work())
+                } else {
+                    // A brick whose largest value cannot beat the maximum so
+                    // far changes nothing (where its range is free to ask).
+                    let most = std::cell::Cell::new(f64::MIN);
+                    let beaten = |_: f64, high: f64| high <= most.get();
+                    let mut walk = model.walk_skipping_if_free(ray, enter, leave, &beaten);
+                    walk.for_each_segment(|segment| most.set(most.get().max(segment.max())));
+                    (most.get(), walk.work())
+                }
             }
             (mode, Method::Sampled) => {
                 let samples = Samples::new(enter, leave, self.step);
                 let values = samples
                     .positions()
-                    .map(|s| model.grid.evaluate(ray.at(s).to_array()));
+                    .map(|s| model.evaluate(ray.at(s).to_array()));
                 let value = match mode {
                     Mode::Xray => values.sum::<f64>() * samples.spacing,
                     _ => values.fold(f64::MIN, f64::max),
                 };
-                (value, samples.count * model.grid.num_subspaces() as u64)
+                (value, samples.count * model.evaluation_cost())
             }
         };
         let [r, g, b] = self.display_color(value);
@@ -174,3 +184,5 @@ impl Samples {
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod voxels_tests;

@@ -88,7 +88,7 @@ impl LatticeAxis {
     fn cell_of(&self, x: f64, step: i64) -> i64 {
         let last = self.nodes as i64 - 1;
         let scaled = (x - self.offset) / self.spacing;
-        if !(scaled >= 0.0) {
+        if scaled.is_nan() || scaled < 0.0 {
             return -1;
         }
         if scaled >= last as f64 {
@@ -108,6 +108,7 @@ impl LatticeAxis {
 
     /// The nodes that bound cell `cell` (the same one twice beyond the ends)
     /// and the local coordinate's origin, the lower node's position.
+    #[inline(always)]
     fn cell_nodes(&self, cell: i64) -> (usize, usize, Option<f64>) {
         let last = self.nodes as i64 - 1;
         if cell < 0 {
@@ -158,7 +159,35 @@ impl<'a, T: NodalValue> Lattice<'a, T> {
         k.value(f)
     }
 
+    /// The field and its gradient (in the lattice's coordinates) at `x`:
+    /// the gradient of the trilinear interpolant of the cell `x` lies in
+    /// (on a plane, the cell above it), zero along an axis beyond its
+    /// outer nodes, where the field is constant.
+    pub fn at_with_gradient(&self, x: [f64; DIM]) -> (f64, [f64; DIM]) {
+        let mut corners = [[0usize; 2]; DIM];
+        let mut f = [0.0; DIM];
+        let mut scale = [0.0; DIM];
+        for j in 0..DIM {
+            let axis = &self.axes[j];
+            let (lo, hi, origin) = axis.cell_nodes(axis.cell_of(x[j], 1));
+            corners[j] = [lo, hi];
+            if let Some(o) = origin {
+                f[j] = (x[j] - o) / axis.spacing;
+                scale[j] = 1.0 / axis.spacing;
+            }
+        }
+        let k = self.coefficients(corners);
+        let [fx, fy, fz] = f;
+        let gradient = [
+            scale[0] * (k.x + k.xy * fy + k.xz * fz + k.xyz * fy * fz),
+            scale[1] * (k.y + k.xy * fx + k.yz * fz + k.xyz * fx * fz),
+            scale[2] * (k.z + k.xz * fx + k.yz * fy + k.xyz * fx * fy),
+        ];
+        (k.value(f), gradient)
+    }
+
     /// The trilinear coefficients of the cell with corner nodes `corners`.
+    #[inline(always)]
     fn coefficients(&self, corners: [[usize; 2]; DIM]) -> Trilinear {
         let [sx, sy, sz] = self.strides;
         let v = |i: usize, j: usize, k: usize| {
@@ -218,6 +247,7 @@ impl Trilinear {
     }
 
     /// The cubic in `u` of the field at `f = a + b u`.
+    #[inline(always)]
     fn along(&self, [ax, ay, az]: [f64; DIM], [bx, by, bz]: [f64; DIM]) -> [f64; 4] {
         let c1 = bx * (self.x + self.xy * ay + self.xz * az + self.xyz * ay * az)
             + by * (self.y + self.xy * ax + self.yz * az + self.xyz * ax * az)
@@ -244,6 +274,10 @@ pub struct CellWalk<'a, T> {
     step: [i64; DIM],
     /// Re-based parameter of the next plane crossing per axis.
     next: [f64; DIM],
+    /// Per axis, `1 / direction` and the local coordinate's rate,
+    /// `direction / spacing`: the same for every cell.
+    inverse_direction: [f64; DIM],
+    rate: [f64; DIM],
     cells: u64,
     done: bool,
 }
@@ -269,6 +303,8 @@ impl<'a, T: NodalValue> CellWalk<'a, T> {
             cell,
             step,
             next: [f64::INFINITY; DIM],
+            inverse_direction: direction.map(|d| 1.0 / d),
+            rate: std::array::from_fn(|j| direction[j] / lattice.axes[j].spacing),
             cells: 0,
             done: leave.partial_cmp(&enter) != Some(std::cmp::Ordering::Greater),
         };
@@ -283,6 +319,20 @@ impl<'a, T: NodalValue> CellWalk<'a, T> {
         self.cells
     }
 
+    /// Walks on past the end, to `leave` (the ray's parameter), as if the
+    /// walk had been made for that interval: a walk over consecutive parts
+    /// of a ray without starting anew for each (the part's end splits a
+    /// segment there, nothing else). Only once the walk has yielded
+    /// everything up to its end; a `leave` before it changes nothing.
+    pub fn extend(&mut self, leave: f64) {
+        let leave = leave - self.entry;
+        if self.done && leave > self.leave && self.leave > self.start {
+            self.start = self.leave;
+            self.leave = leave;
+            self.done = false;
+        }
+    }
+
     /// Re-based parameter where the ray leaves its current cell along `j`.
     fn crossing(&self, j: usize) -> f64 {
         let axis = &self.lattice.axes[j];
@@ -292,18 +342,30 @@ impl<'a, T: NodalValue> CellWalk<'a, T> {
             -1 if cell >= 0 => cell,
             _ => return f64::INFINITY,
         };
-        ((axis.plane(plane) - self.origin[j]) / self.direction[j]).max(self.start)
+        ((axis.plane(plane) - self.origin[j]) * self.inverse_direction[j]).max(self.start)
     }
 }
 
 impl<T: NodalValue> Iterator for CellWalk<'_, T> {
     type Item = Segment;
 
+    #[inline]
     fn next(&mut self) -> Option<Segment> {
         while !self.done {
-            let j = (0..DIM)
-                .min_by(|&a, &b| self.next[a].total_cmp(&self.next[b]))
-                .unwrap_or(0);
+            // The axis crossed first (the crossings are never NaN: each is
+            // at least the current start).
+            let [nx, ny, nz] = self.next;
+            let j = if nx <= ny {
+                if nx <= nz {
+                    0
+                } else {
+                    2
+                }
+            } else if ny <= nz {
+                1
+            } else {
+                2
+            };
             let end = self.next[j].min(self.leave);
             let start = self.start;
             let cell = self.cell;
@@ -327,7 +389,7 @@ impl<T: NodalValue> Iterator for CellWalk<'_, T> {
                 if let Some(low) = low {
                     let x = self.origin[k] + start * self.direction[k];
                     a[k] = (x - low) / axis.spacing;
-                    b[k] = self.direction[k] / axis.spacing;
+                    b[k] = self.rate[k];
                 }
             }
             let cubic = self.lattice.coefficients(corners).along(a, b);
