@@ -81,6 +81,23 @@ impl Segment {
         self.range().1
     }
 
+    /// The larger of `best` and the segment's maximum, without the
+    /// derivative's roots where a cheap bound says the segment cannot beat
+    /// `best`: each term `c_k u^k` is at most `max(c_k, 0) length^k` over
+    /// the segment, so their sum bounds the cubic from above (a maximum
+    /// intensity projection's running maximum rarely meets a segment above
+    /// it once the ray has passed its brightest part).
+    pub fn max_with(&self, best: f64) -> f64 {
+        let [c0, c1, c2, c3] = self.cubic;
+        let h = self.length;
+        let above = c0 + h * (c1.max(0.0) + h * (c2.max(0.0) + h * c3.max(0.0)));
+        if above <= best {
+            best
+        } else {
+            best.max(self.max())
+        }
+    }
+
     /// The exact minimum and maximum over the segment.
     pub fn range(&self) -> (f64, f64) {
         let (a, b) = (self.value_at(0.0), self.value_at(self.length));

@@ -96,7 +96,7 @@ impl Trace for Shading {
                     let most = std::cell::Cell::new(f64::MIN);
                     let beaten = |_: f64, high: f64| high <= most.get();
                     let mut walk = model.walk_skipping_if_free(ray, enter, leave, &beaten);
-                    walk.for_each_segment(|segment| most.set(most.get().max(segment.max())));
+                    walk.for_each_segment(|segment| most.set(segment.max_with(most.get())));
                     (most.get(), walk.work())
                 }
             }

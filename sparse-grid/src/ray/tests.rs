@@ -339,6 +339,34 @@ fn the_maximum_of_a_segment_is_exact() {
     assert_eq!(rising.max(), 5.0);
 }
 
+/// The running maximum's shortcut never changes it: for random cubics and
+/// running maxima below, inside and above their range, `max_with` is the
+/// larger of the two, bit for bit.
+#[test]
+fn the_running_maximums_shortcut_is_exact() {
+    let mut random = Random(23);
+    for _ in 0..100_000 {
+        let c = random.point();
+        let d = random.point();
+        let segment = Segment {
+            start: 0.0,
+            length: 0.01 + d[0],
+            cubic: [
+                2.0 * c[0] - 1.0,
+                4.0 * c[1] - 2.0,
+                8.0 * c[2] - 4.0,
+                8.0 * d[1] - 4.0,
+            ],
+        };
+        let best = 6.0 * d[2] - 3.0;
+        assert_eq!(
+            segment.max_with(best),
+            best.max(segment.max()),
+            "{segment:?}, {best}"
+        );
+    }
+}
+
 /// Values around 1e6 with detail 1e-3: segments agree with pointwise
 /// evaluation to 1e-13 of the value range (about 25 ulps of 1e6: sums of
 /// surpluses that large round so), and the detail survives as well as f64
