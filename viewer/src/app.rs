@@ -874,6 +874,13 @@ fn dataset_line(facts: &protocol::DatasetFacts) -> String {
     };
     let [low, high] = facts.value_range.map(number);
     let description = &facts.description;
+    if facts.storage == "voxels" {
+        // A volume rendered as its voxels: no basis, level or points.
+        return format!(
+            "{description}: {} voxels, values {low} to {high}",
+            facts.points
+        );
+    }
     let mut parts = Vec::new();
     if !description.contains(&format!("{} basis", facts.basis)) {
         parts.push(format!("{} basis", facts.basis));

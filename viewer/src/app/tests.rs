@@ -958,6 +958,19 @@ fn the_dataset_line_says_the_basis_once() {
         dataset_line(&facts("grid file /data/x.sgrid")),
         "grid file /data/x.sgrid (linear basis, regular, level 6, 2561 points, values 0 to 1.2500)"
     );
+    // A volume rendered as its voxels has no basis, level or points.
+    let voxels = protocol::DatasetFacts {
+        storage: "voxels".into(),
+        basis: "trilinear".into(),
+        level: 0,
+        points: 8_675_289,
+        value_range: [0.0, 255.0],
+        ..facts("volume /data/t1.nrrd (voxels)")
+    };
+    assert_eq!(
+        dataset_line(&voxels),
+        "volume /data/t1.nrrd (voxels): 8675289 voxels, values 0 to 255.0000"
+    );
 }
 
 /// The per-rank strip names each rank, and hovering a bar names its rays
