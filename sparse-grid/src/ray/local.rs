@@ -40,14 +40,18 @@
 
 mod entries;
 mod merged;
+mod nodal;
 mod select;
 
 use entries::{BrickEntries, Entry};
 use merged::Merged;
+use nodal::NodalBricks;
+pub use nodal::DEFAULT_NODAL_BUDGET;
 
 use select::Selection;
 pub use select::{LineTolerance, Tolerance, ADDITIVE_SHARE};
 
+use super::cells::CellWalk;
 use super::{terms_of, DenseSurpluses, Kept, RaySegments, Segment, Surpluses, Term};
 use crate::basis::Basis;
 use crate::{AdaptiveGrid, Grid, GridPoint, RegularGrid, Subspace, DIM, MAX_LEVEL};
@@ -114,6 +118,13 @@ pub struct LocalTables {
     crossings: usize,
     /// Of an adaptive grid: dense copies of its fuller subspaces.
     dense: DenseSurpluses,
+    /// The current selection's nodal bricks ([`nodal`]), made by the first
+    /// walk, within `nodal_budget` bytes.
+    nodal: std::sync::OnceLock<NodalBricks>,
+    nodal_budget: usize,
+    /// Whether every brick is a nodal candidate, whatever the cost model
+    /// says (tests).
+    nodal_everywhere: bool,
 }
 
 /// A grid's points as the build needs them: per point its term, the box
@@ -434,6 +445,9 @@ impl LocalTables {
             basis,
             crossings: 1 + split_planes,
             dense: DenseSurpluses::default(),
+            nodal: std::sync::OnceLock::new(),
+            nodal_budget: DEFAULT_NODAL_BUDGET,
+            nodal_everywhere: false,
         }
     }
 
@@ -543,6 +557,44 @@ impl LocalTables {
     /// Heap bytes of the dense surplus copies (adaptive grids).
     pub fn dense_bytes(&self) -> usize {
         self.dense.values.len() * 8 + self.dense.offsets.len() * 8
+    }
+
+    /// At most `bytes` of nodal blocks from now on ([`nodal`]; 0: none,
+    /// every brick walks its terms). The default is
+    /// [`DEFAULT_NODAL_BUDGET`].
+    pub fn set_nodal_budget(&mut self, bytes: usize) {
+        if bytes != self.nodal_budget {
+            self.nodal_budget = bytes;
+            self.nodal = std::sync::OnceLock::new();
+        }
+    }
+
+    pub fn nodal_budget(&self) -> usize {
+        self.nodal_budget
+    }
+
+    /// Makes every brick nodal whose block fits the budget, whatever the
+    /// cost model says (or, with `false`, only those it favours again).
+    #[cfg(test)]
+    fn set_nodal_everywhere(&mut self, everywhere: bool) {
+        self.nodal_everywhere = everywhere;
+        self.nodal = std::sync::OnceLock::new();
+    }
+
+    /// Computes, once per selection, its nodal bricks from `grid` (whose
+    /// tables these are; [`nodal`]). [`Grid::local_walk`] calls it, so the
+    /// first ray of a frame pays for it (the others wait).
+    fn ensure_nodal(&self, grid: &Grid) -> &NodalBricks {
+        self.nodal.get_or_init(|| {
+            let (basis, surpluses) = self.storage(grid);
+            self.nodal_bricks(self.selection(), basis, surpluses, self.nodal_budget)
+        })
+    }
+
+    /// Of the current selection's nodal bricks, once a walk has made them:
+    /// how many, their heap bytes and the seconds they took to build.
+    pub fn nodal_report(&self) -> Option<(usize, usize, f64)> {
+        (self.nodal.get()).map(|n| (n.len(), n.bytes(), n.build_seconds))
     }
 
     /// Heap bytes of what the current tolerance keeps.
@@ -834,6 +886,9 @@ impl Grid {
         let [kept] = tables.selection().kept.as_slice() else {
             return None;
         };
+        if tables.ensure_nodal(self).len() > 0 {
+            return None;
+        }
         let (basis, surpluses) = tables.storage(self);
         Some(RaySegments::new(
             basis,
@@ -856,8 +911,17 @@ impl Grid {
         enter: f64,
         leave: f64,
     ) -> LocalWalk<'g> {
+        let nodal = tables.ensure_nodal(self);
         let (basis, surpluses) = tables.storage(self);
-        LocalWalk::new(basis, surpluses, tables, origin, direction, [enter, leave])
+        LocalWalk::new(
+            basis,
+            surpluses,
+            tables,
+            nodal,
+            origin,
+            direction,
+            [enter, leave],
+        )
     }
 }
 
@@ -870,6 +934,7 @@ pub struct LocalWalk<'g> {
     surpluses: Surpluses<'g>,
     tables: &'g LocalTables,
     selection: &'g Selection,
+    nodal: &'g NodalBricks,
     /// The ray re-based at its entry, and the entry.
     origin: [f64; DIM],
     direction: [f64; DIM],
@@ -881,12 +946,15 @@ pub struct LocalWalk<'g> {
     /// extending the run.
     pending: Option<(u32, f64, f64)>,
     segments: Option<RaySegments<'g>>,
+    /// The current nodal brick's walk.
+    cells: Option<CellWalk<'g, f64>>,
     /// The last run's scratch memory, for the next.
     scratch: Option<Vec<f64>>,
     /// Bricks whose value range this says nothing can be seen in are not
     /// walked.
     skip: Option<&'g dyn Fn(f64, f64) -> bool>,
-    /// Work of the runs walked to the end, and of it their refreshes'.
+    /// Work of the runs walked to the end (terms, and cells of nodal
+    /// bricks), and of it their refreshes'.
     work: u64,
     refreshed: u64,
     runs: u32,
@@ -897,6 +965,7 @@ impl<'g> LocalWalk<'g> {
         basis: Basis,
         surpluses: Surpluses<'g>,
         tables: &'g LocalTables,
+        nodal: &'g NodalBricks,
         origin: [f64; DIM],
         direction: [f64; DIM],
         [enter, leave]: [f64; 2],
@@ -906,6 +975,7 @@ impl<'g> LocalWalk<'g> {
             surpluses,
             tables,
             selection: tables.selection(),
+            nodal,
             origin: std::array::from_fn(|j| origin[j] + enter * direction[j]),
             direction,
             entry: enter,
@@ -913,6 +983,7 @@ impl<'g> LocalWalk<'g> {
             depth: 0,
             pending: None,
             segments: None,
+            cells: None,
             scratch: None,
             skip: None,
             work: 0,
@@ -927,9 +998,12 @@ impl<'g> LocalWalk<'g> {
         walk
     }
 
-    /// Subspace terms computed so far, as [`RaySegments::work`].
+    /// Subspace terms computed so far, as [`RaySegments::work`], and cells
+    /// of nodal bricks walked ([`CellWalk::cells`]).
     pub fn work(&self) -> u64 {
-        self.work + self.segments.as_ref().map_or(0, RaySegments::work)
+        self.work
+            + self.segments.as_ref().map_or(0, RaySegments::work)
+            + self.cells.as_ref().map_or(0, CellWalk::cells)
     }
 
     /// Of [`LocalWalk::work`], the terms computed by refreshes (one per
@@ -950,7 +1024,8 @@ impl<'g> LocalWalk<'g> {
         self
     }
 
-    /// Runs of bricks walked so far (each started with a refresh).
+    /// Runs of bricks walked so far (each started with a refresh, or a
+    /// nodal brick).
     pub fn runs(&self) -> u32 {
         self.runs
     }
@@ -991,16 +1066,22 @@ impl<'g> LocalWalk<'g> {
     }
 
     /// The next run: consecutive bricks that keep the same subspaces, or
-    /// one brick to skip.
+    /// one brick to skip, or one nodal brick.
     fn next_run(&mut self) -> Option<Run> {
         let (brick, a, mut b) = self.pending.take().or_else(|| self.next_brick())?;
         if self.invisible(brick) {
             let low = self.tables.brick_range(brick as usize)[0].max(-f64::MAX);
             return Some(Run::Skip { low, a, b });
         }
+        if self.nodal.block(brick).is_some() {
+            return Some(Run::Nodal { brick, a, b });
+        }
         let set = self.selection.brick_kept[brick as usize];
         while let Some((next, c, d)) = self.next_brick() {
-            if self.selection.brick_kept[next as usize] != set || self.invisible(next) {
+            if self.selection.brick_kept[next as usize] != set
+                || self.invisible(next)
+                || self.nodal.block(next).is_some()
+            {
                 self.pending = Some((next, c, d));
                 break;
             }
@@ -1011,10 +1092,12 @@ impl<'g> LocalWalk<'g> {
 }
 
 /// What the walk does next: walk bricks with one kept set over `[a, b]`,
-/// or skip one brick whose values are at least `low`.
+/// or skip one brick whose values are at least `low`, or walk the cells of
+/// one nodal brick.
 enum Run {
     Walk { set: u32, a: f64, b: f64 },
     Skip { low: f64, a: f64, b: f64 },
+    Nodal { brick: u32, a: f64, b: f64 },
 }
 
 impl Iterator for LocalWalk<'_> {
@@ -1031,8 +1114,25 @@ impl Iterator for LocalWalk<'_> {
                 self.refreshed += segments.refreshed();
                 self.scratch = self.segments.take().map(RaySegments::into_scratch);
             }
+            if let Some(cells) = &mut self.cells {
+                if let Some(mut segment) = cells.next() {
+                    segment.start += self.entry;
+                    return Some(segment);
+                }
+                self.work += cells.cells();
+                self.cells = None;
+            }
             let (set, a, b) = match self.next_run()? {
                 Run::Walk { set, a, b } => (set, a, b),
+                Run::Nodal { brick, a, b } => {
+                    self.runs += 1;
+                    let block = self.nodal.block(brick).expect("a nodal brick");
+                    let (low, high) = self.tables.entries.brick_box(brick as usize);
+                    let unit = |c: [u32; DIM]| c.map(|c| c as f64 / (1u64 << UNIT) as f64);
+                    let lattice = block.lattice(unit(low), unit(high));
+                    self.cells = Some(lattice.walk(self.origin, self.direction, a, b));
+                    continue;
+                }
                 Run::Skip { low, a, b } if b > a => {
                     return Some(Segment {
                         start: self.entry + a,

@@ -269,11 +269,13 @@ impl LocalTables {
         // Tolerance 0 is what `selection` makes when first needed.
         let exact = tolerance == Tolerance::pointwise(0.0);
         match self.selection.get() {
-            Some(current) if current.tolerance == tolerance => {}
-            None if exact => {}
+            Some(current) if current.tolerance == tolerance => return,
+            None if exact => return,
             _ if exact => self.selection = std::sync::OnceLock::new(),
             _ => self.selection = std::sync::OnceLock::from(self.selected(tolerance)),
         }
+        // The nodal bricks hold what the old selection kept.
+        self.nodal = std::sync::OnceLock::new();
     }
 
     /// The current selection: tolerance 0 until [`LocalTables::select_within`]

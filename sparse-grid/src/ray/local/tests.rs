@@ -42,10 +42,21 @@ impl Walks {
 /// position by rounding, and next to a jump refined to level 20 the slope
 /// is 10^6. Returns the two walks' work.
 fn compare(walks: &Walks, o: [f64; 3], d: [f64; 3], range: f64) -> [u64; 2] {
+    match clip(o, d) {
+        Some((enter, leave)) => compare_between(walks, o, d, [enter, leave], range),
+        None => [0, 0],
+    }
+}
+
+/// As [`compare`], over `[enter, leave]` (inside the cube).
+fn compare_between(
+    walks: &Walks,
+    o: [f64; 3],
+    d: [f64; 3],
+    [enter, leave]: [f64; 2],
+    range: f64,
+) -> [u64; 2] {
     let Walks { grid, all, local } = walks;
-    let Some((enter, leave)) = clip(o, d) else {
-        return [0, 0];
-    };
     const TOLERANCE: f64 = 1e-12;
     let mut global_walk = grid.ray_segments_with(all, o, d, enter, leave);
     let global: Vec<Segment> = global_walk.by_ref().collect();
@@ -577,3 +588,5 @@ fn brick_depth_report() {
         );
     }
 }
+
+mod nodal;

@@ -1,0 +1,433 @@
+//! Nodal bricks: where a brick keeps much detail, its kept interpolant as
+//! values at the nodes of its full grid, walked cell by cell.
+//!
+//! Inside a dyadic brick of sides `2^-k_j`, every kept basis function of
+//! level `l_j <= L_j` (`L_j` the finest level kept there with a nonzero
+//! surplus) has its kinks on the planes `m 2^-l_j`, a subset of the planes
+//! `m 2^-L_j`: on the brick's full grid of the levels `L` (`2^(L_j - k_j)`
+//! cells per dimension, one if `L_j <= k_j`) the kept interpolant is
+//! trilinear in every cell ([`crate::ray::cells`]). Its values at the
+//! `prod_j (2^(L_j - k_j) + 1)` nodes (a *nodal block*) say everything, and
+//! a ray through the brick costs one cubic per cell it crosses instead of
+//! one update per kept subspace at each plane: the walk is exactly what the
+//! kept subspaces give, so a tolerance's bound ([`LocalTables::error_bound`])
+//! holds unchanged.
+//!
+//! Which bricks: those where the cost model saves the most per byte, while
+//! the blocks fit the budget ([`LocalTables::set_nodal_budget`]). A random
+//! ray through a brick of volume `V` and surface `S` (Cauchy-Crofton, as
+//! for the tree) crosses about `1 + 2V/S sum_j (cells_j - 1) 2^k_j` cells,
+//! each costing [`CELL_COST`] updates, against the term walk's
+//! [`WalkCost::per_ray`] plus a refresh; the saving is weighted by `S`,
+//! the chance that a ray meets the brick.
+//!
+//! The values, per brick: along each dimension, every 1D function of a kept
+//! slot that meets the brick, restricted to it, is piecewise linear on the
+//! brick's nodes; its coefficients in the brick's own hierarchical basis
+//! (the two end nodes' linear functions and the hats of the interior
+//! dyadic nodes) come from its nodal values (`g(m) - (g(m - h) + g(m + h))
+//! / 2`): one coefficient for a hat finer than the brick, the two end
+//! values for a function linear on it, a chain for modlinear's
+//! extrapolated ones. Each kept point's surplus times the tensor product of
+//! its three coefficient lists is added to the block, which is then
+//! dehierarchized along each dimension (`u(m) += (u(m - h) + u(m + h)) / 2`,
+//! coarse to fine): `O(points + 3 nodes)` per brick, on every core.
+//!
+//! f64 only: the nodal values of the MNI152 grid reach 1e3 and an X-ray
+//! integral sums hundreds of cells, so f32's 6e-8 relative rounding (6e-5
+//! in data units there) would miss the 1e-12-of-the-range exactness of
+//! tolerance 0 by seven orders of magnitude.
+
+use super::{mean_extent, LocalTables, Selection, WalkCost, REFRESH_COST, UNIT};
+use crate::basis::{slot_level, Basis, SLOTS};
+use crate::ray::cells::{Lattice, LatticeAxis};
+use crate::ray::{Surpluses, Term};
+use crate::DIM;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+/// The default memory for nodal blocks per process: 512 MiB.
+pub const DEFAULT_NODAL_BUDGET: usize = 512 << 20;
+
+/// Cost of walking one cell of a nodal block, in units of a term walk's
+/// update (the unit of [`WalkCost`]). Measured with
+/// `cargo test --release -p sparse-grid --lib cell_cost_ratio -- --ignored --nocapture`
+/// (one thread, 200 x 200 parallel rays in raster order, as a frame traces
+/// them; the 2-core machine shared, so +-30 %): blobs level 7 (regular)
+/// 105 ns per cell against 12.4 ns per term of the global walk (8.5), the
+/// jump grid (adaptive, hashed surpluses) 121 against 16.7 (7.3). A cell
+/// costs more than its arithmetic (about 50 ns on one 65³ lattice, six
+/// divisions) because each brick's block is its own allocation, 100x the
+/// size of the surpluses it replaces, so entering a brick misses the cache.
+pub(crate) const CELL_COST: f64 = 8.0;
+
+const NONE: u32 = u32::MAX;
+
+/// One brick's nodal values: `(cells_j + 1)` nodes per dimension, x
+/// fastest.
+#[derive(Clone)]
+pub(crate) struct Block {
+    values: Vec<f64>,
+    cells: [usize; DIM],
+}
+
+impl Block {
+    /// The block over the box `[low, high]` (the brick's).
+    pub(crate) fn lattice(&self, low: [f64; DIM], high: [f64; DIM]) -> Lattice<'_, f64> {
+        let axes = std::array::from_fn(|j| LatticeAxis::spanning(low[j], high[j], self.cells[j]));
+        Lattice::dense(&self.values, axes)
+    }
+}
+
+/// The nodal blocks of one selection, by brick.
+#[derive(Clone, Default)]
+pub(crate) struct NodalBricks {
+    /// Per brick, its block's number, [`NONE`] if it walks terms.
+    brick_block: Vec<u32>,
+    blocks: Vec<Block>,
+    /// Seconds it took to choose and compute the blocks.
+    pub(crate) build_seconds: f64,
+}
+
+impl std::fmt::Debug for NodalBricks {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "NodalBricks({} blocks, {} bytes, {:.3} s)",
+            self.blocks.len(),
+            self.bytes(),
+            self.build_seconds
+        )
+    }
+}
+
+impl NodalBricks {
+    /// Brick `b`'s block, if it has one.
+    #[inline]
+    pub(crate) fn block(&self, b: u32) -> Option<&Block> {
+        match self.brick_block.get(b as usize) {
+            Some(&k) if k != NONE => Some(&self.blocks[k as usize]),
+            _ => None,
+        }
+    }
+
+    pub(crate) fn len(&self) -> usize {
+        self.blocks.len()
+    }
+
+    /// Heap bytes of the values.
+    pub(crate) fn bytes(&self) -> usize {
+        self.blocks
+            .iter()
+            .map(|b| b.values.len() * 8)
+            .sum::<usize>()
+            + self.brick_block.len() * 4
+    }
+}
+
+/// A brick the cost model would make nodal: its cells, and what it saves
+/// per byte.
+struct Candidate {
+    brick: u32,
+    cells: [usize; DIM],
+    bytes: usize,
+    saving: f64,
+}
+
+/// Runs `f(0..count)` on every core, items handed out in chunks; the
+/// results in order.
+fn in_parallel<T: Send>(count: usize, f: impl Fn(usize) -> T + Sync) -> Vec<T> {
+    let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let next = AtomicUsize::new(0);
+    const CHUNK: usize = 16;
+    let mut done: Vec<(usize, Vec<T>)> = std::thread::scope(|scope| {
+        let workers: Vec<_> = (0..threads.min(count.div_ceil(CHUNK)).max(1))
+            .map(|_| {
+                scope.spawn(|| {
+                    let mut mine = Vec::new();
+                    loop {
+                        let start = next.fetch_add(CHUNK, Ordering::Relaxed);
+                        if start >= count {
+                            return mine;
+                        }
+                        let end = (start + CHUNK).min(count);
+                        mine.push((start, (start..end).map(&f).collect()));
+                    }
+                })
+            })
+            .collect();
+        (workers.into_iter())
+            .flat_map(|w| w.join().expect("a nodal worker panicked"))
+            .collect()
+    });
+    done.sort_unstable_by_key(|(start, _)| *start);
+    done.into_iter().flat_map(|(_, items)| items).collect()
+}
+
+impl LocalTables {
+    /// The kept terms of brick `b` under `selection` that have a nonzero
+    /// surplus there, by term.
+    fn kept_present(&self, selection: &Selection, b: usize) -> Vec<u16> {
+        let kept = &selection.kept[selection.brick_kept[b] as usize].all;
+        let mut kept = kept.iter().peekable();
+        let mut both = Vec::new();
+        for e in self.entries.of(b) {
+            while kept.next_if(|&&t| t < e.term).is_some() {}
+            if kept.next_if_eq(&&e.term).is_some() {
+                both.push(e.term);
+            }
+        }
+        both
+    }
+
+    /// Whether brick `b` would save walking time as a nodal block, and how
+    /// much per byte.
+    fn nodal_candidate(
+        &self,
+        selection: &Selection,
+        costs: &[WalkCost],
+        b: usize,
+    ) -> Option<Candidate> {
+        let level = self.entries.level(b).map(u32::from);
+        let present = self.kept_present(selection, b);
+        let mut finest = [0u32; DIM];
+        for &t in &present {
+            for (j, finest) in finest.iter_mut().enumerate() {
+                *finest = (*finest).max(self.terms[t as usize].level(j));
+            }
+        }
+        let cells: [usize; DIM] = std::array::from_fn(|j| 1 << finest[j].saturating_sub(level[j]));
+        let set = selection.brick_kept[b] as usize;
+        let extent = mean_extent(level);
+        let terms = costs[set].per_ray(level.map(|l| l as u8))
+            + REFRESH_COST * selection.kept[set].len() as f64;
+        let crossed: f64 = (0..DIM)
+            .map(|j| (cells[j] - 1) as f64 * (level[j] as f64).exp2())
+            .sum();
+        let nodal = CELL_COST * (1.0 + extent * crossed);
+        let side = level.map(|l| (-(l as f64)).exp2());
+        let surface = 2.0 * (side[0] * side[1] + side[1] * side[2] + side[0] * side[2]);
+        let bytes = 8 * cells.iter().map(|c| c + 1).product::<usize>();
+        (terms > nodal || self.nodal_everywhere).then(|| Candidate {
+            brick: b as u32,
+            cells,
+            bytes,
+            saving: (terms - nodal).max(0.0) * surface / bytes as f64,
+        })
+    }
+
+    /// The nodal blocks of `selection` within `budget` bytes, the largest
+    /// savings per byte first; `surpluses` and `basis` are the grid's.
+    pub(super) fn nodal_bricks(
+        &self,
+        selection: &Selection,
+        basis: Basis,
+        surpluses: Surpluses<'_>,
+        budget: usize,
+    ) -> NodalBricks {
+        let started = std::time::Instant::now();
+        let bricks = self.bricks();
+        if budget == 0 {
+            return NodalBricks::default();
+        }
+        let costs: Vec<WalkCost> = (selection.kept.iter())
+            .map(|kept| WalkCost::of(&self.terms, kept.all.iter().copied()))
+            .collect();
+        let mut candidates: Vec<Candidate> =
+            in_parallel(bricks, |b| self.nodal_candidate(selection, &costs, b))
+                .into_iter()
+                .flatten()
+                .collect();
+        candidates.sort_unstable_by(|a, b| b.saving.total_cmp(&a.saving));
+        let mut left = budget;
+        candidates.retain(|c| {
+            let fits = c.bytes <= left;
+            if fits {
+                left -= c.bytes;
+            }
+            fits
+        });
+        // Largest first, so that no thread is left with a big one at the end.
+        candidates.sort_unstable_by_key(|c| std::cmp::Reverse(c.bytes));
+        let blocks = in_parallel(candidates.len(), |k| {
+            let c = &candidates[k];
+            let present = self.kept_present(selection, c.brick as usize);
+            let (low, high) = self.entries.brick_box(c.brick as usize);
+            BlockBuilder {
+                basis,
+                terms: &self.terms,
+                low,
+                high,
+                cells: c.cells,
+            }
+            .build(&present, surpluses)
+        });
+        let mut brick_block = vec![NONE; bricks];
+        for (k, c) in candidates.iter().enumerate() {
+            brick_block[c.brick as usize] = k as u32;
+        }
+        NodalBricks {
+            brick_block,
+            blocks,
+            build_seconds: started.elapsed().as_secs_f64(),
+        }
+    }
+}
+
+impl Surpluses<'_> {
+    /// The surplus of `term`'s basis function with packed indices `index`.
+    #[inline]
+    fn of(&self, term: &Term, index: [usize; DIM]) -> f64 {
+        match *self {
+            Surpluses::Compact(c) => c[term.offset + term.local(index)],
+            Surpluses::Adaptive(g) => g.surplus_in(term.offset, term.local(index)),
+            Surpluses::Dense(d, g) => d.get(g, term.offset, term.local(index)),
+        }
+    }
+}
+
+/// A 1D function restricted to a brick: its packed index and its
+/// coefficients `(node, weight)` in the brick's hierarchical basis.
+type Restricted = (usize, Vec<(usize, f64)>);
+
+/// What computing one brick's block needs.
+struct BlockBuilder<'a> {
+    basis: Basis,
+    terms: &'a [Term],
+    /// The brick's box, in units of `2^-UNIT`.
+    low: [u32; DIM],
+    high: [u32; DIM],
+    cells: [usize; DIM],
+}
+
+impl BlockBuilder<'_> {
+    /// The block of the kept terms `present` ([module docs](self)).
+    fn build(&self, present: &[u16], surpluses: Surpluses<'_>) -> Block {
+        let nodes = self.cells.map(|c| c + 1);
+        let stride = [1, nodes[0], nodes[0] * nodes[1]];
+        let mut values = vec![0.0; nodes.iter().product()];
+        // Per dimension and slot, the restrictions of its functions that
+        // meet the brick (computed for the slots kept).
+        let mut restricted: [Vec<Option<Vec<Restricted>>>; DIM] =
+            std::array::from_fn(|_| vec![None; SLOTS]);
+        for &t in present {
+            let term = &self.terms[t as usize];
+            for (j, restricted) in restricted.iter_mut().enumerate() {
+                let slot = term.slot[j];
+                restricted[slot as usize].get_or_insert_with(|| self.restrict(j, slot));
+            }
+            let [rx, ry, rz] = std::array::from_fn(|j| {
+                restricted[j][term.slot[j] as usize]
+                    .as_deref()
+                    .expect("restricted above")
+            });
+            for (kz, cz) in rz {
+                for (ky, cy) in ry {
+                    for (kx, cx) in rx {
+                        let alpha = surpluses.of(term, [*kx, *ky, *kz]);
+                        if alpha == 0.0 {
+                            continue;
+                        }
+                        for &(mz, wz) in cz {
+                            for &(my, wy) in cy {
+                                let row = my * stride[1] + mz * stride[2];
+                                let weight = alpha * wy * wz;
+                                for &(mx, wx) in cx {
+                                    values[row + mx] += weight * wx;
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        for j in 0..DIM {
+            dehierarchize(&mut values, nodes, j);
+        }
+        Block {
+            values,
+            cells: self.cells,
+        }
+    }
+
+    /// The functions of `slot` along `j` that meet the brick (a support
+    /// overlapping it by more than a point), restricted to it.
+    fn restrict(&self, j: usize, slot: u8) -> Vec<Restricted> {
+        let (low, high) = (self.low[j], self.high[j]);
+        let l = slot_level(slot);
+        let packed = match l {
+            0 => 0..1,
+            // Supports `(2k w, (2k + 2) w)` with `w = 2^(UNIT - l)`.
+            _ => {
+                let width = 2u64 << (UNIT - l);
+                let first = low as u64 / width;
+                let last = (high as u64).div_ceil(width).min(1 << (l - 1));
+                first as usize..last as usize
+            }
+        };
+        let cells = self.cells[j];
+        let spacing = (high - low) as usize / cells;
+        let unit = (1u64 << UNIT) as f64;
+        // Node positions are dyadic: exact.
+        let x: Vec<f64> = (0..=cells)
+            .map(|m| (low as usize + m * spacing) as f64 / unit)
+            .collect();
+        packed
+            .map(|k| {
+                let g: Vec<f64> = (x.iter())
+                    .map(|&x| {
+                        let factor = self.basis.factor(slot, x);
+                        if factor.packed == k {
+                            factor.value
+                        } else {
+                            0.0
+                        }
+                    })
+                    .collect();
+                (k, hierarchize(&g))
+            })
+            .collect()
+    }
+}
+
+/// The coefficients of nodal values `g` (`2^c + 1` of them) in the
+/// hierarchical basis of their nodes: the two ends' linear functions and
+/// the hats of the interior nodes; the nonzero ones.
+fn hierarchize(g: &[f64]) -> Vec<(usize, f64)> {
+    let last = g.len() - 1;
+    (0..=last)
+        .filter_map(|m| {
+            let coefficient = if m == 0 || m == last {
+                g[m]
+            } else {
+                let h = 1 << m.trailing_zeros();
+                g[m] - 0.5 * (g[m - h] + g[m + h])
+            };
+            (coefficient != 0.0).then_some((m, coefficient))
+        })
+        .collect()
+}
+
+/// Hierarchical coefficients to nodal values along dimension `j` of a
+/// block with `nodes` per dimension (x fastest), coarse to fine.
+fn dehierarchize(values: &mut [f64], nodes: [usize; DIM], j: usize) {
+    let stride = [1, nodes[0], nodes[0] * nodes[1]];
+    let last = nodes[j] - 1;
+    let (a, b) = match j {
+        0 => (1, 2),
+        1 => (0, 2),
+        _ => (0, 1),
+    };
+    for p in 0..nodes[a] {
+        for q in 0..nodes[b] {
+            let base = p * stride[a] + q * stride[b];
+            let at = |m: usize| base + m * stride[j];
+            let mut h = last / 2;
+            while h >= 1 {
+                for m in (h..last).step_by(2 * h) {
+                    values[at(m)] += 0.5 * (values[at(m - h)] + values[at(m + h)]);
+                }
+                h /= 2;
+            }
+        }
+    }
+}
