@@ -93,6 +93,11 @@ struct RenderArgs {
     /// local (per brick) ones: the walk before local tables, to compare.
     #[arg(long)]
     global_walk: bool,
+    /// Memory for nodal bricks (MiB; default 512): where a brick keeps
+    /// dense detail, the walk crosses cells of its kept interpolant's
+    /// nodal values instead of walking its terms. 0 turns them off.
+    #[arg(long, value_name = "MIB")]
+    nodal_budget: Option<usize>,
     /// Image width instead of the scene's; given alone, the height follows
     /// the scene's aspect (so a view saved in the viewer renders at 4096
     /// pixels wide with `--width 4096`). The vertical field of view stays.
@@ -312,7 +317,14 @@ fn render(args: &RenderArgs) -> Result<()> {
         .map_or_else(render_node::render::default_threads, |t| t as usize);
     // The model is built from the scene and prepared for its rendering,
     // both tolerances included (`Scene::build_model`, `Model::prepare`).
-    render_node::render::render_to_file(&scene, &args.output, threads, args.global_walk)
+    let nodal_budget = args.nodal_budget.map(|mib| mib << 20);
+    render_node::render::render_to_file(
+        &scene,
+        &args.output,
+        threads,
+        args.global_walk,
+        nodal_budget,
+    )
 }
 
 /// A scene file (a relative dataset path relative to its folder), or the

@@ -180,7 +180,7 @@ impl Model {
     pub fn describe_walk(&self) -> String {
         match &self.local {
             Some(local) => format!(
-                "local walk: {} bricks ({:.2} B/point of bounds, {:.2} of kept sets at this tolerance{}, built in {:.2} s, selected in {:.3} s), {:.0} subspaces walked per brick ({:.0} present: a brick on the global selection walks some that are not), {} distinct sets, error bound {:.1e}{}",
+                "local walk: {} bricks ({:.2} B/point of bounds, {:.2} of kept sets at this tolerance{}, built in {:.2} s, selected in {:.3} s), {:.0} subspaces walked per brick ({:.0} present: a brick on the global selection walks some that are not), {} distinct sets, {}, error bound {:.1e}{}",
                 local.bricks(),
                 local.bound_bytes() as f64 / self.grid.num_points() as f64,
                 local.kept_bytes() as f64 / self.grid.num_points() as f64,
@@ -196,6 +196,13 @@ impl Model {
                 local.mean_kept(),
                 local.mean_present(),
                 local.distinct_sets(),
+                match local.nodal_report() {
+                    Some((0, _, _)) | None => "no nodal bricks".to_string(),
+                    Some((nodal, bytes, seconds)) => format!(
+                        "{nodal} nodal bricks ({:.1} B/point, built in {seconds:.2} s)",
+                        bytes as f64 / self.grid.num_points() as f64
+                    ),
+                },
                 local.error_bound(),
                 match local.line_error_bound() {
                     Some(bound) => format!(" pointwise, {bound:.1e} of a line integral"),

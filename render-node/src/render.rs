@@ -105,17 +105,22 @@ pub fn trace_rows(
 /// `output` by its extension, PNG (the display) or EXR (floats: the raw
 /// values of X-ray and MIP, the composited colours otherwise); prints a
 /// one-line summary. `global_walk` walks over the whole cube's tables
-/// instead of the local ones (to compare against them).
+/// instead of the local ones (to compare against them); `nodal_budget`
+/// (bytes) replaces the local tables' default memory for nodal bricks.
 pub fn render_to_file(
     scene: &Scene,
     output: &Path,
     threads: usize,
     global_walk: bool,
+    nodal_budget: Option<usize>,
 ) -> Result<()> {
     let format = Format::of(output)?;
     let mut model = scene.build_model()?;
     if global_walk {
         model.use_global_walk();
+    }
+    if let (Some(local), Some(bytes)) = (&mut model.local, nodal_budget) {
+        local.set_nodal_budget(bytes);
     }
     let bar = indicatif::ProgressBar::new(scene.view.height as u64).with_style(
         indicatif::ProgressStyle::with_template(

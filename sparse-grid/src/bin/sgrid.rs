@@ -614,6 +614,16 @@ fn run(args: Args) -> Result<(), String> {
                 local.bound_bytes() as f64 / grid.num_points().max(1) as f64,
                 built
             );
+            // The nodal bricks of tolerance 0, as the first ray makes them.
+            local.prepare_nodal(&grid);
+            if let Some((nodal, bytes, seconds)) = local.nodal_report() {
+                println!(
+                    "  nodal      {nodal} of {} bricks at tolerance 0 within {} MiB: {:.1} bytes per point, built in {seconds:.2} s (cells walked instead of terms)",
+                    local.bricks(),
+                    local.nodal_budget() >> 20,
+                    bytes as f64 / grid.num_points().max(1) as f64,
+                );
+            }
             let points = grid.points();
             println!("  surpluses per level |l|_1 (level 0 counted as 1): points, largest |surplus|, RMS surplus");
             let finest = points

@@ -88,7 +88,7 @@ impl LatticeAxis {
     fn cell_of(&self, x: f64, step: i64) -> i64 {
         let last = self.nodes as i64 - 1;
         let scaled = (x - self.offset) / self.spacing;
-        if !(scaled >= 0.0) {
+        if scaled.is_nan() || scaled < 0.0 {
             return -1;
         }
         if scaled >= last as f64 {

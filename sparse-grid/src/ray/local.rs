@@ -591,6 +591,12 @@ impl LocalTables {
         })
     }
 
+    /// Computes the current selection's nodal bricks now, as the first walk
+    /// would ([`LocalTables::nodal_report`] then says what they are).
+    pub fn prepare_nodal(&self, grid: &Grid) {
+        self.ensure_nodal(grid);
+    }
+
     /// Of the current selection's nodal bricks, once a walk has made them:
     /// how many, their heap bytes and the seconds they took to build.
     pub fn nodal_report(&self) -> Option<(usize, usize, f64)> {

@@ -4,10 +4,13 @@
 
 use super::*;
 
+/// A ray, and where it is walked if not from its entry into the cube.
+type CellRay = ([f64; 3], [f64; 3], Option<[f64; 2]>);
+
 /// Rays that cells make hard: in cell faces and along cell edges of the
 /// finest levels (`k / 512`, `k / 4096`), through every node of a diagonal,
 /// grazing the cube, and rays that start inside the cube (`enter = 0`).
-fn cell_rays() -> Vec<([f64; 3], [f64; 3], Option<[f64; 2]>)> {
+fn cell_rays() -> Vec<CellRay> {
     let mut rays: Vec<_> = brick_rays()
         .into_iter()
         .map(|(o, d)| (o, d, None))
@@ -239,7 +242,8 @@ fn cell_cost_ratio() {
                 clip(o, d).map(|(a, b)| (o, d, a, b))
             })
             .collect();
-        let timed = |walk: &dyn Fn(&([f64; 3], [f64; 3], f64, f64)) -> (u64, f64)| {
+        type Ray = ([f64; 3], [f64; 3], f64, f64);
+        let timed = |walk: &dyn Fn(&Ray) -> (u64, f64)| {
             let started = std::time::Instant::now();
             let (mut work, mut sum) = (0, 0.0);
             for ray in &rays {
