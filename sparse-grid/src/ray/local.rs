@@ -36,7 +36,11 @@
 //! subspace is kept the walk is today's global one, bit for bit. Entering a
 //! brick with other tables starts a fresh [`RaySegments`] there: the cubic
 //! is recomputed from scratch (the same local coordinates and refresh as
-//! the global walk), which costs one term per kept subspace.
+//! the global walk), which costs one term per kept subspace. Where a brick
+//! keeps dense detail, it may instead be a nodal brick ([`nodal`]): the
+//! values of what it keeps at the nodes of its full grid, one cubic per
+//! cell the ray crosses, a run of its own; made per selection by the first
+//! walk, within [`LocalTables::set_nodal_budget`].
 
 mod entries;
 mod merged;
