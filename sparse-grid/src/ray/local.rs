@@ -589,10 +589,8 @@ impl LocalTables {
     /// tables these are; [`nodal`]). [`Grid::local_walk`] calls it, so the
     /// first ray of a frame pays for it (the others wait).
     fn ensure_nodal(&self, grid: &Grid) -> &NodalBricks {
-        self.nodal.get_or_init(|| {
-            let (basis, surpluses) = self.storage(grid);
-            self.nodal_bricks(self.selection(), basis, surpluses, self.nodal_budget)
-        })
+        self.nodal
+            .get_or_init(|| self.nodal_bricks(self.selection(), grid, self.nodal_budget))
     }
 
     /// Computes the current selection's nodal bricks now, as the first walk
@@ -833,9 +831,14 @@ impl RegularGrid {
     }
 
     fn local_candidates(&self) -> Vec<Candidate> {
-        let subspaces = self.subspaces();
+        candidates(self.basis(), self.subspaces(), self.points_by_subspace())
+    }
+
+    /// Every point with its subspace's number and its surplus, subspace by
+    /// subspace (as [`AdaptiveGrid::points_by_subspace`]).
+    fn points_by_subspace(&self) -> impl Iterator<Item = (usize, GridPoint, f64)> + '_ {
         let coefficients = self.coefficients();
-        let points = subspaces.iter().enumerate().flat_map(move |(s, subspace)| {
+        (self.subspaces().iter().enumerate()).flat_map(move |(s, subspace)| {
             (0..subspace.num_points()).map(move |local| {
                 let point = GridPoint {
                     level: subspace.level(),
@@ -843,8 +846,7 @@ impl RegularGrid {
                 };
                 (s, point, coefficients[subspace.offset + local])
             })
-        });
-        candidates(self.basis(), subspaces, points)
+        })
     }
 }
 

@@ -38,11 +38,12 @@
 //! in data units there) would miss the 1e-12-of-the-range exactness of
 //! tolerance 0 by seven orders of magnitude.
 
-use super::{mean_extent, LocalTables, Selection, WalkCost, REFRESH_COST, UNIT};
+use super::{mean_extent, Candidate as Support, LocalTables, Selection, WalkCost};
+use super::{LEAF, REFRESH_COST, UNIT};
 use crate::basis::{slot_level, Basis, SLOTS};
 use crate::ray::cells::{Lattice, LatticeAxis};
-use crate::ray::{Surpluses, Term};
-use crate::DIM;
+use crate::ray::Term;
+use crate::{Grid, GridPoint, DIM};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 /// The default memory for nodal blocks per process: 512 MiB.
@@ -216,12 +217,11 @@ impl LocalTables {
     }
 
     /// The nodal blocks of `selection` within `budget` bytes, the largest
-    /// savings per byte first; `surpluses` and `basis` are the grid's.
+    /// savings per byte first, of `grid` (whose tables these are).
     pub(super) fn nodal_bricks(
         &self,
         selection: &Selection,
-        basis: Basis,
-        surpluses: Surpluses<'_>,
+        grid: &Grid,
         budget: usize,
     ) -> NodalBricks {
         let started = std::time::Instant::now();
@@ -248,23 +248,30 @@ impl LocalTables {
         });
         // Largest first, so that no thread is left with a big one at the end.
         candidates.sort_unstable_by_key(|c| std::cmp::Reverse(c.bytes));
+        let mut brick_block = vec![NONE; bricks];
+        for (k, c) in candidates.iter().enumerate() {
+            brick_block[c.brick as usize] = k as u32;
+        }
+        let points = match grid {
+            Grid::Regular(g) => self.points_meeting(&brick_block, g.points_by_subspace()),
+            Grid::Adaptive(g) => self.points_meeting(&brick_block, g.points_by_subspace()),
+        };
         let blocks = in_parallel(candidates.len(), |k| {
             let c = &candidates[k];
-            let present = self.kept_present(selection, c.brick as usize);
+            let mut kept = vec![false; self.terms.len()];
+            for t in self.kept_present(selection, c.brick as usize) {
+                kept[t as usize] = true;
+            }
             let (low, high) = self.entries.brick_box(c.brick as usize);
             BlockBuilder {
-                basis,
+                basis: grid.basis(),
                 terms: &self.terms,
                 low,
                 high,
                 cells: c.cells,
             }
-            .build(&present, surpluses)
+            .build(&points[k], &kept)
         });
-        let mut brick_block = vec![NONE; bricks];
-        for (k, c) in candidates.iter().enumerate() {
-            brick_block[c.brick as usize] = k as u32;
-        }
         NodalBricks {
             brick_block,
             blocks,
@@ -273,21 +280,61 @@ impl LocalTables {
     }
 }
 
-impl Surpluses<'_> {
-    /// The surplus of `term`'s basis function with packed indices `index`.
-    #[inline]
-    fn of(&self, term: &Term, index: [usize; DIM]) -> f64 {
-        match *self {
-            Surpluses::Compact(c) => c[term.offset + term.local(index)],
-            Surpluses::Adaptive(g) => g.surplus_in(term.offset, term.local(index)),
-            Surpluses::Dense(d, g) => d.get(g, term.offset, term.local(index)),
+/// A grid point as a block needs it: its term, its packed indices
+/// (`k_j = (i_j - 1) / 2`, 0 at level 0) and its surplus.
+#[derive(Clone, Copy)]
+struct Point {
+    term: u16,
+    packed: [u32; DIM],
+    surplus: f64,
+}
+
+impl LocalTables {
+    /// Per block (numbered by `brick_block`), the points with a nonzero
+    /// surplus whose support meets its brick (overlapping it by more than a
+    /// point): one descent of the tree per point.
+    fn points_meeting(
+        &self,
+        brick_block: &[u32],
+        points: impl Iterator<Item = (usize, GridPoint, f64)>,
+    ) -> Vec<Vec<Point>> {
+        let blocks = brick_block.iter().filter(|&&k| k != NONE).count();
+        let mut meeting = vec![Vec::new(); blocks];
+        let unit = (1u64 << UNIT) as f64;
+        let mut stack = Vec::new();
+        for (term, point, surplus) in points.filter(|p| p.2 != 0.0) {
+            let support = Support::new(term as u16, &point, 0.0);
+            let packed = std::array::from_fn(|j| point.index[j].saturating_sub(1) / 2);
+            stack.push(0u32);
+            while let Some(n) = stack.pop() {
+                let node = self.nodes[n as usize];
+                if node.dim == LEAF {
+                    if let Some(&k) = brick_block.get(node.next as usize).filter(|&&k| k != NONE) {
+                        meeting[k as usize].push(Point {
+                            term: term as u16,
+                            packed,
+                            surplus,
+                        });
+                    }
+                    continue;
+                }
+                let j = node.dim as usize;
+                if (support.low[j] as f64) < node.mid * unit {
+                    stack.push(node.next);
+                }
+                if (support.high[j] as f64) > node.mid * unit {
+                    stack.push(node.next + 1);
+                }
+            }
         }
+        meeting
     }
 }
 
-/// A 1D function restricted to a brick: its packed index and its
-/// coefficients `(node, weight)` in the brick's hierarchical basis.
-type Restricted = (usize, Vec<(usize, f64)>);
+/// The 1D functions of one slot that meet a brick, restricted to it: the
+/// first one's packed index, and each one's coefficients `(node, weight)`
+/// in the brick's hierarchical basis.
+type Restricted = (usize, Vec<Vec<(usize, f64)>>);
 
 /// What computing one brick's block needs.
 struct BlockBuilder<'a> {
@@ -300,42 +347,34 @@ struct BlockBuilder<'a> {
 }
 
 impl BlockBuilder<'_> {
-    /// The block of the kept terms `present` ([module docs](self)).
-    fn build(&self, present: &[u16], surpluses: Surpluses<'_>) -> Block {
+    /// The block of `points` (those meeting the brick) of the terms
+    /// `kept` there ([module docs](self)).
+    fn build(&self, points: &[Point], kept: &[bool]) -> Block {
         let nodes = self.cells.map(|c| c + 1);
         let stride = [1, nodes[0], nodes[0] * nodes[1]];
         let mut values = vec![0.0; nodes.iter().product()];
         // Per dimension and slot, the restrictions of its functions that
         // meet the brick (computed for the slots kept).
-        let mut restricted: [Vec<Option<Vec<Restricted>>>; DIM] =
+        let mut restricted: [Vec<Option<Restricted>>; DIM] =
             std::array::from_fn(|_| vec![None; SLOTS]);
-        for &t in present {
-            let term = &self.terms[t as usize];
+        for point in points.iter().filter(|p| kept[p.term as usize]) {
+            let term = &self.terms[point.term as usize];
+            let mut coefficients: [&[(usize, f64)]; DIM] = [&[]; DIM];
             for (j, restricted) in restricted.iter_mut().enumerate() {
                 let slot = term.slot[j];
-                restricted[slot as usize].get_or_insert_with(|| self.restrict(j, slot));
+                let (first, functions) =
+                    restricted[slot as usize].get_or_insert_with(|| self.restrict(j, slot));
+                // Every function whose support meets the brick is there.
+                let k = point.packed[j] as usize - *first;
+                coefficients[j] = &functions[k];
             }
-            let [rx, ry, rz] = std::array::from_fn(|j| {
-                restricted[j][term.slot[j] as usize]
-                    .as_deref()
-                    .expect("restricted above")
-            });
-            for (kz, cz) in rz {
-                for (ky, cy) in ry {
-                    for (kx, cx) in rx {
-                        let alpha = surpluses.of(term, [*kx, *ky, *kz]);
-                        if alpha == 0.0 {
-                            continue;
-                        }
-                        for &(mz, wz) in cz {
-                            for &(my, wy) in cy {
-                                let row = my * stride[1] + mz * stride[2];
-                                let weight = alpha * wy * wz;
-                                for &(mx, wx) in cx {
-                                    values[row + mx] += weight * wx;
-                                }
-                            }
-                        }
+            let [cx, cy, cz] = coefficients;
+            for &(mz, wz) in cz {
+                for &(my, wy) in cy {
+                    let row = my * stride[1] + mz * stride[2];
+                    let weight = point.surplus * wy * wz;
+                    for &(mx, wx) in cx {
+                        values[row + mx] += weight * wx;
                     }
                 }
             }
@@ -351,7 +390,7 @@ impl BlockBuilder<'_> {
 
     /// The functions of `slot` along `j` that meet the brick (a support
     /// overlapping it by more than a point), restricted to it.
-    fn restrict(&self, j: usize, slot: u8) -> Vec<Restricted> {
+    fn restrict(&self, j: usize, slot: u8) -> Restricted {
         let (low, high) = (self.low[j], self.high[j]);
         let l = slot_level(slot);
         let packed = match l {
@@ -371,7 +410,8 @@ impl BlockBuilder<'_> {
         let x: Vec<f64> = (0..=cells)
             .map(|m| (low as usize + m * spacing) as f64 / unit)
             .collect();
-        packed
+        let first = packed.start;
+        let functions = packed
             .map(|k| {
                 let g: Vec<f64> = (x.iter())
                     .map(|&x| {
@@ -383,9 +423,10 @@ impl BlockBuilder<'_> {
                         }
                     })
                     .collect();
-                (k, hierarchize(&g))
+                hierarchize(&g)
             })
-            .collect()
+            .collect();
+        (first, functions)
     }
 }
 
