@@ -125,6 +125,9 @@ pub struct LocalTables {
     /// The current selection's nodal bricks ([`nodal`]), made by the first
     /// walk, within `nodal_budget` bytes.
     nodal: std::sync::OnceLock<NodalBricks>,
+    /// The nodal bricks of the selection before, whose blocks the next
+    /// build reuses where a brick keeps the same terms.
+    nodal_previous: nodal::Previous,
     nodal_budget: usize,
     /// Whether every brick is a nodal candidate, whatever the cost model
     /// says (tests).
@@ -450,6 +453,7 @@ impl LocalTables {
             crossings: 1 + split_planes,
             dense: DenseSurpluses::default(),
             nodal: std::sync::OnceLock::new(),
+            nodal_previous: nodal::Previous::default(),
             nodal_budget: DEFAULT_NODAL_BUDGET,
             nodal_everywhere: false,
         }
@@ -569,7 +573,7 @@ impl LocalTables {
     pub fn set_nodal_budget(&mut self, bytes: usize) {
         if bytes != self.nodal_budget {
             self.nodal_budget = bytes;
-            self.nodal = std::sync::OnceLock::new();
+            self.retire_nodal();
         }
     }
 
@@ -582,15 +586,25 @@ impl LocalTables {
     #[cfg(test)]
     fn set_nodal_everywhere(&mut self, everywhere: bool) {
         self.nodal_everywhere = everywhere;
-        self.nodal = std::sync::OnceLock::new();
+        self.retire_nodal();
+    }
+
+    /// Drops the nodal bricks (the selection or the budget changed),
+    /// keeping their blocks for the next build to reuse.
+    fn retire_nodal(&mut self) {
+        if let Some(old) = self.nodal.take() {
+            self.nodal_previous.keep(old);
+        }
     }
 
     /// Computes, once per selection, its nodal bricks from `grid` (whose
     /// tables these are; [`nodal`]). [`Grid::local_walk`] calls it, so the
     /// first ray of a frame pays for it (the others wait).
     fn ensure_nodal(&self, grid: &Grid) -> &NodalBricks {
-        self.nodal
-            .get_or_init(|| self.nodal_bricks(self.selection(), grid, self.nodal_budget))
+        self.nodal.get_or_init(|| {
+            let previous = self.nodal_previous.take();
+            self.nodal_bricks(self.selection(), grid, self.nodal_budget, previous)
+        })
     }
 
     /// Computes the current selection's nodal bricks now, as the first walk

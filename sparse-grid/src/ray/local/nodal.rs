@@ -65,7 +65,7 @@ const NONE: u32 = u32::MAX;
 
 /// One brick's nodal values: `(cells_j + 1)` nodes per dimension, x
 /// fastest.
-#[derive(Clone)]
+#[derive(Clone, Default)]
 pub(crate) struct Block {
     values: Vec<f64>,
     cells: [usize; DIM],
@@ -85,6 +85,11 @@ pub(crate) struct NodalBricks {
     /// Per brick, its block's number, [`NONE`] if it walks terms.
     brick_block: Vec<u32>,
     blocks: Vec<Block>,
+    /// Per block, its brick and the terms it holds (by term): a later
+    /// selection that keeps the same there reuses the block.
+    keys: Vec<(u32, Vec<u16>)>,
+    /// Blocks taken over from the selection before.
+    pub(crate) reused: usize,
     /// Seconds it took to choose and compute the blocks.
     pub(crate) build_seconds: f64,
 }
@@ -93,8 +98,9 @@ impl std::fmt::Debug for NodalBricks {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
             f,
-            "NodalBricks({} blocks, {} bytes, {:.3} s)",
+            "NodalBricks({} blocks, {} reused, {} bytes, {:.3} s)",
             self.blocks.len(),
+            self.reused,
             self.bytes(),
             self.build_seconds
         )
@@ -122,6 +128,33 @@ impl NodalBricks {
             .map(|b| b.values.len() * 8)
             .sum::<usize>()
             + self.brick_block.len() * 4
+    }
+}
+
+/// The nodal bricks of an earlier selection, kept for their blocks (a
+/// copy of the tables starts without).
+#[derive(Default)]
+pub(crate) struct Previous(std::sync::Mutex<Option<NodalBricks>>);
+
+impl Previous {
+    pub(crate) fn keep(&mut self, old: NodalBricks) {
+        *self.0.get_mut().unwrap_or_else(|e| e.into_inner()) = Some(old);
+    }
+
+    pub(crate) fn take(&self) -> Option<NodalBricks> {
+        self.0.lock().unwrap_or_else(|e| e.into_inner()).take()
+    }
+}
+
+impl Clone for Previous {
+    fn clone(&self) -> Self {
+        Self::default()
+    }
+}
+
+impl std::fmt::Debug for Previous {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("Previous")
     }
 }
 
@@ -217,12 +250,14 @@ impl LocalTables {
     }
 
     /// The nodal blocks of `selection` within `budget` bytes, the largest
-    /// savings per byte first, of `grid` (whose tables these are).
+    /// savings per byte first, of `grid` (whose tables these are); the
+    /// blocks of `previous` are reused where a brick holds the same terms.
     pub(super) fn nodal_bricks(
         &self,
         selection: &Selection,
         grid: &Grid,
         budget: usize,
+        previous: Option<NodalBricks>,
     ) -> NodalBricks {
         let started = std::time::Instant::now();
         let bricks = self.bricks();
@@ -248,18 +283,41 @@ impl LocalTables {
         });
         // Largest first, so that no thread is left with a big one at the end.
         candidates.sort_unstable_by_key(|c| std::cmp::Reverse(c.bytes));
+        let keys: Vec<(u32, Vec<u16>)> = in_parallel(candidates.len(), |k| {
+            let brick = candidates[k].brick;
+            (brick, self.kept_present(selection, brick as usize))
+        });
+        // Blocks of the selection before that hold the same terms.
+        let mut blocks: Vec<Option<Block>> = vec![None; candidates.len()];
+        if let Some(mut previous) = previous {
+            let old: std::collections::HashMap<&(u32, Vec<u16>), usize> = previous
+                .keys
+                .iter()
+                .enumerate()
+                .map(|(k, key)| (key, k))
+                .collect();
+            for (key, block) in keys.iter().zip(&mut blocks) {
+                if let Some(&k) = old.get(key) {
+                    *block = Some(std::mem::take(&mut previous.blocks[k]));
+                }
+            }
+        }
+        let reused = blocks.iter().filter(|b| b.is_some()).count();
+        let missing: Vec<usize> = (0..blocks.len()).filter(|&k| blocks[k].is_none()).collect();
+        // The points of the bricks to build, by their number in `missing`.
         let mut brick_block = vec![NONE; bricks];
-        for (k, c) in candidates.iter().enumerate() {
-            brick_block[c.brick as usize] = k as u32;
+        for (m, &k) in missing.iter().enumerate() {
+            brick_block[candidates[k].brick as usize] = m as u32;
         }
         let points = match grid {
             Grid::Regular(g) => self.points_meeting(&brick_block, g.points_by_subspace()),
             Grid::Adaptive(g) => self.points_meeting(&brick_block, g.points_by_subspace()),
         };
-        let blocks = in_parallel(candidates.len(), |k| {
+        let built = in_parallel(missing.len(), |m| {
+            let k = missing[m];
             let c = &candidates[k];
             let mut kept = vec![false; self.terms.len()];
-            for t in self.kept_present(selection, c.brick as usize) {
+            for &t in &keys[k].1 {
                 kept[t as usize] = true;
             }
             let (low, high) = self.entries.brick_box(c.brick as usize);
@@ -270,11 +328,20 @@ impl LocalTables {
                 high,
                 cells: c.cells,
             }
-            .build(&points[k], &kept)
+            .build(&points[m], &kept)
         });
+        for (k, block) in missing.into_iter().zip(built) {
+            blocks[k] = Some(block);
+        }
+        let mut brick_block = vec![NONE; bricks];
+        for (k, c) in candidates.iter().enumerate() {
+            brick_block[c.brick as usize] = k as u32;
+        }
         NodalBricks {
             brick_block,
-            blocks,
+            blocks: blocks.into_iter().map(|b| b.expect("built")).collect(),
+            keys,
+            reused,
             build_seconds: started.elapsed().as_secs_f64(),
         }
     }
@@ -352,7 +419,11 @@ impl BlockBuilder<'_> {
     fn build(&self, points: &[Point], kept: &[bool]) -> Block {
         let nodes = self.cells.map(|c| c + 1);
         let stride = [1, nodes[0], nodes[0] * nodes[1]];
-        let mut values = vec![0.0; nodes.iter().product()];
+        // Zeros written, not calloc's zero pages: on those, the first read
+        // maps a shared page and the first write then copies it and flushes
+        // every core's TLB (on the MNI152 grid, most of the build's time).
+        let mut values = Vec::new();
+        values.resize(nodes.iter().product(), std::hint::black_box(0.0));
         // Per dimension and slot, the restrictions of its functions that
         // meet the brick (computed for the slots kept).
         let mut restricted: [Vec<Option<Restricted>>; DIM] =
@@ -404,44 +475,69 @@ impl BlockBuilder<'_> {
             }
         };
         let cells = self.cells[j];
-        let spacing = (high - low) as usize / cells;
+        let spacing = (high - low) / cells as u32;
         let unit = (1u64 << UNIT) as f64;
-        // Node positions are dyadic: exact.
-        let x: Vec<f64> = (0..=cells)
-            .map(|m| (low as usize + m * spacing) as f64 / unit)
-            .collect();
         let first = packed.start;
         let functions = packed
             .map(|k| {
-                let g: Vec<f64> = (x.iter())
-                    .map(|&x| {
-                        let factor = self.basis.factor(slot, x);
-                        if factor.packed == k {
-                            factor.value
-                        } else {
-                            0.0
-                        }
-                    })
-                    .collect();
-                hierarchize(&g)
+                // The nodes of its support, where it can be nonzero.
+                let (start, end) = match l {
+                    0 => (low, high),
+                    _ => {
+                        let w = 1u32 << (UNIT - l);
+                        (
+                            (2 * k as u32 * w).max(low),
+                            ((2 * k as u32 + 2) * w).min(high),
+                        )
+                    }
+                };
+                let support =
+                    (start - low).div_ceil(spacing) as usize..=((end - low) / spacing) as usize;
+                // Node positions are dyadic: exact.
+                let g = |m: usize| {
+                    if !support.contains(&m) {
+                        return 0.0;
+                    }
+                    let factor = self
+                        .basis
+                        .factor(slot, (low + m as u32 * spacing) as f64 / unit);
+                    if factor.packed == k {
+                        factor.value
+                    } else {
+                        0.0
+                    }
+                };
+                // Zero at both ends of its support (a hat finer than the
+                // brick), its coefficients vanish outside; else (linear on
+                // the brick, or modlinear's 2 at a face) any node may have
+                // one.
+                let nodes = match g(*support.start()) == 0.0 && g(*support.end()) == 0.0 {
+                    true => support.clone(),
+                    false => 0..=cells,
+                };
+                hierarchize(g, cells, nodes)
             })
             .collect();
         (first, functions)
     }
 }
 
-/// The coefficients of nodal values `g` (`2^c + 1` of them) in the
-/// hierarchical basis of their nodes: the two ends' linear functions and
-/// the hats of the interior nodes; the nonzero ones.
-fn hierarchize(g: &[f64]) -> Vec<(usize, f64)> {
-    let last = g.len() - 1;
-    (0..=last)
+/// The coefficients of nodal values `g` (at nodes `0..=cells`, `cells` a
+/// power of 2) in the hierarchical basis of the nodes: the two ends' linear
+/// functions and the hats of the interior nodes; the nonzero ones among
+/// `nodes`.
+fn hierarchize(
+    g: impl Fn(usize) -> f64,
+    cells: usize,
+    nodes: std::ops::RangeInclusive<usize>,
+) -> Vec<(usize, f64)> {
+    nodes
         .filter_map(|m| {
-            let coefficient = if m == 0 || m == last {
-                g[m]
+            let coefficient = if m == 0 || m == cells {
+                g(m)
             } else {
                 let h = 1 << m.trailing_zeros();
-                g[m] - 0.5 * (g[m - h] + g[m + h])
+                g(m) - 0.5 * (g(m - h) + g(m + h))
             };
             (coefficient != 0.0).then_some((m, coefficient))
         })
@@ -449,26 +545,26 @@ fn hierarchize(g: &[f64]) -> Vec<(usize, f64)> {
 }
 
 /// Hierarchical coefficients to nodal values along dimension `j` of a
-/// block with `nodes` per dimension (x fastest), coarse to fine.
+/// block with `nodes` per dimension (x fastest), coarse to fine: node `m`
+/// of `j` gains the mean of its parents `m -+ h`, a whole contiguous run
+/// of the faster dimensions at once.
 fn dehierarchize(values: &mut [f64], nodes: [usize; DIM], j: usize) {
-    let stride = [1, nodes[0], nodes[0] * nodes[1]];
+    let inner: usize = nodes[..j].iter().product();
+    let span = inner * nodes[j];
     let last = nodes[j] - 1;
-    let (a, b) = match j {
-        0 => (1, 2),
-        1 => (0, 2),
-        _ => (0, 1),
-    };
-    for p in 0..nodes[a] {
-        for q in 0..nodes[b] {
-            let base = p * stride[a] + q * stride[b];
-            let at = |m: usize| base + m * stride[j];
-            let mut h = last / 2;
-            while h >= 1 {
-                for m in (h..last).step_by(2 * h) {
-                    values[at(m)] += 0.5 * (values[at(m - h)] + values[at(m + h)]);
+    for block in values.chunks_exact_mut(span) {
+        let mut h = last / 2;
+        while h >= 1 {
+            for m in (h..last).step_by(2 * h) {
+                let (before, rest) = block.split_at_mut(m * inner);
+                let (node, after) = rest.split_at_mut(inner);
+                let lower = &before[(m - h) * inner..][..inner];
+                let upper = &after[(h - 1) * inner..][..inner];
+                for ((v, a), b) in node.iter_mut().zip(lower).zip(upper) {
+                    *v += 0.5 * (a + b);
                 }
-                h /= 2;
             }
+            h /= 2;
         }
     }
 }

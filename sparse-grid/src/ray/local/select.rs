@@ -275,7 +275,7 @@ impl LocalTables {
             _ => self.selection = std::sync::OnceLock::from(self.selected(tolerance)),
         }
         // The nodal bricks hold what the old selection kept.
-        self.nodal = std::sync::OnceLock::new();
+        self.retire_nodal();
     }
 
     /// The current selection: tolerance 0 until [`LocalTables::select_within`]

@@ -272,3 +272,37 @@ fn cell_cost_ratio() {
         );
     }
 }
+
+/// A new selection takes over the blocks of the one before where a brick
+/// holds the same terms, and walks exactly (bit for bit) what tables that
+/// build every block afresh walk.
+#[test]
+fn a_new_selection_reuses_the_blocks_that_hold_the_same_terms() {
+    let grid = Grid::from(RegularGrid::from_function(8, analytic::blobs).unwrap());
+    let mut local = grid.local_tables();
+    local.set_nodal_everywhere(true);
+    local.select(1e-3);
+    local.prepare_nodal(&grid);
+    local.select(1.001e-3);
+    local.prepare_nodal(&grid);
+    let nodal = local.nodal.get().expect("prepared");
+    assert!(
+        0 < nodal.reused,
+        "{} of {} reused",
+        nodal.reused,
+        nodal.len()
+    );
+    let mut fresh = grid.local_tables();
+    fresh.set_nodal_everywhere(true);
+    fresh.select(1.001e-3);
+    let mut random = Random(3);
+    for _ in 0..500 {
+        let (o, d) = random_ray(&mut random);
+        let Some((enter, leave)) = clip(o, d) else {
+            continue;
+        };
+        let walk =
+            |tables| -> Vec<Segment> { grid.local_walk(tables, o, d, enter, leave).collect() };
+        assert_eq!(walk(&local), walk(&fresh));
+    }
+}
