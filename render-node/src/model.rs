@@ -297,6 +297,17 @@ impl Model {
         }
     }
 
+    /// Gives nodal bricks `bytes` of memory at most from now on (sparse
+    /// grids with local tables; voxels have nothing to spend it on).
+    pub fn set_nodal_budget(&mut self, bytes: usize) {
+        if let Field::Sparse(SparseModel {
+            local: Some(local), ..
+        }) = &mut self.field
+        {
+            local.set_nodal_budget(bytes);
+        }
+    }
+
     /// Bound on how far the walk is off the full interpolant, anywhere (0
     /// for voxels: their walk is exact).
     pub fn error_bound(&self) -> f64 {

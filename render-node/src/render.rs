@@ -119,8 +119,8 @@ pub fn render_to_file(
     if global_walk {
         model.use_global_walk();
     }
-    if let (Some(local), Some(bytes)) = (&mut model.local, nodal_budget) {
-        local.set_nodal_budget(bytes);
+    if let Some(bytes) = nodal_budget {
+        model.set_nodal_budget(bytes);
     }
     let bar = indicatif::ProgressBar::new(scene.view.height as u64).with_style(
         indicatif::ProgressStyle::with_template(
