@@ -28,16 +28,21 @@
 //! dyadic nodes) come from its nodal values (`g(m) - (g(m - h) + g(m + h))
 //! / 2`): one coefficient for a hat finer than the brick, the two end
 //! values for a function linear on it, a chain for modlinear's
-//! extrapolated ones. Each kept point's surplus times the tensor product of
-//! its three coefficient lists is added to the block, which is then
+//! extrapolated ones. Each kept point meeting the brick (found by one
+//! descent of the tree per grid point) adds its surplus times the tensor
+//! product of its three coefficient lists to the block, which is then
 //! dehierarchized along each dimension (`u(m) += (u(m - h) + u(m + h)) / 2`,
-//! coarse to fine): `O(points + 3 nodes)` per brick, on every core.
+//! coarse to fine): `O(points + 3 nodes)` per brick, on every core. On the
+//! MNI152 adaptive grid: 512 MiB (2731 bricks) in 0.9 s, all 4508 bricks
+//! (6.9 GB) in 5-7 s, on 2 threads.
 //!
-//! f64 only: the nodal values of the MNI152 grid reach 1e3 and an X-ray
-//! integral sums hundreds of cells, so f32's 6e-8 relative rounding (6e-5
-//! in data units there) would miss the 1e-12-of-the-range exactness of
-//! tolerance 0 by seven orders of magnitude.
-
+//! f64 only: the MNI152 grid's values reach 248, so f32's relative rounding
+//! of 6e-8 (1.5e-5 per stored value there) would miss tolerance 0's
+//! exactness, 1e-12 of the range (2.5e-10), by a factor of 6e4.
+//!
+//! A new selection (an X-ray frame's line tolerance changes with the
+//! camera) reuses the blocks of the one before where a brick holds the
+//! same terms, so only the bricks whose kept set changed are rebuilt.
 use super::{mean_extent, Candidate as Support, LocalTables, Selection, WalkCost};
 use super::{LEAF, REFRESH_COST, UNIT};
 use crate::basis::{slot_level, Basis, SLOTS};
