@@ -404,4 +404,4 @@ impl<T: NodalValue> Iterator for CellWalk<'_, T> {
 }
 
 #[cfg(test)]
-mod tests;
+pub(crate) mod tests;

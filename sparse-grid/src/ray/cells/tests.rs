@@ -64,19 +64,18 @@ fn reference_integral(
         .sum()
 }
 
-/// Checks every segment against pointwise values, and that the segments
-/// tile `[enter, leave]`; returns the walk's integral.
-fn check_walk(
-    lattice: &Lattice<f64>,
-    o: [f64; 3],
-    d: [f64; 3],
-    enter: f64,
-    leave: f64,
+/// Checks that `segments` of the ray `(o, d, enter, leave)` tile `[enter,
+/// leave]` and equal `pointwise` values at four places each to 1e-12 of
+/// `range`; returns their integral. (Also the voxel walk's check.)
+pub(crate) fn check_segments(
+    segments: impl Iterator<Item = Segment>,
+    pointwise: impl Fn([f64; 3]) -> f64,
+    (o, d, enter, leave): ([f64; 3], [f64; 3], f64, f64),
     range: f64,
 ) -> f64 {
     let mut covered = enter;
     let mut integral = 0.0;
-    for segment in lattice.walk(o, d, enter, leave) {
+    for segment in segments {
         assert!(
             (segment.start - covered).abs() <= 1e-12 * (1.0 + covered.abs()),
             "gap: {covered} to {}",
@@ -87,7 +86,7 @@ fn check_walk(
         for t in [0.0, 0.3, 0.5, 1.0] {
             let u = t * segment.length;
             let x = std::array::from_fn(|j| o[j] + (segment.start + u) * d[j]);
-            let (walked, exact) = (segment.value_at(u), lattice.at(x));
+            let (walked, exact) = (segment.value_at(u), pointwise(x));
             assert!(
                 (walked - exact).abs() <= EXACT * range,
                 "ray {o:?} + s {d:?} at s = {}: walked {walked}, pointwise {exact}",
@@ -103,6 +102,19 @@ fn check_walk(
         );
     }
     integral
+}
+
+/// [`check_segments`] of a lattice's own walk against its pointwise values.
+fn check_walk(
+    lattice: &Lattice<f64>,
+    o: [f64; 3],
+    d: [f64; 3],
+    enter: f64,
+    leave: f64,
+    range: f64,
+) -> f64 {
+    let walk = lattice.walk(o, d, enter, leave);
+    check_segments(walk, |x| lattice.at(x), (o, d, enter, leave), range)
 }
 
 /// 10^5 random rays through cell-centred and spanning lattices of random

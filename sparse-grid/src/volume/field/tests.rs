@@ -69,45 +69,16 @@ fn ball_volume(random: &mut Random, dims: [usize; 3], kind: SampleType, scale: f
     Volume::of_type(dims, &values, kind).expect("integers within the type")
 }
 
-/// Checks that `walk`'s segments tile `[enter, leave]` and, where `exact`
-/// says a segment was walked rather than skipped, equal pointwise values;
-/// returns the walk's integral.
+/// Checks that `walk`'s segments tile the ray's `[enter, leave]` and
+/// equal [`Volume::sample`] (not the lattice code the walk uses) to 1e-12
+/// of `range`; returns the walk's integral.
 fn check_walk(
     field: &VoxelField,
     walk: VoxelWalk,
     ray: ([f64; 3], [f64; 3], f64, f64),
     range: f64,
-    exact: bool,
 ) -> f64 {
-    let (o, d, enter, leave) = ray;
-    let mut covered = enter;
-    let mut integral = 0.0;
-    for segment in walk {
-        assert!(
-            (segment.start - covered).abs() <= 1e-12 * (1.0 + covered.abs()),
-            "gap: {covered} to {}",
-            segment.start
-        );
-        assert!(segment.length > 0.0);
-        covered = segment.end();
-        if exact {
-            for t in [0.0, 0.3, 0.5, 1.0] {
-                let u = t * segment.length;
-                let x = std::array::from_fn(|j| o[j] + (segment.start + u) * d[j]);
-                let (walked, pointwise) = (segment.value_at(u), field.volume().sample(x));
-                assert!(
-                    (walked - pointwise).abs() <= EXACT * range,
-                    "ray {o:?} + s {d:?} at s = {}: walked {walked}, pointwise {pointwise}",
-                    segment.start + u
-                );
-            }
-        }
-        integral += segment.integral();
-    }
-    if leave > enter {
-        assert!((covered - leave).abs() <= 1e-12 * (1.0 + leave.abs()));
-    }
-    integral
+    crate::ray::cells::tests::check_segments(walk, |x| field.volume().sample(x), ray, range)
 }
 
 /// Each brick's range is the min and max of the nodes it spans, found by
@@ -171,9 +142,9 @@ fn random_rays_equal_the_volumes_quadrature_with_and_without_skipping() {
             let length = (leave - enter) * d.iter().map(|c| c * c).sum::<f64>().sqrt();
             let tolerance = EXACT * range * (1.0 + length);
             let reference = reference_integral(field.volume(), o, d, enter, leave);
-            let walked = check_walk(&field, field.walk(o, d, enter, leave), ray, range, true);
+            let walked = check_walk(&field, field.walk(o, d, enter, leave), ray, range);
             let skipped = field.walk_skipping(o, d, enter, leave, &never);
-            let skipped = check_walk(&field, skipped, ray, range, true);
+            let skipped = check_walk(&field, skipped, ray, range);
             for value in [walked, skipped] {
                 assert!(
                     (value - reference).abs() <= tolerance,
@@ -211,9 +182,9 @@ fn hard_rays_on_centre_planes_corners_and_brick_planes() {
     for (o, d, enter, leave) in rays {
         let ray = (o, d, enter, leave);
         let reference = reference_integral(field.volume(), o, d, enter, leave);
-        let walked = check_walk(&field, field.walk(o, d, enter, leave), ray, 1.0, true);
+        let walked = check_walk(&field, field.walk(o, d, enter, leave), ray, 1.0);
         let skipping = field.walk_skipping(o, d, enter, leave, &never);
-        let skipped = check_walk(&field, skipping, ray, 1.0, true);
+        let skipped = check_walk(&field, skipping, ray, 1.0);
         for value in [walked, skipped] {
             assert!(
                 (value - reference).abs() <= 4.0 * EXACT,
