@@ -86,7 +86,7 @@ pub(crate) fn random_ray(random: &mut Random) -> ([f64; 3], [f64; 3]) {
 
 /// 5-point Gauss-Legendre nodes and weights on [-1, 1]: exact for
 /// polynomials up to degree 9, so for each segment's cubic.
-const GAUSS_LEGENDRE: [(f64, f64); 5] = [
+pub(crate) const GAUSS_LEGENDRE: [(f64, f64); 5] = [
     (0.0, 128.0 / 225.0),
     (-0.538_469_310_105_683_1, 0.478_628_670_499_366_5),
     (0.538_469_310_105_683_1, 0.478_628_670_499_366_5),

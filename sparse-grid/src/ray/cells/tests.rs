@@ -2,7 +2,7 @@
 //! independent quadrature whose breakpoints are found by brute force.
 
 use super::*;
-use crate::ray::tests::{random_ray, Random};
+use crate::ray::tests::{random_ray, Random, GAUSS_LEGENDRE};
 use crate::volume::Volume;
 
 /// Tolerance: 1e-12 of the value range (values below are in [-1, 1] or
@@ -13,33 +13,44 @@ fn random_values(random: &mut Random, count: usize) -> Vec<f64> {
     (0..count).map(|_| 2.0 * random.point()[0] - 1.0).collect()
 }
 
-/// The ray's parameters where it crosses any plane of `axes` inside
-/// `[enter, leave]`, sorted: found without the walk's stepping.
-fn breakpoints(
-    axes: &[LatticeAxis; 3],
-    o: [f64; 3],
-    d: [f64; 3],
-    enter: f64,
-    leave: f64,
-) -> Vec<f64> {
-    let mut at = vec![enter, leave];
+/// 5-point Gauss-Legendre of `pointwise` along the ray `(o, d, enter,
+/// leave)` over each piece between its crossings of `planes` (positions per
+/// axis), every plane tried: exact for a cubic per piece, and found without
+/// the walk's stepping. (Also the voxel walk's reference.)
+pub(crate) fn piecewise_integral(
+    planes: [Vec<f64>; 3],
+    pointwise: impl Fn([f64; 3]) -> f64,
+    (o, d, enter, leave): ([f64; 3], [f64; 3], f64, f64),
+) -> f64 {
+    let mut breaks = vec![enter, leave];
     for j in 0..3 {
         if d[j] == 0.0 {
             continue;
         }
-        for k in 0..axes[j].nodes {
-            let s = (axes[j].plane(k as i64) - o[j]) / d[j];
+        for plane in &planes[j] {
+            let s = (plane - o[j]) / d[j];
             if s > enter && s < leave {
-                at.push(s);
+                breaks.push(s);
             }
         }
     }
-    at.sort_by(f64::total_cmp);
-    at
+    breaks.sort_by(f64::total_cmp);
+    let at = |s: f64| pointwise(std::array::from_fn(|j| o[j] + s * d[j]));
+    breaks
+        .windows(2)
+        .map(|w| {
+            let (mid, half) = (0.5 * (w[0] + w[1]), 0.5 * (w[1] - w[0]));
+            GAUSS_LEGENDRE
+                .iter()
+                .map(|(x, w)| w * at(mid + half * x))
+                .sum::<f64>()
+                * half
+        })
+        .sum()
 }
 
-/// 5-point Gauss-Legendre of the pointwise field over each piece between
-/// breakpoints: exact for the cubic of one cell.
+/// [`piecewise_integral`] of a lattice's pointwise values over its nodes'
+/// planes.
 fn reference_integral(
     lattice: &Lattice<f64>,
     o: [f64; 3],
@@ -47,21 +58,10 @@ fn reference_integral(
     enter: f64,
     leave: f64,
 ) -> f64 {
-    const GL: [(f64, f64); 5] = [
-        (0.0, 128.0 / 225.0),
-        (-0.538_469_310_105_683_1, 0.478_628_670_499_366_5),
-        (0.538_469_310_105_683_1, 0.478_628_670_499_366_5),
-        (-0.906_179_845_938_664, 0.236_926_885_056_189_08),
-        (0.906_179_845_938_664, 0.236_926_885_056_189_08),
-    ];
-    let at = |s: f64| lattice.at(std::array::from_fn(|j| o[j] + s * d[j]));
-    breakpoints(&lattice.axes, o, d, enter, leave)
-        .windows(2)
-        .map(|w| {
-            let (mid, half) = (0.5 * (w[0] + w[1]), 0.5 * (w[1] - w[0]));
-            GL.iter().map(|(x, w)| w * at(mid + half * x)).sum::<f64>() * half
-        })
-        .sum()
+    let planes = lattice
+        .axes
+        .map(|a| (0..a.nodes).map(|k| a.plane(k as i64)).collect());
+    piecewise_integral(planes, |x| lattice.at(x), (o, d, enter, leave))
 }
 
 /// Checks that `segments` of the ray `(o, d, enter, leave)` tile `[enter,

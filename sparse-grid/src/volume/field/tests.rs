@@ -9,43 +9,17 @@ use crate::volume::SampleType;
 /// Tolerance: 1e-12 of the value range (times the chord for integrals).
 const EXACT: f64 = 1e-12;
 
-/// The ray's parameters in `[enter, leave]` where it crosses a plane of
-/// voxel centres, every plane tried.
-fn breakpoints(dims: [usize; 3], o: [f64; 3], d: [f64; 3], enter: f64, leave: f64) -> Vec<f64> {
-    let mut at = vec![enter, leave];
-    for j in 0..3 {
-        if d[j] == 0.0 {
-            continue;
-        }
-        for k in 0..dims[j] {
-            let s = ((k as f64 + 0.5) / dims[j] as f64 - o[j]) / d[j];
-            if s > enter && s < leave {
-                at.push(s);
-            }
-        }
-    }
-    at.sort_by(f64::total_cmp);
-    at
-}
-
-/// 5-point Gauss-Legendre (exact for the cubic of a piece) of the volume's
-/// own interpolant, piece by piece.
+/// Gauss-Legendre of the volume's own interpolant ([`Volume::sample`]),
+/// piece by piece between the planes of voxel centres, every plane tried.
 fn reference_integral(volume: &Volume, o: [f64; 3], d: [f64; 3], enter: f64, leave: f64) -> f64 {
-    const GL: [(f64, f64); 5] = [
-        (0.0, 128.0 / 225.0),
-        (-0.538_469_310_105_683_1, 0.478_628_670_499_366_5),
-        (0.538_469_310_105_683_1, 0.478_628_670_499_366_5),
-        (-0.906_179_845_938_664, 0.236_926_885_056_189_08),
-        (0.906_179_845_938_664, 0.236_926_885_056_189_08),
-    ];
-    let at = |s: f64| volume.sample(std::array::from_fn(|j| o[j] + s * d[j]));
-    breakpoints(volume.dims, o, d, enter, leave)
-        .windows(2)
-        .map(|w| {
-            let (mid, half) = (0.5 * (w[0] + w[1]), 0.5 * (w[1] - w[0]));
-            GL.iter().map(|(x, w)| w * at(mid + half * x)).sum::<f64>() * half
-        })
-        .sum()
+    let centres = volume
+        .dims
+        .map(|n| (0..n).map(|k| (k as f64 + 0.5) / n as f64).collect());
+    crate::ray::cells::tests::piecewise_integral(
+        centres,
+        |x| volume.sample(x),
+        (o, d, enter, leave),
+    )
 }
 
 /// A volume of `dims` stored as `kind`: zero outside a ball (so that whole
