@@ -95,9 +95,10 @@ struct RenderArgs {
     global_walk: bool,
     /// Memory for nodal bricks (MiB; default 512): where a brick keeps
     /// dense detail, the walk crosses cells of its kept interpolant's
-    /// nodal values instead of walking its terms. 0 turns them off.
-    #[arg(long, value_name = "MIB")]
-    nodal_budget: Option<usize>,
+    /// nodal values instead of walking its terms. 0 turns them off; at
+    /// most 1048576 (1 TiB).
+    #[arg(long, value_name = "MIB", value_parser = clap::value_parser!(u64).range(0..=1 << 20))]
+    nodal_budget: Option<u64>,
     /// Image width instead of the scene's; given alone, the height follows
     /// the scene's aspect (so a view saved in the viewer renders at 4096
     /// pixels wide with `--width 4096`). The vertical field of view stays.
@@ -317,7 +318,8 @@ fn render(args: &RenderArgs) -> Result<()> {
         .map_or_else(render_node::render::default_threads, |t| t as usize);
     // The model is built from the scene and prepared for its rendering,
     // both tolerances included (`Scene::build_model`, `Model::prepare`).
-    let nodal_budget = args.nodal_budget.map(|mib| mib << 20);
+    // Within 2^40 bytes (the flag's range): no shift can wrap.
+    let nodal_budget = args.nodal_budget.map(|mib| (mib << 20) as usize);
     render_node::render::render_to_file(
         &scene,
         &args.output,

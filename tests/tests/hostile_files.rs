@@ -593,6 +593,26 @@ fn scene_view_and_token_files_are_small_regular_files() {
             words,
         );
     }
+    // A nodal budget whose bytes would wrap (MiB << 20) is refused by its
+    // range, not taken as some other budget.
+    let output = Command::new("timeout")
+        .args(["-k", "5", "30"])
+        .arg(bin("render-node"))
+        .args([
+            "render",
+            "--nodal-budget",
+            "18446744073709551",
+            "-o",
+            path_str(&out),
+        ])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(2), "{stderr}");
+    assert!(
+        stderr.contains("--nodal-budget") && stderr.contains("1048576"),
+        "{stderr}"
+    );
     for token in [path_str(&fifo), "/dev/zero"] {
         refused_program(
             "viewer",
