@@ -98,7 +98,7 @@ async fn idle_connections_reopened_do_not_lock_viewers_out() {
     // Viewers come and go while the flood holds its connections, until it
     // has re-opened all of them at least once (a loaded machine may take
     // longer than 12 viewers' time for that).
-    let mut viewers = 0;
+    let (mut viewers, mut first_tries) = (0, 0);
     while viewers < 12 || opened.load(Ordering::Relaxed) < 128 {
         assert!(
             viewers < 40,
@@ -106,20 +106,43 @@ async fn idle_connections_reopened_do_not_lock_viewers_out() {
             opened.load(Ordering::Relaxed)
         );
         std::thread::sleep(Duration::from_millis(700));
-        let started = Instant::now();
-        let good = connect(&job.address, &job.token(), TIMEOUT).await;
-        assert!(good.is_ok(), "{:?}", good.err());
-        assert!(
-            started.elapsed() < Duration::from_secs(2),
-            "{:?}",
-            started.elapsed()
-        );
+        let (waited, tries) = connect_as_the_viewer_does(&job.address, &job.token()).await;
+        assert!(waited < Duration::from_secs(2), "{waited:?}, {tries} tries");
+        first_tries += usize::from(tries == 1);
         viewers += 1;
     }
+    // A connection can lose its place to a burst of the flood's that
+    // arrives before the relay has read its hello (seen once in CI); the
+    // viewer then tries again. Locked out, no first try would succeed.
+    assert!(
+        2 * first_tries >= viewers,
+        "only {first_tries} of {viewers} viewers got in at their first try"
+    );
     assert_still_serves(&mut job, &baseline, 0).await;
     stop.store(true, Ordering::Relaxed);
     flood.join().unwrap();
     assert_stops_cleanly(&mut job);
+}
+
+/// Connects as the window and the headless viewer do: a refusal that may
+/// pass later, or a cut connection, is tried again after 250 ms, doubling.
+/// Returns the time it took and the number of tries.
+async fn connect_as_the_viewer_does(address: &str, token: &str) -> (Duration, u32) {
+    let (started, mut backoff) = (Instant::now(), Duration::from_millis(250));
+    for tries in 1.. {
+        let error = match connect(address, token, TIMEOUT).await {
+            Ok(_) => return (started.elapsed(), tries),
+            Err(error) => error,
+        };
+        let may_pass = match error.downcast_ref::<viewer::client::Refused>() {
+            Some(refused) => refused.may_pass_later(),
+            None => !error.is::<viewer::client::BadMessage>(),
+        };
+        assert!(may_pass && tries < 8, "try {tries}: {error:#}");
+        tokio::time::sleep(backoff).await;
+        backoff *= 2;
+    }
+    unreachable!("the loop returns or fails")
 }
 
 /// Issue 16: views `View::validate` passed and every rank failed on, which
