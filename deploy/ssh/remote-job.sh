@@ -56,6 +56,14 @@ binaries() {
         fail "no render-node binary (looked in ${1:-PATH}): build sparsecast there, or pass --bin-dir"
 }
 
+# fresh_run: a start of the job in $dir after an earlier one ended: that
+# run's files go (its log kept as job.log.previous), so that a stale
+# endpoint is never taken for the new relay's.
+fresh_run() {
+    rm -f -- "$dir/endpoint" "$dir/token" "$dir/relay.pid" "$dir/relay.sock" "$dir/slurm.job" "$dir/job.pid"
+    if [ -f "$dir/job.log" ]; then mv -f -- "$dir/job.log" "$dir/job.log.previous"; fi
+}
+
 job_alive() {
     local dir=$1
     if [ -f "$dir/slurm.job" ]; then
@@ -70,6 +78,7 @@ job_alive() {
 # scene_options: sets `scene` to the relay's --scene= and --dataset= options
 # for the files the launcher put in $dir.
 scene_options() {
+    fresh_run
     scene=()
     [ -f "$dir/scene.toml" ] && scene=(--scene="$dir/scene.toml")
     [ -f "$dir/dataset" ] && scene+=(--dataset="$(cat "$dir/dataset")")
@@ -143,13 +152,14 @@ version)
     ;;
 status)
     dir=$1
-    if [ -s "$dir/endpoint" ]; then
-        echo "ready $(cat "$dir/endpoint")"
-    elif job_alive "$dir"; then
-        echo waiting
-    else
+    # A job that died leaves its endpoint behind: alive comes first.
+    if ! job_alive "$dir"; then
         echo failed
         tail -n 30 "$dir/job.log" 2>/dev/null || true
+    elif [ -s "$dir/endpoint" ]; then
+        echo "ready $(cat "$dir/endpoint")"
+    else
+        echo waiting
     fi
     ;;
 token)

@@ -508,32 +508,75 @@ fn a_destroyed_window_ends_its_job_and_removes_its_folder() {
 }
 
 /// A window whose job dies (a render rank killed, `--restarts 0`) says
-/// that the job ended and why (the panel itself: `app/job_state.rs`).
+/// that the job ended and why (the panel itself: `app/job_state.rs`);
+/// F5 ("Start the job again") then starts a new job, whose relay the
+/// window connects to, and closing the window ends that one too.
 #[test]
-fn a_window_whose_job_dies_says_that_it_ended_and_why() {
+fn a_window_whose_job_dies_says_why_and_starts_it_again_when_asked() {
     let _alone = sparsecast_tests::one_job_at_a_time();
     let scratch = Scratch::new();
     let script = "$VIEWER & viewer=$!; \
+        window=$(xdotool search --sync --name '^sparsecast$' | head -1); \
+        while [ ! -e \"$RESTART\" ]; do sleep 0.1; done; \
+        xdotool mousemove 300 400; sleep 0.3; xdotool windowfocus \"$window\"; sleep 0.3; \
+        xdotool key F5; \
         while [ ! -e \"$DONE\" ]; do sleep 0.1; done; \
         kill -TERM $viewer; wait $viewer; echo \"viewer exited: $?\"";
-    let done = scratch.path("close-now");
-    let script = format!("DONE={}; {script}", done.display());
+    let (restart, done) = (scratch.path("restart-now"), scratch.path("close-now"));
+    let script = format!(
+        "RESTART={} DONE={}; {script}",
+        restart.display(),
+        done.display()
+    );
     let mut run = window_open(&scratch, "--restarts 0", &script);
-    let (_, state) = run.relay(Duration::from_secs(60));
+    let (first_relay, first_state) = run.relay(Duration::from_secs(60));
     // The window connects and the slow frame starts.
     std::thread::sleep(Duration::from_secs(2));
     let ranks = run.watch.running("render-node");
     assert!(!ranks.is_empty(), "no render rank: {}", run.output());
     signal(ranks[0], "KILL");
     let said = run.line("window: the job ended: mpirun", Duration::from_secs(30));
-    std::fs::write(&done, "").unwrap();
     assert!(said.is_some(), "{}", run.output());
+    let gone = wait_for(Duration::from_secs(20), || !first_state.exists());
+    assert!(gone, "{} is left: {}", first_state.display(), run.output());
+    std::fs::write(&restart, "").unwrap();
+    let asked = run.line(
+        "window: asked to start the job again",
+        Duration::from_secs(30),
+    );
+    assert!(asked.is_some(), "{}", run.output());
+    let relays = || -> Vec<u32> {
+        let seen = run.watch.seen.lock().unwrap();
+        let relays = seen.iter().filter(|(_, (_, name))| name == "relay");
+        relays.map(|(&pid, _)| pid).collect()
+    };
+    let started_again = wait_for(Duration::from_secs(60), || {
+        relays()
+            .iter()
+            .any(|&pid| pid != first_relay && state_dir_of(pid).is_some())
+    });
+    assert!(started_again, "no new relay: {}", run.output());
+    let second = *relays().iter().find(|&&pid| pid != first_relay).unwrap();
+    let second_state = state_dir_of(second).expect("the new job's folder");
+    // The window follows it: the new relay logs the viewer's connection.
+    let connected = wait_for(Duration::from_secs(60), || {
+        std::fs::read_to_string(second_state.join("job.log"))
+            .is_ok_and(|log| log.contains("viewer connected"))
+    });
+    std::fs::write(&done, "").unwrap();
+    assert!(connected, "the window did not connect: {}", run.output());
+    let asked = asked.unwrap();
+    println!(
+        "F5 to the window connected to the new job: {:.2} s\n{}",
+        asked.elapsed().as_secs_f64(),
+        run.output()
+    );
     assert!(
         run.line("viewer exited", Duration::from_secs(30)).is_some(),
         "{}",
         run.output()
     );
-    assert_job_gone(&run, &state, Duration::from_secs(20));
+    assert_job_gone(&run, &second_state, Duration::from_secs(20));
     assert!(run.wait(Duration::from_secs(20)).is_some());
 }
 

@@ -309,6 +309,90 @@ fn through_ssh_the_frame_arrives_complete_even_when_the_tunnel_drops_mid_frame()
     assert_cleaned_up(&launcher, &[&install, &server.client_config]);
 }
 
+/// kill -9 of a render rank on the front end during a frame: the launcher
+/// starts the job again (`--restarts 1`), the viewer re-reads the new
+/// token, reconnects through the same tunnel and the same view completes,
+/// the same image, with no user action. Prints the seconds from the kill
+/// to the complete frame (BENCHMARKS.md).
+#[test]
+fn through_ssh_a_killed_render_rank_restarts_the_job_and_the_same_frame_completes() {
+    let server = SshServer::start().unwrap();
+    let scratch = Scratch::new();
+    let scene = slow_scene(&scratch, 10, 256);
+    let view = view_file(&scratch, "view.json", &view([2.2, 1.4, 2.5], 256));
+    let install = install(&scratch, "frontend-install");
+    let out = scratch.path("remote.png");
+    let bin_dir = install.to_str().unwrap();
+    let mut launcher = Launcher::start(
+        &server,
+        "frontend",
+        &[
+            "--ranks",
+            "2",
+            "--bin-dir",
+            bin_dir,
+            "--scene",
+            &scene,
+            "--restarts",
+            "1",
+        ],
+        &["--headless", "--view", &view, "-o", out.to_str().unwrap()],
+    );
+    let rank = install.join("render-node");
+    let (mut killed, mut complete) = (None, None);
+    while let Some(line) = launcher.next_line() {
+        let begun = percent_of(&line).filter(|&percent| percent > 0.0);
+        if let (Some(percent), None) = (begun, killed) {
+            assert!(
+                percent < 90.0,
+                "the frame was almost done: make the scene slower\n{}",
+                launcher.output()
+            );
+            // The rank itself: its command line starts with its program
+            // (mpirun's and timeout's name it further on).
+            let ranks = Command::new("pgrep")
+                .arg("-f")
+                .arg(format!("^{}", rank.display()))
+                .output()
+                .unwrap();
+            let ranks = String::from_utf8_lossy(&ranks.stdout).into_owned();
+            let pid = ranks.split_whitespace().next().expect("a render rank runs");
+            assert!(Command::new("kill")
+                .args(["-KILL", pid])
+                .status()
+                .unwrap()
+                .success());
+            killed = Some(Instant::now());
+        }
+        if line.starts_with("frame complete") {
+            complete = Some(Instant::now());
+            break;
+        }
+    }
+    let succeeded = launcher.wait(Duration::from_secs(60));
+    let output = launcher.output();
+    assert!(succeeded, "the launcher failed:\n{output}");
+    let (killed, complete) = (
+        killed.expect("no progress seen"),
+        complete.expect("no complete frame"),
+    );
+    assert!(output.contains("starting it again (1 of 1)"), "{output}");
+    assert!(output.contains("connection lost"), "{output}");
+    let frame_ms = output
+        .lines()
+        .rev()
+        .filter_map(|l| l.strip_prefix("frame complete: 65536 pixels in "))
+        .find_map(|rest| rest.split(' ').next())
+        .unwrap_or("?");
+    println!(
+        "through sparsecast-remote, kill -9 of a render rank mid-frame to the same view complete again: \
+         {:.2} s (the frame itself {frame_ms} ms)\n{output}",
+        (complete - killed).as_secs_f64()
+    );
+    insta::assert_snapshot!("remote_level10_frame", digest(&read_png(&out).unwrap()));
+    assert_cleaned_up(&launcher, &[&install, &server.client_config]);
+}
+
 #[test]
 fn ending_the_launcher_stops_the_job_and_closes_the_tunnel() {
     let server = SshServer::start().unwrap();

@@ -76,6 +76,7 @@ fn measure(side: u32, rays_per_second: f64, settings: bool) -> Vec<Duration> {
         screenshot_every_frame: None,
         box_and_axes: true,
         job: None,
+        restart_job: None,
         max_pixels: viewer::viewport::MAX_PIXELS,
         force: false,
         opened: Vec::new(),

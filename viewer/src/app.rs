@@ -31,6 +31,8 @@ pub struct Options {
     pub box_and_axes: bool,
     /// The job `--open` started: where its relay is after a restart.
     pub job: Option<crate::local_job::JobWatch>,
+    /// Starts that job again once it ended for good.
+    pub restart_job: Option<crate::local_job::JobRestarter>,
     /// The largest frame taken, in pixels (`--max-pixels`).
     pub max_pixels: u64,
     /// Replace screenshot files that exist (`--force`).
@@ -50,9 +52,9 @@ pub enum NetEvent {
         dataset: Option<protocol::DatasetFacts>,
     },
     Message(Message),
-    /// The job `--open` started is not running (it died and restarts, or
-    /// ended for good): what to say.
-    JobDown(String),
+    /// The job `--open` started is not running: it died and restarts,
+    /// ended for good, or starts again as asked.
+    JobDown(crate::local_job::JobState),
 }
 
 /// The window's first size, in points: it fits a 1280 x 800 screen with
@@ -149,6 +151,10 @@ pub struct ViewerApp {
     view_path: String,
     /// The job is not running: its frame's progress is not shown.
     job_down: bool,
+    /// It ended for good: the window offers to start it again.
+    job_ended: bool,
+    /// See [`Options::restart_job`].
+    restart_job: Option<crate::local_job::JobRestarter>,
     /// The view and rendering to ask the restarted job's relay for.
     resume: Option<ViewChange>,
     /// A Save view that would replace a file, waiting for the user's yes.
@@ -214,10 +220,29 @@ impl ViewerApp {
             context_overlay: options.box_and_axes,
             view_path: String::new(),
             job_down: false,
+            job_ended: false,
+            restart_job: options.restart_job.clone(),
             resume: None,
             replace: None,
             opened: options.opened.clone(),
             force: options.force,
+        }
+    }
+
+    /// Once the job ended for good: a button (and F5) that starts it again;
+    /// the window then resumes the view and settings it showed.
+    fn offer_to_restart_the_job(&mut self, ui: &mut egui::Ui) {
+        let Some(restarter) = self.restart_job.as_ref().filter(|_| self.job_ended) else {
+            return;
+        };
+        let button = ui
+            .button("Start the job again")
+            .on_hover_text("F5: start the job again, with the view shown before");
+        if button.clicked() || ui.input(|i| i.key_pressed(egui::Key::F5)) {
+            restarter.restart();
+            crate::say!("window: asked to start the job again");
+            self.status = "starting the job again".into();
+            self.job_ended = false;
         }
     }
 
@@ -239,11 +264,13 @@ impl ViewerApp {
                     self.job_down = false;
                     self.settings.dimensions.player.resend();
                 }
-                NetEvent::JobDown(text) => {
+                NetEvent::JobDown(state) => {
+                    let text = state.describe().unwrap_or_default();
                     // Said where the viewer was started too.
                     crate::say!("window: {text}");
                     self.status = text;
                     self.job_down = true;
+                    self.job_ended = matches!(state, crate::local_job::JobState::Ended { .. });
                     if self.resume.is_none() {
                         self.resume = self.steered_view().map(|view| ViewChange {
                             view,
@@ -373,7 +400,10 @@ impl ViewerApp {
                 ui.label(dataset_line(facts));
             }
             if self.job_down {
-                ui.label("no frame: the job is not running");
+                ui.horizontal(|ui| {
+                    ui.label("no frame: the job is not running");
+                    self.offer_to_restart_the_job(ui);
+                });
             } else if let Some(frame) = &self.reception.frame {
                 crate::status::FrameStatus {
                     frame,
@@ -940,10 +970,11 @@ fn network_thread_of(
                     token: token.clone(),
                 },
                 Some(job) => {
-                    let note = |text| {
-                        let _ = send(NetEvent::JobDown(text));
+                    let note = |state: &crate::local_job::JobState| {
+                        let _ = send(NetEvent::JobDown(state.clone()));
                     };
-                    match crate::local_job::current_relay(job, note).await {
+                    let at_the_end = crate::local_job::AtTheEnd::WaitForARestart;
+                    match crate::local_job::current_relay(job, at_the_end, note).await {
                         Some(relay) => relay,
                         None => return,
                     }

@@ -3,6 +3,7 @@
 //! progress line per tenth of the frame, for people and for test logs.
 
 use crate::client::{self, Reception, Update};
+use crate::local_job::AtTheEnd;
 use anyhow::Result;
 use protocol::{PixelFormat, ProtocolError, Rendering, View, ViewChange};
 use std::path::PathBuf;
@@ -108,9 +109,9 @@ async fn receive(options: &Options) -> Result<Captured> {
                 let mut said = String::new();
                 let relay = tokio::time::timeout_at(
                     deadline.into(),
-                    crate::local_job::current_relay(job, |text| {
-                        crate::say!("{text}");
-                        said = text;
+                    crate::local_job::current_relay(job, AtTheEnd::GiveUp, |state| {
+                        said = state.describe().unwrap_or_default();
+                        crate::say!("{said}");
                     }),
                 )
                 .await

@@ -112,6 +112,7 @@ pub mod navigation;
 pub mod overlay;
 pub mod player;
 mod preview_worker;
+pub mod remote_job;
 mod settings;
 mod status;
 mod transfer_editor;

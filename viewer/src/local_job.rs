@@ -18,6 +18,8 @@
 //! the viewer alone, which stops the job cleanly. A job that dies on its
 //! own is started again, up to `--restarts` times; [`JobWatch`] tells the
 //! window and the headless client where its relay is now, or why it ended.
+//! A job that ended for good waits for [`JobRestarter::restart`] (the
+//! window's "Start the job again"), which starts it with its restarts anew.
 
 use anyhow::{bail, Context, Result};
 use std::path::{Path, PathBuf};
@@ -61,8 +63,10 @@ pub enum JobState {
         restart: u32,
         of: u32,
     },
-    /// It ended for good: why.
+    /// It ended for good: why. [`JobRestarter::restart`] starts it again.
     Ended { reason: String },
+    /// Started again after it ended for good, as the user asked.
+    Starting,
 }
 
 impl JobState {
@@ -78,6 +82,7 @@ impl JobState {
                 "the job ended ({reason}); restarting it ({restart} of {of})"
             )),
             JobState::Ended { reason } => Some(format!("the job ended: {reason}")),
+            JobState::Starting => Some("starting the job again, as asked".into()),
         }
     }
 }
@@ -85,19 +90,33 @@ impl JobState {
 /// The job's state as it changes, for the clients.
 pub type JobWatch = tokio::sync::watch::Receiver<JobState>;
 
+/// What [`current_relay`] does once the job ended for good.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum AtTheEnd {
+    /// Returns `None` (a client that cannot start it again).
+    GiveUp,
+    /// Waits until the user starts it again (the window).
+    WaitForARestart,
+}
+
 /// The relay to connect to now: waits while the job restarts, telling
-/// `note` what the viewer should say meanwhile; `None` once the job has
-/// ended for good (`note` was told why).
-pub async fn current_relay(job: &mut JobWatch, mut note: impl FnMut(String)) -> Option<Endpoint> {
+/// `note` of each state the viewer should say meanwhile; `None` once the
+/// job has ended for good (`note` was told why) and `at_the_end` gives up,
+/// or once the viewer is ending.
+pub async fn current_relay(
+    job: &mut JobWatch,
+    at_the_end: AtTheEnd,
+    mut note: impl FnMut(&JobState),
+) -> Option<Endpoint> {
     loop {
         let state = job.borrow_and_update().clone();
         match state {
             JobState::Running(endpoint) => return Some(endpoint),
-            JobState::Restarting { .. } => note(state.describe().unwrap_or_default()),
-            JobState::Ended { .. } => {
-                note(state.describe().unwrap_or_default());
+            JobState::Ended { .. } if at_the_end == AtTheEnd::GiveUp => {
+                note(&state);
                 return None;
             }
+            _ => note(&state),
         }
         // The sender is gone only once the viewer is ending.
         if job.changed().await.is_err() {
@@ -112,6 +131,24 @@ const START_LIMIT: Duration = Duration::from_secs(600);
 
 /// How often the owner looks whether the job is still running.
 const MONITOR_PERIOD: Duration = Duration::from_millis(50);
+
+/// Asks an [`OwnedJob`] that ended for good to start again (cloned into
+/// the window; [`Default`] for one with no job behind it, as in tests).
+#[derive(Clone, Debug, Default)]
+pub struct JobRestarter(Arc<AtomicBool>);
+
+impl JobRestarter {
+    /// Starts the job again if it ended for good; otherwise nothing.
+    pub fn restart(&self) {
+        self.0.store(true, Ordering::SeqCst);
+    }
+
+    /// Whether a restart was asked for since the last call (the owner's
+    /// side; public for the window's tests).
+    pub fn take_request(&self) -> bool {
+        self.0.swap(false, Ordering::SeqCst)
+    }
+}
 
 /// The job `viewer --open` owns, restarted when it dies (see the module's
 /// text). Dropping it stops it.
@@ -128,6 +165,7 @@ struct Owner {
     /// Set once the viewer ends the job: nothing starts it again.
     stopping: AtomicBool,
     state: tokio::sync::watch::Sender<JobState>,
+    restarter: JobRestarter,
 }
 
 impl OwnedJob {
@@ -145,6 +183,7 @@ impl OwnedJob {
             job: Mutex::new(Some(job)),
             stopping,
             state,
+            restarter: JobRestarter::default(),
         });
         let monitor = {
             let inner = inner.clone();
@@ -172,6 +211,11 @@ impl OwnedJob {
             JobState::Running(endpoint) => Some(endpoint.clone()),
             _ => None,
         }
+    }
+
+    /// A handle that starts the job again once it ended for good.
+    pub fn restarter(&self) -> JobRestarter {
+        self.inner.restarter.clone()
     }
 
     /// A handle that ends the job from anywhere (a signal handler, a panic
@@ -221,9 +265,50 @@ impl Owner {
     }
 
     /// Watches the job until the viewer stops it; starts it again when it
-    /// dies, `restarts` times at most, and says what became of it.
+    /// dies, `restarts` times at most, and says what became of it. Once it
+    /// ended for good, waits for a restart request, which starts it with
+    /// its `restarts` anew.
     fn monitor(&self, prepared: &Prepared, ranks: u32, restarts: u32) {
         let mut restarted = 0;
+        while let Some(mut reason) = self.next_death() {
+            loop {
+                if restarted < restarts {
+                    restarted += 1;
+                    self.say(JobState::Restarting {
+                        reason,
+                        restart: restarted,
+                        of: restarts,
+                    });
+                } else {
+                    // A click while it still ran meant that run.
+                    self.restarter.take_request();
+                    self.say(JobState::Ended { reason });
+                    if !self.wait_for_a_restart_request() {
+                        return;
+                    }
+                    restarted = 0;
+                    self.say(JobState::Starting);
+                }
+                match LocalJob::launch(prepared, ranks, &self.stopping) {
+                    Ok(job) => {
+                        let mut slot = self.job.lock().unwrap_or_else(|e| e.into_inner());
+                        if self.stopping.load(Ordering::SeqCst) {
+                            return;
+                        }
+                        let _ = self.state.send(JobState::Running(job.endpoint.clone()));
+                        *slot = Some(job);
+                        break;
+                    }
+                    Err(_) if self.stopping.load(Ordering::SeqCst) => return,
+                    Err(error) => reason = format!("starting it again failed: {error:#}"),
+                }
+            }
+        }
+    }
+
+    /// Waits until the job's run ends on its own (then: the reason, from
+    /// its log) or the viewer stops it (then: `None`).
+    fn next_death(&self) -> Option<String> {
         while !self.stopping.load(Ordering::SeqCst) {
             std::thread::sleep(MONITOR_PERIOD);
             let mut slot = self.job.lock().unwrap_or_else(|e| e.into_inner());
@@ -236,33 +321,20 @@ impl Owner {
                 .unwrap_or_default();
             // Its files go with it; nothing of it runs any more.
             *slot = None;
-            drop(slot);
-            if restarted == restarts {
-                self.say(JobState::Ended { reason });
-                return;
-            }
-            restarted += 1;
-            self.say(JobState::Restarting {
-                reason,
-                restart: restarted,
-                of: restarts,
-            });
-            match LocalJob::launch(prepared, ranks, &self.stopping) {
-                Ok(job) => {
-                    let mut slot = self.job.lock().unwrap_or_else(|e| e.into_inner());
-                    if self.stopping.load(Ordering::SeqCst) {
-                        return;
-                    }
-                    let _ = self.state.send(JobState::Running(job.endpoint.clone()));
-                    *slot = Some(job);
-                }
-                Err(error) => {
-                    let reason = format!("starting it again failed: {error:#}");
-                    self.say(JobState::Ended { reason });
-                    return;
-                }
-            }
+            return Some(reason);
         }
+        None
+    }
+
+    /// Whether a restart was asked for before the viewer stopped the job.
+    fn wait_for_a_restart_request(&self) -> bool {
+        while !self.stopping.load(Ordering::SeqCst) {
+            if self.restarter.take_request() {
+                return true;
+            }
+            std::thread::sleep(MONITOR_PERIOD);
+        }
+        false
     }
 
     /// Tells the clients, and the terminal, what became of the job.

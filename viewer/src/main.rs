@@ -27,6 +27,17 @@ struct Args {
     /// window then shows the same view and settings again).
     #[arg(long, default_value_t = 2, requires = "open")]
     restarts: u32,
+    /// The state of the job behind --connect, as a launcher writes it
+    /// (deploy/ssh/sparsecast-remote): the viewer follows its restarts,
+    /// re-reading --token-file, and says when it ended; "Start the job
+    /// again" asks the launcher through FILE.restart.
+    #[arg(
+        long,
+        value_name = "FILE",
+        requires = "token_file",
+        conflicts_with = "open"
+    )]
+    job_state: Option<PathBuf>,
     /// Exit (ending a job --open started) when standard input ends: a
     /// launcher holds the other end of a pipe, so the viewer goes with it
     /// even if it is killed outright (scripts/demo.sh).
@@ -224,11 +235,19 @@ fn run(mut args: Args) -> Result<()> {
             Some(job)
         }
     };
-    let job_watch = job.as_ref().map(viewer::local_job::OwnedJob::watch);
     let connect = args
         .connect
         .clone()
         .expect("clap requires --connect or --open");
+    let (job_watch, restart_job) = match (&job, &args.job_state) {
+        (Some(job), _) => (Some(job.watch()), Some(job.restarter())),
+        (None, Some(file)) => {
+            let token_file = args.token_file.as_deref().expect("clap requires it");
+            let (watch, restarter) = viewer::remote_job::watch(file, &connect, token_file)?;
+            (Some(watch), Some(restarter))
+        }
+        (None, None) => (None, None),
+    };
     let token = viewer::resolve_token(args.token, args.token_file.as_deref())?;
     if let Some(rounds) = args.latency {
         let latencies = viewer::latency::measure(
@@ -261,6 +280,7 @@ fn run(mut args: Args) -> Result<()> {
             screenshot_every_frame: args.screenshot_every_frame,
             box_and_axes: !args.hide_box_and_axes,
             job: job_watch,
+            restart_job,
             max_pixels: args.max_pixels,
             force: args.force,
             opened: args.open.clone(),

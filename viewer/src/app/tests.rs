@@ -28,6 +28,8 @@ struct Window {
     harness: Harness<'static, ViewerApp>,
     events: mpsc::Sender<NetEvent>,
     views: tokio::sync::mpsc::UnboundedReceiver<ViewChange>,
+    /// What the window's "Start the job again" asks.
+    restarter: crate::local_job::JobRestarter,
 }
 
 use crate::navigation::test_camera as camera;
@@ -110,6 +112,7 @@ fn window_of_size(size: [f32; 2]) -> Window {
 fn window_at(size: [f32; 2], pixels_per_point: f32) -> Window {
     let (events, event_rx) = mpsc::channel();
     let (view_tx, views) = tokio::sync::mpsc::unbounded_channel();
+    let restarter = crate::local_job::JobRestarter::default();
     let options = Options {
         address: ADDRESS.into(),
         token: "unused".into(),
@@ -119,6 +122,7 @@ fn window_at(size: [f32; 2], pixels_per_point: f32) -> Window {
         screenshot_every_frame: None,
         box_and_axes: true,
         job: None,
+        restart_job: Some(restarter.clone()),
         max_pixels: crate::viewport::MAX_PIXELS,
         force: false,
         opened: Vec::new(),
@@ -132,6 +136,7 @@ fn window_at(size: [f32; 2], pixels_per_point: f32) -> Window {
         harness,
         events,
         views,
+        restarter,
     }
 }
 

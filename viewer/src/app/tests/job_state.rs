@@ -4,6 +4,7 @@
 //! view and settings shown before.
 
 use super::*;
+use crate::local_job::JobState;
 
 /// A complete frame, then its job dies: the reason is the status, and the
 /// frame's 100 % and timing are gone.
@@ -14,10 +15,14 @@ fn a_job_that_ended_is_said_with_its_reason_and_its_progress_goes() {
     window.complete();
     window.settle();
     window.harness.get_by_label_contains("100.0% complete");
-    let reason = "the job ended: mpirun exited with status 137: process rank 1 exited on signal 9";
-    window.send(NetEvent::JobDown(reason.into()));
+    let reason = "mpirun exited with status 137: process rank 1 exited on signal 9";
+    window.send(NetEvent::JobDown(JobState::Ended {
+        reason: reason.into(),
+    }));
     window.settle();
-    window.harness.get_by_label_contains(reason);
+    window
+        .harness
+        .get_by_label_contains(&format!("the job ended: {reason}"));
     window
         .harness
         .get_by_label_contains("no frame: the job is not running");
@@ -46,9 +51,11 @@ fn a_restarted_job_is_asked_for_the_view_and_settings_shown_before() {
     window.send(NetEvent::Message(Message::FrameStart(shown.clone())));
     window.settle();
     let _ = window.last_change_sent();
-    window.send(NetEvent::JobDown(
-        "the job ended (mpirun exited with status 137); restarting it (1 of 2)".into(),
-    ));
+    window.send(NetEvent::JobDown(JobState::Restarting {
+        reason: "mpirun exited with status 137".into(),
+        restart: 1,
+        of: 2,
+    }));
     window.settle();
     window
         .harness
@@ -71,4 +78,61 @@ fn a_restarted_job_is_asked_for_the_view_and_settings_shown_before() {
         .harness
         .query_by_label_contains("no frame: the job is not running")
         .is_none());
+}
+
+/// A job that ended for good: the window offers to start it again (a
+/// button, or F5), asks the owner once, and then, like after a restart,
+/// asks the new relay for the view shown before. While it restarts on its
+/// own, nothing is offered.
+#[test]
+fn a_job_that_ended_for_good_is_started_again_when_asked() {
+    let mut window = window();
+    window.connect_and_start();
+    window.complete();
+    window.settle();
+    window.send(NetEvent::JobDown(JobState::Restarting {
+        reason: "mpirun exited with status 137".into(),
+        restart: 1,
+        of: 1,
+    }));
+    window.settle();
+    assert!(window
+        .harness
+        .query_by_label("Start the job again")
+        .is_none());
+    window.send(NetEvent::JobDown(JobState::Ended {
+        reason: "mpirun exited with status 137".into(),
+    }));
+    window.settle();
+    assert!(!window.restarter.take_request());
+    window.harness.get_by_label("Start the job again").click();
+    window.settle();
+    assert!(window.restarter.take_request(), "the click asks the owner");
+    assert!(window
+        .harness
+        .query_by_label("Start the job again")
+        .is_none());
+    window
+        .harness
+        .get_by_label_contains("starting the job again");
+    // F5 does the same, once the job ended again.
+    window.send(NetEvent::JobDown(JobState::Ended {
+        reason: "mpirun exited with status 1".into(),
+    }));
+    window.settle();
+    window.harness.key_press(egui::Key::F5);
+    window.settle();
+    assert!(window.restarter.take_request(), "F5 asks the owner");
+    // The new job: its first view, then the window asks for the one shown.
+    window.send(NetEvent::JobDown(JobState::Starting));
+    window.settle();
+    let shown = window.last_change_sent();
+    window.connect();
+    let mut first = frame_start();
+    first.epoch = 0;
+    first.view.camera = orbit(&first.view.camera, 40.0, 0.0);
+    window.send(NetEvent::Message(Message::FrameStart(first)));
+    window.settle();
+    let change = window.last_change_sent().expect("the shown view asked for");
+    assert_eq!(change.view, frame_start().view, "{shown:?}");
 }
