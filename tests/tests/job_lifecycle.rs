@@ -487,7 +487,8 @@ fn window_open(scratch: &Scratch, flags: &str, script: &str) -> Run {
 }
 
 /// `xdotool windowclose` destroys the window under the viewer: the job
-/// still ends, and its folder goes.
+/// still ends, its folder goes, and the viewer says what happened rather
+/// than winit's panic.
 #[test]
 fn a_destroyed_window_ends_its_job_and_removes_its_folder() {
     let _alone = sparsecast_tests::one_job_at_a_time();
@@ -505,6 +506,14 @@ fn a_destroyed_window_ends_its_job_and_removes_its_folder() {
     assert!(exited.is_some(), "{}", run.output());
     assert_job_gone(&run, &state, Duration::from_secs(20));
     assert!(run.wait(Duration::from_secs(20)).is_some());
+    // winit's panic on the gone window is said as what happened, once.
+    let output = run.output();
+    assert!(
+        output.contains("viewer: the window was destroyed by another program"),
+        "{output}"
+    );
+    assert!(output.contains("viewer exited: 1"), "{output}");
+    assert!(!output.contains("panicked"), "{output}");
 }
 
 /// A window whose job dies (a render rank killed, `--restarts 0`) says

@@ -118,6 +118,7 @@ mod status;
 mod transfer_editor;
 pub mod view_file;
 pub mod viewport;
+pub mod window_gone;
 
 /// Where the token comes from: `--token`, `SPARSECAST_TOKEN`, or a file.
 pub fn resolve_token(

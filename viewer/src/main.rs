@@ -271,6 +271,11 @@ fn run(mut args: Args) -> Result<()> {
         return Ok(());
     }
     if !args.headless {
+        viewer::window_gone::exit_when_destroyed(|| {
+            if let Some(job) = JOB.get() {
+                job.stop_unless_busy();
+            }
+        });
         return viewer::app::run(viewer::app::Options {
             address: connect.clone(),
             token,
