@@ -226,3 +226,147 @@ fn a_relays_long_error_with_escape_codes_is_printed_bounded_and_clean() {
         );
     }
 }
+
+/// A small deterministic generator (xorshift*): a failing case is replayed
+/// by its seed.
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        self.0.wrapping_mul(0x2545_f491_4f6c_dd1d)
+    }
+
+    fn below(&mut self, n: usize) -> usize {
+        (self.next() % n.max(1) as u64) as usize
+    }
+}
+
+/// What a relay sends for one whole 32 x 24 frame of 2 ranks, after the
+/// welcome: the start, each rank's pixels in batches, progress, done.
+fn a_whole_frame() -> Vec<u8> {
+    use protocol::{FrameDone, PixelBatch, PixelFormat, Progress};
+    let (width, height) = (32u32, 24u32);
+    let mut bytes = framed(&frame_start(1, width, height));
+    let share = width * height / 2;
+    for rank in 0..2u32 {
+        for first_slot in (0..share).step_by(128) {
+            let count = 128.min(share - first_slot) as usize;
+            let rgba = (0..count * 4)
+                .map(|i| (i * 7 + rank as usize) as u8)
+                .collect();
+            let batch = PixelBatch {
+                epoch: 1,
+                rank,
+                first_slot,
+                format: PixelFormat::Rgba8,
+                rgba,
+            };
+            bytes.extend(framed(&Message::Pixels(batch)));
+        }
+    }
+    let pixels = u64::from(width * height);
+    bytes.extend(framed(&Message::Progress(Progress {
+        epoch: 1,
+        done: pixels,
+        total: pixels,
+        rank_done: vec![pixels / 2; 2],
+        rays_per_second: 1e5,
+    })));
+    bytes.extend(framed(&Message::FrameDone(FrameDone {
+        epoch: 1,
+        pixels,
+        elapsed_ms: 10,
+    })));
+    bytes
+}
+
+/// `stream` with a few of the mutations a broken or hostile relay makes:
+/// bytes flipped, cut, repeated, or replaced by large numbers (lengths,
+/// sizes, slots and counts).
+fn mutated(rng: &mut Rng, mut stream: Vec<u8>) -> Vec<u8> {
+    for _ in 0..1 + rng.below(4) {
+        let at = rng.below(stream.len());
+        match rng.below(5) {
+            0 => stream[at] ^= 1 << rng.below(8),
+            1 => stream.truncate(at),
+            2 => {
+                let end = (at + 1 + rng.below(64)).min(stream.len());
+                let piece = stream[at..end].to_vec();
+                for _ in 0..1 + rng.below(1000) {
+                    stream.splice(at..at, piece.iter().copied());
+                }
+            }
+            3 => {
+                let large = [u32::MAX, 1 << 31, 1 << 24, 16385 * 16385].map(u32::to_be_bytes);
+                let word = large[rng.below(large.len())];
+                let end = (at + 4).min(stream.len());
+                stream.splice(at..end, word);
+            }
+            _ => stream[at] = rng.next() as u8,
+        }
+        if stream.is_empty() {
+            break;
+        }
+    }
+    stream
+}
+
+/// The fuzzer's other side: 32 seeded relays, each sending a mutated
+/// stream of one whole frame (the welcome kept, so that the mutations
+/// reach the frame's messages), to the real headless viewer. Each run ends
+/// with success (a frame that still decodes) or one named error, within
+/// its `--timeout`, in little memory, printing a bounded text; never a
+/// panic or a signal.
+#[test]
+fn mutated_relay_streams_end_the_viewer_cleanly_in_bounded_memory() {
+    let scratch = Scratch::new();
+    let frame = a_whole_frame();
+    let (mut complete, mut refused, mut peak) = (0, 0, 0);
+    let mut reasons = std::collections::BTreeSet::new();
+    for seed in 1..=32u64 {
+        let mut rng = Rng(seed.wrapping_mul(0x9e37_79b9_7f4a_7c15));
+        let stream = mutated(&mut rng, frame.clone());
+        let relay = fake_relay(move |socket| {
+            socket.write_all(&framed(&welcome("fuzzed")))?;
+            socket.write_all(&stream)?;
+            std::thread::sleep(Duration::from_secs(5));
+            Ok(())
+        });
+        let (output, kib, elapsed) = viewer(&relay, &["--timeout", "1.5", "--force"], &scratch);
+        let said = stderr(&output);
+        match output.status.code() {
+            Some(0) => complete += 1,
+            Some(1) => {
+                refused += 1;
+                let last = said.lines().last().unwrap_or("").to_string();
+                reasons.insert(last.chars().take(90).collect::<String>());
+            }
+            other => panic!("seed {seed}: exit {other:?} after {elapsed:?}: {said}"),
+        }
+        assert!(!said.contains("panicked"), "seed {seed}: {said}");
+        assert!(
+            said.len() < 64 * 1024,
+            "seed {seed}: {} bytes said",
+            said.len()
+        );
+        assert!(
+            elapsed < Duration::from_secs(10),
+            "seed {seed}: {elapsed:?}: {said}"
+        );
+        assert!(kib < 96 * 1024, "seed {seed}: peak RSS {kib} KiB: {said}");
+        peak = peak.max(kib);
+    }
+    println!(
+        "32 mutated relay streams: {complete} frames complete, {refused} refused by name; \
+         viewer peak RSS {} MiB; the refusals:\n{}",
+        peak / 1024,
+        reasons.into_iter().collect::<Vec<_>>().join("\n")
+    );
+    assert!(
+        refused > 0,
+        "no mutation was refused: the fuzzer mutates nothing"
+    );
+}
