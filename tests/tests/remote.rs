@@ -393,6 +393,154 @@ fn through_ssh_a_killed_render_rank_restarts_the_job_and_the_same_frame_complete
     assert_cleaned_up(&launcher, &[&install, &server.client_config]);
 }
 
+/// An X server of this test's own (Xvfb on a free display), ended when
+/// dropped.
+struct Display {
+    server: Child,
+    number: String,
+}
+
+impl Display {
+    fn start() -> Display {
+        let mut server = Command::new("Xvfb")
+            .args([
+                "-displayfd",
+                "1",
+                "-screen",
+                "0",
+                "1280x800x24",
+                "-nolisten",
+                "tcp",
+            ])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("starting Xvfb (apt-get install xvfb)");
+        let mut number = String::new();
+        BufReader::new(server.stdout.take().unwrap())
+            .read_line(&mut number)
+            .unwrap();
+        let number = format!(":{}", number.trim());
+        Display { server, number }
+    }
+
+    /// `xdotool ARGS` on this display.
+    fn xdotool(&self, args: &str) {
+        let script = format!("DISPLAY={} xdotool {args}", self.number);
+        let status = Command::new("timeout")
+            .args(["-k", "2", "20", "sh", "-c", &script])
+            .status()
+            .unwrap();
+        assert!(status.success(), "xdotool {args}");
+    }
+}
+
+impl Drop for Display {
+    fn drop(&mut self) {
+        let _ = self.server.kill();
+        let _ = self.server.wait();
+    }
+}
+
+/// The window through the launcher (`--restarts 0`): a killed render rank
+/// ends the job for good, the window says so (through `--job-state`) and
+/// F5 asks the launcher, through the state file's `.restart`, to start it
+/// again; the window connects to the new relay.
+#[test]
+fn through_ssh_the_window_starts_a_job_that_ended_again_when_asked() {
+    use std::os::unix::fs::PermissionsExt;
+    let server = SshServer::start().unwrap();
+    let scratch = Scratch::new();
+    let display = Display::start();
+    // The viewer on this display, with the programs the launcher wants
+    // beside it.
+    let here = scratch.path("workstation");
+    std::fs::create_dir_all(&here).unwrap();
+    for program in ["render-node", "sgrid"] {
+        std::os::unix::fs::symlink(bin(program), here.join(program)).unwrap();
+    }
+    let viewer = here.join("viewer");
+    let wrapper = format!(
+        "#!/bin/sh\nDISPLAY={} WINIT_X11_SCALE_FACTOR=1 WAYLAND_DISPLAY= exec {} \"$@\"\n",
+        display.number,
+        bin("viewer").display()
+    );
+    std::fs::write(&viewer, wrapper).unwrap();
+    std::fs::set_permissions(&viewer, std::fs::Permissions::from_mode(0o755)).unwrap();
+    let scene = slow_scene(&scratch, 10, 256);
+    let install = install(&scratch, "frontend-install");
+    let bin_dir = install.to_str().unwrap();
+    let args = [
+        "--ranks",
+        "2",
+        "--bin-dir",
+        bin_dir,
+        "--scene",
+        &scene,
+        "--restarts",
+        "0",
+        "--viewer",
+        viewer.to_str().unwrap(),
+    ];
+    let mut launcher = Launcher::start(&server, "frontend", &args, &[]);
+    let rank = install.join("render-node");
+    let mut killed = false;
+    let seen = |launcher: &mut Launcher, text: &str| {
+        while let Some(line) = launcher.next_line() {
+            if line.contains(text) {
+                return;
+            }
+        }
+        panic!("never said {text:?}:\n{}", launcher.output());
+    };
+    seen(&mut launcher, "sparsecast-remote: tunnel");
+    // The window connects and the slow frame starts.
+    std::thread::sleep(Duration::from_secs(3));
+    let ranks = Command::new("pgrep")
+        .arg("-f")
+        .arg(format!("^{}", rank.display()))
+        .output()
+        .unwrap();
+    let ranks = String::from_utf8_lossy(&ranks.stdout).into_owned();
+    if let Some(pid) = ranks.split_whitespace().next() {
+        killed = Command::new("kill")
+            .args(["-KILL", pid])
+            .status()
+            .unwrap()
+            .success();
+    }
+    assert!(killed, "no render rank to kill:\n{}", launcher.output());
+    seen(&mut launcher, "window: the job ended: mpirun");
+    display.xdotool("search --sync --name '^sparsecast$' windowfocus --sync");
+    display.xdotool("key F5");
+    seen(&mut launcher, "starting the job again, as the viewer asked");
+    seen(&mut launcher, "relay ready at");
+    // The window follows it to the new relay: the job's log says so.
+    let job_dir = launcher
+        .job_dir()
+        .expect("the launcher names the job directory");
+    let connected = (0..300).any(|_| {
+        std::thread::sleep(Duration::from_millis(100));
+        std::fs::read_to_string(job_dir.join("job.log"))
+            .is_ok_and(|log| log.contains("viewer connected"))
+    });
+    assert!(
+        connected,
+        "the window did not connect to the new relay:\n{}",
+        launcher.output()
+    );
+    // SIGTERM to the launcher (through `timeout`) ends the window, the
+    // new job and the tunnel.
+    let pid = launcher.child.as_ref().unwrap().id().to_string();
+    assert!(Command::new("kill")
+        .args(["-TERM", &pid])
+        .status()
+        .unwrap()
+        .success());
+    let _ = launcher.wait(Duration::from_secs(60));
+    assert_cleaned_up(&launcher, &[&install, &server.client_config]);
+}
+
 #[test]
 fn ending_the_launcher_stops_the_job_and_closes_the_tunnel() {
     let server = SshServer::start().unwrap();
