@@ -57,9 +57,29 @@ pub fn default_transfer([low, high]: [f64; 2]) -> Vec<ControlPoint> {
 }
 
 /// A first iso-surface: half-way through `range`, half opaque.
-pub fn default_surface([low, high]: [f64; 2]) -> IsoSurface {
+pub fn default_surface(range: [f64; 2]) -> IsoSurface {
+    next_surface(&[], range)
+}
+
+/// The surface "Add surface" proposes beside `surfaces`: half opaque, in
+/// the middle of the widest gap between their values and the ends of
+/// `range`, so that it never repeats one of them.
+pub fn next_surface(surfaces: &[IsoSurface], [low, high]: [f64; 2]) -> IsoSurface {
+    let mut edges: Vec<f64> = surfaces
+        .iter()
+        .map(|s| s.value.clamp(low, high))
+        .chain([low, high])
+        .collect();
+    edges.sort_by(f64::total_cmp);
+    // The widest gap; of equally wide ones, the lowest.
+    let gaps = edges.windows(2).map(|pair| (pair[0], pair[1]));
+    let widest = |best: (f64, f64), gap: (f64, f64)| match gap.1 - gap.0 > best.1 - best.0 {
+        true => gap,
+        false => best,
+    };
+    let (a, b) = gaps.reduce(widest).unwrap_or((low, high));
     IsoSurface {
-        value: 0.5 * (low + high),
+        value: 0.5 * (a + b),
         color: [0.9, 0.9, 0.9],
         opacity: 0.5,
     }
@@ -246,7 +266,7 @@ fn surfaces(ui: &mut egui::Ui, surfaces: &mut Vec<IsoSurface>, range: [f64; 2]) 
         .add_enabled(room, egui::Button::new("Add surface"))
         .clicked()
     {
-        surfaces.push(default_surface(range));
+        surfaces.push(next_surface(surfaces, range));
         changed = true;
     }
     changed
@@ -364,6 +384,30 @@ mod tests {
             rendering.shading.isosurfaces = vec![default_surface(range)];
             assert!(rendering.validate().is_ok(), "{range:?}");
         }
+    }
+
+    #[test]
+    fn an_added_surface_takes_the_widest_gap_and_repeats_none() {
+        let range = [0.0, 200.0];
+        let at = |values: &[f64]| {
+            let surfaces: Vec<IsoSurface> = values
+                .iter()
+                .map(|&value| IsoSurface {
+                    value,
+                    ..default_surface(range)
+                })
+                .collect();
+            next_surface(&surfaces, range).value
+        };
+        assert_eq!(at(&[]), 100.0);
+        // The data's default at 40: between it and the top.
+        assert_eq!(at(&[40.0]), 120.0);
+        assert_eq!(at(&[40.0, 120.0]), 80.0);
+        assert_eq!(at(&[40.0, 120.0, 80.0]), 160.0);
+        // At the middle: either half, never the middle again.
+        assert_eq!(at(&[100.0]), 50.0);
+        // Outside the range (a scene's): as if at its edge.
+        assert_eq!(at(&[-50.0]), 100.0);
     }
 
     #[test]

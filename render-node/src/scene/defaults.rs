@@ -1,7 +1,9 @@
 //! What a scene leaves out, taken from its data (ParaView's "Apply"): a
 //! camera that frames the world box, X-ray and MIP exposures from the
 //! values and the box, a transfer function over the 2nd to 98th
-//! percentiles, an iso-surface at the median. Every rank derives the same
+//! percentiles, an iso-surface where the histogram parts the background
+//! from the structure (Otsu's threshold; a signed field gets one surface
+//! each side of 0, at the threshold of |value|). Every rank derives the same
 //! scene from the same data (the rules are deterministic), so no rank has to
 //! tell the others.
 
@@ -64,6 +66,57 @@ impl DataFacts {
         [low - half, low + half]
     }
 
+    /// Whether the field takes both signs in earnest: negative below its
+    /// 2nd percentile and positive above its 98th (a statistical map, a
+    /// velocity component), rather than a few stray values of one sign.
+    pub fn is_signed(&self) -> bool {
+        self.percentile(2.0) < 0.0 && self.percentile(98.0) > 0.0
+    }
+
+    /// Otsu's threshold of the samples (mapped by `value`): over a
+    /// histogram of [`HISTOGRAM_BINS`] bins spanning them, the bin edge
+    /// that maximises the variance between the classes below and above it.
+    /// For a volume that is mostly background with structure in it, that
+    /// is where the structure begins, not inside the background as the
+    /// median is. `None` without two distinct values.
+    fn otsu_threshold(&self, value: impl Fn(f64) -> f64) -> Option<f64> {
+        let values: Vec<f64> = self.sorted_samples.iter().map(|&v| value(v)).collect();
+        let (low, high) = values
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, h), &v| {
+                (l.min(v), h.max(v))
+            });
+        let width = (high - low) / HISTOGRAM_BINS as f64;
+        if !(width.is_finite() && width > 0.0) {
+            return None;
+        }
+        let mut counts = [0.0f64; HISTOGRAM_BINS];
+        for v in &values {
+            let bin = (((v - low) / width) as usize).min(HISTOGRAM_BINS - 1);
+            counts[bin] += 1.0;
+        }
+        // Bin centres as the class values; the edge after `bin` parts them.
+        let centre = |bin: usize| low + (bin as f64 + 0.5) * width;
+        let total = values.len() as f64;
+        let sum: f64 = (0..HISTOGRAM_BINS).map(|b| counts[b] * centre(b)).sum();
+        let (mut below, mut sum_below) = (0.0, 0.0);
+        let mut best = (f64::NEG_INFINITY, None);
+        for bin in 0..HISTOGRAM_BINS - 1 {
+            below += counts[bin];
+            sum_below += counts[bin] * centre(bin);
+            let above = total - below;
+            if below == 0.0 || above == 0.0 {
+                continue;
+            }
+            let gap = sum_below / below - (sum - sum_below) / above;
+            let between = below * above * gap * gap;
+            if between > best.0 {
+                best = (between, Some(low + (bin + 1) as f64 * width));
+            }
+        }
+        best.1
+    }
+
     /// The mean chord of a random line through the box (Cauchy: 4V/S).
     fn mean_chord(&self) -> f64 {
         let s = DVec3::from_array(self.world.max) - DVec3::from_array(self.world.min);
@@ -72,6 +125,10 @@ impl DataFacts {
         4.0 * volume / surface
     }
 }
+
+/// Bins of the histogram Otsu's threshold is taken over: 8 bits' worth,
+/// as a scanner's or a solver's values are shown.
+const HISTOGRAM_BINS: usize = 256;
 
 /// Grey `1 - exp(-k v)` reaches this at a typical value: bright enough to
 /// see structure, far from saturated.
@@ -122,13 +179,29 @@ pub fn transfer(facts: &DataFacts) -> Vec<ControlPoint> {
         .collect()
 }
 
-/// One opaque surface at the median.
+/// The surfaces a scene without any gets: one opaque surface at Otsu's
+/// threshold (the median when the samples give none); for a signed field,
+/// a warm surface at +t and a cool one at -t, t the threshold of |value|
+/// (as FSLeyes and nilearn threshold both signs).
 pub fn isosurfaces(facts: &DataFacts) -> Vec<IsoSurface> {
-    vec![IsoSurface {
-        value: facts.percentile(50.0),
-        color: [0.9, 0.85, 0.7],
+    let [low, high] = facts.value_range;
+    let surface = |value: f64, color| IsoSurface {
+        value: value.clamp(low, high),
+        color,
         opacity: 1.0,
-    }]
+    };
+    if facts.is_signed() {
+        if let Some(t) = facts.otsu_threshold(f64::abs).filter(|&t| t > 0.0) {
+            return vec![
+                surface(t, [0.95, 0.45, 0.2]),
+                surface(-t, [0.25, 0.5, 0.95]),
+            ];
+        }
+    }
+    let value = facts
+        .otsu_threshold(|v| v)
+        .unwrap_or_else(|| facts.percentile(50.0));
+    vec![surface(value, [0.9, 0.85, 0.7])]
 }
 
 /// The sample spacing: 1/256 of the box's shortest side (the built-in

@@ -140,3 +140,41 @@ fn the_step_is_a_256th_of_the_shortest_side() {
     };
     assert_eq!(step(&flat), 0.01);
 }
+
+/// A head in its box, as an MRI is: 60 % background at 0 (with a little
+/// noise), skin and tissue at 80-200. The median is background, so an
+/// iso-surface there is a speckled box; Otsu's threshold lies between
+/// the two, where the head begins.
+#[test]
+fn the_default_iso_surface_is_where_the_structure_begins_not_the_background() {
+    let mut samples: Vec<f64> = (0..6000).map(|i| (i % 7) as f64 * 0.5).collect();
+    samples.extend((0..4000).map(|i| 80.0 + (i % 121) as f64));
+    let f = facts(WorldBox::default(), [0.0, 200.0], samples);
+    assert!(f.percentile(50.0) < 4.0, "the median is background");
+    let iso = isosurfaces(&f);
+    assert_eq!(iso.len(), 1);
+    assert!(iso[0].value > 3.0 && iso[0].value <= 80.0, "{iso:?}");
+}
+
+/// A statistical map (t-values, -7.9 to 7.9, mostly near 0): one surface
+/// each side of 0, at the same |value|, warm above and cool below, both
+/// off the near-zero background.
+#[test]
+fn a_signed_field_gets_a_surface_each_side_of_zero() {
+    let mut samples: Vec<f64> = (0..8000).map(|i| ((i % 41) as f64 - 20.0) * 0.01).collect();
+    samples.extend((0..1000).map(|i| 3.0 + (i % 49) as f64 * 0.1));
+    samples.extend((0..1000).map(|i| -3.0 - (i % 49) as f64 * 0.1));
+    let f = facts(WorldBox::default(), [-7.9, 7.9], samples);
+    assert!(f.is_signed());
+    let iso = isosurfaces(&f);
+    assert_eq!(iso.len(), 2, "{iso:?}");
+    assert_eq!(iso[0].value, -iso[1].value);
+    assert!(iso[0].value > 0.2 && iso[0].value <= 3.0, "{iso:?}");
+    assert!(iso[0].color[0] > iso[0].color[2] && iso[1].color[2] > iso[1].color[0]);
+    // A few stray negatives do not make a field signed.
+    let mut mostly_positive: Vec<f64> = (0..1000).map(|i| i as f64).collect();
+    mostly_positive.push(-1.0);
+    let f = facts(WorldBox::default(), [-1.0, 999.0], mostly_positive);
+    assert!(!f.is_signed());
+    assert_eq!(isosurfaces(&f).len(), 1);
+}
