@@ -101,9 +101,9 @@ impl DataFacts {
         let sum: f64 = (0..HISTOGRAM_BINS).map(|b| counts[b] * centre(b)).sum();
         let (mut below, mut sum_below) = (0.0, 0.0);
         let mut best = (f64::NEG_INFINITY, None);
-        for bin in 0..HISTOGRAM_BINS - 1 {
-            below += counts[bin];
-            sum_below += counts[bin] * centre(bin);
+        for (bin, &count) in counts.iter().enumerate().take(HISTOGRAM_BINS - 1) {
+            below += count;
+            sum_below += count * centre(bin);
             let above = total - below;
             if below == 0.0 || above == 0.0 {
                 continue;
