@@ -184,6 +184,18 @@ pub struct DatasetFacts {
     /// other facts are of the volume the scene's reduction gives).
     #[serde(default = "three", skip_serializing_if = "is_three")]
     pub dimensions: u32,
+    /// The exposure the data's defaults give each grey mode (X-ray's
+    /// integrates over a chord, MIP's does not): what the viewer switches
+    /// to on a mode change, unless the user set that mode's own.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub exposures: Option<Exposures>,
+}
+
+/// See [`DatasetFacts::exposures`]: `k` in the grey level `1 - exp(-k v)`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Exposures {
+    pub xray: f64,
+    pub mip: f64,
 }
 
 fn three() -> u32 {
@@ -204,6 +216,7 @@ impl Default for DatasetFacts {
             world_box: None,
             source: None,
             dimensions: 3,
+            exposures: None,
         }
     }
 }

@@ -71,6 +71,15 @@ pub fn check_welcome(welcome: &Welcome) -> Result<(), String> {
             check_source(source)?;
         }
         check_dimensions("welcome: dataset.dimensions", facts.dimensions)?;
+        if let Some(exposures) = &facts.exposures {
+            for (mode, k) in [("xray", exposures.xray), ("mip", exposures.mip)] {
+                if !(k.is_finite() && k > 0.0) {
+                    return Err(format!(
+                        "welcome: dataset.exposures.{mode} is {k}, not a positive number"
+                    ));
+                }
+            }
+        }
     }
     Ok(())
 }

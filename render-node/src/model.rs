@@ -153,6 +153,7 @@ impl Model {
             // Known to the scene, not the grid (see `rank::run`).
             world_box: None,
             source: None,
+            exposures: None,
             dimensions: self
                 .sparse()
                 .and_then(|s| s.many.as_ref())

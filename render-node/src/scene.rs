@@ -412,6 +412,16 @@ impl Scene {
         }
     }
 
+    /// Each grey mode's exposure as the defaults take it from `model`'s
+    /// data in this scene's world box (what a viewer switches to).
+    pub fn fitted_exposures(&self, model: &Model) -> protocol::Exposures {
+        let facts = crate::model::data_facts(&model.dataset(), self.world_box);
+        protocol::Exposures {
+            xray: defaults::exposure(protocol::rendering::Mode::Xray, &facts),
+            mip: defaults::exposure(protocol::rendering::Mode::Mip, &facts),
+        }
+    }
+
     pub fn description(&self) -> String {
         match self.source() {
             Ok(Source::File(path)) if is_volume_name(path) => {

@@ -25,6 +25,37 @@ pub struct SettingsPanel {
     pub(crate) transfer: TransferEditor,
     /// Shown only for data of more than three axes.
     pub(crate) dimensions: DimensionsSection,
+    /// The exposure X-ray and MIP were left with: what switching back to
+    /// either restores (their scales differ by a chord's length).
+    left_exposure: LeftExposure,
+}
+
+/// See [`SettingsPanel::left_exposure`].
+#[derive(Debug, Default)]
+struct LeftExposure {
+    xray: Option<f64>,
+    mip: Option<f64>,
+}
+
+impl LeftExposure {
+    fn of(&mut self, mode: Mode) -> Option<&mut Option<f64>> {
+        match mode {
+            Mode::Xray => Some(&mut self.xray),
+            Mode::Mip => Some(&mut self.mip),
+            Mode::Volume | Mode::Iso => None,
+        }
+    }
+}
+
+/// The exposure the data's defaults give `mode` (a grey one), if the
+/// relay said.
+fn fitted_exposure(facts: Option<&DatasetFacts>, mode: Mode) -> Option<f64> {
+    let exposures = facts?.exposures?;
+    match mode {
+        Mode::Xray => Some(exposures.xray),
+        Mode::Mip => Some(exposures.mip),
+        Mode::Volume | Mode::Iso => None,
+    }
 }
 
 /// The data values the editors span: the dataset's range, widened if it is
@@ -121,7 +152,7 @@ impl SettingsPanel {
             changed |= self.dimensions.show(ui, rendering, dimensions);
             ui.separator();
         }
-        changed |= self.mode(ui, rendering, range);
+        changed |= self.mode(ui, rendering, facts);
         let shading = &mut rendering.shading;
         ui.separator();
         match shading.mode {
@@ -154,8 +185,15 @@ impl SettingsPanel {
     }
 
     /// The mode buttons; a mode that needs a transfer function or surfaces
-    /// gets a first one if it has none.
-    fn mode(&mut self, ui: &mut egui::Ui, rendering: &mut Rendering, range: [f64; 2]) -> bool {
+    /// gets a first one if it has none, and X-ray and MIP the exposure
+    /// they were left with, else the data's fitted one.
+    fn mode(
+        &mut self,
+        ui: &mut egui::Ui,
+        rendering: &mut Rendering,
+        facts: Option<&DatasetFacts>,
+    ) -> bool {
+        let range = value_range(facts);
         let shading = &mut rendering.shading;
         let before = shading.mode;
         ui.horizontal_wrapped(|ui| {
@@ -163,6 +201,15 @@ impl SettingsPanel {
                 ui.selectable_value(&mut shading.mode, mode, mode_label(mode));
             }
         });
+        if shading.mode != before {
+            if let Some(left) = self.left_exposure.of(before) {
+                *left = Some(shading.exposure);
+            }
+            if let Some(left) = self.left_exposure.of(shading.mode) {
+                let fitted = fitted_exposure(facts, shading.mode);
+                shading.exposure = left.or(fitted).unwrap_or(shading.exposure);
+            }
+        }
         if shading.mode == Mode::Volume && shading.transfer.is_empty() {
             shading.transfer = default_transfer(range);
             self.transfer.selected = None;

@@ -74,6 +74,10 @@ fn samples() -> Vec<Message> {
                     dimensions: None,
                 }),
                 dimensions: 5,
+                exposures: Some(crate::Exposures {
+                    xray: 0.04,
+                    mip: 1.5,
+                }),
             }),
         }),
         Message::ViewChange(ViewChange {

@@ -474,3 +474,25 @@ fn a_welcome_world_box_and_data_source_are_checked_by_field() {
         refused(check_welcome, welcome_with(unit, Some(source)), &[needle]);
     }
 }
+
+#[test]
+fn exposures_are_positive_numbers_or_refused() {
+    let with = |xray: f64, mip: f64| {
+        let mut w = welcome();
+        w.dataset.as_mut().unwrap().exposures = Some(crate::Exposures { xray, mip });
+        w
+    };
+    assert_eq!(check_welcome(&with(0.02, 1.5)), Ok(()));
+    refused(
+        check_welcome,
+        with(f64::NAN, 1.0),
+        &["dataset.exposures.xray", "NaN"],
+    );
+    refused(check_welcome, with(1.0, 0.0), &["dataset.exposures.mip"]);
+    refused(
+        check_welcome,
+        with(1.0, f64::INFINITY),
+        &["dataset.exposures.mip"],
+    );
+    refused(check_welcome, with(-1.0, 1.0), &["dataset.exposures.xray"]);
+}

@@ -171,6 +171,10 @@ impl Window {
                 value_range: [0.0, 1.25],
                 histogram,
                 dimensions,
+                exposures: Some(protocol::Exposures {
+                    xray: 2.5,
+                    mip: 0.75,
+                }),
                 ..Default::default()
             }),
         });
@@ -468,6 +472,33 @@ fn the_status_shows_the_frames_tolerances_and_the_panel_keeps_them() {
     );
     assert_eq!(rendering.display_tolerance, 20.0);
     assert_eq!(rendering.tolerance, 0.0);
+}
+
+/// Issue 33: MIP after X-ray kept X-ray's exposure (nearly black). A mode
+/// switch takes the data's fitted exposure for the new mode, and switching
+/// back restores what the user left the old one with.
+#[test]
+fn a_mode_switch_takes_that_modes_exposure_unless_the_user_left_one() {
+    let mut window = window();
+    window.connect_and_start();
+    window.complete();
+    window.settle();
+    window.harness.get_by_label("Settings").click();
+    window.settle();
+    let exposure_after = |window: &mut Window, mode: &str| {
+        window.harness.get_by_label(mode).click();
+        window.settle();
+        let change = window.last_change_sent().expect("a change");
+        change.rendering.expect("a rendering").shading.exposure
+    };
+    // The scene's X-ray exposure (6) is left; MIP gets the data's.
+    assert_eq!(exposure_after(&mut window, "MIP"), 0.75);
+    assert_eq!(exposure_after(&mut window, "X-ray"), 6.0);
+    assert_eq!(exposure_after(&mut window, "MIP"), 0.75);
+    // Through another mode and back: each grey mode keeps its own.
+    window.harness.get_by_label("Volume").click();
+    window.settle();
+    assert_eq!(exposure_after(&mut window, "X-ray"), 6.0);
 }
 
 #[test]
