@@ -102,6 +102,13 @@ pub struct Shading {
     /// older scene files and peers keep their pictures).
     #[serde(default)]
     pub colormap: Colormap,
+    /// X-ray and MIP of a field of both signs: 0 sits in the middle of the
+    /// colour map, positive values above it and negative ones below, the
+    /// same exposure both ways (a diverging map centred on 0 with a
+    /// symmetric range); MIP shows the value of largest magnitude, with
+    /// its sign. Absent: values below 0 show as 0.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub signed: bool,
     /// Volume mode: control points, sorted by value (see [`ControlPoint`]).
     #[serde(default)]
     pub transfer: Vec<ControlPoint>,
@@ -131,6 +138,7 @@ impl Default for Shading {
             step: 1.0 / 256.0,
             exposure: 6.0,
             colormap: Colormap::Grey,
+            signed: false,
             transfer: Vec::new(),
             isosurfaces: Vec::new(),
             saturation: default_saturation(),
@@ -157,9 +165,17 @@ impl Shading {
         matches!(self.mode, Mode::Volume | Mode::Iso)
     }
 
-    /// The grey level of an X-ray or MIP value, in [0, 1].
+    /// The grey level of an X-ray or MIP value, in [0, 1]: `1 - exp(-k v)`
+    /// of `max(v, 0)`, or, [`Shading::signed`], `1/2 + sign(v) (1 -
+    /// exp(-k |v|)) / 2` (its slope is at most `k / 2`).
     pub fn grey(&self, value: f64) -> f64 {
-        1.0 - (-self.exposure * value.max(0.0)).exp()
+        let level = |v: f64| 1.0 - (-self.exposure * v).exp();
+        match self.signed {
+            false => level(value.max(0.0)),
+            // NaN shows as 0, as unsigned.
+            true if value.is_nan() => 0.5,
+            true => 0.5 + 0.5 * level(value.abs()).copysign(value),
+        }
     }
 
     /// The displayed colour of an X-ray or MIP value: the colour map of its

@@ -76,6 +76,10 @@ pub struct ShadingFile {
     /// X-ray and MIP: the colour map of the grey level (grey if absent).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub colormap: Option<Colormap>,
+    /// X-ray and MIP: 0 in the middle of the colour map, both signs shown
+    /// (see `Shading::signed`; from the data if absent).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub signed: Option<bool>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub saturation: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -97,6 +101,7 @@ impl From<&Shading> for ShadingFile {
             step,
             exposure,
             colormap,
+            signed,
             transfer,
             isosurfaces,
             saturation,
@@ -108,6 +113,7 @@ impl From<&Shading> for ShadingFile {
             step: Some(step),
             exposure: Some(exposure),
             colormap: Some(colormap),
+            signed: Some(signed),
             transfer: Some(transfer),
             isosurfaces: Some(isosurfaces),
             saturation: Some(saturation),
@@ -152,6 +158,8 @@ impl SceneFile {
         self.view.camera.is_none()
             || s.step.is_none()
             || s.exposure.is_none()
+            || s.signed.is_none()
+            || s.colormap.is_none()
             || s.transfer.is_none()
             || s.isosurfaces.is_none()
     }

@@ -249,7 +249,10 @@ impl Scene {
                 exposure: shading
                     .exposure
                     .unwrap_or_else(|| defaults::exposure(mode, facts())),
-                colormap: shading.colormap.unwrap_or_default(),
+                colormap: shading
+                    .colormap
+                    .unwrap_or_else(|| defaults::colormap(facts())),
+                signed: shading.signed.unwrap_or_else(|| facts().is_signed()),
                 transfer: shading
                     .transfer
                     .unwrap_or_else(|| defaults::transfer(facts())),

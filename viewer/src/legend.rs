@@ -91,8 +91,31 @@ pub fn value_at_grey(exposure: f64, g: f64) -> f64 {
 /// Ticks of the X-ray/MIP bar under `shading`'s exposure: 0 at the bottom,
 /// then 1, 2 and 5 times powers of ten at their grey levels, at least
 /// [`MIN_TICK_GAP`] apart. An exposure that is not a number > 0 maps every
-/// value to grey 0: only the 0 tick.
+/// value to grey 0: only the 0 tick. Signed, 0 is in the middle and each
+/// tick above it has its negative mirrored below.
 pub fn grey_ticks(shading: &Shading) -> Vec<Tick> {
+    if !shading.signed {
+        return unsigned_ticks(shading, MIN_TICK_GAP);
+    }
+    // Each half of the bar spans the unsigned levels at half the scale.
+    let unsigned = Shading {
+        signed: false,
+        ..shading.clone()
+    };
+    let half = unsigned_ticks(&unsigned, 2.0 * MIN_TICK_GAP);
+    let below = half.iter().rev().filter(|t| t.value != 0.0).map(|t| Tick {
+        value: -t.value,
+        at: shading.grey(-t.value),
+    });
+    let above = half.iter().map(|t| Tick {
+        value: t.value,
+        at: shading.grey(t.value),
+    });
+    below.chain(above).collect()
+}
+
+/// [`grey_ticks`] of an unsigned shading, `gap` apart at least.
+fn unsigned_ticks(shading: &Shading, gap: f64) -> Vec<Tick> {
     let k = shading.exposure;
     let mut ticks = vec![Tick {
         value: 0.0,
@@ -101,13 +124,13 @@ pub fn grey_ticks(shading: &Shading) -> Vec<Tick> {
     if !(k > 0.0 && k.is_finite()) {
         return ticks;
     }
-    let first = value_at_grey(k, MIN_TICK_GAP).log10().floor() as i32 - 1;
+    let first = value_at_grey(k, gap).log10().floor() as i32 - 1;
     let last = value_at_grey(k, TOP_TICK_GREY).log10().ceil() as i32;
     for power in first..=last {
         for mantissa in [1.0, 2.0, 5.0] {
             let value = mantissa * 10f64.powi(power);
             let at = shading.grey(value);
-            let room = at - ticks.last().map_or(0.0, |t| t.at) >= MIN_TICK_GAP;
+            let room = at - ticks.last().map_or(0.0, |t| t.at) >= gap;
             if room && at <= TOP_TICK_GREY && value.is_finite() {
                 ticks.push(Tick { value, at });
             }

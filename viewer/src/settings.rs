@@ -159,6 +159,12 @@ impl SettingsPanel {
             Mode::Xray | Mode::Mip => {
                 changed |= colormap(ui, &mut shading.colormap);
                 changed |= ui
+                    .checkbox(&mut shading.signed, "both signs")
+                    .on_hover_text(
+                        "0 in the middle of the colour map, negative values below it (MIP: the value of largest magnitude)",
+                    )
+                    .changed();
+                changed |= ui
                     .add(
                         egui::Slider::new(&mut shading.exposure, 0.01..=1000.0)
                             .logarithmic(true)

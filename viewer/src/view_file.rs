@@ -226,6 +226,7 @@ pub fn apply(
         step,
         exposure,
         colormap,
+        signed,
         saturation,
         background,
         transfer,
@@ -243,6 +244,7 @@ pub fn apply(
     shading.step = step.unwrap_or(old.step);
     shading.exposure = exposure.unwrap_or(old.exposure);
     shading.colormap = colormap.unwrap_or(old.colormap);
+    shading.signed = signed.unwrap_or(old.signed);
     shading.saturation = saturation.unwrap_or(old.saturation);
     shading.background = background.unwrap_or(old.background);
     shading.transfer = transfer.unwrap_or_else(|| old.transfer.clone());

@@ -8,6 +8,7 @@ fn volume() -> Rendering {
             step: 1.0 / 256.0,
             exposure: 1.0,
             colormap: Colormap::Viridis,
+            signed: false,
             transfer: vec![
                 ControlPoint {
                     value: 0.0,
@@ -183,4 +184,41 @@ fn the_colormap_is_grey_when_absent_and_an_unknown_one_is_refused_by_name() {
     let shading = viridis.shading;
     let g = shading.grey(0.3);
     assert_eq!(shading.display_color(0.3), Colormap::Viridis.at(g));
+}
+
+/// Signed: 0 at the middle, symmetric about it, within (0, 1), monotone,
+/// extremes of either sign at the map's ends; unsigned as it always was
+/// (negative values show as 0), to the bit.
+#[test]
+fn a_signed_grey_level_centres_zero_and_is_symmetric() {
+    let unsigned = Shading {
+        exposure: 0.7,
+        ..Shading::default()
+    };
+    let signed = Shading {
+        signed: true,
+        ..unsigned.clone()
+    };
+    assert_eq!(signed.grey(0.0), 0.5);
+    let mut last = 0.0;
+    for v in [
+        -1e300, -40.0, -3.0, -0.5, -1e-300, 0.0, 1e-300, 0.5, 3.0, 40.0, 1e300,
+    ] {
+        let g = signed.grey(v);
+        assert!((0.0..=1.0).contains(&g) && g >= last, "{v}: {g}");
+        assert!((g + signed.grey(-v) - 1.0).abs() < 1e-15, "{v}");
+        last = g;
+        let before = 1.0 - (-0.7 * v.max(0.0)).exp();
+        assert_eq!(unsigned.grey(v).to_bits(), before.to_bits(), "{v}");
+    }
+    assert_eq!((signed.grey(-1e300), signed.grey(1e300)), (0.0, 1.0));
+    assert_eq!(
+        signed.grey(f64::NAN).is_nan(),
+        unsigned.grey(f64::NAN).is_nan()
+    );
+    // In a scene file and on the wire: absent is unsigned.
+    let json = serde_json::to_string(&unsigned).unwrap();
+    assert!(!json.contains("signed"), "{json}");
+    let back: Shading = serde_json::from_str(&serde_json::to_string(&signed).unwrap()).unwrap();
+    assert!(back.signed);
 }

@@ -6,7 +6,12 @@
 //! - X-ray, grey `1 - exp(-k v)` of the integral `v`: `k t chord`, since
 //!   the grey's slope is at most `k` and the integral moves by at most `t`
 //!   per unit of world length. The chord is at most the world box's diagonal.
-//! - MIP, the same grey of the maximum: `k t`.
+//! - MIP, the same grey of the maximum: `k t`. Signed (both signs shown,
+//!   the grey's slope at most `k / 2`, so the bounds above hold), MIP shows
+//!   the extreme of larger magnitude: where the largest and the most
+//!   negative value are within `2t` in size the sign shown may flip, a
+//!   jump no pointwise `t` bounds, so signed MIP takes no display
+//!   tolerance (only the data-units one).
 //! - Both then show the colour map's colour of the grey, whose channels
 //!   move by at most the map's steepest slope `S` times the grey's change
 //!   (1 for grey): `S k t chord` and `S k t`.
@@ -106,6 +111,7 @@ fn display_to_pointwise(rendering: &Rendering, world: &WorldBox) -> f64 {
     let chord = world_diagonal(world);
     let factor = match shading.mode {
         Mode::Xray => shading.colormap.steepest_slope() * shading.exposure * chord,
+        Mode::Mip if shading.signed => return 0.0,
         Mode::Mip => shading.colormap.steepest_slope() * shading.exposure,
         Mode::Volume => {
             let (color, density) = steepest_slopes(&shading.transfer);

@@ -9,7 +9,7 @@
 
 use crate::camera::WorldBox;
 use glam::DVec3;
-use protocol::rendering::{ControlPoint, IsoSurface, Mode};
+use protocol::rendering::{Colormap, ControlPoint, IsoSurface, Mode};
 use protocol::Camera;
 
 /// What the defaults are derived from.
@@ -66,11 +66,22 @@ impl DataFacts {
         [low - half, low + half]
     }
 
-    /// Whether the field takes both signs in earnest: negative below its
-    /// 2nd percentile and positive above its 98th (a statistical map, a
-    /// velocity component), rather than a few stray values of one sign.
+    /// Whether the field takes both signs in earnest: negative at its 2nd
+    /// percentile and positive at its 98th, each tail at least a tenth of
+    /// the other (a statistical map, a velocity component), rather than a
+    /// few stray values of one sign (an interpolant's undershoot).
     pub fn is_signed(&self) -> bool {
-        self.percentile(2.0) < 0.0 && self.percentile(98.0) > 0.0
+        let (below, above) = (-self.percentile(2.0), self.percentile(98.0));
+        below > 0.0 && above > 0.0 && below >= 0.1 * above && above >= 0.1 * below
+    }
+
+    /// The value a display scales to: the 98th percentile, of |value| for
+    /// a signed field.
+    fn bright(&self) -> f64 {
+        match self.is_signed() {
+            false => self.percentile(98.0),
+            true => self.percentile(98.0).max(-self.percentile(2.0)),
+        }
     }
 
     /// Otsu's threshold of the samples (mapped by `value`): over a
@@ -139,7 +150,7 @@ const TYPICAL_GREY: f64 = 0.75;
 /// through bright matter all the way), so that bright rays stay short of
 /// white. Falls back to the built-in scene's 6 when the data give no scale.
 pub fn exposure(mode: Mode, facts: &DataFacts) -> f64 {
-    let bright = facts.percentile(98.0);
+    let bright = facts.bright();
     let typical = match mode {
         Mode::Mip => bright,
         _ => bright * facts.mean_chord(),
@@ -152,11 +163,23 @@ pub fn exposure(mode: Mode, facts: &DataFacts) -> f64 {
     }
 }
 
+/// X-ray's and MIP's colour map: grey, or for a signed field Moreland's
+/// cool-to-warm, whose neutral middle is 0.
+pub fn colormap(facts: &DataFacts) -> Colormap {
+    match facts.is_signed() {
+        true => Colormap::CoolToWarm,
+        false => Colormap::Grey,
+    }
+}
+
 /// Four control points over [`DataFacts::transfer_span`], dark blue and
 /// clear at the low end to pale yellow at the high end; the density
 /// rises linearly so that a ray through the box at the top value becomes
 /// about 95 % opaque over a mean chord (3 optical depths).
 pub fn transfer(facts: &DataFacts) -> Vec<ControlPoint> {
+    if facts.is_signed() {
+        return two_sided_transfer(facts);
+    }
     let [low, high] = facts.transfer_span();
     let density = 3.0 / facts.mean_chord();
     let colors = [
@@ -177,6 +200,31 @@ pub fn transfer(facts: &DataFacts) -> Vec<ControlPoint> {
             }
         })
         .collect()
+}
+
+/// A signed field's transfer function: clear around 0, blue and denser
+/// towards the negative tail, red towards the positive one, symmetric in
+/// |value| up to the larger tail's 98th percentile (clamped into the value
+/// range).
+fn two_sided_transfer(facts: &DataFacts) -> Vec<ControlPoint> {
+    let [low, high] = facts.value_range;
+    let bright = facts.bright();
+    let density = 3.0 / facts.mean_chord();
+    let point = |value: f64, color, density| ControlPoint {
+        value: value.clamp(low, high),
+        color,
+        density,
+    };
+    let mut points = vec![
+        point(-bright, [0.15, 0.3, 0.95], density),
+        point(-0.3 * bright, [0.4, 0.6, 0.95], 0.0),
+        point(0.3 * bright, [0.95, 0.55, 0.4], 0.0),
+        point(bright, [0.95, 0.2, 0.1], density),
+    ];
+    // A range narrower than the tails (clamped to the same value) keeps
+    // its points distinct.
+    points.dedup_by(|b, a| b.value <= a.value);
+    points
 }
 
 /// The surfaces a scene without any gets: one opaque surface at Otsu's

@@ -15,8 +15,9 @@
 //! bricks whose largest value cannot beat the maximum so far.
 //!
 //! Display: X-ray and MIP map a value `v` to grey `1 - exp(-k max(v, 0))`
-//! and show the colour map's colour of that grey level (float output keeps
-//! `v`); volume and iso-surfaces composite colour front
+//! (signed: `1/2 + sign(v) (1 - exp(-k |v|)) / 2`, and MIP's value is the
+//! one of largest magnitude) and show the colour map's colour of that grey
+//! level (float output keeps `v`); volume and iso-surfaces composite colour front
 //! to back over `background` (float output keeps the composited colour).
 
 mod composite;
@@ -90,6 +91,21 @@ impl Trace for Shading {
                     let mut value = -0.0;
                     walk.for_each_segment(|segment| value += segment.integral());
                     (value, walk.work())
+                } else if self.signed {
+                    // Both extremes; a brick inside the range so far
+                    // changes neither.
+                    let range = std::cell::Cell::new((f64::MAX, f64::MIN));
+                    let inside = |low: f64, high: f64| {
+                        let (least, most) = range.get();
+                        low >= least && high <= most
+                    };
+                    let mut walk = model.walk_skipping_if_free(ray, enter, leave, &inside);
+                    walk.for_each_segment(|segment| {
+                        let ((least, most), (low, high)) = (range.get(), segment.range());
+                        range.set((least.min(low), most.max(high)));
+                    });
+                    let (least, most) = range.get();
+                    (largest_magnitude(least, most), walk.work())
                 } else {
                     // A brick whose largest value cannot beat the maximum so
                     // far changes nothing (where its range is free to ask).
@@ -105,9 +121,14 @@ impl Trace for Shading {
                 let values = samples
                     .positions()
                     .map(|s| model.evaluate(ray.at(s).to_array()));
-                let value = match mode {
-                    Mode::Xray => values.sum::<f64>() * samples.spacing,
-                    _ => values.fold(f64::MIN, f64::max),
+                let value = match (mode, self.signed) {
+                    (Mode::Xray, _) => values.sum::<f64>() * samples.spacing,
+                    (_, false) => values.fold(f64::MIN, f64::max),
+                    (_, true) => {
+                        let (least, most) =
+                            values.fold((f64::MAX, f64::MIN), |(l, m), v| (l.min(v), m.max(v)));
+                        largest_magnitude(least, most)
+                    }
                 };
                 (value, samples.count * model.evaluation_cost())
             }
@@ -135,11 +156,21 @@ impl Trace for Shading {
     }
 }
 
-/// A ray that misses the cube: the colour map's low end (black for grey)
-/// for X-ray and MIP, the background otherwise.
+/// Signed MIP's value of a ray whose values span `[least, most]`: the one
+/// of larger magnitude, with its sign (the maximum on a tie).
+fn largest_magnitude(least: f64, most: f64) -> f64 {
+    match -least > most {
+        true => least,
+        false => most,
+    }
+}
+
+/// A ray that misses the cube: the colour of the value 0 for X-ray and MIP
+/// (the map's low end, black for grey; its middle when signed), the
+/// background otherwise.
 fn nothing(shading: &Shading) -> Traced {
     let [r, g, b] = match shading.mode {
-        Mode::Xray | Mode::Mip => shading.colormap.at(0.0),
+        Mode::Xray | Mode::Mip => shading.display_color(0.0),
         Mode::Volume | Mode::Iso => shading.background,
     };
     Traced {

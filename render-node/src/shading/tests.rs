@@ -1,5 +1,6 @@
 use super::*;
 use glam::DVec3;
+use protocol::rendering::Colormap;
 use sparse_grid::RegularGrid;
 
 fn xray(method: Method, step: f64) -> Shading {
@@ -410,4 +411,76 @@ fn xray_and_mip_pixels_are_the_colour_map_of_the_grey_level() {
         let g = grey.grey(grey.trace(&grid, &through).value);
         assert_eq!(grey.trace(&grid, &through).rgba, [g, g, g, 1.0]);
     }
+}
+
+/// A field of both signs, `f = 4 (x - 1/2) * 16 y (1 - y) z (1 - z)` on a
+/// level-5 grid, through rays along y (at x = 0.8: positive; at x = 0.1:
+/// negative) and along x (both signs, the positive end larger): signed MIP
+/// is the model's value of largest magnitude on the ray, with its sign
+/// (against a pointwise scan), signed X-ray its integral; the colours lie
+/// either side of the map's middle; a ray that misses is the colour of 0.
+#[test]
+fn a_signed_field_shows_both_signs_around_the_maps_middle() {
+    let field = |x: [f64; 3]| 4.0 * (x[0] - 0.5) * 16.0 * x[1] * (1.0 - x[1]) * x[2] * (1.0 - x[2]);
+    let grid = Model::exact(RegularGrid::from_function(5, field).unwrap());
+    let signed = |mode, method| Shading {
+        mode,
+        signed: true,
+        colormap: Colormap::CoolToWarm,
+        ..xray(method, 1e-3)
+    };
+    let along = |origin: DVec3, direction: DVec3| Ray { origin, direction };
+    let warm = along(DVec3::new(0.8, -1.0, 0.5), DVec3::Y);
+    let cool = along(DVec3::new(0.1, -1.0, 0.5), DVec3::Y);
+    let both = along(DVec3::new(-1.0, 0.5, 0.45), DVec3::X);
+    // The model on the ray's chord through the cube, every 1e-4.
+    let scan = |ray: &Ray| -> Vec<f64> {
+        (0..=10_000)
+            .map(|k| {
+                grid.evaluate((ray.origin + ray.direction * (1.0 + k as f64 * 1e-4)).to_array())
+            })
+            .collect()
+    };
+    for (ray, sign) in [(&warm, 1.0), (&cool, -1.0), (&both, 1.0)] {
+        let values = scan(ray);
+        let (least, most) = values
+            .iter()
+            .fold((f64::MAX, f64::MIN), |(l, m), &v| (l.min(v), m.max(v)));
+        let expected = if -least > most { least } else { most };
+        assert_eq!(expected.signum(), sign, "{ray:?}");
+        let integral: f64 = values.iter().sum::<f64>() * 1e-4;
+        for method in [Method::Exact, Method::Sampled] {
+            let mip = signed(Mode::Mip, method).trace(&grid, ray).value;
+            assert!(
+                (mip - expected).abs() < 1e-3 * expected.abs(),
+                "{method:?} {ray:?}: {mip} against {expected}"
+            );
+            let xray = signed(Mode::Xray, method).trace(&grid, ray).value;
+            assert!(
+                (xray - integral).abs() < 1e-3,
+                "{method:?} {ray:?}: {xray} against {integral}"
+            );
+        }
+    }
+    let mip = signed(Mode::Mip, Method::Exact);
+    let [warm_rgba, cool_rgba] = [&warm, &cool].map(|ray| mip.trace(&grid, ray).rgba);
+    let middle = Colormap::CoolToWarm.at(0.5);
+    assert!(
+        warm_rgba[0] > middle[0] && warm_rgba[2] < middle[2],
+        "{warm_rgba:?}"
+    );
+    assert!(
+        cool_rgba[2] > middle[2] && cool_rgba[0] < middle[0],
+        "{cool_rgba:?}"
+    );
+    let misses = along(DVec3::new(2.0, 2.0, 2.0), DVec3::X);
+    let [r, g, b] = middle;
+    assert_eq!(mip.trace(&grid, &misses).rgba, [r, g, b, 1.0]);
+    // Unsigned, the negative ray is the map's low end, as before.
+    let unsigned = Shading {
+        signed: false,
+        ..mip.clone()
+    };
+    let [r, g, b] = Colormap::CoolToWarm.at(0.0);
+    assert_eq!(unsigned.trace(&grid, &cool).rgba, [r, g, b, 1.0]);
 }

@@ -1192,12 +1192,19 @@ fn colour_frame(window: &Window, rendering: Rendering) -> FrameStart {
 /// The frame `start` (X-ray or MIP), started and delivered as
 /// [`colour_frame`] makes it.
 fn colour_frame_of(window: &Window, start: &FrameStart) {
+    colour_frame_of_values(window, start, |x, y| {
+        let (dx, dy) = (x - 32.0, y - 24.0);
+        1.6 * (-(dx * dx + dy * dy) / 200.0).exp() + 0.2 * x / 64.0
+    });
+}
+
+/// The frame `start` (X-ray or MIP) of the values `value(x, y)`, in the
+/// colours its shading gives them, delivered whole.
+fn colour_frame_of_values(window: &Window, start: &FrameStart, value: impl Fn(f64, f64) -> f64) {
     let shading = start.rendering.shading.clone();
     window.send(NetEvent::Message(Message::FrameStart(start.clone())));
     let batches = batches_of(start, 1.0, |x, y| {
-        let (dx, dy) = (x as f64 - 32.0, y as f64 - 24.0);
-        let value = 1.6 * (-(dx * dx + dy * dy) / 200.0).exp() + 0.2 * x as f64 / 64.0;
-        let [r, g, b] = shading.display_color(value);
+        let [r, g, b] = shading.display_color(value(x as f64, y as f64));
         [r, g, b, 1.0].map(|c| (c * 255.0).round() as u8)
     });
     let progress = progress(start, &batches);
@@ -1260,6 +1267,36 @@ fn xray_in_inferno_with_its_legend() {
 #[test]
 fn xray_in_cool_to_warm_with_its_legend() {
     xray_legend_snapshot(protocol::rendering::Colormap::CoolToWarm);
+}
+
+/// Issue 33: a signed field (a statistical map's t-values) in X-ray with
+/// both signs shown: a warm blob and a cool one about a neutral 0, the
+/// legend's 0 in the middle and its ticks mirrored.
+#[test]
+fn a_signed_xray_with_its_legend() {
+    let mut window = window();
+    window.connect();
+    let mut rendering = rendering_of(Mode::Xray, protocol::rendering::Colormap::CoolToWarm);
+    rendering.shading.signed = true;
+    let start = FrameStart {
+        epoch: 1,
+        rendering,
+        ..frame_start()
+    };
+    colour_frame_of_values(&window, &start, |x, y| {
+        let blob = |cx: f64, cy: f64| (-((x - cx).powi(2) + (y - cy).powi(2)) / 120.0).exp();
+        1.8 * blob(20.0, 20.0) - 1.4 * blob(44.0, 30.0)
+    });
+    window.settle();
+    let drawn = legend_drawn(&window).expect("the legend is on by default");
+    let zero = drawn
+        .ticks
+        .iter()
+        .find(|t| t.value == 0.0)
+        .expect("a 0 tick");
+    assert_eq!(zero.at, 0.5);
+    assert!(drawn.ticks.iter().any(|t| t.value < 0.0), "{drawn:?}");
+    window.harness.snapshot("legend_xray_signed_cool_to_warm");
 }
 
 #[test]

@@ -194,3 +194,29 @@ fn labels_use_no_more_digits_than_the_value_needs() {
         assert_eq!(label(value), text, "{value}");
     }
 }
+
+/// Signed: 0 in the middle, each tick mirrored by its negative, every
+/// tick where the pixels of its value are, the gap kept.
+#[test]
+fn signed_ticks_mirror_about_zero_in_the_middle() {
+    for exposure in [1e-3, 1.0, 6.0, 1e4] {
+        let shading = Shading {
+            signed: true,
+            ..xray(exposure)
+        };
+        let ticks = grey_ticks(&shading);
+        let zero = ticks.iter().position(|t| t.value == 0.0).expect("a 0 tick");
+        assert_eq!(ticks[zero].at, 0.5);
+        assert_eq!(zero * 2 + 1, ticks.len(), "{ticks:?}");
+        assert!(ticks.len() >= 5, "k = {exposure}: {ticks:?}");
+        for (below, above) in ticks[..zero].iter().rev().zip(&ticks[zero + 1..]) {
+            assert_eq!(below.value, -above.value);
+        }
+        for pair in ticks.windows(2) {
+            assert!(pair[1].value > pair[0].value && pair[1].at - pair[0].at >= MIN_TICK_GAP);
+        }
+        for tick in &ticks {
+            assert_eq!(tick.at, shading.grey(tick.value));
+        }
+    }
+}

@@ -103,7 +103,10 @@ fn transfer_points_are_sorted_inside_the_value_range_even_for_constant_data() {
                 assert!(p.value >= low && p.value <= high, "{facts:?}: {p:?}");
             }
         }
-        assert_eq!(points[0].density, 0.0);
+        // Clear at the low end; a signed field's is clear around 0.
+        if !facts.is_signed() {
+            assert_eq!(points[0].density, 0.0);
+        }
         let exposure = exposure(Mode::Xray, facts);
         assert!(exposure.is_finite() && exposure > 0.0, "{facts:?}");
         let iso = isosurfaces(facts);
