@@ -254,10 +254,13 @@ fn a_raw_volume_opens_with_its_dims_and_type() {
     let flags = ["--dims", "16,16,16", "--type", "u16", "--big-endian"];
     let (output, image) = open(&scratch, &[&raw], &flags);
     assert_shows_the_data(&output, image);
-    // Without them, sgrid says what the file is not and what to give.
+    // Without them, sgrid says what the file is not and what to give,
+    // once, and the viewer adds no "sgrid failed" line of its own.
     let (output, _) = open(&scratch, &[&raw], &[]);
     let stderr = String::from_utf8_lossy(&output.stderr);
-    assert!(stderr.contains("--dims and --type"), "{stderr}");
+    assert_eq!(stderr.matches("--dims and --type").count(), 1, "{stderr}");
+    assert!(!stderr.contains("failed ("), "{stderr}");
+    assert_eq!(output.status.code(), Some(1), "{stderr}");
 }
 
 /// An output the viewer cannot write is refused before anything starts,

@@ -149,10 +149,10 @@ pub struct ViewerApp {
     /// The scene file "Save view" writes and "Open view" reads (empty: a
     /// new name beside the data opened, or in the current directory).
     view_path: String,
-    /// The job is not running: its frame's progress is not shown.
-    job_down: bool,
-    /// It ended for good: the window offers to start it again.
-    job_ended: bool,
+    /// The job `--open` started is not running (yet, or any more): what
+    /// became of it. Its frame's progress is not shown meanwhile; once it
+    /// ended for good, the window offers to start it again.
+    job_down: Option<crate::local_job::JobState>,
     /// See [`Options::restart_job`].
     restart_job: Option<crate::local_job::JobRestarter>,
     /// The view and rendering to ask the restarted job's relay for.
@@ -219,8 +219,7 @@ impl ViewerApp {
             closed: false,
             context_overlay: options.box_and_axes,
             view_path: String::new(),
-            job_down: false,
-            job_ended: false,
+            job_down: None,
             restart_job: options.restart_job.clone(),
             resume: None,
             replace: None,
@@ -232,7 +231,11 @@ impl ViewerApp {
     /// Once the job ended for good: a button (and F5) that starts it again;
     /// the window then resumes the view and settings it showed.
     fn offer_to_restart_the_job(&mut self, ui: &mut egui::Ui) {
-        let Some(restarter) = self.restart_job.as_ref().filter(|_| self.job_ended) else {
+        let ended = matches!(
+            self.job_down,
+            Some(crate::local_job::JobState::Ended { .. })
+        );
+        let Some(restarter) = self.restart_job.as_ref().filter(|_| ended) else {
             return;
         };
         let button = ui
@@ -242,7 +245,7 @@ impl ViewerApp {
             restarter.restart();
             crate::say!("window: asked to start the job again");
             self.status = "starting the job again".into();
-            self.job_ended = false;
+            self.job_down = Some(crate::local_job::JobState::Starting);
         }
     }
 
@@ -261,7 +264,7 @@ impl ViewerApp {
                     self.reception.connected(render_ranks);
                     self.dataset = dataset;
                     self.status = "connected".into();
-                    self.job_down = false;
+                    self.job_down = None;
                     self.settings.dimensions.player.resend();
                 }
                 NetEvent::JobDown(state) => {
@@ -269,8 +272,7 @@ impl ViewerApp {
                     // Said where the viewer was started too.
                     crate::say!("window: {text}");
                     self.status = text;
-                    self.job_down = true;
-                    self.job_ended = matches!(state, crate::local_job::JobState::Ended { .. });
+                    self.job_down = Some(state);
                     if self.resume.is_none() {
                         self.resume = self.steered_view().map(|view| ViewChange {
                             view,
@@ -399,9 +401,13 @@ impl ViewerApp {
             if let Some(facts) = &self.dataset {
                 ui.label(dataset_line(facts));
             }
-            if self.job_down {
+            if let Some(state) = &self.job_down {
+                let said = match state {
+                    crate::local_job::JobState::Preparing(_) => "no frame yet: the job is starting",
+                    _ => "no frame: the job is not running",
+                };
                 ui.horizontal(|ui| {
-                    ui.label("no frame: the job is not running");
+                    ui.label(said);
                     self.offer_to_restart_the_job(ui);
                 });
             } else if let Some(frame) = &self.reception.frame {

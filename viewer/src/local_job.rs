@@ -67,6 +67,9 @@ pub enum JobState {
     Ended { reason: String },
     /// Started again after it ended for good, as the user asked.
     Starting,
+    /// Not started yet: what is under way (converting the data, checking
+    /// the scene, starting the ranks), for a window that opened at once.
+    Preparing(String),
 }
 
 impl JobState {
@@ -83,6 +86,7 @@ impl JobState {
             )),
             JobState::Ended { reason } => Some(format!("the job ended: {reason}")),
             JobState::Starting => Some("starting the job again, as asked".into()),
+            JobState::Preparing(step) => Some(step.clone()),
         }
     }
 }
@@ -170,34 +174,63 @@ struct Owner {
 
 impl OwnedJob {
     /// Prepares the data, checks the scene and starts the job; returns once
-    /// its relay listens.
+    /// its relay listens (an error, before anything runs, if it cannot).
     pub fn start(options: &OpenOptions) -> Result<Self> {
         if options.ranks == 0 {
             bail!("--ranks must be at least 1");
         }
-        let prepared = Prepared::new(options)?;
+        let prepared = Prepared::new(options, |_| {})?;
         let stopping = AtomicBool::new(false);
         let job = LocalJob::launch(&prepared, options.ranks, &stopping)?;
         let (state, watch) = tokio::sync::watch::channel(JobState::Running(job.endpoint.clone()));
+        let owned = Self::owning(state, watch, Some(job), stopping);
+        let (inner, options) = (owned.inner.clone(), options.clone());
+        owned.watching(move || inner.monitor(&prepared, options.ranks, options.restarts))
+    }
+
+    /// [`OwnedJob::start`] on a thread of its own, for a window that opens
+    /// at once: returns at once, its state [`JobState::Preparing`] while
+    /// the data are converted, the scene checked and the ranks started. A
+    /// failure ends it, with the reason (the tool's own words); "Start the
+    /// job again" then tries once more from the data.
+    pub fn start_in_background(options: &OpenOptions) -> Result<Self> {
+        if options.ranks == 0 {
+            bail!("--ranks must be at least 1");
+        }
+        let first = JobState::Preparing("preparing the data".into());
+        let (state, watch) = tokio::sync::watch::channel(first);
+        let owned = Self::owning(state, watch, None, AtomicBool::new(false));
+        let (inner, options) = (owned.inner.clone(), options.clone());
+        owned.watching(move || inner.prepare_and_monitor(&options))
+    }
+
+    fn owning(
+        state: tokio::sync::watch::Sender<JobState>,
+        watch: JobWatch,
+        job: Option<LocalJob>,
+        stopping: AtomicBool,
+    ) -> Self {
         let inner = Arc::new(Owner {
-            job: Mutex::new(Some(job)),
+            job: Mutex::new(job),
             stopping,
             state,
             restarter: JobRestarter::default(),
         });
-        let monitor = {
-            let inner = inner.clone();
-            let (ranks, restarts) = (options.ranks, options.restarts);
-            std::thread::Builder::new()
-                .name("viewer-job".into())
-                .spawn(move || inner.monitor(&prepared, ranks, restarts))
-                .context("starting the thread that watches the job")?
-        };
-        Ok(Self {
+        Self {
             inner,
             watch,
-            monitor: Some(monitor),
-        })
+            monitor: None,
+        }
+    }
+
+    /// Runs `monitor` on the thread that watches the job.
+    fn watching(mut self, monitor: impl FnOnce() + Send + 'static) -> Result<Self> {
+        let thread = std::thread::Builder::new()
+            .name("viewer-job".into())
+            .spawn(monitor)
+            .context("starting the thread that watches the job")?;
+        self.monitor = Some(thread);
+        Ok(self)
     }
 
     /// The job's state as it changes.
@@ -262,6 +295,46 @@ impl Owner {
         // A poisoned lock still holds the job to end.
         let job = self.job.lock().unwrap_or_else(|e| e.into_inner()).take();
         drop(job);
+    }
+
+    /// [`OwnedJob::start_in_background`]'s thread: the data prepared and
+    /// the job started (saying each step), then watched as
+    /// [`Owner::monitor`] does; a failure to get there ends it, and a
+    /// restart request tries again from the data.
+    fn prepare_and_monitor(&self, options: &OpenOptions) {
+        loop {
+            let say = |step: &str| self.say(JobState::Preparing(step.to_string()));
+            let started = Prepared::new(options, say).and_then(|prepared| {
+                say(&format!(
+                    "starting the job: the relay and {} render ranks",
+                    options.ranks
+                ));
+                let job = LocalJob::launch(&prepared, options.ranks, &self.stopping)?;
+                Ok((prepared, job))
+            });
+            match started {
+                Ok((prepared, job)) => {
+                    let mut slot = self.job.lock().unwrap_or_else(|e| e.into_inner());
+                    if self.stopping.load(Ordering::SeqCst) {
+                        return;
+                    }
+                    let _ = self.state.send(JobState::Running(job.endpoint.clone()));
+                    *slot = Some(job);
+                    drop(slot);
+                    return self.monitor(&prepared, options.ranks, options.restarts);
+                }
+                Err(_) if self.stopping.load(Ordering::SeqCst) => return,
+                Err(error) => {
+                    self.restarter.take_request();
+                    self.say(JobState::Ended {
+                        reason: error_text(&error),
+                    });
+                    if !self.wait_for_a_restart_request() {
+                        return;
+                    }
+                }
+            }
+        }
     }
 
     /// Watches the job until the viewer stops it; starts it again when it
@@ -354,12 +427,26 @@ struct Prepared {
 }
 
 impl Prepared {
-    fn new(options: &OpenOptions) -> Result<Self> {
+    /// The data as the ranks will read them, and their scene checked;
+    /// `say` is told each step as it begins.
+    fn new(options: &OpenOptions, say: impl Fn(&str)) -> Result<Self> {
         let bin = binaries()?;
+        let named = options
+            .data
+            .iter()
+            .map(|path| path.display().to_string())
+            .collect::<Vec<_>>()
+            .join(" and ");
         let dataset = match voxels(options) {
             Some(volume) => volume,
-            None => prepare(&bin, options)?,
+            None => {
+                say(&format!(
+                    "converting {named} (sgrid prepare; once, then cached)"
+                ));
+                prepare(&bin, options)?
+            }
         };
+        say(&format!("reading {named} and checking its scene"));
         // The scene exactly as the relay's `--dataset` makes it.
         run_checked(
             Command::new(bin.join("render-node"))
@@ -584,18 +671,74 @@ fn prepare(bin: &Path, options: &OpenOptions) -> Result<PathBuf> {
     Ok(PathBuf::from(path))
 }
 
-/// Runs a tool to its end; its standard error is shown as it comes (a
-/// conversion's progress bar), its error status becomes an error.
-fn run_checked(command: &mut Command) -> Result<String> {
-    let program = command.get_program().to_string_lossy().into_owned();
-    let output = command
-        .stderr(Stdio::inherit())
-        .output()
-        .with_context(|| format!("running {program}"))?;
-    if !output.status.success() {
-        bail!("{program} failed ({})", output.status);
+/// A tool that failed ([`run_checked`]): its own last words, which were
+/// shown as it said them, so the viewer adds nothing to them.
+#[derive(Debug)]
+pub struct ToolFailed {
+    pub said: String,
+}
+
+impl std::fmt::Display for ToolFailed {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.said)
     }
-    Ok(String::from_utf8_lossy(&output.stdout).into_owned())
+}
+
+impl std::error::Error for ToolFailed {}
+
+/// What the window says of a failed start: a tool's own words, or the
+/// error's chain.
+fn error_text(error: &anyhow::Error) -> String {
+    match error.downcast_ref::<ToolFailed>() {
+        Some(failed) => failed.said.clone(),
+        None => format!("{error:#}"),
+    }
+}
+
+/// Runs a tool to its end; its standard error is passed on line by line as
+/// it comes (a conversion's progress), and an error status becomes a
+/// [`ToolFailed`] holding its last line.
+fn run_checked(command: &mut Command) -> Result<String> {
+    use std::io::{BufRead, Read};
+    let program = command.get_program().to_string_lossy().into_owned();
+    let mut child = command
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .with_context(|| format!("running {program}"))?;
+    let (stdout, stderr) = (child.stdout.take(), child.stderr.take());
+    let last_line = std::thread::spawn(move || {
+        let mut last = String::new();
+        // Bounded: a line longer than 64 KiB is cut.
+        let mut lines = std::io::BufReader::new(stderr?.take(1 << 26));
+        let mut line = Vec::new();
+        while lines.read_until(b'\n', &mut line).ok()? > 0 {
+            line.truncate(1 << 16);
+            let text = String::from_utf8_lossy(&line);
+            eprint!("{text}");
+            if !text.trim().is_empty() {
+                last = text.trim().to_string();
+            }
+            line.clear();
+        }
+        Some(last)
+    });
+    let mut out = Vec::new();
+    if let Some(mut stdout) = stdout {
+        stdout
+            .read_to_end(&mut out)
+            .with_context(|| format!("reading {program}'s output"))?;
+    }
+    let status = child.wait().with_context(|| format!("running {program}"))?;
+    let said = last_line.join().ok().flatten().unwrap_or_default();
+    if !status.success() {
+        let said = match said.is_empty() {
+            true => format!("{program} failed ({status})"),
+            false => said,
+        };
+        return Err(ToolFailed { said }.into());
+    }
+    Ok(String::from_utf8_lossy(&out).into_owned())
 }
 
 /// The folder of this executable, where `cargo build` and installs put

@@ -143,6 +143,10 @@ fn main() {
         if error.is::<viewer::StdoutClosed>() {
             std::process::exit(141);
         }
+        // A tool's refusal was shown in its own words, once.
+        if error.is::<viewer::local_job::ToolFailed>() {
+            std::process::exit(1);
+        }
         // Relay-sent text may be in it: bounded, no control characters.
         eprintln!("viewer: {}", viewer::printable(&format!("{error:#}")));
         std::process::exit(1);
@@ -223,8 +227,20 @@ fn run(mut args: Args) -> Result<()> {
     }
     // Kept until the window closes or the frame is written: dropping it
     // ends the job.
+    // The window opens at once and says what the job is waiting for; the
+    // headless client and the latency probe need the relay first.
+    let window = !args.headless && args.latency.is_none();
     let job = match args.open.is_empty() {
         true => None,
+        false if window => {
+            own_the_job()?;
+            let job = viewer::local_job::OwnedJob::start_in_background(&open_options(&args))?;
+            let _ = JOB.set(job.stopper());
+            // Placeholders: the network thread takes the job's relay.
+            args.connect = Some("the job it starts".into());
+            args.token = Some(String::new());
+            Some(job)
+        }
         false => {
             own_the_job()?;
             let job = viewer::local_job::OwnedJob::start(&open_options(&args))?;

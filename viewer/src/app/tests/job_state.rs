@@ -136,3 +136,34 @@ fn a_job_that_ended_for_good_is_started_again_when_asked() {
     let change = window.last_change_sent().expect("the shown view asked for");
     assert_eq!(change.view, frame_start().view, "{shown:?}");
 }
+
+/// `viewer --open` opens the window at once: while the job is prepared it
+/// says each step, shows no progress, and offers no restart; once its
+/// relay connects, the frame's progress follows as usual.
+#[test]
+fn a_window_opened_before_its_job_says_what_it_waits_for() {
+    let mut window = window();
+    for step in [
+        "converting head.nii.gz (sgrid prepare; once, then cached)",
+        "reading head.nii.gz and checking its scene",
+        "starting the job: the relay and 2 render ranks",
+    ] {
+        window.send(NetEvent::JobDown(JobState::Preparing(step.into())));
+        window.settle();
+        window.harness.get_by_label_contains(step);
+        window
+            .harness
+            .get_by_label_contains("no frame yet: the job is starting");
+        assert!(window
+            .harness
+            .query_by_label("Start the job again")
+            .is_none());
+    }
+    window.connect_and_start();
+    window.settle();
+    assert!(window
+        .harness
+        .query_by_label_contains("no frame yet")
+        .is_none());
+    window.harness.get_by_label_contains("0.0% complete");
+}
