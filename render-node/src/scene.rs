@@ -17,7 +17,6 @@ use protocol::{Camera, View};
 use sparse_grid::nd::NdGrid;
 use sparse_grid::volume::{Limits, Volume, VoxelField};
 use sparse_grid::{Basis, Grid, RegularGrid, Tolerance};
-use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -458,31 +457,29 @@ enum Loaded {
     Many(NdGrid),
 }
 
-/// Whether `path` is named as an NRRD volume (for words only: the data
-/// are told apart by their first bytes).
+/// Whether `path` is named as a volume, NRRD or NIfTI (for words only: the
+/// data are told apart by their first bytes).
 fn is_volume_name(path: &Path) -> bool {
-    matches!(
-        path.extension().and_then(|e| e.to_str()),
-        Some("nrrd" | "nhdr")
-    )
+    let name = path.to_string_lossy();
+    [".nrrd", ".nhdr", ".nii", ".nii.gz"]
+        .iter()
+        .any(|suffix| name.ends_with(suffix))
 }
-
-/// What an NRRD file starts with (`NRRD0001` to `NRRD0005`).
-const NRRD_MAGIC: &[u8] = b"NRRD000";
 
 /// A dataset file and the world box it records (a volume's physical
 /// extent, a Tasmanian grid's domain; none for more than three axes): a
-/// grid file (`.sgrid`), or a volume (NRRD, told apart by its first bytes,
-/// whatever its name), whose voxels are rendered as they are, read within
-/// the default [`sparse_grid::volume::Limits`] (a detached data file only
-/// beside its header).
+/// grid file (`.sgrid`), or a volume (NRRD or NIfTI, told apart by its
+/// first bytes, whatever its name), whose voxels are rendered as they are,
+/// read within the default [`sparse_grid::volume::Limits`] (a detached
+/// data file only beside its header).
 fn load_dataset(path: &Path) -> Result<(Loaded, Option<WorldBox>)> {
     // A regular file only: a FIFO or device would block or never end.
-    let (file, _) = sparse_grid::input::open_regular(path)?;
-    let mut magic = Vec::with_capacity(NRRD_MAGIC.len());
-    std::io::Read::take(file, NRRD_MAGIC.len() as u64).read_to_end(&mut magic)?;
-    if magic == NRRD_MAGIC {
-        let volume = Volume::read_nrrd_within(path, &Limits::default())?;
+    let (kind, _) = sparse_grid::file::kind_of_file(path)?;
+    if sparse_grid::volume::Format::of(kind).is_some() {
+        let volume = Volume::read_any_within(path, &Limits::default())?;
+        for note in volume.notes() {
+            eprintln!("render-node: {}: {note}", path.display());
+        }
         let bounds = volume.world_bounds();
         let world = WorldBox {
             min: bounds.min,

@@ -51,7 +51,7 @@ mod sniff;
 
 pub use nd::{decode_nd, dimension_of, encode_nd, load_nd, save_nd};
 
-pub use sniff::{kind_of, FileKind, SNIFF_LEN};
+pub use sniff::{advice, kind_of, kind_of_file, FileKind, SNIFF_LEN};
 
 pub use point_set::PointSetError;
 
@@ -483,7 +483,7 @@ fn parse_header(head: &[u8]) -> Result<Header, FileError> {
     // What there is of the magic must match it; then a short header is
     // a truncated file, not a foreign one.
     let magic = &head[..head.len().min(MAGIC.len())];
-    if magic != &MAGIC[..magic.len()] {
+    if head.is_empty() || magic != &MAGIC[..magic.len()] {
         return Err(match sniff::foreign(head) {
             Some((looks_like, advice)) => FileError::Foreign { looks_like, advice },
             None => FileError::BadMagic(magic.to_vec()),

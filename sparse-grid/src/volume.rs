@@ -1,7 +1,12 @@
-//! Uniform volumes, to be resampled onto a sparse grid: NRRD files (raw or
-//! gzip encoding, attached or detached data, with their spacing and
-//! origin: `volume/nrrd.rs`) and headerless raw files whose dimensions and
-//! sample type the user gives.
+//! Uniform volumes, to be resampled onto a sparse grid or rendered as
+//! they are: NRRD files (raw or gzip encoding, attached or detached data,
+//! with their spacing and origin: `volume/nrrd.rs`), NIfTI-1 and NIfTI-2
+//! files (`.nii`, `.nii.gz`: `volume/nifti.rs`), told apart by their first
+//! bytes ([`Volume::read_any_within`]), and headerless raw files whose
+//! dimensions and sample type the user gives. A file's affine (NIfTI's
+//! sform/qform, NRRD's `space directions`) places the voxels in the world,
+//! reoriented losslessly into the world's axis order (RAS+ for anatomical
+//! data: `volume/orientation.rs`).
 //!
 //! Voxel `(i, j, k)` of an `n_x x n_y x n_z` volume sits at the centre of
 //! its cell, `x = (i + 1/2) / n_x` (NRRD's `cell` centering); between
@@ -25,11 +30,15 @@
 
 mod compare;
 mod field;
+mod nifti;
 mod nrrd;
+mod orientation;
 mod samples;
 
 pub use compare::VoxelErrors;
 pub use field::{BrickWalk, VoxelField, VoxelWalk, BRICK_CELLS};
+pub use nifti::version_of as nifti_version;
+pub use orientation::Orientation;
 
 use samples::{each, trilinear, ReadProblem, Samples};
 use std::io::Read;
@@ -148,8 +157,38 @@ pub struct Volume {
     /// units, e.g. mm); 1 when the file does not say.
     pub spacing: [f64; 3],
     /// The world position of voxel `(0, 0, 0)`'s centre, if the file gives
-    /// one (`space origin`).
+    /// one (`space origin`, NIfTI's affine).
     pub origin: Option<[f64; 3]>,
+    /// How the file's affine placed the voxels (the index axes run along
+    /// the world's: R, A, S for anatomical data), if it has one.
+    pub orientation: Option<Orientation>,
+}
+
+/// The volume file formats read, told apart by their first bytes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Format {
+    Nrrd,
+    /// NIfTI-1 or NIfTI-2, raw or gzip-compressed.
+    Nifti,
+}
+
+impl Format {
+    /// The volume format of a file of `kind`, if it is one.
+    pub fn of(kind: crate::file::FileKind) -> Option<Format> {
+        use crate::file::FileKind;
+        match kind {
+            FileKind::Nrrd => Some(Format::Nrrd),
+            FileKind::Nifti | FileKind::NiftiGz => Some(Format::Nifti),
+            _ => None,
+        }
+    }
+
+    /// The volume format of the file `path`, if it is a volume (a regular
+    /// file, told by its first bytes).
+    pub fn of_file(path: &Path) -> Result<Option<Format>, VolumeError> {
+        let (kind, _) = crate::file::kind_of_file(path).map_err(io(path))?;
+        Ok(Self::of(kind))
+    }
 }
 
 impl Volume {
@@ -185,7 +224,51 @@ impl Volume {
             samples,
             spacing: [1.0; 3],
             origin: None,
+            orientation: None,
         }
+    }
+
+    /// A volume file of any format read (NRRD, NIfTI), told apart by its
+    /// first bytes; any other file is refused naming what it is.
+    pub fn read_any_within(path: &Path, limits: &Limits) -> Result<Volume, VolumeError> {
+        match Self::format(path)? {
+            Format::Nrrd => Self::read_nrrd_within(path, limits),
+            Format::Nifti => Self::read_nifti_within(path, limits),
+        }
+    }
+
+    /// The files [`Volume::read_any_within`] reads for `path` (an NRRD's
+    /// detached data file too).
+    pub fn files(path: &Path, limits: &Limits) -> Result<Vec<PathBuf>, VolumeError> {
+        match Self::format(path)? {
+            Format::Nrrd => Self::nrrd_files(path, limits),
+            Format::Nifti => Ok(vec![path.to_path_buf()]),
+        }
+    }
+
+    /// The format of the volume file `path`, or an error naming what it
+    /// is instead.
+    fn format(path: &Path) -> Result<Format, VolumeError> {
+        let (kind, head) = crate::file::kind_of_file(path).map_err(io(path))?;
+        Format::of(kind).ok_or_else(|| VolumeError::Header {
+            path: path.display().to_string(),
+            problem: match crate::file::advice(kind) {
+                Some((what, todo)) => format!("not a volume: {what}; {todo}"),
+                None => format!(
+                    "not a volume file (NRRD or NIfTI): it starts with {:02x?}",
+                    &head[..head.len().min(8)]
+                ),
+            },
+        })
+    }
+
+    /// What the user should know about how the volume was read (an oblique
+    /// affine snapped to the axes).
+    pub fn notes(&self) -> Vec<String> {
+        self.orientation
+            .iter()
+            .filter_map(Orientation::note)
+            .collect()
     }
 
     /// The number of voxels.
@@ -223,8 +306,9 @@ impl Volume {
     /// The cube spans the voxels' *cells* ([`Volume::sample`]: voxel `i`'s
     /// centre at `(i + 1/2) / n`), so the box is `spacing x dims` wide and
     /// starts half a voxel before the first centre: at `origin - spacing /
-    /// 2`, or at 0 without an origin. With general `space directions` the
-    /// box lies along the volume's own axes (their rotation is dropped).
+    /// 2`, or at 0 without an origin. The voxels are in the world's axis
+    /// order ([`orientation`]); an oblique affine's rotation is dropped
+    /// (the box keeps its centre: [`Orientation::note`]).
     pub fn world_bounds(&self) -> crate::file::WorldBounds {
         let min: [f64; 3] = std::array::from_fn(|j| match self.origin {
             Some(origin) => origin[j] - 0.5 * self.spacing[j],
@@ -347,6 +431,38 @@ fn read_samples(
         }),
         Err(ReadProblem::Invalid(e)) => Err(e),
     }
+}
+
+/// Reads exactly `count` samples of `kind` from the inflating `decoder`
+/// (one allocation of their length): the inflater writes into it and is
+/// refused at the first byte past it, so a stream that would inflate to
+/// gigabytes (a zip bomb) costs no more memory than the header's honest
+/// volume, and one that ends early is named.
+fn read_inflated(
+    path: &str,
+    decoder: &mut impl Read,
+    dims: [usize; 3],
+    count: usize,
+    kind: SampleType,
+    big_endian: bool,
+) -> Result<Samples, VolumeError> {
+    let expected = count * kind.size();
+    let problem = |problem: String| VolumeError::Gzip {
+        path: path.into(),
+        problem,
+    };
+    Samples::read(path, decoder, kind, count, big_endian).map_err(|why| match why {
+        ReadProblem::Short { filled } => problem(format!(
+            "inflates to only {filled} bytes, but {dims:?} voxels of {kind} take {expected}"
+        )),
+        ReadProblem::Long => problem(format!(
+            "inflates to more than the {expected} bytes that {dims:?} voxels of {kind} take"
+        )),
+        ReadProblem::Io { filled, source } => problem(format!(
+            "is cut off or corrupt after {filled} of its {expected} bytes: {source}"
+        )),
+        ReadProblem::Invalid(e) => e,
+    })
 }
 
 #[cfg(test)]

@@ -1,7 +1,7 @@
 //! `viewer --open DATA`: the whole pipeline on this machine for one
 //! dataset, with no scene file to write. The viewer does not link MPI; it
 //! runs the same programs a user would, found beside its own executable:
-//! an NRRD volume is the dataset as it is (the ranks render its voxels;
+//! an NRRD or NIfTI volume is the dataset as it is (the ranks render its voxels;
 //! `--as-sparse-grid` converts it instead), and `sgrid prepare` turns any
 //! other DATA sgrid reads into a grid file;
 //! `render-node check --dataset` makes the scene from it as the ranks will
@@ -473,7 +473,7 @@ fn last_error_line(log: &str) -> Option<String> {
 /// What an NRRD file starts with (`NRRD0001` to `NRRD0005`).
 const NRRD_MAGIC: &[u8] = b"NRRD000";
 
-/// The one NRRD volume DATA names, to render as its voxels (unless
+/// The one NRRD or NIfTI volume DATA names, to render as its voxels (unless
 /// `--as-sparse-grid`): told apart by its first bytes, as the ranks tell
 /// it apart. Anything else, a path that is not a regular file included,
 /// goes to `sgrid prepare`, which names what is wrong with it.
@@ -489,12 +489,28 @@ fn voxels(options: &OpenOptions) -> Option<PathBuf> {
     if !std::fs::metadata(path).ok()?.is_file() {
         return None;
     }
-    let mut magic = Vec::new();
+    // A .nii.gz's header inflates from its first compressed bytes.
+    let mut peek = Vec::new();
     let file = std::fs::File::open(path).ok()?;
-    file.take(NRRD_MAGIC.len() as u64)
-        .read_to_end(&mut magic)
-        .ok()?;
-    (magic == NRRD_MAGIC).then(|| std::path::absolute(path).unwrap_or_else(|_| path.clone()))
+    file.take(64 << 10).read_to_end(&mut peek).ok()?;
+    let mut head = Vec::new();
+    if peek.starts_with(&[0x1f, 0x8b]) {
+        let inflated = flate2::read::MultiGzDecoder::new(&peek[..]).take(352);
+        let _ = { inflated }.read_to_end(&mut head);
+    } else {
+        head = peek;
+    }
+    let nifti = |size: i32, at: std::ops::Range<usize>, magic: &[u8]| {
+        let declared = head
+            .get(..4)
+            .map(|b| <[u8; 4]>::try_from(b).expect("4 bytes"));
+        declared.is_some_and(|b| [i32::from_le_bytes(b), i32::from_be_bytes(b)].contains(&size))
+            && head.get(at) == Some(magic)
+    };
+    let volume = head.starts_with(NRRD_MAGIC)
+        || nifti(348, 344..348, b"n+1\0")
+        || nifti(540, 4..8, b"n+2\0");
+    volume.then(|| std::path::absolute(path).unwrap_or_else(|_| path.clone()))
 }
 
 /// `sgrid prepare`: DATA as a grid file (converted once, then cached).

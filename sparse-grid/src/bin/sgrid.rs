@@ -7,6 +7,8 @@ mod cache;
 mod nd;
 #[path = "sgrid/prepare.rs"]
 mod prepare;
+#[path = "sgrid/volume_info.rs"]
+mod volume_info;
 
 use clap::{Parser, Subcommand};
 use sparse_grid::adaptive::{voxel_levels, Progress, RefineOptions};
@@ -355,7 +357,7 @@ fn run(args: Args) -> Result<(), String> {
                 (None, volume, raw) => {
                     let (volume, path) = match (volume, raw) {
                         (Some(path), None) => (
-                            Volume::read_nrrd_within(&path, &volume_limits.limits()),
+                            Volume::read_any_within(&path, &volume_limits.limits()),
                             path,
                         ),
                         (None, Some(path)) => {
@@ -380,6 +382,9 @@ fn run(args: Args) -> Result<(), String> {
                         _ => return Err("give one of --function, --volume or --raw".into()),
                     };
                     let volume = volume.map_err(|e| e.to_string())?;
+                    for note in volume.notes() {
+                        eprintln!("sgrid: {}: {note}", path.display());
+                    }
                     world = Some(volume.world_bounds());
                     let source = format!("{} ({:?} voxels)", path.display(), volume.dims);
                     voxels = Some(volume.dims);
@@ -553,6 +558,11 @@ fn run(args: Args) -> Result<(), String> {
                 std::fs::write(target, text).map_err(|e| format!("{}: {e}", target.display()))?;
             }
             println!("wrote {} and {}", grid.display(), alpha.display());
+        }
+        Command::Info { file: path }
+            if sparse_grid::volume::Format::of_file(&path).is_ok_and(|f| f.is_some()) =>
+        {
+            volume_info::info(&path)?
         }
         Command::Info { file: path } if nd::dimension(&path) != 3 => nd::info(&path)?,
         Command::Info { file: path } => {
@@ -734,7 +744,7 @@ fn run(args: Args) -> Result<(), String> {
             ..
         } => {
             let grid = load(&path)?;
-            let volume = Volume::read_nrrd_within(&volume_path, &volume_limits.limits())
+            let volume = Volume::read_any_within(&volume_path, &volume_limits.limits())
                 .map_err(|e| e.to_string())?;
             let threads = std::thread::available_parallelism().map_or(1, |n| n.get());
             let errors = volume.errors_of(&grid, threads);

@@ -59,7 +59,7 @@ fn every_kind_of_damage_is_named() {
         .contains("surplus 0 is NaN"));
 }
 
-/// A file cut at any byte of its header says so, with both lengths, in
+/// A file cut at any byte of its header (but the first) says so, with both lengths, in
 /// memory and on disk; once said "the first bytes are [53, 50, ...],
 /// expected [53, 50, ...]" (the same bytes). Cut inside the magic and
 /// then damaged there, it is foreign, and the bytes named differ.
@@ -70,7 +70,11 @@ fn a_file_cut_inside_its_header_is_called_truncated() {
         encode(&grid()),
         encode_adaptive(&AdaptiveGrid::from_regular(&grid())),
     ] {
-        for cut in 0..HEADER_LEN {
+        // An empty file is called empty (issue 33: every refusal names
+        // what the file is).
+        let error = decode_any(&[]).unwrap_err().to_string();
+        assert!(error.contains("this file is empty"), "{error}");
+        for cut in 1..HEADER_LEN {
             let expected = format!(
                 "the file is truncated inside its header: it has {cut} bytes, but the header alone takes {HEADER_LEN}"
             );

@@ -2,8 +2,11 @@
 //! header's fields `type`, `dimension` (3), `sizes`, `encoding` (`raw`, or
 //! `gzip`/`gz` inflated with flate2), `endian`, the data attached after the
 //! blank line or in one detached `data file`, and the geometry: `spacings`
-//! or `space directions` (each axis vector's length is its spacing) and
-//! `space origin`.
+//! (axis-aligned, with `space origin` if given), or `space directions` and
+//! `space origin`, an affine in the header's `space`: LPS and LAS are
+//! turned into RAS, and the voxels are reoriented along the world's axes
+//! ([`super::orientation`]; a `space` with no anatomical letters, or none,
+//! is taken as it is).
 //!
 //! gzip data must inflate to exactly the header's voxel count times the
 //! sample size: the inflater is stopped one byte past that, so a stream
@@ -11,7 +14,8 @@
 //! the header's honest volume, and one that ends early is named. A
 //! detached data file must lie beside its header (see [`detached_path`]).
 
-use super::{check_dims, io, read_samples, Limits, ReadProblem, SampleType, Samples, Volume};
+use super::orientation::{Affine, Space};
+use super::{check_dims, io, read_inflated, read_samples, Limits, SampleType, Samples, Volume};
 use super::{VolumeError, MAX_HEADER};
 use std::collections::HashMap;
 use std::io::{Read, Seek};
@@ -42,6 +46,8 @@ struct Parsed {
     big_endian: bool,
     spacing: [f64; 3],
     origin: Option<[f64; 3]>,
+    /// `space directions` and `space origin`, in a world of this space.
+    affine: Option<(Affine, Space)>,
     data: DataAt,
 }
 
@@ -73,7 +79,17 @@ impl Volume {
         };
         volume.spacing = header.spacing;
         volume.origin = header.origin;
-        Ok(volume)
+        match &header.affine {
+            None => Ok(volume),
+            Some((affine, space)) => {
+                volume
+                    .placed(affine, *space, "space directions")
+                    .map_err(|why| VolumeError::Header {
+                        path: name,
+                        problem: format!("`space directions`: {why}"),
+                    })
+            }
+        }
     }
 
     /// The files [`Volume::read_nrrd_within`] reads for `path`: the header
@@ -187,7 +203,7 @@ fn parse(
             )));
         }
     }
-    let (spacing, origin) = header.geometry()?;
+    let (spacing, origin, affine) = header.geometry()?;
     let detached = header
         .fields
         .get("data file")
@@ -211,6 +227,7 @@ fn parse(
         big_endian,
         spacing,
         origin,
+        affine,
         data,
     })
 }
@@ -261,8 +278,12 @@ impl Header<'_> {
             .ok_or_else(|| (self.error)(format!("no `{key}` field")))
     }
 
-    /// The spacing per axis (1 if the header gives none) and the origin.
-    fn geometry(&self) -> Result<([f64; 3], Option<[f64; 3]>), VolumeError> {
+    /// The spacing per axis (1 if the header gives none), the origin and,
+    /// with `space directions`, the affine in its space.
+    #[allow(clippy::type_complexity)]
+    fn geometry(
+        &self,
+    ) -> Result<([f64; 3], Option<[f64; 3]>, Option<(Affine, Space)>), VolumeError> {
         let error = self.error;
         let spacings = self
             .fields
@@ -270,6 +291,7 @@ impl Header<'_> {
             .map(|v| ("spacings", v))
             .or_else(|| self.fields.get("spacing").map(|v| ("spacing", v)));
         let directions = self.fields.get("space directions");
+        let mut matrix: Option<[[f64; 3]; 3]> = None;
         let spacing = match (spacings, directions) {
             (Some((key, _)), Some(_)) => {
                 return Err(error(format!(
@@ -328,6 +350,15 @@ impl Header<'_> {
                     }
                     spacing[axis] = length;
                 }
+                let columns: Vec<&Vec<f64>> = vectors.iter().flatten().collect();
+                if let Some(c) = columns.iter().position(|v| v.len() != 3) {
+                    return Err(error(format!(
+                        "`space directions`: axis {c}'s vector must have 3 coordinates"
+                    )));
+                }
+                matrix = Some(std::array::from_fn(|r| {
+                    std::array::from_fn(|c| columns[c][r])
+                }));
                 spacing
             }
             (None, None) => [1.0; 3],
@@ -343,7 +374,28 @@ impl Header<'_> {
                 }
             }
         };
-        Ok((spacing, origin))
+        let affine = matrix.map(|matrix| {
+            let (signs, space) = self.space();
+            let origin = origin.unwrap_or([0.0; 3]);
+            let affine = Affine {
+                matrix: std::array::from_fn(|r| matrix[r].map(|v: f64| signs[r] * v)),
+                origin: std::array::from_fn(|r| signs[r] * origin[r]),
+            };
+            (affine, space)
+        });
+        Ok((spacing, origin, affine))
+    }
+
+    /// The signs that turn the header's `space` into RAS, or none for a
+    /// space without anatomical letters.
+    fn space(&self) -> ([f64; 3], Space) {
+        let space = self.fields.get("space").map(|s| s.to_lowercase());
+        match space.as_deref() {
+            Some("right-anterior-superior" | "ras") => ([1.0, 1.0, 1.0], Space::Ras),
+            Some("left-anterior-superior" | "las") => ([-1.0, 1.0, 1.0], Space::Ras),
+            Some("left-posterior-superior" | "lps") => ([-1.0, -1.0, 1.0], Space::Ras),
+            _ => ([1.0; 3], Space::Plain),
+        }
     }
 }
 
@@ -384,11 +436,8 @@ fn vectors(text: &str) -> Result<Vec<Option<Vec<f64>>>, String> {
     Ok(vectors)
 }
 
-/// Inflates `compressed` into exactly `count` samples of `kind` (one
-/// allocation of their length): the inflater writes into it and is refused
-/// at the first byte past it, so a stream that would inflate to gigabytes
-/// (a zip bomb) costs no more memory than the header's honest volume, and
-/// one that ends early is named.
+/// Inflates the gzip stream `compressed` into exactly `count` samples of
+/// `kind` ([`read_inflated`]).
 fn inflate(
     path: &str,
     compressed: impl Read,
@@ -397,24 +446,8 @@ fn inflate(
     kind: SampleType,
     big_endian: bool,
 ) -> Result<Samples, VolumeError> {
-    let expected = count * kind.size();
-    let problem = |problem: String| VolumeError::Gzip {
-        path: path.into(),
-        problem,
-    };
     let mut decoder = flate2::read::MultiGzDecoder::new(std::io::BufReader::new(compressed));
-    Samples::read(path, &mut decoder, kind, count, big_endian).map_err(|why| match why {
-        ReadProblem::Short { filled } => problem(format!(
-            "inflates to only {filled} bytes, but {dims:?} voxels of {kind} take {expected}"
-        )),
-        ReadProblem::Long => problem(format!(
-            "inflates to more than the {expected} bytes that {dims:?} voxels of {kind} take"
-        )),
-        ReadProblem::Io { filled, source } => problem(format!(
-            "is cut off or corrupt after {filled} of its {expected} bytes: {source}"
-        )),
-        ReadProblem::Invalid(e) => e,
-    })
+    read_inflated(path, &mut decoder, dims, count, kind, big_endian)
 }
 
 #[cfg(test)]

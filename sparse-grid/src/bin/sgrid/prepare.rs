@@ -7,9 +7,8 @@
 
 use crate::cache::{Cache, Key};
 use crate::VolumeArgs;
-use sparse_grid::file::{kind_of, FileKind as Kind, SNIFF_LEN};
+use sparse_grid::file::{advice, kind_of_file, FileKind as Kind};
 use sparse_grid::volume::{SampleType, Volume};
-use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -60,7 +59,8 @@ struct Conversion {
 
 /// A volume to convert, read again on a cache miss for its value range.
 enum VolumeSource {
-    Nrrd(PathBuf),
+    /// An NRRD or NIfTI file.
+    File(PathBuf),
     Raw {
         path: PathBuf,
         dims: [usize; 3],
@@ -72,16 +72,8 @@ enum VolumeSource {
 pub fn run(args: PrepareArgs) -> Result<(), String> {
     let data = &args.data[0];
     let named = |e: std::io::Error| format!("{}: {e}", data.display());
-    let (file, length) = sparse_grid::input::open_regular(data).map_err(named)?;
-    let mut head = Vec::with_capacity(SNIFF_LEN);
-    file.take(SNIFF_LEN as u64)
-        .read_to_end(&mut head)
-        .map_err(named)?;
-    if length == 0 {
-        return Err(format!("{}: an empty file", data.display()));
-    }
+    let (kind, head) = kind_of_file(data).map_err(named)?;
     let raw = args.dims.is_some() || args.sample_type.is_some();
-    let kind = kind_of(&head);
     let expects_pair = kind == Kind::SgppGrid;
     if args.data.len() == 2 && !expects_pair {
         return Err(format!(
@@ -103,14 +95,14 @@ pub fn run(args: PrepareArgs) -> Result<(), String> {
             println!("{}", path.display());
             return Ok(());
         }
-        (Kind::Nrrd, false) => {
-            let inputs = Volume::nrrd_files(data, &limits).map_err(|e| e.to_string())?;
+        (Kind::Nrrd | Kind::Nifti | Kind::NiftiGz, false) => {
+            let inputs = Volume::files(data, &limits).map_err(|e| e.to_string())?;
             Conversion {
                 subcommand: "build",
                 settings: Vec::new(),
                 given: vec![(Some("--volume"), data.clone())],
                 inputs,
-                volume: Some(VolumeSource::Nrrd(data.clone())),
+                volume: Some(VolumeSource::File(data.clone())),
             }
         }
         (_, true) => {
@@ -166,18 +158,16 @@ pub fn run(args: PrepareArgs) -> Result<(), String> {
                 data.display()
             ))
         }
-        (Kind::Gzip, false) => {
-            return Err(format!(
-                "{}: a gzip-compressed file: decompress it first (gunzip -k), or for a volume write a NRRD with `encoding: gzip`",
-                data.display()
-            ))
-        }
         (Kind::Unknown, false) => {
             return Err(format!(
-                "{}: not a kind of file sgrid reads (it starts with {:02x?}): give a grid file (.sgrid), an NRRD volume, a Tasmanian grid file, an SG++ grid file and its coefficients, or a raw volume with --dims and --type",
+                "{}: not a kind of file sgrid reads (it starts with {:02x?}): give a grid file (.sgrid), an NRRD or NIfTI volume, a Tasmanian grid file, an SG++ grid file and its coefficients, or a raw volume with --dims and --type",
                 data.display(),
                 &head[..head.len().min(8)]
             ))
+        }
+        (other, false) => {
+            let (what, todo) = advice(other).expect("every other kind is named");
+            return Err(format!("{}: {what}: {todo}", data.display()));
         }
     };
     if let Some(t) = args.tolerance {
@@ -226,7 +216,7 @@ pub fn run(args: PrepareArgs) -> Result<(), String> {
 impl VolumeSource {
     fn read(&self, limits: &sparse_grid::volume::Limits) -> Result<Volume, String> {
         match self {
-            VolumeSource::Nrrd(path) => Volume::read_nrrd_within(path, limits),
+            VolumeSource::File(path) => Volume::read_any_within(path, limits),
             VolumeSource::Raw {
                 path,
                 dims,

@@ -164,17 +164,23 @@ fn spacing_space_directions_and_origin_give_the_world_box() {
     let spaced = volume("spacings: 0.5 2 1.25\n").unwrap();
     assert_eq!(spaced.spacing, [0.5, 2.0, 1.25]);
     assert_eq!(spaced.world_bounds().max, [1.0, 6.0, 5.0]);
-    // General directions: each vector's length; the origin is voxel 0's
-    // centre, so the box starts half a voxel before it.
+    // General directions: each vector's length is its axis's spacing; an
+    // oblique affine is snapped to the nearest axes (index axis 2 along x,
+    // 0 along y, 1 along -z), the box keeping the affine's centre of the
+    // volume, origin + M (dims - 1) / 2 = (-85.2, 126.4, -68).
     let oblique = volume(
         "space: right-anterior-superior\nspace directions: (0.6,0.8,0) (0,0,-2) (3, 0, 4)\nspace origin: (-90,126,-72)\n",
     )
     .unwrap();
-    assert_eq!(oblique.spacing, [1.0, 2.0, 5.0]);
-    assert_eq!(oblique.origin, Some([-90.0, 126.0, -72.0]));
+    assert_eq!(oblique.dims, [4, 2, 3]);
+    assert_eq!(oblique.spacing, [5.0, 1.0, 2.0]);
+    let o = oblique.orientation.as_ref().unwrap();
+    assert_eq!(o.file_axes, "AIR");
+    assert!((o.obliquity_degrees - 0.6f64.acos().to_degrees()).abs() < 1e-9);
     let b = oblique.world_bounds();
-    assert_eq!(b.min, [-90.5, 125.0, -74.5]);
-    assert_eq!(b.max, [-88.5, 131.0, -54.5]);
+    let near = |a: [f64; 3], e: [f64; 3]| (0..3).all(|j| (a[j] - e[j]).abs() < 1e-12);
+    assert!(near(b.min, [-95.2, 125.4, -71.0]), "{b:?}");
+    assert!(near(b.max, [-75.2, 127.4, -65.0]), "{b:?}");
     assert!(b.check().is_ok());
     let error = |fields: &str| volume(fields).unwrap_err().to_string();
     assert!(error("space directions: none (1,0,0) (0,1,0)\n")
