@@ -629,3 +629,162 @@ fn scene_view_and_token_files_are_small_regular_files() {
         );
     }
 }
+
+/// A NIfTI-1 header (348 bytes, then the 4-byte extension flag) of
+/// `dims` u8 voxels, little-endian, no affine (pixdim 1).
+fn nifti_header(dims: [i16; 3]) -> Vec<u8> {
+    let mut header = vec![0u8; 352];
+    header[..4].copy_from_slice(&348i32.to_le_bytes());
+    for (i, d) in [3, dims[0], dims[1], dims[2], 1, 1, 1, 1]
+        .iter()
+        .enumerate()
+    {
+        header[40 + 2 * i..42 + 2 * i].copy_from_slice(&d.to_le_bytes());
+    }
+    header[70..72].copy_from_slice(&2i16.to_le_bytes());
+    header[72..74].copy_from_slice(&8i16.to_le_bytes());
+    for i in 0..8 {
+        header[76 + 4 * i..80 + 4 * i].copy_from_slice(&1f32.to_le_bytes());
+    }
+    header[108..112].copy_from_slice(&352f32.to_le_bytes());
+    header[344..348].copy_from_slice(b"n+1\0");
+    header
+}
+
+fn gzip(bytes: &[u8]) -> Vec<u8> {
+    let mut encoder = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::best());
+    encoder.write_all(bytes).unwrap();
+    encoder.finish().unwrap()
+}
+
+/// The NRRD gzip bomb's NIfTI twin: a .nii.gz of 2 MB whose header (inside
+/// the gzip stream) declares 2^31 voxels is refused by its count, and under
+/// an honest small header the stream is refused at its first byte too
+/// many, in little memory, by every command that reads volumes.
+#[test]
+fn a_nifti_gzip_bomb_is_refused_by_name_in_little_memory() {
+    let scratch = Scratch::new();
+    let zeros = gzip_zeros(1 << 31);
+    let declared = scratch.path("declared.nii.gz");
+    let header = gzip(&nifti_header([2048, 1024, 1024]));
+    std::fs::write(&declared, [&header[..], &zeros].concat()).unwrap();
+    let cache = scratch.path("c");
+    let never = scratch.path("never.sgrid");
+    fn build<'a>(volume: &'a Path, never: &'a Path) -> Vec<&'a str> {
+        let args = ["build", "--volume", path_str(volume), "--level", "3", "-o"];
+        [&args[..], &[path_str(never)]].concat()
+    }
+    fn prepare<'a>(volume: &'a Path, cache: &'a Path) -> Vec<&'a str> {
+        vec!["prepare", "--cache", path_str(cache), path_str(volume)]
+    }
+    for command in [
+        prepare(&declared, &cache),
+        build(&declared, &never),
+        vec!["info", path_str(&declared)],
+    ] {
+        let run = refused_saying(
+            &command,
+            "sizes 2048 1024 1024: 2147483648 voxels, more than the at most 268435456 accepted",
+        );
+        assert_little_memory(&run);
+    }
+    let small = scratch.path("small.nii.gz");
+    let header = gzip(&nifti_header([64, 64, 64]));
+    std::fs::write(&small, [&header[..], &zeros].concat()).unwrap();
+    for command in [prepare(&small, &cache), build(&small, &never)] {
+        let run = refused_saying(
+            &command,
+            "inflates to more than the 262144 bytes that [64, 64, 64] voxels of u8 take",
+        );
+        assert_little_memory(&run);
+    }
+    assert!(!never.exists());
+}
+
+/// Every file sgrid cannot read is refused naming what it is (issue 33),
+/// not by its first bytes in hex: by `sgrid prepare` (what `viewer --open`
+/// and `sparsecast-remote --data` run), `sgrid build --volume` and
+/// `sgrid info`.
+#[test]
+fn unreadable_files_are_refused_naming_their_kind() {
+    let scratch = Scratch::new();
+    let kinds: [(&str, Vec<u8>, &str); 9] = [
+        (
+            "image.png",
+            b"\x89PNG\r\n\x1a\n\0\0\0\rIHDR".to_vec(),
+            "this is a PNG image",
+        ),
+        (
+            "photo.jpg",
+            b"\xff\xd8\xff\xe0\0\x10JFIF".to_vec(),
+            "this is a JPEG image",
+        ),
+        (
+            "wheel.whl",
+            b"PK\x03\x04\x14\0\0\0".to_vec(),
+            "this is a zip archive",
+        ),
+        (
+            "notes.txt.gz",
+            gzip(b"hello, world\n"),
+            "gzip-compressed (it starts with 1f 8b), and not a NIfTI volume",
+        ),
+        (
+            "scene.toml",
+            b"# a scene\ndataset = \"x.nii.gz\"\n".to_vec(),
+            "render-node render --scene FILE",
+        ),
+        (
+            "data.h5",
+            b"\x89HDF\r\n\x1a\n\0\0".to_vec(),
+            "this is an HDF5 file",
+        ),
+        (
+            "data.vtk",
+            b"# vtk DataFile Version 3.0\nball\nBINARY\n".to_vec(),
+            "this is a legacy VTK file",
+        ),
+        ("empty.nrrd", Vec::new(), "this file is empty"),
+        (
+            "pair.nii",
+            {
+                let mut header = nifti_header([2, 2, 2]);
+                header[344..348].copy_from_slice(b"ni1\0");
+                [&header[..], &[0u8; 8]].concat()
+            },
+            "a .hdr/.img pair (magic ni1)",
+        ),
+    ];
+    let cache = scratch.path("c");
+    for (name, bytes, words) in kinds {
+        let path = scratch.path(name);
+        std::fs::write(&path, &bytes).unwrap();
+        let file = path_str(&path);
+        let out = scratch.path("out.sgrid");
+        let volume = [
+            "build",
+            "--volume",
+            file,
+            "--level",
+            "2",
+            "-o",
+            path_str(&out),
+        ];
+        let commands: Vec<Vec<&str>> = match name {
+            // An SG++ or grid reader names the pair; prepare takes it as a volume.
+            "pair.nii" => vec![
+                vec!["prepare", "--cache", path_str(&cache), file],
+                volume.to_vec(),
+            ],
+            _ => vec![
+                vec!["prepare", "--cache", path_str(&cache), file],
+                volume.to_vec(),
+                vec!["info", file],
+            ],
+        };
+        for command in commands {
+            let run = refused_saying(&command, words);
+            assert!(!run.stderr.contains("starts with ["), "{}", run.stderr);
+        }
+    }
+}
