@@ -163,10 +163,13 @@ fn a_gzip_volume_is_built_with_its_world_box_and_its_errors_measured() {
     let (ok, coarse) = run(&["error", out3.to_str().unwrap(), "--volume", v]);
     assert!(ok, "{coarse}");
     assert!(max_error(&coarse) > 1e-3, "{coarse}");
-    // The volume itself handed to `info`: named, with the command to use.
-    let (ok, foreign) = run(&["info", v]);
-    assert!(!ok);
-    assert!(foreign.contains("this is a NRRD volume: convert it with `sgrid build --volume FILE --level L -o OUT.sgrid`") || foreign.contains("this is a NRRD volume; convert it with `sgrid build --volume FILE --level L -o OUT.sgrid`"), "{foreign}");
+    // The volume itself handed to `info`: described as a volume.
+    let (ok, described) = run(&["info", v]);
+    assert!(ok, "{described}");
+    assert!(
+        described.contains("voxels of") && described.contains("world box"),
+        "{described}"
+    );
     // `error` needs exactly one reference.
     let (ok, neither) = run(&["error", out6.to_str().unwrap()]);
     assert!(!ok && neither.contains("--function"), "{neither}");
