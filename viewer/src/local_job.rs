@@ -34,7 +34,7 @@ pub struct OpenOptions {
     pub data: Vec<PathBuf>,
     /// More `sgrid prepare` arguments (a raw volume's dims and type).
     pub prepare_args: Vec<String>,
-    /// Converts an NRRD volume to a sparse grid too, instead of rendering
+    /// Converts an NRRD or NIfTI volume to a sparse grid too, instead of rendering
     /// its voxels.
     pub as_sparse_grid: bool,
     pub ranks: u32,
@@ -584,4 +584,39 @@ fn private_dir() -> Result<PathBuf> {
         }
     }
     bail!("could not create a private folder in {}", base.display())
+}
+
+#[cfg(test)]
+mod voxels_tests {
+    use super::*;
+
+    /// NRRD and NIfTI (.nii, .nii.gz: nibabel's fixtures) go to the ranks as
+    /// voxels; anything else (a gzip of text, a grid file) to `sgrid prepare`.
+    #[test]
+    fn volumes_are_told_by_their_first_bytes() {
+        let fixtures =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../sparse-grid/tests/fixtures/nifti");
+        let folder = std::env::temp_dir().join(format!("viewer-voxels-{}", std::process::id()));
+        std::fs::create_dir_all(&folder).unwrap();
+        let nrrd = folder.join("v.nrrd");
+        std::fs::write(&nrrd, b"NRRD0004\ntype: uchar\n").unwrap();
+        let text = folder.join("notes.gz");
+        std::fs::write(&text, [0x1f, 0x8b, 8, 0, 0, 0, 0, 0, 0, 3]).unwrap();
+        let options = |path: PathBuf| OpenOptions {
+            data: vec![path],
+            prepare_args: Vec::new(),
+            as_sparse_grid: false,
+            ranks: 1,
+            restarts: 0,
+        };
+        for name in ["ras-f32.nii", "lps-i16-scaled.nii.gz", "qform-u16.nii"] {
+            assert!(voxels(&options(fixtures.join(name))).is_some(), "{name}");
+        }
+        assert!(voxels(&options(nrrd)).is_some());
+        assert!(voxels(&options(text)).is_none());
+        let mut converted = options(fixtures.join("ras-f32.nii"));
+        converted.as_sparse_grid = true;
+        assert!(voxels(&converted).is_none());
+        std::fs::remove_dir_all(&folder).unwrap();
+    }
 }

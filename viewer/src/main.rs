@@ -19,7 +19,7 @@ struct Args {
     /// Instead of --connect: start the job on this machine for DATA and
     /// connect to it; closing the window ends the job. DATA is a grid file
     /// (.sgrid), an SG++ pair (grid file and coefficient file), a
-    /// Tasmanian grid file, an NRRD volume, or a raw volume (with --dims
+    /// Tasmanian grid file, an NRRD or NIfTI (.nii, .nii.gz) volume, or a raw volume (with --dims
     /// and --type). No scene file: the view and shading come from the data.
     #[arg(long, num_args = 1..=2, value_name = "DATA")]
     open: Vec<PathBuf>,
@@ -45,7 +45,7 @@ struct Args {
     /// With --open, a raw volume: big-endian samples (default little).
     #[arg(long, requires = "open")]
     big_endian: bool,
-    /// With --open, an NRRD volume: convert it to a sparse grid (`sgrid
+    /// With --open, an NRRD or NIfTI volume: convert it to a sparse grid (`sgrid
     /// prepare`) instead of rendering its voxels as they are.
     #[arg(long, requires = "open")]
     as_sparse_grid: bool,

@@ -1,4 +1,4 @@
-//! Scenes whose dataset is a volume (NRRD): read as voxels, whatever the
+//! Scenes whose dataset is a volume (NRRD, NIfTI): read as voxels, whatever the
 //! file's name, with the volume's world box, the facts of its voxels, and
 //! a named error for hostile files.
 
@@ -143,5 +143,38 @@ fn hostile_nrrd_datasets_are_refused_by_name() {
     assert!(
         piped.contains("fifo.nrrd") && piped.contains("FIFO"),
         "{piped}"
+    );
+}
+
+/// A NIfTI dataset (nibabel's fixture, LPS-ish: x and y flipped, int16
+/// scaled by 0.5 and -10) renders its voxels in RAS+ order, in the world box
+/// nibabel's affine gives (first centre (22.5, 32, -7), spacing 1.5, 2,
+/// 2.5, 6 x 5 x 4 voxels), and a PNG named as a dataset is refused as one.
+#[test]
+fn a_nifti_dataset_renders_its_voxels_in_its_affines_world_box() {
+    let fixtures =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../sparse-grid/tests/fixtures/nifti");
+    let folder = folder("nifti");
+    std::fs::copy(
+        fixtures.join("lps-i16-scaled.nii.gz"),
+        folder.join("x.nii.gz"),
+    )
+    .unwrap();
+    let scene = Scene::from_bytes_in(b"dataset = \"x.nii.gz\"\n", Some(&folder)).unwrap();
+    assert_eq!(scene.world_box.min, [21.75, 31.0, -8.25]);
+    assert_eq!(scene.world_box.max, [30.75, 41.0, 1.75]);
+    assert!(
+        scene.description().contains("(voxels)"),
+        "{}",
+        scene.description()
+    );
+    let model = scene.build_model().unwrap();
+    let facts = model.facts(scene.description());
+    assert_eq!((facts.storage.as_str(), facts.points), ("voxels", 120));
+    std::fs::write(folder.join("shot.png"), b"\x89PNG\r\n\x1a\n\0\0\0\rIHDR").unwrap();
+    let error = Scene::from_bytes_in(b"dataset = \"shot.png\"\n", Some(&folder)).unwrap_err();
+    assert!(
+        format!("{error:#}").contains("this is a PNG image"),
+        "{error:#}"
     );
 }
