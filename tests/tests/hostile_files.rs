@@ -630,25 +630,14 @@ fn scene_view_and_token_files_are_small_regular_files() {
     }
 }
 
-/// A NIfTI-1 header (348 bytes, then the 4-byte extension flag) of
-/// `dims` u8 voxels, little-endian, no affine (pixdim 1).
+/// A NIfTI-1 header of `dims` u8 voxels, 1 mm, at the origin.
 fn nifti_header(dims: [i16; 3]) -> Vec<u8> {
-    let mut header = vec![0u8; 352];
-    header[..4].copy_from_slice(&348i32.to_le_bytes());
-    for (i, d) in [3, dims[0], dims[1], dims[2], 1, 1, 1, 1]
-        .iter()
-        .enumerate()
-    {
-        header[40 + 2 * i..42 + 2 * i].copy_from_slice(&d.to_le_bytes());
-    }
-    header[70..72].copy_from_slice(&2i16.to_le_bytes());
-    header[72..74].copy_from_slice(&8i16.to_le_bytes());
-    for i in 0..8 {
-        header[76 + 4 * i..80 + 4 * i].copy_from_slice(&1f32.to_le_bytes());
-    }
-    header[108..112].copy_from_slice(&352f32.to_le_bytes());
-    header[344..348].copy_from_slice(b"n+1\0");
-    header
+    let unit = [
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0],
+    ];
+    sparsecast_tests::nifti1(dims, 2, 8, unit, &[])
 }
 
 fn gzip(bytes: &[u8]) -> Vec<u8> {

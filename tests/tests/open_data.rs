@@ -224,6 +224,33 @@ fn an_nrrd_volume_opens_as_its_voxels_with_no_grid_file_made() {
     assert_eq!(read_png(&png).unwrap().width, 48);
 }
 
+/// A NIfTI volume (.nii.gz, x flipped in its sform: LAS) opens as its
+/// voxels, like an NRRD, with no grid file made.
+#[test]
+fn a_nifti_volume_opens_as_its_voxels_with_no_grid_file_made() {
+    let scratch = Scratch::new();
+    let dims = [24, 20, 12];
+    let data: Vec<u8> = volume_samples(dims)
+        .iter()
+        .flat_map(|v| v.to_le_bytes())
+        .collect();
+    let sform = [
+        [-1.0, 0.0, 0.0, 23.0],
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 2.5, 0.0],
+    ];
+    let nifti = sparsecast_tests::nifti1([24, 20, 12], 512, 16, sform, &data);
+    let path = scratch.path("ball.nii.gz");
+    let mut encoder = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
+    std::io::Write::write_all(&mut encoder, &nifti).unwrap();
+    std::fs::write(&path, encoder.finish().unwrap()).unwrap();
+    let (output, image) = open(&scratch, &[&path], &[]);
+    assert_shows_the_data(&output, image);
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(!stderr.contains("sgrid prepare"), "{stderr}");
+    assert_eq!(grid_files(&scratch.path("")), Vec::<PathBuf>::new());
+}
+
 #[test]
 fn an_anisotropic_nrrd_volume_as_a_sparse_grid_opens_in_its_shape_and_a_second_open_converts_nothing(
 ) {
