@@ -702,6 +702,42 @@ pub fn read_exr(path: &std::path::Path) -> (usize, Vec<[f32; 4]>) {
     image.layer_data.channel_data.pixels
 }
 
+/// A single-file NIfTI-1 volume (little-endian, `vox_offset` 352): `dims`
+/// voxels of `datatype` (`bitpix` bits each) whose voxel centres lie at
+/// `sform · (i, j, k, 1)` (sform_code 1), followed by `data` (which may
+/// be empty: a header alone).
+pub fn nifti1(
+    dims: [i16; 3],
+    datatype: i16,
+    bitpix: i16,
+    sform: [[f32; 4]; 3],
+    data: &[u8],
+) -> Vec<u8> {
+    let mut header = vec![0u8; 352];
+    let mut put = |at: usize, bytes: &[u8]| header[at..at + bytes.len()].copy_from_slice(bytes);
+    put(0, &348i32.to_le_bytes());
+    for (i, d) in [3, dims[0], dims[1], dims[2], 1, 1, 1, 1]
+        .iter()
+        .enumerate()
+    {
+        put(40 + 2 * i, &d.to_le_bytes());
+    }
+    put(70, &datatype.to_le_bytes());
+    put(72, &bitpix.to_le_bytes());
+    for i in 0..8 {
+        put(76 + 4 * i, &1f32.to_le_bytes());
+    }
+    put(108, &352f32.to_le_bytes());
+    put(254, &1i16.to_le_bytes());
+    for (r, row) in sform.iter().enumerate() {
+        for (c, v) in row.iter().enumerate() {
+            put(280 + 16 * r + 4 * c, &v.to_le_bytes());
+        }
+    }
+    put(344, b"n+1\0");
+    [&header[..], data].concat()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -848,40 +884,4 @@ mod tests {
         // And it is free again.
         drop(one_job_at_a_time());
     }
-}
-
-/// A single-file NIfTI-1 volume (little-endian, `vox_offset` 352): `dims`
-/// voxels of `datatype` (`bitpix` bits each) whose voxel centres lie at
-/// `sform · (i, j, k, 1)` (sform_code 1), followed by `data` (which may
-/// be empty: a header alone).
-pub fn nifti1(
-    dims: [i16; 3],
-    datatype: i16,
-    bitpix: i16,
-    sform: [[f32; 4]; 3],
-    data: &[u8],
-) -> Vec<u8> {
-    let mut header = vec![0u8; 352];
-    let mut put = |at: usize, bytes: &[u8]| header[at..at + bytes.len()].copy_from_slice(bytes);
-    put(0, &348i32.to_le_bytes());
-    for (i, d) in [3, dims[0], dims[1], dims[2], 1, 1, 1, 1]
-        .iter()
-        .enumerate()
-    {
-        put(40 + 2 * i, &d.to_le_bytes());
-    }
-    put(70, &datatype.to_le_bytes());
-    put(72, &bitpix.to_le_bytes());
-    for i in 0..8 {
-        put(76 + 4 * i, &1f32.to_le_bytes());
-    }
-    put(108, &352f32.to_le_bytes());
-    put(254, &1i16.to_le_bytes());
-    for (r, row) in sform.iter().enumerate() {
-        for (c, v) in row.iter().enumerate() {
-            put(280 + 16 * r + 4 * c, &v.to_le_bytes());
-        }
-    }
-    put(344, b"n+1\0");
-    [&header[..], data].concat()
 }
