@@ -1200,6 +1200,29 @@ fn data_is_copied_to_the_front_end_once_and_a_scene_brings_its_dataset() {
     assert_eq!((third.width, third.height), (96, 64));
     assert_eq!(std::fs::read_dir(&data_dir).unwrap().count(), 2);
 
+    // A NIfTI volume (.nii.gz) goes as it is, as its voxels: shipped once
+    // under its content's name with its own suffix, rendered as here.
+    let nifti = scratch.path("lps.nii.gz");
+    let fixtures =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../sparse-grid/tests/fixtures/nifti");
+    std::fs::copy(fixtures.join("lps-i16-scaled.nii.gz"), &nifti).unwrap();
+    let fourth = scratch.path("fourth.png");
+    let output = run(&["--data", nifti.to_str().unwrap()], &fourth);
+    assert!(output.contains("copying the dataset"), "{output}");
+    assert!(!output.contains("sgrid prepare"), "{output}");
+    let names: Vec<String> = std::fs::read_dir(&data_dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(names.iter().any(|n| n.ends_with(".nii.gz")), "{names:?}");
+    let offline = sparsecast_tests::render_offline(
+        &scratch,
+        "nifti",
+        &format!("dataset = {:?}\n", nifti.to_str().unwrap()),
+        "nifti.png",
+    );
+    assert_eq!(read_png(&fourth).unwrap(), read_png(&offline).unwrap());
+
     // A scene that cannot render is refused here, before any ssh.
     std::fs::write(&scene, "dataset = \"missing.sgrid\"\n").unwrap();
     let mut launcher = Launcher::start(
