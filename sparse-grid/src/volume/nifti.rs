@@ -99,6 +99,14 @@ impl Fields<'_> {
     fn f64(&self, at: usize) -> f64 {
         f64::from_le_bytes(self.get(at))
     }
+    /// `N` float32 numbers from `at` on.
+    fn f32s<const N: usize>(&self, at: usize) -> [f64; N] {
+        std::array::from_fn(|i| self.f32(at + 4 * i))
+    }
+    /// `N` float64 numbers from `at` on.
+    fn f64s<const N: usize>(&self, at: usize) -> [f64; N] {
+        std::array::from_fn(|i| self.f64(at + 8 * i))
+    }
 }
 
 impl Header {
@@ -108,27 +116,21 @@ impl Header {
         let wanted = if version == 2 { NIFTI2_LEN } else { NIFTI1_LEN } as i32;
         let big_endian = i32::from_le_bytes(bytes[..4].try_into().expect("4 bytes")) != wanted;
         let f = Fields { bytes, big_endian };
-        let (f32s, f64s) = (
-            |at, n: usize| -> Vec<f64> { (0..n).map(|i| f.f32(at + 4 * i)).collect() },
-            |at, n: usize| -> Vec<f64> { (0..n).map(|i| f.f64(at + 8 * i)).collect() },
-        );
-        let array = |v: Vec<f64>| -> [f64; 3] { [v[0], v[1], v[2]] };
-        let row = |v: Vec<f64>| -> [f64; 4] { [v[0], v[1], v[2], v[3]] };
         if version == 1 {
             Header {
                 version,
                 big_endian,
                 dim: std::array::from_fn(|i| f.i16(40 + 2 * i) as i64),
                 datatype: f.i16(70),
-                pixdim: std::array::from_fn(|i| f.f32(76 + 4 * i)),
+                pixdim: f.f32s(76),
                 vox_offset: f.f32(108),
                 scl_slope: f.f32(112),
                 scl_inter: f.f32(116),
                 qform_code: f.i16(252) as i32,
                 sform_code: f.i16(254) as i32,
-                quatern: array(f32s(256, 3)),
-                qoffset: array(f32s(268, 3)),
-                srow: [row(f32s(280, 4)), row(f32s(296, 4)), row(f32s(312, 4))],
+                quatern: f.f32s(256),
+                qoffset: f.f32s(268),
+                srow: [f.f32s(280), f.f32s(296), f.f32s(312)],
             }
         } else {
             Header {
@@ -136,15 +138,15 @@ impl Header {
                 big_endian,
                 dim: std::array::from_fn(|i| f.i64(16 + 8 * i)),
                 datatype: f.i16(12),
-                pixdim: std::array::from_fn(|i| f.f64(104 + 8 * i)),
+                pixdim: f.f64s(104),
                 vox_offset: f.i64(168) as f64,
                 scl_slope: f.f64(176),
                 scl_inter: f.f64(184),
                 qform_code: f.i32(344),
                 sform_code: f.i32(348),
-                quatern: array(f64s(352, 3)),
-                qoffset: array(f64s(376, 3)),
-                srow: [row(f64s(400, 4)), row(f64s(432, 4)), row(f64s(464, 4))],
+                quatern: f.f64s(352),
+                qoffset: f.f64s(376),
+                srow: [f.f64s(400), f.f64s(432), f.f64s(464)],
             }
         }
     }

@@ -6,7 +6,8 @@
 //! `space origin`, an affine in the header's `space`: LPS and LAS are
 //! turned into RAS, and the voxels are reoriented along the world's axes
 //! ([`super::orientation`]; a `space` with no anatomical letters, or none,
-//! is taken as it is).
+//! is taken as it is; without `space origin` the first voxel's centre is
+//! at the space's origin).
 //!
 //! gzip data must inflate to exactly the header's voxel count times the
 //! sample size: the inflater is stopped one byte past that, so a stream

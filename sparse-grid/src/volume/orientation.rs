@@ -191,7 +191,7 @@ impl Volume {
         });
         let origin = std::array::from_fn(|r| centre[r] - spacing[r] * (dims[r] - 1) as f64 / 2.0);
         // Exactly the first voxel's centre where the affine is aligned.
-        let origin = match snap.obliquity_degrees > 0.0 {
+        let origin = match snap.obliquity_degrees > OBLIQUE_DEGREES {
             true => origin,
             false => std::array::from_fn(|r| {
                 let c = snap
