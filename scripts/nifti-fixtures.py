@@ -13,10 +13,19 @@ of the first voxel's centre (for an axis-aligned affine), the centre of the
 volume (any affine), the file's axis codes (`aff2axcodes`) and the largest
 obliquity in degrees (`nibabel.affines.obliquity`). Also written: files the
 reader must refuse by name (a series of volumes, an int64 volume).
+
+  /work/nibenv/bin/python scripts/nifti-fixtures.py --real OUT.json FILE...
+
+instead writes nibabel's facts of real files (too large to list every
+voxel): dimensions, spacing, first centre, axis codes, the sum of the RAS+
+data and its first moment along each axis (a flip or a swap changes them),
+and 64 voxels at fixed places; `cargo test --release -p sparse-grid --test
+nifti -- --ignored` checks them with SPARSECAST_REAL_NIFTI=OUT.json.
 """
 import json
 import math
 import os
+import sys
 
 import nibabel as nib
 import numpy as np
@@ -102,5 +111,34 @@ def main():
     print(f"wrote {len(cases)} fixtures and 2 refused files to {os.path.normpath(HERE)}")
 
 
+def real(out, files):
+    facts = []
+    for name in files:
+        image = nib.load(name)
+        canonical = nib.as_closest_canonical(image)
+        data = np.asarray(canonical.get_fdata(dtype=np.float64))
+        c = canonical.affine
+        index = np.indices(data.shape, dtype=np.float64)
+        picks = [[(7 * n * (a + 1) + 3) % data.shape[a] for a in range(3)] for n in range(64)]
+        facts.append(
+            {
+                "file": os.path.abspath(name),
+                "dims": list(data.shape),
+                "spacing": np.sqrt((c[:3, :3] ** 2).sum(axis=0)).tolist(),
+                "first_centre": c[:3, 3].tolist(),
+                "file_axes": "".join(nib.aff2axcodes(image.affine)),
+                "sum": float(data.sum()),
+                "moments": [float((data * index[a]).sum()) for a in range(3)],
+                "voxels": [[*p, float(data[tuple(p)])] for p in picks],
+            }
+        )
+    with open(out, "w") as f:
+        json.dump(facts, f, indent=1)
+    print(f"wrote nibabel's facts of {len(files)} files to {out}")
+
+
 if __name__ == "__main__":
-    main()
+    if len(sys.argv) > 2 and sys.argv[1] == "--real":
+        real(sys.argv[2], sys.argv[3:])
+    else:
+        main()
