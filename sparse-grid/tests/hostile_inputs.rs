@@ -1,4 +1,4 @@
-//! Mutated SG++ files and raw volumes (the formats whose readers have no
+//! Mutated SG++ files, raw volumes and NIfTI files (the formats whose readers have no
 //! property tests of their own beside them): every result is a grid or an
 //! error that names the problem, never a panic, and nothing is allocated
 //! beyond what the input's length allows. (The grid file, NRRD and
@@ -204,6 +204,56 @@ proptest! {
         std::fs::write(&path, &bytes).unwrap();
         match Volume::read_nrrd(&path) {
             Ok(volume) => prop_assert_eq!(volume.voxels(), volume.dims.iter().product::<usize>()),
+            Err(error) => prop_assert!(!error.to_string().is_empty()),
+        }
+        let _ = std::fs::remove_file(&path);
+    }
+}
+
+/// The nibabel fixtures (`fixtures/nifti`): NIfTI-1 and -2, raw and gzip,
+/// sform, qform, big-endian.
+const NIFTIS: [&[u8]; 5] = [
+    include_bytes!("fixtures/nifti/ras-f32.nii"),
+    include_bytes!("fixtures/nifti/permuted-u8.nii"),
+    include_bytes!("fixtures/nifti/qform-u16.nii"),
+    include_bytes!("fixtures/nifti/big-endian-i32.nii"),
+    include_bytes!("fixtures/nifti/lps-i16-scaled.nii.gz"),
+];
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(512))]
+
+    /// Bytes of a NIfTI header (or, gzip'd, of the stream) changed at
+    /// random, or the file cut: a volume of its declared size, or a named
+    /// error, never a panic. Edits land in the header (the first 352 bytes)
+    /// twice as often as elsewhere.
+    #[test]
+    fn mutated_nifti_files_are_volumes_or_named_errors(
+        which in 0..NIFTIS.len(),
+        edits in proptest::collection::vec((any::<prop::sample::Index>(), any::<bool>(), any::<u8>()), 0..6),
+        cut in proptest::option::of(any::<prop::sample::Index>()),
+    ) {
+        let mut bytes = NIFTIS[which].to_vec();
+        for (at, header, byte) in &edits {
+            let span = if *header { bytes.len().min(352) } else { bytes.len() };
+            let i = at.index(span);
+            bytes[i] = *byte;
+        }
+        if let Some(cut) = cut {
+            bytes.truncate(cut.index(bytes.len() + 1));
+        }
+        let path = std::env::temp_dir().join(format!(
+            "sparsecast-hostile-nifti-{}-{:x}.nii",
+            std::process::id(),
+            bytes.iter().fold(0u64, |h, &b| h.wrapping_mul(31).wrapping_add(b as u64))
+        ));
+        std::fs::write(&path, &bytes).unwrap();
+        match Volume::read_any_within(&path, &sparse_grid::volume::Limits::default()) {
+            Ok(volume) => {
+                prop_assert_eq!(volume.voxels(), volume.dims.iter().product::<usize>());
+                let bounds = volume.world_bounds();
+                prop_assert!(bounds.min.iter().chain(&bounds.max).all(|v| !v.is_nan()));
+            }
             Err(error) => prop_assert!(!error.to_string().is_empty()),
         }
         let _ = std::fs::remove_file(&path);
