@@ -227,7 +227,7 @@ pub fn advice(kind: FileKind) -> Option<(&'static str, &'static str)> {
         )),
         FileKind::TomlScene => Some((
             "this looks like a TOML scene file",
-            "render a scene with `render-node render --scene FILE` or open it with `viewer --scene FILE`",
+            "render it with `render-node render --scene FILE -o OUT.png`, or run it as a job: `bash scripts/demo.sh --scene FILE`, `sparsecast-remote --scene FILE HOST`",
         )),
         FileKind::Tasmanian => Some((
             "this is a Tasmanian sparse grid",
