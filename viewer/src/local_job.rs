@@ -1,7 +1,7 @@
 //! `viewer --open DATA`: the whole pipeline on this machine for one
 //! dataset, with no scene file to write. The viewer does not link MPI; it
 //! runs the same programs a user would, found beside its own executable:
-//! an NRRD volume is the dataset as it is (the ranks render its voxels;
+//! an NRRD or NIfTI volume is the dataset as it is (the ranks render its voxels;
 //! `--as-sparse-grid` converts it instead), and `sgrid prepare` turns any
 //! other DATA sgrid reads into a grid file;
 //! `render-node check --dataset` makes the scene from it as the ranks will
@@ -36,7 +36,7 @@ pub struct OpenOptions {
     pub data: Vec<PathBuf>,
     /// More `sgrid prepare` arguments (a raw volume's dims and type).
     pub prepare_args: Vec<String>,
-    /// Converts an NRRD volume to a sparse grid too, instead of rendering
+    /// Converts an NRRD or NIfTI volume to a sparse grid too, instead of rendering
     /// its voxels.
     pub as_sparse_grid: bool,
     pub ranks: u32,
@@ -632,7 +632,7 @@ fn last_error_line(log: &str) -> Option<String> {
 /// What an NRRD file starts with (`NRRD0001` to `NRRD0005`).
 const NRRD_MAGIC: &[u8] = b"NRRD000";
 
-/// The one NRRD volume DATA names, to render as its voxels (unless
+/// The one NRRD or NIfTI volume DATA names, to render as its voxels (unless
 /// `--as-sparse-grid`): told apart by its first bytes, as the ranks tell
 /// it apart. Anything else, a path that is not a regular file included,
 /// goes to `sgrid prepare`, which names what is wrong with it.
@@ -648,12 +648,28 @@ fn voxels(options: &OpenOptions) -> Option<PathBuf> {
     if !std::fs::metadata(path).ok()?.is_file() {
         return None;
     }
-    let mut magic = Vec::new();
+    // A .nii.gz's header inflates from its first compressed bytes.
+    let mut peek = Vec::new();
     let file = std::fs::File::open(path).ok()?;
-    file.take(NRRD_MAGIC.len() as u64)
-        .read_to_end(&mut magic)
-        .ok()?;
-    (magic == NRRD_MAGIC).then(|| std::path::absolute(path).unwrap_or_else(|_| path.clone()))
+    file.take(64 << 10).read_to_end(&mut peek).ok()?;
+    let mut head = Vec::new();
+    if peek.starts_with(&[0x1f, 0x8b]) {
+        let inflated = flate2::read::MultiGzDecoder::new(&peek[..]).take(352);
+        let _ = { inflated }.read_to_end(&mut head);
+    } else {
+        head = peek;
+    }
+    let nifti = |size: i32, at: std::ops::Range<usize>, magic: &[u8]| {
+        let declared = head
+            .get(..4)
+            .map(|b| <[u8; 4]>::try_from(b).expect("4 bytes"));
+        declared.is_some_and(|b| [i32::from_le_bytes(b), i32::from_be_bytes(b)].contains(&size))
+            && head.get(at) == Some(magic)
+    };
+    let volume = head.starts_with(NRRD_MAGIC)
+        || nifti(348, 344..348, b"n+1\0")
+        || nifti(540, 4..8, b"n+2\0");
+    volume.then(|| std::path::absolute(path).unwrap_or_else(|_| path.clone()))
 }
 
 /// `sgrid prepare`: DATA as a grid file (converted once, then cached).
@@ -783,4 +799,39 @@ fn private_dir() -> Result<PathBuf> {
         }
     }
     bail!("could not create a private folder in {}", base.display())
+}
+
+#[cfg(test)]
+mod voxels_tests {
+    use super::*;
+
+    /// NRRD and NIfTI (.nii, .nii.gz: nibabel's fixtures) go to the ranks as
+    /// voxels; anything else (a gzip of text, a grid file) to `sgrid prepare`.
+    #[test]
+    fn volumes_are_told_by_their_first_bytes() {
+        let fixtures =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../sparse-grid/tests/fixtures/nifti");
+        let folder = std::env::temp_dir().join(format!("viewer-voxels-{}", std::process::id()));
+        std::fs::create_dir_all(&folder).unwrap();
+        let nrrd = folder.join("v.nrrd");
+        std::fs::write(&nrrd, b"NRRD0004\ntype: uchar\n").unwrap();
+        let text = folder.join("notes.gz");
+        std::fs::write(&text, [0x1f, 0x8b, 8, 0, 0, 0, 0, 0, 0, 3]).unwrap();
+        let options = |path: PathBuf| OpenOptions {
+            data: vec![path],
+            prepare_args: Vec::new(),
+            as_sparse_grid: false,
+            ranks: 1,
+            restarts: 0,
+        };
+        for name in ["ras-f32.nii", "lps-i16-scaled.nii.gz", "qform-u16.nii"] {
+            assert!(voxels(&options(fixtures.join(name))).is_some(), "{name}");
+        }
+        assert!(voxels(&options(nrrd)).is_some());
+        assert!(voxels(&options(text)).is_none());
+        let mut converted = options(fixtures.join("ras-f32.nii"));
+        converted.as_sparse_grid = true;
+        assert!(voxels(&converted).is_none());
+        std::fs::remove_dir_all(&folder).unwrap();
+    }
 }
