@@ -189,6 +189,11 @@ pub struct DatasetFacts {
     /// to on a mode change, unless the user set that mode's own.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub exposures: Option<Exposures>,
+    /// What the world's x, y and z point to, for data placed in an
+    /// anatomical space: `"RAS"` (right, anterior, superior; a NIfTI or
+    /// NRRD volume is read into it). Absent: plain x, y and z.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub axes: Option<String>,
 }
 
 /// See [`DatasetFacts::exposures`]: `k` in the grey level `1 - exp(-k v)`.
@@ -217,6 +222,7 @@ impl Default for DatasetFacts {
             source: None,
             dimensions: 3,
             exposures: None,
+            axes: None,
         }
     }
 }

@@ -71,6 +71,14 @@ pub fn check_welcome(welcome: &Welcome) -> Result<(), String> {
             check_source(source)?;
         }
         check_dimensions("welcome: dataset.dimensions", facts.dimensions)?;
+        if let Some(axes) = &facts.axes {
+            if !is_anatomical(axes) {
+                return Err(format!(
+                    "welcome: dataset.axes is {:?}, not three of R/L, A/P and S/I",
+                    crate::frame::truncated(axes, 16)
+                ));
+            }
+        }
         if let Some(exposures) = &facts.exposures {
             for (mode, k) in [("xray", exposures.xray), ("mip", exposures.mip)] {
                 if !(k.is_finite() && k > 0.0) {
@@ -82,6 +90,16 @@ pub fn check_welcome(welcome: &Welcome) -> Result<(), String> {
         }
     }
     Ok(())
+}
+
+/// Three letters naming where x, y and z point: one of R/L, one of A/P
+/// and one of S/I, in any order.
+pub fn is_anatomical(axes: &str) -> bool {
+    let letters: Vec<char> = axes.chars().collect();
+    letters.len() == 3
+        && ["RL", "AP", "SI"]
+            .iter()
+            .all(|pair| letters.iter().filter(|c| pair.contains(**c)).count() == 1)
 }
 
 /// A dataset has 3 to [`MAX_AXES`] axes.

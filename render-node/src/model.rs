@@ -154,6 +154,7 @@ impl Model {
             world_box: None,
             source: None,
             exposures: None,
+            axes: anatomical_axes(&self.dataset()).map(String::from),
             dimensions: self
                 .sparse()
                 .and_then(|s| s.many.as_ref())
@@ -568,6 +569,16 @@ pub fn histogram(values: &[f64], range: [f64; 2]) -> Vec<u64> {
         counts[(bin.max(0.0) as usize).min(bins - 1)] += 1;
     }
     counts
+}
+
+/// Where a volume's world axes point, if it was placed in an anatomical
+/// space (a NIfTI file, an NRRD with `space`): `"RAS"`.
+pub fn anatomical_axes(dataset: &Dataset) -> Option<&'static str> {
+    let Dataset::Voxels(field) = dataset else {
+        return None;
+    };
+    let axes = field.volume().orientation.as_ref()?.axes;
+    protocol::relay_checks::is_anatomical(axes).then_some(axes)
 }
 
 /// What a scene's defaults are derived from ([`crate::scene::defaults`]).

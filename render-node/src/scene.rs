@@ -206,15 +206,18 @@ impl Scene {
                 .map_err(|e| anyhow!("invalid scene: {e}"))?;
         }
         let needs_data = file.needs_data() || (file.world_box.is_none() && file.dataset.is_some());
-        let (loaded, facts) = match needs_data {
-            false => (LoadedGrid::default(), None),
+        let (loaded, facts, anatomical) = match needs_data {
+            false => (LoadedGrid::default(), None, false),
             true => {
                 let (data, recorded_world) = source.load_data()?;
                 let world = file.world_box.or(recorded_world).unwrap_or_default();
-                let facts = crate::model::data_facts(&data.three(), world);
+                let three = data.three();
+                let facts = crate::model::data_facts(&three, world);
+                let anatomical = crate::model::anatomical_axes(&three).is_some();
                 (
                     LoadedGrid(Some((source.source_key(), Arc::new(data)))),
                     Some(facts),
+                    anatomical,
                 )
             }
         };
@@ -231,7 +234,14 @@ impl Scene {
         let (width, height) = (view.width.unwrap_or(256), view.height.unwrap_or(256));
         let camera = match view.camera {
             Some(camera) => camera,
-            None => framing_camera(&world_box, file.dataset.is_some(), width, height)?,
+            None => {
+                let framing = match (anatomical, file.dataset.is_some()) {
+                    (true, _) => Framing::FromTheFront,
+                    (false, true) => Framing::File,
+                    (false, false) => Framing::Function,
+                };
+                framing_camera(&world_box, framing, width, height)?
+            }
         };
         let mode = shading.mode.unwrap_or_default();
         Ok(Self {
@@ -448,16 +458,29 @@ impl Scene {
 /// The camera of a scene without one: the built-in scene's direction (y
 /// up) for a built-in function, z up (the usual convention of volumes and
 /// simulations) for a grid file.
-fn framing_camera(world: &WorldBox, from_file: bool, width: u32, height: u32) -> Result<Camera> {
+/// Where a scene without a camera looks from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Framing {
+    /// A built-in function: y up, from the front right above.
+    Function,
+    /// A data file: z up (a volume's slices stack along z), from x, y, z.
+    File,
+    /// Data in an anatomical space (RAS): from the front (anterior, +y),
+    /// a little from the right and above, superior up.
+    FromTheFront,
+}
+
+fn framing_camera(world: &WorldBox, framing: Framing, width: u32, height: u32) -> Result<Camera> {
     if !(1..=View::MAX_SIDE).contains(&width) || !(1..=View::MAX_SIDE).contains(&height) {
         return Err(anyhow!(
             "invalid scene view: width and height must be 1 to {}, got {width} x {height}",
             View::MAX_SIDE
         ));
     }
-    let (direction, up) = match from_file {
-        false => ([1.6, 1.0, 2.1], [0.0, 1.0, 0.0]),
-        true => ([1.6, 2.1, 1.0], [0.0, 0.0, 1.0]),
+    let (direction, up) = match framing {
+        Framing::Function => ([1.6, 1.0, 2.1], [0.0, 1.0, 0.0]),
+        Framing::File => ([1.6, 2.1, 1.0], [0.0, 0.0, 1.0]),
+        Framing::FromTheFront => ([0.7, 2.4, 0.6], [0.0, 0.0, 1.0]),
     };
     Ok(defaults::framing_camera(
         world, direction, up, width, height,

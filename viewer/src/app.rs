@@ -55,6 +55,8 @@ pub enum NetEvent {
     /// The job `--open` started is not running: it died and restarts,
     /// ended for good, or starts again as asked.
     JobDown(crate::local_job::JobState),
+    /// The job's relay is at this address now (it started, or restarted).
+    Relay(String),
 }
 
 /// The window's first size, in points: it fits a 1280 x 800 screen with
@@ -267,6 +269,7 @@ impl ViewerApp {
                     self.job_down = None;
                     self.settings.dimensions.player.resend();
                 }
+                NetEvent::Relay(address) => self.address = address,
                 NetEvent::JobDown(state) => {
                     let text = state.describe().unwrap_or_default();
                     // Said where the viewer was started too.
@@ -981,7 +984,10 @@ fn network_thread_of(
                     };
                     let at_the_end = crate::local_job::AtTheEnd::WaitForARestart;
                     match crate::local_job::current_relay(job, at_the_end, note).await {
-                        Some(relay) => relay,
+                        Some(relay) => {
+                            let _ = send(NetEvent::Relay(relay.address.clone()));
+                            relay
+                        }
                         None => return,
                     }
                 }

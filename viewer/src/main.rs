@@ -237,7 +237,7 @@ fn run(mut args: Args) -> Result<()> {
             let job = viewer::local_job::OwnedJob::start_in_background(&open_options(&args))?;
             let _ = JOB.set(job.stopper());
             // Placeholders: the network thread takes the job's relay.
-            args.connect = Some("the job it starts".into());
+            args.connect = Some("(starting)".into());
             args.token = Some(String::new());
             Some(job)
         }

@@ -1,6 +1,6 @@
 //! The context drawn over a frame: the world box's 12 edges and an
-//! orientation triad (X red, Y green, Z blue, labelled) in the image's
-//! bottom-left corner. Both come from the camera of the frame on screen
+//! orientation triad (X red, Y green, Z blue, labelled; R, A and S for
+//! data in an anatomical space) in the image's bottom-left corner. Both come from the camera of the frame on screen
 //! (not from a view the user has just asked for, which is not shown yet),
 //! through `protocol::camera::projection`, the inverse of the mapping the
 //! render ranks build their rays with, so an outline lies on the rays of
@@ -17,12 +17,22 @@ use protocol::View;
 /// and light images alike.
 const OUTLINE: egui::Color32 = egui::Color32::from_rgba_premultiplied(200, 200, 200, 190);
 
-/// The triad's axes: label, world direction, colour.
-const AXES: [(&str, DVec3, egui::Color32); 3] = [
-    ("X", DVec3::X, egui::Color32::from_rgb(235, 70, 60)),
-    ("Y", DVec3::Y, egui::Color32::from_rgb(70, 200, 80)),
-    ("Z", DVec3::Z, egui::Color32::from_rgb(80, 130, 255)),
+/// The triad's axes: world direction, colour.
+const AXES: [(DVec3, egui::Color32); 3] = [
+    (DVec3::X, egui::Color32::from_rgb(235, 70, 60)),
+    (DVec3::Y, egui::Color32::from_rgb(70, 200, 80)),
+    (DVec3::Z, egui::Color32::from_rgb(80, 130, 255)),
 ];
+
+/// The triad's labels: `X`, `Y`, `Z`, or for data in an anatomical space
+/// where the axes point (`"RAS"`: R, A, S).
+pub fn axis_labels(anatomical: Option<&str>) -> [String; 3] {
+    let letters: Vec<char> = anatomical.map_or(Vec::new(), |axes| axes.chars().collect());
+    match letters.as_slice() {
+        &[x, y, z] => [x, y, z].map(String::from),
+        _ => ["X", "Y", "Z"].map(String::from),
+    }
+}
 
 /// How far in front of a pinhole eye an edge is cut, in box diagonals:
 /// a point nearer than this projects too far out to draw, and one behind
@@ -103,25 +113,32 @@ fn clip_to_image(a: DVec2, b: DVec2, width: f64, height: f64) -> Option<[DVec2; 
 /// screen direction (x right, y down; its length is how much the axis
 /// faces the image plane) and depth along the viewing direction, farthest
 /// first, so that nearer axes are drawn over farther ones.
-pub fn triad(view: &View) -> Vec<(&'static str, DVec2, f64, egui::Color32)> {
+pub fn triad(view: &View, labels: &[String; 3]) -> Vec<(String, DVec2, f64, egui::Color32)> {
     let Ok(projection) = Projection::new(view) else {
         return Vec::new();
     };
     let f = &projection.frame;
     let mut axes: Vec<_> = AXES
         .iter()
-        .map(|&(label, axis, colour)| {
+        .zip(labels)
+        .map(|(&(axis, colour), label)| {
             let screen = DVec2::new(axis.dot(f.right), -axis.dot(f.up));
-            (label, screen, axis.dot(f.forward), colour)
+            (label.clone(), screen, axis.dot(f.forward), colour)
         })
         .collect();
     axes.sort_by(|a, b| b.2.total_cmp(&a.2));
     axes
 }
 
-/// Paints the outline and the triad over the image drawn in `rect` (in
-/// points), of the frame seen in `view`.
-pub fn paint(painter: &egui::Painter, rect: egui::Rect, view: &View, world: &WorldBox) {
+/// Paints the outline and the triad (its axes called `labels`) over the
+/// image drawn in `rect` (in points), of the frame seen in `view`.
+pub fn paint(
+    painter: &egui::Painter,
+    rect: egui::Rect,
+    view: &View,
+    world: &WorldBox,
+    labels: &[String; 3],
+) {
     let painter = painter.with_clip_rect(rect.intersect(painter.clip_rect()));
     let scale = DVec2::new(
         rect.width() as f64 / view.width as f64,
@@ -137,7 +154,7 @@ pub fn paint(painter: &egui::Painter, rect: egui::Rect, view: &View, world: &Wor
     let length = (rect.width().min(rect.height()) / 6.0).min(40.0);
     let origin = egui::pos2(rect.left() + 1.4 * length, rect.bottom() - 1.4 * length);
     let font = egui::FontId::proportional((length * 0.4).clamp(9.0, 14.0));
-    for (label, direction, _, colour) in triad(view) {
+    for (label, direction, _, colour) in triad(view, labels) {
         let tip = origin + length * egui::vec2(direction.x as f32, direction.y as f32);
         painter.line_segment([origin, tip], egui::Stroke::new(2.0, colour));
         let beyond = tip + 0.3 * length * egui::vec2(direction.x as f32, direction.y as f32);

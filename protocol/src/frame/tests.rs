@@ -78,6 +78,7 @@ fn samples() -> Vec<Message> {
                     xray: 0.04,
                     mip: 1.5,
                 }),
+                axes: Some("RAS".into()),
             }),
         }),
         Message::ViewChange(ViewChange {

@@ -496,3 +496,26 @@ fn exposures_are_positive_numbers_or_refused() {
     );
     refused(check_welcome, with(-1.0, 1.0), &["dataset.exposures.xray"]);
 }
+
+#[test]
+fn anatomical_axes_are_three_letters_of_the_three_pairs() {
+    let with = |axes: &str| {
+        let mut w = welcome();
+        w.dataset.as_mut().unwrap().axes = Some(axes.into());
+        w
+    };
+    for good in ["RAS", "LPS", "ASR", "LAI"] {
+        assert_eq!(check_welcome(&with(good)), Ok(()), "{good}");
+    }
+    for bad in [
+        "",
+        "RA",
+        "RRS",
+        "RASX",
+        "xyz",
+        "R\u{1b}S",
+        &"R".repeat(10_000),
+    ] {
+        refused(check_welcome, with(bad), &["dataset.axes"]);
+    }
+}

@@ -691,7 +691,7 @@ fn the_network_thread_names_each_problem_and_connects_when_the_relay_is_back() {
                 assert_eq!(render_ranks, 3);
                 break;
             }
-            NetEvent::Message(_) | NetEvent::JobDown(_) => {}
+            NetEvent::Message(_) | NetEvent::JobDown(_) | NetEvent::Relay(_) => {}
         }
     }
     let said = |needle: &str| statuses.iter().any(|s| s.contains(needle));

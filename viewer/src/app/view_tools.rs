@@ -22,8 +22,10 @@ impl ViewerApp {
     pub(super) fn paint_context(&self, ui: &egui::Ui, rect: egui::Rect) {
         let frame = self.reception.frame.as_ref();
         let world = self.dataset.as_ref().and_then(|d| d.world_box);
+        let anatomical = self.dataset.as_ref().and_then(|d| d.axes.as_deref());
+        let labels = crate::overlay::axis_labels(anatomical);
         if let (true, Some(frame), Some(world)) = (self.context_overlay, frame, world) {
-            crate::overlay::paint(ui.painter(), rect, &frame.start.view, &world);
+            crate::overlay::paint(ui.painter(), rect, &frame.start.view, &world, &labels);
         }
     }
 

@@ -132,12 +132,12 @@ fn degenerate_cameras_draw_within_the_image_or_nothing() {
     for v in &views {
         let segments = box_segments(v, &world);
         inside_image(&segments, v);
-        assert_eq!(triad(v).len(), 3);
+        assert_eq!(triad(v, &axis_labels(None)).len(), 3);
     }
     // A camera the relay would refuse draws nothing rather than panic.
     let nowhere = view([0.5; 3], [0.5; 3]);
     assert!(box_segments(&nowhere, &world).is_empty());
-    assert!(triad(&nowhere).is_empty());
+    assert!(triad(&nowhere, &axis_labels(None)).is_empty());
 }
 
 #[test]
@@ -145,10 +145,27 @@ fn the_triad_points_along_the_world_axes_as_the_camera_sees_them() {
     // Looking along -z with y up: X to the right, Y up (screen y down),
     // Z towards the viewer, drawn last (nearest).
     let front = view([0.5, 0.5, 3.0], [0.5, 0.5, 0.0]);
-    let axes = triad(&front);
+    let axes = triad(&front, &axis_labels(None));
     let by_label = |l: &str| axes.iter().find(|a| a.0 == l).unwrap().1;
     assert!((by_label("X") - DVec2::new(1.0, 0.0)).length() < 1e-12);
     assert!((by_label("Y") - DVec2::new(0.0, -1.0)).length() < 1e-12);
     assert!(by_label("Z").length() < 1e-12);
     assert_eq!(axes.last().unwrap().0, "Z");
+}
+
+#[test]
+fn anatomical_data_label_the_axes_where_they_point() {
+    assert_eq!(axis_labels(Some("RAS")), ["R", "A", "S"].map(String::from));
+    assert_eq!(axis_labels(None), ["X", "Y", "Z"].map(String::from));
+    assert_eq!(axis_labels(Some("RA")), ["X", "Y", "Z"].map(String::from));
+    // From the front of a head (anterior, +y), superior up: R points to
+    // the screen's left, S up, A at the viewer.
+    let front = view([0.5, 3.0, 0.5], [0.5, 0.5, 0.5]);
+    let mut front = front;
+    front.camera.up = [0.0, 0.0, 1.0];
+    let axes = triad(&front, &axis_labels(Some("RAS")));
+    let by_label = |l: &str| axes.iter().find(|a| a.0 == l).unwrap().1;
+    assert!((by_label("R") - DVec2::new(-1.0, 0.0)).length() < 1e-12);
+    assert!((by_label("S") - DVec2::new(0.0, -1.0)).length() < 1e-12);
+    assert_eq!(axes.last().unwrap().0, "A");
 }
