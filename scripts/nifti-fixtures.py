@@ -19,8 +19,8 @@ reader must refuse by name (a series of volumes, an int64 volume).
 instead writes nibabel's facts of real files (too large to list every
 voxel): dimensions, spacing, first centre, axis codes, the sum of the RAS+
 data and its first moment along each axis (a flip or a swap changes them),
-and 64 voxels at fixed places; `cargo test --release -p sparse-grid --test
-nifti -- --ignored` checks them with SPARSECAST_REAL_NIFTI=OUT.json.
+and 64 voxels at fixed places; `cargo run --release -p sparse-grid
+--example nifti_against_nibabel -- OUT.json` checks them.
 """
 import json
 import math

@@ -11,24 +11,8 @@ fn fixtures() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/nifti")
 }
 
-fn numbers(value: &Value) -> Vec<f64> {
-    value
-        .as_array()
-        .expect("an array")
-        .iter()
-        .map(|v| v.as_f64().expect("a number"))
-        .collect()
-}
-
-fn close(a: &[f64], b: &[f64], what: &str) {
-    assert_eq!(a.len(), b.len(), "{what}: {a:?} against {b:?}");
-    for (x, y) in a.iter().zip(b) {
-        assert!(
-            (x - y).abs() <= 1e-6,
-            "{what}: {a:?} against nibabel's {b:?}"
-        );
-    }
-}
+mod nifti_facts;
+use nifti_facts::{close, numbers};
 
 #[test]
 fn every_fixture_reads_as_nibabel_reads_it_in_ras_order() {
@@ -182,60 +166,4 @@ fn damaged_headers_are_refused_by_name() {
         damaged("magic.nii", |b| b[344..348].copy_from_slice(b"xyz\0")),
         "not a volume",
     );
-}
-
-/// Real volumes (the nilearn wheel's MNI152 T1 and NeuroVault map, say)
-/// against nibabel's facts of them, written by `scripts/nifti-fixtures.py
-/// --real OUT.json FILE...`: `SPARSECAST_REAL_NIFTI=OUT.json cargo test
-/// --release -p sparse-grid --test nifti -- --ignored`.
-#[test]
-#[ignore = "needs real NIfTI files and nibabel's facts of them (SPARSECAST_REAL_NIFTI)"]
-fn real_volumes_read_as_nibabel_reads_them() {
-    let path = std::env::var("SPARSECAST_REAL_NIFTI").expect("SPARSECAST_REAL_NIFTI=OUT.json");
-    let facts: Vec<Value> = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
-    for fact in &facts {
-        let name = fact["file"].as_str().unwrap();
-        let volume = Volume::read_any_within(Path::new(name), &Limits::default()).unwrap();
-        let dims: Vec<f64> = volume.dims.iter().map(|&d| d as f64).collect();
-        assert_eq!(dims, numbers(&fact["dims"]), "{name}");
-        close(&volume.spacing, &numbers(&fact["spacing"]), name);
-        close(
-            &volume.origin.unwrap(),
-            &numbers(&fact["first_centre"]),
-            name,
-        );
-        let o = volume.orientation.as_ref().unwrap();
-        assert_eq!(o.file_axes, fact["file_axes"].as_str().unwrap(), "{name}");
-        let [nx, ny, _] = volume.dims;
-        let (mut sum, mut moments) = (0.0, [0.0; 3]);
-        for (n, v) in volume.values().enumerate() {
-            let index = [n % nx, n / nx % ny, n / (nx * ny)];
-            sum += v;
-            for a in 0..3 {
-                moments[a] += v * index[a] as f64;
-            }
-        }
-        let relative = |a: f64, b: f64| (a - b).abs() <= 1e-9 * b.abs().max(1.0);
-        assert!(
-            relative(sum, fact["sum"].as_f64().unwrap()),
-            "{name}: sum {sum}"
-        );
-        for (a, m) in numbers(&fact["moments"]).iter().enumerate() {
-            assert!(
-                relative(moments[a], *m),
-                "{name}: moment {a} {} vs {m}",
-                moments[a]
-            );
-        }
-        for voxel in fact["voxels"].as_array().unwrap() {
-            let v = numbers(voxel);
-            let n = v[0] as usize + nx * (v[1] as usize + ny * v[2] as usize);
-            let value = volume.values_in(n..n + 1).next().unwrap();
-            assert!((value - v[3]).abs() <= 1e-6, "{name} at {v:?}: {value}");
-        }
-        eprintln!(
-            "{name}: {:?} voxels as nibabel reads them ({} to RAS)",
-            volume.dims, o.file_axes
-        );
-    }
 }

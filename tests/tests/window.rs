@@ -556,34 +556,54 @@ async fn a_resized_window_restarts_the_frame_at_its_new_size_and_shows_it() {
     );
 }
 
-/// `--screenshot-every-frame` with a folder that is not one (missing, or
-/// a file): a clear error naming it, before any window or connection.
+/// `--screenshot-every-frame` with a folder not made yet: made (issue 33;
+/// under a missing parent, a clear error); with a file: a clear error
+/// naming it, before any window or connection.
 #[test]
 fn the_window_refuses_a_screenshot_folder_that_is_not_one() {
     let scratch = sparsecast_tests::Scratch::new();
     let file = scratch.path("a-file");
     std::fs::write(&file, "").unwrap();
-    for folder in [scratch.path("missing"), file] {
-        let output = Command::new("timeout")
-            .args(["-k", "5", "20"])
-            .arg(bin("viewer"))
-            .args(["--connect", "127.0.0.1:9", "--token", "t"])
-            .arg("--screenshot-every-frame")
-            .arg(&folder)
-            .env_remove("DISPLAY")
-            .output()
-            .unwrap();
-        let stderr = String::from_utf8_lossy(&output.stderr);
-        assert_eq!(output.status.code(), Some(1), "{stderr}");
-        assert!(
-            stderr.contains(&format!(
-                "--screenshot-every-frame {}: not a folder",
-                folder.display()
-            )),
-            "{stderr}"
-        );
-    }
+    // A folder not there yet is made; one under a missing parent is not.
+    let missing = scratch.path("missing");
+    let output = Command::new("timeout")
+        .args(["-k", "5", "20"])
+        .arg(bin("viewer"))
+        .args(["--connect", "127.0.0.1:9", "--token", "t"])
+        .arg("--screenshot-every-frame")
+        .arg(missing.join("shots"))
+        .env_remove("DISPLAY")
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert!(stderr.contains("making the folder"), "{stderr}");
+    assert!(!missing.exists());
+    let made = scratch.path("shots");
+    let _ = Command::new("timeout")
+        .args(["-k", "5", "20"])
+        .arg(bin("viewer"))
+        .args(["--connect", "127.0.0.1:9", "--token", "t"])
+        .arg("--screenshot-every-frame")
+        .arg(&made)
+        .env_remove("DISPLAY")
+        .output()
+        .unwrap();
+    assert!(made.is_dir(), "--screenshot-every-frame made no folder");
+    let output = Command::new("timeout")
+        .args(["-k", "5", "20"])
+        .arg(bin("viewer"))
+        .args(["--connect", "127.0.0.1:9", "--token", "t"])
+        .arg("--screenshot-every-frame")
+        .arg(&file)
+        .env_remove("DISPLAY")
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&output.stderr);
+    assert_eq!(output.status.code(), Some(1), "{stderr}");
+    let said = format!("--screenshot-every-frame {}: not a folder", file.display());
+    assert!(stderr.contains(&said), "{stderr}");
 }
+
 /// "Save view" in the real window (Ctrl+S, pressed with xdotool) of a job
 /// on a volume scene, then `render-node render --scene` of the saved file
 /// on this machine: its PNG is the frame the job streamed (the headless

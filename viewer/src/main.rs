@@ -352,6 +352,15 @@ fn check_outputs(args: &Args) -> Result<()> {
         bail!("-o writes the frame headless: add --headless (a window saves with --screenshot-when-done)");
     }
     if let Some(folder) = &args.screenshot_every_frame {
+        // A folder that does not exist yet is made (its parent must).
+        if !folder.exists() {
+            std::fs::create_dir(folder).with_context(|| {
+                format!(
+                    "--screenshot-every-frame {}: making the folder",
+                    folder.display()
+                )
+            })?;
+        }
         if !folder.is_dir() {
             bail!(
                 "--screenshot-every-frame {}: not a folder (the window writes epoch-N.png files into one)",
