@@ -738,6 +738,18 @@ pub fn nifti1(
     [&header[..], data].concat()
 }
 
+/// The milliseconds of the last "frame complete: PIXELS pixels in MS ms"
+/// line a headless viewer printed in `output` ("?" if none).
+pub fn last_frame_ms(output: &str, pixels: u64) -> &str {
+    let prefix = format!("frame complete: {pixels} pixels in ");
+    output
+        .lines()
+        .rev()
+        .filter_map(|l| l.strip_prefix(prefix.as_str()))
+        .find_map(|rest| rest.split(' ').next())
+        .unwrap_or("?")
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

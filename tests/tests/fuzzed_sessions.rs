@@ -10,29 +10,12 @@ mod common;
 use common::after_attack::{
     assert_still_serves, assert_stops_cleanly, baseline, relay_rss_kib, start_job, view_change,
 };
-use common::{hello, read_until_closed, view};
+use common::{hello, read_until_closed, view, Rng};
 use protocol::{Message, Rendering, PROTOCOL_VERSION};
 use sparsecast_tests::one_job_at_a_time;
 use std::io::Write;
 use std::net::TcpStream;
 use std::time::{Duration, Instant};
-
-/// A small deterministic generator (xorshift*), so that a failing fuzz run
-/// is replayed by its seed.
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        self.0.wrapping_mul(0x2545_f491_4f6c_dd1d)
-    }
-
-    fn below(&mut self, n: usize) -> usize {
-        (self.next() % n as u64) as usize
-    }
-}
 
 /// A valid session: magic, hello, then a few view changes, some with the
 /// scene files' renderings.

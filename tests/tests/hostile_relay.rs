@@ -7,7 +7,10 @@
 //! terminal escape sequences is printed bounded and with no control
 //! character left.
 
+mod common;
+
 use bytes::BytesMut;
+use common::Rng;
 use protocol::frame::encode_frame;
 use protocol::order::Selector;
 use protocol::{
@@ -224,23 +227,6 @@ fn a_relays_long_error_with_escape_codes_is_printed_bounded_and_clean() {
             "{}",
             &text[..text.len().min(600)]
         );
-    }
-}
-
-/// A small deterministic generator (xorshift*): a failing case is replayed
-/// by its seed.
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        self.0.wrapping_mul(0x2545_f491_4f6c_dd1d)
-    }
-
-    fn below(&mut self, n: usize) -> usize {
-        (self.next() % n.max(1) as u64) as usize
     }
 }
 

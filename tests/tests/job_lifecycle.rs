@@ -407,12 +407,7 @@ fn a_killed_render_rank_restarts_the_job_and_the_same_frame_completes() {
         .iter()
         .find(|(t, l)| *t > killed && l.starts_with("connected to"))
         .map_or(f64::NAN, |(t, _)| (*t - killed).as_secs_f64());
-    let frame_ms = output
-        .lines()
-        .rev()
-        .filter_map(|l| l.strip_prefix("frame complete: 65536 pixels in "))
-        .find_map(|rest| rest.split(' ').next())
-        .unwrap_or("?");
+    let frame_ms = sparsecast_tests::last_frame_ms(&output, 65536);
     println!(
         "kill -9 of a render rank mid-frame to the same view complete again: {:.2} s \
          (connected to the new relay after {relay_again:.2} s; the frame itself {frame_ms} ms)",

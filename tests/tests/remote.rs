@@ -213,6 +213,22 @@ impl Drop for Launcher {
     }
 }
 
+/// `kill -9` of one process of the render-node program `rank` (an
+/// install's): the rank itself, whose command line starts with its program
+/// (mpirun's and timeout's name it further on). Whether one was killed.
+fn kill_a_render_rank(rank: &Path) -> bool {
+    let ranks = Command::new("pgrep")
+        .arg("-f")
+        .arg(format!("^{}", rank.display()))
+        .output()
+        .unwrap();
+    let ranks = String::from_utf8_lossy(&ranks.stdout).into_owned();
+    ranks.split_whitespace().next().is_some_and(|pid| {
+        let killed = Command::new("kill").args(["-KILL", pid]).status();
+        killed.unwrap().success()
+    })
+}
+
 /// `--mpirun-arg A` for each of `args`.
 fn mpirun_args(args: &[&str]) -> Vec<String> {
     args.iter()
@@ -348,20 +364,7 @@ fn through_ssh_a_killed_render_rank_restarts_the_job_and_the_same_frame_complete
                 "the frame was almost done: make the scene slower\n{}",
                 launcher.output()
             );
-            // The rank itself: its command line starts with its program
-            // (mpirun's and timeout's name it further on).
-            let ranks = Command::new("pgrep")
-                .arg("-f")
-                .arg(format!("^{}", rank.display()))
-                .output()
-                .unwrap();
-            let ranks = String::from_utf8_lossy(&ranks.stdout).into_owned();
-            let pid = ranks.split_whitespace().next().expect("a render rank runs");
-            assert!(Command::new("kill")
-                .args(["-KILL", pid])
-                .status()
-                .unwrap()
-                .success());
+            assert!(kill_a_render_rank(&rank), "no render rank to kill");
             killed = Some(Instant::now());
         }
         if line.starts_with("frame complete") {
@@ -378,12 +381,7 @@ fn through_ssh_a_killed_render_rank_restarts_the_job_and_the_same_frame_complete
     );
     assert!(output.contains("starting it again (1 of 1)"), "{output}");
     assert!(output.contains("connection lost"), "{output}");
-    let frame_ms = output
-        .lines()
-        .rev()
-        .filter_map(|l| l.strip_prefix("frame complete: 65536 pixels in "))
-        .find_map(|rest| rest.split(' ').next())
-        .unwrap_or("?");
+    let frame_ms = sparsecast_tests::last_frame_ms(&output, 65536);
     println!(
         "through sparsecast-remote, kill -9 of a render rank mid-frame to the same view complete again: \
          {:.2} s (the frame itself {frame_ms} ms)\n{output}",
@@ -484,7 +482,6 @@ fn through_ssh_the_window_starts_a_job_that_ended_again_when_asked() {
     ];
     let mut launcher = Launcher::start(&server, "frontend", &args, &[]);
     let rank = install.join("render-node");
-    let mut killed = false;
     let seen = |launcher: &mut Launcher, text: &str| {
         while let Some(line) = launcher.next_line() {
             if line.contains(text) {
@@ -496,19 +493,7 @@ fn through_ssh_the_window_starts_a_job_that_ended_again_when_asked() {
     seen(&mut launcher, "sparsecast-remote: tunnel");
     // The window connects and the slow frame starts.
     std::thread::sleep(Duration::from_secs(3));
-    let ranks = Command::new("pgrep")
-        .arg("-f")
-        .arg(format!("^{}", rank.display()))
-        .output()
-        .unwrap();
-    let ranks = String::from_utf8_lossy(&ranks.stdout).into_owned();
-    if let Some(pid) = ranks.split_whitespace().next() {
-        killed = Command::new("kill")
-            .args(["-KILL", pid])
-            .status()
-            .unwrap()
-            .success();
-    }
+    let killed = kill_a_render_rank(&rank);
     assert!(killed, "no render rank to kill:\n{}", launcher.output());
     seen(&mut launcher, "window: the job ended: mpirun");
     display.xdotool("search --sync --name '^sparsecast$' windowfocus --sync");

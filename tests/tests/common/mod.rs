@@ -162,3 +162,21 @@ pub fn view_file(scratch: &Scratch, name: &str, view: &View) -> String {
     std::fs::write(&path, serde_json::to_string(view).unwrap()).unwrap();
     path.to_str().unwrap().to_string()
 }
+
+/// A small deterministic generator (xorshift*), so that a failing fuzz run
+/// is replayed by its seed.
+pub struct Rng(pub u64);
+
+impl Rng {
+    pub fn next(&mut self) -> u64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        self.0.wrapping_mul(0x2545_f491_4f6c_dd1d)
+    }
+
+    /// Below `n` (0 for an `n` of 0).
+    pub fn below(&mut self, n: usize) -> usize {
+        (self.next() % n.max(1) as u64) as usize
+    }
+}
