@@ -1814,3 +1814,51 @@ fn through_slurm_hostile_paths_and_values_reach_the_job_exactly() {
     assert_eq!(slurm.queue(), "", "the job is still queued");
     assert!(!mark.exists(), "ran code");
 }
+
+/// Count options of the launcher take whole numbers only, refused by name
+/// before anything connects: `--restarts` (and `--ranks` beside it).
+#[test]
+fn the_launchers_counts_refuse_what_is_not_a_whole_number() {
+    for (option, value, said) in [
+        (
+            "--restarts",
+            "x",
+            "--restarts needs a whole number up to 9999, got 'x'",
+        ),
+        (
+            "--restarts",
+            "-1",
+            "--restarts needs a whole number up to 9999, got '-1'",
+        ),
+        (
+            "--restarts",
+            "99999",
+            "--restarts needs a whole number up to 9999, got '99999'",
+        ),
+        (
+            "--restarts",
+            "$(touch /tmp/owned)",
+            "--restarts needs a whole number",
+        ),
+        ("--ranks", "0", "--ranks needs a positive integer, got '0'"),
+    ] {
+        let output = Command::new("timeout")
+            .args(["-k", "5", "30"])
+            .arg(launcher_path())
+            .args([
+                "--viewer",
+                bin("viewer").to_str().unwrap(),
+                option,
+                value,
+                "nowhere.invalid",
+            ])
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(1), "{option} {value}: {stderr}");
+        assert!(stderr.contains(said), "{option} {value}: {stderr}");
+        let stdout = String::from_utf8_lossy(&output.stdout);
+        assert!(!stdout.contains("connecting"), "{stdout}");
+    }
+    assert!(!Path::new("/tmp/owned").exists());
+}
