@@ -1,10 +1,11 @@
 //! Rebuilding an image from pixel batches: the viewer's and the tests' half
 //! of the implied-position scheme of [`crate::order`].
 
-use crate::message::{FrameStart, PixelBatch};
+use crate::message::{FrameStart, PixelBatch, PixelFormat};
 use crate::order::{PixelOrder, Slots};
 use crate::preview::{reconstruct, Fill};
 use crate::relay_checks;
+use crate::rendering::{Rendering, Shading};
 
 /// What [`FrameAssembler::apply`] did with a batch.
 #[derive(Debug, PartialEq, Eq)]
@@ -26,6 +27,12 @@ pub struct FrameAssembler {
     pub rgba: Vec<u8>,
     /// The float pixels, row-major, when the frame's format carries them.
     pub float: Option<Vec<[f32; 4]>>,
+    /// The X-ray or MIP values, row-major, of a frame whose pixels travel
+    /// as values ([`PixelFormat::carries_values`]): `rgba` is their mapping.
+    values: Option<Vec<f32>>,
+    /// The mapping the values are shown with, when it is not the frame's
+    /// own (see [`Self::remap`]).
+    shown: Option<Shading>,
     received: Vec<bool>,
     pub done: u64,
 }
@@ -45,13 +52,19 @@ impl FrameAssembler {
         let order = PixelOrder::new(start.view.width, start.view.height);
         let slots = Slots::with_order(&order, start.render_ranks.max(1), start.selector);
         let pixels = order.len();
-        let float = (!start.view.pixel_format.is_rgba8()).then(|| vec![[0.0; 4]; pixels]);
+        let format = start.view.pixel_format;
+        let float = (format == PixelFormat::Rgba8Float).then(|| vec![[0.0; 4]; pixels]);
+        let values = format
+            .carries_values(&start.rendering.shading)
+            .then(|| vec![0.0; pixels]);
         Self {
             start,
             order,
             slots,
             rgba: vec![0; pixels * 4],
             float,
+            values,
+            shown: None,
             received: vec![false; pixels],
             done: 0,
         }
@@ -107,9 +120,14 @@ impl FrameAssembler {
             )
         })?;
         let pixels = batch.rgba.chunks_exact(format.bytes_per_pixel());
+        let shading = self.shown.as_ref().unwrap_or(&self.start.rendering.shading);
         for (position, bytes) in positions.into_iter().zip(pixels) {
             let pixel = self.order.pixel(position) as usize;
-            let (display, float) = format.split(bytes);
+            let (mut display, float) = format.split(bytes);
+            if let Some(values) = &mut self.values {
+                values[pixel] = f32::from_le_bytes(display);
+                display = shading.value_rgba8(values[pixel]);
+            }
             self.rgba[pixel * 4..pixel * 4 + 4].copy_from_slice(&display);
             if let Some(floats) = &mut self.float {
                 floats[pixel] = float;
@@ -122,7 +140,66 @@ impl FrameAssembler {
     }
 }
 
+/// Why [`FrameAssembler::remap`] cannot show a frame with other settings.
+#[derive(Debug, PartialEq, Eq)]
+pub enum NotRemapped {
+    /// Its pixels are colours, not values (volume, iso, or a format other
+    /// than `Value`).
+    NoValues,
+    /// The settings change more than the mapping of the values: a new
+    /// frame must be rendered.
+    OtherValues,
+}
+
 impl FrameAssembler {
+    /// The shading the frame is shown with: its own, or the mapping it was
+    /// last [remapped](Self::remap) to.
+    pub fn shading_shown(&self) -> &Shading {
+        self.shown.as_ref().unwrap_or(&self.start.rendering.shading)
+    }
+
+    /// The rendering the frame is shown with (see [`Self::shading_shown`]).
+    pub fn rendering_shown(&self) -> Rendering {
+        Rendering {
+            shading: self.shading_shown().clone(),
+            ..self.start.rendering.clone()
+        }
+    }
+
+    /// Shows the frame as one of `rendering` by mapping its values again,
+    /// at once and without a new frame, if its pixels are values and
+    /// `rendering` differs from the frame's only in how they are mapped
+    /// ([`Rendering::differs_only_in_mapping`]). Whether the frame keeps
+    /// the display bound of `rendering` is
+    /// [`Rendering::mapping_keeps_bound`]'s to say.
+    pub fn remap(&mut self, rendering: &Rendering) -> Result<(), NotRemapped> {
+        let Some(values) = &self.values else {
+            return Err(NotRemapped::NoValues);
+        };
+        if !self.start.rendering.differs_only_in_mapping(rendering) {
+            return Err(NotRemapped::OtherValues);
+        }
+        let shading = &rendering.shading;
+        for (pixel, &value) in values.iter().enumerate() {
+            if self.received[pixel] {
+                self.rgba[pixel * 4..pixel * 4 + 4].copy_from_slice(&shading.value_rgba8(value));
+            }
+        }
+        self.shown = (*shading != self.start.rendering.shading).then(|| shading.clone());
+        Ok(())
+    }
+
+    /// The float pixels, as an EXR holds them, if the frame has them: those
+    /// of the float format, or a value frame's values in R, G and B with
+    /// alpha 1 (as `render-node render` writes X-ray and MIP).
+    pub fn float_pixels(&self) -> Option<Vec<[f32; 4]>> {
+        match (&self.float, &self.values) {
+            (Some(float), _) => Some(float.clone()),
+            (None, Some(values)) => Some(values.iter().map(|&v| [v, v, v, 1.0]).collect()),
+            (None, None) => None,
+        }
+    }
+
     /// The image with the missing pixels filled by `fill` (see [`crate::preview`]).
     pub fn preview_rgba(&self, fill: Fill) -> Vec<u8> {
         let view = &self.start.view;
@@ -210,6 +287,99 @@ mod tests {
         }
         assert!(frame.is_complete());
         assert!(frame.rgba.iter().all(|&c| c == 1 || c == 2));
+    }
+
+    /// A one-rank frame of `start(1, 1)` in `format` with `shading`, every
+    /// pixel's value (or display bytes) from `pixel`.
+    fn whole_frame(
+        format: crate::message::PixelFormat,
+        shading: Shading,
+        pixel: impl Fn(u32) -> [u8; 4],
+    ) -> FrameAssembler {
+        let mut start = start(1, 1);
+        start.view.pixel_format = format;
+        start.rendering.shading = shading;
+        let mut frame = FrameAssembler::new(start);
+        let rays = frame.slots().rays_of(0);
+        let batch = PixelBatch {
+            epoch: 1,
+            rank: 0,
+            first_slot: 0,
+            format,
+            rgba: (0..rays as u32).flat_map(&pixel).collect(),
+        };
+        assert_eq!(frame.apply(&batch), Ok(Applied::Stored));
+        assert!(frame.is_complete());
+        frame
+    }
+
+    #[test]
+    fn a_value_frame_is_mapped_here_and_again_with_a_new_exposure_and_colour_map() {
+        use crate::message::PixelFormat;
+        use crate::rendering::{Colormap, Mode};
+        let value = |slot: u32| 0.01 * slot as f32 - 0.1;
+        let frame_of = |shading: &Shading| {
+            whole_frame(PixelFormat::Value, shading.clone(), |slot| {
+                value(slot).to_le_bytes()
+            })
+        };
+        let xray = Shading::default();
+        let mut frame = frame_of(&xray);
+        // One rank: slot t is order position t.
+        let mapped = |frame: &FrameAssembler, shading: &Shading| {
+            (0..45u32).all(|slot| {
+                let at = frame.order.pixel(slot as u64) as usize * 4;
+                frame.rgba[at..at + 4] == shading.value_rgba8(value(slot))
+            })
+        };
+        assert!(mapped(&frame, &xray));
+        let float = frame.float_pixels().unwrap();
+        let seventh = frame.order.pixel(7) as usize;
+        assert_eq!(float[seventh], [value(7), value(7), value(7), 1.0]);
+
+        let mut new = frame.start.rendering.clone();
+        new.shading.exposure = 2.5;
+        new.shading.colormap = Colormap::Inferno;
+        new.shading.signed = true;
+        let done = frame.done;
+        assert_eq!(frame.remap(&new), Ok(()));
+        assert!(mapped(&frame, &new.shading), "the new mapping, at once");
+        assert_eq!((frame.done, frame.epoch()), (done, 1), "no new frame");
+        assert_eq!(frame.rendering_shown(), new);
+        assert_eq!(*frame.shading_shown(), new.shading);
+        // The same image as a frame rendered with the new mapping.
+        assert_eq!(frame.rgba, frame_of(&new.shading).rgba);
+        // Back to the frame's own.
+        let own = frame.start.rendering.clone();
+        assert_eq!(frame.remap(&own), Ok(()));
+        assert!(mapped(&frame, &xray));
+
+        let mut mip = own.clone();
+        mip.shading.mode = Mode::Mip;
+        assert_eq!(frame.remap(&mip), Err(NotRemapped::OtherValues));
+        assert!(mapped(&frame, &xray), "a refused remap changes nothing");
+    }
+
+    #[test]
+    fn volume_pixels_in_the_value_format_are_colours_with_nothing_to_map() {
+        use crate::message::PixelFormat;
+        use crate::rendering::Mode;
+        let volume = Shading {
+            mode: Mode::Volume,
+            ..Shading::default()
+        };
+        let mut frame = whole_frame(PixelFormat::Value, volume, |slot| [slot as u8, 2, 3, 255]);
+        let ninth = frame.order.pixel(9) as usize * 4;
+        assert_eq!(frame.rgba[ninth..ninth + 4], [9, 2, 3, 255]);
+        assert_eq!(frame.float_pixels(), None);
+        let mut brighter = frame.start.rendering.clone();
+        brighter.shading.exposure = 9.0;
+        assert_eq!(frame.remap(&brighter), Err(NotRemapped::NoValues));
+        // Nor does an RGBA8 X-ray frame have values.
+        let mut xray = whole_frame(PixelFormat::Rgba8, Shading::default(), |_| [1; 4]);
+        let mut brighter = xray.start.rendering.clone();
+        brighter.shading.exposure = 9.0;
+        assert_eq!(xray.remap(&brighter), Err(NotRemapped::NoValues));
     }
 
     #[test]
@@ -350,7 +520,11 @@ mod tests {
             1 => Just(u32::MAX),
         ];
         let selector = proptest::sample::select(Selector::ALL.to_vec());
-        let float = any::<bool>();
+        let format = proptest::sample::select(vec![
+            crate::message::PixelFormat::Rgba8,
+            crate::message::PixelFormat::Rgba8Float,
+            crate::message::PixelFormat::Value,
+        ]);
         let tolerance = prop_oneof![8 => Just(0.0), 1 => Just(f64::NAN), 1 => Just(-1.0)];
         let display_tolerance = prop_oneof![
             8 => Just(crate::rendering::DEFAULT_DISPLAY_TOLERANCE),
@@ -363,19 +537,17 @@ mod tests {
             side,
             ranks,
             selector,
-            float,
+            format,
             tolerance,
             display_tolerance,
         )
             .prop_map(
-                |(epoch, width, height, ranks, selector, float, tolerance, display_tolerance)| {
+                |(epoch, width, height, ranks, selector, format, tolerance, display_tolerance)| {
                     let mut s = start(epoch, ranks);
                     s.view.width = width;
                     s.view.height = height;
                     s.selector = selector;
-                    if float {
-                        s.view.pixel_format = crate::message::PixelFormat::Rgba8Float;
-                    }
+                    s.view.pixel_format = format;
                     s.rendering.tolerance = tolerance;
                     s.rendering.display_tolerance = display_tolerance;
                     s
@@ -424,6 +596,7 @@ mod tests {
             4 => Just(None),
             1 => Just(Some(crate::message::PixelFormat::Rgba8)),
             1 => Just(Some(crate::message::PixelFormat::Rgba8Float)),
+            1 => Just(Some(crate::message::PixelFormat::Value)),
         ];
         let ragged = prop_oneof![6 => Just(0isize), 1 => -3isize..4];
         (epoch, rank, slot, format, 0usize..40, ragged).prop_map(

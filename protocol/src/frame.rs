@@ -35,6 +35,7 @@ mod kind {
     pub const FRAME_DONE: u8 = 7;
     pub const ERROR: u8 = 8;
     pub const PIXELS_FLOAT: u8 = 9;
+    pub const PIXELS_VALUE: u8 = 10;
 }
 
 #[derive(Debug, Error)]
@@ -80,6 +81,7 @@ pub fn encode_pixels_body(batch: &PixelBatch, out: &mut BytesMut) {
     out.put_u8(match batch.format {
         PixelFormat::Rgba8 => kind::PIXELS,
         PixelFormat::Rgba8Float => kind::PIXELS_FLOAT,
+        PixelFormat::Value => kind::PIXELS_VALUE,
     });
     out.put_u64_le(batch.epoch);
     out.put_u32_le(batch.rank);
@@ -177,6 +179,7 @@ pub fn decode_body(body: &[u8]) -> Result<Message, ProtocolError> {
         kind::FRAME_START => Message::FrameStart(parse_json("frame start", payload)?),
         kind::PIXELS => Message::Pixels(parse_pixels(payload, PixelFormat::Rgba8)?),
         kind::PIXELS_FLOAT => Message::Pixels(parse_pixels(payload, PixelFormat::Rgba8Float)?),
+        kind::PIXELS_VALUE => Message::Pixels(parse_pixels(payload, PixelFormat::Value)?),
         kind::PROGRESS => Message::Progress(parse_json("progress", payload)?),
         kind::FRAME_DONE => Message::FrameDone(parse_json("frame done", payload)?),
         kind::ERROR => Message::Error(parse_json("error", payload)?),

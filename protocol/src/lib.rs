@@ -50,4 +50,4 @@ pub use message::*;
 pub use rendering::{Reduction, Rendering};
 
 /// Bumped on every incompatible change of the wire format.
-pub const PROTOCOL_VERSION: u32 = 10;
+pub const PROTOCOL_VERSION: u32 = 11;

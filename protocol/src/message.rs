@@ -21,23 +21,36 @@ pub struct Camera {
 /// How a frame's pixels travel. `Rgba8` (the default) is the display;
 /// `Rgba8Float` adds the renderer's float pixel, what its EXR output holds
 /// (colours for volume and iso modes, the raw value for X-ray and MIP), so
-/// that a viewer can save an exact EXR. The display bytes are the same in
-/// both, so the image on screen does not depend on the format.
+/// that a viewer can save an exact EXR. `Value` sends what a viewer can map
+/// itself: an X-ray or MIP pixel's value as a little-endian f32, which the
+/// viewer turns into colour with the exposure and colour map it shows
+/// ([`crate::rendering::Shading::value_rgba8`]), so a change of either needs
+/// no new frame; volume and iso pixels, which have no value to map, are
+/// their RGBA8 display bytes. The display is the same in every format, so
+/// the image on screen does not depend on it.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum PixelFormat {
     #[default]
     Rgba8,
     Rgba8Float,
+    Value,
 }
 
 impl PixelFormat {
-    /// RGBA8, then for `Rgba8Float` four little-endian f32.
+    /// RGBA8, then for `Rgba8Float` four little-endian f32; `Value`: one
+    /// f32 or RGBA8.
     pub const fn bytes_per_pixel(self) -> usize {
         match self {
-            PixelFormat::Rgba8 => 4,
+            PixelFormat::Rgba8 | PixelFormat::Value => 4,
             PixelFormat::Rgba8Float => 20,
         }
+    }
+
+    /// Whether pixels of this format in a frame shaded with `shading` are
+    /// values the viewer maps (`Value`, X-ray or MIP), not display bytes.
+    pub fn carries_values(self, shading: &crate::rendering::Shading) -> bool {
+        self == PixelFormat::Value && !shading.is_composite()
     }
 
     pub fn is_rgba8(&self) -> bool {
@@ -45,7 +58,8 @@ impl PixelFormat {
     }
 
     /// Appends one pixel: its display bytes and, if this format has them,
-    /// its float channels.
+    /// its float channels. (A `Value` pixel that [`Self::carries_values`]
+    /// is its value's bytes instead, which the caller writes.)
     pub fn push(self, display: [u8; 4], float: [f32; 4], out: &mut Vec<u8>) {
         out.extend_from_slice(&display);
         if self == PixelFormat::Rgba8Float {
@@ -56,11 +70,12 @@ impl PixelFormat {
     }
 
     /// Splits one pixel's bytes (`bytes_per_pixel` of them) into display
-    /// and float channels (zero for `Rgba8`).
+    /// and float channels (zero for `Rgba8`; for `Value` the four bytes are
+    /// the "display", which [`Self::carries_values`] says how to read).
     pub fn split(self, pixel: &[u8]) -> ([u8; 4], [f32; 4]) {
         let display = [pixel[0], pixel[1], pixel[2], pixel[3]];
         let float = match self {
-            PixelFormat::Rgba8 => [0.0; 4],
+            PixelFormat::Rgba8 | PixelFormat::Value => [0.0; 4],
             PixelFormat::Rgba8Float => std::array::from_fn(|c| {
                 f32::from_le_bytes(pixel[4 + 4 * c..8 + 4 * c].try_into().unwrap())
             }),

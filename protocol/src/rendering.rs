@@ -147,6 +147,11 @@ impl Default for Shading {
     }
 }
 
+/// RGBA in [0, 1] to 8 bits, rounded.
+pub fn to_rgba8(rgba: [f64; 4]) -> [u8; 4] {
+    rgba.map(|c| (c * 255.0).round().clamp(0.0, 255.0) as u8)
+}
+
 /// Shortest sample spacing accepted, in world units: a ray through the unit
 /// cube then takes at most about 170 000 samples, so one ray cannot hold a
 /// rank (which only looks for a new view between rays) for minutes.
@@ -182,6 +187,44 @@ impl Shading {
     /// grey level (the render ranks' pixels and the viewer's legend both).
     pub fn display_color(&self, value: f64) -> [f64; 3] {
         self.colormap.at(self.grey(value))
+    }
+
+    /// The 8-bit display of an X-ray or MIP value as it travels (f32, see
+    /// [`crate::PixelFormat::Value`]): the render ranks' pixels and a
+    /// viewer's mapping of the values it receives are this one function,
+    /// so they agree to the bit.
+    pub fn value_rgba8(&self, value: f32) -> [u8; 4] {
+        let [r, g, b] = self.display_color(f64::from(value));
+        to_rgba8([r, g, b, 1.0])
+    }
+
+    /// The steepest slope of a displayed channel over an X-ray or MIP
+    /// value, `S k` (the colour map's steepest slope times the exposure):
+    /// what turns a display tolerance into one in data units.
+    pub fn display_slope(&self) -> f64 {
+        self.colormap.steepest_slope() * self.exposure
+    }
+
+    /// Whether a frame shaded with `self` and one shaded with `other` hold
+    /// the same values, so that one is the other mapped again: X-ray or MIP
+    /// alike but for the exposure and the colour map (and, for X-ray, the
+    /// signed display; signed MIP picks another value per ray).
+    pub fn same_values_as(&self, other: &Shading) -> bool {
+        !self.is_composite() && *other == self.with_mapping_of(other)
+    }
+
+    /// `self` displayed with `other`'s mapping of values: its exposure and
+    /// colour map, and for X-ray its signed display.
+    pub fn with_mapping_of(&self, other: &Shading) -> Shading {
+        Shading {
+            exposure: other.exposure,
+            colormap: other.colormap,
+            signed: match self.mode {
+                Mode::Xray => other.signed,
+                _ => self.signed,
+            },
+            ..self.clone()
+        }
     }
 
     /// Why these settings cannot render, naming the field.
@@ -339,6 +382,27 @@ impl Rendering {
             Some(reduction) => reduction.validate(dimensions),
             None => Ok(()),
         }
+    }
+
+    /// Whether `other` is `self` with another mapping of X-ray or MIP
+    /// values ([`Shading::same_values_as`]) and the same tolerances and
+    /// reduction: a frame of `self` in the `Value` format can be shown as
+    /// one of `other` by mapping its values again.
+    pub fn differs_only_in_mapping(&self, other: &Rendering) -> bool {
+        self.shading.same_values_as(&other.shading)
+            && Rendering {
+                shading: self.shading.clone(),
+                ..other.clone()
+            } == *self
+    }
+
+    /// Whether a frame rendered with `self`, mapped with `other`'s
+    /// exposure and colour map, keeps `other`'s display bound: the walk
+    /// left out what `self`'s display tolerance allowed at `self`'s slope
+    /// ([`Shading::display_slope`]), which a mapping no steeper keeps.
+    pub fn mapping_keeps_bound(&self, other: &Rendering) -> bool {
+        self.display_tolerance == 0.0
+            || other.shading.display_slope() <= self.shading.display_slope()
     }
 
     /// Whether both tolerances are 0: the frame is the full interpolant,

@@ -167,6 +167,53 @@ fn the_float_pixel_format_carries_the_offline_renderers_floats_exactly() {
     }
 }
 
+/// Issue 33: in the value format an X-ray or MIP pixel travels as its
+/// value, 4 bytes, and the viewer maps it to colour: its PNG is the
+/// offline renderer's PNG byte for byte, its EXR the offline floats bit for
+/// bit; a volume frame in that format is its display bytes, as in RGBA8.
+#[test]
+fn the_value_format_carries_values_that_map_to_the_offline_png() {
+    let scratch = Scratch::new();
+    for mode in ["xray", "mip", "volume"] {
+        let mut job = start_job(&scratch, mode, 2);
+        let exr = scratch.path(&format!("values-{mode}.exr"));
+        let png = scratch.path(&format!("values-{mode}.png"));
+        let result = headless(&job, &["--values", "-o", png.to_str().unwrap()], &exr).unwrap();
+        let stdout = String::from_utf8_lossy(&result.stdout);
+        assert!(result.status.success(), "{stdout}\n{}", job.stderr());
+        assert!(job.stop().unwrap().success(), "{}", job.stderr());
+        let per_pixel: f64 = stdout
+            .split("bytes received for it, ")
+            .nth(1)
+            .and_then(|rest| rest.split(' ').next())
+            .and_then(|n| n.parse().ok())
+            .expect("the viewer reports bytes per pixel");
+        assert!((4.0..4.5).contains(&per_pixel), "{mode}: {per_pixel} B/px");
+        let offline_png = render_offline(
+            &scratch,
+            &format!("values-offline-{mode}"),
+            &mode_scene(mode),
+            &format!("values-offline-{mode}.png"),
+        );
+        let (streamed, offline) = (read_png(&png).unwrap(), read_png(&offline_png).unwrap());
+        assert!(
+            streamed == offline,
+            "{mode}: the viewer's mapping of the values differs from render-node's PNG"
+        );
+        let floats = read_exr(&exr).1;
+        if mode != "volume" {
+            let offline = offline_exr(&scratch, mode);
+            assert!(
+                floats
+                    .iter()
+                    .zip(&offline)
+                    .all(|(a, b)| a.map(f32::to_bits) == b.map(f32::to_bits)),
+                "{mode}: the streamed values differ from the offline EXR"
+            );
+        }
+    }
+}
+
 /// The rendering of `mode`'s scene file: its shading and tolerances.
 fn mode_rendering(mode: &str) -> Rendering {
     #[derive(serde::Deserialize)]

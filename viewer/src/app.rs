@@ -165,6 +165,11 @@ pub struct ViewerApp {
     opened: Vec<std::path::PathBuf>,
     /// See [`Options::force`].
     force: bool,
+    /// The mapping of X-ray or MIP values this window shows, set by a
+    /// settings change that only maps the values again (exposure, colour
+    /// map) and so was not sent: each new frame of the same values is shown
+    /// with it too, until a rendering is sent.
+    mapping: Option<Rendering>,
 }
 
 impl ViewerApp {
@@ -227,6 +232,7 @@ impl ViewerApp {
             replace: None,
             opened: options.opened.clone(),
             force: options.force,
+            mapping: None,
         }
     }
 
@@ -288,7 +294,9 @@ impl ViewerApp {
                         self.texture_stale = true;
                         if self.home.is_none() {
                             self.home = self.reception.frame.as_ref().map(|f| f.start.view);
+                            self.first_frame_arrived();
                         }
+                        self.show_with_this_windows_mapping();
                         self.status = "rendering".into();
                         self.frame_started = Some(std::time::Instant::now());
                         self.last_pixels = self.frame_started;
@@ -347,7 +355,7 @@ impl ViewerApp {
             let epoch = self.reception.frame.as_ref().map(|f| f.epoch());
             if Some(preview.epoch) == epoch {
                 if let Some(frame) = &self.reception.frame {
-                    self.legend.frame_shown(&frame.start.rendering.shading);
+                    self.legend.frame_shown(frame.shading_shown());
                 }
                 self.on_screen = Some(slice_player::OnScreen {
                     epoch: preview.epoch,
@@ -591,13 +599,61 @@ fn fit_centred(size: egui::Vec2, area: egui::Rect, pixels_per_point: f32) -> egu
 }
 
 impl ViewerApp {
-    /// The view to change: the one being steered to, else the one on screen.
+    /// The view to change: the one being steered to, else the one on screen;
+    /// X-ray and MIP pixels travel as values, which this window maps to
+    /// colour itself (so an exposure or colour-map change needs no frame).
     fn steered_view(&self) -> Option<View> {
         let frame = self.reception.frame.as_ref();
-        self.wanted
+        let view = self
+            .wanted
             .as_ref()
             .map(|w| w.view)
-            .or_else(|| frame.map(|f| f.start.view))
+            .or_else(|| frame.map(|f| f.start.view));
+        view.map(|view| View {
+            pixel_format: protocol::PixelFormat::Value,
+            ..view
+        })
+    }
+
+    /// The job's first frame is the scene's size and format: ask at once
+    /// for one of the window's image area, its pixels as values.
+    fn first_frame_arrived(&mut self) {
+        if self.follow.on {
+            self.follow.now = true;
+        }
+        let format = self
+            .reception
+            .frame
+            .as_ref()
+            .map(|f| f.start.view.pixel_format);
+        if format != Some(protocol::PixelFormat::Value) {
+            self.set_view(|view| *view);
+        }
+    }
+
+    /// A new frame of the values this window last mapped differently is
+    /// shown with its mapping too; one of other values ends the mapping.
+    fn show_with_this_windows_mapping(&mut self) {
+        let (Some(mapping), Some(frame)) = (&self.mapping, &mut self.reception.frame) else {
+            return;
+        };
+        if frame.start.rendering == *mapping || frame.remap(mapping).is_err() {
+            self.mapping = None;
+        }
+    }
+
+    /// Shows the frame on screen as one of `rendering` by mapping its
+    /// values again, if that is all `rendering` changes; whether a new
+    /// frame must still be rendered: not if the frame keeps the display
+    /// bound under the new mapping.
+    fn remap_shown(&mut self, view: &View, rendering: &Rendering) -> Option<bool> {
+        let frame = self.reception.frame.as_mut()?;
+        if *view != frame.start.view || frame.remap(rendering).is_err() {
+            return None;
+        }
+        self.texture_stale = true;
+        self.mapping = Some(rendering.clone());
+        Some(!frame.start.rendering.mapping_keeps_bound(rendering))
     }
 
     /// Once the relay's frame is what this window asked for, steer from the
@@ -611,7 +667,7 @@ impl ViewerApp {
         let same_rendering = wanted
             .rendering
             .as_ref()
-            .is_none_or(|r| *r == start.rendering);
+            .is_none_or(|r| *r == start.rendering || *r == frame.rendering_shown());
         if self.wanted_sent && wanted.view == start.view && same_rendering {
             self.wanted = None;
         }
@@ -632,11 +688,12 @@ impl ViewerApp {
         }
     }
 
-    /// The rendering to change: the one asked for last, else the frame's.
+    /// The rendering to change: the one asked for last, else the one on
+    /// screen (the frame's, or this window's mapping of its values).
     fn steered_rendering(&self) -> Option<Rendering> {
         let frame = self.reception.frame.as_ref();
         let asked = self.wanted.as_ref().and_then(|w| w.rendering.clone());
-        asked.or_else(|| frame.map(|f| f.start.rendering.clone()))
+        asked.or_else(|| frame.map(|f| f.rendering_shown()))
     }
 
     /// A camera change sends no rendering unless this window changed it, so
@@ -696,7 +753,15 @@ impl ViewerApp {
             .validate()
             .and_then(|()| rendering.validate_for(dimensions))
         {
+            Ok(()) if self.remap_shown(&view, &rendering) == Some(false) => {
+                // Shown at once, and within the frame's display bound: no
+                // frame to render. A change still waiting is moot now.
+                self.wanted = None;
+                self.wanted_sent = true;
+                self.settings_error = None;
+            }
             Ok(()) => {
+                self.mapping = None;
                 self.wanted = Some(ViewChange {
                     view,
                     rendering: Some(rendering),

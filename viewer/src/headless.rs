@@ -43,6 +43,9 @@ pub struct Options {
     /// Ask for the float pixel format (of `view`, or of the relay's current
     /// view): EXR outputs then hold the renderer's floats.
     pub float: bool,
+    /// Ask for the value format (see `--values`): X-ray and MIP pixels
+    /// travel as values, mapped to colour here.
+    pub values: bool,
     pub until: Until,
     pub outputs: Vec<PathBuf>,
     /// Replace output files that exist (else they are refused before
@@ -68,7 +71,8 @@ pub struct Captured {
     pub view: View,
     pub epoch: u64,
     pub rgba: Vec<u8>,
-    /// The float pixels, with the float pixel format.
+    /// The float pixels, with the float pixel format (or the values of a
+    /// value frame).
     pub float: Option<Vec<[f32; 4]>>,
     pub done: u64,
     pub total: u64,
@@ -294,7 +298,7 @@ async fn session(
                 view,
                 epoch: frame.epoch(),
                 rgba: frame.rgba.clone(),
-                float: frame.float.clone(),
+                float: frame.float_pixels(),
                 done: frame.done,
                 total: frame.total(),
             });
@@ -307,6 +311,8 @@ fn wanted_view(options: &Options, current: View) -> View {
     let mut view = options.view.unwrap_or(current);
     if options.float {
         view.pixel_format = PixelFormat::Rgba8Float;
+    } else if options.values {
+        view.pixel_format = PixelFormat::Value;
     }
     view
 }
@@ -319,9 +325,9 @@ pub fn write_output(
 ) -> Result<(), protocol::image_file::ImageFileError> {
     use protocol::image_file::{self, Format};
     let view = frame.start.view;
-    match (Format::of(path)?, &frame.float) {
+    match (Format::of(path)?, frame.float_pixels()) {
         (Format::Exr, Some(float)) => {
-            image_file::write_exr_colors(path, view.width, view.height, float)
+            image_file::write_exr_colors(path, view.width, view.height, &float)
         }
         _ => image_file::write(path, view.width, view.height, &frame.rgba),
     }
@@ -403,6 +409,7 @@ mod tests {
                 view: None,
                 rendering: None,
                 float: false,
+                values: false,
                 until: Until::Done,
                 outputs: Vec::new(),
                 force: false,

@@ -79,8 +79,13 @@ struct Args {
     rendering: Option<PathBuf>,
     /// Headless: ask for the float pixel format, so that EXR outputs hold
     /// the renderer's floats (colours, or raw X-ray/MIP values) exactly.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "values")]
     float: bool,
+    /// Headless: ask for X-ray and MIP pixels as values (4 bytes a pixel)
+    /// and map them to colour here, as the window does: the PNG is the
+    /// same, and an EXR holds the values.
+    #[arg(long)]
+    values: bool,
     /// Headless: `done` or a percentage of pixels to wait for.
     #[arg(long, default_value = "done")]
     until: Until,
@@ -334,6 +339,7 @@ fn run(mut args: Args) -> Result<()> {
         view,
         rendering,
         float: args.float,
+        values: args.values,
         until: args.until,
         outputs: args.outputs,
         force: args.force,

@@ -129,7 +129,36 @@ fn samples() -> Vec<Message> {
             format: PixelFormat::Rgba8Float,
             rgba: (0..40).collect(),
         }),
+        Message::Pixels(PixelBatch {
+            epoch: 8,
+            rank: 2,
+            first_slot: 5,
+            format: PixelFormat::Value,
+            rgba: [0.25f32, -3.5, f32::INFINITY]
+                .iter()
+                .flat_map(|v| v.to_le_bytes())
+                .collect(),
+        }),
     ]
+}
+
+#[test]
+fn value_batches_are_kind_10_of_four_bytes_a_pixel() {
+    let batch = PixelBatch {
+        epoch: 1,
+        rank: 0,
+        first_slot: 0,
+        format: PixelFormat::Value,
+        rgba: vec![0; 12],
+    };
+    assert_eq!(batch.count(), 3);
+    let mut body = BytesMut::new();
+    encode_body(&Message::Pixels(batch), &mut body);
+    assert_eq!(body[0], 10);
+    let error = decode_body(&body[..body.len() - 1])
+        .unwrap_err()
+        .to_string();
+    assert!(error.contains("3 pixels of 4 bytes"), "{error}");
 }
 
 #[test]

@@ -222,3 +222,92 @@ fn a_signed_grey_level_centres_zero_and_is_symmetric() {
     let back: Shading = serde_json::from_str(&serde_json::to_string(&signed).unwrap()).unwrap();
     assert!(back.signed);
 }
+
+#[test]
+fn only_an_x_ray_or_mip_mapping_change_keeps_the_values() {
+    let xray = Rendering::default();
+    let mapped = |change: fn(&mut Shading)| {
+        let mut other = xray.clone();
+        change(&mut other.shading);
+        other
+    };
+    // Exposure, colour map and (X-ray) the signed display map the same values.
+    for other in [
+        mapped(|s| s.exposure = 2.0),
+        mapped(|s| s.colormap = Colormap::Inferno),
+        mapped(|s| s.signed = true),
+    ] {
+        assert!(xray.differs_only_in_mapping(&other), "{other:?}");
+    }
+    // Anything else is another frame: the mode, method, step, tolerances.
+    let mut tolerance = xray.clone();
+    tolerance.tolerance = 0.1;
+    let mut display = xray.clone();
+    display.display_tolerance = 1.0;
+    for other in [
+        mapped(|s| s.mode = Mode::Mip),
+        mapped(|s| s.method = Method::Sampled),
+        mapped(|s| s.step = 0.5),
+        tolerance,
+        display,
+    ] {
+        assert!(!xray.differs_only_in_mapping(&other), "{other:?}");
+    }
+    // Signed MIP picks the value of largest magnitude: other values.
+    let mip = mapped(|s| s.mode = Mode::Mip);
+    let mut signed_mip = mip.clone();
+    signed_mip.shading.signed = true;
+    assert!(!mip.differs_only_in_mapping(&signed_mip));
+    let mut brighter_mip = mip.clone();
+    brighter_mip.shading.exposure = 9.0;
+    assert!(mip.differs_only_in_mapping(&brighter_mip));
+    // Volume and iso pixels are colours: nothing to map again.
+    let volume = volume();
+    let mut other = volume.clone();
+    other.shading.exposure = 3.0;
+    assert!(!volume.differs_only_in_mapping(&other));
+}
+
+#[test]
+fn a_mapping_keeps_the_display_bound_only_if_it_is_no_steeper() {
+    let rendered = Rendering::default();
+    let with = |exposure: f64, colormap: Colormap| {
+        let mut other = rendered.clone();
+        other.shading.exposure = exposure;
+        other.shading.colormap = colormap;
+        other
+    };
+    assert!(rendered.mapping_keeps_bound(&with(3.0, Colormap::Grey)));
+    assert!(rendered.mapping_keeps_bound(&with(6.0, Colormap::Grey)));
+    assert!(!rendered.mapping_keeps_bound(&with(6.5, Colormap::Grey)));
+    // A colour map steeper than grey is a steeper mapping.
+    let steep = Colormap::ALL
+        .into_iter()
+        .find(|c| c.steepest_slope() > 1.0)
+        .expect("a map steeper than grey");
+    assert!(!rendered.mapping_keeps_bound(&with(6.0, steep)));
+    assert!(rendered.mapping_keeps_bound(&with(5.9 / steep.steepest_slope(), steep)));
+    // An exact frame is exact in any mapping.
+    let mut exact = rendered.clone();
+    exact.display_tolerance = 0.0;
+    assert!(exact.mapping_keeps_bound(&with(60.0, steep)));
+}
+
+#[test]
+fn a_value_maps_to_the_display_bytes_of_its_colour() {
+    for signed in [false, true] {
+        let shading = Shading {
+            colormap: Colormap::CoolToWarm,
+            signed,
+            ..Shading::default()
+        };
+        for value in [-1.0f32, -0.01, 0.0, 1e-3, 0.2, 5.0, f32::INFINITY, f32::NAN] {
+            let [r, g, b] = shading.display_color(f64::from(value));
+            assert_eq!(
+                shading.value_rgba8(value),
+                to_rgba8([r, g, b, 1.0]),
+                "{value} signed {signed}"
+            );
+        }
+    }
+}

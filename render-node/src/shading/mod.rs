@@ -24,7 +24,9 @@ mod composite;
 mod iso;
 mod volume;
 
-pub use protocol::rendering::{transfer, ControlPoint, IsoSurface, Method, Mode, Shading};
+pub use protocol::rendering::{
+    to_rgba8, transfer, ControlPoint, IsoSurface, Method, Mode, Shading,
+};
 
 use crate::camera::{GridCoordinates, Ray};
 use crate::model::Model;
@@ -133,7 +135,9 @@ impl Trace for Shading {
                 (value, samples.count * model.evaluation_cost())
             }
         };
-        let [r, g, b] = self.display_color(value);
+        // The colour of the value as it travels (f32): a viewer that maps
+        // the values it receives (`PixelFormat::Value`) shows these bytes.
+        let [r, g, b] = self.display_color(f64::from(value as f32));
         Traced {
             value,
             rgba: [r, g, b, 1.0],
@@ -143,7 +147,11 @@ impl Trace for Shading {
 
     fn shade_into(&self, model: &Model, ray: &Ray, format: PixelFormat, out: &mut Vec<u8>) {
         let traced = self.trace(model, ray);
-        format.push(to_rgba8(traced.rgba), self.float_pixel(&traced), out);
+        if format.carries_values(self) {
+            out.extend_from_slice(&(traced.value as f32).to_le_bytes());
+        } else {
+            format.push(to_rgba8(traced.rgba), self.float_pixel(&traced), out);
+        }
     }
 
     fn float_pixel(&self, traced: &Traced) -> [f32; 4] {
@@ -178,11 +186,6 @@ fn nothing(shading: &Shading) -> Traced {
         rgba: [r, g, b, 1.0],
         cost: 0,
     }
-}
-
-/// RGBA in [0, 1] to 8 bits, rounded.
-pub fn to_rgba8(rgba: [f64; 4]) -> [u8; 4] {
-    rgba.map(|c| (c * 255.0).round().clamp(0.0, 255.0) as u8)
 }
 
 /// Equally spaced midpoints filling `[enter, leave]`, at most `step` apart:

@@ -400,7 +400,9 @@ fn xray_and_mip_pixels_are_the_colour_map_of_the_grey_level() {
             let gray = grey.trace(&grid, &through);
             assert_eq!(traced.value, gray.value, "{mode} {colormap}");
             assert!(traced.value > 0.0);
-            let [r, g, b] = colormap.at(grey.grey(traced.value));
+            // The colour of the value as it travels, an f32.
+            let travels = f64::from(traced.value as f32);
+            let [r, g, b] = colormap.at(grey.grey(travels));
             assert_eq!(traced.rgba, [r, g, b, 1.0], "{mode} {colormap}");
             let v = traced.value as f32;
             assert_eq!(shading.float_pixel(&traced), [v, v, v, 1.0]);
@@ -408,7 +410,7 @@ fn xray_and_mip_pixels_are_the_colour_map_of_the_grey_level() {
             assert_eq!(shading.trace(&grid, &misses).rgba, [r, g, b, 1.0]);
         }
         // Grey is what it always was: the grey level in every channel.
-        let g = grey.grey(grey.trace(&grid, &through).value);
+        let g = grey.grey(f64::from(grey.trace(&grid, &through).value as f32));
         assert_eq!(grey.trace(&grid, &through).rgba, [g, g, g, 1.0]);
     }
 }

@@ -30,6 +30,8 @@ struct Window {
     views: tokio::sync::mpsc::UnboundedReceiver<ViewChange>,
     /// What the window's "Start the job again" asks.
     restarter: crate::local_job::JobRestarter,
+    /// What the window asked for at its first frame (see [`Window::send`]).
+    first_request: Option<ViewChange>,
 }
 
 use crate::navigation::test_camera as camera;
@@ -137,26 +139,73 @@ fn window_at(size: [f32; 2], pixels_per_point: f32) -> Window {
         events,
         views,
         restarter,
+        first_request: None,
     }
 }
 
 impl Window {
-    fn send(&self, event: NetEvent) {
+    /// Hands the window `event`; after the first frame start it takes the
+    /// window's own first request (see [`Window::first_request`]).
+    fn send(&mut self, event: NetEvent) {
+        let first_start = matches!(event, NetEvent::Message(Message::FrameStart(_)))
+            && self.harness.state().home.is_none();
         self.events.send(event).unwrap();
+        if first_start {
+            self.first_request = Some(self.take_first_request());
+        }
     }
 
-    fn connect_and_start(&self) {
+    /// The relay's frame of the window's first request (epoch 2), which
+    /// the window then steers from.
+    fn answer_first_request(&mut self) -> FrameStart {
+        let answer = FrameStart {
+            epoch: 2,
+            view: self.first_request.as_ref().expect("a first frame").view,
+            ..frame_start()
+        };
+        self.send(NetEvent::Message(Message::FrameStart(answer.clone())));
+        self.settle();
+        assert!(self.harness.state().wanted.is_none(), "shown: steered from");
+        answer
+    }
+
+    /// The window's answer to its first frame: the same camera and
+    /// rendering at the image area's size, the pixels as values.
+    fn take_first_request(&mut self) -> ViewChange {
+        self.harness.run_steps(2);
+        let change = self
+            .last_change_sent()
+            .expect("the window asks for its own size and format at its first frame");
+        let shown = self.harness.state().reception.frame.as_ref().unwrap();
+        assert_eq!(change.view.pixel_format, PixelFormat::Value);
+        assert_eq!(change.view.camera, shown.start.view.camera);
+        assert_eq!(change.rendering, None, "no rendering of its own");
+        let area = self.harness.state().image_area.expect("laid out");
+        let fitted = crate::viewport::image_size(
+            area.size().into(),
+            self.harness.ctx.pixels_per_point(),
+            crate::viewport::MAX_PIXELS,
+        );
+        assert_eq!(
+            (change.view.width, change.view.height),
+            (fitted.width, fitted.height),
+            "the image area's size"
+        );
+        change
+    }
+
+    fn connect_and_start(&mut self) {
         self.connect();
         self.send(NetEvent::Message(Message::FrameStart(frame_start())));
     }
 
     /// Connected to a relay whose dataset has values 0 to 1.25, mostly 0.
-    fn connect(&self) {
+    fn connect(&mut self) {
         self.connect_of(3);
     }
 
     /// [`Window::connect`] to data of `dimensions` axes.
-    fn connect_of(&self, dimensions: u32) {
+    fn connect_of(&mut self, dimensions: u32) {
         let histogram = (0..protocol::HISTOGRAM_BINS as u64)
             .map(|bin| 20_000 / (1 + bin * bin))
             .collect();
@@ -180,12 +229,12 @@ impl Window {
         });
     }
 
-    fn deliver(&self, share: f64) {
+    fn deliver(&mut self, share: f64) {
         self.deliver_of(&frame_start(), share);
     }
 
     /// The first `share` of each rank's rays of the frame `start`.
-    fn deliver_of(&self, start: &FrameStart, share: f64) {
+    fn deliver_of(&mut self, start: &FrameStart, share: f64) {
         let batches = batches(start, share);
         let progress = progress(start, &batches);
         for batch in batches {
@@ -194,11 +243,11 @@ impl Window {
         self.send(NetEvent::Message(Message::Progress(progress)));
     }
 
-    fn complete(&self) {
+    fn complete(&mut self) {
         self.complete_of(&frame_start());
     }
 
-    fn complete_of(&self, start: &FrameStart) {
+    fn complete_of(&mut self, start: &FrameStart) {
         self.deliver_of(start, 1.0);
         self.send(NetEvent::Message(Message::FrameDone(FrameDone {
             epoch: start.epoch,
@@ -513,7 +562,8 @@ fn a_settings_change_sends_the_rendering_and_its_frame_restarts() {
     window.harness.get_by_label("Iso-surfaces").click();
     window.settle();
     let change = window.last_change_sent().expect("a view change");
-    assert_eq!(change.view, frame_start().view);
+    // The view the window steers to: its first request's, not yet shown.
+    assert_eq!(change.view, window.first_request.as_ref().unwrap().view);
     let rendering = change.rendering.expect("the new rendering");
     assert_eq!(rendering.shading.mode, Mode::Iso);
     assert_eq!(rendering.shading.isosurfaces.len(), 1);
@@ -1179,7 +1229,7 @@ fn ctrl_s_saves_the_view_and_ctrl_o_opens_it_or_names_the_problem() {
 /// A frame of `rendering` whose pixel (x, y) shows the value
 /// `1.6 exp(-r²/200) + 0.2 x/64` (`r` from the image's centre) in X-ray or
 /// MIP through the rendering's colour map.
-fn colour_frame(window: &Window, rendering: Rendering) -> FrameStart {
+fn colour_frame(window: &mut Window, rendering: Rendering) -> FrameStart {
     let start = FrameStart {
         epoch: 1,
         rendering,
@@ -1191,7 +1241,7 @@ fn colour_frame(window: &Window, rendering: Rendering) -> FrameStart {
 
 /// The frame `start` (X-ray or MIP), started and delivered as
 /// [`colour_frame`] makes it.
-fn colour_frame_of(window: &Window, start: &FrameStart) {
+fn colour_frame_of(window: &mut Window, start: &FrameStart) {
     colour_frame_of_values(window, start, |x, y| {
         let (dx, dy) = (x - 32.0, y - 24.0);
         1.6 * (-(dx * dx + dy * dy) / 200.0).exp() + 0.2 * x / 64.0
@@ -1200,7 +1250,11 @@ fn colour_frame_of(window: &Window, start: &FrameStart) {
 
 /// The frame `start` (X-ray or MIP) of the values `value(x, y)`, in the
 /// colours its shading gives them, delivered whole.
-fn colour_frame_of_values(window: &Window, start: &FrameStart, value: impl Fn(f64, f64) -> f64) {
+fn colour_frame_of_values(
+    window: &mut Window,
+    start: &FrameStart,
+    value: impl Fn(f64, f64) -> f64,
+) {
     let shading = start.rendering.shading.clone();
     window.send(NetEvent::Message(Message::FrameStart(start.clone())));
     let batches = batches_of(start, 1.0, |x, y| {
@@ -1236,7 +1290,7 @@ fn legend_drawn(window: &Window) -> Option<crate::legend::Scale> {
 fn xray_legend_snapshot(colormap: protocol::rendering::Colormap) {
     let mut window = window();
     window.connect();
-    let start = colour_frame(&window, rendering_of(Mode::Xray, colormap));
+    let start = colour_frame(&mut window, rendering_of(Mode::Xray, colormap));
     window.settle();
     let drawn = legend_drawn(&window).expect("the legend is on by default");
     assert_eq!(
@@ -1283,7 +1337,7 @@ fn a_signed_xray_with_its_legend() {
         rendering,
         ..frame_start()
     };
-    colour_frame_of_values(&window, &start, |x, y| {
+    colour_frame_of_values(&mut window, &start, |x, y| {
         let blob = |cx: f64, cy: f64| (-((x - cx).powi(2) + (y - cy).powi(2)) / 120.0).exp();
         1.8 * blob(20.0, 20.0) - 1.4 * blob(44.0, 30.0)
     });
@@ -1304,7 +1358,7 @@ fn mip_with_its_legend() {
     let mut window = window();
     window.connect();
     colour_frame(
-        &window,
+        &mut window,
         rendering_of(Mode::Mip, protocol::rendering::Colormap::Inferno),
     );
     window.settle();
@@ -1379,7 +1433,7 @@ fn the_legend_follows_the_frame_shown_not_the_setting_just_picked() {
     use protocol::rendering::Colormap;
     let mut window = window();
     window.connect();
-    let start = colour_frame(&window, rendering_of(Mode::Xray, Colormap::Grey));
+    let start = colour_frame(&mut window, rendering_of(Mode::Xray, Colormap::Grey));
     window.settle();
     window.harness.get_by_label("Settings").click();
     window.settle();
@@ -1403,7 +1457,7 @@ fn the_legend_follows_the_frame_shown_not_the_setting_just_picked() {
         },
         ..start.clone()
     };
-    colour_frame_of(&window, &restarted);
+    colour_frame_of(&mut window, &restarted);
     window.harness.step();
     assert_eq!(legend_drawn(&window), Some(grey_legend));
     // Once its picture is up, the legend is the new frame's.
@@ -1414,6 +1468,151 @@ fn the_legend_follows_the_frame_shown_not_the_setting_just_picked() {
     window.harness.get_by_label("legend").click();
     window.settle();
     assert_eq!(legend_drawn(&window), None);
+}
+
+/// Every rank's first `share` of its rays of `start`, a frame whose pixels
+/// travel as values: pixel (x, y) is `value(x, y)`.
+fn value_batches(
+    start: &FrameStart,
+    share: f64,
+    value: impl Fn(u32, u32) -> f32,
+) -> Vec<PixelBatch> {
+    assert_eq!(start.view.pixel_format, PixelFormat::Value);
+    let mut batches = batches_of(start, share, |x, y| value(x, y).to_le_bytes());
+    for batch in &mut batches {
+        batch.format = PixelFormat::Value;
+    }
+    batches
+}
+
+/// Issue 33: X-ray and MIP values travel as values, so that an exposure
+/// or colour-map change shows at once, with no new frame, and the legend
+/// is that of the mapping shown. A steeper mapping at a display tolerance
+/// shows at once too, and asks for the frame again (its bound was for the
+/// old slope); a change of anything else is a new frame as before.
+#[test]
+fn an_exposure_or_colour_map_change_maps_the_values_again_without_a_new_frame() {
+    use protocol::rendering::Colormap;
+    let mut window = window();
+    window.connect_and_start();
+    let start = window.answer_first_request();
+    let value = |x: u32, y: u32| 0.0004 * x as f32 + 0.0002 * y as f32;
+    for batch in value_batches(&start, 1.0, value) {
+        window.send(NetEvent::Message(Message::Pixels(batch)));
+    }
+    window.send(NetEvent::Message(Message::FrameDone(FrameDone {
+        epoch: start.epoch,
+        pixels: start.view.pixels(),
+        elapsed_ms: 1234,
+    })));
+    window.settle();
+    // The frame's display (what the preview on screen is made of).
+    let shown = |window: &Window| -> Vec<u8> {
+        let app = window.harness.state();
+        assert!(!app.texture_stale, "the texture shows it");
+        app.reception.frame.as_ref().unwrap().rgba.clone()
+    };
+    let expected = |shading: &protocol::rendering::Shading| -> Vec<u8> {
+        let width = start.view.width;
+        (0..start.view.pixels() as u32)
+            .flat_map(|p| shading.value_rgba8(value(p % width, p / width)))
+            .collect()
+    };
+    assert_eq!(shown(&window), expected(&start.rendering.shading));
+
+    // Send the frame of `start` whole, its pixels being `value`.
+    let deliver_values = |window: &mut Window, start: &FrameStart| {
+        window.send(NetEvent::Message(Message::FrameStart(start.clone())));
+        for batch in value_batches(start, 1.0, value) {
+            window.send(NetEvent::Message(Message::Pixels(batch)));
+        }
+        window.settle();
+    };
+    let pick_colormap = |window: &mut Window, name: &str| {
+        window.harness.get_by_label("colour map").click();
+        window.settle();
+        window.harness.get_by_label(name).click();
+        window.settle();
+    };
+    window.harness.get_by_label("Settings").click();
+    window.settle();
+
+    // A colour map steeper than grey, picked in the panel: the new image at
+    // once; the frame is asked for again, since its display bound was for
+    // grey's slope (a channel may move 4.2 times as much under inferno).
+    pick_colormap(&mut window, "inferno");
+    let mut inferno = start.rendering.clone();
+    inferno.shading.colormap = Colormap::Inferno;
+    assert_eq!(shown(&window), expected(&inferno.shading));
+    let frame = window.harness.state().reception.frame.as_ref().unwrap();
+    assert_eq!((frame.epoch(), frame.is_complete()), (2, true));
+    let change = window.last_change_sent().expect("the frame again");
+    assert_eq!(change.rendering.as_ref(), Some(&inferno));
+    let again = FrameStart {
+        epoch: 3,
+        rendering: inferno.clone(),
+        ..start.clone()
+    };
+    deliver_values(&mut window, &again);
+    assert_eq!(shown(&window), expected(&inferno.shading));
+
+    // A colour map no steeper, and a lower exposure, keep the bound: no
+    // new frame, the new image at once, its legend the new mapping's.
+    pick_colormap(&mut window, "viridis");
+    assert_eq!(window.last_change_sent(), None, "no new frame asked for");
+    let mut viridis = inferno.clone();
+    viridis.shading.colormap = Colormap::Viridis;
+    assert_eq!(shown(&window), expected(&viridis.shading));
+    assert_eq!(
+        legend_drawn(&window),
+        Some(crate::legend::scale(&viridis.shading, [0.0, 1.25]))
+    );
+    assert!(window
+        .harness
+        .query_by_label_contains("100.0% complete")
+        .is_some());
+    window.harness.snapshot("values_mapped_again_viridis");
+    let mut dimmer = viridis.clone();
+    dimmer.shading.exposure = 1.5;
+    window.harness.state_mut().want(start.view, dimmer.clone());
+    window.settle();
+    assert_eq!(window.last_change_sent(), None, "no new frame asked for");
+    assert_eq!(shown(&window), expected(&dimmer.shading));
+    let app = window.harness.state();
+    assert_eq!(app.steered_rendering(), Some(dimmer.clone()));
+    assert_eq!(app.reception.frame.as_ref().unwrap().epoch(), 3);
+
+    // A frame of a camera change the relay renders with its own mapping
+    // (or another viewer's) is shown with this window's.
+    let orbited = FrameStart {
+        epoch: 4,
+        view: View {
+            camera: orbit(&start.view.camera, 10.0, 0.0),
+            ..start.view
+        },
+        ..again.clone()
+    };
+    deliver_values(&mut window, &orbited);
+    assert_eq!(shown(&window), expected(&dimmer.shading));
+
+    // A brighter exposure: at once, and the frame again.
+    let mut brighter = dimmer.clone();
+    brighter.shading.exposure = 12.0;
+    window
+        .harness
+        .state_mut()
+        .want(orbited.view, brighter.clone());
+    window.settle();
+    assert_eq!(shown(&window), expected(&brighter.shading));
+    let change = window.last_change_sent().expect("the frame again");
+    assert_eq!(change.rendering, Some(brighter.clone()));
+
+    // A mode change is a new frame, as ever.
+    let mut mip = brighter.clone();
+    mip.shading.mode = Mode::Mip;
+    window.harness.state_mut().want(orbited.view, mip.clone());
+    window.settle();
+    assert_eq!(window.last_change_sent().unwrap().rendering, Some(mip));
 }
 
 /// A preset replaces the transfer function with one over the data's

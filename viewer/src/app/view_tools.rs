@@ -118,7 +118,7 @@ impl ViewerApp {
             (None, typed) => (typed.into(), false),
         };
         refuse_cache(&path)?;
-        let (view, rendering) = (&frame.start.view, &frame.start.rendering);
+        let (view, rendering) = (&frame.start.view, &frame.rendering_shown());
         let world = facts.and_then(|f| f.world_box);
         let mut text = view_file::scene_text(&source, world, view, rendering)?;
         if let Some(note) = self.converted_note() {

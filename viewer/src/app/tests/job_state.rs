@@ -44,8 +44,8 @@ fn a_restarted_job_is_asked_for_the_view_and_settings_shown_before() {
     window.connect_and_start();
     window.complete();
     window.settle();
-    let mut shown = frame_start();
-    shown.epoch = 2;
+    let mut shown = window.answer_first_request();
+    shown.epoch = 3;
     shown.view.camera = orbit(&shown.view.camera, 30.0, 10.0);
     shown.rendering.shading.exposure = 3.5;
     window.send(NetEvent::Message(Message::FrameStart(shown.clone())));
@@ -134,7 +134,9 @@ fn a_job_that_ended_for_good_is_started_again_when_asked() {
     window.send(NetEvent::Message(Message::FrameStart(first)));
     window.settle();
     let change = window.last_change_sent().expect("the shown view asked for");
-    assert_eq!(change.view, frame_start().view, "{shown:?}");
+    // What the window was steering to: its own first request.
+    let steered = window.first_request.as_ref().unwrap().view;
+    assert_eq!(change.view, steered, "{shown:?}");
 }
 
 /// `viewer --open` opens the window at once: while the job is prepared it
