@@ -711,7 +711,7 @@ impl ViewerApp {
     /// ParaView's mouse: left-drag orbits, shift- or middle-drag pans,
     /// right-drag and the wheel zoom.
     fn steer(&mut self, ui: &egui::Ui, response: &egui::Response) {
-        use crate::navigation::{orbit, pan, zoom, zoom_factor};
+        use crate::navigation::{orbit, pan, wheel_zoom_factor, zoom, zoom_factor};
         if response.drag_started() {
             // Steer from what is on screen, which another viewer may have
             // changed since our last drag.
@@ -735,7 +735,7 @@ impl ViewerApp {
         if response.hovered() {
             let scroll = ui.input(|i| i.smooth_scroll_delta.y) as f64;
             if scroll != 0.0 {
-                self.set_camera(|c| zoom(c, zoom_factor(scroll)));
+                self.set_camera(|c| zoom(c, wheel_zoom_factor(scroll)));
             }
         }
     }

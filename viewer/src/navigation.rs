@@ -46,14 +46,33 @@ pub fn zoom(camera: &Camera, factor: f64) -> Camera {
     }
 }
 
-/// The dolly factor of a wheel turn (`scroll` points, up zooms in) or of a
-/// right-drag (`drag_y` points, down zooms in, as in ParaView).
+/// The dolly factor of a right-drag (`drag_y` points, down zooms in, as
+/// in ParaView).
 pub fn zoom_factor(points: f64) -> f64 {
     (-points * ZOOM_PER_POINT).exp()
 }
 
-/// Dolly rate: a factor of e per this many points of wheel or drag.
+/// Dolly rate of a drag: a factor of e per this many points.
 pub const ZOOM_PER_POINT: f64 = 0.005;
+
+/// The points egui reports for one notch of a mouse wheel: winit gives a
+/// notch as one line, and egui's `InputOptions::line_scroll_speed` (40 on
+/// native) turns a line into points; egui's smooth scrolling spreads them
+/// over a few frames, which sum to the same.
+pub const POINTS_PER_NOTCH: f64 = 40.0;
+
+/// What one wheel notch toward the scene leaves of the distance to the
+/// target: a step of 12 %, as ParaView's moderate wheel dolly (three
+/// notches keep about two thirds of the distance, not a dive into the box).
+pub const WHEEL_ZOOM_PER_NOTCH: f64 = 0.88;
+
+/// The dolly factor of a wheel turn of `scroll` points (up, positive,
+/// zooms in): [`WHEEL_ZOOM_PER_NOTCH`] per [`POINTS_PER_NOTCH`], in any
+/// number of pieces (a trackpad's or smooth scrolling's small deltas
+/// compose to the same factor).
+pub fn wheel_zoom_factor(scroll: f64) -> f64 {
+    WHEEL_ZOOM_PER_NOTCH.powf(scroll / POINTS_PER_NOTCH)
+}
 
 /// Pan: eye and target move together in the view plane so that the scene
 /// follows the pointer; `viewport_height` is the image's height in points,
@@ -192,6 +211,32 @@ mod tests {
         // The eye never reaches or passes the target.
         let extreme = zoom(&camera(), 0.0);
         assert!(extreme.eye[2] > 0.5);
+    }
+
+    #[test]
+    fn three_wheel_notches_keep_two_thirds_of_the_distance() {
+        let distance =
+            |c: &Camera| (DVec3::from_array(c.eye) - DVec3::from_array(c.target)).length();
+        // One notch, as egui reports it, is one step of 12 %.
+        let one = zoom(&camera(), wheel_zoom_factor(POINTS_PER_NOTCH));
+        assert!((distance(&one) / 2.5 - 0.88).abs() < 1e-12);
+        // Three notches, each spread by smooth scrolling over frames of a
+        // few points, keep 0.88^3 = 68 % of the distance.
+        let mut view = camera();
+        for _notch in 0..3 {
+            for piece in [13.0, 17.0, 6.5, 3.5] {
+                view = zoom(&view, wheel_zoom_factor(piece));
+            }
+        }
+        let kept = distance(&view) / 2.5;
+        assert!((kept - 0.88f64.powi(3)).abs() < 1e-12, "{kept}");
+        assert!(kept > 0.6, "three notches stay well outside the target");
+        // Scrolling back restores the distance; down zooms out.
+        for _notch in 0..3 {
+            view = zoom(&view, wheel_zoom_factor(-POINTS_PER_NOTCH));
+        }
+        assert!((distance(&view) - 2.5).abs() < 1e-12);
+        assert!(wheel_zoom_factor(-POINTS_PER_NOTCH) > 1.0);
     }
 
     #[test]

@@ -362,6 +362,40 @@ fn a_left_drag_orbits_the_camera_and_sends_one_view_change() {
     assert_eq!((sent.width, sent.height), (64, 48));
 }
 
+/// Three notches of a mouse wheel, as winit reports them (a line each)
+/// and egui smooths them over frames, dolly 12 % each: the eye keeps
+/// 0.88^3 of its distance, it does not dive into the box.
+#[test]
+fn three_wheel_notches_zoom_in_three_moderate_steps() {
+    let mut window = window();
+    window.connect_and_start();
+    window.complete();
+    window.settle();
+    let centre = window.image_centre();
+    window.harness.hover_at(centre);
+    window.harness.step();
+    for _notch in 0..3 {
+        window.harness.event(egui::Event::MouseWheel {
+            unit: egui::MouseWheelUnit::Line,
+            delta: egui::vec2(0.0, 1.0),
+            phase: egui::TouchPhase::Move,
+            source: egui::MouseWheelSource::Unknown,
+            modifiers: egui::Modifiers::NONE,
+        });
+        window.harness.step();
+    }
+    // Until egui's smoothing has handed out all of the scroll.
+    window.harness.run_steps(300);
+    let sent = window.last_view_sent().expect("a view change");
+    let distance =
+        |c: &protocol::Camera| (DVec3::from_array(c.eye) - DVec3::from_array(c.target)).length();
+    let kept = distance(&sent.camera) / distance(&camera());
+    assert!(
+        (kept - 0.88f64.powi(3)).abs() < 1e-3,
+        "three notches kept {kept} of the distance"
+    );
+}
+
 #[test]
 fn a_preset_and_its_shortcut_send_a_view_change_that_restarts_the_frame() {
     let mut window = window();
