@@ -15,7 +15,7 @@
 //! [`scale`] works out what to draw (tested); [`Legend::paint`] draws it.
 
 use crate::transfer_editor::nice_ceiling;
-use eframe::egui::{self, Align2, Color32, FontId, Pos2, Rect, Stroke};
+use eframe::egui::{self, Color32, FontId, Pos2, Rect, Stroke};
 use protocol::rendering::{transfer, Mode, Shading};
 
 /// Whether the legend is shown (the toolbar's toggle; on by default).
@@ -27,7 +27,7 @@ pub struct Legend {
     /// What was drawn last, None if nothing (tests read it).
     pub(crate) last_drawn: Option<Scale>,
     /// Where it was drawn, in points.
-    last_rect: Option<Rect>,
+    pub(crate) last_rect: Option<Rect>,
 }
 
 impl Default for Legend {
@@ -300,6 +300,9 @@ impl Legend {
 
     /// Draws the legend of the frame on screen over the image at `image`
     /// (clipped to it), if shown; `data_range` is the dataset's values.
+    /// The box is sized to what it holds: the title, the bar and every
+    /// label, which [`spread_labels`] keeps apart from each other and from
+    /// the title (a label moved off its tick is joined to it by a line).
     pub fn paint(&mut self, ui: &egui::Ui, image: Rect, data_range: [f64; 2]) {
         self.last_drawn = None;
         self.last_rect = None;
@@ -317,25 +320,37 @@ impl Legend {
             .iter()
             .map(|t| painter.layout_no_wrap(label(t.value), font.clone(), text_color))
             .collect();
-        let label_width = labels.iter().map(|g| g.size().x).fold(0.0, f32::max);
+        // Laid out from the content's top left at the origin, then moved
+        // into the image's top-right corner.
         let bar_height = (image.height() * 0.45).clamp(40.0, BAR_HEIGHT);
-        let width = title.size().x.max(BAR_WIDTH + 6.0 + label_width) + 2.0 * PADDING;
-        let height = title.size().y + 6.0 + bar_height + 2.0 * PADDING;
-        let outer = Rect::from_min_size(
-            Pos2::new(image.right() - width - PADDING, image.top() + PADDING),
-            egui::vec2(width, height),
-        );
-        painter.rect_filled(outer, 4.0, Color32::from_black_alpha(170));
-        self.last_rect = Some(outer.intersect(image));
-        let title_at = outer.min + egui::vec2(PADDING, PADDING);
-        painter.galley(title_at, title, text_color);
+        let title_rect = Rect::from_min_size(Pos2::ZERO, title.size());
         let bar = Rect::from_min_size(
-            Pos2::new(
-                outer.left() + PADDING,
-                outer.bottom() - PADDING - bar_height,
-            ),
+            Pos2::new(0.0, title.size().y + 6.0),
             egui::vec2(BAR_WIDTH, bar_height),
         );
+        let y_of = |at: f64| bar.bottom() - at as f32 * bar.height();
+        let centres: Vec<f32> = scale.ticks.iter().map(|t| y_of(t.at)).collect();
+        let heights: Vec<f32> = labels.iter().map(|g| g.size().y).collect();
+        let tops = spread_labels(&centres, &heights, title_rect.bottom() + 1.0);
+        let label_rects: Vec<Rect> = labels
+            .iter()
+            .zip(&tops)
+            .map(|(g, &top)| Rect::from_min_size(Pos2::new(bar.right() + 6.0, top), g.size()))
+            .collect();
+        let content = title_rect.union(bar).expand(PADDING);
+        let content = label_rects
+            .iter()
+            .fold(content, |r, l| r.union(l.expand(LABEL_MARGIN)));
+        let shift = Pos2::new(
+            image.right() - PADDING - content.right(),
+            image.top() + PADDING - content.top(),
+        )
+        .to_vec2();
+        let outer = content.translate(shift);
+        painter.rect_filled(outer, 4.0, Color32::from_black_alpha(170));
+        self.last_rect = Some(outer.intersect(image));
+        painter.galley(title_rect.min + shift, title, text_color);
+        let bar = bar.translate(shift);
         if scale.translucent {
             chequerboard(&painter, bar);
         }
@@ -361,15 +376,71 @@ impl Legend {
             Stroke::new(1.0, Color32::from_gray(200)),
             egui::StrokeKind::Outside,
         );
-        for (tick, galley) in scale.ticks.iter().zip(labels) {
+        for ((tick, galley), rect) in scale.ticks.iter().zip(labels).zip(label_rects) {
             let y = y_of(tick.at);
+            let rect = rect.translate(shift);
             let mark = [Pos2::new(bar.right(), y), Pos2::new(bar.right() + 4.0, y)];
             painter.line_segment(mark, Stroke::new(1.0, text_color));
-            let at = Pos2::new(bar.right() + 6.0, y);
-            let rect = Align2::LEFT_CENTER.anchor_size(at, galley.size());
+            if (rect.center().y - y).abs() > 1.5 {
+                // Moved off its tick: a line from the tick to the label.
+                let leader = [mark[1], Pos2::new(rect.left() - 1.0, rect.center().y)];
+                painter.line_segment(leader, Stroke::new(1.0, text_color));
+            }
             painter.galley(rect.min, galley, text_color);
         }
     }
+}
+
+/// Room kept around a label inside the legend's box, in points.
+const LABEL_MARGIN: f32 = 1.0;
+
+/// The tops of labels of `heights` wanted centred at `centres` (points,
+/// down), moved as little as they must so that none overlaps another or
+/// starts above `top`: going down the bar, a label that would overlap the
+/// group of labels above it joins that group, and each group of labels
+/// stacked edge to edge sits where its labels are on average where they
+/// want to be (or at `top`).
+pub fn spread_labels(centres: &[f32], heights: &[f32], top: f32) -> Vec<f32> {
+    struct Group {
+        /// The sum over the members of (wanted top - offset in the group).
+        sum: f32,
+        height: f32,
+        members: Vec<usize>,
+    }
+    impl Group {
+        fn top(&self, limit: f32) -> f32 {
+            (self.sum / self.members.len() as f32).max(limit)
+        }
+    }
+    let mut order: Vec<usize> = (0..centres.len()).collect();
+    order.sort_by(|&a, &b| centres[a].total_cmp(&centres[b]));
+    let mut groups: Vec<Group> = Vec::new();
+    for i in order {
+        groups.push(Group {
+            sum: centres[i] - heights[i] / 2.0,
+            height: heights[i],
+            members: vec![i],
+        });
+        while let [.., above, below] = &groups[..] {
+            if above.top(top) + above.height <= below.top(top) {
+                break;
+            }
+            let below = groups.pop().expect("two groups");
+            let above = groups.last_mut().expect("two groups");
+            above.sum += below.sum - above.height * below.members.len() as f32;
+            above.height += below.height;
+            above.members.extend(below.members);
+        }
+    }
+    let mut tops = vec![0.0; centres.len()];
+    for group in groups {
+        let mut at = group.top(top);
+        for i in group.members {
+            tops[i] = at;
+            at += heights[i];
+        }
+    }
+    tops
 }
 
 /// Grey squares behind a translucent bar, so that its opacity shows.

@@ -1491,3 +1491,71 @@ mod dimensions;
 // Saving without replacing: Save view asks before it replaces a file, and
 // under `viewer --open` saves beside the data opened, naming them.
 mod saving;
+
+/// The texts drawn over the legend's box in the last UI frame: each must
+/// lie inside the box, and none may overlap another.
+fn assert_legend_texts_fit(window: &Window, case: &str) {
+    let boxed = window.harness.state().legend.last_rect.expect("a legend");
+    let texts: Vec<(String, egui::Rect)> = window
+        .harness
+        .output()
+        .shapes
+        .iter()
+        .filter_map(|clipped| match &clipped.shape {
+            egui::Shape::Text(text) => Some((
+                text.galley.text().to_string(),
+                text.galley.rect.translate(text.pos.to_vec2()),
+            )),
+            _ => None,
+        })
+        .filter(|(_, rect)| rect.intersects(boxed))
+        .collect();
+    assert!(texts.len() >= 2, "{case}: the title and a label");
+    for (i, (text, rect)) in texts.iter().enumerate() {
+        assert!(
+            boxed.contains_rect(*rect),
+            "{case}: {text:?} at {rect:?} is not inside the legend's box {boxed:?}"
+        );
+        for (other, other_rect) in &texts[i + 1..] {
+            assert!(
+                !rect.intersect(*other_rect).is_positive(),
+                "{case}: {text:?} at {rect:?} overlaps {other:?} at {other_rect:?}"
+            );
+        }
+    }
+}
+
+/// An iso legend of surfaces at the ends of the data's range and beyond
+/// it, or of many close together: each label stays inside the box, clear
+/// of the title and of the others (the box grows to hold them).
+#[test]
+fn the_iso_legend_box_holds_its_labels_apart() {
+    use protocol::rendering::IsoSurface;
+    let cases: [(&str, Vec<f64>); 3] = [
+        ("the ends", vec![0.0, 1.25]),
+        ("beyond the range", vec![-3.5, 1.2345678, 7.0]),
+        ("sixteen", (0..16).map(|i| 0.2 + i as f64 * 0.05).collect()),
+    ];
+    for (case, values) in cases {
+        let mut window = window();
+        window.connect();
+        let mut start = frame_start();
+        start.rendering.shading.mode = Mode::Iso;
+        start.rendering.shading.isosurfaces = values
+            .iter()
+            .enumerate()
+            .map(|(i, &value)| IsoSurface {
+                value,
+                color: [1.0, 0.7 - 0.04 * i as f64, 0.3],
+                opacity: 1.0,
+            })
+            .collect();
+        window.send(NetEvent::Message(Message::FrameStart(start.clone())));
+        window.complete_of(&start);
+        window.settle();
+        assert_legend_texts_fit(&window, case);
+        if case == "sixteen" {
+            window.harness.snapshot("legend_iso_crowded");
+        }
+    }
+}

@@ -220,3 +220,30 @@ fn signed_ticks_mirror_about_zero_in_the_middle() {
         }
     }
 }
+
+#[test]
+fn spread_labels_keep_apart_below_the_top_and_near_their_ticks() {
+    // Far apart: each stays centred on its tick.
+    assert_eq!(
+        spread_labels(&[50.0, 100.0], &[14.0, 14.0], 0.0),
+        [43.0, 93.0]
+    );
+    // Two on one spot, in any order: stacked about it.
+    assert_eq!(
+        spread_labels(&[60.0, 60.0], &[14.0, 14.0], 0.0),
+        [46.0, 60.0]
+    );
+    // Below the title: one at the very top is pushed down to it.
+    assert_eq!(spread_labels(&[20.0], &[14.0], 15.0), [15.0]);
+    // Sixteen labels on a short bar: none overlaps another or the top.
+    let centres: Vec<f32> = (0..16).map(|i| 100.0 - i as f32 * 4.0).collect();
+    let tops = spread_labels(&centres, &[14.0; 16], 30.0);
+    let mut sorted = tops.clone();
+    sorted.sort_by(f32::total_cmp);
+    assert!(sorted[0] >= 30.0, "{tops:?}");
+    for pair in sorted.windows(2) {
+        assert!(pair[1] - pair[0] >= 14.0 - 1e-3, "{tops:?}");
+    }
+    // The highest value's label stays the highest.
+    assert_eq!(tops[15], sorted[0]);
+}
