@@ -1,6 +1,7 @@
 //! The context drawn over a frame: the world box's 12 edges and an
 //! orientation triad (X red, Y green, Z blue, labelled; R, A and S for
-//! data in an anatomical space) in the image's bottom-left corner. Both come from the camera of the frame on screen
+//! data in an anatomical space; for data of more axes, the data axes the
+//! frame's reduction shows as x, y and z) in the image's bottom-left corner. Both come from the camera of the frame on screen
 //! (not from a view the user has just asked for, which is not shown yet),
 //! through `protocol::camera::projection`, the inverse of the mapping the
 //! render ranks build their rays with, so an outline lies on the rays of
@@ -25,8 +26,21 @@ const AXES: [(DVec3, egui::Color32); 3] = [
 ];
 
 /// The triad's labels: `X`, `Y`, `Z`, or for data in an anatomical space
-/// where the axes point (`"RAS"`: R, A, S).
-pub fn axis_labels(anatomical: Option<&str>) -> [String; 3] {
+/// where the axes point (`"RAS"`: R, A, S); for data of more than three
+/// axes (`dimensions`), the data axes that `reduction` (the shown frame's;
+/// absent: the first three) makes the volume's x, y and z, named as the
+/// Dimensions section names them ("axis 3").
+pub fn axis_labels(
+    anatomical: Option<&str>,
+    dimensions: u32,
+    reduction: Option<&protocol::Reduction>,
+) -> [String; 3] {
+    if dimensions > 3 {
+        let shown = reduction.map_or([Some(0), Some(1), Some(2)], |r| r.volume_axes());
+        if let [Some(x), Some(y), Some(z)] = shown {
+            return [x, y, z].map(crate::dimensions::axis_label);
+        }
+    }
     let letters: Vec<char> = anatomical.map_or(Vec::new(), |axes| axes.chars().collect());
     match letters.as_slice() {
         &[x, y, z] => [x, y, z].map(String::from),

@@ -23,7 +23,9 @@ impl ViewerApp {
         let frame = self.reception.frame.as_ref();
         let world = self.dataset.as_ref().and_then(|d| d.world_box);
         let anatomical = self.dataset.as_ref().and_then(|d| d.axes.as_deref());
-        let labels = crate::overlay::axis_labels(anatomical);
+        let dimensions = self.dataset.as_ref().map_or(3, |d| d.dimensions);
+        let reduction = frame.and_then(|f| f.start.rendering.reduction.as_ref());
+        let labels = crate::overlay::axis_labels(anatomical, dimensions, reduction);
         if let (true, Some(frame), Some(world)) = (self.context_overlay, frame, world) {
             crate::overlay::paint(ui.painter(), rect, &frame.start.view, &world, &labels);
         }

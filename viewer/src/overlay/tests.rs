@@ -132,12 +132,12 @@ fn degenerate_cameras_draw_within_the_image_or_nothing() {
     for v in &views {
         let segments = box_segments(v, &world);
         inside_image(&segments, v);
-        assert_eq!(triad(v, &axis_labels(None)).len(), 3);
+        assert_eq!(triad(v, &axis_labels(None, 3, None)).len(), 3);
     }
     // A camera the relay would refuse draws nothing rather than panic.
     let nowhere = view([0.5; 3], [0.5; 3]);
     assert!(box_segments(&nowhere, &world).is_empty());
-    assert!(triad(&nowhere, &axis_labels(None)).is_empty());
+    assert!(triad(&nowhere, &axis_labels(None, 3, None)).is_empty());
 }
 
 #[test]
@@ -145,7 +145,7 @@ fn the_triad_points_along_the_world_axes_as_the_camera_sees_them() {
     // Looking along -z with y up: X to the right, Y up (screen y down),
     // Z towards the viewer, drawn last (nearest).
     let front = view([0.5, 0.5, 3.0], [0.5, 0.5, 0.0]);
-    let axes = triad(&front, &axis_labels(None));
+    let axes = triad(&front, &axis_labels(None, 3, None));
     let by_label = |l: &str| axes.iter().find(|a| a.0 == l).unwrap().1;
     assert!((by_label("X") - DVec2::new(1.0, 0.0)).length() < 1e-12);
     assert!((by_label("Y") - DVec2::new(0.0, -1.0)).length() < 1e-12);
@@ -155,17 +155,53 @@ fn the_triad_points_along_the_world_axes_as_the_camera_sees_them() {
 
 #[test]
 fn anatomical_data_label_the_axes_where_they_point() {
-    assert_eq!(axis_labels(Some("RAS")), ["R", "A", "S"].map(String::from));
-    assert_eq!(axis_labels(None), ["X", "Y", "Z"].map(String::from));
-    assert_eq!(axis_labels(Some("RA")), ["X", "Y", "Z"].map(String::from));
+    assert_eq!(
+        axis_labels(Some("RAS"), 3, None),
+        ["R", "A", "S"].map(String::from)
+    );
+    assert_eq!(
+        axis_labels(None, 3, None),
+        ["X", "Y", "Z"].map(String::from)
+    );
+    assert_eq!(
+        axis_labels(Some("RA"), 3, None),
+        ["X", "Y", "Z"].map(String::from)
+    );
     // From the front of a head (anterior, +y), superior up: R points to
     // the screen's left, S up, A at the viewer.
     let front = view([0.5, 3.0, 0.5], [0.5, 0.5, 0.5]);
     let mut front = front;
     front.camera.up = [0.0, 0.0, 1.0];
-    let axes = triad(&front, &axis_labels(Some("RAS")));
+    let axes = triad(&front, &axis_labels(Some("RAS"), 3, None));
     let by_label = |l: &str| axes.iter().find(|a| a.0 == l).unwrap().1;
     assert!((by_label("R") - DVec2::new(-1.0, 0.0)).length() < 1e-12);
     assert!((by_label("S") - DVec2::new(0.0, -1.0)).length() < 1e-12);
     assert_eq!(axes.last().unwrap().0, "A");
+}
+
+#[test]
+fn the_triad_of_data_of_more_axes_names_the_data_axes_shown() {
+    let reduction = |text: &str| -> protocol::Reduction { serde_json::from_str(text).unwrap() };
+    let names = |list: [&str; 3]| list.map(String::from);
+    // No reduction: the first three axes.
+    assert_eq!(
+        axis_labels(None, 5, None),
+        names(["axis 0", "axis 1", "axis 2"])
+    );
+    // Axis 3 is the volume's x, axis 0 its y (axis 1 fixed).
+    let swapped = reduction(r#"["y", 0.5, "z", "x", "marginal"]"#);
+    assert_eq!(
+        axis_labels(None, 5, Some(&swapped)),
+        names(["axis 3", "axis 0", "axis 2"])
+    );
+    // The triad's x arrow (the world's x) carries the volume's x's name.
+    let axes = triad(
+        &view([0.5, 0.5, 3.0], [0.5; 3]),
+        &axis_labels(None, 5, Some(&swapped)),
+    );
+    let by_label = |l: &str| axes.iter().find(|a| a.0 == l).unwrap().1;
+    assert!((by_label("axis 3") - DVec2::new(1.0, 0.0)).length() < 1e-12);
+    // Data of three axes keep their letters.
+    let plain = reduction(r#"["x", "y", "z"]"#);
+    assert_eq!(axis_labels(None, 3, Some(&plain)), names(["X", "Y", "Z"]));
 }

@@ -258,3 +258,39 @@ fn a_refused_step_stops_the_player_and_a_reconnection_resends_the_step() {
     window.show_complete(&start_of(2, r#"["x","y","z",0.0,"marginal"]"#));
     assert_eq!(window.last_change_sent(), None, "stopped");
 }
+
+/// After a swap that makes axis 3 the volume's x and axis 0 its y, the
+/// triad over the image names those data axes, not X, Y and Z.
+#[test]
+fn the_triad_names_the_data_axes_the_frame_shows() {
+    let mut window = window();
+    window.send(NetEvent::Connected {
+        render_ranks: 2,
+        dataset: Some(protocol::DatasetFacts {
+            description: "test pattern".into(),
+            value_range: [0.0, 1.25],
+            dimensions: 5,
+            world_box: Some(protocol::scene_file::WorldBox {
+                min: [0.0; 3],
+                max: [1.0; 3],
+            }),
+            ..Default::default()
+        }),
+    });
+    let start = start_of(1, r#"["y", 0.5, "z", "x", "marginal"]"#);
+    window.show_complete(&start);
+    let texts: Vec<String> = window
+        .harness
+        .output()
+        .shapes
+        .iter()
+        .filter_map(|clipped| match &clipped.shape {
+            egui::Shape::Text(text) => Some(text.galley.text().to_string()),
+            _ => None,
+        })
+        .collect();
+    for name in ["axis 3", "axis 0", "axis 2"] {
+        assert!(texts.iter().any(|t| t == name), "{name} in {texts:?}");
+    }
+    assert!(!texts.iter().any(|t| t == "X"), "{texts:?}");
+}
