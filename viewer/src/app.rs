@@ -165,6 +165,8 @@ pub struct ViewerApp {
     opened: Vec<std::path::PathBuf>,
     /// See [`Options::force`].
     force: bool,
+    /// The window title last set ([`window_title`]).
+    title: Option<String>,
 }
 
 impl ViewerApp {
@@ -227,6 +229,7 @@ impl ViewerApp {
             replace: None,
             opened: options.opened.clone(),
             force: options.force,
+            title: None,
         }
     }
 
@@ -389,6 +392,11 @@ impl ViewerApp {
         let ctx = ui.ctx().clone();
         self.drain_events(&ctx);
         self.refresh_texture(&ctx);
+        let title = window_title(&self.opened, self.dataset.as_ref());
+        if self.title.as_ref() != Some(&title) {
+            ctx.send_viewport_cmd(egui::ViewportCommand::Title(title.clone()));
+            self.title = Some(title);
+        }
         egui::Panel::top("status").show(ui, |ui| {
             ui.horizontal(|ui| {
                 // The status may quote the relay: shown bounded and clean.
@@ -402,7 +410,7 @@ impl ViewerApp {
                 }
             });
             if let Some(facts) = &self.dataset {
-                ui.label(dataset_line(facts));
+                ui.label(dataset_line(facts, &self.opened));
             }
             if let Some(state) = &self.job_down {
                 let said = match state {
@@ -905,14 +913,23 @@ impl ViewerApp {
 /// values 0 to 1.25)`; what the description says already (a built-in
 /// function's: "blobs on a regular level-6 sparse grid (linear basis)") is
 /// not said twice.
-fn dataset_line(facts: &protocol::DatasetFacts) -> String {
+///
+/// Under `viewer --open` (`opened`: the data as the user named them) a grid
+/// file the job made of them is named as those data. Data of more than
+/// three axes say so ("5-D"); their level, points and values are of the
+/// 3D volume the job started with (the relay sends no facts of the
+/// original grid).
+fn dataset_line(facts: &protocol::DatasetFacts, opened: &[std::path::PathBuf]) -> String {
     let number = |v: f64| match v.abs() {
         0.0 => "0".to_string(),
         a if (1e-3..1e5).contains(&a) => format!("{v:.4}"),
         _ => format!("{v:.3e}"),
     };
     let [low, high] = facts.value_range.map(number);
-    let description = &facts.description;
+    let description = match (opened, facts.description.starts_with("grid file ")) {
+        ([_, ..], true) => opened_names(opened, |p| p.display().to_string()),
+        _ => facts.description.clone(),
+    };
     if facts.storage == "voxels" {
         // A volume rendered as its voxels: no basis, level or points.
         return format!(
@@ -920,15 +937,75 @@ fn dataset_line(facts: &protocol::DatasetFacts) -> String {
             facts.points
         );
     }
+    let axes = facts.dimensions;
     let mut parts = Vec::new();
+    if axes > 3 && !description.contains(&format!("{axes}-dimensional")) {
+        parts.push(format!("{axes}-D"));
+    }
     if !description.contains(&format!("{} basis", facts.basis)) {
         parts.push(format!("{} basis", facts.basis));
+    }
+    if axes > 3 {
+        // The facts are of the 3D volume, not of the grid of `axes` axes.
+        if !description.contains(&format!("{} {axes}-dimensional", facts.storage)) {
+            parts.push(facts.storage.clone());
+        }
+        let volume = format!(
+            "its first 3D volume: level {}, {} points, values {low} to {high}",
+            facts.level, facts.points
+        );
+        return match parts.is_empty() {
+            true => format!("{description} ({volume})"),
+            false => format!("{description} ({}; {volume})", parts.join(", ")),
+        };
     }
     if !description.contains(&format!("{} level-{}", facts.storage, facts.level)) {
         parts.push(format!("{}, level {}", facts.storage, facts.level));
     }
     parts.push(format!("{} points, values {low} to {high}", facts.points));
     format!("{description} ({})", parts.join(", "))
+}
+
+/// The paths `opened` as `name` gives each, an SG++ pair joined by " + ".
+fn opened_names(
+    opened: &[std::path::PathBuf],
+    name: impl Fn(&std::path::Path) -> String,
+) -> String {
+    let names: Vec<String> = opened.iter().map(|p| name(p)).collect();
+    names.join(" + ")
+}
+
+/// The window's title: the data's file name as the user opened them
+/// (`viewer --open`, not the grid file the job made of them), else the
+/// file or function the relay names, with "5-D" for data of more than
+/// three axes; just "sparsecast" before anything is known.
+fn window_title(opened: &[std::path::PathBuf], facts: Option<&protocol::DatasetFacts>) -> String {
+    let file_name = |p: &std::path::Path| {
+        p.file_name().map_or_else(
+            || p.display().to_string(),
+            |n| n.to_string_lossy().into_owned(),
+        )
+    };
+    let source = facts.and_then(|f| f.source.as_ref());
+    let name = match opened {
+        [_, ..] => Some(opened_names(opened, file_name)),
+        [] => source.and_then(|s| match (&s.dataset, &s.function) {
+            (Some(path), _) => Some(file_name(path)),
+            (None, Some(function)) => Some(function.clone()),
+            (None, None) => None,
+        }),
+    };
+    let axes = match facts.map_or(3, |f| f.dimensions) {
+        3 => String::new(),
+        d => format!(" ({d}-D)"),
+    };
+    match name {
+        Some(name) => format!(
+            "{} \u{2014} sparsecast",
+            crate::relay_text(&format!("{name}{axes}"))
+        ),
+        None => "sparsecast".into(),
+    }
 }
 
 /// Connects, forwards messages to the UI, sends view changes; reconnects

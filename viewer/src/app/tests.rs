@@ -1019,13 +1019,14 @@ fn the_dataset_line_says_the_basis_once() {
         ..Default::default()
     };
     assert_eq!(
-        dataset_line(&facts(
-            "blobs on a regular level-6 sparse grid (linear basis)"
-        )),
+        dataset_line(
+            &facts("blobs on a regular level-6 sparse grid (linear basis)"),
+            &[]
+        ),
         "blobs on a regular level-6 sparse grid (linear basis) (2561 points, values 0 to 1.2500)"
     );
     assert_eq!(
-        dataset_line(&facts("grid file /data/x.sgrid")),
+        dataset_line(&facts("grid file /data/x.sgrid"), &[]),
         "grid file /data/x.sgrid (linear basis, regular, level 6, 2561 points, values 0 to 1.2500)"
     );
     // A volume rendered as its voxels has no basis, level or points.
@@ -1038,8 +1039,102 @@ fn the_dataset_line_says_the_basis_once() {
         ..facts("volume /data/t1.nrrd (voxels)")
     };
     assert_eq!(
-        dataset_line(&voxels),
+        dataset_line(&voxels, &[]),
         "volume /data/t1.nrrd (voxels): 8675289 voxels, values 0 to 255.0000"
+    );
+}
+
+/// Under `viewer --open scans/cells.csv` the line and the window's title
+/// name the data opened, not the grid file the job made of them; data of
+/// five axes say "5-D", and that the level, points and values are of the
+/// 3D volume (the relay sends no point count of the 5-D grid).
+#[test]
+fn the_title_and_dataset_line_name_the_data_opened_and_their_axes() {
+    let opened = [std::path::PathBuf::from("scans/cells.csv")];
+    let facts = protocol::DatasetFacts {
+        description: "grid file /home/u/.cache/sparsecast/5f3a9e.sgrid".into(),
+        basis: "linear".into(),
+        storage: "regular".into(),
+        level: 6,
+        points: 2561,
+        value_range: [0.0, 1.25],
+        dimensions: 5,
+        source: Some(protocol::scene_file::DataSource {
+            dataset: Some("/home/u/.cache/sparsecast/5f3a9e.sgrid".into()),
+            ..Default::default()
+        }),
+        ..Default::default()
+    };
+    assert_eq!(
+        dataset_line(&facts, &opened),
+        "scans/cells.csv (5-D, linear basis, regular; its first 3D volume: level 6, 2561 points, \
+         values 0 to 1.2500)"
+    );
+    assert_eq!(
+        window_title(&opened, Some(&facts)),
+        "cells.csv (5-D) \u{2014} sparsecast"
+    );
+    // An SG++ pair: both files.
+    let pair = [
+        std::path::PathBuf::from("/data/grid.txt"),
+        std::path::PathBuf::from("/data/alpha.txt"),
+    ];
+    let three = protocol::DatasetFacts {
+        dimensions: 3,
+        ..facts.clone()
+    };
+    assert_eq!(
+        window_title(&pair, Some(&three)),
+        "grid.txt + alpha.txt \u{2014} sparsecast"
+    );
+    assert_eq!(
+        dataset_line(&three, &pair),
+        "/data/grid.txt + /data/alpha.txt (linear basis, regular, level 6, 2561 points, values 0 \
+         to 1.2500)"
+    );
+    // Connected to a relay (nothing opened): the file the relay names, or
+    // the built-in function; before the relay says: the program.
+    assert_eq!(
+        window_title(&[], Some(&three)),
+        "5f3a9e.sgrid \u{2014} sparsecast"
+    );
+    let blobs = protocol::DatasetFacts {
+        description: "blobs on a regular 5-dimensional level-6 sparse grid (linear basis)".into(),
+        source: Some(protocol::scene_file::DataSource {
+            function: Some("blobs".into()),
+            ..Default::default()
+        }),
+        ..facts.clone()
+    };
+    assert_eq!(
+        window_title(&[], Some(&blobs)),
+        "blobs (5-D) \u{2014} sparsecast"
+    );
+    assert_eq!(
+        dataset_line(&blobs, &[]),
+        "blobs on a regular 5-dimensional level-6 sparse grid (linear basis) (its first 3D volume: level 6, 2561 points, values 0 to 1.2500)"
+    );
+    assert_eq!(window_title(&[], None), "sparsecast");
+}
+
+/// The window sets its title once the relay's facts arrive.
+#[test]
+fn the_window_title_names_the_data_opened() {
+    let mut window = window();
+    window.harness.state_mut().opened = vec!["scans/cells.csv".into()];
+    window.harness.step();
+    assert_eq!(
+        window.harness.state().title.as_deref(),
+        Some("cells.csv \u{2014} sparsecast")
+    );
+    window.connect_of(5);
+    window.harness.step();
+    let commands = &window.harness.output().viewport_output[&egui::ViewportId::ROOT].commands;
+    assert!(
+        commands.contains(&egui::ViewportCommand::Title(
+            "cells.csv (5-D) \u{2014} sparsecast".into()
+        )),
+        "{commands:?}"
     );
 }
 
