@@ -44,6 +44,10 @@ pub struct Options {
     /// view): EXR outputs then hold the renderer's floats.
     pub float: bool,
     pub until: Until,
+    /// A frame written before it is complete (`until` a percentage) keeps
+    /// its holes (`--received-only`); else they are filled as the window's
+    /// preview fills them (see [`write_stopped`]).
+    pub received_only: bool,
     pub outputs: Vec<PathBuf>,
     /// Replace output files that exist (else they are refused before
     /// anything is written).
@@ -67,6 +71,8 @@ pub struct Options {
 pub struct Captured {
     pub view: View,
     pub epoch: u64,
+    /// The picture written: of a frame stopped early, preview-filled
+    /// unless [`Options::received_only`].
     pub rgba: Vec<u8>,
     /// The float pixels, with the float pixel format.
     pub float: Option<Vec<[f32; 4]>>,
@@ -277,6 +283,8 @@ async fn session(
                 );
             }
             let view = frame.start.view;
+            let filled = (!frame.is_complete() && !options.received_only)
+                .then(|| frame.preview_rgba(protocol::preview::Fill::PullPush));
             for path in &options.outputs {
                 // Checked before the job too (`viewer` refuses such -o at
                 // once); a file that appeared while the frame rendered is
@@ -287,13 +295,14 @@ async fn session(
                         path.display()
                     )));
                 }
-                write_output(path, frame).map_err(|error| Failure::Fatal(error.into()))?;
+                write_stopped(path, frame, filled.as_deref())
+                    .map_err(|error| Failure::Fatal(error.into()))?;
                 crate::say!("wrote {}", path.display());
             }
             return Ok(Captured {
                 view,
                 epoch: frame.epoch(),
-                rgba: frame.rgba.clone(),
+                rgba: filled.unwrap_or_else(|| frame.rgba.clone()),
                 float: frame.float.clone(),
                 done: frame.done,
                 total: frame.total(),
@@ -324,6 +333,28 @@ pub fn write_output(
             image_file::write_exr_colors(path, view.width, view.height, float)
         }
         _ => image_file::write(path, view.width, view.height, &frame.rgba),
+    }
+}
+
+/// What `viewer --headless` writes: [`write_output`] of the frame, but a
+/// frame stopped early (`--until PERCENT`) as `filled`, the picture with
+/// the pixels not yet received filled as the window shows it (pull-push),
+/// when given (none with `--received-only`, or once the frame is complete:
+/// then the output is as received). An EXR of the float pixels holds them
+/// as received either way: a fill makes display colours, not the
+/// renderer's values.
+fn write_stopped(
+    path: &std::path::Path,
+    frame: &protocol::assemble::FrameAssembler,
+    filled: Option<&[u8]>,
+) -> Result<(), protocol::image_file::ImageFileError> {
+    use protocol::image_file::{self, Format};
+    let view = frame.start.view;
+    match (filled, Format::of(path)?, &frame.float) {
+        (Some(rgba), Format::Png, _) | (Some(rgba), Format::Exr, None) => {
+            image_file::write(path, view.width, view.height, rgba)
+        }
+        _ => write_output(path, frame),
     }
 }
 
@@ -404,6 +435,7 @@ mod tests {
                 rendering: None,
                 float: false,
                 until: Until::Done,
+                received_only: false,
                 outputs: Vec::new(),
                 force: false,
                 timeout: Duration::from_secs(30),
@@ -423,5 +455,106 @@ mod tests {
                 "retried a bad relay: {error}"
             );
         }
+    }
+
+    /// `--until 40` of a frame half received writes the picture the window
+    /// shows, the holes filled by pull-push; `--received-only` writes the
+    /// pixels received and holes; a complete frame is written as received.
+    #[test]
+    fn a_frame_stopped_early_is_written_preview_filled_unless_received_only() {
+        use protocol::assemble::FrameAssembler;
+        use protocol::order::{PixelOrder, Slots};
+        use protocol::{PixelBatch, Progress};
+        let start = start(1);
+        let view = start.view;
+        let order = PixelOrder::new(view.width, view.height);
+        let slots = Slots::with_order(&order, start.render_ranks, start.selector);
+        // Each rank's first half of its rays, a ramp over the image.
+        let batches: Vec<PixelBatch> = (0..start.render_ranks)
+            .map(|rank| {
+                let rays = slots.rays_of(rank) / 2;
+                let rgba = (0..rays)
+                    .flat_map(|slot| {
+                        let pixel = order.pixel(slots.position(rank, slot).unwrap());
+                        let (x, y) = (pixel % view.width, pixel / view.width);
+                        [(x * 20) as u8, (y * 30) as u8, 100, 255]
+                    })
+                    .collect();
+                PixelBatch {
+                    epoch: 1,
+                    rank,
+                    first_slot: 0,
+                    format: PixelFormat::Rgba8,
+                    rgba,
+                }
+            })
+            .collect();
+        let mut expected = FrameAssembler::new(start.clone());
+        for batch in &batches {
+            expected.apply(batch).unwrap();
+        }
+        let rank_done: Vec<u64> = batches.iter().map(|b| b.count() as u64).collect();
+        let mut messages = vec![
+            Message::Welcome(welcome(2)),
+            Message::FrameStart(start.clone()),
+        ];
+        messages.extend(batches.iter().cloned().map(Message::Pixels));
+        messages.push(Message::Progress(Progress {
+            epoch: 1,
+            done: rank_done.iter().sum(),
+            total: view.pixels(),
+            rank_done,
+            rays_per_second: 1e6,
+        }));
+        let folder = std::env::temp_dir().join(format!("sparsecast-until-{}", std::process::id()));
+        std::fs::create_dir_all(&folder).unwrap();
+        let write = |name: &str, received_only: bool| {
+            let path = folder.join(name);
+            let _ = std::fs::remove_file(&path);
+            let captured = run(&Options {
+                address: fake_relay(messages.clone()),
+                token: "token".into(),
+                view: None,
+                rendering: None,
+                float: false,
+                until: Until::Percent(40.0),
+                received_only,
+                outputs: vec![path.clone()],
+                force: false,
+                timeout: Duration::from_secs(30),
+                max_pixels: crate::viewport::MAX_PIXELS,
+                max_read_rate: None,
+                job: None,
+            })
+            .unwrap();
+            (std::fs::read(&path).unwrap(), captured.rgba)
+        };
+        let png_of = |name: &str, rgba: &[u8]| {
+            let path = folder.join(name);
+            protocol::image_file::write(&path, view.width, view.height, rgba).unwrap();
+            std::fs::read(&path).unwrap()
+        };
+        let preview = expected.preview_rgba(protocol::preview::Fill::PullPush);
+        assert!(
+            expected.rgba.chunks(4).any(|p| p[3] == 0),
+            "the frame has holes"
+        );
+        assert!(
+            preview.chunks(4).all(|p| p[3] == 255),
+            "the preview has none"
+        );
+        let (written, rgba) = write("filled.png", false);
+        assert_eq!(rgba, preview);
+        assert!(
+            written == png_of("expected-filled.png", &preview),
+            "the preview-filled picture"
+        );
+        let (written, rgba) = write("received.png", true);
+        assert_eq!(rgba, expected.rgba);
+        assert!(
+            written == png_of("expected-received.png", &expected.rgba),
+            "the holes"
+        );
+        let _ = std::fs::remove_dir_all(&folder);
     }
 }

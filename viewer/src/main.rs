@@ -81,9 +81,15 @@ struct Args {
     /// the renderer's floats (colours, or raw X-ray/MIP values) exactly.
     #[arg(long)]
     float: bool,
-    /// Headless: `done` or a percentage of pixels to wait for.
+    /// Headless: `done` or a percentage of pixels to wait for. A frame
+    /// written before it is complete has the pixels not yet received filled
+    /// as the window's preview fills them, unless --received-only.
     #[arg(long, default_value = "done")]
     until: Until,
+    /// Headless, with --until PERCENT: write only the pixels received, the
+    /// others transparent black, rather than the preview-filled picture.
+    #[arg(long, requires = "headless")]
+    received_only: bool,
     /// Headless: output image, .png or .exr (repeatable).
     #[arg(short = 'o', long = "output")]
     outputs: Vec<PathBuf>,
@@ -335,6 +341,7 @@ fn run(mut args: Args) -> Result<()> {
         rendering,
         float: args.float,
         until: args.until,
+        received_only: args.received_only,
         outputs: args.outputs,
         force: args.force,
         timeout: Duration::from_secs_f64(args.timeout),
