@@ -1,6 +1,7 @@
 //! Every program piped into a reader that stops early (`| head -1`) ends
 //! quietly: no panic message, SIGPIPE's status (141) or 0 if done first.
-//! The viewer, which may hold a job, stops it first.
+//! The headless viewer, whose lines are only progress, goes on without
+//! them: it writes its -o file, then exits 0, stopping the job it holds.
 
 use sparsecast_tests::{bin, Scratch};
 use std::process::Command;
@@ -32,8 +33,10 @@ fn render_node_tools_end_quietly_on_a_closed_pipe() {
     assert!(status == "141 0" || status == "0 0", "{status}: {stderr}");
 }
 
+/// Before, the viewer ended at its first line after the pipe closed
+/// (status 141) and the frame was never written.
 #[test]
-fn the_viewer_ends_quietly_and_stops_its_job_on_a_closed_pipe() {
+fn the_viewer_writes_its_file_and_stops_its_job_on_a_closed_pipe() {
     let _alone = sparsecast_tests::one_job_at_a_time();
     let scratch = Scratch::new();
     let grid = scratch.path("g.sgrid");
@@ -55,12 +58,18 @@ fn the_viewer_ends_quietly_and_stops_its_job_on_a_closed_pipe() {
         .output()
         .unwrap();
     let stderr = String::from_utf8_lossy(&output.stderr);
-    // 141: it saw the closed pipe and stopped; 0: the frame was written
-    // before the pipe closed (a fast frame can beat `head`).
+    // The closed pipe only stops the lines: the frame is written and the
+    // viewer exits 0.
     let status = String::from_utf8_lossy(&output.stdout).trim().to_string();
-    assert!(status == "141 0" || status == "0 0", "{status}: {stderr}");
+    assert_eq!(status, "0 0", "{stderr}");
     assert!(!stderr.contains("panicked"), "{stderr}");
-    assert!(status == "141 0" || png.exists());
+    assert!(png.exists(), "{} was not written: {stderr}", png.display());
+    let written = std::fs::read(&png).unwrap();
+    assert!(
+        written.starts_with(b"\x89PNG"),
+        "{} is no PNG",
+        png.display()
+    );
     let left = Command::new("pgrep")
         .arg("-f")
         .arg(grid.to_str().unwrap())

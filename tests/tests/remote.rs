@@ -867,7 +867,7 @@ impl CleanupCase {
             // Seconds of rendering: the job is still running when the
             // launcher is ended.
             scene: slow_scene(&scratch, 10, 256),
-            out: scratch.path("never.png"),
+            out: scratch.path("frame.png"),
             workstation_tmp,
             front_end_runtime,
             _scratch: scratch,
@@ -1207,14 +1207,24 @@ fn a_stdout_closed_once_the_job_runs_ends_the_launcher_and_everything_is_cleaned
 }
 
 /// Its stdout closed while the viewer runs (the viewer's lines go to the
-/// same stdout): the viewer ends on its next line, and the launcher's
-/// cleanup must not need that stdout.
+/// same stdout): the headless viewer goes on without its lines and writes
+/// its frame, and the launcher exits with its status, 0; unless a line of
+/// the launcher's own meets SIGPIPE first (141: it stops the viewer).
+/// Either way the launcher's cleanup must not need that stdout.
 #[test]
 fn a_stdout_closed_while_the_viewer_runs_ends_the_launcher_and_everything_is_cleaned_up() {
     let case = CleanupCase::new();
     let (status, private, output) = close_stdout_after(&case, "progress");
     case.assert_cleaned_up(&private, &output);
-    assert!(!status.success(), "{status:?}\n{output}");
+    match status.code() {
+        Some(0) => assert!(
+            case.out.exists(),
+            "exited 0 without writing {}:\n{output}",
+            case.out.display()
+        ),
+        Some(141) => {}
+        _ => panic!("{status:?}\n{output}"),
+    }
 }
 
 /// SIGHUP as a closed terminal sends it: the launcher runs on a terminal

@@ -219,9 +219,6 @@ async fn session(
             let due = Duration::from_secs_f64(connection.reader.bytes_read() as f64 / rate);
             tokio::time::sleep(due.saturating_sub(connected.elapsed())).await;
         }
-        if crate::stdout_closed() {
-            return Err(Failure::Fatal(crate::StdoutClosed.into()));
-        }
         let update = reception.apply(message).map_err(Failure::Fatal)?;
         let Some(frame) = &reception.frame else {
             continue;
@@ -555,6 +552,47 @@ mod tests {
             written == png_of("expected-received.png", &expected.rgba),
             "the holes"
         );
+        let _ = std::fs::remove_dir_all(&folder);
+    }
+
+    /// With standard output closed (`viewer --headless -o F | head -1`: a
+    /// line failed to write), the run goes on and writes its file; the
+    /// progress lines just stop.
+    #[test]
+    fn a_closed_stdout_still_gets_the_frame_written() {
+        use crate::client::tests::every_pixel_of;
+        let start = start(1);
+        let mut messages = vec![
+            Message::Welcome(welcome(2)),
+            Message::FrameStart(start.clone()),
+        ];
+        messages.extend(every_pixel_of(&start));
+        let folder = std::env::temp_dir().join(format!("sparsecast-closed-{}", std::process::id()));
+        std::fs::create_dir_all(&folder).unwrap();
+        let path = folder.join("frame.png");
+        let _ = std::fs::remove_file(&path);
+        // As `say!` notes a failed line (only lines go unwritten while it
+        // is set, in this test process too).
+        crate::STDOUT_CLOSED.store(true, std::sync::atomic::Ordering::Relaxed);
+        let result = run(&Options {
+            address: fake_relay(messages),
+            token: "token".into(),
+            view: None,
+            rendering: None,
+            float: false,
+            until: Until::Done,
+            received_only: false,
+            outputs: vec![path.clone()],
+            force: false,
+            timeout: Duration::from_secs(30),
+            max_pixels: crate::viewport::MAX_PIXELS,
+            max_read_rate: None,
+            job: None,
+        });
+        crate::STDOUT_CLOSED.store(false, std::sync::atomic::Ordering::Relaxed);
+        let captured = result.expect("the frame, stdout closed or not");
+        assert_eq!(captured.done, captured.total);
+        assert!(path.exists(), "{} was not written", path.display());
         let _ = std::fs::remove_dir_all(&folder);
     }
 }

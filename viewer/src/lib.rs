@@ -19,15 +19,17 @@
 //! linking MPI.
 
 /// `println!` that never panics. A closed standard output (`viewer ... |
-/// head`) is noted ([`stdout_closed`]): the headless viewer then ends
-/// quietly, through its normal exit, so that a job it started (`--open`)
-/// is stopped. (Restoring SIGPIPE's default instead would kill it on the
-/// spot, leaving the job, and would let a closed socket kill it too.)
+/// head -1`) is noted ([`stdout_closed`]) and no further line is tried:
+/// the lines just stop, and the program goes on with its work (the
+/// headless viewer still writes its `-o` files, then exits as usual,
+/// stopping a job it started). Restoring SIGPIPE's default instead would
+/// kill it on the spot, losing the file and leaving the job, and would let
+/// a closed socket kill it too.
 #[macro_export]
 macro_rules! say {
     ($($arg:tt)*) => {{
         use std::io::Write as _;
-        if writeln!(std::io::stdout(), $($arg)*).is_err() {
+        if !$crate::stdout_closed() && writeln!(std::io::stdout(), $($arg)*).is_err() {
             $crate::STDOUT_CLOSED.store(true, std::sync::atomic::Ordering::Relaxed);
         }
     }};
@@ -40,19 +42,6 @@ pub static STDOUT_CLOSED: std::sync::atomic::AtomicBool = std::sync::atomic::Ato
 pub fn stdout_closed() -> bool {
     STDOUT_CLOSED.load(std::sync::atomic::Ordering::Relaxed)
 }
-
-/// The error a headless run ends with once nobody reads its output: the
-/// program exits quietly with SIGPIPE's status, 141, as `cat` would.
-#[derive(Debug)]
-pub struct StdoutClosed;
-
-impl std::fmt::Display for StdoutClosed {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str("standard output was closed")
-    }
-}
-
-impl std::error::Error for StdoutClosed {}
 
 /// Most bytes of one text a relay sent (an error, a version, a name) that
 /// the viewer repeats: what a relay sends at most

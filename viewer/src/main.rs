@@ -146,9 +146,6 @@ struct Args {
 
 fn main() {
     if let Err(error) = run(Args::parse()) {
-        if error.is::<viewer::StdoutClosed>() {
-            std::process::exit(141);
-        }
         // A tool's refusal was shown in its own words, once.
         if error.is::<viewer::local_job::ToolFailed>() {
             std::process::exit(1);

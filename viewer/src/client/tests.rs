@@ -60,6 +60,15 @@ fn every_pixel(epoch: u64) -> Vec<Message> {
         .collect()
 }
 
+/// Every pixel of the frame `start` (of [`start`]'s size), its progress
+/// and its end, as a relay sends them.
+pub(crate) fn every_pixel_of(start: &protocol::FrameStart) -> Vec<Message> {
+    let mut messages = every_pixel(start.epoch);
+    messages.push(Message::Progress(progress(start.epoch)));
+    messages.push(done(start.epoch));
+    messages
+}
+
 fn progress(epoch: u64) -> Progress {
     let slots = slots();
     Progress {
