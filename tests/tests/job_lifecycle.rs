@@ -489,7 +489,7 @@ fn a_destroyed_window_ends_its_job_and_removes_its_folder() {
     let _alone = sparsecast_tests::one_job_at_a_time();
     let scratch = Scratch::new();
     let script = "$VIEWER & viewer=$!; \
-        window=$(xdotool search --sync --name '^sparsecast$' | head -1); \
+        window=$(xdotool search --sync --name '^sparsecast( |$)' | head -1); \
         while [ ! -e \"$DONE\" ]; do sleep 0.1; done; \
         xdotool windowclose \"$window\"; wait $viewer; echo \"viewer exited: $?\"";
     let done = scratch.path("close-now");
@@ -520,7 +520,7 @@ fn a_window_whose_job_dies_says_why_and_starts_it_again_when_asked() {
     let _alone = sparsecast_tests::one_job_at_a_time();
     let scratch = Scratch::new();
     let script = "$VIEWER & viewer=$!; \
-        window=$(xdotool search --sync --name '^sparsecast$' | head -1); \
+        window=$(xdotool search --sync --name '^sparsecast( |$)' | head -1); \
         while [ ! -e \"$RESTART\" ]; do sleep 0.1; done; \
         xdotool mousemove 300 400; sleep 0.3; xdotool windowfocus \"$window\"; sleep 0.3; \
         xdotool key F5; \

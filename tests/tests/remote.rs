@@ -496,7 +496,7 @@ fn through_ssh_the_window_starts_a_job_that_ended_again_when_asked() {
     let killed = kill_a_render_rank(&rank);
     assert!(killed, "no render rank to kill:\n{}", launcher.output());
     seen(&mut launcher, "window: the job ended: mpirun");
-    display.xdotool("search --sync --name '^sparsecast$' windowfocus --sync");
+    display.xdotool("search --sync --name '^sparsecast( |$)' windowfocus --sync");
     display.xdotool("key F5");
     seen(&mut launcher, "starting the job again, as the viewer asked");
     seen(&mut launcher, "relay ready at");

@@ -442,7 +442,7 @@ async fn a_resized_window_restarts_the_frame_at_its_new_size_and_shows_it() {
     let (go, stop) = (job.dir.join("go"), job.dir.join("stop"));
     let script = format!(
         "$VIEWER & viewer=$!; \
-         window=$(xdotool search --sync --name '^sparsecast$' | head -1); \
+         window=$(xdotool search --sync --name '^sparsecast( |$)' | head -1); \
          xdotool windowsize $window 800 600; \
          until [ -e {go} ]; do sleep 0.1; done; xdotool windowsize $window 1280 800; \
          until [ -e {stop} ]; do sleep 0.1; done; kill $viewer; wait $viewer; true",
@@ -721,7 +721,7 @@ fn the_slice_player_reaches_its_16_steps_in_the_window_each_frame_complete() {
         ..JobSpec::default()
     })
     .unwrap();
-    let script = "$VIEWER & window=$(xdotool search --sync --name '^sparsecast$' | head -1); \
+    let script = "$VIEWER & window=$(xdotool search --sync --name '^sparsecast( |$)' | head -1); \
                   xdotool windowsize $window 720 480; wait %1";
     let window = under_xvfb(&job, "--play", script);
     let stdout = String::from_utf8_lossy(&window.stdout).into_owned();

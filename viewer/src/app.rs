@@ -975,10 +975,12 @@ fn opened_names(
     names.join(" + ")
 }
 
-/// The window's title: the data's file name as the user opened them
-/// (`viewer --open`, not the grid file the job made of them), else the
-/// file or function the relay names, with "5-D" for data of more than
-/// three axes; just "sparsecast" before anything is known.
+/// The window's title: "sparsecast \u{2014} " and the data's file name as
+/// the user opened them (`viewer --open`, not the grid file the job made of
+/// them), else the file or function the relay names, with "5-D" for data
+/// of more than three axes; just "sparsecast" before anything is known.
+/// It starts with the program's name, which scripts find the window by
+/// (`xdotool search --name '^sparsecast( |$)'`).
 fn window_title(opened: &[std::path::PathBuf], facts: Option<&protocol::DatasetFacts>) -> String {
     let file_name = |p: &std::path::Path| {
         p.file_name().map_or_else(
@@ -1001,7 +1003,7 @@ fn window_title(opened: &[std::path::PathBuf], facts: Option<&protocol::DatasetF
     };
     match name {
         Some(name) => format!(
-            "{} \u{2014} sparsecast",
+            "sparsecast \u{2014} {}",
             crate::relay_text(&format!("{name}{axes}"))
         ),
         None => "sparsecast".into(),

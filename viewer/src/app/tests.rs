@@ -1072,7 +1072,7 @@ fn the_title_and_dataset_line_name_the_data_opened_and_their_axes() {
     );
     assert_eq!(
         window_title(&opened, Some(&facts)),
-        "cells.csv (5-D) \u{2014} sparsecast"
+        "sparsecast \u{2014} cells.csv (5-D)"
     );
     // An SG++ pair: both files.
     let pair = [
@@ -1085,7 +1085,7 @@ fn the_title_and_dataset_line_name_the_data_opened_and_their_axes() {
     };
     assert_eq!(
         window_title(&pair, Some(&three)),
-        "grid.txt + alpha.txt \u{2014} sparsecast"
+        "sparsecast \u{2014} grid.txt + alpha.txt"
     );
     assert_eq!(
         dataset_line(&three, &pair),
@@ -1096,7 +1096,7 @@ fn the_title_and_dataset_line_name_the_data_opened_and_their_axes() {
     // the built-in function; before the relay says: the program.
     assert_eq!(
         window_title(&[], Some(&three)),
-        "5f3a9e.sgrid \u{2014} sparsecast"
+        "sparsecast \u{2014} 5f3a9e.sgrid"
     );
     let blobs = protocol::DatasetFacts {
         description: "blobs on a regular 5-dimensional level-6 sparse grid (linear basis)".into(),
@@ -1108,7 +1108,7 @@ fn the_title_and_dataset_line_name_the_data_opened_and_their_axes() {
     };
     assert_eq!(
         window_title(&[], Some(&blobs)),
-        "blobs (5-D) \u{2014} sparsecast"
+        "sparsecast \u{2014} blobs (5-D)"
     );
     assert_eq!(
         dataset_line(&blobs, &[]),
@@ -1125,14 +1125,14 @@ fn the_window_title_names_the_data_opened() {
     window.harness.step();
     assert_eq!(
         window.harness.state().title.as_deref(),
-        Some("cells.csv \u{2014} sparsecast")
+        Some("sparsecast \u{2014} cells.csv")
     );
     window.connect_of(5);
     window.harness.step();
     let commands = &window.harness.output().viewport_output[&egui::ViewportId::ROOT].commands;
     assert!(
         commands.contains(&egui::ViewportCommand::Title(
-            "cells.csv (5-D) \u{2014} sparsecast".into()
+            "sparsecast \u{2014} cells.csv (5-D)".into()
         )),
         "{commands:?}"
     );
