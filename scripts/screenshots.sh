@@ -31,7 +31,7 @@ window_shot() {
     cat >"$state/window.sh" <<SCRIPT
 "$bin/viewer" --connect "$(cat "$state/endpoint")" --token-file "$state/token" --screenshot-when-done "$docs/$name.png" &
 viewer=\$!
-window=\$(xdotool search --sync --name '^sparsecast\$' | head -1)
+window=\$(xdotool search --sync --name '^sparsecast( |\$)' | head -1)
 sleep 1
 $*
 wait \$viewer

@@ -189,6 +189,11 @@ impl FrameAssembler {
         Ok(())
     }
 
+    /// Whether [`Self::float_pixels`] has any.
+    pub fn has_float_pixels(&self) -> bool {
+        self.float.is_some() || self.values.is_some()
+    }
+
     /// The float pixels, as an EXR holds them, if the frame has them: those
     /// of the float format, or a value frame's values in R, G and B with
     /// alpha 1 (as `render-node render` writes X-ray and MIP).

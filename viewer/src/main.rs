@@ -86,9 +86,15 @@ struct Args {
     /// same, and an EXR holds the values.
     #[arg(long)]
     values: bool,
-    /// Headless: `done` or a percentage of pixels to wait for.
+    /// Headless: `done` or a percentage of pixels to wait for. A frame
+    /// written before it is complete has the pixels not yet received filled
+    /// as the window's preview fills them, unless --received-only.
     #[arg(long, default_value = "done")]
     until: Until,
+    /// Headless, with --until PERCENT: write only the pixels received, the
+    /// others transparent black, rather than the preview-filled picture.
+    #[arg(long, requires = "headless")]
+    received_only: bool,
     /// Headless: output image, .png or .exr (repeatable).
     #[arg(short = 'o', long = "output")]
     outputs: Vec<PathBuf>,
@@ -145,9 +151,6 @@ struct Args {
 
 fn main() {
     if let Err(error) = run(Args::parse()) {
-        if error.is::<viewer::StdoutClosed>() {
-            std::process::exit(141);
-        }
         // A tool's refusal was shown in its own words, once.
         if error.is::<viewer::local_job::ToolFailed>() {
             std::process::exit(1);
@@ -341,6 +344,7 @@ fn run(mut args: Args) -> Result<()> {
         float: args.float,
         values: args.values,
         until: args.until,
+        received_only: args.received_only,
         outputs: args.outputs,
         force: args.force,
         timeout: Duration::from_secs_f64(args.timeout),

@@ -411,6 +411,40 @@ fn a_left_drag_orbits_the_camera_and_sends_one_view_change() {
     assert_eq!((sent.width, sent.height), (64, 48));
 }
 
+/// Three notches of a mouse wheel, as winit reports them (a line each)
+/// and egui smooths them over frames, dolly 12 % each: the eye keeps
+/// 0.88^3 of its distance, it does not dive into the box.
+#[test]
+fn three_wheel_notches_zoom_in_three_moderate_steps() {
+    let mut window = window();
+    window.connect_and_start();
+    window.complete();
+    window.settle();
+    let centre = window.image_centre();
+    window.harness.hover_at(centre);
+    window.harness.step();
+    for _notch in 0..3 {
+        window.harness.event(egui::Event::MouseWheel {
+            unit: egui::MouseWheelUnit::Line,
+            delta: egui::vec2(0.0, 1.0),
+            phase: egui::TouchPhase::Move,
+            source: egui::MouseWheelSource::Unknown,
+            modifiers: egui::Modifiers::NONE,
+        });
+        window.harness.step();
+    }
+    // Until egui's smoothing has handed out all of the scroll.
+    window.harness.run_steps(300);
+    let sent = window.last_view_sent().expect("a view change");
+    let distance =
+        |c: &protocol::Camera| (DVec3::from_array(c.eye) - DVec3::from_array(c.target)).length();
+    let kept = distance(&sent.camera) / distance(&camera());
+    assert!(
+        (kept - 0.88f64.powi(3)).abs() < 1e-3,
+        "three notches kept {kept} of the distance"
+    );
+}
+
 #[test]
 fn a_preset_and_its_shortcut_send_a_view_change_that_restarts_the_frame() {
     let mut window = window();
@@ -1035,13 +1069,14 @@ fn the_dataset_line_says_the_basis_once() {
         ..Default::default()
     };
     assert_eq!(
-        dataset_line(&facts(
-            "blobs on a regular level-6 sparse grid (linear basis)"
-        )),
+        dataset_line(
+            &facts("blobs on a regular level-6 sparse grid (linear basis)"),
+            &[]
+        ),
         "blobs on a regular level-6 sparse grid (linear basis) (2561 points, values 0 to 1.2500)"
     );
     assert_eq!(
-        dataset_line(&facts("grid file /data/x.sgrid")),
+        dataset_line(&facts("grid file /data/x.sgrid"), &[]),
         "grid file /data/x.sgrid (linear basis, regular, level 6, 2561 points, values 0 to 1.2500)"
     );
     // A volume rendered as its voxels has no basis, level or points.
@@ -1054,8 +1089,102 @@ fn the_dataset_line_says_the_basis_once() {
         ..facts("volume /data/t1.nrrd (voxels)")
     };
     assert_eq!(
-        dataset_line(&voxels),
+        dataset_line(&voxels, &[]),
         "volume /data/t1.nrrd (voxels): 8675289 voxels, values 0 to 255.0000"
+    );
+}
+
+/// Under `viewer --open scans/cells.csv` the line and the window's title
+/// name the data opened, not the grid file the job made of them; data of
+/// five axes say "5-D", and that the level, points and values are of the
+/// 3D volume (the relay sends no point count of the 5-D grid).
+#[test]
+fn the_title_and_dataset_line_name_the_data_opened_and_their_axes() {
+    let opened = [std::path::PathBuf::from("scans/cells.csv")];
+    let facts = protocol::DatasetFacts {
+        description: "grid file /home/u/.cache/sparsecast/5f3a9e.sgrid".into(),
+        basis: "linear".into(),
+        storage: "regular".into(),
+        level: 6,
+        points: 2561,
+        value_range: [0.0, 1.25],
+        dimensions: 5,
+        source: Some(protocol::scene_file::DataSource {
+            dataset: Some("/home/u/.cache/sparsecast/5f3a9e.sgrid".into()),
+            ..Default::default()
+        }),
+        ..Default::default()
+    };
+    assert_eq!(
+        dataset_line(&facts, &opened),
+        "scans/cells.csv (5-D, linear basis, regular; its first 3D volume: level 6, 2561 points, \
+         values 0 to 1.2500)"
+    );
+    assert_eq!(
+        window_title(&opened, Some(&facts)),
+        "sparsecast \u{2014} cells.csv (5-D)"
+    );
+    // An SG++ pair: both files.
+    let pair = [
+        std::path::PathBuf::from("/data/grid.txt"),
+        std::path::PathBuf::from("/data/alpha.txt"),
+    ];
+    let three = protocol::DatasetFacts {
+        dimensions: 3,
+        ..facts.clone()
+    };
+    assert_eq!(
+        window_title(&pair, Some(&three)),
+        "sparsecast \u{2014} grid.txt + alpha.txt"
+    );
+    assert_eq!(
+        dataset_line(&three, &pair),
+        "/data/grid.txt + /data/alpha.txt (linear basis, regular, level 6, 2561 points, values 0 \
+         to 1.2500)"
+    );
+    // Connected to a relay (nothing opened): the file the relay names, or
+    // the built-in function; before the relay says: the program.
+    assert_eq!(
+        window_title(&[], Some(&three)),
+        "sparsecast \u{2014} 5f3a9e.sgrid"
+    );
+    let blobs = protocol::DatasetFacts {
+        description: "blobs on a regular 5-dimensional level-6 sparse grid (linear basis)".into(),
+        source: Some(protocol::scene_file::DataSource {
+            function: Some("blobs".into()),
+            ..Default::default()
+        }),
+        ..facts.clone()
+    };
+    assert_eq!(
+        window_title(&[], Some(&blobs)),
+        "sparsecast \u{2014} blobs (5-D)"
+    );
+    assert_eq!(
+        dataset_line(&blobs, &[]),
+        "blobs on a regular 5-dimensional level-6 sparse grid (linear basis) (its first 3D volume: level 6, 2561 points, values 0 to 1.2500)"
+    );
+    assert_eq!(window_title(&[], None), "sparsecast");
+}
+
+/// The window sets its title once the relay's facts arrive.
+#[test]
+fn the_window_title_names_the_data_opened() {
+    let mut window = window();
+    window.harness.state_mut().opened = vec!["scans/cells.csv".into()];
+    window.harness.step();
+    assert_eq!(
+        window.harness.state().title.as_deref(),
+        Some("sparsecast \u{2014} cells.csv")
+    );
+    window.connect_of(5);
+    window.harness.step();
+    let commands = &window.harness.output().viewport_output[&egui::ViewportId::ROOT].commands;
+    assert!(
+        commands.contains(&egui::ViewportCommand::Title(
+            "sparsecast \u{2014} cells.csv (5-D)".into()
+        )),
+        "{commands:?}"
     );
 }
 
@@ -1656,3 +1785,71 @@ mod dimensions;
 // Saving without replacing: Save view asks before it replaces a file, and
 // under `viewer --open` saves beside the data opened, naming them.
 mod saving;
+
+/// The texts drawn over the legend's box in the last UI frame: each must
+/// lie inside the box, and none may overlap another.
+fn assert_legend_texts_fit(window: &Window, case: &str) {
+    let boxed = window.harness.state().legend.last_rect.expect("a legend");
+    let texts: Vec<(String, egui::Rect)> = window
+        .harness
+        .output()
+        .shapes
+        .iter()
+        .filter_map(|clipped| match &clipped.shape {
+            egui::Shape::Text(text) => Some((
+                text.galley.text().to_string(),
+                text.galley.rect.translate(text.pos.to_vec2()),
+            )),
+            _ => None,
+        })
+        .filter(|(_, rect)| rect.intersects(boxed))
+        .collect();
+    assert!(texts.len() >= 2, "{case}: the title and a label");
+    for (i, (text, rect)) in texts.iter().enumerate() {
+        assert!(
+            boxed.contains_rect(*rect),
+            "{case}: {text:?} at {rect:?} is not inside the legend's box {boxed:?}"
+        );
+        for (other, other_rect) in &texts[i + 1..] {
+            assert!(
+                !rect.intersect(*other_rect).is_positive(),
+                "{case}: {text:?} at {rect:?} overlaps {other:?} at {other_rect:?}"
+            );
+        }
+    }
+}
+
+/// An iso legend of surfaces at the ends of the data's range and beyond
+/// it, or of many close together: each label stays inside the box, clear
+/// of the title and of the others (the box grows to hold them).
+#[test]
+fn the_iso_legend_box_holds_its_labels_apart() {
+    use protocol::rendering::IsoSurface;
+    let cases: [(&str, Vec<f64>); 3] = [
+        ("the ends", vec![0.0, 1.25]),
+        ("beyond the range", vec![-3.5, 1.2345678, 7.0]),
+        ("sixteen", (0..16).map(|i| 0.2 + i as f64 * 0.05).collect()),
+    ];
+    for (case, values) in cases {
+        let mut window = window();
+        window.connect();
+        let mut start = frame_start();
+        start.rendering.shading.mode = Mode::Iso;
+        start.rendering.shading.isosurfaces = values
+            .iter()
+            .enumerate()
+            .map(|(i, &value)| IsoSurface {
+                value,
+                color: [1.0, 0.7 - 0.04 * i as f64, 0.3],
+                opacity: 1.0,
+            })
+            .collect();
+        window.send(NetEvent::Message(Message::FrameStart(start.clone())));
+        window.complete_of(&start);
+        window.settle();
+        assert_legend_texts_fit(&window, case);
+        if case == "sixteen" {
+            window.harness.snapshot("legend_iso_crowded");
+        }
+    }
+}
