@@ -71,12 +71,24 @@ fn window_until_it_closes(job: &Job, flags: &str) -> String {
     stdout
 }
 
+/// The job starts at the scene's 256²; the window asks at once for a frame
+/// of its image area's size, in physical pixels, and that is the frame it
+/// completes (and shows 1:1).
 #[test]
-fn the_viewer_window_shows_the_default_scene_to_completion() {
+fn the_viewer_window_shows_the_default_scene_to_completion_at_its_own_size() {
     let mut job = Job::start(&JobSpec::default()).unwrap();
-    let stdout = window_until_it_closes(&job, "--exit-when-done");
-    assert!(stdout.contains("frame complete: 65536 pixels"), "{stdout}");
+    let shot = job.dir.join("shot.png");
+    let stdout =
+        window_until_it_closes(&job, &format!("--screenshot-when-done {}", shot.display()));
     assert!(job.stop().unwrap().success(), "{}", job.stderr());
+    let [_, _, width, height, pixels_per_point] = screenshot_geometry(&stdout, &shot);
+    let (width, height) = (width * pixels_per_point, height * pixels_per_point);
+    let pixels = (width.round() * height.round()) as u64;
+    assert!(pixels > 4 * 65536, "{width} x {height}");
+    assert!(
+        stdout.contains(&format!("frame complete: {pixels} pixels")),
+        "not a frame of the image area's {width} x {height}: {stdout}"
+    );
 }
 
 /// The numbers of the screenshot line: image origin and size in points,
@@ -196,9 +208,10 @@ fn a_volume_opened_with_no_scene_shows_its_data_and_a_reachable_transfer_functio
 fn the_window_shows_the_streamed_frame_scaled_with_linear_filtering() {
     let mut job = Job::start(&JobSpec::default()).unwrap();
     let shot = job.dir.join("shot.png");
-    // The box outline and axes would cover some pixels: hidden here.
+    // The box outline and axes would cover some pixels: hidden here. The
+    // frame keeps the scene's 256², magnified to fit.
     let flags = format!(
-        "--hide-box-and-axes --screenshot-when-done {}",
+        "--hide-box-and-axes --keep-frame-size --screenshot-when-done {}",
         shot.display()
     );
     let stdout = window_until_it_closes(&job, &flags);
@@ -634,7 +647,8 @@ fn a_view_saved_in_the_window_renders_offline_to_the_frame_it_showed() {
          xdotool key ctrl+s; sleep 1.5; kill %1; wait",
         job.dir.display()
     );
-    let window = under_xvfb(&job, "", &script);
+    // The frame the headless viewer got, at the scene's size.
+    let window = under_xvfb(&job, "--keep-frame-size", &script);
     let stdout = String::from_utf8_lossy(&window.stdout).into_owned();
     let saved = stdout
         .lines()

@@ -29,6 +29,9 @@ pub struct Options {
     pub screenshot_every_frame: Option<std::path::PathBuf>,
     /// Draw the world box's outline and the axes over the image at first.
     pub box_and_axes: bool,
+    /// Render at the image area's size (from the first frame on, and after
+    /// each resize); else keep the size the job's frames have.
+    pub follow_the_window: bool,
     /// The job `--open` started: where its relay is after a restart.
     pub job: Option<crate::local_job::JobWatch>,
     /// Starts that job again once it ended for good.
@@ -213,7 +216,10 @@ impl ViewerApp {
             image_rect: None,
             image_area: None,
             settings_rect: None,
-            follow: Follow::default(),
+            follow: Follow {
+                on: options.follow_the_window,
+                ..Follow::default()
+            },
             help: crate::help::Help::default(),
             frame_started: None,
             last_pixels: None,

@@ -147,6 +147,11 @@ struct Args {
     /// (the toolbar's "box & axes" shows them).
     #[arg(long)]
     hide_box_and_axes: bool,
+    /// Window: keep the frame size the job starts with (the scene's), the
+    /// image scaled to fit, rather than render at the image area's size
+    /// (the settings panel's "image size follows the window").
+    #[arg(long)]
+    keep_frame_size: bool,
 }
 
 fn main() {
@@ -308,6 +313,7 @@ fn run(mut args: Args) -> Result<()> {
             screenshot_when_done: args.screenshot_when_done,
             screenshot_every_frame: args.screenshot_every_frame,
             box_and_axes: !args.hide_box_and_axes,
+            follow_the_window: !args.keep_frame_size,
             job: job_watch,
             restart_job,
             max_pixels: args.max_pixels,

@@ -123,6 +123,7 @@ fn window_at(size: [f32; 2], pixels_per_point: f32) -> Window {
         screenshot_when_done: None,
         screenshot_every_frame: None,
         box_and_axes: true,
+        follow_the_window: true,
         job: None,
         restart_job: Some(restarter.clone()),
         max_pixels: crate::viewport::MAX_PIXELS,

@@ -120,7 +120,12 @@ impl ViewerApp {
             (None, typed) => (typed.into(), false),
         };
         refuse_cache(&path)?;
-        let (view, rendering) = (&frame.start.view, &frame.rendering_shown());
+        // How the pixels travel is this window's business, not the view's.
+        let view = &protocol::View {
+            pixel_format: protocol::PixelFormat::default(),
+            ..frame.start.view
+        };
+        let rendering = &frame.rendering_shown();
         let world = facts.and_then(|f| f.world_box);
         let mut text = view_file::scene_text(&source, world, view, rendering)?;
         if let Some(note) = self.converted_note() {
