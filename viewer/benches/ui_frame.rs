@@ -75,6 +75,8 @@ fn measure(side: u32, rays_per_second: f64, settings: bool) -> Vec<Duration> {
         screenshot_when_done: None,
         screenshot_every_frame: None,
         box_and_axes: true,
+        // The benchmark's frames keep their size.
+        follow_the_window: false,
         job: None,
         restart_job: None,
         max_pixels: viewer::viewport::MAX_PIXELS,
