@@ -199,11 +199,10 @@ pub struct DatasetFacts {
     /// other facts are of the volume the scene's reduction gives).
     #[serde(default = "three", skip_serializing_if = "is_three")]
     pub dimensions: u32,
-    /// The exposure the data's defaults give each grey mode (X-ray's
-    /// integrates over a chord, MIP's does not): what the viewer switches
+    /// What the data's defaults give each mode: what the viewer switches
     /// to on a mode change, unless the user set that mode's own.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub exposures: Option<Exposures>,
+    pub fitted: Option<Fitted>,
     /// What the world's x, y and z point to, for data placed in an
     /// anatomical space: `"RAS"` (right, anterior, superior; a NIfTI or
     /// NRRD volume is read into it). Absent: plain x, y and z.
@@ -211,11 +210,22 @@ pub struct DatasetFacts {
     pub axes: Option<String>,
 }
 
-/// See [`DatasetFacts::exposures`]: `k` in the grey level `1 - exp(-k v)`.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-pub struct Exposures {
-    pub xray: f64,
-    pub mip: f64,
+/// See [`DatasetFacts::fitted`]: each mode's settings as the data's
+/// defaults make them (render-node's `scene::defaults`).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Fitted {
+    /// `k` in X-ray's grey level `1 - exp(-k v)` (it integrates over a
+    /// chord)...
+    pub xray_exposure: f64,
+    /// ... and in MIP's (it does not).
+    pub mip_exposure: f64,
+    /// Volume mode's transfer function (two-sided for data of both signs).
+    #[serde(default)]
+    pub transfer: Vec<crate::rendering::ControlPoint>,
+    /// Iso mode's surfaces: at Otsu's threshold of the values, or at plus
+    /// and minus that of |value| for data of both signs.
+    #[serde(default)]
+    pub isosurfaces: Vec<crate::rendering::IsoSurface>,
 }
 
 fn three() -> u32 {
@@ -236,7 +246,7 @@ impl Default for DatasetFacts {
             world_box: None,
             source: None,
             dimensions: 3,
-            exposures: None,
+            fitted: None,
             axes: None,
         }
     }

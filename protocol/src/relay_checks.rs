@@ -79,17 +79,30 @@ pub fn check_welcome(welcome: &Welcome) -> Result<(), String> {
                 ));
             }
         }
-        if let Some(exposures) = &facts.exposures {
-            for (mode, k) in [("xray", exposures.xray), ("mip", exposures.mip)] {
-                if !(k.is_finite() && k > 0.0) {
-                    return Err(format!(
-                        "welcome: dataset.exposures.{mode} is {k}, not a positive number"
-                    ));
-                }
-            }
+        if let Some(fitted) = &facts.fitted {
+            check_fitted(fitted)?;
         }
     }
     Ok(())
+}
+
+/// A Welcome's fitted settings: exposures that are positive numbers, and
+/// a transfer function and surfaces that a rendering may have (bounded in
+/// number, finite, sorted), each named if it is not.
+fn check_fitted(fitted: &crate::message::Fitted) -> Result<(), String> {
+    for (mode, k) in [("xray", fitted.xray_exposure), ("mip", fitted.mip_exposure)] {
+        if !(k.is_finite() && k > 0.0) {
+            return Err(format!(
+                "welcome: dataset.fitted.{mode}_exposure is {k}, not a positive number"
+            ));
+        }
+    }
+    if !fitted.transfer.is_empty() {
+        crate::rendering::transfer::validate(&fitted.transfer)
+            .map_err(|e| format!("welcome: dataset.fitted.transfer: {e}"))?;
+    }
+    crate::rendering::validate_isosurfaces(&fitted.isosurfaces)
+        .map_err(|e| format!("welcome: dataset.fitted.isosurfaces: {e}"))
 }
 
 /// Three letters naming where x, y and z point: one of R/L, one of A/P

@@ -263,7 +263,7 @@ impl Shading {
 }
 
 /// Why these surfaces cannot be drawn, naming the field.
-fn validate_isosurfaces(surfaces: &[IsoSurface]) -> Result<(), String> {
+pub fn validate_isosurfaces(surfaces: &[IsoSurface]) -> Result<(), String> {
     if surfaces.len() > MAX_ISOSURFACES {
         return Err(format!(
             "shading.isosurfaces has {} surfaces, more than the {MAX_ISOSURFACES} allowed",

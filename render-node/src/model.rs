@@ -153,7 +153,7 @@ impl Model {
             // Known to the scene, not the grid (see `rank::run`).
             world_box: None,
             source: None,
-            exposures: None,
+            fitted: None,
             axes: anatomical_axes(&self.dataset()).map(String::from),
             dimensions: self
                 .sparse()

@@ -103,7 +103,7 @@ pub fn run(job: &Job, scene: &Scene, options: RankOptions) -> Result<()> {
             dataset: protocol::DatasetFacts {
                 world_box: Some(scene.world_box),
                 source: Some(scene.data_source()),
-                exposures: Some(scene.fitted_exposures(&model)),
+                fitted: Some(scene.fitted(&model)),
                 ..model.facts(scene.description())
             },
             world_box: [scene.world_box.min, scene.world_box.max],

@@ -424,13 +424,26 @@ impl Scene {
         }
     }
 
-    /// Each grey mode's exposure as the defaults take it from `model`'s
-    /// data in this scene's world box (what a viewer switches to).
-    pub fn fitted_exposures(&self, model: &Model) -> protocol::Exposures {
+    /// Each mode's settings as the defaults take them from `model`'s data
+    /// in this scene's world box (what a viewer switches to).
+    pub fn fitted(&self, model: &Model) -> protocol::Fitted {
         let facts = crate::model::data_facts(&model.dataset(), self.world_box);
-        protocol::Exposures {
-            xray: defaults::exposure(protocol::rendering::Mode::Xray, &facts),
-            mip: defaults::exposure(protocol::rendering::Mode::Mip, &facts),
+        use protocol::rendering::{transfer, validate_isosurfaces, Mode};
+        // Data too degenerate for a valid default send none: the viewer
+        // then makes its own (a Welcome the viewer refuses would be worse).
+        let mut transfer = defaults::transfer(&facts);
+        if transfer::validate(&transfer).is_err() {
+            transfer.clear();
+        }
+        let mut isosurfaces = defaults::isosurfaces(&facts);
+        if validate_isosurfaces(&isosurfaces).is_err() {
+            isosurfaces.clear();
+        }
+        protocol::Fitted {
+            xray_exposure: defaults::exposure(Mode::Xray, &facts),
+            mip_exposure: defaults::exposure(Mode::Mip, &facts),
+            transfer,
+            isosurfaces,
         }
     }
 

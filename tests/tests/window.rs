@@ -764,3 +764,92 @@ fn the_slice_player_reaches_its_16_steps_in_the_window_each_frame_complete() {
     assert!(stdout.contains("slice player: stopped"), "{}", context());
     assert!(window.status.success(), "{}", context());
 }
+
+/// A float NIfTI of a field of both signs, as a statistical map is: a
+/// positive blob and a negative one side by side (left and right of the
+/// front view), values about -8 to 8 on a zero background.
+fn signed_nifti(path: &std::path::Path) {
+    let dims = [24usize, 20, 16];
+    let mut data = Vec::new();
+    for k in 0..dims[2] {
+        for j in 0..dims[1] {
+            for i in 0..dims[0] {
+                let blob = |ci: f64, sign: f64| {
+                    let (x, y, z) = (i as f64 - ci, j as f64 - 10.0, k as f64 - 8.0);
+                    sign * 8.0 * (-(x * x + y * y + z * z) / 12.0).exp()
+                };
+                let value = blob(6.0, 1.0) + blob(17.0, -1.0);
+                data.extend((value as f32).to_le_bytes());
+            }
+        }
+    }
+    let sform = [
+        [2.0, 0.0, 0.0, -24.0],
+        [0.0, 2.0, 0.0, -20.0],
+        [0.0, 0.0, 2.0, -16.0],
+    ];
+    let dims = dims.map(|d| d as i16);
+    std::fs::write(path, sparsecast_tests::nifti1(dims, 16, 32, sform, &data)).unwrap();
+}
+
+/// Issue 33: a field of both signs opened in the real window shows both,
+/// in every mode, with the defaults alone (`viewer --open F --mode M`):
+/// X-ray and MIP through cool-to-warm centred on 0, volume rendering's
+/// two-sided transfer function, iso-surfaces at plus and minus Otsu's
+/// threshold. Counted in the image, outside the legend (which shows both
+/// colours whatever the image does): warm pixels (red well above blue)
+/// and cool ones (blue well above red), each at least 1 % of it.
+#[test]
+fn a_signed_field_in_the_window_shows_both_signs_in_every_mode() {
+    let _alone = sparsecast_tests::one_job_at_a_time();
+    let scratch = sparsecast_tests::Scratch::new();
+    let nifti = scratch.path("signed.nii");
+    signed_nifti(&nifti);
+    std::fs::create_dir_all(scratch.path("cache")).unwrap();
+    for mode in ["xray", "mip", "volume", "iso"] {
+        let shot = scratch.path(&format!("signed-{mode}.png"));
+        let viewer = format!(
+            "{} --open {} --mode {mode} --hide-box-and-axes --screenshot-when-done {}",
+            bin("viewer").display(),
+            nifti.display(),
+            shot.display()
+        );
+        let script = format!("XDG_CACHE_HOME={} $VIEWER", scratch.path("cache").display());
+        let output = xvfb_in(&scratch.path(""), &viewer, &script);
+        let stdout = String::from_utf8_lossy(&output.stdout).into_owned();
+        assert!(
+            output.status.success(),
+            "{mode}: {stdout}\n{}",
+            String::from_utf8_lossy(&output.stderr)
+        );
+        let [x, y, width, height, ppp] = screenshot_geometry(&stdout, &shot);
+        let [lx, ly, lw, lh] = legend_geometry(&stdout, &shot);
+        let screen = sparsecast_tests::read_png(&shot).unwrap();
+        let (mut warm, mut cool, mut all) = (0, 0, 0);
+        for py in (y * ppp) as u32..((y + height) * ppp) as u32 {
+            for px in (x * ppp) as u32..((x + width) * ppp) as u32 {
+                let (qx, qy) = (px as f64 / ppp, py as f64 / ppp);
+                if (lx..=lx + lw).contains(&qx) && (ly..=ly + lh).contains(&qy) {
+                    continue;
+                }
+                let i = ((py * screen.width + px) * 4) as usize;
+                let (r, b) = (screen.rgba[i] as i32, screen.rgba[i + 2] as i32);
+                all += 1;
+                warm += (r > b + 40) as u32;
+                cool += (b > r + 40) as u32;
+            }
+        }
+        let (warm, cool) = (warm as f64 / all as f64, cool as f64 / all as f64);
+        println!(
+            "{mode}: {:.1} % warm, {:.1} % cool",
+            100.0 * warm,
+            100.0 * cool
+        );
+        assert!(
+            warm > 0.01 && cool > 0.01,
+            "{mode}: {:.2} % warm, {:.2} % cool pixels: both signs must show",
+            100.0 * warm,
+            100.0 * cool
+        );
+    }
+}

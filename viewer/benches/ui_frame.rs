@@ -77,6 +77,7 @@ fn measure(side: u32, rays_per_second: f64, settings: bool) -> Vec<Duration> {
         box_and_axes: true,
         // The benchmark's frames keep their size.
         follow_the_window: false,
+        mode: None,
         job: None,
         restart_job: None,
         max_pixels: viewer::viewport::MAX_PIXELS,

@@ -32,6 +32,9 @@ pub struct Options {
     /// Render at the image area's size (from the first frame on, and after
     /// each resize); else keep the size the job's frames have.
     pub follow_the_window: bool,
+    /// Switch to this mode at the first frame, as its button does (the
+    /// data's fitted settings for it), if the job starts in another.
+    pub mode: Option<protocol::rendering::Mode>,
     /// The job `--open` started: where its relay is after a restart.
     pub job: Option<crate::local_job::JobWatch>,
     /// Starts that job again once it ended for good.
@@ -175,6 +178,8 @@ pub struct ViewerApp {
     mapping: Option<Rendering>,
     /// The window title last set ([`window_title`]).
     title: Option<String>,
+    /// See [`Options::mode`]; taken at the first frame.
+    start_mode: Option<protocol::rendering::Mode>,
 }
 
 impl ViewerApp {
@@ -242,6 +247,7 @@ impl ViewerApp {
             force: options.force,
             mapping: None,
             title: None,
+            start_mode: options.mode,
         }
     }
 
@@ -327,7 +333,8 @@ impl ViewerApp {
                                 done.epoch
                             );
                         }
-                        if self.exit_when_done && self.screenshot_when_done.is_none() {
+                        let asked = self.wanted.is_none();
+                        if self.exit_when_done && self.screenshot_when_done.is_none() && asked {
                             ctx.send_viewport_cmd(egui::ViewportCommand::Close);
                         }
                     }
@@ -643,6 +650,19 @@ impl ViewerApp {
         if format != Some(protocol::PixelFormat::Value) {
             self.set_view(|view| *view);
         }
+        if let (Some(mode), Some(view), Some(mut rendering)) = (
+            self.start_mode.take(),
+            self.steered_view(),
+            self.steered_rendering(),
+        ) {
+            let facts = self.dataset.as_ref();
+            if self
+                .settings
+                .switch_mode(&mut rendering.shading, mode, facts)
+            {
+                self.want(view, rendering);
+            }
+        }
     }
 
     /// A new frame of the values this window last mapped differently is
@@ -867,7 +887,14 @@ impl ViewerApp {
     /// screenshot; its callback writes it, says where the image is, and
     /// (the first only) closes the window.
     fn screenshot_if_done(&mut self, ctx: &egui::Context) {
-        let complete = self.reception.frame.as_ref().filter(|f| f.is_complete());
+        // A frame of what this window asked for: not the job's first one
+        // while the window's own size is on its way, say.
+        let asked = self.wanted.is_none();
+        let complete = self
+            .reception
+            .frame
+            .as_ref()
+            .filter(|f| asked && f.is_complete());
         let shown = !self.texture_stale && self.previews.as_ref().is_some_and(|w| !w.is_busy());
         let (Some(rect), Some(frame), true) = (self.image_rect, complete, shown) else {
             return;

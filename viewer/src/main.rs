@@ -152,6 +152,10 @@ struct Args {
     /// (the settings panel's "image size follows the window").
     #[arg(long)]
     keep_frame_size: bool,
+    /// Window: show this mode (xray, mip, volume, iso) from the first frame
+    /// on, with the data's fitted settings for it, as its button would.
+    #[arg(long, value_name = "MODE")]
+    mode: Option<protocol::rendering::Mode>,
 }
 
 fn main() {
@@ -314,6 +318,7 @@ fn run(mut args: Args) -> Result<()> {
             screenshot_every_frame: args.screenshot_every_frame,
             box_and_axes: !args.hide_box_and_axes,
             follow_the_window: !args.keep_frame_size,
+            mode: args.mode,
             job: job_watch,
             restart_job,
             max_pixels: args.max_pixels,

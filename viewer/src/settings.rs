@@ -50,10 +50,10 @@ impl LeftExposure {
 /// The exposure the data's defaults give `mode` (a grey one), if the
 /// relay said.
 fn fitted_exposure(facts: Option<&DatasetFacts>, mode: Mode) -> Option<f64> {
-    let exposures = facts?.exposures?;
+    let fitted = facts?.fitted.as_ref()?;
     match mode {
-        Mode::Xray => Some(exposures.xray),
-        Mode::Mip => Some(exposures.mip),
+        Mode::Xray => Some(fitted.xray_exposure),
+        Mode::Mip => Some(fitted.mip_exposure),
         Mode::Volume | Mode::Iso => None,
     }
 }
@@ -191,15 +191,15 @@ impl SettingsPanel {
     }
 
     /// The mode buttons; a mode that needs a transfer function or surfaces
-    /// gets a first one if it has none, and X-ray and MIP the exposure
-    /// they were left with, else the data's fitted one.
+    /// gets the data's fitted ones if it has none (else a first one over
+    /// the value range), and X-ray and MIP the exposure they were left
+    /// with, else the data's fitted one.
     fn mode(
         &mut self,
         ui: &mut egui::Ui,
         rendering: &mut Rendering,
         facts: Option<&DatasetFacts>,
     ) -> bool {
-        let range = value_range(facts);
         let shading = &mut rendering.shading;
         let before = shading.mode;
         ui.horizontal_wrapped(|ui| {
@@ -207,6 +207,31 @@ impl SettingsPanel {
                 ui.selectable_value(&mut shading.mode, mode, mode_label(mode));
             }
         });
+        self.switched_mode(shading, before, facts);
+        shading.mode != before
+    }
+
+    /// Switches `shading` to `mode` as its button does (see
+    /// [`Self::switched_mode`]); whether it was another mode.
+    pub fn switch_mode(
+        &mut self,
+        shading: &mut protocol::rendering::Shading,
+        mode: Mode,
+        facts: Option<&DatasetFacts>,
+    ) -> bool {
+        let before = std::mem::replace(&mut shading.mode, mode);
+        self.switched_mode(shading, before, facts);
+        mode != before
+    }
+
+    /// After `shading`'s mode was `before`: the new mode's settings.
+    fn switched_mode(
+        &mut self,
+        shading: &mut protocol::rendering::Shading,
+        before: Mode,
+        facts: Option<&DatasetFacts>,
+    ) {
+        let range = value_range(facts);
         if shading.mode != before {
             if let Some(left) = self.left_exposure.of(before) {
                 *left = Some(shading.exposure);
@@ -216,14 +241,20 @@ impl SettingsPanel {
                 shading.exposure = left.or(fitted).unwrap_or(shading.exposure);
             }
         }
+        let fitted = facts.and_then(|f| f.fitted.as_ref());
         if shading.mode == Mode::Volume && shading.transfer.is_empty() {
-            shading.transfer = default_transfer(range);
+            shading.transfer = match fitted {
+                Some(fitted) if !fitted.transfer.is_empty() => fitted.transfer.clone(),
+                _ => default_transfer(range),
+            };
             self.transfer.selected = None;
         }
         if shading.mode == Mode::Iso && shading.isosurfaces.is_empty() {
-            shading.isosurfaces.push(default_surface(range));
+            shading.isosurfaces = match fitted {
+                Some(fitted) if !fitted.isosurfaces.is_empty() => fitted.isosurfaces.clone(),
+                _ => vec![default_surface(range)],
+            };
         }
-        shading.mode != before
     }
 
     /// A preset menu and "fit to data"; true if either replaced `points`.

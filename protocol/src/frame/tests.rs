@@ -74,9 +74,15 @@ fn samples() -> Vec<Message> {
                     dimensions: None,
                 }),
                 dimensions: 5,
-                exposures: Some(crate::Exposures {
-                    xray: 0.04,
-                    mip: 1.5,
+                fitted: Some(crate::Fitted {
+                    xray_exposure: 0.04,
+                    mip_exposure: 1.5,
+                    transfer: volume_rendering().shading.transfer,
+                    isosurfaces: vec![crate::rendering::IsoSurface {
+                        value: -0.5,
+                        color: [0.2, 0.4, 1.0],
+                        opacity: 0.5,
+                    }],
                 }),
                 axes: Some("RAS".into()),
             }),

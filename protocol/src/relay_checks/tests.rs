@@ -476,25 +476,94 @@ fn a_welcome_world_box_and_data_source_are_checked_by_field() {
 }
 
 #[test]
-fn exposures_are_positive_numbers_or_refused() {
+fn fitted_exposures_are_positive_numbers_or_refused() {
     let with = |xray: f64, mip: f64| {
         let mut w = welcome();
-        w.dataset.as_mut().unwrap().exposures = Some(crate::Exposures { xray, mip });
+        w.dataset.as_mut().unwrap().fitted = Some(crate::Fitted {
+            xray_exposure: xray,
+            mip_exposure: mip,
+            ..Default::default()
+        });
         w
     };
     assert_eq!(check_welcome(&with(0.02, 1.5)), Ok(()));
     refused(
         check_welcome,
         with(f64::NAN, 1.0),
-        &["dataset.exposures.xray", "NaN"],
+        &["dataset.fitted.xray_exposure", "NaN"],
     );
-    refused(check_welcome, with(1.0, 0.0), &["dataset.exposures.mip"]);
+    refused(
+        check_welcome,
+        with(1.0, 0.0),
+        &["dataset.fitted.mip_exposure"],
+    );
     refused(
         check_welcome,
         with(1.0, f64::INFINITY),
-        &["dataset.exposures.mip"],
+        &["dataset.fitted.mip_exposure"],
     );
-    refused(check_welcome, with(-1.0, 1.0), &["dataset.exposures.xray"]);
+    refused(
+        check_welcome,
+        with(-1.0, 1.0),
+        &["dataset.fitted.xray_exposure"],
+    );
+}
+
+#[test]
+fn a_fitted_transfer_function_or_surface_that_no_rendering_may_have_is_refused_by_name() {
+    use crate::rendering::{ControlPoint, IsoSurface};
+    let with = |transfer: Vec<ControlPoint>, isosurfaces: Vec<IsoSurface>| {
+        let mut w = welcome();
+        w.dataset.as_mut().unwrap().fitted = Some(crate::Fitted {
+            xray_exposure: 1.0,
+            mip_exposure: 1.0,
+            transfer,
+            isosurfaces,
+        });
+        w
+    };
+    let point = |value: f64, density: f64| ControlPoint {
+        value,
+        color: [0.5; 3],
+        density,
+    };
+    let surface = |value: f64, opacity: f64| IsoSurface {
+        value,
+        color: [0.5; 3],
+        opacity,
+    };
+    assert_eq!(
+        check_welcome(&with(
+            vec![point(0.0, 0.0), point(1.0, 2.0)],
+            vec![surface(0.5, 1.0)]
+        )),
+        Ok(())
+    );
+    refused(
+        check_welcome,
+        with(vec![point(1.0, 0.0), point(0.0, 2.0)], Vec::new()),
+        &["dataset.fitted.transfer", "not sorted"],
+    );
+    refused(
+        check_welcome,
+        with(vec![point(f64::NAN, 0.0)], Vec::new()),
+        &["dataset.fitted.transfer", "finite"],
+    );
+    refused(
+        check_welcome,
+        with((0..300).map(|i| point(i as f64, 1.0)).collect(), Vec::new()),
+        &["dataset.fitted.transfer", "300 control points"],
+    );
+    refused(
+        check_welcome,
+        with(Vec::new(), vec![surface(0.5, 0.0)]),
+        &["dataset.fitted.isosurfaces", "opacity"],
+    );
+    refused(
+        check_welcome,
+        with(Vec::new(), vec![surface(0.5, 1.0); 17]),
+        &["dataset.fitted.isosurfaces", "17 surfaces"],
+    );
 }
 
 #[test]

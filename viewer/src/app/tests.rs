@@ -112,6 +112,11 @@ fn window_of_size(size: [f32; 2]) -> Window {
 
 /// A window of `size` points at `pixels_per_point`, not yet connected.
 fn window_at(size: [f32; 2], pixels_per_point: f32) -> Window {
+    window_with(size, pixels_per_point, |_| {})
+}
+
+/// [`window_at`], its options changed by `edit` first.
+fn window_with(size: [f32; 2], pixels_per_point: f32, edit: impl FnOnce(&mut Options)) -> Window {
     let (events, event_rx) = mpsc::channel();
     let (view_tx, views) = tokio::sync::mpsc::unbounded_channel();
     let restarter = crate::local_job::JobRestarter::default();
@@ -124,12 +129,15 @@ fn window_at(size: [f32; 2], pixels_per_point: f32) -> Window {
         screenshot_every_frame: None,
         box_and_axes: true,
         follow_the_window: true,
+        mode: None,
         job: None,
         restart_job: Some(restarter.clone()),
         max_pixels: crate::viewport::MAX_PIXELS,
         force: false,
         opened: Vec::new(),
     };
+    let mut options = options;
+    edit(&mut options);
     let app = ViewerApp::new(event_rx, view_tx, &options);
     let harness = Harness::builder()
         .with_size(size)
@@ -221,9 +229,10 @@ impl Window {
                 value_range: [0.0, 1.25],
                 histogram,
                 dimensions,
-                exposures: Some(protocol::Exposures {
-                    xray: 2.5,
-                    mip: 0.75,
+                fitted: Some(protocol::Fitted {
+                    xray_exposure: 2.5,
+                    mip_exposure: 0.75,
+                    ..Default::default()
                 }),
                 ..Default::default()
             }),
@@ -1852,5 +1861,73 @@ fn the_iso_legend_box_holds_its_labels_apart() {
         if case == "sixteen" {
             window.harness.snapshot("legend_iso_crowded");
         }
+    }
+}
+
+/// `viewer --mode iso`: at the first frame the window switches to
+/// iso-surfaces with the data's fitted surfaces (of a field of both signs:
+/// one at each sign), as the mode's button would; `--mode volume` to the
+/// fitted transfer function. The frame's own rendering had none.
+#[test]
+fn a_start_mode_takes_the_datas_fitted_settings_at_the_first_frame() {
+    use protocol::rendering::{ControlPoint, IsoSurface};
+    let surfaces = vec![
+        IsoSurface {
+            value: 0.4,
+            color: [0.95, 0.45, 0.2],
+            opacity: 1.0,
+        },
+        IsoSurface {
+            value: -0.4,
+            color: [0.25, 0.5, 0.95],
+            opacity: 1.0,
+        },
+    ];
+    let transfer = vec![
+        ControlPoint {
+            value: -1.0,
+            color: [0.1, 0.3, 0.9],
+            density: 3.0,
+        },
+        ControlPoint {
+            value: 1.0,
+            color: [0.9, 0.2, 0.1],
+            density: 3.0,
+        },
+    ];
+    type Check<'a> = &'a dyn Fn(&protocol::rendering::Shading) -> bool;
+    let iso: Check = &|s| s.isosurfaces == surfaces;
+    let volume: Check = &|s| s.transfer == transfer;
+    for (mode, check) in [(Mode::Iso, iso), (Mode::Volume, volume)] {
+        let mut window = window_with([720.0, 560.0], 1.0, |o| o.mode = Some(mode));
+        window
+            .events
+            .send(NetEvent::Connected {
+                render_ranks: 2,
+                dataset: Some(protocol::DatasetFacts {
+                    value_range: [-1.25, 1.25],
+                    fitted: Some(protocol::Fitted {
+                        xray_exposure: 2.5,
+                        mip_exposure: 0.75,
+                        transfer: transfer.clone(),
+                        isosurfaces: surfaces.clone(),
+                    }),
+                    ..Default::default()
+                }),
+            })
+            .unwrap();
+        let start = frame_start();
+        assert!(start.rendering.shading.isosurfaces.is_empty());
+        window
+            .events
+            .send(NetEvent::Message(Message::FrameStart(start.clone())))
+            .unwrap();
+        window.harness.run_steps(2);
+        let change = window.last_change_sent().expect("the first request");
+        let shading = change.rendering.expect("with the new mode").shading;
+        assert_eq!(shading.mode, mode);
+        assert!(check(&shading), "{mode}: {shading:?}");
+        assert_eq!(change.view.pixel_format, PixelFormat::Value);
+        assert_eq!(change.view.camera, start.view.camera);
     }
 }
