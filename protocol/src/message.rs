@@ -199,6 +199,10 @@ pub struct DatasetFacts {
     /// other facts are of the volume the scene's reduction gives).
     #[serde(default = "three", skip_serializing_if = "is_three")]
     pub dimensions: u32,
+    /// Of data of more than three axes, the points of its grid (`points`
+    /// and `level` are of the 3D volume).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub grid_points: Option<u64>,
     /// What the data's defaults give each mode: what the viewer switches
     /// to on a mode change, unless the user set that mode's own.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -246,6 +250,7 @@ impl Default for DatasetFacts {
             world_box: None,
             source: None,
             dimensions: 3,
+            grid_points: None,
             fitted: None,
             axes: None,
         }

@@ -159,6 +159,10 @@ impl Model {
                 .sparse()
                 .and_then(|s| s.many.as_ref())
                 .map_or(3, |(many, _)| many.dim() as u32),
+            grid_points: self
+                .sparse()
+                .and_then(|s| s.many.as_ref())
+                .map(|(many, _)| many.num_points() as u64),
         }
     }
 

@@ -1048,6 +1048,9 @@ fn dataset_line(facts: &protocol::DatasetFacts, opened: &[std::path::PathBuf]) -
         if !description.contains(&format!("{} {axes}-dimensional", facts.storage)) {
             parts.push(facts.storage.clone());
         }
+        if let Some(points) = facts.grid_points {
+            parts.push(format!("{points} points"));
+        }
         let volume = format!(
             "its first 3D volume: level {}, {} points, values {low} to {high}",
             facts.level, facts.points

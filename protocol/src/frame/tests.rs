@@ -74,6 +74,7 @@ fn samples() -> Vec<Message> {
                     dimensions: None,
                 }),
                 dimensions: 5,
+                grid_points: Some(98_785),
                 fitted: Some(crate::Fitted {
                     xray_exposure: 0.04,
                     mip_exposure: 1.5,

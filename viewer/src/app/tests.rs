@@ -1130,6 +1130,16 @@ fn the_title_and_dataset_line_name_the_data_opened_and_their_axes() {
         "scans/cells.csv (5-D, linear basis, regular; its first 3D volume: level 6, 2561 points, \
          values 0 to 1.2500)"
     );
+    // With the grid's own point count (the relay's render-node sends it).
+    let counted = protocol::DatasetFacts {
+        grid_points: Some(98_785),
+        ..facts.clone()
+    };
+    assert_eq!(
+        dataset_line(&counted, &opened),
+        "scans/cells.csv (5-D, linear basis, regular, 98785 points; its first 3D volume: level \
+         6, 2561 points, values 0 to 1.2500)"
+    );
     assert_eq!(
         window_title(&opened, Some(&facts)),
         "sparsecast \u{2014} cells.csv (5-D)"
