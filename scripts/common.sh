@@ -73,3 +73,42 @@ stop_job() {
     kill -TERM "$(cat "$1/relay.pid")"
     wait "$JOB_PID" || true
 }
+
+# The code each kind of README picture is drawn by (tests left out):
+#   render  render-node render's pixels: shading, scene defaults, the colour
+#           maps and renderings, the walk, the volumes read
+#   window  the viewer window's screenshots: all that, and the viewer
+picture_sources() {
+    local render="render-node/src/shading render-node/src/scene render-node/src/scene.rs render-node/src/model render-node/src/model.rs protocol/src/rendering protocol/src/rendering.rs sparse-grid/src/ray sparse-grid/src/volume scenes"
+    case "$1" in
+        render) echo "$render" ;;
+        window) echo "$render viewer/src protocol/src/preview.rs protocol/src/assemble.rs" ;;
+        *) echo "picture_sources: no kind '$1' (render or window)" >&2; return 2 ;;
+    esac
+}
+
+# sources_hash KIND: one hash of the content of every tracked file (as it is
+# in the work tree) of picture_sources KIND, test files left out: what
+# tests/tests/pictures.rs compares with docs/pictures.txt.
+sources_hash() {
+    local sources
+    sources="$(picture_sources "$1")" || return
+    # shellcheck disable=SC2086
+    (cd "$SPARSECAST_ROOT" && git ls-files -z -- $sources ':!:*tests*' | sort -z \
+        | xargs -0 git hash-object | sha256sum | cut -c1-16)
+}
+
+# record_picture KIND SCRIPT FILE...: notes in docs/pictures.txt that FILE
+# was drawn by SCRIPT from the code of KIND as it is now.
+record_picture() {
+    local kind=$1 script=$2 hash manifest="$SPARSECAST_ROOT/docs/pictures.txt" file
+    shift 2
+    hash="$(sources_hash "$kind")"
+    touch "$manifest"
+    for file in "$@"; do
+        file="${file#"$SPARSECAST_ROOT"/}"
+        grep -v "^$file " "$manifest" >"$manifest.new" || true
+        echo "$file $kind $script $hash" >>"$manifest.new"
+        sort "$manifest.new" >"$manifest" && rm "$manifest.new"
+    done
+}

@@ -5,7 +5,8 @@
 # map image_10426, 53x63x46 t-values from -7.9 to 7.9), each rendered in
 # all four modes from a scene that names only the data and the image size:
 # every camera, exposure, colour map, transfer function and iso-value is
-# the defaults' (render-node render, every core). Into docs/first-pictures/.
+# the defaults' (render-node render, every core). Into docs/first-pictures/;
+# then the same files in the real window (see below).
 #
 #   bash scripts/first-pictures.sh [SIZE]     # default 256
 set -euo pipefail
@@ -39,3 +40,23 @@ for data in t1 stat-map; do
         "$bin/render-node" render --scene "$work/$data-$mode.toml" --force -o "$out/$data-$mode.png" | tail -1
     done
 done
+record_picture render scripts/first-pictures.sh "$out"/{t1,stat-map}-{xray,mip,volume,iso}.png
+
+# The same files opened in the real window under Xvfb as a user opens them,
+# `viewer --open FILE [--mode MODE]` with nothing else (the frame at the
+# window's image area): the t-map in every mode, the T1 with its default
+# iso-surface, and the T1 as it opens (docs/your-data-mni.png).
+ensure_packages $GUI_PACKAGES xvfb xauth
+window_shot() {
+    local shot=$1
+    shift
+    timeout -k 5 300 xvfb-run -a -s '-screen 0 1280x800x24' \
+        "$bin/viewer" --open "$@" --force --screenshot-when-done "$shot" | grep -E '^(screenshot|frame complete)' || true
+}
+for mode in xray mip volume iso; do
+    window_shot "$out/window-stat-map-$mode.png" "$work/stat-map.nii.gz" --mode "$mode"
+done
+window_shot "$out/window-t1-iso.png" "$work/t1.nii.gz" --mode iso
+window_shot "$SPARSECAST_ROOT/docs/your-data-mni.png" "$work/t1.nii.gz"
+record_picture window scripts/first-pictures.sh "$out"/window-{stat-map-{xray,mip,volume,iso},t1-iso}.png \
+    "$SPARSECAST_ROOT/docs/your-data-mni.png"

@@ -26,3 +26,4 @@ shot mip blobs.toml 's/^level = 6/level = 8/; s/^mode = "xray".*/mode = "mip"/; 
 shot volume marschner-lobb-volume.toml
 shot iso marschner-lobb-iso.toml
 shot blobs-iso blobs-iso.toml
+record_picture render scripts/gallery.sh "$out"/{xray,mip,volume,iso,blobs-iso}.png
