@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # viewer --open DATA in a window under Xvfb: seconds from the command to the
 # window on screen (xdotool search --sync: mapped, so painted), and to the
-# first complete frame at the window's first image size (until the
-# viewer's own "frame complete" line, --exit-when-done, appears). ROUNDS runs (default 3); the
+# first complete frame of the window's own image size (the viewer's
+# "frame complete" line of epoch 1: the job starts at the scene's size in
+# epoch 0, and the window's first request is epoch 1). ROUNDS runs (default 3); the
 # conversion cache is kept between them, as a user's second open would.
 #
 #   bash scripts/bench-window-open.sh DATA [ROUNDS]
@@ -21,7 +22,7 @@ for round in $(seq "$rounds"); do
         viewer=$!
         xdotool search --sync --name "^sparsecast" >/dev/null
         mapped=$(date +%s.%N)
-        until grep -q "frame complete" "$2"; do sleep 0.02; done
+        until grep -q "frame complete: .* (epoch [1-9]" "$2"; do sleep 0.02; done
         done=$(date +%s.%N)
         wait $viewer
         frame=$(grep -o "frame complete: [0-9]* pixels in [0-9]* ms" "$2" | tail -1)
