@@ -57,6 +57,38 @@ const NEAR: f64 = 1e-6;
 /// the image's top-left corner), each cut at the near plane and to the
 /// image. Empty for a view without a sound camera.
 pub fn box_segments(view: &View, world: &WorldBox) -> Vec<[DVec2; 2]> {
+    box_edges(view, world)
+        .into_iter()
+        .map(|e| e.segment)
+        .collect()
+}
+
+/// An edge of the box outline as drawn: its segment in image pixels, and
+/// whether it is a back edge, both faces it joins turned away from the eye,
+/// so that whatever the box holds lies between it and the eye where the
+/// picture shows something. Front edges and the silhouette are never
+/// behind the data.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Edge {
+    pub segment: [DVec2; 2],
+    pub behind: bool,
+}
+
+/// Whether the face of `world` on side `max` (else the min side) of axis
+/// `k` is turned towards the eye of `projection`.
+fn faces_the_eye(projection: &Projection, world: &WorldBox, k: usize, max: bool) -> bool {
+    let outward = if max { 1.0 } else { -1.0 };
+    match projection.orthographic {
+        true => outward * -projection.frame.forward[k] > 0.0,
+        false => match max {
+            true => projection.frame.eye[k] > world.max[k],
+            false => projection.frame.eye[k] < world.min[k],
+        },
+    }
+}
+
+/// [`box_segments`], each with whether it is a back edge (see [`Edge`]).
+pub fn box_edges(view: &View, world: &WorldBox) -> Vec<Edge> {
     let Ok(projection) = Projection::new(view) else {
         return Vec::new();
     };
@@ -69,12 +101,44 @@ pub fn box_segments(view: &View, world: &WorldBox) -> Vec<[DVec2; 2]> {
     let corners = world.corners().map(|c| projection.to_camera(c));
     WorldBox::edges()
         .into_iter()
-        .filter_map(|(a, b)| clip_to_front(corners[a], corners[b], near))
-        .filter_map(|(a, b)| {
+        .filter_map(|(i, j)| {
+            // The edge runs along the axis where its corners differ; it
+            // joins the faces of the other two axes on corner i's sides.
+            let along = (i ^ j).trailing_zeros() as usize;
+            let behind = (0..3)
+                .filter(|&k| k != along)
+                .all(|k| !faces_the_eye(&projection, world, k, i >> k & 1 == 1));
+            let (a, b) = clip_to_front(corners[i], corners[j], near)?;
             let (a, b) = (projection.to_image(a)?, projection.to_image(b)?);
-            clip_to_image(a, b, projection.width, projection.height)
+            let segment = clip_to_image(a, b, projection.width, projection.height)?;
+            Some(Edge { segment, behind })
         })
         .collect()
+}
+
+/// The parts of the image segment `a`-`b` not `covered` (sampled about
+/// every half pixel): where a back edge shows, not hidden by the data.
+pub fn uncovered_runs(segment: [DVec2; 2], covered: impl Fn(DVec2) -> bool) -> Vec<[DVec2; 2]> {
+    let [a, b] = segment;
+    let steps = ((b - a).length() * 2.0).ceil().max(1.0) as usize;
+    let at = |i: usize| a.lerp(b, i as f64 / steps as f64);
+    let mut runs = Vec::new();
+    let mut start = None;
+    for i in 0..=steps {
+        match (covered(at(i)), start) {
+            (false, None) => start = Some(i),
+            (true, Some(from)) => {
+                runs.push([at(from), at(i)]);
+                start = None;
+            }
+            _ => {}
+        }
+    }
+    if let Some(from) = start {
+        runs.push([at(from), b]);
+    }
+    runs.retain(|[p, q]| p != q);
+    runs
 }
 
 /// The part of the camera-space segment `a`-`b` at depth `z >= near`, if
@@ -145,13 +209,16 @@ pub fn triad(view: &View, labels: &[String; 3]) -> Vec<(String, DVec2, f64, egui
 }
 
 /// Paints the outline and the triad (its axes called `labels`) over the
-/// image drawn in `rect` (in points), of the frame seen in `view`.
+/// image drawn in `rect` (in points), of the frame seen in `view`. Where
+/// `covered` says an image pixel shows something opaque (an iso-surface),
+/// a back edge is not drawn over it: the surface hides it.
 pub fn paint(
     painter: &egui::Painter,
     rect: egui::Rect,
     view: &View,
     world: &WorldBox,
     labels: &[String; 3],
+    covered: Option<&dyn Fn(DVec2) -> bool>,
 ) {
     let painter = painter.with_clip_rect(rect.intersect(painter.clip_rect()));
     let scale = DVec2::new(
@@ -161,8 +228,14 @@ pub fn paint(
     let to_screen =
         |p: DVec2| rect.min + egui::vec2((p.x * scale.x) as f32, (p.y * scale.y) as f32);
     let outline = egui::Stroke::new(1.0, OUTLINE);
-    for [a, b] in box_segments(view, world) {
-        painter.line_segment([to_screen(a), to_screen(b)], outline);
+    for edge in box_edges(view, world) {
+        let runs = match (edge.behind, covered) {
+            (true, Some(covered)) => uncovered_runs(edge.segment, covered),
+            _ => vec![edge.segment],
+        };
+        for [a, b] in runs {
+            painter.line_segment([to_screen(a), to_screen(b)], outline);
+        }
     }
     // The triad: about a sixth of the image's smaller side, at most 40 points.
     let length = (rect.width().min(rect.height()) / 6.0).min(40.0);

@@ -81,14 +81,40 @@ impl FrameStatus<'_> {
         let Some(progress) = self.progress.filter(|p| p.rays_per_second > 0.0) else {
             return format!("elapsed {elapsed:.1} s");
         };
-        let left =
-            (progress.total - progress.rank_done.iter().sum::<u64>().min(progress.total)) as f64;
         format!(
             "{} rays/s, elapsed {elapsed:.1} s, about {:.1} s left",
             rate(progress.rays_per_second),
-            left / progress.rays_per_second
+            seconds_left(progress, self.frame.slots())
         )
     }
+}
+
+/// When the frame will be complete, in seconds from the relay's `progress`:
+/// when its slowest rank will be, each going on at its own rate so far
+/// (its rays delivered over the time the whole job took to deliver its
+/// own), not the rays left over the job's rate, which a rank that is done
+/// early makes optimistic.
+pub fn seconds_left(progress: &Progress, slots: &protocol::order::Slots) -> f64 {
+    let delivered: u64 = progress.rank_done.iter().sum();
+    if delivered == 0 || progress.rays_per_second <= 0.0 {
+        return f64::INFINITY;
+    }
+    let seconds_so_far = delivered as f64 / progress.rays_per_second;
+    let rank_left = |(rank, &done): (usize, &u64)| {
+        let left = slots.rays_of(rank as u32).saturating_sub(done);
+        match (left, done) {
+            (0, _) => 0.0,
+            // A rank with nothing delivered yet: at the job's mean rate.
+            (_, 0) => left as f64 * slots.ranks as f64 / progress.rays_per_second,
+            _ => left as f64 * seconds_so_far / done as f64,
+        }
+    };
+    progress
+        .rank_done
+        .iter()
+        .enumerate()
+        .map(rank_left)
+        .fold(0.0, f64::max)
 }
 
 /// The tolerances `rendering` lets the renderer use, for the status line:
@@ -293,6 +319,36 @@ mod tests {
             elapsed_ms: 5,
         };
         assert_eq!(status(ago(12), Some(&done)).stalled(), None);
+    }
+
+    /// Two ranks of 100 rays each: one done in the time the other did a
+    /// quarter of its own. The job's rate (125 rays in 1 s) would say
+    /// 75 rays left, 0.6 s; the slow rank needs 3 s more.
+    #[test]
+    fn the_time_left_is_the_slowest_ranks() {
+        let slots = protocol::order::Slots::new(20, 10, 2, protocol::order::Selector::Linear);
+        assert_eq!((slots.rays_of(0), slots.rays_of(1)), (100, 100));
+        let progress = |rank_done: Vec<u64>, rays_per_second: f64| Progress {
+            epoch: 1,
+            done: rank_done.iter().sum(),
+            total: 200,
+            rank_done,
+            rays_per_second,
+        };
+        let left = seconds_left(&progress(vec![100, 25], 125.0), &slots);
+        assert!((left - 3.0).abs() < 1e-12, "{left}");
+        // Balanced: the same as the job's rate says.
+        let left = seconds_left(&progress(vec![50, 50], 100.0), &slots);
+        assert!((left - 1.0).abs() < 1e-12, "{left}");
+        // Done, and not started.
+        assert_eq!(seconds_left(&progress(vec![100, 100], 200.0), &slots), 0.0);
+        assert_eq!(
+            seconds_left(&progress(vec![0, 0], 0.0), &slots),
+            f64::INFINITY
+        );
+        // A rank with nothing yet goes at the mean rank's rate.
+        let left = seconds_left(&progress(vec![50, 0], 50.0), &slots);
+        assert!((left - 4.0).abs() < 1e-12, "{left}");
     }
 
     #[test]

@@ -160,7 +160,7 @@ impl Window {
             && self.harness.state().home.is_none();
         self.events.send(event).unwrap();
         if first_start {
-            self.first_request = Some(self.take_first_request());
+            self.first_request = self.take_first_request();
         }
     }
 
@@ -180,15 +180,26 @@ impl Window {
 
     /// The window's answer to its first frame: the same camera and
     /// rendering at the image area's size, the pixels as values.
-    fn take_first_request(&mut self) -> ViewChange {
+    fn take_first_request(&mut self) -> Option<ViewChange> {
         self.harness.run_steps(2);
-        let change = self
-            .last_change_sent()
-            .expect("the window asks for its own size and format at its first frame");
-        let shown = self.harness.state().reception.frame.as_ref().unwrap();
+        let app = self.harness.state();
+        let shown = app.reception.frame.as_ref().unwrap().start.view;
+        let Some(change) = self.last_change_sent() else {
+            // Nothing to ask: its own format, and a size kept.
+            let app = self.harness.state();
+            assert!(shown.pixel_format == PixelFormat::Value && !app.follow.on);
+            return None;
+        };
         assert_eq!(change.view.pixel_format, PixelFormat::Value);
-        assert_eq!(change.view.camera, shown.start.view.camera);
+        assert_eq!(change.view.camera, shown.camera);
         assert_eq!(change.rendering, None, "no rendering of its own");
+        if !self.harness.state().follow.on {
+            assert_eq!(
+                (change.view.width, change.view.height),
+                (shown.width, shown.height)
+            );
+            return Some(change);
+        }
         let area = self.harness.state().image_area.expect("laid out");
         let fitted = crate::viewport::image_size(
             area.size().into(),
@@ -200,7 +211,7 @@ impl Window {
             (fitted.width, fitted.height),
             "the image area's size"
         );
-        change
+        Some(change)
     }
 
     fn connect_and_start(&mut self) {
@@ -1939,5 +1950,115 @@ fn a_start_mode_takes_the_datas_fitted_settings_at_the_first_frame() {
         assert!(check(&shading), "{mode}: {shading:?}");
         assert_eq!(change.view.pixel_format, PixelFormat::Value);
         assert_eq!(change.view.camera, start.view.camera);
+    }
+}
+
+/// Issue 33: a field of both signs (a statistical map's -8 to 8) in each
+/// mode with the settings its defaults give: X-ray and MIP values (sent as
+/// values, mapped here) through cool-to-warm centred on 0, with a legend
+/// mirrored about 0; volume rendering's two-sided transfer function and
+/// the iso-surfaces at plus and minus a threshold, each in its legend.
+/// The volume and iso pictures are colours made here (a warm and a cool
+/// disc); what the ranks draw of such data is `window.rs`'s Xvfb test.
+#[test]
+fn a_signed_field_in_all_four_modes_with_its_defaults() {
+    use protocol::rendering::{Colormap, ControlPoint, IsoSurface};
+    let field = |x: u32, y: u32| {
+        let blob = |cx: f64, sign: f64| {
+            let (dx, dy) = (x as f64 - cx, y as f64 - 24.0);
+            sign * 8.0 * (-(dx * dx + dy * dy) / 60.0).exp()
+        };
+        blob(20.0, 1.0) + blob(44.0, -1.0)
+    };
+    let point = |value: f64, color: [f64; 3], density: f64| ControlPoint {
+        value,
+        color,
+        density,
+    };
+    let surface = |value: f64, color: [f64; 3]| IsoSurface {
+        value,
+        color,
+        opacity: 1.0,
+    };
+    let mut snapshots = egui_kittest::SnapshotResults::new();
+    for mode in Mode::ALL {
+        let mut window = window_with([720.0, 560.0], 1.0, |o| o.follow_the_window = false);
+        window.send(NetEvent::Connected {
+            render_ranks: 2,
+            dataset: Some(protocol::DatasetFacts {
+                description: "volume t-map.nii.gz (voxels)".into(),
+                basis: "trilinear".into(),
+                storage: "voxels".into(),
+                points: 153_594,
+                value_range: [-7.94, 7.94],
+                ..Default::default()
+            }),
+        });
+        let mut start = frame_start();
+        start.view.pixel_format = PixelFormat::Value;
+        let shading = &mut start.rendering.shading;
+        shading.mode = mode;
+        shading.signed = true;
+        shading.colormap = Colormap::CoolToWarm;
+        shading.exposure = 0.4;
+        shading.transfer = vec![
+            point(-7.0, [0.15, 0.3, 0.95], 2.0),
+            point(-2.1, [0.4, 0.6, 0.95], 0.0),
+            point(2.1, [0.95, 0.55, 0.4], 0.0),
+            point(7.0, [0.95, 0.2, 0.1], 2.0),
+        ];
+        shading.isosurfaces = vec![
+            surface(2.6, [0.95, 0.45, 0.2]),
+            surface(-2.6, [0.25, 0.5, 0.95]),
+        ];
+        window.send(NetEvent::Message(Message::FrameStart(start.clone())));
+        let batches = match mode {
+            Mode::Xray | Mode::Mip => value_batches(&start, 1.0, |x, y| field(x, y) as f32),
+            Mode::Volume | Mode::Iso => {
+                let mut batches = batches_of(&start, 1.0, |x, y| match field(x, y) {
+                    v if v > 2.6 => [242, 115, 51, 255],
+                    v if v < -2.6 => [64, 128, 242, 255],
+                    _ => [0, 0, 0, 255],
+                });
+                for batch in &mut batches {
+                    batch.format = PixelFormat::Value;
+                }
+                batches
+            }
+        };
+        for batch in batches {
+            window.send(NetEvent::Message(Message::Pixels(batch)));
+        }
+        window.send(NetEvent::Message(Message::FrameDone(FrameDone {
+            epoch: start.epoch,
+            pixels: start.view.pixels(),
+            elapsed_ms: 1234,
+        })));
+        window.settle();
+        let legend = legend_drawn(&window).expect("a legend");
+        let values: Vec<f64> = legend.ticks.iter().map(|t| t.value).collect();
+        assert!(
+            values.iter().any(|&v| v < 0.0) && values.iter().any(|&v| v > 0.0),
+            "{mode}: the legend shows both signs: {values:?}"
+        );
+        if matches!(mode, Mode::Xray | Mode::Mip) {
+            // 0 is the map's middle, shown as its middle colour.
+            let frame = window.harness.state().reception.frame.as_ref().unwrap();
+            let zero = start.rendering.shading.value_rgba8(0.0);
+            let middle = Colormap::CoolToWarm
+                .at(0.5)
+                .map(|c| (c * 255.0).round() as u8);
+            assert_eq!(zero[..3], middle);
+            assert!(
+                frame.rgba.chunks(4).any(|p| p[0] > p[2] + 60),
+                "{mode}: warm"
+            );
+            assert!(
+                frame.rgba.chunks(4).any(|p| p[2] > p[0] + 60),
+                "{mode}: cool"
+            );
+        }
+        window.harness.snapshot(&format!("signed_field_{mode}"));
+        snapshots.extend(window.harness.take_snapshot_results());
     }
 }

@@ -27,7 +27,26 @@ impl ViewerApp {
         let reduction = frame.and_then(|f| f.start.rendering.reduction.as_ref());
         let labels = crate::overlay::axis_labels(anatomical, dimensions, reduction);
         if let (true, Some(frame), Some(world)) = (self.context_overlay, frame, world) {
-            crate::overlay::paint(ui.painter(), rect, &frame.start.view, &world, &labels);
+            // An iso-surface is opaque where it is drawn: a pixel that
+            // shows more than the background hides the back edges.
+            let shading = frame.shading_shown();
+            let background = protocol::rendering::to_rgba8([
+                shading.background[0],
+                shading.background[1],
+                shading.background[2],
+                1.0,
+            ]);
+            let width = frame.start.view.width as usize;
+            let pixels = frame.received().len();
+            let covered = |p: glam::DVec2| {
+                let (x, y) = (p.x.max(0.0) as usize, p.y.max(0.0) as usize);
+                let at = (y * width + x.min(width - 1)).min(pixels - 1);
+                frame.received()[at] && frame.rgba[4 * at..4 * at + 4] != background
+            };
+            let iso = shading.mode == protocol::rendering::Mode::Iso;
+            let covered: Option<&dyn Fn(glam::DVec2) -> bool> = iso.then_some(&covered);
+            let view = &frame.start.view;
+            crate::overlay::paint(ui.painter(), rect, view, &world, &labels, covered);
         }
     }
 

@@ -205,3 +205,51 @@ fn the_triad_of_data_of_more_axes_names_the_data_axes_shown() {
     let plain = reduction(r#"["x", "y", "z"]"#);
     assert_eq!(axis_labels(None, 3, Some(&plain)), names(["X", "Y", "Z"]));
 }
+
+/// Seen from beyond the box's max corner in every axis, three faces turn
+/// to the eye: the three edges at the far (min) corner join only faces
+/// turned away, the three at the near corner only faces turned to it, and
+/// the six between are the silhouette. Orthographic views agree.
+#[test]
+fn the_back_edges_are_those_that_join_two_faces_turned_away() {
+    let world = WorldBox::default();
+    let mut orthographic = view([3.5, 2.5, 4.5], [0.5; 3]);
+    orthographic.camera.orthographic_height = Some(2.0);
+    for v in [view([3.5, 2.5, 4.5], [0.5; 3]), orthographic] {
+        let edges = box_edges(&v, &world);
+        assert_eq!(edges.len(), 12);
+        let projection = Projection::new(&v).unwrap();
+        let far = projection.project(DVec3::ZERO).unwrap();
+        let behind: Vec<&Edge> = edges.iter().filter(|e| e.behind).collect();
+        assert_eq!(behind.len(), 3, "{edges:?}");
+        for edge in behind {
+            let nearest = edge
+                .segment
+                .iter()
+                .map(|p| p.distance(far))
+                .fold(f64::MAX, f64::min);
+            assert!(
+                nearest < 1e-9,
+                "a back edge away from the far corner: {edge:?}"
+            );
+        }
+    }
+    // From inside the box every face is turned away: all edges are behind.
+    let inside = view([0.5, 0.5, 0.9], [0.5, 0.5, 0.0]);
+    assert!(box_edges(&inside, &world).iter().all(|e| e.behind));
+}
+
+/// A back edge is cut where the picture covers it, and kept whole where
+/// nothing does.
+#[test]
+fn a_back_edge_is_drawn_only_where_nothing_covers_it() {
+    let segment = [DVec2::new(0.0, 10.0), DVec2::new(100.0, 10.0)];
+    let runs = uncovered_runs(segment, |p| (40.0..60.0).contains(&p.x));
+    assert_eq!(runs.len(), 2, "{runs:?}");
+    assert_eq!(runs[0][0], segment[0]);
+    assert!((runs[0][1].x - 40.0).abs() <= 0.5, "{runs:?}");
+    assert!((runs[1][0].x - 60.0).abs() <= 0.5, "{runs:?}");
+    assert_eq!(runs[1][1], segment[1]);
+    assert_eq!(uncovered_runs(segment, |_| false), vec![segment]);
+    assert!(uncovered_runs(segment, |_| true).is_empty());
+}
