@@ -429,7 +429,7 @@ struct Prepared {
 impl Prepared {
     /// The data as the ranks will read them, and their scene checked;
     /// `say` is told each step as it begins.
-    fn new(options: &OpenOptions, say: impl Fn(&str)) -> Result<Self> {
+    fn new(options: &OpenOptions, say: impl Fn(&str) + Sync) -> Result<Self> {
         let bin = binaries()?;
         let named = options
             .data
@@ -440,10 +440,12 @@ impl Prepared {
         let dataset = match voxels(options) {
             Some(volume) => volume,
             None => {
-                say(&format!(
-                    "converting {named} (sgrid prepare; once, then cached)"
-                ));
-                prepare(&bin, options)?
+                let converting = format!("converting {named} (sgrid prepare; once, then cached)");
+                say(&converting);
+                // The conversion's own progress (an adaptive build's rounds).
+                prepare(&bin, options, &|progress| {
+                    say(&format!("{converting}: {progress}"))
+                })?
             }
         };
         say(&format!("reading {named} and checking its scene"));
@@ -453,6 +455,7 @@ impl Prepared {
                 .arg("check")
                 .arg("--dataset")
                 .arg(&dataset),
+            &|_| {},
         )?;
         Ok(Self { bin, dataset })
     }
@@ -632,6 +635,10 @@ fn last_error_line(log: &str) -> Option<String> {
 /// What an NRRD file starts with (`NRRD0001` to `NRRD0005`).
 const NRRD_MAGIC: &[u8] = b"NRRD000";
 
+/// How `sgrid` starts a progress line when `SGRID_PROGRESS_LINES` is set:
+/// shown in the window while the data convert, not printed.
+const PROGRESS_PREFIX: &str = "sgrid: progress: ";
+
 /// The one NRRD or NIfTI volume DATA names, to render as its voxels (unless
 /// `--as-sparse-grid`): told apart by its first bytes, as the ranks tell
 /// it apart. Anything else, a path that is not a regular file included,
@@ -672,13 +679,20 @@ fn voxels(options: &OpenOptions) -> Option<PathBuf> {
     volume.then(|| std::path::absolute(path).unwrap_or_else(|_| path.clone()))
 }
 
-/// `sgrid prepare`: DATA as a grid file (converted once, then cached).
-fn prepare(bin: &Path, options: &OpenOptions) -> Result<PathBuf> {
+/// `sgrid prepare`: DATA as a grid file (converted once, then cached);
+/// `progress` is told each progress line it prints (`SGRID_PROGRESS_LINES`).
+fn prepare(bin: &Path, options: &OpenOptions, progress: &(dyn Fn(&str) + Sync)) -> Result<PathBuf> {
     let output = run_checked(
         Command::new(bin.join("sgrid"))
             .arg("prepare")
             .args(&options.data)
-            .args(&options.prepare_args),
+            .args(&options.prepare_args)
+            .env("SGRID_PROGRESS_LINES", "1"),
+        &|line| {
+            if let Some(said) = line.strip_prefix(PROGRESS_PREFIX) {
+                progress(said);
+            }
+        },
     )?;
     let path = output.lines().last().unwrap_or_default().trim();
     if path.is_empty() {
@@ -714,7 +728,7 @@ fn error_text(error: &anyhow::Error) -> String {
 /// Runs a tool to its end; its standard error is passed on line by line as
 /// it comes (a conversion's progress), and an error status becomes a
 /// [`ToolFailed`] holding its last line.
-fn run_checked(command: &mut Command) -> Result<String> {
+fn run_checked(command: &mut Command, each_line: &(dyn Fn(&str) + Sync)) -> Result<String> {
     use std::io::{BufRead, Read};
     let program = command.get_program().to_string_lossy().into_owned();
     let mut child = command
@@ -723,7 +737,9 @@ fn run_checked(command: &mut Command) -> Result<String> {
         .spawn()
         .with_context(|| format!("running {program}"))?;
     let (stdout, stderr) = (child.stdout.take(), child.stderr.take());
-    let last_line = std::thread::spawn(move || {
+    // The tool's stderr, passed on and each line told to `each_line`; its
+    // last one kept (a progress line is no last word).
+    let read_stderr = move || {
         let mut last = String::new();
         // Bounded: a line longer than 64 KiB is cut.
         let mut lines = std::io::BufReader::new(stderr?.take(1 << 26));
@@ -731,22 +747,32 @@ fn run_checked(command: &mut Command) -> Result<String> {
         while lines.read_until(b'\n', &mut line).ok()? > 0 {
             line.truncate(1 << 16);
             let text = String::from_utf8_lossy(&line);
-            eprint!("{text}");
-            if !text.trim().is_empty() {
-                last = text.trim().to_string();
+            let said = text.trim();
+            if said.starts_with(PROGRESS_PREFIX) {
+                each_line(said);
+            } else {
+                eprint!("{text}");
+                each_line(said);
+                if !said.is_empty() {
+                    last = said.to_string();
+                }
             }
             line.clear();
         }
         Some(last)
+    };
+    let (out, said) = std::thread::scope(|scope| {
+        let last_line = scope.spawn(read_stderr);
+        let mut out = Vec::new();
+        let read = match stdout {
+            Some(mut stdout) => stdout.read_to_end(&mut out).map(|_| ()),
+            None => Ok(()),
+        };
+        let said = last_line.join().ok().flatten().unwrap_or_default();
+        (read.map(|()| out), said)
     });
-    let mut out = Vec::new();
-    if let Some(mut stdout) = stdout {
-        stdout
-            .read_to_end(&mut out)
-            .with_context(|| format!("reading {program}'s output"))?;
-    }
+    let out = out.with_context(|| format!("reading {program}'s output"))?;
     let status = child.wait().with_context(|| format!("running {program}"))?;
-    let said = last_line.join().ok().flatten().unwrap_or_default();
     if !status.success() {
         let said = match said.is_empty() {
             true => format!("{program} failed ({status})"),
@@ -833,5 +859,41 @@ mod voxels_tests {
         converted.as_sparse_grid = true;
         assert!(voxels(&converted).is_none());
         std::fs::remove_dir_all(&folder).unwrap();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A tool's progress lines go to the window as they come, and are not
+    /// its last words: a failure says the last line that is not one.
+    #[test]
+    fn a_tools_progress_lines_are_told_as_they_come_and_are_no_last_words() {
+        let script = "echo 'sgrid: progress: round 1' >&2; echo 'converting' >&2; \
+                      echo 'sgrid: progress: round 2' >&2; echo /tmp/out.sgrid; exit $0";
+        let run = |status: &str| {
+            let told = std::sync::Mutex::new(Vec::new());
+            let result = run_checked(Command::new("sh").args(["-c", script, status]), &|line| {
+                told.lock().unwrap().push(line.to_string())
+            });
+            (result, told.into_inner().unwrap())
+        };
+        let (output, told) = run("0");
+        assert_eq!(output.unwrap(), "/tmp/out.sgrid\n");
+        assert_eq!(
+            told,
+            [
+                "sgrid: progress: round 1",
+                "converting",
+                "sgrid: progress: round 2"
+            ]
+        );
+        let (failed, _) = run("3");
+        let error = failed.unwrap_err();
+        let failed = error
+            .downcast_ref::<ToolFailed>()
+            .expect("a tool's failure");
+        assert_eq!(failed.said, "converting");
     }
 }

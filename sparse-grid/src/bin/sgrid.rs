@@ -794,7 +794,9 @@ fn run(args: Args) -> Result<(), String> {
 /// with the round, the level sum it refines, the finest level and the
 /// points so far, cleared when dropped (with the callback, at the end of the
 /// build). Hidden when stderr is not a terminal (indicatif's default), so
-/// logs get no output.
+/// logs get no output; with `SGRID_PROGRESS_LINES` set (the viewer sets it,
+/// to show a conversion's progress in its window), each round is also a
+/// line `sgrid: progress: ...`.
 fn refinement_bar() -> impl FnMut(Progress) {
     struct Clear(indicatif::ProgressBar);
     impl Drop for Clear {
@@ -808,11 +810,16 @@ fn refinement_bar() -> impl FnMut(Progress) {
     );
     bar.enable_steady_tick(std::time::Duration::from_millis(200));
     let bar = Clear(bar);
+    let lines = std::env::var_os("SGRID_PROGRESS_LINES").is_some();
     move |p: Progress| {
-        bar.0.set_message(format!(
+        let said = format!(
             "adaptive build, round {}: level sum {}, finest level {}, {} points",
             p.round, p.level_sum, p.finest_level, p.points
-        ));
+        );
+        if lines {
+            eprintln!("sgrid: progress: {said}");
+        }
+        bar.0.set_message(said);
     }
 }
 
