@@ -2058,7 +2058,7 @@ fn a_signed_field_in_all_four_modes_with_its_defaults() {
                 "{mode}: cool"
             );
         }
-        window.harness.snapshot(&format!("signed_field_{mode}"));
+        window.harness.snapshot(format!("signed_field_{mode}"));
         snapshots.extend(window.harness.take_snapshot_results());
     }
 }
