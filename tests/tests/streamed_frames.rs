@@ -133,25 +133,32 @@ fn offline_exr_of(scratch: &Scratch, name: &str, text: &str) -> Vec<[f32; 4]> {
     .1
 }
 
+/// The headless viewer's complete frame of `job` in `format` (`--float`,
+/// `--values`) to `png` and `exr`, then the job stopped; the bytes a pixel
+/// it received, as it reports them.
+fn stream_to(mut job: Job, format: &str, png: &std::path::Path, exr: &std::path::Path) -> f64 {
+    let result = headless(&job, &[format, "-o", png.to_str().unwrap()], exr).unwrap();
+    let stdout = String::from_utf8_lossy(&result.stdout);
+    assert!(result.status.success(), "{stdout}\n{}", job.stderr());
+    assert!(job.stop().unwrap().success(), "{}", job.stderr());
+    stdout
+        .split("bytes received for it, ")
+        .nth(1)
+        .and_then(|rest| rest.split(' ').next())
+        .and_then(|n| n.parse().ok())
+        .expect("the viewer reports bytes per pixel")
+}
+
 #[test]
 fn the_float_pixel_format_carries_the_offline_renderers_floats_exactly() {
     let scratch = Scratch::new();
     // X-ray (raw integrals) and volume rendering (composited colours).
     for mode in ["xray", "volume"] {
-        let mut job = start_job(&scratch, mode, 3);
+        let job = start_job(&scratch, mode, 3);
         let exr = scratch.path(&format!("{mode}.exr"));
         let png = scratch.path(&format!("{mode}.png"));
-        let result = headless(&job, &["--float", "-o", png.to_str().unwrap()], &exr).unwrap();
-        let stdout = String::from_utf8_lossy(&result.stdout);
-        assert!(result.status.success(), "{stdout}\n{}", job.stderr());
-        assert!(job.stop().unwrap().success(), "{}", job.stderr());
+        let per_pixel = stream_to(job, "--float", &png, &exr);
         // 20 bytes a pixel plus the batch headers' share.
-        let per_pixel: f64 = stdout
-            .split("bytes received for it, ")
-            .nth(1)
-            .and_then(|rest| rest.split(' ').next())
-            .and_then(|n| n.parse().ok())
-            .expect("the viewer reports bytes per pixel");
         assert!((20.0..20.5).contains(&per_pixel), "{per_pixel} B/px");
         let streamed = read_exr(&exr).1;
         let offline = offline_exr(&scratch, mode);
@@ -175,19 +182,10 @@ fn the_float_pixel_format_carries_the_offline_renderers_floats_exactly() {
 fn the_value_format_carries_values_that_map_to_the_offline_png() {
     let scratch = Scratch::new();
     for mode in ["xray", "mip", "volume"] {
-        let mut job = start_job(&scratch, mode, 2);
+        let job = start_job(&scratch, mode, 2);
         let exr = scratch.path(&format!("values-{mode}.exr"));
         let png = scratch.path(&format!("values-{mode}.png"));
-        let result = headless(&job, &["--values", "-o", png.to_str().unwrap()], &exr).unwrap();
-        let stdout = String::from_utf8_lossy(&result.stdout);
-        assert!(result.status.success(), "{stdout}\n{}", job.stderr());
-        assert!(job.stop().unwrap().success(), "{}", job.stderr());
-        let per_pixel: f64 = stdout
-            .split("bytes received for it, ")
-            .nth(1)
-            .and_then(|rest| rest.split(' ').next())
-            .and_then(|n| n.parse().ok())
-            .expect("the viewer reports bytes per pixel");
+        let per_pixel = stream_to(job, "--values", &png, &exr);
         assert!((4.0..4.5).contains(&per_pixel), "{mode}: {per_pixel} B/px");
         let offline_png = render_offline(
             &scratch,

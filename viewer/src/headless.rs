@@ -395,6 +395,27 @@ mod tests {
     /// A bad message from the relay ends the headless client at once (no
     /// retries until the timeout) with an error naming the message and
     /// the field: what `viewer --headless` prints before it exits 1.
+    /// The options of a headless run against `address` that the tests
+    /// vary a field or two of.
+    fn test_options(address: String) -> Options {
+        Options {
+            address,
+            token: "token".into(),
+            view: None,
+            rendering: None,
+            float: false,
+            values: false,
+            until: Until::Done,
+            received_only: false,
+            outputs: Vec::new(),
+            force: false,
+            timeout: Duration::from_secs(30),
+            max_pixels: crate::viewport::MAX_PIXELS,
+            max_read_rate: None,
+            job: None,
+        }
+    }
+
     #[test]
     fn a_bad_message_from_the_relay_ends_the_headless_client_by_name() {
         let huge = protocol::FrameStart {
@@ -431,22 +452,7 @@ mod tests {
             ),
         ];
         for (messages, named) in cases {
-            let options = Options {
-                address: fake_relay(messages),
-                token: "token".into(),
-                view: None,
-                rendering: None,
-                float: false,
-                values: false,
-                until: Until::Done,
-                received_only: false,
-                outputs: Vec::new(),
-                force: false,
-                timeout: Duration::from_secs(30),
-                max_pixels: crate::viewport::MAX_PIXELS,
-                max_read_rate: None,
-                job: None,
-            };
+            let options = test_options(fake_relay(messages));
             let began = Instant::now();
             let error = match run(&options) {
                 Ok(_) => panic!("a frame from a bad relay"),
@@ -516,20 +522,10 @@ mod tests {
             let path = folder.join(name);
             let _ = std::fs::remove_file(&path);
             let captured = run(&Options {
-                address: fake_relay(messages.clone()),
-                token: "token".into(),
-                view: None,
-                rendering: None,
-                float: false,
-                values: false,
                 until: Until::Percent(40.0),
                 received_only,
                 outputs: vec![path.clone()],
-                force: false,
-                timeout: Duration::from_secs(30),
-                max_pixels: crate::viewport::MAX_PIXELS,
-                max_read_rate: None,
-                job: None,
+                ..test_options(fake_relay(messages.clone()))
             })
             .unwrap();
             (std::fs::read(&path).unwrap(), captured.rgba)
@@ -583,20 +579,8 @@ mod tests {
         // is set, in this test process too).
         crate::STDOUT_CLOSED.store(true, std::sync::atomic::Ordering::Relaxed);
         let result = run(&Options {
-            address: fake_relay(messages),
-            token: "token".into(),
-            view: None,
-            rendering: None,
-            float: false,
-            values: false,
-            until: Until::Done,
-            received_only: false,
             outputs: vec![path.clone()],
-            force: false,
-            timeout: Duration::from_secs(30),
-            max_pixels: crate::viewport::MAX_PIXELS,
-            max_read_rate: None,
-            job: None,
+            ..test_options(fake_relay(messages))
         });
         crate::STDOUT_CLOSED.store(false, std::sync::atomic::Ordering::Relaxed);
         let captured = result.expect("the frame, stdout closed or not");

@@ -264,6 +264,18 @@ impl Window {
         self.send(NetEvent::Message(Message::Progress(progress)));
     }
 
+    /// `batches`, all of the frame `start`, then its end.
+    fn deliver_whole(&mut self, start: &FrameStart, batches: Vec<PixelBatch>) {
+        for batch in batches {
+            self.send(NetEvent::Message(Message::Pixels(batch)));
+        }
+        self.send(NetEvent::Message(Message::FrameDone(FrameDone {
+            epoch: start.epoch,
+            pixels: start.view.pixels(),
+            elapsed_ms: 1234,
+        })));
+    }
+
     fn complete(&mut self) {
         self.complete_of(&frame_start());
     }
@@ -1657,14 +1669,7 @@ fn an_exposure_or_colour_map_change_maps_the_values_again_without_a_new_frame() 
     window.connect_and_start();
     let start = window.answer_first_request();
     let value = |x: u32, y: u32| 0.0004 * x as f32 + 0.0002 * y as f32;
-    for batch in value_batches(&start, 1.0, value) {
-        window.send(NetEvent::Message(Message::Pixels(batch)));
-    }
-    window.send(NetEvent::Message(Message::FrameDone(FrameDone {
-        epoch: start.epoch,
-        pixels: start.view.pixels(),
-        elapsed_ms: 1234,
-    })));
+    window.deliver_whole(&start, value_batches(&start, 1.0, value));
     window.settle();
     // The frame's display (what the preview on screen is made of).
     let shown = |window: &Window| -> Vec<u8> {
@@ -2026,14 +2031,7 @@ fn a_signed_field_in_all_four_modes_with_its_defaults() {
                 batches
             }
         };
-        for batch in batches {
-            window.send(NetEvent::Message(Message::Pixels(batch)));
-        }
-        window.send(NetEvent::Message(Message::FrameDone(FrameDone {
-            epoch: start.epoch,
-            pixels: start.view.pixels(),
-            elapsed_ms: 1234,
-        })));
+        window.deliver_whole(&start, batches);
         window.settle();
         let legend = legend_drawn(&window).expect("a legend");
         let values: Vec<f64> = legend.ticks.iter().map(|t| t.value).collect();
