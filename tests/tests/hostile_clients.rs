@@ -392,6 +392,19 @@ fn hostile_command_line_values_are_refused_by_name() {
         let said = run("viewer", &[&headless[..], &["--timeout", timeout]].concat());
         assert!(said.contains("--timeout must be"), "{timeout}: {said}");
     }
+    let window = ["--connect", "127.0.0.1:1", "--token", "x"];
+    for mode in ["sideways", "", "XRAY", "x ray", "iso\n"] {
+        let said = run("viewer", &[&window[..], &["--mode", mode]].concat());
+        assert!(
+            said.contains("the modes are xray, mip, volume, iso"),
+            "{mode:?}: {said}"
+        );
+    }
+    // Headless formats exclude each other; --received-only is headless's.
+    let both_formats = [&headless[..], &["--float", "--values"]].concat();
+    assert!(run("viewer", &both_formats).contains("cannot be used with"));
+    let windowed_holes = [&window[..], &["--received-only"]].concat();
+    assert!(run("viewer", &windowed_holes).contains("--headless"));
     for (flag, value, words) in [
         ("--max-pixels", "0", "--max-pixels must be at least 1"),
         (
